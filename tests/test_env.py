@@ -242,7 +242,7 @@ def test_reward_weights_scale_their_terms():
     from usvauv_mj.suite.usv_auv import RewardWeights
 
     base = _env(steps=20, seed=2)
-    half = _env(steps=20, seed=2, reward=RewardWeights(energy=0.0425, target_distance=0.3))
+    half = _env(steps=20, seed=2, reward=RewardWeights(energy=1.25e-4, target_distance=0.3))
     pol = make_policy("random", 2, seed=1)
     rec = lambda e, ts: dict(e.task.last_reward_terms)  # noqa: E731
     a, b = _rollout(base, pol, rec), _rollout(half, make_policy("random", 2, seed=1), rec)
@@ -252,3 +252,74 @@ def test_reward_weights_scale_their_terms():
         np.testing.assert_array_equal(tb["collision"], ta["collision"])
     with pytest.raises(ValueError, match="energy"):
         RewardWeights(energy=-1.0)
+    with pytest.raises(ValueError, match="approach"):
+        RewardWeights(approach="closeness")
+    with pytest.raises(ValueError, match="border"):
+        RewardWeights(border=float("nan"))
+
+
+def _true_xy_and_targets(e, ts):
+    net = e.task.network
+    tgt = np.where(net.target[:, None] >= 0, net.xy[np.maximum(net.target, 0)], np.nan)
+    return (e.physics.auv_positions()[:, :2].copy(), tgt, net.target.copy(),
+            dict(e.task.last_reward_terms))
+
+
+def test_progress_term_is_the_distance_gained_toward_the_current_target():
+    env = _env(steps=300, seed=3, sea="ideal")
+    pol = make_policy("greedy", 2)
+    ts = env.reset()
+    prev = env.physics.auv_positions()[:, :2].copy()
+    handovers = 0
+    last_target = env.task.network.target.copy()
+    while not ts.last():
+        ts = env.step(pol(ts))
+        xy, tgt, target, terms = _true_xy_and_targets(env, ts)
+        expect = 0.6 * (np.linalg.norm(prev - tgt, axis=1) - np.linalg.norm(xy - tgt, axis=1))
+        np.testing.assert_allclose(terms["target_distance"], expect, rtol=1e-12, atol=1e-12)
+        # never more than what the AUV moved: no jump when a new target is handed over
+        assert np.all(np.abs(terms["target_distance"])
+                      <= 0.6 * np.linalg.norm(xy - prev, axis=1) + 1e-12)
+        handovers += int(np.count_nonzero(target != last_target))
+        last_target, prev = target, xy
+    assert handovers >= 2  # the hand-over case was exercised
+
+
+def test_paper_reward_is_eq_24_literally():
+    from usvauv_mj.suite.usv_auv import RewardWeights
+
+    w = RewardWeights.paper()
+    assert (w.approach, w.energy, w.target_distance) == ("distance", 0.085, 0.6)
+    env = _env(steps=30, seed=4, reward=w)
+    pol = make_policy("random", 2, seed=2)
+    for xy, tgt, target, terms in _rollout(env, pol, _true_xy_and_targets):
+        ok = target >= 0
+        np.testing.assert_allclose(terms["target_distance"][ok],
+                                   -0.6 * np.linalg.norm(xy - tgt, axis=1)[ok], rtol=1e-12)
+
+
+def _arpt(reward, speed_norm, steps=400, seed=5):
+    """ARPT of a policy that heads for its target at a fixed normalised speed."""
+    env = _env(steps=steps, seed=seed, reward=reward)
+
+    def pol(ts):
+        d = ts.observation["target_position"] - ts.observation["position_estimate"][:, :2]
+        return np.column_stack([np.full(2, speed_norm), np.arctan2(d[:, 1], d[:, 0]) / math.pi])
+
+    _rollout(env, pol)
+    return env.task.episode_metrics()
+
+
+def test_default_reward_pays_for_collecting_and_the_papers_does_not():
+    """The reason for the two changes to eq. 24 (README, "Reward"): with the paper's reward,
+    standing still beats collecting; with the default one, collecting at a moderate speed
+    beats standing still and beats full speed (the energy trade-off is real)."""
+    from usvauv_mj.suite.usv_auv import RewardWeights
+
+    paper, default = RewardWeights.paper(), RewardWeights()
+    still_p, go_p = _arpt(paper, -1.0), _arpt(paper, 0.5)
+    assert go_p["SSN"] >= 4 and still_p["SSN"] == 0
+    assert still_p["ARPT"] > go_p["ARPT"]
+    still, go, full = _arpt(default, -1.0), _arpt(default, 0.5), _arpt(default, 1.0)
+    assert go["ARPT"] > still["ARPT"] + 0.3
+    assert go["ARPT"] > full["ARPT"]

@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import argparse
 import csv
+import dataclasses
 import glob
 import json
 import os
@@ -31,6 +32,7 @@ import numpy as np  # noqa: E402
 sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
 from usvauv_mj.policies import SCRIPTED_POLICIES, make_policy  # noqa: E402
+from usvauv_mj.suite.usv_auv import RewardWeights  # noqa: E402
 from usvauv_mj.td3_policy import NumpyActor, load_actor  # noqa: E402
 
 SEA_LABEL = {"ideal": "ISC", "extreme": "ESC"}
@@ -60,14 +62,36 @@ def actor_from_path(path: str) -> NumpyActor:
     return NumpyActor(weights, head=head, meta=meta)
 
 
+def reward_weights(spec: str | None) -> RewardWeights:
+    """``None``: the task's default reward; ``paper``: eq. 24 literally; else a JSON object of
+    ``RewardWeights`` overrides (e.g. ``{"energy": 1e-4}``).
+
+    Raises:
+        ValueError: not JSON, not an object, or an unknown/invalid weight.
+    """
+    if spec is None:
+        return RewardWeights()
+    if spec == "paper":
+        return RewardWeights.paper()
+    try:
+        over = json.loads(spec)
+    except json.JSONDecodeError as exc:
+        raise ValueError(f"--reward {spec!r}: expected 'paper' or a JSON object ({exc})") from None
+    known = {f.name for f in dataclasses.fields(RewardWeights)}
+    if not isinstance(over, dict) or set(over) - known:
+        raise ValueError(f"--reward {spec!r}: expected 'paper' or a JSON object with keys among "
+                         f"{', '.join(sorted(known))}")
+    return RewardWeights(**over)
+
+
 def evaluate(policy_fn, n_auvs: int, sea: str, planner: str, episodes: int, seed: int,
-             steps: int) -> list[dict]:
+             steps: int, reward: RewardWeights | None = None) -> list[dict]:
     """Plays ``episodes`` deterministic episodes; ``policy_fn(time_step) -> action``."""
     from usvauv_mj import suite
 
     env = suite.load("usv_auv", "data_collection", task_kwargs=dict(
         n_auvs=n_auvs, sea=sea, usv_planner=planner, random=np.random.RandomState(seed),
-        episode_steps=steps))
+        episode_steps=steps, reward=reward or RewardWeights()))
     rows = []
     for i in range(episodes):
         env.task._random = np.random.RandomState(seed + i)
@@ -131,8 +155,14 @@ def main(argv=None) -> list[dict]:
                    "the paper-style table)")
     p.add_argument("--steps", type=int, default=1000, help="steps per episode")
     p.add_argument("--seed", type=int, default=200_000, help="first held-out seed")
+    p.add_argument("--reward", default=None, help="reward of the ARPT column: the task's "
+                   "default, 'paper' (eq. 24 literally) or JSON overrides")
     p.add_argument("--out", default=None, help="directory for table.md/.csv, episodes.csv")
     args = p.parse_args(argv)
+    try:
+        reward = reward_weights(args.reward)
+    except ValueError as exc:
+        p.error(str(exc))
 
     jobs = []  # (label, policy_fn, n, sea)
     paths = [q for pat in args.runs for q in sorted(glob.glob(pat))] + list(args.policy)
@@ -162,7 +192,7 @@ def main(argv=None) -> list[dict]:
     table, episodes = [], []
     for label, fn, n, sea in jobs:
         t0 = time.perf_counter()
-        rows = evaluate(fn, n, sea, args.planner, args.episodes, args.seed, args.steps)
+        rows = evaluate(fn, n, sea, args.planner, args.episodes, args.seed, args.steps, reward)
         table.append(summarise(label, n, sea, rows))
         for r in rows:
             episodes.append(dict(policy=label, sea=sea, N=n, seed=r["seed"],
@@ -181,7 +211,7 @@ def main(argv=None) -> list[dict]:
         with open(os.path.join(args.out, "table.md"), "w") as f:
             f.write(f"Deterministic evaluation, {args.episodes} episodes x {args.steps} steps "
                     f"per row, seeds {args.seed}..{args.seed + args.episodes - 1}, USV planner "
-                    f"{args.planner}.\n\n{md}\n")
+                    f"{args.planner}, reward {args.reward or 'default'} ({reward}).\n\n{md}\n")
         for name, data in (("table.csv", table), ("episodes.csv", episodes)):
             if data:
                 with open(os.path.join(args.out, name), "w", newline="") as f:

@@ -26,6 +26,7 @@ from torch import nn  # noqa: E402
 
 sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
+from usvauv_mj.suite.usv_auv import RewardWeights  # noqa: E402
 from usvauv_mj.td3_policy import NumpyActor, save_actor  # noqa: E402
 
 __all__ = [
@@ -52,10 +53,14 @@ class EnvConfig:
     """USV planner: ``fim``, ``fixed_origin``, ``fixed_center``."""
     episode_steps: int = 1000
     """Steps (1 s each) per episode (SPEC §2)."""
-    reward_scale: float = 0.01
+    reward_scale: float = 0.1
     """Rewards are multiplied by this in the learner only (logs show the raw reward). The raw
-    per-step reward is -50..-200 (dominated by -0.6 d_target and -0.085 E_k), so Q ~ -r/(1-γ)
-    ~ -5000; the scale brings targets to O(10) for the 1e-3 learning rates."""
+    per-step reward is O(1) (progress <= 0.48, energy 0.02..0.3 per AUV) with collision
+    penalties of up to -72, so Q ~ r/(1-γ) ~ 10..100; the scale keeps the critic's targets
+    O(1..10) for the 1e-3 learning rates."""
+    reward: dict = field(default_factory=dict)
+    """Overrides of ``usvauv_mj.suite.usv_auv.RewardWeights`` (e.g. ``{"energy": 1e-4}``;
+    ``{"approach": "distance", "energy": 0.085}`` is eq. 24 literally)."""
 
 
 @dataclass
@@ -182,6 +187,11 @@ class Config:
                 raise ValueError(f"{name} = {v}; expected >= 1")
         if not 0.0 < self.optim.gamma <= 1.0:
             raise ValueError(f"optim.gamma = {self.optim.gamma}; expected (0, 1]")
+        known = {f.name for f in dataclasses.fields(RewardWeights)}
+        if not isinstance(self.env.reward, dict) or set(self.env.reward) - known:
+            raise ValueError(f"env.reward = {self.env.reward!r}; expected a dict with keys "
+                             f"among {', '.join(sorted(known))}")
+        RewardWeights(**self.env.reward)  # validates the values
 
     def to_dict(self) -> dict:
         return dataclasses.asdict(self)
@@ -278,7 +288,8 @@ def make_dm_env(env_cfg: EnvConfig, seed: int):
 
     return suite.load("usv_auv", "data_collection", task_kwargs=dict(
         n_auvs=env_cfg.n_auvs, sea=env_cfg.sea, usv_planner=env_cfg.usv_planner,
-        random=np.random.RandomState(seed), episode_steps=env_cfg.episode_steps))
+        random=np.random.RandomState(seed), episode_steps=env_cfg.episode_steps,
+        reward=RewardWeights(**env_cfg.reward)))
 
 
 def _torchrl_env_class():

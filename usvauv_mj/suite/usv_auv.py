@@ -17,9 +17,11 @@ Action: (N, 2) in [-1, 1]: ``[v_norm, theta_norm]`` per AUV, mapped to a speed o
 [V_min, V_max] and a heading in [-pi, pi] (eq. 22) and handed to the autopilots. Actions
 outside [-1, 1] are refused (the spec is enforced: clip exploration noise in the agent).
 
-Reward: (N,), eq. 24 with SPEC §2: ``-0.6 d_target - 0.05 N_DO + 12 I_TL - 0.085 E_k -
+Reward: (N,), eq. 24 with SPEC §2's weights, except for two documented changes (see
+``RewardWeights``): ``0.6 (d_prev - d_target) - 0.05 N_DO + 12 I_TL - 2.5e-4 E_k -
 sum_{j != k} 6 (12 - d_kj)^+ - 0.1 I_border``, with d in m (true positions) and E_k the
-electrical energy of AUV k over the step in J (its T200s plus hotel load). The terms are in
+electrical energy of AUV k over the step in J (its T200s plus hotel load);
+``RewardWeights.paper()`` gives eq. 24 literally. The terms are in
 ``task.last_reward_terms``.
 """
 
@@ -193,27 +195,50 @@ class Physics(dm_mujoco.Physics):
 
 @dataclass(frozen=True)
 class RewardWeights:
-    """Weights of the reward terms (paper eq. 24, SPEC §2); distances in m, energy in J.
+    """Weights and form of the reward terms (paper eq. 24, SPEC §2); distances in m, energy in J.
 
-    The defaults are the paper's. Note that with the *physical* energy of eight T200s (up to
-    ~1 kJ per 1 s step at full speed) the energy term dominates: a policy trained with these
-    weights learns to idle (README, "Training"). ``energy`` is exposed so that studies can
-    rebalance it.
+    ``RewardWeights.paper()`` is eq. 24 to the letter: ``-0.6 d_target`` and ``-0.085 E_k``.
+    On this task that reward is maximised by *not* collecting (README, "Reward"): a finished
+    upload hands the AUV a new, farther target, so the absolute-distance term punishes every
+    service, and the physical energy of eight T200s (~1 kJ per 1 s step at full speed, against
+    the paper's ~150 W) outweighs everything else. The defaults therefore keep the paper's
+    terms and weights but
+
+    - reward *progress* toward the target, ``0.6 (d_prev - d)`` with both distances to the
+      current target (``approach="progress"``): the paper's "approaching target SNs" group
+      without the penalty on a target hand-over; and
+    - weigh the physical energy with ``energy = 2.5e-4`` per J, chosen so that the best speed of
+      the trade-off lies inside the BlueROV2's range (README, "Reward").
     """
 
     target_distance: float = 0.6
     overflow: float = 0.05
     transmission: float = 12.0
-    energy: float = 0.085
+    energy: float = 2.5e-4
     collision: float = 6.0
     collision_range_m: float = 12.0
     border: float = 0.1
+    approach: str = "progress"
+    """``progress``: ``+w (d_prev - d)``; ``distance``: the paper's ``-w d``."""
+
+    APPROACH_FORMS = ("progress", "distance")
 
     def __post_init__(self) -> None:
         for f in dataclasses.fields(self):
             v = getattr(self, f.name)
-            if not (math.isfinite(v) and v >= 0):
+            if f.name == "approach":
+                if v not in self.APPROACH_FORMS:
+                    raise ValueError(f"reward approach = {v!r}; expected one of "
+                                     f"{', '.join(self.APPROACH_FORMS)}")
+                continue
+            if isinstance(v, bool) or not isinstance(v, int | float) or not (
+                    math.isfinite(v) and v >= 0):
                 raise ValueError(f"reward weight {f.name} = {v!r}; expected a finite value >= 0")
+
+    @classmethod
+    def paper(cls) -> RewardWeights:
+        """Eq. 24 with SPEC §2's weights, literally (absolute distance, 0.085 per J)."""
+        return cls(energy=0.085, approach="distance")
 
 
 @dataclass(frozen=True)
@@ -244,7 +269,7 @@ class TaskConfig:
     use_ekf: bool = True
     """Fuse dead reckoning with the USBL fixes (False: raw fixes)."""
     reward: RewardWeights = field(default_factory=RewardWeights)
-    """Weights of the reward terms (default: the paper's)."""
+    """Weights and form of the reward terms (``RewardWeights.paper()``: eq. 24 literally)."""
     network: NetworkConfig = field(default_factory=NetworkConfig)
     uplink: UplinkConfig = field(default_factory=UplinkConfig)
 
@@ -470,17 +495,23 @@ class DataCollection(base.Task):
             physics.autopilot.track(self.commanded[moving, 0], self.commanded[moving, 1],
                                     cfg.cruise_depth_m, which=moving)
         # reward terms (true geometry)
-        tgt = np.where(net.target[:, None] >= 0, net.xy[np.maximum(net.target, 0)], true[:, :2])
+        has = net.target >= 0
+        tgt = np.where(has[:, None], net.xy[np.maximum(net.target, 0)], true[:, :2])
         d_target = np.linalg.norm(true[:, :2] - tgt, axis=1)
+        w = cfg.reward
+        if w.approach == "progress":  # both distances to the *current* target: no hand-over jump
+            d_prev = np.linalg.norm(self._prev_true[:, :2] - tgt, axis=1)
+            approach = w.target_distance * np.where(has, d_prev - d_target, 0.0)
+        else:
+            approach = -w.target_distance * d_target
         diff = true[:, None, :] - true[None, :, :]
         d_kj = np.linalg.norm(diff, axis=-1)
         np.fill_diagonal(d_kj, np.inf)
-        w = cfg.reward
         collide = np.sum(w.collision * np.maximum(w.collision_range_m - d_kj, 0.0), axis=1)
         border = self._border = self._border_flags(self.estimate)
         n_do = net.n_full
         terms = {
-            "target_distance": -w.target_distance * d_target,
+            "target_distance": approach,
             "overflow": np.full(n, -w.overflow * n_do),
             "transmission": w.transmission * transmitted,
             "energy": -w.energy * energy,

@@ -93,7 +93,7 @@ def test_reward_terms_sum_to_the_reward():
                                                            ts.reward)):
         np.testing.assert_allclose(sum(terms.values()), reward, rtol=0, atol=1e-9)
         assert set(terms) == {"target_distance", "overflow", "transmission", "energy",
-                              "collision", "border"}
+                              "collision", "border", "failure"}
 
 
 def test_metrics_match_an_independent_recomputation():
@@ -220,6 +220,21 @@ def test_a_diverged_simulation_terminates_with_a_reason():
     assert ts.last() and ts.discount == 0.0
     assert "diverged" in env.task.failure
     assert all(np.all(np.isfinite(v)) for v in ts.observation.values())
+    np.testing.assert_array_equal(env.task.last_reward_terms["failure"], [-100.0, -100.0])
+
+
+def test_leaving_the_area_terminates_and_only_the_leaver_pays():
+    env = _env(steps=50)
+    env.reset()
+    env.step(np.zeros((2, 2)))
+    assert not np.any(env.task.last_reward_terms["failure"])
+    p = env.physics.auv_positions()
+    p[1, 0] = -60.0  # 60 m west of the area
+    env.physics.set_auv_positions(p)
+    ts = env.step(np.zeros((2, 2)))
+    assert ts.last() and ts.discount == 0.0
+    assert "[1] left the area" in env.task.failure
+    np.testing.assert_array_equal(env.task.last_reward_terms["failure"], [0.0, -100.0])
 
 
 def test_compiled_energy_integration_equals_the_thruster_power_model():

@@ -97,6 +97,24 @@ def test_numpy_actor_matches_torch_ensemble_and_round_trips(tmp_path):
     back = load_actor(path)
     np.testing.assert_allclose(back(s[:, 0].numpy()), want[:, 0], atol=1e-5)
     assert back.meta["algorithm"] == "td3" and back.n_agents == 2
+    # the reward it was trained on travels with it
+    import dataclasses
+
+    from usvauv_mj.suite.usv_auv import RewardWeights
+
+    assert back.meta["reward"] == dataclasses.asdict(RewardWeights())
+    cfg.env.reward = {"energy": 1e-4}
+    utils.export_actor(actor, cfg, path)
+    assert load_actor(path).meta["reward"]["energy"] == 1e-4
+
+
+def test_config_refuses_a_bad_reward_override():
+    with pytest.raises(ValueError, match="env.reward"):
+        utils.make_config("td3", ["--set", 'env.reward={"speed": 1}'])
+    with pytest.raises(ValueError, match="energy"):
+        utils.make_config("td3", ["--set", 'env.reward={"energy": -1}'])
+    cfg, _ = utils.make_config("td3", ["--set", 'env.reward={"approach": "distance"}'])
+    assert cfg.env.reward == {"approach": "distance"}
 
 
 @needs_torch

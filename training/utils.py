@@ -53,11 +53,12 @@ class EnvConfig:
     """USV planner: ``fim``, ``fixed_origin``, ``fixed_center``."""
     episode_steps: int = 1000
     """Steps (1 s each) per episode (SPEC §2)."""
-    reward_scale: float = 0.1
+    reward_scale: float = 1.0
     """Rewards are multiplied by this in the learner only (logs show the raw reward). The raw
-    per-step reward is O(1) (progress <= 0.48, energy 0.02..0.3 per AUV) with collision
-    penalties of up to -72, so Q ~ r/(1-γ) ~ 10..100; the scale keeps the critic's targets
-    O(1..10) for the 1e-3 learning rates."""
+    per-step reward is O(1) (progress <= 0.48, energy 0.02..0.3 per AUV, overflow 0..-1.5),
+    with rare penalties (collision down to -72 per step, failure -100), so Q ~ r/(1-γ) is
+    O(10): no scaling needed (0.1 left the differences between actions, ~0.03 per step,
+    below the critic's resolution: measured, the learner idled)."""
     reward: dict = field(default_factory=dict)
     """Overrides of ``usvauv_mj.suite.usv_auv.RewardWeights`` (e.g. ``{"energy": 1e-4}``;
     ``{"approach": "distance", "energy": 0.085}`` is eq. 24 literally)."""
@@ -452,7 +453,8 @@ def numpy_actor(actor: EnsembleMLP, cfg: Config) -> NumpyActor:
                     layer.bias.detach().numpy()[:, 0, :].copy()) for layer in actor.layers]
     head = "tanh_gaussian" if cfg.algorithm == "sac" else "tanh"
     meta = dict(algorithm=cfg.algorithm, n_agents=cfg.env.n_auvs, sea=cfg.env.sea,
-                usv_planner=cfg.env.usv_planner, obs_dim=int(weights[0][0].shape[1]))
+                usv_planner=cfg.env.usv_planner, obs_dim=int(weights[0][0].shape[1]),
+                reward=dataclasses.asdict(RewardWeights(**cfg.env.reward)))
     return NumpyActor(weights, head=head, meta=meta)
 
 

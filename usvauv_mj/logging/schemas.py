@@ -25,7 +25,8 @@ __all__ = [
 
 SCHEMA_DRAFT = "https://json-schema.org/draft/2020-12/schema"
 
-REWARD_TERMS = ("target_distance", "overflow", "transmission", "energy", "collision", "border")
+REWARD_TERMS = ("target_distance", "overflow", "transmission", "energy", "collision", "border",
+                "failure")
 """The reward terms of ``DataCollection.last_reward_terms`` (they sum to the reward)."""
 
 METRIC_KEYS = ("SDR_Mbps", "EC_W", "ARPT", "SSN", "trajectory_length_m", "collisions",

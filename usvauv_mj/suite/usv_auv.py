@@ -17,10 +17,10 @@ Action: (N, 2) in [-1, 1]: ``[v_norm, theta_norm]`` per AUV, mapped to a speed o
 [V_min, V_max] and a heading in [-pi, pi] (eq. 22) and handed to the autopilots. Actions
 outside [-1, 1] are refused (the spec is enforced: clip exploration noise in the agent).
 
-Reward: (N,), eq. 24 with SPEC §2's weights, except for two documented changes (see
-``RewardWeights``): ``0.6 (d_prev - d_target) - 0.05 N_DO + 12 I_TL - 2.5e-4 E_k -
-sum_{j != k} 6 (12 - d_kj)^+ - 0.1 I_border``, with d in m (true positions) and E_k the
-electrical energy of AUV k over the step in J (its T200s plus hotel load);
+Reward: (N,), eq. 24 with SPEC §2's weights, except for the documented changes of
+``RewardWeights``: ``0.6 (d_prev - d_target) - 0.05 N_DO + 12 I_TL - 2.5e-4 E_k -
+sum_{j != k} 6 (12 - d_kj)^+ - 0.1 I_border - 100 I_failure``, with d in m (true positions)
+and E_k the electrical energy of AUV k over the step in J (its T200s plus hotel load);
 ``RewardWeights.paper()`` gives eq. 24 literally. The terms are in
 ``task.last_reward_terms``.
 """
@@ -208,7 +208,10 @@ class RewardWeights:
       current target (``approach="progress"``): the paper's "approaching target SNs" group
       without the penalty on a target hand-over; and
     - weigh the physical energy with ``energy = 2.5e-4`` per J, chosen so that the best speed of
-      the trade-off lies inside the BlueROV2's range (README, "Reward").
+      the trade-off lies inside the BlueROV2's range (README, "Reward");
+
+    and add a one-off ``failure`` penalty for the AUV that ends the episode (this environment
+    terminates; the paper's did not).
     """
 
     target_distance: float = 0.6
@@ -218,6 +221,10 @@ class RewardWeights:
     collision: float = 6.0
     collision_range_m: float = 12.0
     border: float = 0.1
+    failure: float = 100.0
+    """Paid once by each AUV that ends the episode (leaves the water or the area by > 50 m;
+    a divergence: all). Not in eq. 24, whose toolkit never terminated; without it ending
+    the episode would be the best thing to do whenever the expected rewards are negative."""
     approach: str = "progress"
     """``progress``: ``+w (d_prev - d)``; ``distance``: the paper's ``-w d``."""
 
@@ -237,8 +244,9 @@ class RewardWeights:
 
     @classmethod
     def paper(cls) -> RewardWeights:
-        """Eq. 24 with SPEC §2's weights, literally (absolute distance, 0.085 per J)."""
-        return cls(energy=0.085, approach="distance")
+        """Eq. 24 with SPEC §2's weights, literally (absolute distance, 0.085 per J, no
+        termination penalty)."""
+        return cls(energy=0.085, approach="distance", failure=0.0)
 
 
 @dataclass(frozen=True)
@@ -510,6 +518,17 @@ class DataCollection(base.Task):
         collide = np.sum(w.collision * np.maximum(w.collision_range_m - d_kj, 0.0), axis=1)
         border = self._border = self._border_flags(self.estimate)
         n_do = net.n_full
+        # terminations: the AUVs that caused one pay for it (a divergence: all of them)
+        failed = np.zeros(n, dtype=bool)
+        if physics.failure:
+            failed[:] = True
+        surfaced = np.flatnonzero(true[:, 2] > -0.5)
+        if surfaced.size:
+            self.failure = self.failure or f"AUV(s) {surfaced.tolist()} left the water"
+        far = np.flatnonzero((np.abs(true[:, :2] - 100.0) > 150.0).any(axis=1))
+        if far.size:
+            self.failure = self.failure or f"AUV(s) {far.tolist()} left the area by > 50 m"
+        failed[surfaced] = failed[far] = True
         terms = {
             "target_distance": approach,
             "overflow": np.full(n, -w.overflow * n_do),
@@ -517,6 +536,7 @@ class DataCollection(base.Task):
             "energy": -w.energy * energy,
             "collision": -collide,
             "border": -w.border * border,
+            "failure": -w.failure * failed,
         }
         self.last_reward_terms = terms
         self.reward = sum(terms.values())
@@ -536,12 +556,6 @@ class DataCollection(base.Task):
         ok = np.isfinite(err)
         m.position_error_sum_m[ok] += err[ok]
         m.position_error_count[ok] += 1
-        surfaced = np.flatnonzero(true[:, 2] > -0.5)
-        if surfaced.size:
-            self.failure = self.failure or f"AUV(s) {surfaced.tolist()} left the water"
-        far = np.flatnonzero((np.abs(true[:, :2] - 100.0) > 150.0).any(axis=1))
-        if far.size:
-            self.failure = self.failure or f"AUV(s) {far.tolist()} left the area by > 50 m"
         self.metrics = self.episode_metrics()
 
     def _border_flags(self, est: np.ndarray) -> np.ndarray:

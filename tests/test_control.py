@@ -169,8 +169,11 @@ def test_usv_reaches_a_waypoint_50_m_away_within_2_m():
 
 def test_action_maps_to_speed_and_heading_as_in_eq_22():
     speed, heading = action_to_command(np.array([[-1.0, -1.0], [1.0, 1.0], [0.0, 0.5]]))
-    np.testing.assert_allclose(speed, [0.0, V_MAX_M_S, V_MAX_M_S / 2])
+    v_min = V_MAX_M_S * 1.2 / 2.2  # the paper's 1.2-2.2 m/s, scaled to the vehicle
+    np.testing.assert_allclose(speed, [v_min, V_MAX_M_S, (v_min + V_MAX_M_S) / 2])
     np.testing.assert_allclose(heading, [-np.pi, np.pi, np.pi / 2])
+    speed, _ = action_to_command(np.array([-1.0, 0.0]), v_min=0.0)
+    assert speed == 0.0
 
 
 def test_autopilot_rate_must_divide_the_step():

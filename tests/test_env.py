@@ -313,28 +313,43 @@ def test_paper_reward_is_eq_24_literally():
                                    -0.6 * np.linalg.norm(xy - tgt, axis=1)[ok], rtol=1e-12)
 
 
-def _arpt(reward, speed_norm, steps=400, seed=5):
-    """ARPT of a policy that heads for its target at a fixed normalised speed."""
-    env = _env(steps=steps, seed=seed, reward=reward)
+def _arpt(reward, speed_m_s, steps=400, seed=5):
+    """Metrics of a policy that heads for its target at a fixed speed (m/s); the action range
+    is opened down to 0 m/s so that holding station can be compared."""
+    from usvauv_mj.control.autopilot import V_MAX_M_S
+
+    env = _env(steps=steps, seed=seed, reward=reward, min_speed_m_s=0.0)
 
     def pol(ts):
         d = ts.observation["target_position"] - ts.observation["position_estimate"][:, :2]
-        return np.column_stack([np.full(2, speed_norm), np.arctan2(d[:, 1], d[:, 0]) / math.pi])
+        return np.column_stack([np.full(2, 2.0 * speed_m_s / V_MAX_M_S - 1.0),
+                                np.arctan2(d[:, 1], d[:, 0]) / math.pi])
 
     _rollout(env, pol)
     return env.task.episode_metrics()
 
 
 def test_default_reward_pays_for_collecting_and_the_papers_does_not():
-    """The reason for the two changes to eq. 24 (README, "Reward"): with the paper's reward,
-    standing still beats collecting; with the default one, collecting at a moderate speed
-    beats standing still and beats full speed (the energy trade-off is real)."""
+    """The reason for the changes to eq. 24 (README, "Reward"): with the paper's reward,
+    holding station beats collecting; with the default one, collecting at a moderate speed
+    beats holding station and beats full speed (the energy trade-off is real)."""
     from usvauv_mj.suite.usv_auv import RewardWeights
 
     paper, default = RewardWeights.paper(), RewardWeights()
-    still_p, go_p = _arpt(paper, -1.0), _arpt(paper, 0.5)
+    still_p, go_p = _arpt(paper, 0.0), _arpt(paper, 0.6)
     assert go_p["SSN"] >= 4 and still_p["SSN"] == 0
     assert still_p["ARPT"] > go_p["ARPT"]
-    still, go, full = _arpt(default, -1.0), _arpt(default, 0.5), _arpt(default, 1.0)
+    still, go, full = _arpt(default, 0.0), _arpt(default, 0.6), _arpt(default, 0.8)
     assert go["ARPT"] > still["ARPT"] + 0.3
     assert go["ARPT"] > full["ARPT"]
+
+
+def test_speed_range_starts_at_the_papers_ratio():
+    from usvauv_mj.control.autopilot import V_MAX_M_S
+
+    env = _env(steps=5)
+    env.reset()
+    env.step(np.array([[-1.0, 0.0], [1.0, 0.0]]))
+    np.testing.assert_allclose(env.task.commanded[:, 0], [V_MAX_M_S * 1.2 / 2.2, V_MAX_M_S])
+    with pytest.raises(ValueError, match="min_speed_m_s"):
+        _env(min_speed_m_s=0.9)

@@ -26,7 +26,7 @@ from torch import nn  # noqa: E402
 
 sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
-from usvauv_mj.suite.usv_auv import RewardWeights  # noqa: E402
+from usvauv_mj.suite.usv_auv import RewardWeights, TaskConfig  # noqa: E402
 from usvauv_mj.td3_policy import NumpyActor, save_actor  # noqa: E402
 
 __all__ = [
@@ -59,6 +59,8 @@ class EnvConfig:
     with rare penalties (collision down to -72 per step, failure -100), so Q ~ r/(1-γ) is
     O(10): no scaling needed (0.1 left the differences between actions, ~0.03 per step,
     below the critic's resolution: measured, the learner idled)."""
+    task: dict = field(default_factory=dict)
+    """Other ``TaskConfig`` fields, e.g. ``{"min_speed_m_s": 0.2}``."""
     reward: dict = field(default_factory=dict)
     """Overrides of ``usvauv_mj.suite.usv_auv.RewardWeights`` (e.g. ``{"energy": 1e-4}``;
     ``{"approach": "distance", "energy": 0.085}`` is eq. 24 literally)."""
@@ -193,6 +195,11 @@ class Config:
             raise ValueError(f"env.reward = {self.env.reward!r}; expected a dict with keys "
                              f"among {', '.join(sorted(known))}")
         RewardWeights(**self.env.reward)  # validates the values
+        own = {"n_auvs", "sea", "usv_planner", "episode_steps", "reward", "random"}
+        fields = {f.name for f in dataclasses.fields(TaskConfig)} - own
+        if not isinstance(self.env.task, dict) or set(self.env.task) - fields:
+            raise ValueError(f"env.task = {self.env.task!r}; expected a dict with keys among "
+                             f"{', '.join(sorted(fields))}")
 
     def to_dict(self) -> dict:
         return dataclasses.asdict(self)
@@ -290,7 +297,7 @@ def make_dm_env(env_cfg: EnvConfig, seed: int):
     return suite.load("usv_auv", "data_collection", task_kwargs=dict(
         n_auvs=env_cfg.n_auvs, sea=env_cfg.sea, usv_planner=env_cfg.usv_planner,
         random=np.random.RandomState(seed), episode_steps=env_cfg.episode_steps,
-        reward=RewardWeights(**env_cfg.reward)))
+        reward=RewardWeights(**env_cfg.reward), **env_cfg.task))
 
 
 def _torchrl_env_class():

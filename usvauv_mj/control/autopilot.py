@@ -62,7 +62,11 @@ V_MAX_M_S = 0.8
 #: degrees afterwards (the bounded yaw moment alone does not prevent it while decelerating).
 HEADING_INTEGRATOR_BAND_RAD = 0.1
 #: Slowest commanded speed: the action range maps linearly onto [V_MIN, V_MAX] (paper eq. 22).
-V_MIN_M_S = 0.0
+#: The paper's range is 1.2-2.2 m/s (§IV, Table I), beyond a BlueROV2; keeping its ratio
+#: V_min/V_max = 1.2/2.2 on the vehicle's 0.8 m/s gives 0.436 m/s. As in the paper, an AUV
+#: always cruises (it holds station only while uploading): with V_min = 0 a learner can stop,
+#: and a stopped AUV's heading earns nothing, so the heading gradient vanishes (README, "Reward").
+V_MIN_M_S = V_MAX_M_S * 1.2 / 2.2
 
 
 def action_to_command(action, v_min: float = V_MIN_M_S, v_max: float = V_MAX_M_S):

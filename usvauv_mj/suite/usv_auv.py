@@ -44,6 +44,8 @@ from dm_control.utils import containers  # noqa: E402
 from dm_env import specs  # noqa: E402
 
 from usvauv_mj.control.autopilot import (  # noqa: E402
+    V_MAX_M_S,
+    V_MIN_M_S,
     Autopilot,
     AutopilotConfig,
     action_to_command,
@@ -268,6 +270,8 @@ class TaskConfig:
     episode_steps: int = 1000
     """Steps per episode (SPEC §2)."""
     physics_timestep_s: float = 0.01
+    min_speed_m_s: float = V_MIN_M_S
+    """Speed of ``v_norm = -1`` (eq. 22; the top is ``V_MAX_M_S``) (m/s)."""
     cruise_depth_m: float = -100.0
     """AUV cruise depth (m): 20 m above the seabed, close enough for the node uplink."""
     service_radius_m: float = 6.0
@@ -302,6 +306,10 @@ class TaskConfig:
                 f"control_timestep_s = {self.control_timestep_s} must be a positive multiple "
                 f"of physics_timestep_s = {self.physics_timestep_s}"
             )
+        if not (isinstance(self.min_speed_m_s, int | float)
+                and 0.0 <= self.min_speed_m_s < V_MAX_M_S):
+            raise ValueError(f"min_speed_m_s = {self.min_speed_m_s!r}; expected [0, "
+                             f"{V_MAX_M_S}) m/s")
         if not -115.0 < self.cruise_depth_m < -2.0:
             raise ValueError(f"cruise_depth_m = {self.cruise_depth_m}; expected (-115, -2) m")
 
@@ -448,7 +456,7 @@ class DataCollection(base.Task):
     def before_step(self, action, physics: Physics) -> None:
         cfg = self.config
         a = self._check_action(action)
-        speed, heading = action_to_command(a)
+        speed, heading = action_to_command(a, v_min=cfg.min_speed_m_s)
         self.commanded = np.column_stack([speed, heading])
         ap = physics.autopilot
         moving = np.flatnonzero(~self.servicing)

@@ -52,7 +52,7 @@ def test_specs_have_the_papers_shapes(n):
     env = _env(n=n, steps=5)
     assert isinstance(env, Environment)
     obs = env.observation_spec()
-    assert obs["state"].shape == (n, 6 + 2 * (n - 1))
+    assert obs["state"].shape == (n, 6 + 2 * (n - 1) + 8)  # eq. 21 + navigation (8)
     act = env.action_spec()
     assert act.shape == (n, 2)
     np.testing.assert_array_equal(act.minimum, -1.0)
@@ -148,6 +148,23 @@ def test_observation_is_built_from_the_usbl_estimates():
             tgt = e.task.network.xy[e.task.network.target[k]] / b - p[k]
             np.testing.assert_allclose(obs["state"][k, 4:6], tgt, atol=1e-12)
             np.testing.assert_allclose(obs["state"][k, 6:8], p[k], atol=1e-12)
+        # own velocity (DVL/EKF) and heading (AHRS): estimates close to the truth
+        v_true = e.physics.auv_velocities()[:, :2] / 0.8
+        np.testing.assert_allclose(obs["state"][:, 10:12], e.task.velocity_estimate[:, :2] / 0.8,
+                                   atol=1e-12)
+        assert np.abs(obs["state"][:, 10:12] - v_true).max() < 0.25
+        psi = e.physics.auv_yaws()
+        np.testing.assert_allclose(np.hypot(obs["state"][:, 12], obs["state"][:, 13]), 1.0)
+        dpsi = np.angle(np.exp(1j * (np.arctan2(obs["state"][:, 13], obs["state"][:, 12]) - psi)))
+        assert np.abs(dpsi).max() < math.radians(5.0)
+        # the target's bearing, absolute and relative to the (estimated) heading
+        rel = obs["state"][:, 4:6]
+        beta = np.arctan2(rel[:, 1], rel[:, 0])
+        psi_est = np.arctan2(obs["state"][:, 13], obs["state"][:, 12])
+        np.testing.assert_allclose(obs["state"][:, 14:16],
+                                   np.column_stack([np.cos(beta), np.sin(beta)]), atol=1e-12)
+        np.testing.assert_allclose(obs["state"][:, 16:18], np.column_stack(
+            [np.cos(beta - psi_est), np.sin(beta - psi_est)]), atol=1e-12)
         # the estimate is not the truth (USBL noise) but close to it
         err = np.linalg.norm(est[:, :2] - e.physics.auv_positions()[:, :2], axis=1)
         assert np.all(err > 0) and np.all(err < 5.0)

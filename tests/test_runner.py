@@ -72,7 +72,7 @@ def test_run_api_episodes_seeds_and_physics_log(tmp_path):
 def test_run_with_an_actor_checkpoint(tmp_path):
     td3 = pytest.importorskip("usvauv_mj.td3_policy")
     rng = np.random.RandomState(0)
-    dims = [8, 16, 2]  # N = 2: state dim 6 + 2 (N - 1) = 8
+    dims = [16, 16, 2]  # N = 2: state dim 14 + 2 (N - 1) = 16
     weights = [(rng.normal(0, 0.3, (2, a, b)), np.zeros((2, b))) for a, b in
                zip(dims[:-1], dims[1:], strict=True)]
     path = tmp_path / "actor.npz"
@@ -84,6 +84,11 @@ def test_run_with_an_actor_checkpoint(tmp_path):
     with pytest.raises(ValueError, match="drives 2 AUVs, the run has 3"):
         runner.load_policy(path, 3)
     assert callable(policy)
+    old = tmp_path / "old.npz"  # the eq. 21-only layout of earlier versions
+    td3.save_actor(str(old), td3.NumpyActor([(w[:, :8] if i == 0 else w, b) for i, (w, b) in
+                                             enumerate(weights)], meta={"n_agents": 2}))
+    with pytest.raises(ValueError, match="reads 8-wide states.*16 wide"):
+        runner.load_policy(old, 2)
 
 
 @pytest.mark.parametrize("args,message", [

@@ -75,7 +75,7 @@ def test_torchrl_env_passes_check_env_specs(n_auvs):
     env = utils.make_env(utils.EnvConfig(n_auvs=n_auvs, episode_steps=5), seed=0)
     check_env_specs(env)
     td = env.rollout(8, break_when_any_done=False)
-    assert td["agents", "observation"].shape == (8, n_auvs, 6 + 2 * (n_auvs - 1))
+    assert td["agents", "observation"].shape == (8, n_auvs, 14 + 2 * (n_auvs - 1))
     assert td["next", "agents", "reward"].shape == (8, n_auvs, 1)
     # the time limit is a truncation (LAST with discount 1), not a termination
     assert td["next", "truncated"][4].item() and not td["next", "terminated"][4].item()

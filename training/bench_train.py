@@ -25,13 +25,15 @@ import td3  # noqa: E402
 import torch  # noqa: E402
 import utils  # noqa: E402
 
+from usvauv_mj.suite.usv_auv import state_dim  # noqa: E402
+
 PAPER_FRAMES = 450 * 1000
 
 
 def bench_update(cfg: utils.Config, n: int = 500) -> float:
     """Updates per second of the TD3 learner alone (replay filled with random data)."""
     torch.set_num_threads(cfg.optim.num_threads)
-    obs_dim = 6 + 2 * (cfg.env.n_auvs - 1)
+    obs_dim = state_dim(cfg.env.n_auvs)
     learner = td3.TD3(cfg, obs_dim)
     buf = utils.make_replay_buffer(cfg, obs_dim)
     rng = np.random.default_rng(0)

@@ -26,7 +26,7 @@ from torch import nn  # noqa: E402
 
 sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
-from usvauv_mj.suite.usv_auv import RewardWeights, TaskConfig  # noqa: E402
+from usvauv_mj.suite.usv_auv import RewardWeights, TaskConfig, state_dim  # noqa: E402
 from usvauv_mj.td3_policy import NumpyActor, save_actor  # noqa: E402
 
 __all__ = [
@@ -327,7 +327,7 @@ def _torchrl_env_class():
             self.env_cfg = env_cfg
             self.dm_env = dm_env if dm_env is not None else make_dm_env(env_cfg, seed)
             n = env_cfg.n_auvs
-            d = 6 + 2 * (n - 1)
+            d = state_dim(n)
             self.n_agents, self.obs_dim = n, d
             self.observation_spec = Composite(
                 agents=Composite(
@@ -949,7 +949,7 @@ def train(cfg: Config, args: argparse.Namespace, learner_factory) -> dict:
     torch.manual_seed(cfg.collector.seed)
     np.random.seed(cfg.collector.seed)  # noqa: NPY002
     random.seed(cfg.collector.seed)
-    obs_dim = 6 + 2 * (cfg.env.n_auvs - 1)
+    obs_dim = state_dim(cfg.env.n_auvs)
     learner = learner_factory(cfg, obs_dim)
     buffer = make_replay_buffer(cfg, obs_dim)
     sigma_of = make_exploration(cfg)

@@ -168,6 +168,13 @@ def load_policy(path: str | os.PathLike, n_auvs: int) -> Policy:
     if n_agents is not None and int(n_agents) != n_auvs:
         raise ValueError(f"the checkpoint {str(p)!r} drives {n_agents} AUVs, the run has "
                          f"{n_auvs} (--n-auvs)")
+    from usvauv_mj.suite.usv_auv import state_dim
+
+    obs_dim = getattr(actor, "obs_dim", None)
+    if obs_dim is not None and int(obs_dim) != state_dim(n_auvs):
+        raise ValueError(f"the checkpoint {str(p)!r} reads {obs_dim}-wide states, this "
+                         f"environment's are {state_dim(n_auvs)} wide for N = {n_auvs} (an "
+                         "actor trained on another observation layout)")
     return _ActorPolicy(actor, n_auvs)
 
 

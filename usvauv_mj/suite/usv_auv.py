@@ -5,8 +5,13 @@ Observation (dict), per AUV k, computed from **USBL-estimated** positions (paper
 =====================  ===============  ======================================================
 key                    shape            meaning (units)
 =====================  ===============  ======================================================
-``state``              (N, 6+2(N-1))    [(p_j - p_k)/||b|| for j != k, (p_target - p_k)/||b||,
-                                        p_k/||b||, rho_overflow, I_border] (-)
+``state``              (N, 14+2(N-1))   [(p_j - p_k)/||b|| for j != k, (p_target - p_k)/||b||,
+                                        p_k/||b||, rho_overflow, I_border] (-) (eq. 21),
+                                        then [v_k/V_max (x, y), cos psi_k, sin psi_k] from
+                                        the AUV's DVL/EKF and AHRS (a dynamic vehicle's
+                                        state: eq. 21 suffices only for a kinematic one)
+                                        and [cos, sin] of the target's bearing beta_k and
+                                        of beta_k - psi_k (what a navigator reads off)
 ``position_estimate``  (N, 3)           USBL/EKF estimate of each AUV (m, world)
 ``target_position``    (N, 2)           assigned sensor node (m, world)
 ``servicing``          (N,)             1 while hovering over the target uploading (-)
@@ -87,6 +92,15 @@ _B_NORM = math.hypot(DOMAIN_X_M, DOMAIN_Y_M)  # ||b||, b = [X_max, Y_max] (eq. 2
 # +-2 mbar ~ 0.02 m; 0.05 m with calibration error).
 _DVL_STD_M_S = 0.02
 _DEPTH_STD_M = 0.05
+# Heading of an AHRS (magnetic compass + gyros): 1 deg (1 sigma), the order of a MEMS AHRS's
+# magnetic heading accuracy.
+_HEADING_STD_RAD = math.radians(1.0)
+
+
+def state_dim(n_auvs: int) -> int:
+    """Width of the ``state`` observation: eq. 21's 6 + 2(N - 1), plus the AUV's own velocity
+    and heading (4) and the bearing of its target, absolute and relative to the heading (4)."""
+    return 6 + 2 * (n_auvs - 1) + 8
 
 
 @numba.njit(cache=True)
@@ -167,6 +181,11 @@ class Physics(dm_mujoco.Physics):
         """World linear velocities of all AUVs (N, 3) (m/s)."""
         d = self.autopilot.auv_dof
         return np.stack([self.data.ptr.qvel[i : i + 3] for i in d])
+
+    def auv_yaws(self) -> np.ndarray:
+        """True headings of all AUVs (N,) (rad, world, from +x counter-clockwise)."""
+        R = self.data.ptr.xmat[self.autopilot.auv_body].reshape(-1, 3, 3)
+        return np.arctan2(R[:, 1, 0], R[:, 0, 0])
 
     def usv_position(self) -> np.ndarray:
         """True position of the USV (m, world)."""
@@ -401,19 +420,24 @@ class DataCollection(base.Task):
         if first:
             # deployment: the launch positions are known (surveyed at the surface)
             prev = true
+        # a DVL (velocity over ground) and an AHRS (heading) on every AUV; at deployment the
+        # AUVs are at rest
+        vel = (np.zeros((self.n, 3)) if first else physics.auv_velocities()
+               + rnd.normal(0.0, _DVL_STD_M_S, size=(self.n, 3)))
+        self.heading_estimate = physics.auv_yaws() + rnd.normal(0.0, _HEADING_STD_RAD, self.n)
         if self.ekf is None:
             est = np.where(np.isnan(fix), prev, fix)
+            self.velocity_estimate = vel
         else:
             if not first:
                 self.ekf.predict(self.config.control_timestep_s)
-                # a DVL (velocity over ground) and a pressure sensor on every AUV
-                vel = physics.auv_velocities() + rnd.normal(0.0, _DVL_STD_M_S, size=(self.n, 3))
                 self.ekf.update_velocity(vel, std_m_s=_DVL_STD_M_S)
                 depth = true[:, 2] + rnd.normal(0.0, _DEPTH_STD_M, size=self.n)
                 self.ekf.update_depth(depth, std_m=_DEPTH_STD_M)
             self.ekf.update_usbl(meas, gps, rpy)
             est = self.ekf.position
             est = np.where(np.isnan(est), prev, est)
+            self.velocity_estimate = vel if first else self.ekf.velocity
         self.estimate = est
 
     def _plan(self, physics: Physics) -> None:
@@ -432,7 +456,7 @@ class DataCollection(base.Task):
         del physics
         n = self.n
         return {
-            "state": specs.Array((n, 6 + 2 * (n - 1)), np.float64, name="state"),
+            "state": specs.Array((n, state_dim(n)), np.float64, name="state"),
             "position_estimate": specs.Array((n, 3), np.float64, name="position_estimate"),
             "target_position": specs.Array((n, 2), np.float64, name="target_position"),
             "servicing": specs.Array((n,), np.float64, name="servicing"),
@@ -604,9 +628,14 @@ class DataCollection(base.Task):
         rel_tgt = tgt_xy / _B_NORM - p
         rho = net.n_full / net.config.n_nodes
         border = self._border if self.step_count else self._border_flags(est)
+        psi = self.heading_estimate
+        beta = np.arctan2(rel_tgt[:, 1], rel_tgt[:, 0])  # bearing of the target
         state = np.concatenate([
             np.stack([o.reshape(-1) for o in others]) if n > 1 else np.zeros((1, 0)),
-            rel_tgt, p, np.full((n, 1), rho), border[:, None]], axis=1)
+            rel_tgt, p, np.full((n, 1), rho), border[:, None],
+            self.velocity_estimate[:, :2] / V_MAX_M_S,
+            np.column_stack([np.cos(psi), np.sin(psi), np.cos(beta), np.sin(beta),
+                             np.cos(beta - psi), np.sin(beta - psi)])], axis=1)
         return {
             "state": state,
             "position_estimate": est.copy(),

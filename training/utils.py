@@ -311,7 +311,7 @@ def _torchrl_env_class():
         ========================  ===========  ==============================================
         key                       shape        meaning
         ========================  ===========  ==============================================
-        ("agents","observation")  (N, D)       per-AUV state of eq. 21 (``obs["state"]``)
+        ("agents","observation")  (N, D)       per-AUV state: eq. 21 + navigation (``obs["state"]``)
         ("agents","servicing")    (N, 1)       1 while the AUV hovers uploading (action unused)
         ("agents","action")       (N, 2)       [v_norm, theta_norm] in [-1, 1]
         ("agents","reward")       (N, 1)       eq. 24, raw (unscaled)

@@ -228,8 +228,9 @@ class RewardWeights:
     - reward *progress* toward the target, ``0.6 (d_prev - d)`` with both distances to the
       current target (``approach="progress"``): the paper's "approaching target SNs" group
       without the penalty on a target hand-over; and
-    - weigh the physical energy with ``energy = 2.5e-4`` per J, chosen so that the best speed of
-      the trade-off lies inside the BlueROV2's range (README, "Reward");
+    - weigh the physical energy with ``energy = 2.5e-4`` per J, so that it stays a real part of
+      the balance (about half of what moving earns at full speed) without outweighing the
+      task (README, "Reward");
 
     and add a one-off ``failure`` penalty for the AUV that ends the episode (this environment
     terminates; the paper's did not).

@@ -62,10 +62,11 @@ V_MAX_M_S = 0.8
 #: degrees afterwards (the bounded yaw moment alone does not prevent it while decelerating).
 HEADING_INTEGRATOR_BAND_RAD = 0.1
 #: Slowest commanded speed: the action range maps linearly onto [V_MIN, V_MAX] (paper eq. 22).
-#: The paper's range is 1.2-2.2 m/s (§IV, Table I), beyond a BlueROV2; keeping its ratio
-#: V_min/V_max = 1.2/2.2 on the vehicle's 0.8 m/s gives 0.436 m/s. As in the paper, an AUV
-#: always cruises (it holds station only while uploading): with V_min = 0 a learner can stop,
-#: and a stopped AUV's heading earns nothing, so the heading gradient vanishes (README, "Reward").
+#: The paper's AUVs always move (its Table III: ~1.35 km per AUV per 1000 s episode) but its
+#: text gives no [V_min, V_max]; 0.436 m/s = 0.8 x 1.2/2.2 keeps the ratio of the 1.2-2.2 m/s
+#: kinematic range this project's first README attributed to it (unverified against the paper).
+#: What matters is V_min > 0: with V_min = 0 a learner can stop, and a stopped AUV's heading
+#: earns nothing, so the heading gradient vanishes (measured; README, "Reward").
 V_MIN_M_S = V_MAX_M_S * 1.2 / 2.2
 
 

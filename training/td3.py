@@ -29,6 +29,8 @@ class TD3(utils.ModuleCheckpoint):
     checkpoint_modules = ("actor", "critic", "actor_target", "critic_target", "actor_opt",
                           "critic_opt")
     checkpoint_counters = ("n_critic_updates",)
+    target_smoothing = True
+    """Target policy smoothing noise (TD3); DDPG turns it off."""
 
     def __init__(self, cfg: utils.Config, obs_dim: int) -> None:
         self.cfg, o = cfg, cfg.optim
@@ -56,9 +58,11 @@ class TD3(utils.ModuleCheckpoint):
         obs, act, rew, next_obs, not_done = batch
         o = self.cfg.optim
         with torch.no_grad():
-            noise = (torch.randn_like(act) * o.target_noise_std).clamp(
-                -o.target_noise_clip, o.target_noise_clip)
-            next_act = (torch.tanh(self.actor_target(next_obs)) + noise).clamp(-1.0, 1.0)
+            next_act = torch.tanh(self.actor_target(next_obs))
+            if self.target_smoothing:
+                noise = (torch.randn_like(act) * o.target_noise_std).clamp(
+                    -o.target_noise_clip, o.target_noise_clip)
+                next_act = (next_act + noise).clamp(-1.0, 1.0)
             q_next = self.q(self.critic_target, next_obs, next_act)
             q_next = q_next.view(self.n_critics, self.n, *q_next.shape[1:]).amin(0)
             y = rew * self.cfg.env.reward_scale + o.gamma * not_done * q_next

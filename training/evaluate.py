@@ -17,7 +17,6 @@ from __future__ import annotations
 
 import argparse
 import csv
-import dataclasses
 import glob
 import json
 import os
@@ -77,11 +76,7 @@ def reward_weights(spec: str | None) -> RewardWeights:
         over = json.loads(spec)
     except json.JSONDecodeError as exc:
         raise ValueError(f"--reward {spec!r}: expected 'paper' or a JSON object ({exc})") from None
-    known = {f.name for f in dataclasses.fields(RewardWeights)}
-    if not isinstance(over, dict) or set(over) - known:
-        raise ValueError(f"--reward {spec!r}: expected 'paper' or a JSON object with keys among "
-                         f"{', '.join(sorted(known))}")
-    return RewardWeights(**over)
+    return RewardWeights.with_overrides(over, "--reward")
 
 
 def evaluate(policy_fn, n_auvs: int, sea: str, planner: str, episodes: int, seed: int,

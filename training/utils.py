@@ -190,11 +190,7 @@ class Config:
                 raise ValueError(f"{name} = {v}; expected >= 1")
         if not 0.0 < self.optim.gamma <= 1.0:
             raise ValueError(f"optim.gamma = {self.optim.gamma}; expected (0, 1]")
-        known = {f.name for f in dataclasses.fields(RewardWeights)}
-        if not isinstance(self.env.reward, dict) or set(self.env.reward) - known:
-            raise ValueError(f"env.reward = {self.env.reward!r}; expected a dict with keys "
-                             f"among {', '.join(sorted(known))}")
-        RewardWeights(**self.env.reward)  # validates the values
+        RewardWeights.with_overrides(self.env.reward, "env.reward")  # validates it
         own = {"n_auvs", "sea", "usv_planner", "episode_steps", "reward", "random"}
         fields = {f.name for f in dataclasses.fields(TaskConfig)} - own
         if not isinstance(self.env.task, dict) or set(self.env.task) - fields:

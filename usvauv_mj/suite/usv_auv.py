@@ -265,6 +265,19 @@ class RewardWeights:
                 raise ValueError(f"reward weight {f.name} = {v!r}; expected a finite value >= 0")
 
     @classmethod
+    def with_overrides(cls, overrides: dict, name: str = "reward") -> RewardWeights:
+        """The defaults with ``overrides`` (field -> value) applied.
+
+        Raises:
+            ValueError: not a dict, an unknown field (named after ``name``), or a bad value.
+        """
+        known = {f.name for f in dataclasses.fields(cls)}
+        if not isinstance(overrides, dict) or set(overrides) - known:
+            raise ValueError(f"{name} = {overrides!r}; expected a dict with keys among "
+                             f"{', '.join(sorted(known))}")
+        return cls(**overrides)
+
+    @classmethod
     def paper(cls) -> RewardWeights:
         """Eq. 24 with SPEC §2's weights, literally (absolute distance, 0.085 per J, no
         termination penalty)."""

@@ -89,7 +89,7 @@ def test_layout_geometry_flu():
     assert r[0, 0] > 0 > r[0, 1] and r[1, 0] > 0 and r[1, 1] > 0
     np.testing.assert_array_equal(AUV.max_forward_n, T200Config().max_forward_thrust_n)
     np.testing.assert_array_equal(AUV.max_reverse_n, T200Config().max_reverse_thrust_n)
-    assert AUV.time_constant_s == T200Config().time_constant_s
+    assert AUV.time_constant_s is None  # the T200 follows eq. 19 (actuator_dynamics)
     with pytest.raises(ValueError):
         AUV.positions_m[0, 0] = 1.0  # read-only: the single source of truth
 
@@ -233,8 +233,10 @@ def test_subset_of_dofs_leaves_the_rest_free():
 def test_usv_differential_allocation():
     assert USV_THRUSTERS.names == ("usv_port", "usv_starboard")
     np.testing.assert_allclose(USV_THRUSTERS.positions_m[:, 1], [0.395, -0.395])
-    np.testing.assert_allclose(USV_THRUSTERS.max_forward_n, 0.5 * 24.4 * 9.80665)
-    np.testing.assert_allclose(USV_THRUSTERS.max_reverse_n, 0.5 * 13.6 * 9.80665)
+    # otter.py: bollard pull 24.4 / 13.6 kgf for the pair at its g = 9.81
+    np.testing.assert_allclose(USV_THRUSTERS.max_forward_n, 0.5 * 24.4 * 9.81)
+    np.testing.assert_allclose(USV_THRUSTERS.max_reverse_n, 0.5 * 13.6 * 9.81)
+    assert USV_THRUSTERS.time_constant_s == 0.1  # otter.py: T_n
     alloc = ThrustAllocator(USV_THRUSTERS, dofs=("surge", "yaw"))
     # Exact inverse of the 2 x 2 map: X = f_p + f_s, N = 0.395 (f_s - f_p).
     f = alloc.allocate([100.0, 10.0]).thrust_n

@@ -8,7 +8,8 @@ import mujoco
 import numpy as np
 import pytest
 
-from usvauv_mj.control.allocation import BLUEROV2_HEAVY_THRUSTERS, USV_THRUSTERS
+from usvauv_mj.control.actuator_dynamics import t200_dynprm
+from usvauv_mj.control.allocation import BLUEROV2_HEAVY_THRUSTERS, USV_THRUSTERS, usv_shaft_speed
 from usvauv_mj.control.autopilot import V_MAX_M_S, Autopilot, action_to_command
 from usvauv_mj.scene import SceneConfig, models_dir
 from usvauv_mj.sim import Simulation
@@ -197,6 +198,17 @@ def test_model_thruster_sites_match_the_allocation_layout():
             np.testing.assert_allclose(pos_body, layout.positions_m[i], atol=1e-9)
             np.testing.assert_allclose(axis_body, layout.directions[i], atol=1e-7)
             act = m.actuator(f"thr{i}")
-            np.testing.assert_allclose(act.ctrlrange, [-layout.max_reverse_n[i],
-                                                       layout.max_forward_n[i]], rtol=1e-6)
-            assert act.dynprm[0] == pytest.approx(layout.time_constant_s)
+            if vehicle == "bluerov2":
+                np.testing.assert_allclose(act.ctrlrange, [-layout.max_reverse_n[i],
+                                                           layout.max_forward_n[i]], rtol=1e-6)
+                # eq. 19 discretised at the file's timestep
+                np.testing.assert_allclose(act.dynprm, t200_dynprm(m.opt.timestep), rtol=1e-10)
+            else:
+                # ctrl = shaft speed: its limits produce the thrust limits, k n|n|
+                lo, hi = act.ctrlrange
+                k_pos, k_neg = act.gainprm[:2]
+                np.testing.assert_allclose([k_neg * lo * abs(lo), k_pos * hi * hi],
+                                           [-layout.max_reverse_n[i], layout.max_forward_n[i]],
+                                           rtol=1e-6)
+                np.testing.assert_allclose(usv_shaft_speed([hi * hi * act.gainprm[0]]), [hi])
+                assert act.dynprm[0] == pytest.approx(layout.time_constant_s)

@@ -61,7 +61,7 @@ def _no_added_mass(p, **kw):
 
 
 # --------------------------------------------------------------------------- restoring forces
-@pytest.mark.parametrize("vehicle", ["auv", "usv"])
+@pytest.mark.parametrize("vehicle", ["auv", "usv", "usv_deep"])
 def test_buoyancy_equals_rho_g_v_at_the_centre_of_buoyancy(vehicle):
     sim = _auv_sim()
     if vehicle == "auv":
@@ -71,16 +71,29 @@ def test_buoyancy_equals_rho_g_v_at_the_centre_of_buoyancy(vehicle):
         cob = np.asarray(p.r_cob_body_m)
     else:
         name, p = "usv", OTTER_USV
-        draft = 0.06  # columns submerged 6 cm: body origin at z = 0.10 - 0.06
-        _set_free(sim, name, pos=(100, 100, 0.10 - draft), quat=(1, 0, 0, 0), qvel=np.zeros(6))
-        qf = _native_qfrc(sim, name)
-        expected = RHO * G * len(p.columns_body_m) * p.column_area_m2 * draft
+        # keels submerged 6 cm (inside the section polynomial) or 20 cm (wall-sided above T)
+        s = 0.06 if vehicle == "usv" else 0.20
         cols = np.asarray(p.columns_body_m)
-        cob = np.array([cols[:, 0].mean(), cols[:, 1].mean(), -0.10 + draft / 2])
-    assert qf[2] == pytest.approx(expected, rel=1e-12)
+        keel = cols[0, 2]
+        _set_free(sim, name, pos=(100, 100, -keel - s), quat=(1, 0, 0, 0), qvel=np.zeros(6))
+        qf = _native_qfrc(sim, name)
+        # independent: integrate each column's section a(h) numerically
+        h = np.linspace(0.0, s, 20001)
+        T = p.section_height_m
+        vols, moms = [], []
+        for k in range(len(cols)):
+            e = np.minimum(h, T) / T
+            a = p.column_area_m2[k] * np.polynomial.polynomial.polyval(e, p.column_sections[k])
+            vols.append(np.trapezoid(a, h))
+            moms.append(np.trapezoid(a * h, h))
+        vols, moms = np.array(vols), np.array(moms)
+        expected = RHO * G * vols.sum()
+        cob = np.array([(vols * cols[:, 0]).sum(), (vols * cols[:, 1]).sum(),
+                        (vols * keel + moms).sum()]) / vols.sum()
+    assert qf[2] == pytest.approx(expected, rel=1e-7)
     np.testing.assert_allclose(qf[:2], 0.0, atol=1e-9)
     # moment about the body origin = r_B x F (upright: body = world axes)
-    np.testing.assert_allclose(qf[3:], np.cross(cob, [0, 0, expected]), atol=1e-9)
+    np.testing.assert_allclose(qf[3:], np.cross(cob, [0, 0, expected]), atol=1e-6)
 
 
 @pytest.mark.parametrize("roll_rad", [0.1, 0.4, -0.7])
@@ -211,10 +224,14 @@ def test_usv_floats_at_its_design_draft_and_heaves_with_eta():
     bid = sim.hydro.body_ids["usv"]
     for _ in range(20):
         sim.advance(1.0)
+    # Otter's hydrostatics (otter.py): the CO on the still waterline, level, with the keels
+    # at the draft T = m / (rho 2 C_b B_pont L) = 0.134 m.
     mass = sim.model.body_mass[bid]
-    draft = mass / (RHO * len(OTTER_USV.columns_body_m) * OTTER_USV.column_area_m2)
-    z_design = 0.10 - draft  # column bottoms sit 0.10 m below the body origin
+    draft = mass / (RHO * 2 * 0.4 * 0.25 * 2.0)
+    assert -OTTER_USV.columns_body_m[0][2] == pytest.approx(draft, rel=1e-9)
+    z_design = 0.0
     assert sim.data.xpos[bid, 2] == pytest.approx(z_design, abs=1e-4)
+    np.testing.assert_allclose(sim.data.xquat[bid], [1, 0, 0, 0], atol=1e-6)
     # a prescribed uniform rise of the surface by 0.5 m lifts it by 0.5 m
     ones = np.ones((3, 3))
     t0 = sim.data.time

@@ -161,9 +161,9 @@ def test_lag_step_vector_tau_and_no_lag():
 
 
 def test_lag_step_equals_mujoco_filterexact():
-    """The MJCF actuator the lead will write integrates the same lag, step for step."""
+    """MuJoCo's filterexact (the USV's propeller shaft) integrates the same lag, step for step."""
     mujoco = pytest.importorskip("mujoco")
-    tau, dt = CFG.time_constant_s, 0.005
+    tau, dt = 0.1, 0.005
     xml = f"""
     <mujoco><option timestep="{dt}" gravity="0 0 0"/>
       <worldbody><body><joint name="j" type="slide"/><geom size="0.1" mass="1"/>
@@ -191,7 +191,6 @@ def test_lag_step_equals_mujoco_filterexact():
         ({"linear_fraction_forward": 0.0}, "linear_fraction_forward"),
         ({"linear_fraction_reverse": 1.5}, "linear_fraction_reverse"),
         ({"power_exponent_forward": 0.5}, "power_exponent_forward"),
-        ({"time_constant_s": -0.1}, "time_constant_s"),
         ({"idle_power_w": math.nan}, "idle_power_w"),
         ({"voltage_v": math.inf}, "voltage_v"),
     ],

@@ -15,9 +15,14 @@
         <geom type="box" group="3" density="0" contype="1" conaffinity="1" friction="0.5 0.005 0.0001"/>
       </default>
       <default class="bluerov2_thruster">
-        <!-- T200 at 16 V: 51.5 N forward, 40.2 N reverse (Blue Robotics T200 data, SPEC §3);
-             first-order thrust lag tau = 0.1 s (dyntype filter). ctrl is thrust in newtons. -->
-        <general dyntype="filterexact" dynprm="0.1" ctrlrange="-40.2 51.5" gear="1 0 0 0 0 0"/>
+        <!-- T200 at 16 V: 51.5 N forward, 40.2 N reverse (Blue Robotics T200 data, SPEC §3).
+             ctrl is commanded thrust in newtons; the produced thrust follows von Benzon et al.
+             2022 eq. 19, K(s) = (6136 s + 108700) / (s^3 + 89 s^2 + 9258 s + 108700), its
+             zero-order hold at dt = 0.01 s in dynprm = [b1 b2 b3 a1 a2 a3 dt 0 0 tag]
+             (native mjcb_act_dyn; rewritten for the model's timestep by
+             usvauv_mj/control/actuator_dynamics.py:configure_model). -->
+        <general dyntype="user" actdim="3" dynprm="0.230237845767 -0.0125260494468 -0.151057307389 -1.80455172127 1.28186196296 -0.410655752752 0.01 0 0 19022"
+                 ctrlrange="-40.2 51.5" gear="1 0 0 0 0 0"/>
       </default>
       <site type="cylinder" size="0.045 0.025" group="4" rgba="0.9 0.5 0.1 1"/>
     </default>

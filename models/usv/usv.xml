@@ -1,6 +1,6 @@
 <!-- A small catamaran USV after Fossen's Otter (Fossen 2021; PythonVehicleSimulator otter.py).
-     Parameters and sources: README.md beside this file. Body frame FLU, origin at the centre
-     of gravity. It floats through usvauv_mj/hydro (buoyancy summed over columns submerged to the
+     Parameters and sources: README.md beside this file. Body frame FLU, origin at Otter's CO
+     (midships, centre line, still waterline); the CG is 0.2 m forward of it and 0.2 m above. It floats through usvauv_mj/hydro (buoyancy summed over columns submerged to the
      local surface eta(x, y, t)); the model itself adds no fluid forces (density = viscosity = 0). -->
 <mujoco model="otter_usv">
   <compiler angle="radian" autolimits="true"/>
@@ -15,23 +15,32 @@
         <geom type="box" group="3" density="0" contype="1" conaffinity="1"/>
       </default>
       <default class="usv_thruster">
-        <!-- Fossen's Otter propellers: 119.6 N forward / 66.7 N reverse each (bollard pull
-             24.4 / 13.6 kgf for the pair), time constant 1.0 s. ctrl = thrust in N. -->
-        <general dyntype="filterexact" dynprm="1.0" ctrlrange="-66.68522 119.64113" gear="1 0 0 0 0 0"/>
+        <!-- Fossen's Otter propellers (otter.py): ctrl = commanded shaft speed n_c (rad/s),
+             act = shaft speed n with T_n = 0.1 s (filterexact), thrust k n|n| with
+             k_pos = 0.01108, k_neg = 0.006445 N s^2 (native mjcb_act_gain, gainprm[9] = tag,
+             usvauv_mj/control/actuator_dynamics.py). Limits n_min, n_max give 66.7 / 119.7 N
+             (bollard pull 13.6 / 24.4 kgf for the pair at g = 9.81). -->
+        <general dyntype="filterexact" dynprm="0.1" gaintype="user"
+                 gainprm="0.01108 0.006445 0 0 0 0 0 0 0 19022" ctrlrange="-101.73666550381692 103.93086427398005"
+                 gear="1 0 0 0 0 0"/>
       </default>
       <site type="sphere" size="0.02" group="4" rgba="0.2 0.8 0.2 1"/>
     </default>
   </default>
 
   <worldbody>
-    <body name="usv" pos="0 0 0.013" childclass="usv">
+    <body name="usv" pos="0 0 0" childclass="usv">
       <freejoint name="root"/>
-      <!-- Otter: m = 55 kg; radii of gyration R44 = 0.4 B, R55 = R66 = 0.25 L (B = 1.08 m, L = 2 m). -->
-      <inertial pos="0 0 0" mass="55" diaginertia="10.26 13.75 13.75"/>
-      <geom name="pontoon_left" class="usv_visual" pos="0 0.395 0.075" size="1.0 0.125 0.175"/>
-      <geom name="pontoon_right" class="usv_visual" pos="0 -0.395 0.075" size="1.0 0.125 0.175"/>
-      <geom name="deck" class="usv_visual" pos="0 0 0.27" size="0.6 0.54 0.02" rgba="0.25 0.25 0.28 1"/>
-      <geom name="collision_hull" class="usv_collision" pos="0 0 0.075" size="1.0 0.52 0.175"/>
+      <!-- Otter (otter.py): m = 55 kg, CG r_g = (0.2, 0, -0.2) NED; inertia about the CG
+           Ig_CG - m S(r_g)^2 with Ig_CG = m diag(R44^2, R55^2, R66^2), R44 = 0.4 B,
+           R55 = R66 = 0.25 L (see usvauv_mj.hydro.params.otter_rigid_body; I_xz flips sign
+           FRD -> FLU). -->
+      <inertial pos="0.2 0 0.2" mass="55" fullinertia="12.46432 18.15 15.95 0 -2.2 0"/>
+      <!-- hull 0.35 m high from the keel at the draft T = 0.134 m below the waterline -->
+      <geom name="pontoon_left" class="usv_visual" pos="0 0.395 0.041" size="1.0 0.125 0.175"/>
+      <geom name="pontoon_right" class="usv_visual" pos="0 -0.395 0.041" size="1.0 0.125 0.175"/>
+      <geom name="deck" class="usv_visual" pos="0 0 0.236" size="0.6 0.54 0.02" rgba="0.25 0.25 0.28 1"/>
+      <geom name="collision_hull" class="usv_collision" pos="0 0 0.041" size="1.0 0.52 0.175"/>
       <site name="gps" pos="0 0 0.55"/>
       <!-- USBL transducer under the hull; 4 hydrophones at +-d/2 on x and y, d = 0.033 m. -->
       <site name="usbl" pos="0 0 -0.3" type="cylinder" size="0.03 0.02"/>
@@ -40,8 +49,8 @@
       <site name="usbl_h2" pos="0 0.0165 -0.31" size="0.004"/>
       <site name="usbl_h3" pos="0 -0.0165 -0.31" size="0.004"/>
       <site name="imu" type="box" size="0.01 0.01 0.01"/>
-      <site name="thr0" pos="-0.8 0.395 -0.25" type="box" size="0.06 0.05 0.05" quat="1 0 0 0"/>
-      <site name="thr1" pos="-0.8 -0.395 -0.25" type="box" size="0.06 0.05 0.05" quat="1 0 0 0"/>
+      <site name="thr0" pos="-0.8 0.395 -0.15" type="box" size="0.06 0.05 0.05" quat="1 0 0 0"/>
+      <site name="thr1" pos="-0.8 -0.395 -0.15" type="box" size="0.06 0.05 0.05" quat="1 0 0 0"/>
     </body>
   </worldbody>
 

@@ -13,7 +13,9 @@ Thruster ``i`` sits at ``positions_m[i]`` and pushes the vehicle along the unit 
 efficient) direction, limited to ``max_forward_n[i]``, ``f_i < 0`` its reverse, limited to
 ``max_reverse_n[i]``. The MJCF places one site per thruster at ``positions_m[i]`` with
 ``quat = site_quaternions()[i]`` (site +x = ``directions[i]``) and a ``<general>`` actuator with
-``gear="1 0 0 0 0 0"``, ``ctrlrange="-max_reverse_n max_forward_n"`` and
+``gear="1 0 0 0 0 0"``. The AUV's ctrl is thrust with ``ctrlrange="-max_reverse_n max_forward_n"``
+(T200 response: eq. 19, :mod:`~usvauv_mj.control.actuator_dynamics`); the USV's ctrl is the
+propeller shaft speed (:func:`usv_shaft_speed` of the allocated thrust), lagged by
 ``dyntype="filterexact" dynprm="time_constant_s"``.
 
 Allocation (Fossen 2021, Handbook of Marine Craft Hydrodynamics and Motion Control, 2nd ed.,
@@ -34,7 +36,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from usvauv_mj.control.thrusters import KGF_N, T200Config
+from usvauv_mj.control.thrusters import T200Config
 
 __all__ = [
     "DOF_NAMES",
@@ -46,6 +48,8 @@ __all__ = [
     "BLUEROV2_HEAVY_THRUSTERS_FRD",
     "BLUEROV2_HEAVY_THRUSTERS",
     "USV_THRUSTERS",
+    "USV_PROP_K_N_S2",
+    "usv_shaft_speed",
     "Allocation",
     "ThrustAllocator",
 ]
@@ -149,7 +153,9 @@ class ThrusterLayout:
             vehicle of positive (forward) thrust.
         max_forward_n: (n,) forward thrust limits (N), > 0.
         max_reverse_n: (n,) reverse thrust magnitudes (N), > 0.
-        time_constant_s: first-order lag of the thrust (s), >= 0 (MJCF ``dynprm``).
+        time_constant_s: first-order lag (s), >= 0, of the actuator state (MJCF
+            ``filterexact`` ``dynprm``): the USV's propeller shaft speed. ``None`` where the
+            response is not first order (the T200: eq. 19, ``actuator_dynamics``).
         source: where the numbers come from.
     """
 
@@ -158,7 +164,7 @@ class ThrusterLayout:
     directions: np.ndarray
     max_forward_n: np.ndarray
     max_reverse_n: np.ndarray
-    time_constant_s: float
+    time_constant_s: float | None
     source: str = ""
 
     def __post_init__(self) -> None:
@@ -177,7 +183,8 @@ class ThrusterLayout:
             if np.any(v <= 0):
                 raise ValueError(f"{name} must be > 0, got {v}")
             object.__setattr__(self, name, v)
-        if not (math.isfinite(self.time_constant_s) and self.time_constant_s >= 0):
+        tc = self.time_constant_s
+        if tc is not None and not (math.isfinite(tc) and tc >= 0):
             raise ValueError(f"time_constant_s must be finite and >= 0, got {self.time_constant_s}")
 
     @property
@@ -225,36 +232,50 @@ BLUEROV2_HEAVY_THRUSTERS_FRD: tuple[
     ("t8_vert_rear_left", (-0.120, -0.218, 0.0), (0.0, 0.0, -1.0)),
 )
 
-#: The single source of truth for the AUV thrusters (FLU body frame), T200 limits and lag of
-#: :class:`~usvauv_mj.control.thrusters.T200Config` (16 V).
+#: The single source of truth for the AUV thrusters (FLU body frame), T200 limits of
+#: :class:`~usvauv_mj.control.thrusters.T200Config` (16 V); their response is eq. 19.
 BLUEROV2_HEAVY_THRUSTERS = ThrusterLayout(
     names=tuple(t[0] for t in BLUEROV2_HEAVY_THRUSTERS_FRD),
     positions_m=frd_to_flu([t[1] for t in BLUEROV2_HEAVY_THRUSTERS_FRD]),
     directions=frd_to_flu([t[2] for t in BLUEROV2_HEAVY_THRUSTERS_FRD]),
     max_forward_n=_T200.max_forward_thrust_n,
     max_reverse_n=_T200.max_reverse_thrust_n,
-    time_constant_s=_T200.time_constant_s,
+    time_constant_s=None,  # eq. 19 of von Benzon et al. 2022: control/actuator_dynamics.py
     source="von Benzon et al. 2022 (JMSE 10:1898) Table A1, FRD -> FLU; T200 at 16 V",
 )
 
 # -- USV (Otter-like catamaran) ---------------------------------------------------------------
 
 #: Two fixed propellers of Fossen's Otter USV model (PythonVehicleSimulator, vehicles/otter.py,
-#: after Maritime Robotics' Otter; Fossen 2021): under the pontoons, lever arm y = +-0.395 m;
-#: bollard pull 24.4 kgf forward and 13.6 kgf reverse for the pair, i.e. 119.7 N / 66.7 N each;
-#: propeller time constant 1.0 s (the model lags shaft speed; thrust ~ n|n| follows with about
-#: the same time constant). x = -0.8 m (0.2 m ahead of the transom of the 2.0 m hull) and
-#: z = -0.25 m (hub just under the ~0.2 m draft) are our placement: Fossen's model gives only
-#: the lever arm. Body origin: midship, centre line, still waterline.
+#: commit 61a8f41 of 2024-03-11, after Maritime Robotics' Otter; Fossen 2021): under the
+#: pontoons, lever arm y = +-0.395 m; thrust k n|n| with k_pos = 0.02216 / 2, k_neg =
+#: 0.01289 / 2 N s^2 per propeller, shaft speed limited to the bollard pull 24.4 kgf forward and
+#: 13.6 kgf reverse for the pair at g = 9.81 (119.7 N / 66.7 N each); shaft-speed time constant
+#: T_n = 0.1 s. x = -0.8 m (0.2 m ahead of the transom of the 2.0 m hull) and z = -0.15 m (the
+#: hub just under the 0.134 m draft) are our placement: Fossen's model gives only the lever arm
+#: and applies no pitch moment. Body origin: midship, centre line, still waterline (Otter's CO).
+USV_PROP_K_N_S2 = (0.02216 / 2, 0.01289 / 2)
 USV_THRUSTERS = ThrusterLayout(
     names=("usv_port", "usv_starboard"),
-    positions_m=((-0.8, 0.395, -0.25), (-0.8, -0.395, -0.25)),
+    positions_m=((-0.8, 0.395, -0.15), (-0.8, -0.395, -0.15)),
     directions=((1.0, 0.0, 0.0), (1.0, 0.0, 0.0)),
-    max_forward_n=0.5 * 24.4 * KGF_N,
-    max_reverse_n=0.5 * 13.6 * KGF_N,
-    time_constant_s=1.0,
-    source="Fossen, PythonVehicleSimulator otter.py (lever arm, bollard pull, T_n); x, z ours",
+    max_forward_n=0.5 * 24.4 * 9.81,
+    max_reverse_n=0.5 * 13.6 * 9.81,
+    time_constant_s=0.1,
+    source="Fossen, PythonVehicleSimulator otter.py @61a8f41 (lever arm, k, limits, T_n); "
+    "x, z ours",
 )
+
+
+def usv_shaft_speed(thrust_n) -> np.ndarray:
+    """The Otter propeller shaft speed (rad/s) that produces ``thrust_n`` (N) in steady state.
+
+    Inverse of thrust = k n|n| (k_pos forward, k_neg reverse; otter.py), the USV actuators'
+    ctrl. Vectorised.
+    """
+    t = np.asarray(thrust_n, dtype=np.float64)
+    k = np.where(t > 0, USV_PROP_K_N_S2[0], USV_PROP_K_N_S2[1])
+    return np.sign(t) * np.sqrt(np.abs(t) / k)
 
 
 # -- allocator --------------------------------------------------------------------------------

@@ -39,6 +39,7 @@ from usvauv_mj.control.allocation import (
     USV_THRUSTERS,
     ThrustAllocator,
     ThrusterLayout,
+    usv_shaft_speed,
 )
 from usvauv_mj.control.pid import PidGains, PidState, pid_init, pid_step, wrap_angle
 from usvauv_mj.hydro.params import BLUEROV2_HEAVY, RigidBodyHydro
@@ -498,7 +499,7 @@ class Autopilot:
                          cfg.usv_max_speed_m_s, cfg.usv_arrival_radius_m, cfg.usv_slowdown_m,
                          self._usv_gains, self._usv_integral, self.usv_scale, self._usv_pinv_t,
                          self._usv_inv_fwd, self._usv_neg_inv_rev, dt, self.usv_thrust)
-        data.ctrl[self.usv_act] = self.usv_thrust
+        data.ctrl[self.usv_act] = usv_shaft_speed(self.usv_thrust)
 
     def tick_reference(self, data: mujoco.MjData) -> None:
         """:meth:`tick` in NumPy (the PID bank of :mod:`usvauv_mj.control.pid`)."""
@@ -609,7 +610,7 @@ class Autopilot:
         alloc = self.usv_alloc.allocate(np.array(out))
         self.usv_scale[0] = float(alloc.scale)
         self.usv_thrust[:] = alloc.thrust_n
-        data.ctrl[self.usv_act] = alloc.thrust_n
+        data.ctrl[self.usv_act] = usv_shaft_speed(alloc.thrust_n)
 
 
 @numba.njit(cache=True)

@@ -14,11 +14,12 @@ Conventions:
   efficient direction. Which way that axis points on a vehicle is defined in
   :mod:`usvauv_mj.control.allocation`.
 
-The MuJoCo side models each thruster as a ``<general>`` actuator whose ctrl is thrust in
-newtons, ``ctrlrange = [-max_reverse_thrust_n, max_forward_thrust_n]`` and
-``dyntype="filterexact" dynprm="time_constant_s"``, which integrates the same first-order lag
-exactly as :func:`lag_step` does (``dyntype="filter"`` is the Euler version of it). Python then
-needs only the limits, the throttle <-> thrust map, and :func:`power_w` for the energy metric.
+The MuJoCo side models each thruster as a ``<general>`` actuator whose ctrl is the commanded
+thrust in newtons, ``ctrlrange = [-max_reverse_thrust_n, max_forward_thrust_n]``; the produced
+thrust follows the T200's measured response, von Benzon et al. 2022 eq. 19 (third order,
+natively: :mod:`usvauv_mj.control.actuator_dynamics`). Python then needs only the limits, the
+throttle <-> thrust map, and :func:`power_w` for the energy metric. :func:`lag_step` is the
+exact first-order lag that MuJoCo's ``filterexact`` integrates (the USV's propeller shaft).
 """
 
 from __future__ import annotations
@@ -156,11 +157,6 @@ class T200Config:
         pwm_half_range_us: PWM span from neutral to full throttle (us): 1100..1900 us.
         linear_fraction_forward: ``c_fwd`` of the forward curve, in (0, 1].
         linear_fraction_reverse: ``c_rev`` of the reverse curve, in (0, 1].
-        time_constant_s: first-order thrust lag (s). An engineering estimate, not a measured
-            value: Blue Robotics publish no T200 step response; a user measured ~110 ms from a
-            1500 -> 1700 us step to the first change of the output with the Basic ESC at
-            100 Hz PWM (discuss.bluerobotics.com/t/11112), and simulators of the T200 use
-            0.08-0.15 s. 0.1 s is in that range.
         power_coeff_forward: ``k_fwd`` (W / N^n_fwd), forward branch.
         power_exponent_forward: ``n_fwd`` (-), forward branch.
         power_coeff_reverse: ``k_rev`` (W / N^n_rev), reverse branch.
@@ -177,7 +173,6 @@ class T200Config:
     pwm_half_range_us: float = 400.0
     linear_fraction_forward: float = 0.5765
     linear_fraction_reverse: float = 0.6135
-    time_constant_s: float = 0.1
     power_coeff_forward: float = 0.7668
     power_exponent_forward: float = 1.5710
     power_coeff_reverse: float = 0.8168
@@ -208,12 +203,6 @@ class T200Config:
         for name in ("power_exponent_forward", "power_exponent_reverse"):
             v = getattr(self, name)
             _check(name, v, 1.0 <= v <= 3.0, "in [1, 3]")
-        _check(
-            "time_constant_s",
-            self.time_constant_s,
-            math.isfinite(self.time_constant_s) and self.time_constant_s >= 0,
-            "finite and >= 0",
-        )
         _check(
             "idle_power_w",
             self.idle_power_w,

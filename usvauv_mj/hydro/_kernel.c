@@ -12,7 +12,11 @@
  *                accelerates in time or space, Du_c/Dt from the analytic gradients of the
  *                grid interpolant and of the vortices.
  * The surface hull floats on eta(x, y, t): its buoyancy is summed over vertical columns, each
- * submerged to the local surface, so it heaves, rolls and pitches with the waves.
+ * submerged to the local surface, so it heaves, rolls and pitches with the waves. A column's
+ * section a(h) = a_w sum c_i (h/T)^i up to T and a_w above; its buoyancy acts at the centroid
+ * of its submerged part, on the column's body-fixed axis. The hull adds the cross-flow drag of
+ * Fossen (2021) eq. 6.114 (strip theory, sway and yaw): Y = -1/2 rho T C_d int |v + x r|
+ * (v + x r) dx, N = -1/2 rho T C_d int x |v + x r| (v + x r) dx over the length.
  *
  * The NumPy twin of every line below is usvauv_mj/hydro/reference.py; keep both identical.
  * Frames: MuJoCo world z-up, body x-forward/y-left/z-up (FLU). Diagonal M_A, D_l, D_q are the
@@ -55,10 +59,15 @@ typedef struct {
   double lin_damp[6];        /* (N s/m, N m s/rad) */
   double quad_damp[6];       /* (N s^2/m^2, N m s^2/rad^2) */
   int n_cols;                /* hull: number of buoyancy columns */
-  const double* cols;        /* hull: n_cols x 3 body-frame column bottoms (m) */
-  double col_area;           /* hull: waterplane area per column (m^2) */
+  const double* cols;        /* hull: n_cols x 3 body-frame column keels (m) */
+  const double* col_area;    /* hull: n_cols waterline areas (m^2) */
+  const double* col_sec;     /* hull: n_cols x 5 section coefficients c0..c4 of a(h)/a_w */
+  double sec_height;         /* hull: height T of the section polynomial (m) */
   double col_height;         /* hull: column height (m) */
   double design_volume;      /* hull: displaced volume at the design draft (m^3) */
+  int cf_strips;             /* hull: strips of the cross-flow integral (0 = none) */
+  double cf_length;          /* hull: length of the cross-flow integral (m) */
+  double cf_draft_cd;        /* hull: draft x 2-D drag coefficient (m) */
 } HydroBody;
 
 typedef struct {
@@ -316,16 +325,30 @@ static void body_forces(const mjModel* m, mjData* d, const HydroModel* hm, const
     add_wrench(qf, R, p, Fb, zero, P);
   } else {
     double vsub = 0.0;
+    const double T = b->sec_height, ax[3] = {R[2], R[5], R[8]}; /* body z axis, world */
     for (int k = 0; k < b->n_cols; k++) {
       double c[3], P[3];
       mat_vec(R, b->cols + 3 * k, c);
       P[0] = p[0] + c[0]; P[1] = p[1] + c[1]; P[2] = p[2] + c[2];
       double eta_k = ocean_eta(o, P[0], P[1], t);
       double s = clampd(eta_k - P[2], 0.0, b->col_height);
-      double Fb[3] = {0, 0, rho * g * b->col_area * s};
-      P[2] += 0.5 * s;
+      if (s <= 0.0) continue;
+      /* volume and first moment about the keel of the submerged section */
+      const double* cs = b->col_sec + 5 * k;
+      const double a = b->col_area[k], e = (s < T ? s : T) / T;
+      double v = e * (cs[0] + e * (cs[1] / 2 + e * (cs[2] / 3 + e * (cs[3] / 4 + e * cs[4] / 5))));
+      double q = e * e * (cs[0] / 2 + e * (cs[1] / 3 + e * (cs[2] / 4 + e * (cs[3] / 5 + e * cs[4] / 6))));
+      v *= a * T;
+      q *= a * T * T;
+      if (s > T) {
+        v += a * (s - T);
+        q += 0.5 * a * (s * s - T * T);
+      }
+      const double hc = q / v;
+      double Fb[3] = {0, 0, rho * g * v};
+      P[0] += hc * ax[0]; P[1] += hc * ax[1]; P[2] += hc * ax[2];
       add_wrench(qf, R, p, Fb, zero, P);
-      vsub += b->col_area * s;
+      vsub += v;
     }
     frac = clampd(vsub / b->design_volume, 0.0, 1.0);
   }
@@ -341,6 +364,18 @@ static void body_forces(const mjModel* m, mjData* d, const HydroModel* hm, const
   double tau[6];
   for (int i = 0; i < 6; i++) {
     tau[i] = -(b->lin_damp[i] + b->quad_damp[i] * fabs(nu[i])) * nu[i] * frac;
+  }
+  if (b->cf_strips > 0) { /* cross-flow drag, strip midpoints along x (Fossen eq. 6.114) */
+    const double dx = b->cf_length / b->cf_strips, k = 0.5 * rho * b->cf_draft_cd * dx * frac;
+    double Y = 0.0, N = 0.0;
+    for (int i = 0; i < b->cf_strips; i++) {
+      const double x = -0.5 * b->cf_length + (i + 0.5) * dx, vx = vr[1] + x * w[2];
+      const double f = fabs(vx) * vx;
+      Y -= f;
+      N -= x * f;
+    }
+    tau[1] += k * Y;
+    tau[5] += k * N;
   }
   /* Added-mass Coriolis and centripetal terms -C_A(nu_r) nu_r (Fossen eq. 6.43), plus the
    * rotating-frame part M_A (omega x v_r) of -M_A d/dt(v_r). */

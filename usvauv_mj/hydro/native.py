@@ -27,7 +27,13 @@ import numpy as np
 from usvauv_mj.hydro.ocean import OceanSnapshot, _COcean
 from usvauv_mj.hydro.params import HullHydro, RigidBodyHydro, WaterParams
 
-__all__ = ["Hydrodynamics", "callback_installed", "kernel_library", "registered_model_count"]
+__all__ = [
+    "Hydrodynamics",
+    "callback_installed",
+    "compile_library",
+    "kernel_library",
+    "registered_model_count",
+]
 
 _SRC = Path(__file__).with_name("_kernel.c")
 _PASSIVE = ctypes.CFUNCTYPE(None, ctypes.c_void_p, ctypes.c_void_p)
@@ -51,9 +57,14 @@ class _CBody(ctypes.Structure):
         ("quad_damp", ctypes.c_double * 6),
         ("n_cols", ctypes.c_int),
         ("cols", _DPTR),
-        ("col_area", ctypes.c_double),
+        ("col_area", _DPTR),
+        ("col_sec", _DPTR),
+        ("sec_height", ctypes.c_double),
         ("col_height", ctypes.c_double),
         ("design_volume", ctypes.c_double),
+        ("cf_strips", ctypes.c_int),
+        ("cf_length", ctypes.c_double),
+        ("cf_draft_cd", ctypes.c_double),
     ]
 
 
@@ -79,6 +90,43 @@ _lib_lock = threading.Lock()
 _lib: ctypes.CDLL | None = None
 
 
+def compile_library(src: Path, stem: str) -> Path:
+    """Compiles a C source against MuJoCo's headers into a shared library, cached by content.
+
+    Args:
+        src: the C file.
+        stem: the library's file-name prefix.
+
+    Returns:
+        The path of the compiled library (``<cache>/<stem>_<hash>.so``).
+
+    Raises:
+        RuntimeError: no C compiler, no MuJoCo headers, or the compilation failed (its output
+            is quoted).
+    """
+    include = Path(mujoco.__file__).parent / "include"
+    if not (include / "mujoco" / "mjdata.h").exists():
+        raise RuntimeError(f"MuJoCo headers not found under {include}")
+    code = src.read_bytes()
+    key = hashlib.sha256(code + mujoco.__version__.encode() + sys.platform.encode())
+    out_dir = _cache_dir()
+    out = out_dir / f"{stem}_{key.hexdigest()[:16]}.so"
+    if not out.exists():
+        cc = os.environ.get("CC") or shutil.which("cc") or shutil.which("gcc")
+        if cc is None:
+            raise RuntimeError(f"no C compiler (cc/gcc) found: {src.name} needs one")
+        out_dir.mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(suffix=".so", dir=out_dir)
+        os.close(fd)
+        cmd = [cc, "-O2", "-fPIC", "-shared", f"-I{include}", str(src), "-o", tmp, "-lm"]
+        proc = subprocess.run(cmd, capture_output=True, text=True)
+        if proc.returncode != 0:
+            os.unlink(tmp)
+            raise RuntimeError(f"compiling {src.name} failed:\n{' '.join(cmd)}\n{proc.stderr}")
+        os.replace(tmp, out)  # atomic: parallel test workers never see half a file
+    return out
+
+
 def kernel_library() -> ctypes.CDLL:
     """Compiles (once, cached by content hash) and loads the kernel.
 
@@ -89,28 +137,7 @@ def kernel_library() -> ctypes.CDLL:
     with _lib_lock:
         if _lib is not None:
             return _lib
-        include = Path(mujoco.__file__).parent / "include"
-        if not (include / "mujoco" / "mjdata.h").exists():
-            raise RuntimeError(f"MuJoCo headers not found under {include}")
-        src = _SRC.read_bytes()
-        key = hashlib.sha256(src + mujoco.__version__.encode() + sys.platform.encode())
-        out_dir = _cache_dir()
-        out = out_dir / f"libusvauv_hydro_{key.hexdigest()[:16]}.so"
-        if not out.exists():
-            cc = os.environ.get("CC") or shutil.which("cc") or shutil.which("gcc")
-            if cc is None:
-                raise RuntimeError("no C compiler (cc/gcc) found: the hydro kernel needs one")
-            out_dir.mkdir(parents=True, exist_ok=True)
-            fd, tmp = tempfile.mkstemp(suffix=".so", dir=out_dir)
-            os.close(fd)
-            cmd = [cc, "-O2", "-fPIC", "-shared", f"-I{include}", str(_SRC), "-o", tmp, "-lm"]
-            proc = subprocess.run(cmd, capture_output=True, text=True)
-            if proc.returncode != 0:
-                os.unlink(tmp)
-                raise RuntimeError(
-                    f"compiling the hydro kernel failed:\n{' '.join(cmd)}\n{proc.stderr}"
-                )
-            os.replace(tmp, out)  # atomic: parallel test workers never see half a file
+        out = compile_library(_SRC, "libusvauv_hydro")
         lib = ctypes.CDLL(str(out))
         lib.hydro_register.argtypes = [ctypes.c_void_p, ctypes.POINTER(_CModel)]
         lib.hydro_register.restype = ctypes.c_int
@@ -292,11 +319,19 @@ class Hydrodynamics:
             else:
                 b.kind = 1
                 cols = np.ascontiguousarray(p.columns_body_m, dtype=np.float64)
-                self._keep.append(cols)
+                area = np.ascontiguousarray(p.column_area_m2, dtype=np.float64)
+                sec = np.ascontiguousarray(p.column_sections, dtype=np.float64)
+                self._keep += [cols, area, sec]
                 b.n_cols = len(cols)
                 b.cols = cols.ctypes.data_as(_DPTR)
-                b.col_area, b.col_height = p.column_area_m2, p.column_height_m
+                b.col_area = area.ctypes.data_as(_DPTR)
+                b.col_sec = sec.ctypes.data_as(_DPTR)
+                b.sec_height, b.col_height = p.section_height_m, p.column_height_m
                 b.design_volume = p.design_volume_m3
+                has_cf = p.crossflow_length_m > 0 and p.crossflow_draft_m * p.crossflow_cd > 0
+                b.cf_strips = p.crossflow_strips if has_cf else 0
+                b.cf_length = p.crossflow_length_m
+                b.cf_draft_cd = p.crossflow_draft_m * p.crossflow_cd
                 b.volume = p.volume_m3
         # MuJoCo folds dof_armature into constants computed at compile time; refresh them.
         mujoco.mj_setConst(model, mujoco.MjData(model))
@@ -313,6 +348,12 @@ class Hydrodynamics:
             raise RuntimeError("the native hydro registry is full (256 models)")
         _INSTALL.acquire()
         self._finalizer = weakref.finalize(self, Hydrodynamics._release, lib, self._address)
+        # The thrusters' native dynamics (T200 eq. 19, Otter n|n|) live in the control package;
+        # every physics owner holds them for as long as it holds the hydrodynamics.
+        from usvauv_mj.control.actuator_dynamics import NativeActuators
+
+        self.actuators = NativeActuators(model)
+        weakref.finalize(self, self.actuators.close)
 
     @staticmethod
     def _release(lib: ctypes.CDLL, address: int) -> None:
@@ -335,6 +376,7 @@ class Hydrodynamics:
     def close(self) -> None:
         """Unregisters the model; the callback is uninstalled when the last one closes."""
         self._finalizer()
+        self.actuators.close()
 
     @property
     def closed(self) -> bool:

@@ -61,15 +61,18 @@ def body_wrench_terms(model, data, hydro: Hydrodynamics, name: str) -> tuple[np.
     else:
         vsub = 0.0
         Fsum = np.zeros(3)
-        for c_body in p_h.columns_body_m:
+        for k, c_body in enumerate(p_h.columns_body_m):
             P = p + R @ np.asarray(c_body)
             eta_k = float(ocean.eta_only(P[0], P[1], t))
             s = float(np.clip(eta_k - P[2], 0.0, p_h.column_height_m))
-            Fb = np.array([0.0, 0.0, rho * g * p_h.column_area_m2 * s])
-            P = P + np.array([0.0, 0.0, 0.5 * s])
+            if s <= 0.0:
+                continue
+            v, hc = p_h.column_volume_m3(k, s)
+            Fb = np.array([0.0, 0.0, rho * g * v])
+            P = P + hc * R[:, 2]  # the centroid, on the column's body-fixed axis
             _add_wrench(qf, R, p, Fb, np.zeros(3), P)
             Fsum += Fb
-            vsub += p_h.column_area_m2 * s
+            vsub += v
         frac = float(np.clip(vsub / p_h.design_volume_m3, 0.0, 1.0))
         parts["buoyancy_force"] = Fsum
         mfk = 0.0
@@ -84,6 +87,14 @@ def body_wrench_terms(model, data, hydro: Hydrodynamics, name: str) -> tuple[np.
     parts["relative_velocity_body"] = nu
     Dl, Dq, A = (np.asarray(x) for x in (p_h.linear_damping, p_h.quadratic_damping, p_h.added_mass))
     tau = -(Dl + Dq * np.abs(nu)) * nu * frac
+    if isinstance(p_h, HullHydro) and p_h.crossflow_length_m * p_h.crossflow_draft_m > 0:
+        n = p_h.crossflow_strips
+        dx = p_h.crossflow_length_m / n
+        x = -0.5 * p_h.crossflow_length_m + (np.arange(n) + 0.5) * dx
+        vx = nu[1] + x * nu[5]
+        k = 0.5 * rho * p_h.crossflow_draft_m * p_h.crossflow_cd * dx * frac
+        tau[1] -= k * np.sum(np.abs(vx) * vx)
+        tau[5] -= k * np.sum(x * np.abs(vx) * vx)
     parts["damping_body"] = tau.copy()
     Av, Aw = A[:3] * vr, A[3:] * w
     tau[:3] += (np.cross(Av, w) + A[:3] * np.cross(w, vr)) * frac

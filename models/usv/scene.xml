@@ -10,6 +10,6 @@
     <geom name="seabed" size="0 0 0.05" pos="0 0 -20" type="plane" rgba="0.35 0.3 0.22 1"/>
   </worldbody>
   <keyframe>
-    <key name="afloat" qpos="0 0 0.013 1 0 0 0"/>
+    <key name="afloat" qpos="0 0 0 1 0 0 0"/>
   </keyframe>
 </mujoco>

@@ -49,8 +49,8 @@
       <site name="usbl_h2" pos="0 0.0165 -0.31" size="0.004"/>
       <site name="usbl_h3" pos="0 -0.0165 -0.31" size="0.004"/>
       <site name="imu" type="box" size="0.01 0.01 0.01"/>
-      <site name="thr0" pos="-0.8 0.395 -0.15" type="box" size="0.06 0.05 0.05" quat="1 0 0 0"/>
-      <site name="thr1" pos="-0.8 -0.395 -0.15" type="box" size="0.06 0.05 0.05" quat="1 0 0 0"/>
+      <site name="thr0" pos="-0.8 0.395 0" type="box" size="0.06 0.05 0.05" quat="1 0 0 0"/>
+      <site name="thr1" pos="-0.8 -0.395 0" type="box" size="0.06 0.05 0.05" quat="1 0 0 0"/>
     </body>
   </worldbody>
 

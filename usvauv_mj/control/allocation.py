@@ -251,13 +251,16 @@ BLUEROV2_HEAVY_THRUSTERS = ThrusterLayout(
 #: pontoons, lever arm y = +-0.395 m; thrust k n|n| with k_pos = 0.02216 / 2, k_neg =
 #: 0.01289 / 2 N s^2 per propeller, shaft speed limited to the bollard pull 24.4 kgf forward and
 #: 13.6 kgf reverse for the pair at g = 9.81 (119.7 N / 66.7 N each); shaft-speed time constant
-#: T_n = 0.1 s. x = -0.8 m (0.2 m ahead of the transom of the 2.0 m hull) and z = -0.15 m (the
-#: hub just under the 0.134 m draft) are our placement: Fossen's model gives only the lever arm
-#: and applies no pitch moment. Body origin: midship, centre line, still waterline (Otter's CO).
+#: T_n = 0.1 s. x = -0.8 m (0.2 m ahead of the transom of the 2.0 m hull) is our placement;
+#: z = 0 (the CO's height) follows otter.py, whose thrust has no pitch moment. A hub 0.15 m
+#: under the waterline would trim the hull 1.15 deg bow up at full thrust and, through the
+#: submerged volume that scales the hull damping, turn the full-thrust circle 13 % faster than
+#: Otter's (measured; README "Vehicles and hydrodynamics"). Body origin: Otter's CO (midship,
+#: centre line, still waterline).
 USV_PROP_K_N_S2 = (0.02216 / 2, 0.01289 / 2)
 USV_THRUSTERS = ThrusterLayout(
     names=("usv_port", "usv_starboard"),
-    positions_m=((-0.8, 0.395, -0.15), (-0.8, -0.395, -0.15)),
+    positions_m=((-0.8, 0.395, 0.0), (-0.8, -0.395, 0.0)),
     directions=((1.0, 0.0, 0.0), (1.0, 0.0, 0.0)),
     max_forward_n=0.5 * 24.4 * 9.81,
     max_reverse_n=0.5 * 13.6 * 9.81,

@@ -16,7 +16,8 @@
  * section a(h) = a_w sum c_i (h/T)^i up to T and a_w above; its buoyancy acts at the centroid
  * of its submerged part, on the column's body-fixed axis. The hull adds the cross-flow drag of
  * Fossen (2021) eq. 6.114 (strip theory, sway and yaw): Y = -1/2 rho T C_d int |v + x r|
- * (v + x r) dx, N = -1/2 rho T C_d int x |v + x r| (v + x r) dx over the length.
+ * (v + x r) dx, N = -1/2 rho T C_d int x |v + x r| (v + x r) dx over the length, summed
+ * over stations as Fossen's gnc.py crossFlowDrag does (see body_forces).
  *
  * The NumPy twin of every line below is usvauv_mj/hydro/reference.py; keep both identical.
  * Frames: MuJoCo world z-up, body x-forward/y-left/z-up (FLU). Diagonal M_A, D_l, D_q are the
@@ -365,11 +366,13 @@ static void body_forces(const mjModel* m, mjData* d, const HydroModel* hm, const
   for (int i = 0; i < 6; i++) {
     tau[i] = -(b->lin_damp[i] + b->quad_damp[i] * fabs(nu[i])) * nu[i] * frac;
   }
-  if (b->cf_strips > 0) { /* cross-flow drag, strip midpoints along x (Fossen eq. 6.114) */
+  if (b->cf_strips > 0) {
+    /* cross-flow drag (Fossen eq. 6.114) as gnc.py crossFlowDrag sums it: n + 1 stations
+     * x = -L/2 .. L/2, each weighted dx = L/n */
     const double dx = b->cf_length / b->cf_strips, k = 0.5 * rho * b->cf_draft_cd * dx * frac;
     double Y = 0.0, N = 0.0;
-    for (int i = 0; i < b->cf_strips; i++) {
-      const double x = -0.5 * b->cf_length + (i + 0.5) * dx, vx = vr[1] + x * w[2];
+    for (int i = 0; i <= b->cf_strips; i++) {
+      const double x = -0.5 * b->cf_length + i * dx, vx = vr[1] + x * w[2];
       const double f = fabs(vx) * vx;
       Y -= f;
       N -= x * f;

@@ -125,8 +125,11 @@ class HullHydro:
     area ``column_area_m2``) and is wall-sided above, up to ``column_height_m``; its buoyancy
     acts at the centroid of its submerged part, on the column's (body-fixed) axis. Damping and
     added mass scale with the submerged volume over ``design_volume_m3`` (capped at 1), as does
-    the cross-flow drag (Fossen 2021 §6.7, eq. 6.114), integrated over ``crossflow_strips``
-    strips of length ``crossflow_length_m`` centred on the body origin.
+    the cross-flow drag (Fossen 2021 §6.7, eq. 6.114) over ``crossflow_length_m`` centred on
+    the body origin, summed as Fossen's gnc.py ``crossFlowDrag`` does: ``crossflow_strips`` + 1
+    stations from -L/2 to L/2, each weighted L / ``crossflow_strips``. With its 20 strips the
+    end stations' full weight makes the sway force 5 % and the yaw moment 15.5 % larger than
+    the exact integral; we keep its sum so the vehicle turns like Otter.
     """
 
     columns_body_m: tuple[tuple[float, float, float], ...]
@@ -151,7 +154,7 @@ class HullHydro:
     crossflow_cd: float = 0.0
     """2-D cross-flow drag coefficient (-)."""
     crossflow_strips: int = 20
-    """Number of strips of the cross-flow integral."""
+    """Number of strips of the cross-flow sum (it has this many + 1 stations)."""
 
     def __post_init__(self) -> None:
         cols = np.asarray(self.columns_body_m, dtype=float)

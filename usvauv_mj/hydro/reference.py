@@ -90,7 +90,7 @@ def body_wrench_terms(model, data, hydro: Hydrodynamics, name: str) -> tuple[np.
     if isinstance(p_h, HullHydro) and p_h.crossflow_length_m * p_h.crossflow_draft_m > 0:
         n = p_h.crossflow_strips
         dx = p_h.crossflow_length_m / n
-        x = -0.5 * p_h.crossflow_length_m + (np.arange(n) + 0.5) * dx
+        x = -0.5 * p_h.crossflow_length_m + np.arange(n + 1) * dx  # gnc.py's n + 1 stations
         vx = nu[1] + x * nu[5]
         k = 0.5 * rho * p_h.crossflow_draft_m * p_h.crossflow_cd * dx * frac
         tau[1] -= k * np.sum(np.abs(vx) * vx)

@@ -168,6 +168,23 @@ def test_usv_reaches_a_waypoint_50_m_away_within_2_m():
     assert np.linalg.norm(sim.data.xpos[ap.usv_body, :2] - goal) < 2.0
 
 
+def test_usv_cruises_at_its_cruise_speed_and_the_planner_reach_assumes_it():
+    """On a long leg the Otter-like USV holds the guidance's cruise speed (within 3 %: the
+    speed loop's PI settles it; 2.5 m/s is 81 % of Otter's top speed), and the planner's
+    reachable square is that speed times the replan interval."""
+    from usvauv_mj.control.allocation import USV_CRUISE_SPEED_M_S
+    from usvauv_mj.planning.planner import FimPlannerConfig
+
+    sim, ap = _setup()
+    sim.refresh_ocean(1.0)
+    start = sim.data.xpos[ap.usv_body, :2].copy()
+    ap.set_usv_waypoint(start + [90.0, 0.0])
+    speed = _run(sim, ap, 25, lambda s: np.linalg.norm(s.data.qvel[ap.usv_dof:ap.usv_dof + 2]))
+    assert ap.config.usv_max_speed_m_s == USV_CRUISE_SPEED_M_S
+    assert speed[-50:].mean() == pytest.approx(USV_CRUISE_SPEED_M_S, rel=0.03)
+    assert FimPlannerConfig().max_speed_m_s == USV_CRUISE_SPEED_M_S
+
+
 def test_action_maps_to_speed_and_heading_as_in_eq_22():
     speed, heading = action_to_command(np.array([[-1.0, -1.0], [1.0, 1.0], [0.0, 0.5]]))
     v_min = V_MAX_M_S * 1.2 / 2.2  # the paper's 1.2-2.2 m/s, scaled to the vehicle

@@ -69,11 +69,18 @@ def bench_physics(steps: int = 20000, numpy_steps: int = 1000, repeats: int = 5)
     hydro_s = timed(run(steps), repeats)
     with _python_callback(reference.python_callback(sim.hydro)):
         numpy_s = timed(run(numpy_steps), max(1, repeats // 2))
-    # Bare: no callback, and gravity off so that the vehicles, without buoyancy, hang where the
-    # hydro run keeps them instead of falling onto the seabed (contacts would cost extra).
+    # Bare: no hydro callback, and gravity off so that the vehicles, without buoyancy, hang
+    # where the hydro run keeps them instead of falling onto the seabed (contacts would cost
+    # extra). The thrusters keep their native dynamics (T200 eq. 19, Otter n|n|): they are
+    # actuators, not hydrodynamics, and replace MuJoCo's built-in filter a bare run had before.
+    from usvauv_mj.control.actuator_dynamics import NativeActuators
+
+    actuators = NativeActuators(m)
     sim.hydro.close()
     m.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_GRAVITY)
     bare_s = timed(run(steps), repeats)
+    actuators.close()
+    no_act_s = timed(run(steps), repeats)  # for the record: no callback of ours at all
     m.opt.disableflags &= ~int(mujoco.mjtDisableBit.mjDSBL_GRAVITY)
     bare = steps / bare_s
     hydro = steps / hydro_s
@@ -81,6 +88,7 @@ def bench_physics(steps: int = 20000, numpy_steps: int = 1000, repeats: int = 5)
     dt = float(m.opt.timestep)
     result = {
         "bare_steps_per_s": round(bare, 1),
+        "bare_without_actuator_callbacks_steps_per_s": round(steps / no_act_s, 1),
         "hydro_steps_per_s": round(hydro, 1),
         "numpy_steps_per_s": round(numpy_rate, 1),
         "hydro_over_bare": round(hydro / bare, 3),
@@ -91,7 +99,8 @@ def bench_physics(steps: int = 20000, numpy_steps: int = 1000, repeats: int = 5)
     rows = [
         ("scene", "1 USV + 2 AUVs (3 free bodies, 18 thrusters)"),
         ("timestep", f"{dt} s"),
-        ("bare (no callback, no gravity)", f"{bare:,.0f} steps/s"),
+        ("bare (no hydro, no gravity)", f"{bare:,.0f} steps/s"),
+        ("  without our actuator callbacks", f"{steps / no_act_s:,.0f} steps/s"),
         ("native hydro", f"{hydro:,.0f} steps/s  ({hydro / bare:.2f} x bare)"),
         ("NumPy reference (Python cb)", f"{numpy_rate:,.0f} steps/s  "
                                         f"(native is {hydro / numpy_rate:.0f} x faster)"),

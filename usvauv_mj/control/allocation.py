@@ -50,6 +50,7 @@ __all__ = [
     "USV_THRUSTERS",
     "USV_PROP_K_N_S2",
     "usv_shaft_speed",
+    "USV_CRUISE_SPEED_M_S",
     "Allocation",
     "ThrustAllocator",
 ]
@@ -268,6 +269,13 @@ USV_THRUSTERS = ThrusterLayout(
     source="Fossen, PythonVehicleSimulator otter.py @61a8f41 (lever arm, k, limits, T_n); "
     "x, z ours",
 )
+
+
+#: The USV's cruise speed (m/s): 81 % of the 3.09 m/s that Fossen's Otter reaches at full
+#: thrust (otter.py U_max, matched by our model: docs/peer_comparison.md). The remaining
+#: ~45 N of thrust is the heading loop's margin, which the Otter needs at speed: it is
+#: directionally unstable (a 0.05 rad/s yaw kick at full thrust ends in an 11 m circle).
+USV_CRUISE_SPEED_M_S = 2.5
 
 
 def usv_shaft_speed(thrust_n) -> np.ndarray:

@@ -36,6 +36,7 @@ import numpy as np
 
 from usvauv_mj.control.allocation import (
     BLUEROV2_HEAVY_THRUSTERS,
+    USV_CRUISE_SPEED_M_S,
     USV_THRUSTERS,
     ThrustAllocator,
     ThrusterLayout,
@@ -153,15 +154,17 @@ class AutopilotConfig:
     speed_slew_m_s2: float = 0.5
     """Largest rate of change of an AUV's speed setpoint (m/s^2); the thrusters could give
     ~5 m/s^2, the limit keeps step commands from winding up the speed loop."""
-    usv_max_speed_m_s: float = 1.8
-    """USV cruise speed (m/s); its two 120 N propellers reach ~2.0 m/s (README)."""
+    usv_max_speed_m_s: float = USV_CRUISE_SPEED_M_S
+    """USV cruise speed (m/s), :data:`~usvauv_mj.control.allocation.USV_CRUISE_SPEED_M_S`."""
     usv_arrival_radius_m: float = 1.0
     """Within this distance of its waypoint the USV stops driving (m)."""
     usv_slowdown_m: float = 8.0
     """The USV's speed ramps down linearly over this distance to the waypoint (m)."""
+    # The integrator carries the surge drag (Otter's X_u u = 194 N at the 2.5 m/s cruise): its
+    # limit is the full forward thrust of the pair.
     usv_speed_gains: PidGains = field(
         default_factory=lambda: PidGains(
-            kp=200.0, ki=40.0, output_min=-120.0, output_max=240.0, integral_limit=120.0
+            kp=200.0, ki=40.0, output_min=-120.0, output_max=240.0, integral_limit=240.0
         )
     )
     usv_heading_gains: PidGains = field(

@@ -16,6 +16,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.optimize import differential_evolution
 
+from usvauv_mj.control.allocation import USV_CRUISE_SPEED_M_S
 from usvauv_mj.planning.fim import (
     CRITERION_SENSE,
     _fim_entries,
@@ -106,8 +107,9 @@ class FimPlannerConfig:
     """Differential-evolution generations (scipy ``maxiter``); paper: 6/12/18/24."""
     popsize: int = 15
     """Population multiplier (scipy ``popsize``): 15 x 2 = 30 candidates per generation."""
-    max_speed_m_s: float = 2.0
-    """USV speed (m/s) that bounds the reachable square between two replans."""
+    max_speed_m_s: float = USV_CRUISE_SPEED_M_S
+    """USV speed (m/s) that bounds the reachable square between two replans: the guidance's
+    cruise speed (:data:`~usvauv_mj.control.autopilot.USV_CRUISE_SPEED_M_S`)."""
     replan_interval_s: float = 10.0
     """Time between two optimisations (s); the waypoint is held in between."""
     area: Area = DEFAULT_AREA

@@ -185,6 +185,19 @@ def test_usv_cruises_at_its_cruise_speed_and_the_planner_reach_assumes_it():
     assert FimPlannerConfig().max_speed_m_s == USV_CRUISE_SPEED_M_S
 
 
+def test_usv_speed_and_heading_steps_settle():
+    """Pole-placed loops on the Otter-like hull (default_usv_gains): the speed step to cruise
+    settles (2 %) in < 5 s without overshoot, a 90 deg line-of-sight turn at cruise in < 12 s
+    with < 10 % overshoot (measured 3.1 s / 0 % and 8.2 s / 4.1 %, README)."""
+    from usvauv_mj.control.demo import _overshoot_and_settling, usv_step_responses
+
+    r = usv_step_responses(30.0)
+    over, settle = _overshoot_and_settling(*r["usv_speed"], 0.0, r["usv_speed_ref"])
+    assert over < 1.0 and settle < 5.0
+    over, settle = _overshoot_and_settling(*r["usv_heading"], np.pi / 2, 0.0)
+    assert over < 10.0 and settle < 12.0
+
+
 def test_action_maps_to_speed_and_heading_as_in_eq_22():
     speed, heading = action_to_command(np.array([[-1.0, -1.0], [1.0, 1.0], [0.0, 0.5]]))
     v_min = V_MAX_M_S * 1.2 / 2.2  # the paper's 1.2-2.2 m/s, scaled to the vehicle

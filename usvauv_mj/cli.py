@@ -122,10 +122,13 @@ def _cmd_analyze(args: argparse.Namespace) -> int:
 
 
 def _cmd_control_demo(args: argparse.Namespace) -> int:
-    from usvauv_mj.control.demo import plot_control_demo
+    from usvauv_mj.control.demo import plot_control_demo, step_metrics
 
     out = plot_control_demo(args.out, duration_s=args.seconds)
     print(f"wrote {out}")
+    print("| step | overshoot | settling (2 %) |\n|---|---|---|")
+    for name, over, settle in step_metrics(args.seconds):
+        print(f"| {name} | {over:.1f} % | {settle:.1f} s |")
     return 0
 
 

@@ -46,6 +46,7 @@ from usvauv_mj.control.pid import PidGains, PidState, pid_init, pid_step, wrap_a
 from usvauv_mj.hydro.params import BLUEROV2_HEAVY, RigidBodyHydro
 
 __all__ = [
+    "default_usv_gains",
     "AutopilotConfig",
     "Autopilot",
     "default_auv_gains",
@@ -142,6 +143,32 @@ def default_auv_gains(
     return track, hold
 
 
+def default_usv_gains(speed_wn_rad_s: float = 1.5,
+                      heading_wn_rad_s: float = 2.5) -> tuple[PidGains, PidGains]:
+    """Pole-placement gains of the USV's speed PI and heading PID (Fossen 2021, §15.3).
+
+    Both loops see a first-order plant m x' + d x = tau with Otter's numbers
+    (:func:`~usvauv_mj.hydro.params.otter_rigid_body`): surge m = 60.5 kg (m + X_udot),
+    d = X_u = 77.6 N s/m; yaw m = M66 = 45.3 kg m^2, d = N_r = 45.3 N m s. Speed: PI with
+    both closed-loop poles at -wn (kp = 2 wn m - d, ki = m wn^2); heading: otter.py's own
+    heading autopilot, lib/control.py PIDpolePlacement (@fa70c26) with zeta = 1 and
+    wn = 2.5 rad/s (kp = m wn^2, kd = 2 zeta wn m - d, ki = wn / 10 kp). Output limits: the
+    pair's thrust (-120..240 N, the integrator may carry all of it: 194 N of surge drag at
+    cruise) and +-90 N m.
+    """
+    from usvauv_mj.hydro.params import otter_rigid_body
+
+    o = otter_rigid_body()
+    m_u, d_u = o["mass_matrix"][0, 0], o["linear_damping"][0]
+    m_r, d_r = o["mass_matrix"][5, 5], o["linear_damping"][5]
+    w, wh = speed_wn_rad_s, heading_wn_rad_s
+    speed = PidGains(kp=2 * w * m_u - d_u, ki=m_u * w * w, output_min=-120.0,
+                     output_max=240.0, integral_limit=240.0)
+    heading = PidGains(kp=m_r * wh * wh, ki=wh / 10 * m_r * wh * wh, kd=2 * wh * m_r - d_r,
+                       output_min=-90.0, output_max=90.0, integral_limit=10.0)
+    return speed, heading
+
+
 @dataclass(frozen=True)
 class AutopilotConfig:
     """Rates, limits and gains of the autopilots."""
@@ -160,18 +187,10 @@ class AutopilotConfig:
     """Within this distance of its waypoint the USV stops driving (m)."""
     usv_slowdown_m: float = 8.0
     """The USV's speed ramps down linearly over this distance to the waypoint (m)."""
-    # The integrator carries the surge drag (Otter's X_u u = 194 N at the 2.5 m/s cruise): its
-    # limit is the full forward thrust of the pair.
-    usv_speed_gains: PidGains = field(
-        default_factory=lambda: PidGains(
-            kp=200.0, ki=40.0, output_min=-120.0, output_max=240.0, integral_limit=240.0
-        )
-    )
-    usv_heading_gains: PidGains = field(
-        default_factory=lambda: PidGains(
-            kp=30.0, ki=0.5, kd=40.0, output_min=-90.0, output_max=90.0, integral_limit=10.0
-        )
-    )
+    usv_speed_gains: PidGains = field(default_factory=lambda: default_usv_gains()[0])
+    """USV surge-speed PI (N per m/s): :func:`default_usv_gains`."""
+    usv_heading_gains: PidGains = field(default_factory=lambda: default_usv_gains()[1])
+    """USV heading PID (N m per rad): :func:`default_usv_gains`."""
 
     def __post_init__(self) -> None:
         if not (0 < self.rate_hz <= 200):

@@ -10,7 +10,7 @@ from usvauv_mj.control.autopilot import Autopilot
 from usvauv_mj.scene import SceneConfig
 from usvauv_mj.sim import Simulation
 
-__all__ = ["step_responses", "plot_control_demo"]
+__all__ = ["step_responses", "step_metrics", "usv_step_responses", "plot_control_demo"]
 
 
 def step_responses(duration_s: float = 40.0) -> dict[str, np.ndarray]:
@@ -43,6 +43,76 @@ def step_responses(duration_s: float = 40.0) -> dict[str, np.ndarray]:
     sim.close()
     out.update({f"{k}_ref": np.asarray(v) for k, v in refs.items()})
     return out
+
+
+def _overshoot_and_settling(t, y, y0, ref, band=0.02):
+    """Overshoot (% of the step) and the 2 % settling time (s) of a step from y0 to ref."""
+    step = ref - y0
+    over = max(0.0, float(np.max((y - ref) * np.sign(step)))) / abs(step) * 100.0
+    outside = np.flatnonzero(np.abs(y - ref) > band * abs(step))
+    if not len(outside):
+        return over, 0.0
+    if outside[-1] + 1 >= len(t):
+        return over, float("inf")
+    return over, float(t[outside[-1] + 1] - t[0])
+
+
+def usv_step_responses(duration_s: float = 40.0) -> dict[str, np.ndarray]:
+    """The USV in still water: a straight leg from rest (speed 0 -> cruise) and a 90 deg turn
+    at cruise (waypoint abeam, 150 m away, after a 15 s straight run), the latter recorded as
+    the heading error to the line of sight (the quantity its loop drives to 0)."""
+    out = {}
+    for case in ("speed", "heading"):
+        sim = Simulation(SceneConfig(n_auvs=1))
+        sim.reset()
+        sim.refresh_ocean(1.0)
+        ap = Autopilot(sim.model, 1)
+        ap.track([0.0], [0.0], [-30.0])
+        p0 = sim.data.xpos[ap.usv_body, :2].copy()
+        n = int(duration_s * ap.config.rate_hz)
+        t, y = np.empty(n), np.empty(n)
+        ap.set_usv_waypoint(p0 + [400.0, 0.0])
+        if case == "heading":
+            for _ in range(int(15 * ap.config.rate_hz)):
+                sim.advance(ap.config.dt_s, controller=ap, refresh_ocean=False)
+            p1 = sim.data.xpos[ap.usv_body, :2]
+            ap.set_usv_waypoint(p1 + [0.0, 150.0])
+        t0 = sim.data.time
+        for i in range(n):
+            sim.advance(ap.config.dt_s, controller=ap, refresh_ocean=False)
+            R = sim.data.xmat[ap.usv_body].reshape(3, 3)
+            v = sim.data.qvel[ap.usv_dof : ap.usv_dof + 3]
+            t[i] = sim.data.time - t0
+            if case == "speed":
+                y[i] = (R.T @ v)[0]
+            else:
+                los = ap.usv_waypoint - sim.data.xpos[ap.usv_body, :2]
+                err = np.arctan2(los[1], los[0]) - np.arctan2(R[1, 0], R[0, 0])
+                y[i] = (err + np.pi) % (2 * np.pi) - np.pi
+        sim.close()
+        out[f"usv_{case}"] = (t, y)
+    out["usv_speed_ref"] = ap.config.usv_max_speed_m_s
+    return out
+
+
+def step_metrics(duration_s: float = 40.0) -> list[tuple[str, float, float]]:
+    """(step, overshoot %, 2 % settling time s) of the AUV and USV step responses: the table of
+    the README's "Low-level control"."""
+    r = step_responses(duration_s)
+    t = r["t_s"]
+    rows = [
+        ("AUV speed 0 -> 0.6 m/s", *_overshoot_and_settling(t, r["speed_m_s"], 0.0, 0.6)),
+        ("AUV heading 0 -> 90 deg at 0.3 m/s",
+         *_overshoot_and_settling(t, r["heading_rad"], 0.0, np.pi / 2)),
+        ("AUV depth -30 -> -35 m", *_overshoot_and_settling(t, r["depth_m"], -30.0, -35.0)),
+    ]
+    u = usv_step_responses(duration_s)
+    ref = float(u["usv_speed_ref"])
+    rows.append((f"USV speed 0 -> {ref:g} m/s",
+                 *_overshoot_and_settling(*u["usv_speed"], 0.0, ref)))
+    rows.append((f"USV heading error 90 -> 0 deg at {ref:g} m/s",
+                 *_overshoot_and_settling(*u["usv_heading"], np.pi / 2, 0.0)))
+    return rows
 
 
 def plot_control_demo(out_path: str | Path, duration_s: float = 40.0) -> Path:

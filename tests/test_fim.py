@@ -15,7 +15,7 @@ from usvauv_mj.planning.fim import (
     phase_jacobian,
 )
 from usvauv_mj.planning.planner import FimPlannerConfig
-from usvauv_mj.usbl import USBL_FREQUENCIES_HZ
+from usvauv_mj.sensing import USBL_FREQUENCIES_HZ
 
 C, D = 1500.0, 0.033
 

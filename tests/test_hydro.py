@@ -442,7 +442,7 @@ def test_rigid_body_params_validate_shapes():
 
 
 def test_the_usv_model_carries_the_usbl_array_the_simulator_uses():
-    from usvauv_mj.usbl import UsblConfig
+    from usvauv_mj.sensing import UsblConfig
 
     m = mujoco.MjModel.from_xml_path(str(models_dir() / "usv" / "usv.xml"))
     cfg = UsblConfig()

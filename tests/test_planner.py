@@ -18,7 +18,7 @@ from usvauv_mj.planning.planner import (
     FixedPlanner,
     make_planner,
 )
-from usvauv_mj.usbl import USBL_FREQUENCIES_HZ
+from usvauv_mj.sensing import USBL_FREQUENCIES_HZ
 
 # The paper's Fig. 9 layouts (sec. V), here at 60 m depth.
 GEOMETRIES = {

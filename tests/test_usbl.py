@@ -5,7 +5,7 @@ import math
 import numpy as np
 import pytest
 
-from usvauv_mj.usbl import (
+from usvauv_mj.sensing import (
     GPS_PRESETS,
     USBL_FREQUENCIES_HZ,
     AuvEkf,

@@ -28,6 +28,7 @@ from pathlib import Path
 
 import numpy as np
 
+from usvauv_mj.domain import DOMAIN
 from usvauv_mj.logging.reader import LogError, RunLog, read_log
 from usvauv_mj.logging.schemas import METRIC_KEYS
 
@@ -147,8 +148,6 @@ def recompute_metrics(log: RunLog) -> tuple[dict, int, list[str]]:
     Raises:
         AnalysisError: the log lacks the reset state or one of those channels.
     """
-    from usvauv_mj.scene import DOMAIN_X_M, DOMAIN_Y_M
-
     notes: list[str] = []
     need = ("/vehicles", "/localisation", "/task")
     missing = [t for t in need if not log.messages.get(t)]
@@ -187,8 +186,7 @@ def recompute_metrics(log: RunLog) -> tuple[dict, int, list[str]]:
             ssn += 1
         d = np.linalg.norm(pos[:, None, :] - pos[None, :, :], axis=-1)
         collisions += int(np.count_nonzero(d[iu] < collision_m))
-        border += int(np.count_nonzero((pos[:, 0] < 0) | (pos[:, 0] > DOMAIN_X_M)
-                                       | (pos[:, 1] < 0) | (pos[:, 1] > DOMAIN_Y_M)))
+        border += int(np.count_nonzero(DOMAIN.outside(pos[:, :2])))
         est = _arr(loc[s]["estimate_m"])
         err = np.linalg.norm(est[:, :2] - pos[:, :2], axis=1)
         ok = np.isfinite(err)
@@ -409,8 +407,6 @@ def plot_trajectories(logs: list[RunLog], summaries: list[LogSummary], path: Pat
     """Paper Fig. 10: AUV (true and estimated) and USV tracks, sensor nodes, over the current
     speed and streamlines at the AUVs' depth (the log's sea-field picture nearest to the
     middle of the episode)."""
-    from usvauv_mj.scene import DOMAIN_X_M, DOMAIN_Y_M
-
     notes: list[str] = []
     usable = [(lg, s) for lg, s in zip(logs, summaries, strict=True) if lg.topic("/vehicles")]
     if not usable:
@@ -451,8 +447,8 @@ def plot_trajectories(logs: list[RunLog], summaries: list[LogSummary], path: Pat
                 ax.plot(est[:, k, 0], est[:, k, 1], color=c, lw=0.6, ls=":", zorder=4)
             ax.plot(auv[0, k, 0], auv[0, k, 1], "o", color=c, mec="k", ms=7, zorder=5)
             ax.plot(auv[-1, k, 0], auv[-1, k, 1], "X", color=c, mec="k", ms=8, zorder=5)
-        ax.set_xlim(0, DOMAIN_X_M)
-        ax.set_ylim(0, DOMAIN_Y_M)
+        ax.set_xlim(0, DOMAIN.x_m)
+        ax.set_ylim(0, DOMAIN.y_m)
         ax.set_aspect("equal")
         ax.set_xlabel("x (m)")
         ax.set_ylabel("y (m)")

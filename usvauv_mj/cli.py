@@ -8,8 +8,6 @@ import sys
 
 __all__ = ["main"]
 
-os.environ.setdefault("MUJOCO_GL", "disable")
-
 
 def _positive_int(text: str) -> int:
     try:

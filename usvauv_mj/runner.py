@@ -77,8 +77,8 @@ class RunConfig:
     """Show a progress bar on stderr."""
 
     def __post_init__(self) -> None:
+        from usvauv_mj.domain import MAX_AUVS
         from usvauv_mj.hydro.seas import SEA_PRESETS
-        from usvauv_mj.scene import MAX_AUVS
 
         def integer(name: str, lo: int, hi: float = math.inf) -> None:
             v = getattr(self, name)

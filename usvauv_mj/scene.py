@@ -1,4 +1,4 @@
-"""Scene builder: one USV and N BlueROV2-like AUVs in the 200 m x 200 m x 120 m domain.
+"""Scene builder: one USV and N BlueROV2-like AUVs in the domain (:mod:`usvauv_mj.domain`).
 
 The vehicle models live in ``models/<vehicle>/<vehicle>.xml`` (MuJoCo Menagerie layout). The
 builder copies each vehicle's body, actuators and sensors into one scene, renaming them: the
@@ -17,10 +17,9 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
+from usvauv_mj.domain import DOMAIN, MAX_AUVS, Domain
+
 __all__ = [
-    "DOMAIN_X_M",
-    "DOMAIN_Y_M",
-    "WATER_DEPTH_M",
     "SceneConfig",
     "build_scene_xml",
     "build_scene",
@@ -28,10 +27,6 @@ __all__ = [
     "MAX_AUVS",
 ]
 
-DOMAIN_X_M = 200.0  # paper Table II: 200 m x 200 m area
-DOMAIN_Y_M = 200.0
-WATER_DEPTH_M = 120.0  # paper Table II: water depth 120 m; seabed plane at z = -120 m
-MAX_AUVS = 4  # paper: N = 1..4 (USBL frequencies 12/14/16/18 kHz)
 
 _REF_ATTRS = ("name", "site", "objname", "joint", "body", "target", "refname", "tendon")
 
@@ -74,6 +69,8 @@ class SceneConfig:
     auv_model: str = "bluerov2"
     usv_model: str = "usv"
     extra_options: dict = field(default_factory=dict)
+    domain: Domain = DOMAIN
+    """The area and depth: the seabed plane lies at ``-domain.depth_m``."""
 
     def __post_init__(self) -> None:
         if not isinstance(self.n_auvs, int | np.integer) or not 1 <= self.n_auvs <= MAX_AUVS:
@@ -84,8 +81,9 @@ class SceneConfig:
                 raise ValueError(
                     f"auv_positions_m must be {self.n_auvs} finite (x, y, z) triples, got {pos!r}"
                 )
-            if np.any(pos[:, 2] >= 0) or np.any(pos[:, 2] <= -WATER_DEPTH_M):
-                raise ValueError(f"AUV depths must lie in (-{WATER_DEPTH_M}, 0) m, got {pos[:, 2]}")
+            depth = self.domain.depth_m
+            if np.any(pos[:, 2] >= 0) or np.any(pos[:, 2] <= -depth):
+                raise ValueError(f"AUV depths must lie in (-{depth}, 0) m, got {pos[:, 2]}")
         if not 1e-4 <= self.timestep_s <= 0.05:
             raise ValueError(f"timestep_s = {self.timestep_s}; expected 1e-4 .. 0.05 s")
 
@@ -157,7 +155,10 @@ def build_scene_xml(config: SceneConfig | None = None) -> str:
     opts.update({k: str(v) for k, v in cfg.extra_options.items()})
     ET.SubElement(scene, "option", opts)
     ET.SubElement(scene, "size", memory="4M")
-    ET.SubElement(scene, "statistic", center="100 100 -60", extent="200")
+    dom = cfg.domain
+    cx, cy = dom.center_xy
+    ET.SubElement(scene, "statistic", center=f"{cx:g} {cy:g} {-dom.depth_m / 2:g}",
+                  extent=f"{max(dom.x_m, dom.y_m):g}")
     visual = ET.SubElement(scene, "visual")
     ET.SubElement(visual, "headlight", diffuse="0.6 0.6 0.6", ambient="0.3 0.3 0.3")
     ET.SubElement(visual, "map", znear="0.01", zfar="2000")
@@ -169,10 +170,10 @@ def build_scene_xml(config: SceneConfig | None = None) -> str:
     ET.SubElement(asset, "material", name="seabed", texture="seabed", texuniform="true",
                   texrepeat="0.1 0.1")
     world = ET.SubElement(scene, "worldbody")
-    ET.SubElement(world, "light", pos="100 100 50", dir="0 0 -1", directional="true")
-    half_x, half_y = DOMAIN_X_M / 2, DOMAIN_Y_M / 2
+    ET.SubElement(world, "light", pos=f"{cx:g} {cy:g} 50", dir="0 0 -1", directional="true")
+    half_x, half_y = dom.x_m / 2, dom.y_m / 2
     ET.SubElement(world, "geom", name="seabed", type="plane", material="seabed",
-                  pos=f"{half_x} {half_y} {-WATER_DEPTH_M}", size=f"{half_x} {half_y} 0.1")
+                  pos=f"{half_x} {half_y} {-dom.depth_m}", size=f"{half_x} {half_y} 0.1")
     ET.SubElement(world, "site", name="origin", pos="0 0 0", size="0.5", rgba="1 1 1 0.5")
     ET.SubElement(scene, "actuator")
     ET.SubElement(scene, "sensor")

@@ -8,6 +8,7 @@ from pathlib import Path
 
 import numpy as np
 
+from usvauv_mj.domain import DOMAIN
 from usvauv_mj.hydro.ocean import OceanSnapshot
 from usvauv_mj.hydro.seas import SEA_PRESETS, Sea, make_sea
 
@@ -34,7 +35,7 @@ def plot_sea(
     out: str | Path,
     seed: int = 0,
     depth_m: float = 20.0,
-    extent_m: tuple[float, float] = (200.0, 200.0),
+    extent_m: tuple[float, float] = (DOMAIN.x_m, DOMAIN.y_m),
     dt_s: float = 1.0,
     n_points: int = 81,
 ) -> Path:

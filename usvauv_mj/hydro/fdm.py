@@ -45,6 +45,10 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit
 
+from usvauv_mj.domain import DOMAIN
+from usvauv_mj.hydro.grid import bilinear
+from usvauv_mj.validate import check as _check
+
 __all__ = [
     "BoundaryWave",
     "ShallowWaterConfig",
@@ -58,11 +62,6 @@ __all__ = [
 BOUNDARY_KINDS = ("wall", "open", "clamped")
 _KIND_CODE = {"wall": 0, "open": 1, "clamped": 2}
 _SIDES = ("west", "east", "south", "north")
-
-
-def _check(cond: bool, name: str, value, allowed: str) -> None:
-    if not cond:
-        raise ValueError(f"{name} = {value!r} is invalid: must be {allowed}")
 
 
 def courant_number(
@@ -128,15 +127,15 @@ PAPER_TIDE = BoundaryWave(amplitude_m=5.0, period_s=43200.0)
 class ShallowWaterConfig:
     """Domain, depth, boundaries, forcing and time stepping of :class:`ShallowWater`."""
 
-    length_x_m: float = 200.0
+    length_x_m: float = DOMAIN.x_m
     """Domain length in x (m); a multiple of dx_m."""
-    length_y_m: float = 200.0
+    length_y_m: float = DOMAIN.y_m
     """Domain length in y (m); a multiple of dy_m."""
     dx_m: float = 4.0
     """Grid spacing in x (m) (paper Table II: 4 m)."""
     dy_m: float = 4.0
     """Grid spacing in y (m)."""
-    depth_m: float = 120.0
+    depth_m: float = DOMAIN.depth_m
     """Uniform still-water depth h (m) (SPEC §2: 120 m)."""
     gravity_m_s2: float = 9.81
     """Gravitational acceleration g (m/s^2)."""
@@ -431,15 +430,6 @@ def _face_weights(x, d, n):
     g = x / d
     i = np.clip(np.floor(g).astype(np.int64), 0, n - 1)
     return i, g - i
-
-
-def _lerp2(a, j, fy, i, fx):
-    return (
-        a[j, i] * (1 - fx) * (1 - fy)
-        + a[j, i + 1] * fx * (1 - fy)
-        + a[j + 1, i] * (1 - fx) * fy
-        + a[j + 1, i + 1] * fx * fy
-    )
 
 
 def _open_ring(nx: int, ny: int, kinds: np.ndarray):
@@ -786,9 +776,9 @@ class ShallowWater:
         jc, fyc = _centre_weights(y, cfg.dy_m, cfg.ny)
         i_f, fxf = _face_weights(x, cfg.dx_m, cfg.nx)
         jf, fyf = _face_weights(y, cfg.dy_m, cfg.ny)
-        eta = _lerp2(self.eta, jc, fyc, ic, fxc)
-        u = _lerp2(self.u, jc, fyc, i_f, fxf)
-        v = _lerp2(self.v, jf, fyf, ic, fxc)
+        eta = bilinear(self.eta, ic, jc, fxc, fyc)
+        u = bilinear(self.u, i_f, jc, fxf, fyc)
+        v = bilinear(self.v, ic, jf, fxc, fyf)
         return u, v, eta
 
     def eta_rate(self, x, y):
@@ -810,7 +800,7 @@ class ShallowWater:
         x, y = np.broadcast_arrays(np.asarray(x, float), np.asarray(y, float))
         ic, fxc = _centre_weights(np.clip(x, 0.0, cfg.length_x_m), cfg.dx_m, cfg.nx)
         jc, fyc = _centre_weights(np.clip(y, 0.0, cfg.length_y_m), cfg.dy_m, cfg.ny)
-        return _lerp2(rate, jc, fyc, ic, fxc)
+        return bilinear(rate, ic, jc, fxc, fyc)
 
     def volume_m3(self) -> float:
         """Displaced volume above the still-water level, sum(eta) dx dy (m^3)."""

@@ -25,6 +25,9 @@ from typing import Protocol, runtime_checkable
 
 import numpy as np
 
+from usvauv_mj.domain import DOMAIN
+from usvauv_mj.hydro.grid import bilinear, bilinear_gradient
+
 __all__ = [
     "OceanSnapshot",
     "OceanProvider",
@@ -118,7 +121,7 @@ class OceanSnapshot:
     vortices: np.ndarray = field(default_factory=lambda: np.zeros((0, 6)))
     vortex_t_ref_s: float = 0.0
     vortex_decay_depth_m: float = math.inf
-    water_depth_m: float = 120.0
+    water_depth_m: float = DOMAIN.depth_m
     waves: np.ndarray = field(default_factory=lambda: np.zeros((0, 7)))
 
     def __post_init__(self) -> None:
@@ -202,17 +205,8 @@ class OceanSnapshot:
         s = np.clip((t - t0) / (t1 - t0), 0.0, 1.0)
         return i, j, fx, fy, s
 
-    @staticmethod
-    def _bilinear(a, i, j, fx, fy):
-        return (
-            a[j, i] * (1 - fx) * (1 - fy)
-            + a[j, i + 1] * fx * (1 - fy)
-            + a[j + 1, i] * (1 - fx) * fy
-            + a[j + 1, i + 1] * fx * fy
-        )
-
     def _interp(self, a0, a1, i, j, fx, fy, s):
-        return (1 - s) * self._bilinear(a0, i, j, fx, fy) + s * self._bilinear(a1, i, j, fx, fy)
+        return (1 - s) * bilinear(a0, i, j, fx, fy) + s * bilinear(a1, i, j, fx, fy)
 
     def water(self, x, y, z, t) -> dict[str, np.ndarray]:
         """Everything the kernel reads of the water at points (x, y, z) and time t.
@@ -238,10 +232,10 @@ class OceanSnapshot:
             in_t = 1.0 / (t1 - t0) if t0 <= t <= t1 else 0.0
             in_x = np.where((rx >= 0) & (rx <= nx - 1), 1.0 / self.grid_spacing_m[0], 0.0)
             in_y = np.where((ry >= 0) & (ry <= ny - 1), 1.0 / self.grid_spacing_m[1], 0.0)
-            u0, u1 = self._bilinear(self.u0, i, j, fx, fy), self._bilinear(self.u1, i, j, fx, fy)
-            v0, v1 = self._bilinear(self.v0, i, j, fx, fy), self._bilinear(self.v1, i, j, fx, fy)
-            e0 = self._bilinear(self.eta0, i, j, fx, fy)
-            e1 = self._bilinear(self.eta1, i, j, fx, fy)
+            u0, u1 = bilinear(self.u0, i, j, fx, fy), bilinear(self.u1, i, j, fx, fy)
+            v0, v1 = bilinear(self.v0, i, j, fx, fy), bilinear(self.v1, i, j, fx, fy)
+            e0 = bilinear(self.eta0, i, j, fx, fy)
+            e1 = bilinear(self.eta1, i, j, fx, fy)
             vel[..., 0] += (1 - s) * u0 + s * u1
             vel[..., 1] += (1 - s) * v0 + s * v1
             eta = eta + (1 - s) * e0 + s * e1
@@ -249,8 +243,8 @@ class OceanSnapshot:
             dudt, dvdt = (u1 - u0) * in_t, (v1 - v0) * in_t
             for a0, a1, dx_out, dy_out in ((self.u0, self.u1, dudx, dudy),
                                            (self.v0, self.v1, dvdx, dvdy)):
-                gx0, gy0 = self._bilinear_grad(a0, i, j, fx, fy)
-                gx1, gy1 = self._bilinear_grad(a1, i, j, fx, fy)
+                gx0, gy0 = bilinear_gradient(a0, i, j, fx, fy)
+                gx1, gy1 = bilinear_gradient(a1, i, j, fx, fy)
                 dx_out += ((1 - s) * gx0 + s * gx1) * in_x
                 dy_out += ((1 - s) * gy0 + s * gy1) * in_y
         if len(self.vortices):
@@ -300,11 +294,6 @@ class OceanSnapshot:
                 dwdt -= a * om * om * S * ct
         return {"vel": vel, "eta": eta, "eta_rate": eta_rate, "dudx": dudx, "dudy": dudy,
                 "dvdx": dvdx, "dvdy": dvdy, "dudt": dudt, "dvdt": dvdt, "dwdt": dwdt}
-
-    @staticmethod
-    def _bilinear_grad(a, i, j, fx, fy):
-        a00, a10, a01, a11 = a[j, i], a[j, i + 1], a[j + 1, i], a[j + 1, i + 1]
-        return (a10 - a00) * (1 - fy) + (a11 - a01) * fy, (a01 - a00) * (1 - fx) + (a11 - a10) * fx
 
     def eta_only(self, x, y, t):
         """Surface elevation (m) alone (grid + wind sea): what the hull columns float on."""

@@ -12,10 +12,12 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from usvauv_mj.domain import DOMAIN
 from usvauv_mj.hydro.fdm import PAPER_TIDE, BoundaryWave, ShallowWater, ShallowWaterConfig
 from usvauv_mj.hydro.ocean import OceanProvider, OceanSnapshot, StillWater
 from usvauv_mj.hydro.vortex import VortexConfig, VortexField
 from usvauv_mj.hydro.wind_sea import WindSeaConfig, draw_components
+from usvauv_mj.validate import check as _check
 
 __all__ = [
     "SeaConfig",
@@ -35,11 +37,6 @@ _CLOCK_TOL_S = 1e-6
 
 #: Depths (m, positive down) at which the AUVs work: the preset thresholds are checked there.
 AUV_DEPTHS_M = (20.0, 60.0, 100.0)
-
-
-def _check(cond: bool, name: str, value, allowed: str) -> None:
-    if not cond:
-        raise ValueError(f"{name} = {value!r} is invalid: must be {allowed}")
 
 
 @dataclass(frozen=True)
@@ -120,7 +117,7 @@ class Sea:
             self._nodes = self.water.nodes()
         if self.config.wind_sea is not None:
             depth = (self.config.shallow_water.depth_m if self.config.shallow_water is not None
-                     else 120.0)
+                     else DOMAIN.depth_m)
             self._waves = draw_components(self.config.wind_sea, depth, random)
         else:
             self._waves = np.zeros((0, 7))
@@ -378,7 +375,7 @@ def sea_statistics(
     n_points: int = 41,
     every_s: float = 5.0,
     dt_s: float = 1.0,
-    extent_m: tuple[float, float] = (200.0, 200.0),
+    extent_m: tuple[float, float] = (DOMAIN.x_m, DOMAIN.y_m),
 ) -> SeaStatistics:
     """Runs a sea for ``duration_s`` and summarises its currents and surface.
 

@@ -31,6 +31,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from usvauv_mj.domain import DOMAIN
+from usvauv_mj.validate import check as _check
+
 __all__ = [
     "lamb_oseen_velocity",
     "lamb_oseen_vorticity",
@@ -93,11 +96,6 @@ def lamb_oseen_vorticity(x, y, x0_m, y0_m, gamma_m2_s, delta_m):
     return gamma_m2_s / (math.pi * delta_m**2) * np.exp(-(rx * rx + ry * ry) / delta_m**2)
 
 
-def _check(cond: bool, name: str, value, allowed: str) -> None:
-    if not cond:
-        raise ValueError(f"{name} = {value!r} is invalid: must be {allowed}")
-
-
 @dataclass(frozen=True)
 class VortexConfig:
     """How many vortices, how strong and large, where and how they drift."""
@@ -117,9 +115,9 @@ class VortexConfig:
     """Largest core radius delta (m)."""
     drift_speed_max_m_s: float = 0.2
     """Largest drift speed of a centre (m/s); speed uniform in [0, max], heading uniform."""
-    region_x_m: tuple[float, float] = (0.0, 200.0)
+    region_x_m: tuple[float, float] = DOMAIN.area[0]
     """x extent (m) the centres live in."""
-    region_y_m: tuple[float, float] = (0.0, 200.0)
+    region_y_m: tuple[float, float] = DOMAIN.area[1]
     """y extent (m) the centres live in."""
     margin_m: float = 20.0
     """Centres are placed at least this far inside the region (m), >= 0."""

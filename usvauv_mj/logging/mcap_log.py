@@ -39,6 +39,7 @@ from mcap.writer import CompressionType, Writer
 
 import usvauv_mj
 from usvauv_mj.control.thrusters import auv_electrical_power_w
+from usvauv_mj.domain import DOMAIN
 from usvauv_mj.logging.schemas import ALL_SCHEMAS, REWARD_TERMS, TOPICS
 from usvauv_mj.logging.water import water_at
 
@@ -358,11 +359,9 @@ class McapLogger:
         snap = getattr(self.task, "snapshot", None)
         if snap is None:
             return None
-        from usvauv_mj.scene import DOMAIN_X_M, DOMAIN_Y_M
-
         cfg = self.config
-        xs = np.linspace(0.0, DOMAIN_X_M, cfg.field_points)
-        ys = np.linspace(0.0, DOMAIN_Y_M, cfg.field_points)
+        xs = np.linspace(0.0, DOMAIN.x_m, cfg.field_points)
+        ys = np.linspace(0.0, DOMAIN.y_m, cfg.field_points)
         gx, gy = np.meshgrid(xs, ys)
         t = float(self.physics.data.ptr.time)
         vel, _ = snap.sample(gx, gy, np.full_like(gx, cfg.field_z_m), t)
@@ -424,21 +423,19 @@ class McapLogger:
 
     # -- the 3-D scene -------------------------------------------------------------------
     def _static_scene(self, t_ns: int) -> dict:
-        from usvauv_mj.scene import DOMAIN_X_M, DOMAIN_Y_M
-
         stamp = _stamp(t_ns)
         net = self.task.network
         bed_z = float(net.config.seabed_z_m)
-        cx, cy = DOMAIN_X_M / 2, DOMAIN_Y_M / 2
-        corners = [(0.0, 0.0), (DOMAIN_X_M, 0.0), (DOMAIN_X_M, DOMAIN_Y_M), (0.0, DOMAIN_Y_M)]
+        cx, cy = DOMAIN.x_m / 2, DOMAIN.y_m / 2
+        corners = [(0.0, 0.0), (DOMAIN.x_m, 0.0), (DOMAIN.x_m, DOMAIN.y_m), (0.0, DOMAIN.y_m)]
         world = _entity(
             stamp, "world", "world",
             cubes=[
                 {"pose": _pose((cx, cy, bed_z - 0.25)),
-                 "size": {"x": DOMAIN_X_M, "y": DOMAIN_Y_M, "z": 0.5},
+                 "size": {"x": DOMAIN.x_m, "y": DOMAIN.y_m, "z": 0.5},
                  "color": _rgba(0.76, 0.70, 0.50, 1.0)},
                 {"pose": _pose((cx, cy, 0.0)),
-                 "size": {"x": DOMAIN_X_M, "y": DOMAIN_Y_M, "z": 0.05},
+                 "size": {"x": DOMAIN.x_m, "y": DOMAIN.y_m, "z": 0.05},
                  "color": _rgba(0.2, 0.45, 0.8, 0.15)},
             ],
             lines=[_line([_xyz((x, y, z)) for x, y in corners], _rgba(1.0, 1.0, 1.0, 0.6),

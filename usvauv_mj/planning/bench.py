@@ -26,7 +26,7 @@ from usvauv_mj.planning.planner import (
     make_objective,
     make_planner,
 )
-from usvauv_mj.usbl import (
+from usvauv_mj.sensing import (
     USBL_FREQUENCIES_HZ,
     AuvEkf,
     Usbl,

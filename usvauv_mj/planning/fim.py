@@ -36,7 +36,7 @@ import math
 
 import numpy as np
 
-from usvauv_mj.usbl import phase_difference_rad
+from usvauv_mj.sensing import HYDROPHONE_SPACING_M, SOUND_SPEED_M_S, phase_difference_rad
 
 __all__ = [
     "CRITERIA",
@@ -118,8 +118,8 @@ def phase_differences(
     usv_xyz: np.ndarray,
     auv_xyz: np.ndarray,
     frequency_hz: np.ndarray,
-    sound_speed_m_s: float = 1500.0,
-    spacing_m: float = 0.033,
+    sound_speed_m_s: float = SOUND_SPEED_M_S,
+    spacing_m: float = HYDROPHONE_SPACING_M,
 ) -> np.ndarray:
     """``h_k(X)`` of eqs. (2)-(3) for a level array at ``usv_xyz``, (N, 2) rad."""
     usv = np.asarray(usv_xyz, dtype=float)
@@ -131,8 +131,8 @@ def phase_jacobian(
     usv_xyz: np.ndarray,
     auv_xyz: np.ndarray,
     frequency_hz: np.ndarray,
-    sound_speed_m_s: float = 1500.0,
-    spacing_m: float = 0.033,
+    sound_speed_m_s: float = SOUND_SPEED_M_S,
+    spacing_m: float = HYDROPHONE_SPACING_M,
 ) -> np.ndarray:
     """Analytic Jacobian ``G_k = dh_k / dX`` w.r.t. the USV's horizontal position ``X``.
 
@@ -170,8 +170,8 @@ def fisher_information(
     auv_xyz: np.ndarray,
     frequency_hz: np.ndarray,
     sigma_rad: float | np.ndarray,
-    sound_speed_m_s: float = 1500.0,
-    spacing_m: float = 0.033,
+    sound_speed_m_s: float = SOUND_SPEED_M_S,
+    spacing_m: float = HYDROPHONE_SPACING_M,
 ) -> np.ndarray:
     """Per-AUV FIM ``J_k = G_k^T G_k / sigma^2`` of the phase differences (eqs. 1-5).
 
@@ -259,8 +259,8 @@ def criterion_cost(
     criterion: str = "dopt",
     sigma_rad: float | np.ndarray = 1.0,
     usv_z: float = 0.0,
-    sound_speed_m_s: float = 1500.0,
-    spacing_m: float = 0.033,
+    sound_speed_m_s: float = SOUND_SPEED_M_S,
+    spacing_m: float = HYDROPHONE_SPACING_M,
 ) -> np.ndarray:
     """Cost to minimise of a criterion at P candidate USV positions, vectorised.
 

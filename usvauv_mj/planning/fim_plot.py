@@ -11,7 +11,7 @@ import numpy as np
 
 from usvauv_mj.planning.fim import CRITERIA, criterion_cost_grid, validate_criterion
 from usvauv_mj.planning.planner import DEFAULT_AREA, FimPlanner, FimPlannerConfig
-from usvauv_mj.usbl import USBL_FREQUENCIES_HZ
+from usvauv_mj.sensing import USBL_FREQUENCIES_HZ, UsblConfig
 
 __all__ = ["plot_fim_map", "add_fim_map_arguments", "run_fim_map", "parse_xy"]
 
@@ -102,7 +102,7 @@ def plot_fim_map(
             max_speed_m_s=span,
             replan_interval_s=1.0,
             sigma_rad=sigma_rad,
-            frequencies_hz=tuple(frequencies_hz),
+            usbl=UsblConfig(frequencies_hz=tuple(frequencies_hz)),
         )
     )
     opt, value = planner.optimise(np.array([0.5 * (x0 + x1), 0.5 * (y0 + y1), usv_z]), auv, seed)

@@ -11,11 +11,12 @@ from __future__ import annotations
 import abc
 import math
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 from scipy.optimize import differential_evolution
 
+from usvauv_mj.domain import DOMAIN
 from usvauv_mj.planning.fim import (
     CRITERION_SENSE,
     _fim_entries,
@@ -23,7 +24,7 @@ from usvauv_mj.planning.fim import (
     criterion_value,
     validate_criterion,
 )
-from usvauv_mj.usbl import USBL_FREQUENCIES_HZ
+from usvauv_mj.sensing import HYDROPHONE_SPACING_M, SOUND_SPEED_M_S, UsblConfig
 
 __all__ = [
     "DEFAULT_AREA",
@@ -38,7 +39,7 @@ __all__ = [
 ]
 
 #: Operating area ((x_min, x_max), (y_min, y_max)) in metres (SPEC section 2).
-DEFAULT_AREA = ((0.0, 200.0), (0.0, 200.0))
+DEFAULT_AREA = DOMAIN.area
 #: Names accepted by :func:`make_planner`.
 PLANNERS = ("fim", "fixed_origin", "fixed_center", "external")
 
@@ -112,18 +113,20 @@ class FimPlannerConfig:
     """Time between two optimisations (s); the waypoint is held in between."""
     area: Area = DEFAULT_AREA
     """Operating area ((x_min, x_max), (y_min, y_max)) (m)."""
-    frequencies_hz: tuple[float, ...] = USBL_FREQUENCIES_HZ
-    """USBL channel of AUV k (Hz)."""
+    usbl: UsblConfig = field(default_factory=UsblConfig)
+    """The USBL whose channels (AUV k: ``frequencies_hz[k]``), sound speed and hydrophone
+    spacing the FIM models: the task hands in its own, so the two never disagree."""
     sigma_rad: float = 0.02
     """Constant phase noise std (rad) of the FIM; it does not move the optimum."""
-    sound_speed_m_s: float = 1500.0
-    """Speed of sound (m/s)."""
-    spacing_m: float = 0.033
-    """Hydrophone spacing (m)."""
     polish: bool = False
     """Finish with L-BFGS-B (scipy ``polish``); off: DE alone meets the 1 m test, faster."""
     init: str = "latinhypercube"
     """scipy DE ``init`` strategy."""
+
+    @property
+    def frequencies_hz(self) -> tuple[float, ...]:
+        """USBL channel of AUV k (Hz), from :attr:`usbl`."""
+        return tuple(self.usbl.frequencies_hz)
 
     def __post_init__(self) -> None:
         validate_criterion(self.criterion)
@@ -135,17 +138,13 @@ class FimPlannerConfig:
             "max_speed_m_s",
             "replan_interval_s",
             "sigma_rad",
-            "sound_speed_m_s",
-            "spacing_m",
         ):
             v = float(getattr(self, name))
             if not (math.isfinite(v) and v > 0):
                 raise ValueError(f"{name} = {getattr(self, name)!r} must be finite and > 0")
         object.__setattr__(self, "area", _check_area(self.area))
-        if len(self.frequencies_hz) < 1 or not all(
-            math.isfinite(f) and f > 0 for f in self.frequencies_hz
-        ):
-            raise ValueError(f"frequencies_hz = {self.frequencies_hz!r} must be positive")
+        if not isinstance(self.usbl, UsblConfig):
+            raise ValueError(f"usbl = {self.usbl!r}; expected a UsblConfig")
         if self.init not in ("latinhypercube", "sobol", "halton", "random"):
             raise ValueError(
                 f"init = {self.init!r} must be latinhypercube, sobol, halton or random"
@@ -158,8 +157,8 @@ def make_objective(
     criterion: str,
     sigma_rad: float = 0.02,
     usv_z: float = 0.0,
-    sound_speed_m_s: float = 1500.0,
-    spacing_m: float = 0.033,
+    sound_speed_m_s: float = SOUND_SPEED_M_S,
+    spacing_m: float = HYDROPHONE_SPACING_M,
     vectorized: bool = True,
 ) -> Callable[[np.ndarray], np.ndarray | float]:
     """Objective for ``scipy.optimize.differential_evolution`` (inputs not re-validated).
@@ -274,8 +273,8 @@ class FimPlanner(Planner):
             cfg.criterion,
             cfg.sigma_rad,
             float(usv[2]),
-            cfg.sound_speed_m_s,
-            cfg.spacing_m,
+            cfg.usbl.sound_speed_m_s,
+            cfg.usbl.spacing_m,
         )
         res = differential_evolution(
             objective,
@@ -322,14 +321,15 @@ class FixedPlanner(Planner):
         xy: tuple[float, float],
         name: str = "fixed",
         criterion: str | None = None,
-        frequencies_hz: tuple[float, ...] = USBL_FREQUENCIES_HZ,
+        usbl: UsblConfig | None = None,
     ) -> None:
         """Args:
         xy: The fixed waypoint (m), world frame.
         name: Name in logs.
         criterion: If given, ``last_criterion_value`` reports this criterion (``fim.CRITERIA``)
             at the USV's position, for comparison with the FIM planner.
-        frequencies_hz: USBL channel of AUV k (Hz), used with ``criterion``.
+        usbl: The USBL (channels, sound speed, spacing) of ``criterion``; default
+            :class:`UsblConfig()`.
         """
         super().__init__()
         wp = np.asarray(xy, dtype=float)
@@ -340,7 +340,7 @@ class FixedPlanner(Planner):
         self.waypoint = wp
         self.name = name
         self.criterion = criterion
-        self.frequencies_hz = tuple(frequencies_hz)
+        self.usbl = usbl if usbl is not None else UsblConfig()
 
     def plan(self, usv_xyz: np.ndarray, auv_xyz_estimates: np.ndarray, t_s: float) -> np.ndarray:
         """Returns the fixed waypoint (and evaluates the criterion if one was given)."""
@@ -349,9 +349,11 @@ class FixedPlanner(Planner):
             auv = np.asarray(auv_xyz_estimates, dtype=float)
             ok = np.all(np.isfinite(auv), axis=1)
             if np.any(ok):
-                freq = np.asarray(self.frequencies_hz[: auv.shape[0]])[ok]
+                freq = np.asarray(self.usbl.frequencies_hz[: auv.shape[0]])[ok]
                 self.last_criterion_value = float(
-                    criterion_value(usv[None], auv[ok], freq, self.criterion)[0]
+                    criterion_value(usv[None], auv[ok], freq, self.criterion,
+                                    sound_speed_m_s=self.usbl.sound_speed_m_s,
+                                    spacing_m=self.usbl.spacing_m)[0]
                 )
         return self.waypoint.copy()
 
@@ -384,23 +386,24 @@ class ExternalPlanner(Planner):
         return self._waypoint.copy()
 
 
-def make_planner(name: str, **kwargs: object) -> Planner:
+def make_planner(name: str, usbl: UsblConfig | None = None, **kwargs: object) -> Planner:
     """Planner factory.
 
     Args:
         name: ``fim`` (options of :class:`FimPlannerConfig`), ``fixed_origin`` (0, 0),
-            ``fixed_center`` (100, 100), or ``external``.
+            ``fixed_center`` (the centre of the area), or ``external``.
+        usbl: The USBL the planner models (default :class:`UsblConfig()`).
         **kwargs: Options of that planner.
 
     Raises:
         ValueError: for an unknown name (the message lists the known ones) or bad options.
     """
     if name == "fim":
-        return FimPlanner(**kwargs)
+        return FimPlanner(**kwargs) if usbl is None else FimPlanner(usbl=usbl, **kwargs)
     if name == "fixed_origin":
-        return FixedPlanner((0.0, 0.0), name="fixed_origin", **kwargs)
+        return FixedPlanner((0.0, 0.0), name="fixed_origin", usbl=usbl, **kwargs)
     if name == "fixed_center":
-        return FixedPlanner((100.0, 100.0), name="fixed_center", **kwargs)
+        return FixedPlanner(DOMAIN.center_xy, name="fixed_center", usbl=usbl, **kwargs)
     if name == "external":
         if kwargs:
             raise ValueError(f"external planner takes no options, got {sorted(kwargs)}")

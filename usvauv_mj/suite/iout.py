@@ -9,7 +9,7 @@ The node -> AUV uplink rate is Shannon's ``B log2(1 + SNR)`` with the SNR in *li
 ``10^(SNR_dB / 10)`` (the toolkit's ``10^SNR_dB`` made every rate 10x too high, SPEC §4.5), and
 ``SNR_dB = SL - TL(d, f) - (NL(f) + 10 log10 B)`` from Thorp absorption, spherical spreading and
 the Wenz/Stojanovic ambient noise (turbulence, shipping, wind, thermal) of
-:mod:`usvauv_mj.usbl` (Stojanovic 2007; Urick 1983).
+:mod:`usvauv_mj.sensing.acoustics` (Stojanovic 2007; Urick 1983).
 """
 
 from __future__ import annotations
@@ -19,7 +19,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from usvauv_mj.usbl import ambient_noise_psd_db, transmission_loss_db
+from usvauv_mj.domain import DOMAIN
+from usvauv_mj.sensing import ambient_noise_psd_db, transmission_loss_db
 
 __all__ = ["UplinkConfig", "NetworkConfig", "SensorNetwork", "uplink_rate_bps", "uplink_snr_db"]
 
@@ -70,7 +71,7 @@ class NetworkConfig:
     n_nodes: int = 30
     area_min_m: float = 10.0
     area_max_m: float = 190.0
-    seabed_z_m: float = -120.0
+    seabed_z_m: float = DOMAIN.seabed_z_m
     rates_per_step: tuple[float, ...] = (3.0, 5.0, 8.0, 12.0)
     capacity_units: float = 5000.0
     initial_fill_max_units: float = 1000.0

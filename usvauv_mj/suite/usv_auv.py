@@ -34,45 +34,37 @@ from __future__ import annotations
 
 import dataclasses
 import math
-import os
 from dataclasses import dataclass, field
 
-os.environ.setdefault("MUJOCO_GL", "disable")
+import mujoco
+import numba
+import numpy as np
+from dm_control import mujoco as dm_mujoco
+from dm_control.rl import control
+from dm_control.suite import base
+from dm_control.utils import containers
+from dm_env import specs
 
-import mujoco  # noqa: E402
-import numba  # noqa: E402
-import numpy as np  # noqa: E402
-from dm_control import mujoco as dm_mujoco  # noqa: E402
-from dm_control.rl import control  # noqa: E402
-from dm_control.suite import base  # noqa: E402
-from dm_control.utils import containers  # noqa: E402
-from dm_env import specs  # noqa: E402
-
-from usvauv_mj.control.autopilot import (  # noqa: E402
+from usvauv_mj.control.autopilot import (
     V_MAX_M_S,
     V_MIN_M_S,
     Autopilot,
     AutopilotConfig,
     action_to_command,
 )
-from usvauv_mj.control.thrusters import AuvPowerConfig  # noqa: E402
-from usvauv_mj.hydro.native import Hydrodynamics  # noqa: E402
-from usvauv_mj.planning.planner import PLANNERS, Planner, make_planner  # noqa: E402
-from usvauv_mj.scene import (  # noqa: E402
-    DOMAIN_X_M,
-    DOMAIN_Y_M,
-    MAX_AUVS,
-    SceneConfig,
-    build_scene_xml,
-)
-from usvauv_mj.sim import (  # noqa: E402
+from usvauv_mj.control.thrusters import AuvPowerConfig
+from usvauv_mj.domain import DOMAIN, MAX_AUVS
+from usvauv_mj.hydro.native import Hydrodynamics
+from usvauv_mj.planning.planner import PLANNERS, Planner, make_planner
+from usvauv_mj.scene import SceneConfig, build_scene_xml
+from usvauv_mj.sensing import AuvEkf, Usbl, UsvNavSensors
+from usvauv_mj.sim import (
     SimulationDiverged,
     check_state,
     default_vehicle_params,
     place_on_surface,
 )
-from usvauv_mj.suite.iout import NetworkConfig, SensorNetwork, UplinkConfig, uplink_rate_bps  # noqa: E402
-from usvauv_mj.usbl import AuvEkf, Usbl, UsvNavSensors  # noqa: E402
+from usvauv_mj.suite.iout import NetworkConfig, SensorNetwork, UplinkConfig, uplink_rate_bps
 
 __all__ = [
     "Physics",
@@ -86,7 +78,7 @@ __all__ = [
 
 SUITE = containers.TaggedTasks()
 
-_B_NORM = math.hypot(DOMAIN_X_M, DOMAIN_Y_M)  # ||b||, b = [X_max, Y_max] (eq. 21)
+_B_NORM = DOMAIN.diagonal_m  # ||b||, b = [X_max, Y_max] (eq. 21)
 # Dead-reckoning sensors fused by the EKF: a DVL (velocity over ground; ~0.2-1 % of speed
 # for a Nortek DVL1000-class unit, taken as 0.02 m/s) and a pressure depth sensor (Bar30:
 # +-2 mbar ~ 0.02 m; 0.05 m with calibration error).
@@ -596,8 +588,7 @@ class DataCollection(base.Task):
         iu = np.triu_indices(n, 1)
         m.collisions += int(np.count_nonzero(d_kj[iu] < cfg.collision_distance_m))
         m.border_violations += int(np.count_nonzero(
-            (true[:, 0] < 0) | (true[:, 0] > DOMAIN_X_M) | (true[:, 1] < 0)
-            | (true[:, 1] > DOMAIN_Y_M)))
+            DOMAIN.outside(true[:, :2])))
         err = np.linalg.norm(self.estimate[:, :2] - true[:, :2], axis=1)
         ok = np.isfinite(err)
         m.position_error_sum_m[ok] += err[ok]
@@ -610,8 +601,7 @@ class DataCollection(base.Task):
         dt = self.config.control_timestep_s
         v, th = self.commanded[:, 0], self.commanded[:, 1]
         nxt = est[:, :2] + (v * dt)[:, None] * np.column_stack([np.cos(th), np.sin(th)])
-        return ((nxt[:, 0] < 0) | (nxt[:, 0] > DOMAIN_X_M) | (nxt[:, 1] < 0)
-                | (nxt[:, 1] > DOMAIN_Y_M)).astype(float)
+        return DOMAIN.outside(nxt).astype(float)
 
     def episode_metrics(self) -> dict:
         """SDR (Mbps), EC (W), ARPT, SSN, trajectory lengths, collisions, border violations

@@ -3,18 +3,15 @@
 from __future__ import annotations
 
 import csv
-import os
 
 import numpy as np
 import pytest
 
-os.environ.setdefault("MUJOCO_GL", "disable")
-
-from usvauv_mj import analysis, cli, suite  # noqa: E402
-from usvauv_mj.logging import LogConfig, McapLogger, read_log  # noqa: E402
-from usvauv_mj.logging.schemas import METRIC_KEYS  # noqa: E402
-from usvauv_mj.policies import make_policy  # noqa: E402
-from usvauv_mj.runner import planner_kwargs  # noqa: E402
+from usvauv_mj import analysis, cli, suite
+from usvauv_mj.logging import LogConfig, McapLogger, read_log
+from usvauv_mj.logging.schemas import METRIC_KEYS
+from usvauv_mj.policies import make_policy
+from usvauv_mj.runner import planner_kwargs
 
 STEPS = 40
 

@@ -13,11 +13,10 @@ import textwrap
 import numpy as np
 import pytest
 
-os.environ.setdefault("MUJOCO_GL", "disable")
-
-import usvauv_mj  # noqa: E402
-from usvauv_mj import suite  # noqa: E402
-from usvauv_mj.logging import (  # noqa: E402
+import usvauv_mj
+from usvauv_mj import suite
+from usvauv_mj.hydro.water import water_at
+from usvauv_mj.logging import (
     ALL_SCHEMAS,
     TOPICS,
     LogConfig,
@@ -25,9 +24,8 @@ from usvauv_mj.logging import (  # noqa: E402
     McapLogger,
     read_log,
     validate_log,
-    water_at,
 )
-from usvauv_mj.policies import make_policy  # noqa: E402
+from usvauv_mj.policies import make_policy
 
 STEPS = 30
 

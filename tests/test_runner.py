@@ -2,18 +2,15 @@
 
 from __future__ import annotations
 
-import os
 import re
 import time
 
 import numpy as np
 import pytest
 
-os.environ.setdefault("MUJOCO_GL", "disable")
-
-from usvauv_mj import analysis, cli, runner  # noqa: E402
-from usvauv_mj.logging import read_log  # noqa: E402
-from usvauv_mj.logging.schemas import METRIC_KEYS  # noqa: E402
+from usvauv_mj import analysis, cli, runner
+from usvauv_mj.logging import read_log
+from usvauv_mj.logging.schemas import METRIC_KEYS
 
 
 def _run_cli(capsys, *args):

@@ -56,16 +56,17 @@ def _make_sea(name: str):
 
 
 def _cmd_bench(args: argparse.Namespace) -> int:
-    from usvauv_mj import bench
+    from usvauv_mj.bench import BENCHES as registry
 
-    fn = getattr(bench, f"bench_{args.what}", None)
+    fn = registry.get(args.what)
     if fn is None:
-        raise SystemExit(f"unknown benchmark {args.what!r}")
+        raise SystemExit(f"unknown benchmark {args.what!r}; known: {', '.join(registry)}")
     fn()
     return 0
 
 
 BENCHES = ("physics", "sea", "control", "planner", "env", "train", "log")
+"""The benchmarks ``usvauv-mj bench`` offers (the keys of ``usvauv_mj.bench.BENCHES``)."""
 
 
 def _cmd_run(args: argparse.Namespace) -> int:

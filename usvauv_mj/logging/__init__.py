@@ -14,7 +14,6 @@ Example::
 from usvauv_mj.logging.mcap_log import LogConfig, McapLogger
 from usvauv_mj.logging.reader import LogError, RunLog, read_log, validate_log
 from usvauv_mj.logging.schemas import ALL_SCHEMAS, TOPICS
-from usvauv_mj.logging.water import water_at
 
 __all__ = ["LogConfig", "McapLogger", "LogError", "RunLog", "read_log", "validate_log",
-           "ALL_SCHEMAS", "TOPICS", "water_at"]
+           "ALL_SCHEMAS", "TOPICS"]

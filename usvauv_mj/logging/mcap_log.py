@@ -16,7 +16,7 @@ Design (SPEC §1 "MCAP log of every step"):
 * **Cheap**: orjson with native NumPy serialisation, precomputed static parts, the 3-D scene
   entities sent once and updated every ``scene_interval_steps`` (the vehicles' shapes ride
   on their ``/tf`` frames, so they need no per-step scene update) and a fast water sampler
-  (:func:`usvauv_mj.logging.water.water_at`).
+  (:func:`usvauv_mj.hydro.water.water_at`).
 
 Channels: :data:`usvauv_mj.logging.schemas.TOPICS`. Metadata records: ``usvauv_mj`` (at the
 start: package version, seed, episode, the task configuration and any caller-given entries)
@@ -40,8 +40,8 @@ from mcap.writer import CompressionType, Writer
 import usvauv_mj
 from usvauv_mj.control.thrusters import auv_electrical_power_w
 from usvauv_mj.domain import DOMAIN
+from usvauv_mj.hydro.water import water_at
 from usvauv_mj.logging.schemas import ALL_SCHEMAS, REWARD_TERMS, TOPICS
-from usvauv_mj.logging.water import water_at
 
 __all__ = ["LogConfig", "McapLogger", "PROFILE", "dumps"]
 

@@ -9,6 +9,8 @@ from pathlib import Path
 
 import numpy as np
 
+from usvauv_mj.bench.timing import emit
+
 __all__ = ["bench_log"]
 
 
@@ -96,8 +98,6 @@ def bench_log(steps: int = 300, repeats: int = 2, seed: int = 0) -> dict:
     Raises:
         RuntimeError: the logged episode's trajectory differs from the plain one.
     """
-    from usvauv_mj.bench import emit
-
     with tempfile.TemporaryDirectory() as tmp:
         path = Path(tmp) / "bench.mcap"
         _lockstep(10, seed, path)  # warm-up: imports, numba caches, first-call costs

@@ -2,13 +2,14 @@
 
 Benchmarks are commands, not timed tests (STYLE 10)::
 
-    python -m usvauv_mj.planning.bench timing          # bench_planner()
-    python -m usvauv_mj.planning.bench positioning     # compare_planners()
+    python -m usvauv_mj.bench.planner timing          # bench_planner()
+    python -m usvauv_mj.bench.planner positioning     # compare_planners()
 """
 
 from __future__ import annotations
 
 import argparse
+import json
 import math
 import statistics
 import time
@@ -375,6 +376,7 @@ def bench_planner(
                     f"{out[f'speedup_vs_scalar_{key}']:8.1f}x"
                     f"{out[f'ms_lean_scalar_{key}']:13.2f}{out[f'speedup_vs_lean_scalar_{key}']:8.1f}x"
                 )
+    print(json.dumps(out))
     return out
 
 

@@ -1,50 +1,13 @@
-"""Benchmarks: each measures its figure against a baseline in the same run and prints the ratio.
-
-Every bench prints a human-readable table and ends with one line of JSON.
-"""
+"""Benchmarks of the simulation: bare and hydro physics, autopilots, sea fields, the env."""
 
 from __future__ import annotations
-
-import contextlib
-import json
-import statistics
-import time
-from collections.abc import Callable
 
 import mujoco
 import numpy as np
 
-__all__ = ["bench_physics", "timed", "emit"]
+from usvauv_mj.bench.timing import emit, python_callback, timed
 
-
-def timed(fn: Callable[[], object], repeats: int = 5) -> float:
-    """Median wall time (s) of ``fn()`` over ``repeats`` runs, after one warm-up run."""
-    fn()
-    samples = []
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        fn()
-        samples.append(time.perf_counter() - t0)
-    return statistics.median(samples)
-
-
-def emit(rows: list[tuple[str, str]], result: dict) -> dict:
-    """Prints a two-column table and the JSON line."""
-    width = max(len(k) for k, _ in rows)
-    for k, v in rows:
-        print(f"{k:<{width}}  {v}")
-    print(json.dumps(result))
-    return result
-
-
-@contextlib.contextmanager
-def _python_callback(cb):
-    previous = mujoco.get_mjcb_passive()
-    mujoco.set_mjcb_passive(cb)
-    try:
-        yield
-    finally:
-        mujoco.set_mjcb_passive(previous)
+__all__ = ["bench_physics", "bench_control", "bench_sea", "bench_env", "bench_train"]
 
 
 def bench_physics(steps: int = 20000, numpy_steps: int = 1000, repeats: int = 5) -> dict:
@@ -67,7 +30,7 @@ def bench_physics(steps: int = 20000, numpy_steps: int = 1000, repeats: int = 5)
         return go
 
     hydro_s = timed(run(steps), repeats)
-    with _python_callback(reference.python_callback(sim.hydro)):
+    with python_callback(reference.python_callback(sim.hydro)):
         numpy_s = timed(run(numpy_steps), max(1, repeats // 2))
     # Bare: no callback, and gravity off so that the vehicles, without buoyancy, hang where the
     # hydro run keeps them instead of falling onto the seabed (contacts would cost extra).
@@ -180,17 +143,6 @@ def bench_sea(control_steps: int = 200, repeats: int = 5) -> dict:
     return emit(rows, result)
 
 
-def bench_planner() -> dict:
-    """One FIM optimisation at nit 6/12/18/24 for N = 2 and 4, vectorised vs scalar."""
-    from usvauv_mj.planning.bench import bench_planner as run
-
-    result = run()
-    import json
-
-    print(json.dumps(result))
-    return result
-
-
 def bench_env(episodes: int = 2, steps: int = 1000) -> dict:
     """Full episodes of N = 2 under ``extreme`` with the FIM planner and the greedy policy;
     every step includes physics, fields, autopilots, USBL, the amortised planner,
@@ -231,8 +183,6 @@ def bench_env(episodes: int = 2, steps: int = 1000) -> dict:
     return emit(rows, result)
 
 
-
-
 def bench_train(frames: int = 2000) -> dict:
     """TD3 with the paper's settings for N = 2 under ``extreme``: runs ``training/
     bench_train.py`` in a subprocess (the library never imports ``training/``) and relays its
@@ -242,7 +192,7 @@ def bench_train(frames: int = 2000) -> dict:
     import sys
     from pathlib import Path
 
-    script = Path(__file__).resolve().parents[1] / "training" / "bench_train.py"
+    script = Path(__file__).resolve().parents[2] / "training" / "bench_train.py"
     if not script.is_file():
         raise FileNotFoundError(
             f"{script} not found: `bench train` needs the repository's training/ folder"
@@ -254,10 +204,3 @@ def bench_train(frames: int = 2000) -> dict:
         raise RuntimeError(f"training/bench_train.py failed ({proc.returncode}):\n"
                            f"{proc.stderr[-2000:]}")
     return json.loads(proc.stdout.strip().splitlines()[-1])
-
-
-def bench_log() -> dict:
-    """The same episode with and without MCAP logging (``usvauv_mj.logging.bench``)."""
-    from usvauv_mj.logging.bench import bench_log as run
-
-    return run()

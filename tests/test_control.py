@@ -9,9 +9,10 @@ import numpy as np
 import pytest
 
 from usvauv_mj.control.allocation import BLUEROV2_HEAVY_THRUSTERS, USV_THRUSTERS
-from usvauv_mj.control.autopilot import V_MAX_M_S, Autopilot, action_to_command
+from usvauv_mj.control.autopilot import Autopilot
 from usvauv_mj.scene import SceneConfig, models_dir
 from usvauv_mj.sim import Simulation
+from usvauv_mj.suite.actions import V_MAX_M_S, action_to_command
 
 
 def _setup(n=1, sea=None, positions=None):

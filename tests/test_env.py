@@ -86,14 +86,92 @@ def test_same_seed_same_episode_and_different_seed_different_episode():
 
 
 # ------------------------------------------------------------------ reward and metrics
-def test_reward_terms_sum_to_the_reward():
-    env = _env(steps=40)
-    pol = make_policy("greedy", 2)
-    for terms, reward in _rollout(env, pol, lambda e, ts: (dict(e.task.last_reward_terms),
-                                                           ts.reward)):
-        np.testing.assert_allclose(sum(terms.values()), reward, rtol=0, atol=1e-9)
-        assert set(terms) == {"target_distance", "overflow", "transmission", "energy",
-                              "collision", "border", "failure"}
+class _Converge:
+    """Every AUV heads for the centre; after ``turn`` steps all head west out of the area:
+    they meet (collision term) and cross the border (border term)."""
+
+    def __init__(self, n, turn):
+        self.n, self.turn, self.t = n, turn, 0
+
+    def __call__(self, ts):
+        self.t += 1
+        est = ts.observation["position_estimate"][:, :2]
+        d = np.array([100.0, 100.0]) - est
+        heading = (np.full(self.n, math.pi) if self.t > self.turn
+                   else np.arctan2(d[:, 1], d[:, 0]))
+        return np.column_stack([np.ones(self.n), heading / math.pi]).clip(-1.0, 1.0)
+
+
+@pytest.mark.parametrize("case", ["greedy", "converge"])
+def test_every_reward_term_matches_an_independent_recomputation(case):
+    """Each term of eq. 24 recomputed from what the test sees itself (true positions,
+    buffers, the action, the thrusters' power at every tick), not from the task's code."""
+    from usvauv_mj.control.thrusters import AuvPowerConfig
+    from usvauv_mj.suite.iout import NetworkConfig
+
+    n = 2 if case == "greedy" else 3
+    kw = {} if case == "greedy" else dict(network=NetworkConfig(capacity_units=1200.0))
+    env = _env(n=n, steps=120 if case == "greedy" else 250, seed=1, sea="ideal", **kw)
+    pol = make_policy("greedy", n) if case == "greedy" else _Converge(n, turn=100)
+    task, physics = env.task, env.physics
+    w, pc = task.config.reward, AuvPowerConfig()
+    dt_tick = physics.autopilot.config.dt_s
+    tick_power = []
+    physics.simulation.add_observer(lambda sim: tick_power.append(auv_electrical_power_w(
+        sim.data.actuator_force[sim.index.auv_act], pc)))
+    ts = env.reset()
+    prev_xy = physics.auv_positions()[:, :2]
+    net = task.network
+    fired = dict.fromkeys(("target_distance", "overflow", "transmission", "energy",
+                           "collision", "border"), False)
+    while not ts.last():
+        was_servicing = task.servicing.copy()
+        action = pol(ts)
+        tick_power.clear()
+        ts = env.step(action)
+        terms = task.last_record.reward_terms
+        pos = physics.auv_positions()
+        xy = pos[:, :2]
+        # approach: distance gained toward the current target
+        tgt = net.xy[net.target]
+        gain = np.linalg.norm(prev_xy - tgt, axis=1) - np.linalg.norm(xy - tgt, axis=1)
+        expect = np.where(net.target >= 0, w.target_distance * gain, 0.0)
+        np.testing.assert_allclose(terms["target_distance"], expect, rtol=1e-12, atol=1e-12)
+        # overflow: every AUV pays for every full buffer
+        full = int(np.count_nonzero(net.buffers >= net.config.capacity_units))
+        np.testing.assert_array_equal(terms["overflow"], np.full(n, -w.overflow * full))
+        # transmission: an upload ended this step
+        done = was_servicing & ~task.servicing
+        np.testing.assert_array_equal(terms["transmission"], w.transmission * done)
+        # energy: the power at the end of every tick of the step (the first tick's
+        # observer saw the previous step's last force; the end of the step is read here)
+        p_end = tick_power[1:] + [auv_electrical_power_w(physics.auv_thrusts(), pc)]
+        np.testing.assert_allclose(terms["energy"], -w.energy * dt_tick * np.sum(p_end, axis=0),
+                                   rtol=1e-9)
+        # collision: all ordered pairs j != k closer than the range
+        col = np.zeros(n)
+        for k in range(n):
+            for j in range(n):
+                if j != k:
+                    dkj = float(np.linalg.norm(pos[k] - pos[j]))
+                    col[k] += w.collision * max(w.collision_range_m - dkj, 0.0)
+        np.testing.assert_allclose(terms["collision"], -col, rtol=1e-12, atol=1e-12)
+        # border: the next position predicted from the estimate and the commanded motion
+        v = task.config.min_speed_m_s + (action[:, 0] + 1.0) / 2.0 * (
+            0.8 - task.config.min_speed_m_s)
+        nxt = ts.observation["position_estimate"][:, :2] + v[:, None] * np.column_stack(
+            [np.cos(math.pi * action[:, 1]), np.sin(math.pi * action[:, 1])])
+        out = (nxt < 0.0).any(axis=1) | (nxt > 200.0).any(axis=1)
+        np.testing.assert_array_equal(terms["border"], -w.border * out)
+        np.testing.assert_array_equal(terms["failure"], np.zeros(n))  # nothing ended
+        np.testing.assert_allclose(sum(terms.values()), ts.reward, rtol=0, atol=1e-9)
+        for k in fired:
+            fired[k] |= bool(np.any(terms[k] != 0))
+        prev_xy = xy
+    if case == "greedy":
+        assert fired["target_distance"] and fired["transmission"] and fired["energy"]
+    else:
+        assert fired["collision"] and fired["border"] and fired["overflow"]
 
 
 def test_metrics_match_an_independent_recomputation():
@@ -102,25 +180,24 @@ def test_metrics_match_an_independent_recomputation():
     physics = env.physics
     ap = physics.autopilot
     tick_power = []
-    original_tick = ap.tick
 
-    def recording_tick(data):
+    def record_power(sim):
         # actual (lagged) thrust at each tick: a left Riemann sum of the power, against the
         # task's right sum at the end of each tick
-        tick_power.append(auv_electrical_power_w(data.actuator_force[ap.auv_act]))
-        original_tick(data)
+        tick_power.append(auv_electrical_power_w(sim.data.actuator_force[sim.index.auv_act]))
 
-    ap.tick = recording_tick
+    physics.simulation.add_observer(record_power)
     ts = env.reset()
     tick_power.clear()
     services, positions, rewards = [], [physics.auv_positions()], []
     while not ts.last():
-        before = env.task._m.service_events
+        was_servicing = env.task.servicing.copy()
         ts = env.step(pol(ts))
         rewards.append(ts.reward.copy())
         positions.append(physics.auv_positions())
-        if env.task._m.service_events > before:
-            services.append(env.task._m.service_rates_bps[before:])
+        done = was_servicing & ~env.task.servicing  # an upload ended
+        if done.any():
+            services.append(env.task.service_rate[done].tolist())
     m = env.task.metrics
     dt_tick = ap.config.dt_s
     ec_independent = np.sum(tick_power, axis=0).mean() * dt_tick / (m["steps"] * 1.0)
@@ -255,18 +332,14 @@ def test_leaving_the_area_terminates_and_only_the_leaver_pays():
 
 
 def test_compiled_energy_integration_equals_the_thruster_power_model():
-    from usvauv_mj.control.thrusters import AuvPowerConfig
-    from usvauv_mj.suite.usv_auv import _accumulate_energy
+    from usvauv_mj.control.thrusters import AuvPowerConfig, accumulate_auv_energy_j
 
     rng = np.random.default_rng(0)
     force = rng.uniform(-60, 60, size=20)
     act = np.arange(16).reshape(2, 8)
     pc = AuvPowerConfig()
-    t = pc.thruster
     energy = np.zeros(2)
-    _accumulate_energy(force, act, t.max_forward_thrust_n, t.max_reverse_thrust_n,
-                       t.power_coeff_forward, t.power_exponent_forward, t.power_coeff_reverse,
-                       t.power_exponent_reverse, t.idle_power_w, pc.hotel_load_w, 0.1, energy)
+    accumulate_auv_energy_j(force, act, pc, 0.1, energy)
     np.testing.assert_allclose(energy, 0.1 * auv_electrical_power_w(force[act], pc), rtol=1e-12)
 
 
@@ -333,7 +406,7 @@ def test_paper_reward_is_eq_24_literally():
 def _arpt(reward, speed_m_s, steps=400, seed=5):
     """(metrics, mean reward terms per step) of one AUV heading for its target at a fixed
     speed (m/s); the action range is opened down to 0 m/s to compare holding station."""
-    from usvauv_mj.control.autopilot import V_MAX_M_S
+    from usvauv_mj.suite.actions import V_MAX_M_S
 
     env = _env(n=1, steps=steps, seed=seed, reward=reward, min_speed_m_s=0.0)
 
@@ -364,7 +437,7 @@ def test_default_reward_pays_for_collecting_and_the_papers_does_not():
 
 
 def test_speed_range_starts_at_the_papers_ratio():
-    from usvauv_mj.control.autopilot import V_MAX_M_S
+    from usvauv_mj.suite.actions import V_MAX_M_S
 
     env = _env(steps=5)
     env.reset()

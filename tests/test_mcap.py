@@ -281,7 +281,7 @@ def test_water_at_matches_the_snapshot_sampler(sea):
     env.reset()
     for _ in range(3):
         env.step(np.zeros((2, 2)))
-    snap = env.task.snapshot
+    snap = env.physics.simulation.snapshot
     rng = np.random.RandomState(1)
     pts = np.column_stack([rng.uniform(-20, 220, 300), rng.uniform(-20, 220, 300),
                            rng.uniform(-125, 3, 300)])

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import re
-import time
 
 import numpy as np
 import pytest
@@ -20,7 +19,6 @@ def _run_cli(capsys, *args):
 
 
 def test_run_end_to_end_and_analyze_regenerates_its_metrics(tmp_path, capsys):
-    t0 = time.perf_counter()
     rc, out, err = _run_cli(capsys, "--steps", 30, "--out", tmp_path, "--no-progress")
     assert rc == 0, err
     assert "Traceback" not in err
@@ -44,7 +42,6 @@ def test_run_end_to_end_and_analyze_regenerates_its_metrics(tmp_path, capsys):
     table = analysis.format_metrics_table(rows)
     assert table.splitlines()[2].split("|")[7:15] == [
         line for line in out.splitlines() if line.startswith("| episode_000")][0].split("|")[7:15]
-    assert time.perf_counter() - t0 < 60
 
 
 def test_run_api_episodes_seeds_and_physics_log(tmp_path):
@@ -136,10 +133,9 @@ def test_run_config_names_the_bad_field(field, value):
 
 
 @pytest.mark.slow
-def test_default_run_finishes_in_under_a_minute(tmp_path, capsys):
-    t0 = time.perf_counter()
+def test_default_run_completes_its_episode(tmp_path, capsys):
+    # how long it takes is `usvauv-mj bench run`'s business (STYLE 10), not a test's
     rc, out, err = _run_cli(capsys, "--out", tmp_path, "--no-progress")
     assert rc == 0, err
-    assert time.perf_counter() - t0 < 60
     (run_dir,) = list(tmp_path.iterdir())
     assert read_log(run_dir / "episode_000.mcap").end["steps"] == 1000

@@ -89,7 +89,7 @@ def evaluate(policy_fn, n_auvs: int, sea: str, planner: str, episodes: int, seed
         episode_steps=steps, reward=reward or RewardWeights()))
     rows = []
     for i in range(episodes):
-        env.task._random = np.random.RandomState(seed + i)
+        env.task.reseed(seed + i)
         if hasattr(policy_fn, "seed"):  # a scripted random policy: its own stream per episode
             policy_fn.seed = seed + i
         if hasattr(policy_fn, "reset"):

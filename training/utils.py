@@ -370,7 +370,7 @@ def _torchrl_env_class():
             return TensorDict(out, batch_size=[])
 
         def _set_seed(self, seed):
-            self.dm_env.task._random = np.random.RandomState(seed)
+            self.dm_env.task.reseed(seed)
             self._seed = seed
 
     return UsvAuvEnv
@@ -714,7 +714,7 @@ def make_collector(cfg: Config) -> Collector:
 # --------------------------------------------------------------------------------------------
 def run_episode(dm_env, policy, seed: int, max_steps: int | None = None) -> dict:
     """One episode of ``dm_env`` reseeded with ``seed``; ``policy(time_step) -> action``."""
-    dm_env.task._random = np.random.RandomState(seed)
+    dm_env.task.reseed(seed)
     if hasattr(policy, "reset"):
         policy.reset()
     ts = dm_env.reset()

@@ -31,6 +31,7 @@ import numpy as np
 from usvauv_mj.domain import DOMAIN
 from usvauv_mj.logging.reader import LogError, RunLog, read_log
 from usvauv_mj.logging.schemas import METRIC_KEYS
+from usvauv_mj.suite.metrics import EpisodeMetrics
 
 __all__ = [
     "AnalysisError",
@@ -162,50 +163,23 @@ def recompute_metrics(log: RunLog) -> tuple[dict, int, list[str]]:
     dt = float(cfg.get("control_timestep_s", log.start.get("control_timestep_s", 1.0)))
     collision_m = float(cfg.get("collision_distance_m", 5.0))
     pos0 = _arr(veh[0]["auv"]["position_m"])
-    n = len(pos0)
+    acc = EpisodeMetrics(len(pos0), dt, collision_m)  # the task's own accumulator
     prev_pos, prev_e = pos0, _arr(veh[0]["auv"]["energy_j"])
-    path = np.zeros(n)
-    energy = np.zeros(n)
-    reward_sum = 0.0
-    rates: list[float] = []
-    ssn = collisions = border = 0
-    err_sum, err_cnt = np.zeros(n), np.zeros(n)
-    iu = np.triu_indices(n, 1)
     for s in steps[1:]:
         pos = _arr(veh[s]["auv"]["position_m"])
         e = _arr(veh[s]["auv"]["energy_j"])
-        energy += e - prev_e
-        path += np.linalg.norm(pos - prev_pos, axis=1)
-        prev_pos, prev_e = pos, e
         t = task[s]
-        reward_sum += float(np.sum(_arr(t["reward"])))
         sent = _arr(t["reward_terms"]["transmission"]) > 0
         rate = _arr(t["service_rate_bps"])
         for k in np.flatnonzero(sent):
-            rates.append(float(rate[k]))
-            ssn += 1
-        d = np.linalg.norm(pos[:, None, :] - pos[None, :, :], axis=-1)
-        collisions += int(np.count_nonzero(d[iu] < collision_m))
-        border += int(np.count_nonzero(DOMAIN.outside(pos[:, :2])))
-        est = _arr(loc[s]["estimate_m"])
-        err = np.linalg.norm(est[:, :2] - pos[:, :2], axis=1)
-        ok = np.isfinite(err)
-        err_sum[ok] += err[ok]
-        err_cnt[ok] += 1
+            acc.add_service(float(rate[k]))
+        acc.add_step(positions_m=pos, prev_positions_m=prev_pos, energy_j=e - prev_e,
+                     reward=_arr(t["reward"]), estimate_m=_arr(loc[s]["estimate_m"]))
+        prev_pos, prev_e = pos, e
     m = len(steps) - 1
-    with np.errstate(invalid="ignore", divide="ignore"):
-        pos_err = err_sum / err_cnt
-    metrics = {
-        "SDR_Mbps": float(np.sum(rates) / 1e6),
-        "EC_W": float(energy.mean() / (max(m, 1) * dt)),
-        "ARPT": reward_sum / max(m, 1),
-        "SSN": ssn,
-        "trajectory_length_m": path.tolist(),
-        "collisions": collisions,
-        "border_violations": border,
-        "positioning_error_m": [None if not math.isfinite(v) else float(v) for v in pos_err],
-        "steps": m,
-    }
+    metrics = acc.as_dict()
+    metrics["positioning_error_m"] = [None if not math.isfinite(v) else float(v)
+                                      for v in metrics["positioning_error_m"]]
     last = max(max(_by_step(log, t)) for t in need)
     if last > steps[-1]:
         notes.append(f"steps {steps[-1] + 1}..{last} are incomplete in the log and were left "

@@ -65,7 +65,7 @@ def _cmd_bench(args: argparse.Namespace) -> int:
     return 0
 
 
-BENCHES = ("physics", "sea", "control", "planner", "env", "train", "log")
+BENCHES = ("physics", "sea", "control", "planner", "env", "run", "train", "log")
 """The benchmarks ``usvauv-mj bench`` offers (the keys of ``usvauv_mj.bench.BENCHES``)."""
 
 

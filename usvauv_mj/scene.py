@@ -21,6 +21,7 @@ from usvauv_mj.domain import DOMAIN, MAX_AUVS, Domain
 
 __all__ = [
     "SceneConfig",
+    "SceneIndex",
     "build_scene_xml",
     "build_scene",
     "models_dir",
@@ -189,3 +190,103 @@ def build_scene_xml(config: SceneConfig | None = None) -> str:
 def build_scene(config: SceneConfig | None = None) -> mujoco.MjModel:
     """Compiles :func:`build_scene_xml` into a model."""
     return mujoco.MjModel.from_xml_string(build_scene_xml(config))
+
+
+@dataclass(frozen=True, eq=False)
+class SceneIndex:
+    """Where each vehicle's parts live in a compiled scene: body, dof, qpos, actuator and site
+    ids by vehicle (the names :func:`build_scene_xml` gives them).
+
+    The autopilots, the ``Physics`` accessors, the simulation's energy meter, the logger and
+    the tests all read ids from here instead of looking names up themselves.
+    """
+
+    n_auvs: int
+    """Number of AUVs ``auv0`` ... ``auv{N-1}``."""
+    usv_body: int
+    """Body id of ``usv``."""
+    auv_body: np.ndarray
+    """Body ids of the AUVs, (N,)."""
+    usv_dof: int
+    """First dof of the USV's free joint (3 linear, world frame, then 3 angular, body frame)."""
+    auv_dof: np.ndarray
+    """First dof of each AUV's free joint, (N,)."""
+    usv_qpos: int
+    """First qpos address of the USV's free joint (position (3), quaternion (4))."""
+    auv_qpos: np.ndarray
+    """First qpos address of each AUV's free joint, (N,)."""
+    usv_act: np.ndarray
+    """Actuator ids of the USV's propellers ``usv_thr<i>``, (n_usv,)."""
+    auv_act: np.ndarray
+    """Actuator ids of the AUVs' thrusters ``auv<k>_thr<i>``, (N, n_auv)."""
+    sites: dict
+    """Site name -> id of every named site (``usv_gps``, ``usv_usbl``, ``auv0_thr3`` ...)."""
+
+    @classmethod
+    def from_model(cls, model: mujoco.MjModel, n_auvs: int | None = None,
+                   auv_thrusters: int = 8, usv_thrusters: int = 2) -> SceneIndex:
+        """Reads the ids off a scene built by :func:`build_scene`.
+
+        Args:
+            model: the compiled scene.
+            n_auvs: AUVs to index (default: every ``auv<k>`` body of the model).
+            auv_thrusters: thrusters per AUV (``auv<k>_thr0`` ...).
+            usv_thrusters: propellers of the USV (``usv_thr0`` ...).
+
+        Raises:
+            ValueError: a body or actuator the scene should have is missing.
+        """
+        def body(name: str) -> int:
+            bid = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, name)
+            if bid < 0:
+                raise ValueError(f"scene has no body {name!r}")
+            return int(bid)
+
+        def actuators(prefix: str, count: int) -> np.ndarray:
+            ids = [mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_ACTUATOR, f"{prefix}_thr{i}")
+                   for i in range(count)]
+            if min(ids) < 0:
+                raise ValueError(f"scene lacks actuators {prefix}_thr0..{count - 1}")
+            return np.array(ids)
+
+        if n_auvs is None:
+            n_auvs = 0
+            while mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, f"auv{n_auvs}") >= 0:
+                n_auvs += 1
+        auv_body = np.array([body(f"auv{k}") for k in range(n_auvs)], dtype=int)
+        usv_body = body("usv")
+
+        def dof(b: int) -> int:
+            return int(model.jnt_dofadr[model.body_jntadr[b]])
+
+        def qpos(b: int) -> int:
+            return int(model.jnt_qposadr[model.body_jntadr[b]])
+
+        sites = {}
+        for i in range(model.nsite):
+            name = mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_SITE, i)
+            if name:
+                sites[name] = i
+        return cls(
+            n_auvs=n_auvs,
+            usv_body=usv_body,
+            auv_body=auv_body,
+            usv_dof=dof(usv_body),
+            auv_dof=np.array([dof(b) for b in auv_body], dtype=int),
+            usv_qpos=qpos(usv_body),
+            auv_qpos=np.array([qpos(b) for b in auv_body], dtype=int),
+            usv_act=actuators("usv", usv_thrusters),
+            auv_act=(np.stack([actuators(f"auv{k}", auv_thrusters) for k in range(n_auvs)])
+                     if n_auvs else np.zeros((0, auv_thrusters), dtype=int)),
+            sites=sites,
+        )
+
+    @property
+    def bodies(self) -> np.ndarray:
+        """The USV's body id, then the AUVs' (N + 1,)."""
+        return np.concatenate([[self.usv_body], self.auv_body])
+
+    @property
+    def names(self) -> list[str]:
+        """``usv``, ``auv0`` ... in the order of :attr:`bodies`."""
+        return ["usv"] + [f"auv{k}" for k in range(self.n_auvs)]

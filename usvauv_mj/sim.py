@@ -1,22 +1,31 @@
-"""A MuJoCo simulation of the USV and its AUVs with native hydrodynamics and an ocean.
+"""The stepping core: one MuJoCo simulation of the USV and its AUVs in a sea.
 
-:class:`Simulation` owns the model, its data, the hydrodynamics and the sea. Each call to
-:meth:`Simulation.advance` refreshes the ocean once (outside the physics callback), then runs
-the physics substeps natively and checks the state for divergence.
+:class:`Simulation` owns the model and its data, the native hydrodynamics, the ocean refresh,
+the autopilots' tick loop, the AUVs' energy meter and the rollback of a diverged step. Every
+caller that steps the vehicles goes through it: the suite's ``Physics.step`` delegates to
+:meth:`Simulation.step_control`, the demos and benchmarks call :meth:`Simulation.advance`.
+Physics-rate consumers (a logger) register an observer (:meth:`Simulation.add_observer`)
+that runs after every autopilot tick; nothing patches a method at run time.
 """
 
 from __future__ import annotations
 
+import time
+from collections.abc import Callable
+
 import mujoco
 import numpy as np
 
+from usvauv_mj.control.autopilot import Autopilot, AutopilotConfig
+from usvauv_mj.control.thrusters import AuvPowerConfig, accumulate_auv_energy_j
 from usvauv_mj.hydro.native import Hydrodynamics
 from usvauv_mj.hydro.ocean import OceanProvider, StillWater
 from usvauv_mj.hydro.params import BLUEROV2_HEAVY, OTTER_USV, HullHydro, RigidBodyHydro, WaterParams
-from usvauv_mj.scene import SceneConfig, build_scene
+from usvauv_mj.scene import SceneConfig, SceneIndex, build_scene
 
 __all__ = [
     "Simulation",
+    "Observer",
     "SimulationDiverged",
     "check_state",
     "default_vehicle_params",
@@ -86,6 +95,11 @@ def default_vehicle_params(model: mujoco.MjModel) -> dict[str, RigidBodyHydro | 
     return out
 
 
+#: A physics-rate observer: called with the simulation after every autopilot tick (the
+#: thrust commands of the tick are written, the physics of the tick not yet stepped).
+Observer = Callable[["Simulation"], None]
+
+
 class Simulation:
     """The physics of 1 USV + N AUVs in a sea.
 
@@ -94,6 +108,9 @@ class Simulation:
         sea: the ocean provider (default: still water).
         water: water properties.
         model: a pre-built model to use instead of building ``scene``.
+        data: the model's data to step (default: a new ``MjData``); the suite hands in the
+            data of its dm_control ``Physics``.
+        power: thruster power model and hotel load of the energy meter.
     """
 
     def __init__(
@@ -102,18 +119,61 @@ class Simulation:
         sea: OceanProvider | None = None,
         water: WaterParams | None = None,
         model: mujoco.MjModel | None = None,
+        data: mujoco.MjData | None = None,
+        power: AuvPowerConfig | None = None,
     ) -> None:
         self.scene = scene or SceneConfig()
         self.model = model if model is not None else build_scene(self.scene)
-        self.data = mujoco.MjData(self.model)
+        self.data = data if data is not None else mujoco.MjData(self.model)
         self.sea = sea if sea is not None else StillWater()
         self.hydro = Hydrodynamics(self.model, default_vehicle_params(self.model), water)
         self.n_auvs = sum(1 for n in self.hydro.vehicles if n.startswith("auv"))
+        self.index: SceneIndex | None = (
+            SceneIndex.from_model(self.model, self.n_auvs)
+            if mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_BODY, "usv") >= 0 else None)
+        self.power = power if power is not None else AuvPowerConfig()
         self.snapshot = None
+        self.autopilot: Autopilot | None = None
+        self.energy_j = np.zeros(self.n_auvs)
+        """Electrical energy of each AUV since the last :meth:`reset_energy` (J)."""
+        self.failure: str | None = None
+        """Why the last :meth:`step_control` was rolled back (None: it was not)."""
+        self._observers: list[Observer] = []
+        self.profile: dict[str, float] | None = None
+        """If a dict, :meth:`step_control` adds the seconds it spends refreshing the ocean
+        (``fields``) and stepping the vehicles (``physics``: autopilots, MuJoCo with the
+        native hydrodynamics, energy meter) to it; ``usvauv-mj bench env`` reads it."""
 
     @property
     def timestep_s(self) -> float:
         return float(self.model.opt.timestep)
+
+    # -- set-up --------------------------------------------------------------------------
+    def attach_autopilot(self, config: AutopilotConfig | None = None) -> Autopilot:
+        """Builds the autopilots of every vehicle on the scene index and returns them.
+
+        Raises:
+            ValueError: the model is not a USV + AUV scene.
+        """
+        if self.index is None:
+            raise ValueError("the model has no 'usv' body: autopilots need a built scene")
+        self.autopilot = Autopilot(self.model, self.n_auvs, config, index=self.index)
+        return self.autopilot
+
+    def add_observer(self, observer: Observer) -> Observer:
+        """Calls ``observer(self)`` after every autopilot tick until :meth:`remove_observer`.
+
+        Observers must only read: the trajectory with and without them is the same.
+        """
+        if not callable(observer):
+            raise ValueError(f"observer = {observer!r}; expected a callable")
+        self._observers.append(observer)
+        return observer
+
+    def remove_observer(self, observer: Observer) -> None:
+        """Stops calling ``observer`` (no error if it is not registered)."""
+        if observer in self._observers:
+            self._observers.remove(observer)
 
     def reset(self, random: np.random.RandomState | None = None) -> None:
         """Resets the physics to the model's initial pose and the sea to t = 0, with the
@@ -121,9 +181,16 @@ class Simulation:
         mujoco.mj_resetData(self.model, self.data)
         self.sea.reset(random if random is not None else np.random.RandomState(0), 0.0)
         self.snapshot = None
+        self.failure = None
+        self.reset_energy()
         place_on_surface(self.model, self.data, self.sea)
         mujoco.mj_forward(self.model, self.data)
 
+    def reset_energy(self) -> None:
+        """Zeroes the energy meter."""
+        self.energy_j[:] = 0.0
+
+    # -- stepping ------------------------------------------------------------------------
     def substeps(self, duration_s: float) -> int:
         """Physics steps in ``duration_s``; it must be an integer multiple of the timestep."""
         n = duration_s / self.timestep_s
@@ -172,6 +239,57 @@ class Simulation:
                 controller.tick(d)
                 mujoco.mj_step(m, d, nstep=k)
         check_state(m, d)
+
+    def step_control(self, nstep: int, refresh_ocean: bool = True) -> str | None:
+        """One control interval of ``nstep`` physics steps with the attached autopilots.
+
+        Refreshes the ocean over the interval (once, outside the callback), then per tick:
+        the autopilots write the thrust commands, the observers run, the physics steps, and
+        the energy meter integrates every AUV's electrical power over the tick. A state that
+        diverges is rolled back to the start of the interval (so that observations stay
+        finite) and the reason is returned and kept in :attr:`failure`.
+
+        Without autopilots this is ``mj_step`` (no ocean refresh, no meter).
+
+        Raises:
+            ValueError: ``nstep`` is not a whole number of autopilot ticks.
+        """
+        m, d = self.model, self.data
+        ap = self.autopilot
+        if ap is None:
+            mujoco.mj_step(m, d, nstep)
+            return None
+        k = int(round(ap.config.dt_s / m.opt.timestep))
+        if k < 1 or nstep % k:
+            raise ValueError(f"{nstep} physics steps are not a whole number of {k}-step ticks")
+        prof = self.profile
+        if refresh_ocean:
+            t0 = time.perf_counter() if prof is not None else 0.0
+            self.refresh_ocean(nstep * float(m.opt.timestep))
+            if prof is not None:
+                t1 = time.perf_counter()
+                prof["fields"] = prof.get("fields", 0.0) + (t1 - t0)
+        t0 = time.perf_counter() if prof is not None else 0.0
+        qpos, qvel, act, t = d.qpos.copy(), d.qvel.copy(), d.act.copy(), d.time
+        dt_tick = k * m.opt.timestep
+        observers, power, act_ids, energy = self._observers, self.power, ap.auv_act, self.energy_j
+        try:
+            for _ in range(nstep // k):
+                ap.tick(d)
+                for obs in observers:
+                    obs(self)
+                mujoco.mj_step(m, d, k)
+                accumulate_auv_energy_j(d.actuator_force, act_ids, power, dt_tick, energy)
+            check_state(m, d)
+        except SimulationDiverged as exc:
+            self.failure = f"simulation diverged: {exc}"
+            d.qpos[:], d.qvel[:], d.act[:], d.time = qpos, qvel, act, t
+            mujoco.mj_forward(m, d)
+            return self.failure
+        finally:
+            if prof is not None:
+                prof["physics"] = prof.get("physics", 0.0) + (time.perf_counter() - t0)
+        return None
 
     def close(self) -> None:
         self.hydro.close()

@@ -9,11 +9,18 @@ from __future__ import annotations
 
 from usvauv_mj.bench.log import bench_log
 from usvauv_mj.bench.planner import bench_planner
-from usvauv_mj.bench.sim import bench_control, bench_env, bench_physics, bench_sea, bench_train
+from usvauv_mj.bench.sim import (
+    bench_control,
+    bench_env,
+    bench_physics,
+    bench_run,
+    bench_sea,
+    bench_train,
+)
 from usvauv_mj.bench.timing import emit, timed
 
 __all__ = ["BENCHES", "bench_physics", "bench_sea", "bench_control", "bench_planner",
-           "bench_env", "bench_train", "bench_log", "emit", "timed"]
+           "bench_env", "bench_run", "bench_train", "bench_log", "emit", "timed"]
 
 #: ``usvauv-mj bench <name>`` -> the function it runs.
 BENCHES = {
@@ -22,6 +29,7 @@ BENCHES = {
     "control": bench_control,
     "planner": bench_planner,
     "env": bench_env,
+    "run": bench_run,
     "train": bench_train,
     "log": bench_log,
 }

@@ -2,12 +2,15 @@
 
 from __future__ import annotations
 
+import time
+
 import mujoco
 import numpy as np
 
 from usvauv_mj.bench.timing import emit, python_callback, timed
 
-__all__ = ["bench_physics", "bench_control", "bench_sea", "bench_env", "bench_train"]
+__all__ = ["bench_physics", "bench_control", "bench_sea", "bench_env", "bench_run",
+           "bench_train"]
 
 
 def bench_physics(steps: int = 20000, numpy_steps: int = 1000, repeats: int = 5) -> dict:
@@ -146,24 +149,35 @@ def bench_sea(control_steps: int = 200, repeats: int = 5) -> dict:
 def bench_env(episodes: int = 2, steps: int = 1000) -> dict:
     """Full episodes of N = 2 under ``extreme`` with the FIM planner and the greedy policy;
     every step includes physics, fields, autopilots, USBL, the amortised planner,
-    observation and reward. Baseline in the same run: the bare physics of those steps."""
-    import time
+    observation and reward. Baseline in the same run: the bare physics of those steps.
 
+    The profile splits the step into the physics (autopilots, MuJoCo with the native
+    hydrodynamics, energy meter), the DE planner, the USBL ping with the navigation sensors
+    and the EKF, the sea fields, and the rest of the task (action, uploads, reward, metrics,
+    record, observation, dm_control), from the simulation's and the task's ``profile``.
+    """
     from usvauv_mj import suite
     from usvauv_mj.policies import make_policy
 
     env = suite.load("usv_auv", "data_collection", task_kwargs=dict(
         n_auvs=2, sea="extreme", usv_planner="fim", random=0, episode_steps=steps))
     policy = make_policy("greedy", 2)
+    sim, task = env.physics.simulation, env.task
+    profile: dict[str, float] = {}
     total, n = 0.0, 0
     for _ in range(episodes):
         ts = env.reset()
+        sim.profile = task.profile = profile
         t0 = time.perf_counter()
         while not ts.last():
             ts = env.step(policy(ts))
             n += 1
         total += time.perf_counter() - t0
+        sim.profile = task.profile = None
     ms = total / n * 1e3
+    parts = {k: profile.get(k, 0.0) / n * 1e3 for k in ("physics", "planner", "usbl_ekf",
+                                                         "fields")}
+    parts["task"] = ms - sum(parts.values())
     m, d = env.physics.model.ptr, env.physics.data.ptr
     sub = int(round(1.0 / m.opt.timestep))
     bare_ms = timed(lambda: mujoco.mj_step(m, d, nstep=sub * 20), 3) / 20 * 1e3
@@ -172,13 +186,67 @@ def bench_env(episodes: int = 2, steps: int = 1000) -> dict:
         "realtime_factor": round(1000.0 / ms, 1),
         "physics_only_ms_per_step": round(bare_ms, 3),
         "env_over_physics": round(ms / bare_ms, 2),
+        "profile_ms_per_step": {k: round(v, 3) for k, v in parts.items()},
         "steps": n,
     }
+    labels = {"physics": "physics (autopilots, MuJoCo + hydro, energy)",
+              "planner": "FIM planner (DE, every 10 steps)",
+              "usbl_ekf": "USBL, navigation sensors, EKF",
+              "fields": "sea fields (FDM, vortices, wind sea)",
+              "task": "task (uploads, reward, metrics, obs, dm_control)"}
     rows = [
         ("episodes", f"{episodes} x {steps} steps, N = 2, extreme, FIM planner, greedy"),
         ("full step", f"{ms:.3f} ms  ({1000.0 / ms:,.0f} x real time)"),
-        ("physics alone (same steps)", f"{bare_ms:.3f} ms"),
+        *((f"  {labels[k]}", f"{v:.3f} ms  ({v / ms:.0%})") for k, v in parts.items()),
+        ("bare physics (same steps, no hydro)", f"{bare_ms:.3f} ms"),
+        ("full step / bare physics", f"{ms / bare_ms:.2f}"),
         ("paper's toolkit (2-D kinematic)", "~13 ms"),
+    ]
+    return emit(rows, result)
+
+
+def bench_run(steps: int = 1000) -> dict:
+    """The main job as ``usvauv-mj run`` runs it by default (one episode of ``steps`` with
+    its MCAP log, metrics table and figures) against the same episode stepped bare (no log,
+    no figures) in the same process: the wall time of each and their ratio, and whether the
+    run stays under the one minute the project promises."""
+    import tempfile
+
+    from usvauv_mj import suite
+    from usvauv_mj.runner import RunConfig, make_run_policy, run
+
+    env = suite.load("usv_auv", "data_collection", task_kwargs=dict(
+        n_auvs=2, sea="extreme", usv_planner="fim", random=0, episode_steps=steps))
+    policy, desc = make_run_policy("auto", 2, 0)
+
+    def bare():
+        ts = env.reset()
+        while not ts.last():
+            ts = env.step(policy(ts))
+
+    t0 = time.perf_counter()
+    bare()
+    bare_s = time.perf_counter() - t0
+    with tempfile.TemporaryDirectory() as tmp:
+        t0 = time.perf_counter()
+        res = run(RunConfig(steps=steps, out_dir=tmp, progress=False))
+        run_s = time.perf_counter() - t0
+        files = len(res.files)
+    result = {
+        "run_s": round(run_s, 2),
+        "bare_episode_s": round(bare_s, 2),
+        "run_over_bare": round(run_s / bare_s, 2),
+        "steps": steps,
+        "policy": desc,
+        "requirement": "run_s < 60",
+        "ok": run_s < 60.0,
+    }
+    rows = [
+        ("episode", f"N = 2, extreme, FIM planner, {desc}, {steps} steps"),
+        ("usvauv-mj run (log, table, figures)", f"{run_s:.2f} s ({files} files)"),
+        ("the same episode, bare", f"{bare_s:.2f} s"),
+        ("run / bare", f"{run_s / bare_s:.2f}"),
+        ("under a minute", "yes" if run_s < 60.0 else "NO"),
     ]
     return emit(rows, result)
 

@@ -42,44 +42,24 @@ from usvauv_mj.control.allocation import (
 )
 from usvauv_mj.control.pid import PidGains, PidState, pid_init, pid_step, wrap_angle
 from usvauv_mj.hydro.params import BLUEROV2_HEAVY, RigidBodyHydro
+from usvauv_mj.scene import SceneIndex
 
 __all__ = [
     "AutopilotConfig",
     "Autopilot",
     "default_auv_gains",
-    "action_to_command",
-    "V_MAX_M_S",
-    "V_MIN_M_S",
+    "CRUISE_SPEED_MAX_M_S",
 ]
 
 #: Fastest surge speed the BlueROV2 model holds at cruise depth with pitch held level, measured
 #: on the MuJoCo model (README "Low-level control", ``tests/test_control.py``): with pitch and
 #: depth held, the four vectored T200s give at most ~114 N of steady surge force, whose
 #: terminal speed is 0.85 m/s; 0.8 m/s leaves margin for the heading and depth loops.
-V_MAX_M_S = 0.8
+CRUISE_SPEED_MAX_M_S = 0.8
 #: The heading integrator only integrates errors smaller than this (integrator separation, an
 #: anti-windup for large turns): a 179 deg turn would otherwise wind it up and hang off by
 #: degrees afterwards (the bounded yaw moment alone does not prevent it while decelerating).
 HEADING_INTEGRATOR_BAND_RAD = 0.1
-#: Slowest commanded speed: the action range maps linearly onto [V_MIN, V_MAX] (paper eq. 22).
-#: The paper's AUVs always move (its Table III: ~1.35 km per AUV per 1000 s episode) but its
-#: text gives no [V_min, V_max]; 0.436 m/s = 0.8 x 1.2/2.2 keeps the ratio of the 1.2-2.2 m/s
-#: kinematic range this project's first README attributed to it (unverified against the paper).
-#: What matters is V_min > 0: with V_min = 0 a learner can stop, and a stopped AUV's heading
-#: earns nothing, so the heading gradient vanishes (measured; README, "Reward").
-V_MIN_M_S = V_MAX_M_S * 1.2 / 2.2
-
-
-def action_to_command(action, v_min: float = V_MIN_M_S, v_max: float = V_MAX_M_S):
-    """Paper eq. 22: ``[v_norm, theta_norm]`` in [-1, 1]^2 -> (speed (m/s), heading (rad)).
-
-    ``v = V_min + (v_norm + 1)(V_max - V_min)/2`` and ``theta = pi * theta_norm``.
-    """
-    a = np.asarray(action, dtype=np.float64)
-    speed = v_min + (a[..., 0] + 1.0) * 0.5 * (v_max - v_min)
-    return speed, math.pi * a[..., 1]
-
-
 def default_auv_gains(
     p: RigidBodyHydro = BLUEROV2_HEAVY, mass_kg: float = 13.735, inertia=(0.26, 0.23, 0.37)
 ) -> tuple[PidGains, PidGains]:
@@ -106,7 +86,7 @@ def default_auv_gains(
     kz, dz = pd(m_z, 1.2)
     # Roll/pitch: stiffness must beat the destabilising Munk moment (Z_wdot - X_udot) u^2,
     # 7.9 N m/rad at 0.8 m/s, with margin; so the attitude loops are stiff rather than slow.
-    munk = (a[2] - a[0]) * V_MAX_M_S**2
+    munk = (a[2] - a[0]) * CRUISE_SPEED_MAX_M_S**2
     kr, dr = pd(i_r[0], 4.0)
     kpi, dpi = pd(i_r[1], 5.0, p.linear_damping[4])
     kpi += munk
@@ -325,35 +305,24 @@ class Autopilot:
     """
 
     def __init__(
-        self, model: mujoco.MjModel, n_auvs: int, config: AutopilotConfig | None = None
+        self, model: mujoco.MjModel, n_auvs: int, config: AutopilotConfig | None = None,
+        index: SceneIndex | None = None,
     ) -> None:
         self.config = cfg = config or AutopilotConfig()
         self.n = n_auvs
         self.model = model
-
-        def body(name):
-            bid = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, name)
-            if bid < 0:
-                raise ValueError(f"scene has no body {name!r}")
-            return bid
-
-        def actuators(prefix, count):
-            ids = [
-                mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_ACTUATOR, f"{prefix}_thr{i}")
-                for i in range(count)
-            ]
-            if min(ids) < 0:
-                raise ValueError(f"scene lacks actuators {prefix}_thr0..{count - 1}")
-            return np.array(ids)
-
-        self.auv_body = np.array([body(f"auv{k}") for k in range(n_auvs)])
-        self.usv_body = body("usv")
-        dof = lambda b: int(model.jnt_dofadr[model.body_jntadr[b]])  # noqa: E731
-        self.auv_dof = np.array([dof(b) for b in self.auv_body])
-        self.usv_dof = dof(self.usv_body)
-        n_thr = cfg.auv_layout.n_thrusters
-        self.auv_act = np.stack([actuators(f"auv{k}", n_thr) for k in range(n_auvs)])
-        self.usv_act = actuators("usv", cfg.usv_layout.n_thrusters)
+        if index is None:
+            index = SceneIndex.from_model(model, n_auvs, cfg.auv_layout.n_thrusters,
+                                          cfg.usv_layout.n_thrusters)
+        elif index.n_auvs != n_auvs:
+            raise ValueError(f"index covers {index.n_auvs} AUVs, the autopilot {n_auvs}")
+        self.index = index
+        self.auv_body = index.auv_body
+        self.usv_body = index.usv_body
+        self.auv_dof = index.auv_dof
+        self.usv_dof = index.usv_dof
+        self.auv_act = index.auv_act
+        self.usv_act = index.usv_act
         self._auv_vel_idx = (self.auv_dof[:, None] + np.arange(6)).ravel()
         self.auv_alloc = ThrustAllocator(cfg.auv_layout)
         self.usv_alloc = ThrustAllocator(cfg.usv_layout, dofs=("surge", "yaw"))

@@ -26,6 +26,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 
+import numba
 import numpy as np
 
 __all__ = [
@@ -43,6 +44,7 @@ __all__ = [
     "clip_thrust",
     "power_w",
     "auv_electrical_power_w",
+    "accumulate_auv_energy_j",
     "lag_coefficient",
     "lag_step",
 ]
@@ -404,6 +406,41 @@ def auv_electrical_power_w(thrust_n, cfg: AuvPowerConfig = AuvPowerConfig()):
         Power (W), shape (...), e.g. (n_auvs,).
     """
     return power_w(thrust_n, cfg.thruster).sum(axis=-1) + cfg.hotel_load_w
+
+
+def accumulate_auv_energy_j(actuator_force, auv_act, cfg: AuvPowerConfig, dt_s: float,
+                            energy_j: np.ndarray) -> None:
+    """``energy_j[k] += dt_s * auv_electrical_power_w(actuator_force[auv_act[k]])``, in place
+    and compiled: the energy meter the simulation runs after every autopilot tick.
+
+    Args:
+        actuator_force: ``data.actuator_force`` (N per actuator).
+        auv_act: actuator ids of each AUV's thrusters, (n_auvs, n_thrusters).
+        cfg: thruster model and hotel load.
+        dt_s: the interval the forces are held over (s).
+        energy_j: (n_auvs,) accumulated energy (J), updated in place.
+    """
+    t = cfg.thruster
+    _accumulate_energy(actuator_force, auv_act, t.max_forward_thrust_n, t.max_reverse_thrust_n,
+                       t.power_coeff_forward, t.power_exponent_forward, t.power_coeff_reverse,
+                       t.power_exponent_reverse, t.idle_power_w, cfg.hotel_load_w, dt_s,
+                       energy_j)
+
+
+@numba.njit(cache=True)
+def _accumulate_energy(force, act, fwd_max, rev_max, kf, nf, kr, nr, idle, hotel, dt,
+                       energy):  # pragma: no cover - compiled
+    """energy[k] += dt * (sum_i P(T_ki) + hotel): the compiled twin of
+    :func:`auv_electrical_power_w` (tested equal)."""
+    for k in range(act.shape[0]):
+        p = hotel
+        for i in range(act.shape[1]):
+            t = min(max(force[act[k, i]], -rev_max), fwd_max)
+            if t >= 0.0:
+                p += kf * t**nf + idle
+            else:
+                p += kr * (-t) ** nr + idle
+        energy[k] += p * dt
 
 
 # -- first-order lag ------------------------------------------------------------------------

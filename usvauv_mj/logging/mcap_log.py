@@ -5,10 +5,12 @@ Design (SPEC §1 "MCAP log of every step"):
 
 * **Time** is simulated time: every message's ``log_time`` and ``publish_time`` are
   ``round(physics time * 1e9)`` ns, and the Foxglove ``timestamp`` is the same instant.
-* **Observation only**: the logger reads the physics and the task and never writes to them,
-  never steps them and never draws a random number, so a logged run is bit-for-bit the run
-  without a log (tested). Physics-rate logging wraps the autopilot's ``tick`` on the
-  instance (the wrapper logs, then calls the original) and restores it on :meth:`close`.
+* **Observation only**: the logger reads the simulation core (``env.physics.simulation``)
+  and the task's typed per-step record (``env.task.last_record``,
+  :class:`usvauv_mj.suite.record.StepRecord`) and never writes to them, never steps them and
+  never draws a random number, so a logged run is bit-for-bit the run without a log
+  (tested). Physics-rate logging is an observer of the simulation
+  (:meth:`usvauv_mj.sim.Simulation.add_observer`), removed on :meth:`close`.
 * **Robust to a kill**: chunked writing (zstd) into an unbuffered file, with a chunk closed
   and written every ``flush_interval_steps`` control steps; the schemas and channels are in
   the first chunk. A run killed mid-episode leaves a file that streaming MCAP readers read up
@@ -214,19 +216,22 @@ class McapLogger:
         self.path = Path(path)
         self.env = env
         self.physics, self.task = env.physics, env.task
-        ph, task = self.physics, self.task
-        self.n = int(task.config.n_auvs)
-        ap = ph.autopilot
-        self._ap = ap
-        self._usv_b = int(ap.usv_body)
-        self._auv_b = np.asarray(ap.auv_body)
-        ud = int(ap.usv_dof)
+        self.sim = sim = getattr(env.physics, "simulation", None)
+        if sim is None or sim.index is None:
+            raise ValueError("the environment has no simulation core (a usv_auv env?)")
+        idx = sim.index
+        self.n = idx.n_auvs
+        self._ap = sim.autopilot
+        self._idx = idx
+        self._usv_b = int(idx.usv_body)
+        self._auv_b = np.asarray(idx.auv_body)
+        ud = int(idx.usv_dof)
         self._usv_lin, self._usv_ang = slice(ud, ud + 3), slice(ud + 3, ud + 6)
-        dof = np.asarray(ap.auv_dof)
+        dof = np.asarray(idx.auv_dof)
         self._auv_lin = (dof[:, None] + np.arange(3)).ravel()
         self._auv_ang = (dof[:, None] + np.arange(3, 6)).ravel()
-        self._names = ["usv"] + [f"auv{k}" for k in range(self.n)]
-        self._bodies = np.concatenate([[self._usv_b], self._auv_b])
+        self._names = idx.names
+        self._bodies = idx.bodies
         self._steps = 0
         self._closed = False
         self._path_usv: list[dict] = []
@@ -256,9 +261,9 @@ class McapLogger:
         except BaseException:
             self._sink.close()
             raise
-        self._orig_tick = None
+        self._observer = None
         if cfg.physics_rate:
-            self._install_tick_hook()
+            self._observer = sim.add_observer(self._on_tick)
 
     # -- setup ---------------------------------------------------------------------------
     def _start_metadata(self, extra: dict) -> dict[str, str]:
@@ -281,22 +286,19 @@ class McapLogger:
         meta.update(extra)
         return {k: dumps(v).decode() for k, v in meta.items()}
 
-    def _install_tick_hook(self) -> None:
-        ap = self._ap
-        orig = ap.tick
-        topic_v = self._channels["/physics/vehicles"]
-        topic_tf = self._channels["/tf"]
+    def _on_tick(self, sim) -> None:
+        """The physics-rate observer: the vehicles at every autopilot tick."""
+        del sim
+        t_ns = self._t_ns()
+        self._write(self._channels["/physics/vehicles"], t_ns, self._vehicles_msg(t_ns))
+        if t_ns != self._last_tf_ns:  # the step's first tick is the control-rate state
+            self._write(self._channels["/tf"], t_ns, self._tf_msg(t_ns))
+            self._last_tf_ns = t_ns
 
-        def tick(data) -> None:
-            orig(data)
-            t_ns = self._t_ns()
-            self._write(topic_v, t_ns, self._vehicles_msg(t_ns))
-            if t_ns != self._last_tf_ns:  # the step's first tick is the control-rate state
-                self._write(topic_tf, t_ns, self._tf_msg(t_ns))
-                self._last_tf_ns = t_ns
-
-        self._orig_tick = orig
-        ap.tick = tick  # instance attribute: shadows the method until close()
+    def _remove_observer(self) -> None:
+        if self._observer is not None:
+            self.sim.remove_observer(self._observer)
+            self._observer = None
 
     # -- helpers -------------------------------------------------------------------------
     def _t_ns(self) -> int:
@@ -312,9 +314,9 @@ class McapLogger:
 
     # -- messages ------------------------------------------------------------------------
     def _vehicles_msg(self, t_ns: int) -> dict:
-        ph, ap = self.physics, self._ap
+        ph, ap, idx, sim = self.physics, self._ap, self._idx, self.sim
         d = ph.data.ptr
-        thrust = d.actuator_force[ap.auv_act]
+        thrust = d.actuator_force[idx.auv_act]
         n = self.n
         return {
             "t_s": t_ns * 1e-9, "step": self._steps,
@@ -323,7 +325,7 @@ class McapLogger:
                 "rpy_rad": ph.usv_rpy(), "v_world_m_s": d.qvel[self._usv_lin],
                 "omega_body_rad_s": d.qvel[self._usv_ang],
                 "thrust_cmd_n": np.ascontiguousarray(ap.usv_thrust, dtype=np.float64),
-                "thrust_n": d.actuator_force[ap.usv_act],
+                "thrust_n": d.actuator_force[idx.usv_act],
             },
             "auv": {
                 "position_m": d.xpos[self._auv_b], "quaternion_wxyz": d.xquat[self._auv_b],
@@ -331,8 +333,8 @@ class McapLogger:
                 "omega_body_rad_s": d.qvel[self._auv_ang].reshape(n, 3),
                 "thrust_cmd_n": np.ascontiguousarray(ap.auv_thrust, dtype=np.float64),
                 "thrust_n": thrust,
-                "power_w": auv_electrical_power_w(thrust, ph.power_config),
-                "energy_j": ph.energy_j,
+                "power_w": auv_electrical_power_w(thrust, sim.power),
+                "energy_j": sim.energy_j,
             },
         }
 
@@ -347,7 +349,7 @@ class McapLogger:
             for name, p, q in zip(self._names, pos, quat, strict=True)]}
 
     def _water_msg(self, t_ns: int) -> dict | None:
-        snap = getattr(self.task, "snapshot", None)
+        snap = self.sim.snapshot
         if snap is None:  # the first snapshot is made by the first step
             return None
         d = self.physics.data.ptr
@@ -356,7 +358,7 @@ class McapLogger:
                 "usv_eta_m": float(eta[0]), "auv_current_m_s": vel[1:]}
 
     def _field_msg(self, t_ns: int) -> dict | None:
-        snap = getattr(self.task, "snapshot", None)
+        snap = self.sim.snapshot
         if snap is None:
             return None
         cfg = self.config
@@ -370,10 +372,9 @@ class McapLogger:
                 "y_m": ys, "u_m_s": np.ascontiguousarray(vel[..., 0]),
                 "v_m_s": np.ascontiguousarray(vel[..., 1]), "eta_m": np.asarray(eta)}
 
-    def _localisation_msg(self, t_ns: int, true: np.ndarray) -> dict:
-        task = self.task
-        meas = task.last_measurement
-        est = np.asarray(task.estimate, dtype=np.float64)
+    def _localisation_msg(self, t_ns: int, true: np.ndarray, rec) -> dict:
+        meas = rec.usbl
+        est = rec.estimate_m
         diff = est - true
         return {
             "t_s": t_ns * 1e-9, "step": self._steps,
@@ -382,44 +383,34 @@ class McapLogger:
             "snr_db": np.asarray(meas.snr_db, dtype=np.float64),
             "sigma_rad": np.asarray(meas.sigma_rad, dtype=np.float64),
             "detected": np.asarray(meas.detected, dtype=bool),
-            "gps_m": np.asarray(task.gps, dtype=np.float64),
-            "fix_m": np.asarray(task.fix, dtype=np.float64),
+            "gps_m": rec.gps_m,
+            "fix_m": rec.fix_m,
             "estimate_m": est, "true_m": true,
             "error_m": np.hypot(diff[:, 0], diff[:, 1]),
             "error_3d_m": np.sqrt((diff * diff).sum(axis=1)),
         }
 
-    def _planning_msg(self, t_ns: int) -> dict:
-        task = self.task
-        wp = task.usv_waypoint
+    def _planning_msg(self, t_ns: int, rec) -> dict:
+        wp = rec.waypoint_m
         wp = None if wp is None else np.asarray(wp, dtype=np.float64)[:2].tolist()
-        crit = float(task.criterion_value)
+        crit = float(rec.criterion_value)
         key = (None if wp is None else tuple(wp), None if math.isnan(crit) else crit)
         new = key != self._last_plan
         self._last_plan = key
-        return {"t_s": t_ns * 1e-9, "step": self._steps, "planner": task.config.usv_planner,
+        return {"t_s": t_ns * 1e-9, "step": self._steps, "planner": rec.planner,
                 "new_plan": new, "criterion_value": crit, "waypoint_m": wp}
 
-    def _task_msg(self, t_ns: int) -> dict:
-        task, net, n = self.task, self.task.network, self.n
-        terms = task.last_reward_terms
-        if terms:
-            reward_terms = {k: np.asarray(terms[k], dtype=np.float64) for k in REWARD_TERMS}
-            reward = np.asarray(task.reward, dtype=np.float64)
-        else:  # the reset: no reward yet
-            reward_terms = {k: np.zeros(n) for k in REWARD_TERMS}
-            reward = np.zeros(n)
+    def _task_msg(self, t_ns: int, rec) -> dict:
         return {"t_s": t_ns * 1e-9, "step": self._steps,
-                "buffers_units": np.asarray(net.buffers, dtype=np.float64),
-                "n_full": int(net.n_full),
-                "target": np.asarray(net.target, dtype=np.int64),
-                "servicing": np.asarray(task.servicing, dtype=bool),
-                "service_rate_bps": np.asarray(task.service_rate, dtype=np.float64),
-                "reward": reward, "reward_terms": reward_terms, "failure": task.failure}
+                "buffers_units": rec.buffers_units, "n_full": rec.n_full,
+                "target": rec.target, "servicing": rec.servicing,
+                "service_rate_bps": rec.service_rate_bps,
+                "reward": rec.reward, "reward_terms": {k: rec.reward_terms[k]
+                                                       for k in REWARD_TERMS},
+                "failure": rec.failure}
 
-    def _metrics_msg(self, t_ns: int) -> dict:
-        m = self.task.metrics if self.task.metrics is not None else self.task.episode_metrics()
-        return {"t_s": t_ns * 1e-9, "step": self._steps, **m}
+    def _metrics_msg(self, t_ns: int, rec) -> dict:
+        return {"t_s": t_ns * 1e-9, "step": self._steps, **rec.metrics}
 
     # -- the 3-D scene -------------------------------------------------------------------
     def _static_scene(self, t_ns: int) -> dict:
@@ -455,9 +446,15 @@ class McapLogger:
             for k in range(self.n)]
         return {"deletions": [], "entities": [world, usv, *auvs, self._nodes_entity(stamp)]}
 
+    def _record(self):
+        rec = self.task.last_record
+        if rec is None:
+            raise ValueError("the task has emitted no record: call env.reset() first")
+        return rec
+
     def _nodes_entity(self, stamp: dict) -> dict:
         net = self.task.network
-        fill = np.asarray(net.buffers) / net.config.capacity_units
+        fill = self._record().buffers_units / net.config.capacity_units
         spheres = [{"pose": _pose(p), "size": {"x": 2.0, "y": 2.0, "z": 2.0},
                     "color": _fill_color(f)}
                    for p, f in zip(net.positions.tolist(), fill.tolist(), strict=True)]
@@ -467,7 +464,7 @@ class McapLogger:
         stamp = _stamp(t_ns)
         net = self.task.network
         pts = []
-        for k, node in enumerate(net.target.tolist()):
+        for k, node in enumerate(self._record().target.tolist()):
             if node >= 0:
                 pts += [_xyz(true[k]), _xyz(net.positions[node])]
         entities = [self._nodes_entity(stamp),
@@ -524,21 +521,22 @@ class McapLogger:
             field = self._field_msg(t_ns)
             if field is not None:
                 self._send("/water/field", t_ns, field)
-        loc = self._localisation_msg(t_ns, true)
+        rec = self._record()
+        loc = self._localisation_msg(t_ns, true, rec)
         self._send("/localisation", t_ns, loc)
         est = loc["estimate_m"]
         ok = np.isfinite(est).all(axis=1)
         self._send("/localisation/estimates", t_ns, {
             "timestamp": _stamp(t_ns), "frame_id": "world",
             "poses": [_pose(p) for p in est[ok].tolist()]})
-        plan = self._planning_msg(t_ns)
+        plan = self._planning_msg(t_ns, rec)
         self._send("/planning", t_ns, plan)
         if plan["new_plan"] and plan["waypoint_m"] is not None:
             x, y = plan["waypoint_m"]
             self._send("/planning/waypoint", t_ns, {
                 "timestamp": _stamp(t_ns), "frame_id": "world", "pose": _pose((x, y, 0.0))})
-        self._send("/task", t_ns, self._task_msg(t_ns))
-        self._send("/task/metrics", t_ns, self._metrics_msg(t_ns))
+        self._send("/task", t_ns, self._task_msg(t_ns, rec))
+        self._send("/task/metrics", t_ns, self._metrics_msg(t_ns, rec))
         # paths for the scene
         usv_p = self.physics.data.ptr.xpos[self._usv_b].tolist()
         self._path_usv.append({"x": usv_p[0], "y": usv_p[1], "z": usv_p[2]})
@@ -563,9 +561,7 @@ class McapLogger:
         if self._closed:
             return
         self._closed = True
-        if self._orig_tick is not None:
-            del self._ap.tick  # the class's method again
-            self._orig_tick = None
+        self._remove_observer()
         try:
             t_ns = self._t_ns()
             if self._steps % self.config.scene_interval_steps:
@@ -573,11 +569,10 @@ class McapLogger:
                                                                self.physics.auv_positions()))
             if self._steps % self.config.path_interval_steps:
                 self._send_path(t_ns)
-            task = self.task
+            rec = self.task.last_record
             end = {"steps": self._steps,
-                   "metrics": task.metrics if task.metrics is not None
-                   else task.episode_metrics(),
-                   "failure": task.failure, "t_s": t_ns * 1e-9,
+                   "metrics": None if rec is None else rec.metrics,
+                   "failure": None if rec is None else rec.failure, "t_s": t_ns * 1e-9,
                    "message_count": self.message_count}
             end.update(extra or {})
             self._writer.add_metadata("episode_end", {k: dumps(v).decode()
@@ -591,9 +586,7 @@ class McapLogger:
         if self._closed:
             return
         self._closed = True
-        if self._orig_tick is not None:
-            del self._ap.tick
-            self._orig_tick = None
+        self._remove_observer()
         try:
             self._writer.flush()
         finally:

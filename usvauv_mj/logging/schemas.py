@@ -13,6 +13,10 @@ JSON ``null``, so every number that can be missing is typed ``["number", "null"]
 
 from __future__ import annotations
 
+# the task owns its reward terms and metrics; the schemas follow them
+from usvauv_mj.suite.metrics import METRIC_KEYS
+from usvauv_mj.suite.reward import REWARD_TERMS
+
 __all__ = [
     "SCHEMA_DRAFT",
     "FOXGLOVE_SCHEMAS",
@@ -24,14 +28,6 @@ __all__ = [
 ]
 
 SCHEMA_DRAFT = "https://json-schema.org/draft/2020-12/schema"
-
-REWARD_TERMS = ("target_distance", "overflow", "transmission", "energy", "collision", "border",
-                "failure")
-"""The reward terms of ``DataCollection.last_reward_terms`` (they sum to the reward)."""
-
-METRIC_KEYS = ("SDR_Mbps", "EC_W", "ARPT", "SSN", "trajectory_length_m", "collisions",
-               "border_violations", "positioning_error_m", "steps")
-"""The keys of ``DataCollection.episode_metrics()``."""
 
 
 # -- building blocks ------------------------------------------------------------------------

@@ -16,13 +16,15 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 
 from usvauv_mj.domain import DOMAIN
 from usvauv_mj.sensing import ambient_noise_psd_db, transmission_loss_db
 
-__all__ = ["UplinkConfig", "NetworkConfig", "SensorNetwork", "uplink_rate_bps", "uplink_snr_db"]
+__all__ = ["UplinkConfig", "NetworkConfig", "SensorNetwork", "Uploads", "ServiceEvents",
+           "uplink_rate_bps", "uplink_snr_db"]
 
 
 @dataclass(frozen=True)
@@ -166,3 +168,87 @@ class SensorNetwork:
             self.target[k] = node
             score[:, node] = -np.inf
             pending.discard(k)
+
+
+class ServiceEvents(NamedTuple):
+    """What one step of :meth:`Uploads.step` did."""
+
+    transmitted: np.ndarray
+    """I_TL (N,): 1.0 for an AUV whose upload finished this step."""
+    finished: list[int]
+    """AUVs whose upload finished (the node's buffer is emptied), in AUV order."""
+    started: list[tuple[int, int]]
+    """(AUV, node) pairs that began hovering over their target this step."""
+    reassigned: list[int]
+    """AUVs handed a new target (or none) this step: the finished ones, then the idle ones."""
+
+
+class Uploads:
+    """The upload protocol between the AUVs and the sensor network.
+
+    An AUV that comes within ``service_radius_m`` (horizontally) of its target node starts an
+    upload at the acoustic rate of that distance (:func:`uplink_rate_bps`) and hovers for
+    ``ceil(bits / rate)`` control steps (at least one); then the node's buffer is emptied and
+    the AUV gets a new target, as does every AUV that had none.
+
+    Args:
+        network: the sensor field.
+        uplink: the nodes' modem.
+        service_radius_m: R_dc (m).
+        control_timestep_s: one step (s).
+    """
+
+    def __init__(self, network: SensorNetwork, uplink: UplinkConfig, service_radius_m: float,
+                 control_timestep_s: float) -> None:
+        self.network = network
+        self.uplink = uplink
+        self.service_radius_m = float(service_radius_m)
+        self.dt_s = float(control_timestep_s)
+        self.reset(0)
+
+    def reset(self, n_auvs: int) -> None:
+        """No AUV uploading."""
+        self.servicing = np.zeros(n_auvs, dtype=bool)
+        """Whether AUV k hovers over its target uploading (N,)."""
+        self.left_s = np.zeros(n_auvs)
+        """Upload time left (s) (N,)."""
+        self.rate_bps = np.zeros(n_auvs)
+        """Rate of AUV k's current or last upload (bit/s) (N,)."""
+
+    def step(self, true_positions_m: np.ndarray, estimate_xy_m: np.ndarray) -> ServiceEvents:
+        """One control step of every upload, then the target hand-overs.
+
+        Args:
+            true_positions_m: true AUV positions (N, 3) (m): the acoustic link is physical.
+            estimate_xy_m: estimated horizontal positions (N, 2) (m): new targets are picked
+                from what the AUVs know of where they are.
+        """
+        net, dt = self.network, self.dt_s
+        n = len(self.servicing)
+        transmitted = np.zeros(n)
+        finished: list[int] = []
+        started: list[tuple[int, int]] = []
+        for k in range(n):
+            node = net.target[k]
+            if node < 0:
+                continue
+            if self.servicing[k]:
+                self.left_s[k] -= dt
+                if self.left_s[k] <= 1e-9:
+                    self.servicing[k] = False
+                    net.buffers[node] = 0.0
+                    transmitted[k] = 1.0
+                    finished.append(k)
+            elif np.hypot(*(true_positions_m[k, :2] - net.xy[node])) < self.service_radius_m:
+                dist = np.linalg.norm(true_positions_m[k] - net.positions[node])
+                rate = float(uplink_rate_bps(dist, self.uplink))
+                bits = net.buffers[node] * net.config.bits_per_unit
+                self.servicing[k] = True
+                self.rate_bps[k] = rate
+                self.left_s[k] = max(dt, math.ceil(bits / rate / dt) * dt)
+                started.append((k, int(node)))
+        idle = [k for k in range(n) if net.target[k] < 0 and k not in finished]
+        reassigned = finished + idle
+        if reassigned:
+            net.assign(estimate_xy_m, np.array(reassigned))
+        return ServiceEvents(transmitted, finished, started, reassigned)

@@ -27,17 +27,23 @@ Reward: (N,), eq. 24 with SPEC §2's weights, except for the documented changes 
 sum_{j != k} 6 (12 - d_kj)^+ - 0.1 I_border - 100 I_failure``, with d in m (true positions)
 and E_k the electrical energy of AUV k over the step in J (its T200s plus hotel load);
 ``RewardWeights.paper()`` gives eq. 24 literally. The terms are in
-``task.last_reward_terms``.
+``task.last_reward_terms`` and in the step's record.
+
+The task is assembled from parts, each in its own module: the action mapping
+(:mod:`~usvauv_mj.suite.actions`), the reward terms (:mod:`~usvauv_mj.suite.reward`), the
+sensor network and its upload protocol (:mod:`~usvauv_mj.suite.iout`), the episode metrics
+(:mod:`~usvauv_mj.suite.metrics`) and the typed per-step record it emits
+(:mod:`~usvauv_mj.suite.record`, ``task.last_record``). The physics below it is one
+:class:`~usvauv_mj.sim.Simulation`.
 """
 
 from __future__ import annotations
 
-import dataclasses
 import math
+import time
 from dataclasses import dataclass, field
 
 import mujoco
-import numba
 import numpy as np
 from dm_control import mujoco as dm_mujoco
 from dm_control.rl import control
@@ -45,26 +51,25 @@ from dm_control.suite import base
 from dm_control.utils import containers
 from dm_env import specs
 
-from usvauv_mj.control.autopilot import (
-    V_MAX_M_S,
-    V_MIN_M_S,
-    Autopilot,
-    AutopilotConfig,
-    action_to_command,
-)
+from usvauv_mj.control.autopilot import Autopilot, AutopilotConfig
 from usvauv_mj.control.thrusters import AuvPowerConfig
 from usvauv_mj.domain import DOMAIN, MAX_AUVS
 from usvauv_mj.hydro.native import Hydrodynamics
 from usvauv_mj.planning.planner import PLANNERS, Planner, make_planner
-from usvauv_mj.scene import SceneConfig, build_scene_xml
-from usvauv_mj.sensing import AuvEkf, Usbl, UsvNavSensors
-from usvauv_mj.sim import (
-    SimulationDiverged,
-    check_state,
-    default_vehicle_params,
-    place_on_surface,
+from usvauv_mj.scene import SceneConfig, SceneIndex, build_scene_xml
+from usvauv_mj.sensing import AuvEkf, AuvNavConfig, AuvNavSensors, Usbl, UsvNavSensors
+from usvauv_mj.sim import Simulation, place_on_surface
+from usvauv_mj.suite.actions import V_MAX_M_S, V_MIN_M_S, action_to_command, check_action
+from usvauv_mj.suite.iout import NetworkConfig, SensorNetwork, UplinkConfig, Uploads
+from usvauv_mj.suite.metrics import EpisodeMetrics
+from usvauv_mj.suite.record import StepRecord
+from usvauv_mj.suite.reward import (
+    REWARD_TERMS,
+    RewardWeights,
+    approach_term,
+    collision_penalty,
+    reward_terms,
 )
-from usvauv_mj.suite.iout import NetworkConfig, SensorNetwork, UplinkConfig, uplink_rate_bps
 
 __all__ = [
     "Physics",
@@ -73,20 +78,13 @@ __all__ = [
     "RewardWeights",
     "Environment",
     "data_collection",
+    "state_dim",
     "SUITE",
 ]
 
 SUITE = containers.TaggedTasks()
 
 _B_NORM = DOMAIN.diagonal_m  # ||b||, b = [X_max, Y_max] (eq. 21)
-# Dead-reckoning sensors fused by the EKF: a DVL (velocity over ground; ~0.2-1 % of speed
-# for a Nortek DVL1000-class unit, taken as 0.02 m/s) and a pressure depth sensor (Bar30:
-# +-2 mbar ~ 0.02 m; 0.05 m with calibration error).
-_DVL_STD_M_S = 0.02
-_DEPTH_STD_M = 0.05
-# Heading of an AHRS (magnetic compass + gyros): 1 deg (1 sigma), the order of a MEMS AHRS's
-# magnetic heading accuracy.
-_HEADING_STD_RAD = math.radians(1.0)
 
 
 def state_dim(n_auvs: int) -> int:
@@ -95,185 +93,101 @@ def state_dim(n_auvs: int) -> int:
     return 6 + 2 * (n_auvs - 1) + 8
 
 
-@numba.njit(cache=True)
-def _accumulate_energy(force, act, fwd_max, rev_max, kf, nf, kr, nr, idle, hotel, dt,
-                       energy):  # pragma: no cover - compiled
-    """energy[k] += dt * (sum_i P(T_ki) + hotel): the compiled twin of
-    :func:`usvauv_mj.control.thrusters.auv_electrical_power_w` (tested equal)."""
-    for k in range(act.shape[0]):
-        p = hotel
-        for i in range(act.shape[1]):
-            t = min(max(force[act[k, i]], -rev_max), fwd_max)
-            if t >= 0.0:
-                p += kf * t**nf + idle
-            else:
-                p += kr * (-t) ** nr + idle
-        energy[k] += p * dt
-
-
 class Physics(dm_mujoco.Physics):
-    """The scene's physics with named accessors, native hydrodynamics and the autopilots.
+    """The scene's physics with named accessors; :meth:`step` is one control interval of the
+    :class:`~usvauv_mj.sim.Simulation` (ocean refresh, autopilot ticks, energy meter,
+    rollback of a divergence into :attr:`failure`)."""
 
-    :meth:`step` runs the autopilot at its rate between physics steps, integrates every
-    AUV's electrical energy, and turns a divergence into ``self.failure`` (the state is
-    rolled back to the last valid one so that observations stay finite).
-    """
+    simulation: Simulation | None = None
 
-    hydro: Hydrodynamics | None = None
-    autopilot: Autopilot | None = None
-    power_config: AuvPowerConfig = AuvPowerConfig()
-    failure: str | None = None
-
-    def attach(self, autopilot_config: AutopilotConfig, n_auvs: int) -> None:
-        self.hydro = Hydrodynamics(self.model.ptr, default_vehicle_params(self.model.ptr))
-        self.autopilot = Autopilot(self.model.ptr, n_auvs, autopilot_config)
+    def attach(self, autopilot_config: AutopilotConfig, n_auvs: int,
+               power: AuvPowerConfig | None = None) -> None:
+        """Builds the simulation core on this physics's model and data, with autopilots."""
+        self.simulation = Simulation(model=self.model.ptr, data=self.data.ptr, power=power)
+        if self.simulation.n_auvs != n_auvs:
+            raise ValueError(f"the scene holds {self.simulation.n_auvs} AUVs, not {n_auvs}")
+        self.simulation.attach_autopilot(autopilot_config)
         self.n_auvs = n_auvs
-        self.energy_j = np.zeros(n_auvs)
-        self._auv_qpos = np.array([self.model.ptr.jnt_qposadr[self.model.ptr.body_jntadr[b]]
-                                   for b in self.autopilot.auv_body])
 
     def step(self, nstep: int = 1) -> None:
-        m, d = self.model.ptr, self.data.ptr
-        ap = self.autopilot
-        if ap is None:
-            mujoco.mj_step(m, d, nstep)
+        if self.simulation is None:
+            mujoco.mj_step(self.model.ptr, self.data.ptr, nstep)
             return
-        k = int(round(ap.config.dt_s / m.opt.timestep))
-        if k < 1 or nstep % k:
-            raise ValueError(f"{nstep} physics steps are not a whole number of {k}-step ticks")
-        qpos, qvel, act, t = d.qpos.copy(), d.qvel.copy(), d.act.copy(), d.time
-        dt_tick = k * m.opt.timestep
-        try:
-            pc = self.power_config
-            t200 = pc.thruster
-            for _ in range(nstep // k):
-                ap.tick(d)
-                mujoco.mj_step(m, d, k)
-                _accumulate_energy(d.actuator_force, ap.auv_act, t200.max_forward_thrust_n,
-                                   t200.max_reverse_thrust_n, t200.power_coeff_forward,
-                                   t200.power_exponent_forward, t200.power_coeff_reverse,
-                                   t200.power_exponent_reverse, t200.idle_power_w,
-                                   pc.hotel_load_w, dt_tick, self.energy_j)
-            check_state(m, d)
-        except SimulationDiverged as exc:
-            self.failure = f"simulation diverged: {exc}"
-            d.qpos[:], d.qvel[:], d.act[:], d.time = qpos, qvel, act, t
-            mujoco.mj_forward(m, d)
+        self.simulation.step_control(nstep)
+
+    # -- the core's parts ----------------------------------------------------------------
+    @property
+    def index(self) -> SceneIndex:
+        """Body, dof, qpos and actuator ids by vehicle."""
+        return self.simulation.index
+
+    @property
+    def autopilot(self) -> Autopilot | None:
+        return None if self.simulation is None else self.simulation.autopilot
+
+    @property
+    def hydro(self) -> Hydrodynamics | None:
+        return None if self.simulation is None else self.simulation.hydro
+
+    @property
+    def energy_j(self) -> np.ndarray:
+        """Electrical energy of each AUV since the episode began (J)."""
+        return self.simulation.energy_j
+
+    @property
+    def power_config(self) -> AuvPowerConfig:
+        return self.simulation.power
+
+    @property
+    def failure(self) -> str | None:
+        """Why the last step was rolled back (None: it was not)."""
+        return None if self.simulation is None else self.simulation.failure
 
     # -- named accessors ------------------------------------------------------------------
     def auv_position(self, k: int) -> np.ndarray:
         """True position of AUV k (m, world)."""
-        return self.data.ptr.xpos[self.autopilot.auv_body[k]].copy()
+        return self.data.ptr.xpos[self.index.auv_body[k]].copy()
 
     def auv_positions(self) -> np.ndarray:
         """True positions of all AUVs (N, 3) (m, world)."""
-        return self.data.ptr.xpos[self.autopilot.auv_body].copy()
+        return self.data.ptr.xpos[self.index.auv_body].copy()
 
     def auv_velocities(self) -> np.ndarray:
         """World linear velocities of all AUVs (N, 3) (m/s)."""
-        d = self.autopilot.auv_dof
+        d = self.index.auv_dof
         return np.stack([self.data.ptr.qvel[i : i + 3] for i in d])
 
     def auv_yaws(self) -> np.ndarray:
         """True headings of all AUVs (N,) (rad, world, from +x counter-clockwise)."""
-        R = self.data.ptr.xmat[self.autopilot.auv_body].reshape(-1, 3, 3)
+        R = self.data.ptr.xmat[self.index.auv_body].reshape(-1, 3, 3)
         return np.arctan2(R[:, 1, 0], R[:, 0, 0])
 
     def usv_position(self) -> np.ndarray:
         """True position of the USV (m, world)."""
-        return self.data.ptr.xpos[self.autopilot.usv_body].copy()
+        return self.data.ptr.xpos[self.index.usv_body].copy()
 
     def usv_rpy(self) -> np.ndarray:
         """True roll, pitch, yaw of the USV (rad), ZYX convention."""
-        R = self.data.ptr.xmat[self.autopilot.usv_body].reshape(3, 3)
+        R = self.data.ptr.xmat[self.index.usv_body].reshape(3, 3)
         return np.array([math.atan2(R[2, 1], R[2, 2]),
                          -math.asin(max(-1.0, min(1.0, R[2, 0]))),
                          math.atan2(R[1, 0], R[0, 0])])
 
     def auv_thrusts(self) -> np.ndarray:
         """Actual (lagged) thrust of every AUV thruster (N, 8) (N)."""
-        return self.data.ptr.actuator_force[self.autopilot.auv_act].copy()
+        return self.data.ptr.actuator_force[self.index.auv_act].copy()
 
     def set_auv_positions(self, positions: np.ndarray) -> None:
+        """Places the AUVs at ``positions`` (N, 3) (m, world), level and facing +x."""
         q = self.data.ptr.qpos
-        for k, a in enumerate(self._auv_qpos):
+        for k, a in enumerate(self.index.auv_qpos):
             q[a : a + 3] = positions[k]
             q[a + 3 : a + 7] = (1.0, 0.0, 0.0, 0.0)
 
     def set_usv_position(self, xy: np.ndarray) -> None:
-        m = self.model.ptr
-        a = m.jnt_qposadr[m.body_jntadr[self.autopilot.usv_body]]
+        """Moves the USV horizontally to ``xy`` (m, world)."""
+        a = self.index.usv_qpos
         self.data.ptr.qpos[a : a + 2] = xy
-
-
-@dataclass(frozen=True)
-class RewardWeights:
-    """Weights and form of the reward terms (paper eq. 24, SPEC §2); distances in m, energy in J.
-
-    ``RewardWeights.paper()`` is eq. 24 to the letter: ``-0.6 d_target`` and ``-0.085 E_k``.
-    On this task that reward is maximised by *not* collecting (README, "Reward"): a finished
-    upload hands the AUV a new, farther target, so the absolute-distance term punishes every
-    service, and the physical energy of eight T200s (~1 kJ per 1 s step at full speed, against
-    the paper's ~150 W) outweighs everything else. The defaults therefore keep the paper's
-    terms and weights but
-
-    - reward *progress* toward the target, ``0.6 (d_prev - d)`` with both distances to the
-      current target (``approach="progress"``): the paper's "approaching target SNs" group
-      without the penalty on a target hand-over; and
-    - weigh the physical energy with ``energy = 2.5e-4`` per J, so that it stays a real part of
-      the balance (about half of what moving earns at full speed) without outweighing the
-      task (README, "Reward");
-
-    and add a one-off ``failure`` penalty for the AUV that ends the episode (this environment
-    terminates; the paper's did not).
-    """
-
-    target_distance: float = 0.6
-    overflow: float = 0.05
-    transmission: float = 12.0
-    energy: float = 2.5e-4
-    collision: float = 6.0
-    collision_range_m: float = 12.0
-    border: float = 0.1
-    failure: float = 100.0
-    """Paid once by each AUV that ends the episode (leaves the water or the area by > 50 m;
-    a divergence: all). Not in eq. 24, whose toolkit never terminated; without it ending
-    the episode would be the best thing to do whenever the expected rewards are negative."""
-    approach: str = "progress"
-    """``progress``: ``+w (d_prev - d)``; ``distance``: the paper's ``-w d``."""
-
-    APPROACH_FORMS = ("progress", "distance")
-
-    def __post_init__(self) -> None:
-        for f in dataclasses.fields(self):
-            v = getattr(self, f.name)
-            if f.name == "approach":
-                if v not in self.APPROACH_FORMS:
-                    raise ValueError(f"reward approach = {v!r}; expected one of "
-                                     f"{', '.join(self.APPROACH_FORMS)}")
-                continue
-            if isinstance(v, bool) or not isinstance(v, int | float) or not (
-                    math.isfinite(v) and v >= 0):
-                raise ValueError(f"reward weight {f.name} = {v!r}; expected a finite value >= 0")
-
-    @classmethod
-    def with_overrides(cls, overrides: dict, name: str = "reward") -> RewardWeights:
-        """The defaults with ``overrides`` (field -> value) applied.
-
-        Raises:
-            ValueError: not a dict, an unknown field (named after ``name``), or a bad value.
-        """
-        known = {f.name for f in dataclasses.fields(cls)}
-        if not isinstance(overrides, dict) or set(overrides) - known:
-            raise ValueError(f"{name} = {overrides!r}; expected a dict with keys among "
-                             f"{', '.join(sorted(known))}")
-        return cls(**overrides)
-
-    @classmethod
-    def paper(cls) -> RewardWeights:
-        """Eq. 24 with SPEC §2's weights, literally (absolute distance, 0.085 per J, no
-        termination penalty)."""
-        return cls(energy=0.085, approach="distance", failure=0.0)
 
 
 @dataclass(frozen=True)
@@ -308,6 +222,9 @@ class TaskConfig:
     reward: RewardWeights = field(default_factory=RewardWeights)
     """Weights and form of the reward terms (``RewardWeights.paper()``: eq. 24 literally)."""
     network: NetworkConfig = field(default_factory=NetworkConfig)
+    """The sensor field."""
+    auv_nav: AuvNavConfig = field(default_factory=AuvNavConfig)
+    """The AUVs' DVL, depth sensor and AHRS (fused by the EKF)."""
     uplink: UplinkConfig = field(default_factory=UplinkConfig)
 
     def __post_init__(self) -> None:
@@ -339,20 +256,6 @@ class TaskConfig:
             raise ValueError(f"cruise_depth_m = {self.cruise_depth_m}; expected (-115, -2) m")
 
 
-@dataclass
-class _Metrics:
-    service_rates_bps: list = field(default_factory=list)
-    service_events: int = 0
-    energy_j: np.ndarray | None = None
-    reward_sum: float = 0.0
-    steps: int = 0
-    path_m: np.ndarray | None = None
-    collisions: int = 0
-    border_violations: int = 0
-    position_error_sum_m: np.ndarray | None = None
-    position_error_count: np.ndarray | None = None
-
-
 class DataCollection(base.Task):
     """Multi-AUV data collection from seabed sensor nodes with a USV positioning the AUVs."""
 
@@ -361,24 +264,62 @@ class DataCollection(base.Task):
         self.config = config
         self.n = config.n_auvs
         self.network = SensorNetwork(config.network)
+        self.uploads = Uploads(self.network, config.uplink, config.service_radius_m,
+                               config.control_timestep_s)
         self.usbl = Usbl()
         self.nav = UsvNavSensors()
-        self.planner: Planner = make_planner(config.usv_planner, **config.planner_kwargs)
+        self.auv_nav = AuvNavSensors(config.auv_nav)
+        self.planner: Planner = make_planner(config.usv_planner, usbl=self.usbl.config,
+                                             **config.planner_kwargs)
         self.sea = None  # built on first reset (needs the seas module)
         self.failure: str | None = None
         self.last_reward_terms: dict[str, np.ndarray] = {}
         self.metrics: dict | None = None
+        self.last_record: StepRecord | None = None
+        """The record of the last step (or of the reset)."""
+        self.profile: dict[str, float] | None = None
+        """If a dict, the seconds spent planning (``planner``) and in the USBL ping, navigation
+        sensors and EKF (``usbl_ekf``) accumulate in it (``usvauv-mj bench env``)."""
+
+    # -- seeding -----------------------------------------------------------------------------
+    def reseed(self, seed) -> None:
+        """Replaces the task's random state (``self.random``), from which every random draw
+        of the next episode comes: an int seed or a ``numpy.random.RandomState``.
+
+        Raises:
+            ValueError: neither an int nor a RandomState.
+        """
+        if isinstance(seed, np.random.RandomState):
+            self._random = seed
+        elif isinstance(seed, int | np.integer) and not isinstance(seed, bool):
+            self._random = np.random.RandomState(int(seed))
+        else:
+            raise ValueError(f"seed = {seed!r}; expected an int or a numpy.random.RandomState")
+
+    # -- the parts' state, read-only ---------------------------------------------------------
+    @property
+    def servicing(self) -> np.ndarray:
+        """Whether each AUV hovers over its target uploading (N,) bool."""
+        return self.uploads.servicing
+
+    @property
+    def service_rate(self) -> np.ndarray:
+        """Rate of each AUV's current or last upload (N,) (bit/s)."""
+        return self.uploads.rate_bps
 
     # -- episode -----------------------------------------------------------------------------
     def initialize_episode(self, physics: Physics) -> None:
         from usvauv_mj.hydro.seas import make_sea
 
         cfg, rnd, n = self.config, self.random, self.n
-        if physics.autopilot is None:
+        if physics.simulation is None:
             physics.attach(AutopilotConfig(), n)
         if self.sea is None:
             self.sea = make_sea(cfg.sea)
-        physics.failure = None
+        sim = physics.simulation
+        sim.sea = self.sea
+        sim.snapshot = None
+        sim.failure = None
         self.failure = None
         self.sea.reset(rnd, 0.0)
         self.network.reset(rnd, n)
@@ -388,63 +329,67 @@ class DataCollection(base.Task):
         physics.set_auv_positions(np.column_stack([start, np.full(n, cfg.cruise_depth_m)]))
         physics.set_usv_position(rnd.uniform(80.0, 120.0, size=2))
         place_on_surface(physics.model.ptr, physics.data.ptr, self.sea)
-        physics.energy_j[:] = 0.0
+        sim.reset_energy()
         ap = physics.autopilot
         ap.reset()
         ap.track(np.zeros(n), np.zeros(n), np.full(n, cfg.cruise_depth_m))
         mujoco.mj_forward(physics.model.ptr, physics.data.ptr)
         self.step_count = 0
-        self.servicing = np.zeros(n, dtype=bool)
-        self.service_left_s = np.zeros(n)
-        self.service_rate = np.zeros(n)
+        self.uploads.reset(n)
         self.commanded = np.zeros((n, 2))  # speed (m/s), heading (rad) of the last action
         self.ekf = AuvEkf(self.usbl, n) if cfg.use_ekf else None
+        self.estimate = None
         self._ping(physics, first=True)
         self.network.assign(self.estimate[:, :2], np.arange(n))
         self._prev_true = physics.auv_positions()
-        m = _Metrics()
-        m.energy_j = np.zeros(n)
-        m.path_m = np.zeros(n)
-        m.position_error_sum_m = np.zeros(n)
-        m.position_error_count = np.zeros(n)
-        self._m = m
+        self._metrics = EpisodeMetrics(n, cfg.control_timestep_s, cfg.collision_distance_m)
         self.metrics = None
         self.last_reward_terms = {}
+        self.reward = np.zeros(n)
         self.usv_waypoint = None
         self.criterion_value = float("nan")
         self._plan(physics)
+        self._border = self._border_flags(self.estimate)
+        self._emit(physics, self._prev_true)
 
     def _ping(self, physics: Physics, first: bool = False) -> None:
-        """One USBL ping of every AUV from the USV, and the position estimate."""
+        """One USBL ping of every AUV from the USV, the AUVs' own navigation sensors, and the
+        position estimate."""
         rnd = self.random
         true = physics.auv_positions()
         meas = self.usbl.measure(physics.usv_position(), physics.usv_rpy(), true, rnd)
         gps, rpy = self.nav.measure(physics.usv_position(), physics.usv_rpy(), rnd)
         fix = self.usbl.estimate(meas, gps, rpy)
         self.last_measurement, self.gps, self.fix = meas, gps, fix
-        prev = getattr(self, "estimate", None)
-        if first:
-            # deployment: the launch positions are known (surveyed at the surface)
-            prev = true
-        # a DVL (velocity over ground) and an AHRS (heading) on every AUV; at deployment the
-        # AUVs are at rest
-        vel = (np.zeros((self.n, 3)) if first else physics.auv_velocities()
-               + rnd.normal(0.0, _DVL_STD_M_S, size=(self.n, 3)))
-        self.heading_estimate = physics.auv_yaws() + rnd.normal(0.0, _HEADING_STD_RAD, self.n)
+        # deployment: the launch positions are known (surveyed at the surface), the AUVs at rest
+        prev = true if first else self.estimate
+        vel = (np.zeros((self.n, 3)) if first
+               else self.auv_nav.velocity(physics.auv_velocities(), rnd))
+        self.heading_estimate = self.auv_nav.heading(physics.auv_yaws(), rnd)
         if self.ekf is None:
             est = np.where(np.isnan(fix), prev, fix)
             self.velocity_estimate = vel
         else:
+            nav = self.auv_nav.config
             if not first:
                 self.ekf.predict(self.config.control_timestep_s)
-                self.ekf.update_velocity(vel, std_m_s=_DVL_STD_M_S)
-                depth = true[:, 2] + rnd.normal(0.0, _DEPTH_STD_M, size=self.n)
-                self.ekf.update_depth(depth, std_m=_DEPTH_STD_M)
+                self.ekf.update_velocity(vel, std_m_s=nav.dvl_std_m_s)
+                depth = self.auv_nav.depth(true[:, 2], rnd)
+                self.ekf.update_depth(depth, std_m=nav.depth_std_m)
             self.ekf.update_usbl(meas, gps, rpy)
             est = self.ekf.position
             est = np.where(np.isnan(est), prev, est)
             self.velocity_estimate = vel if first else self.ekf.velocity
         self.estimate = est
+
+    def _timed(self, part: str, fn, *args) -> None:
+        prof = self.profile
+        if prof is None:
+            fn(*args)
+            return
+        t0 = time.perf_counter()
+        fn(*args)
+        prof[part] = prof.get(part, 0.0) + (time.perf_counter() - t0)
 
     def _plan(self, physics: Physics) -> None:
         wp = self.planner.plan(self.gps, self.estimate, float(physics.data.time))
@@ -473,19 +418,9 @@ class DataCollection(base.Task):
         return specs.Array((self.n,), np.float64, name="reward")
 
     # -- step --------------------------------------------------------------------------------
-    def _check_action(self, action) -> np.ndarray:
-        a = np.asarray(action, dtype=np.float64)
-        if a.shape != (self.n, 2):
-            raise ValueError(f"action must have shape ({self.n}, 2), got {a.shape}")
-        if not np.all(np.isfinite(a)):
-            raise ValueError(f"action contains NaN or inf: {a.tolist()}")
-        if np.any(np.abs(a) > 1.0 + 1e-9):
-            raise ValueError(f"action outside [-1, 1]: {a.tolist()}")
-        return np.clip(a, -1.0, 1.0)
-
     def before_step(self, action, physics: Physics) -> None:
         cfg = self.config
-        a = self._check_action(action)
+        a = check_action(action, self.n)
         speed, heading = action_to_command(a, v_min=cfg.min_speed_m_s)
         self.commanded = np.column_stack([speed, heading])
         ap = physics.autopilot
@@ -493,71 +428,52 @@ class DataCollection(base.Task):
         if moving.size:
             ap.track(speed[moving], heading[moving], cfg.cruise_depth_m, which=moving)
         if self.step_count % cfg.replan_interval_steps == 0 and self.step_count > 0:
-            self._plan(physics)
-        snap = self.sea.advance(float(physics.data.time), cfg.control_timestep_s)
-        physics.hydro.set_ocean(snap)
-        self.snapshot = snap
+            self._timed("planner", self._plan, physics)
+        # the ocean is refreshed by the simulation at the start of the physics step
         self._energy_before = physics.energy_j.copy()
 
     def after_step(self, physics: Physics) -> None:
-        cfg, n, net = self.config, self.n, self.network
+        cfg, net = self.config, self.network
         self.step_count += 1
         if physics.failure:
             self.failure = physics.failure
         true = physics.auv_positions()
         energy = physics.energy_j - self._energy_before
         net.generate(self.random)
-        self._ping(physics)
+        self._timed("usbl_ekf", self._ping, physics)
         # service: upload while hovering, then empty the buffer and pick a new target
-        transmitted = np.zeros(n)
-        done = []
-        for k in range(n):
-            node = net.target[k]
-            if node < 0:
-                continue
-            if self.servicing[k]:
-                self.service_left_s[k] -= cfg.control_timestep_s
-                if self.service_left_s[k] <= 1e-9:
-                    self.servicing[k] = False
-                    net.buffers[node] = 0.0
-                    transmitted[k] = 1.0
-                    self._m.service_rates_bps.append(self.service_rate[k])
-                    self._m.service_events += 1
-                    done.append(k)
-            elif np.hypot(*(true[k, :2] - net.xy[node])) < cfg.service_radius_m:
-                dist = np.linalg.norm(true[k] - net.positions[node])
-                rate = float(uplink_rate_bps(dist, cfg.uplink))
-                bits = net.buffers[node] * cfg.network.bits_per_unit
-                self.servicing[k] = True
-                self.service_rate[k] = rate
-                self.service_left_s[k] = max(cfg.control_timestep_s,
-                                             math.ceil(bits / rate / cfg.control_timestep_s)
-                                             * cfg.control_timestep_s)
-                physics.autopilot.hold(net.xy[node][None], cfg.cruise_depth_m, which=[k])
-        idle = [k for k in range(n) if net.target[k] < 0 and k not in done]
-        if done or idle:
-            net.assign(self.estimate[:, :2], np.array(done + idle))
-            moving = np.array([k for k in done + idle if not self.servicing[k]], dtype=int)
+        ev = self.uploads.step(true, self.estimate[:, :2])
+        for k in ev.finished:
+            self._metrics.add_service(self.service_rate[k])
+        for k, node in ev.started:
+            physics.autopilot.hold(net.xy[node][None], cfg.cruise_depth_m, which=[k])
+        if ev.reassigned:
+            moving = np.array([k for k in ev.reassigned if not self.servicing[k]], dtype=int)
             physics.autopilot.track(self.commanded[moving, 0], self.commanded[moving, 1],
                                     cfg.cruise_depth_m, which=moving)
         # reward terms (true geometry)
         has = net.target >= 0
         tgt = np.where(has[:, None], net.xy[np.maximum(net.target, 0)], true[:, :2])
-        d_target = np.linalg.norm(true[:, :2] - tgt, axis=1)
         w = cfg.reward
-        if w.approach == "progress":  # both distances to the *current* target: no hand-over jump
-            d_prev = np.linalg.norm(self._prev_true[:, :2] - tgt, axis=1)
-            approach = w.target_distance * np.where(has, d_prev - d_target, 0.0)
-        else:
-            approach = -w.target_distance * d_target
-        diff = true[:, None, :] - true[None, :, :]
-        d_kj = np.linalg.norm(diff, axis=-1)
-        np.fill_diagonal(d_kj, np.inf)
-        collide = np.sum(w.collision * np.maximum(w.collision_range_m - d_kj, 0.0), axis=1)
+        approach = approach_term(w, true[:, :2], self._prev_true[:, :2], tgt, has)
+        collide, _ = collision_penalty(w, true)
         border = self._border = self._border_flags(self.estimate)
-        n_do = net.n_full
-        # terminations: the AUVs that caused one pay for it (a divergence: all of them)
-        failed = np.zeros(n, dtype=bool)
+        failed = self._terminations(physics, true)
+        terms = reward_terms(w, approach=approach, collision=collide, n_full=net.n_full,
+                             transmitted=ev.transmitted, energy_j=energy, border=border,
+                             failed=failed)
+        self.last_reward_terms = terms
+        self.reward = sum(terms.values())
+        self._metrics.add_step(positions_m=true, prev_positions_m=self._prev_true,
+                               energy_j=energy, reward=self.reward, estimate_m=self.estimate)
+        self._prev_true = true
+        self.metrics = self.episode_metrics()
+        self._emit(physics, true)
+
+    def _terminations(self, physics: Physics, true: np.ndarray) -> np.ndarray:
+        """The AUVs that end the episode pay for it (a divergence: all of them); sets
+        :attr:`failure` to the first reason."""
+        failed = np.zeros(self.n, dtype=bool)
         if physics.failure:
             failed[:] = True
         surfaced = np.flatnonzero(true[:, 2] > -0.5)
@@ -567,33 +483,7 @@ class DataCollection(base.Task):
         if far.size:
             self.failure = self.failure or f"AUV(s) {far.tolist()} left the area by > 50 m"
         failed[surfaced] = failed[far] = True
-        terms = {
-            "target_distance": approach,
-            "overflow": np.full(n, -w.overflow * n_do),
-            "transmission": w.transmission * transmitted,
-            "energy": -w.energy * energy,
-            "collision": -collide,
-            "border": -w.border * border,
-            "failure": -w.failure * failed,
-        }
-        self.last_reward_terms = terms
-        self.reward = sum(terms.values())
-        # metrics
-        m = self._m
-        m.steps += 1
-        m.energy_j += energy
-        m.reward_sum += float(self.reward.sum())
-        m.path_m += np.linalg.norm(true - self._prev_true, axis=1)
-        self._prev_true = true
-        iu = np.triu_indices(n, 1)
-        m.collisions += int(np.count_nonzero(d_kj[iu] < cfg.collision_distance_m))
-        m.border_violations += int(np.count_nonzero(
-            DOMAIN.outside(true[:, :2])))
-        err = np.linalg.norm(self.estimate[:, :2] - true[:, :2], axis=1)
-        ok = np.isfinite(err)
-        m.position_error_sum_m[ok] += err[ok]
-        m.position_error_count[ok] += 1
-        self.metrics = self.episode_metrics()
+        return failed
 
     def _border_flags(self, est: np.ndarray) -> np.ndarray:
         """I_border: the next position predicted from the commanded speed and heading lies
@@ -605,22 +495,30 @@ class DataCollection(base.Task):
 
     def episode_metrics(self) -> dict:
         """SDR (Mbps), EC (W), ARPT, SSN, trajectory lengths, collisions, border violations
-        and mean USBL positioning error per AUV, over the steps so far."""
-        m = self._m
-        t = max(m.steps, 1) * self.config.control_timestep_s
-        with np.errstate(invalid="ignore"):
-            err = m.position_error_sum_m / m.position_error_count
-        return {
-            "SDR_Mbps": float(np.sum(m.service_rates_bps) / 1e6),
-            "EC_W": float(m.energy_j.mean() / t),
-            "ARPT": m.reward_sum / max(m.steps, 1),
-            "SSN": m.service_events,
-            "trajectory_length_m": m.path_m.tolist(),
-            "collisions": m.collisions,
-            "border_violations": m.border_violations,
-            "positioning_error_m": err.tolist(),
-            "steps": m.steps,
-        }
+        and mean USBL positioning error per AUV, over the steps so far
+        (:class:`~usvauv_mj.suite.metrics.EpisodeMetrics`)."""
+        return self._metrics.as_dict()
+
+    def _emit(self, physics: Physics, true: np.ndarray) -> None:
+        net, n = self.network, self.n
+        terms = self.last_reward_terms or {k: np.zeros(n) for k in REWARD_TERMS}
+        self.last_record = StepRecord(
+            step=self.step_count, t_s=float(physics.data.ptr.time), auv_true_m=true.copy(),
+            estimate_m=np.array(self.estimate, dtype=np.float64),
+            velocity_estimate_m_s=np.array(self.velocity_estimate, dtype=np.float64),
+            heading_estimate_rad=np.array(self.heading_estimate, dtype=np.float64),
+            usbl=self.last_measurement, gps_m=np.array(self.gps, dtype=np.float64),
+            fix_m=np.array(self.fix, dtype=np.float64), commanded=self.commanded.copy(),
+            planner=self.config.usv_planner,
+            waypoint_m=None if self.usv_waypoint is None else self.usv_waypoint.copy(),
+            criterion_value=float(self.criterion_value),
+            buffers_units=np.array(net.buffers, dtype=np.float64), n_full=int(net.n_full),
+            target=np.array(net.target, dtype=np.int64), servicing=self.servicing.copy(),
+            service_rate_bps=self.service_rate.copy(),
+            reward=np.array(self.reward, dtype=np.float64),
+            reward_terms={k: np.array(terms[k], dtype=np.float64) for k in REWARD_TERMS},
+            failure=self.failure,
+            metrics=self.metrics if self.metrics is not None else self.episode_metrics())
 
     # -- outputs -----------------------------------------------------------------------------
     def get_observation(self, physics: Physics) -> dict:
@@ -631,7 +529,7 @@ class DataCollection(base.Task):
         tgt_xy = net.xy[np.maximum(net.target, 0)]
         rel_tgt = tgt_xy / _B_NORM - p
         rho = net.n_full / net.config.n_nodes
-        border = self._border if self.step_count else self._border_flags(est)
+        border = self._border
         psi = self.heading_estimate
         beta = np.arctan2(rel_tgt[:, 1], rel_tgt[:, 0])  # bearing of the target
         state = np.concatenate([

@@ -100,6 +100,13 @@ def default_vehicle_params(model: mujoco.MjModel) -> dict[str, RigidBodyHydro | 
 Observer = Callable[["Simulation"], None]
 
 
+def _scene_index(model: mujoco.MjModel, n_auvs: int) -> SceneIndex | None:
+    try:
+        return SceneIndex.from_model(model, n_auvs)
+    except ValueError:
+        return None
+
+
 class Simulation:
     """The physics of 1 USV + N AUVs in a sea.
 
@@ -128,9 +135,9 @@ class Simulation:
         self.sea = sea if sea is not None else StillWater()
         self.hydro = Hydrodynamics(self.model, default_vehicle_params(self.model), water)
         self.n_auvs = sum(1 for n in self.hydro.vehicles if n.startswith("auv"))
-        self.index: SceneIndex | None = (
-            SceneIndex.from_model(self.model, self.n_auvs)
-            if mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_BODY, "usv") >= 0 else None)
+        self.index: SceneIndex | None = _scene_index(self.model, self.n_auvs)
+        """The vehicles' ids (None for a model not built by :func:`build_scene`, e.g. one
+        vehicle's own ``scene.xml``)."""
         self.power = power if power is not None else AuvPowerConfig()
         self.snapshot = None
         self.autopilot: Autopilot | None = None

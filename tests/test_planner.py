@@ -7,7 +7,7 @@ import pytest
 from scipy.optimize import minimize
 from scipy.stats import ttest_rel
 
-from usvauv_mj.planning.bench import ScenarioConfig, bench_planner, compare_planners
+from usvauv_mj.bench.planner import ScenarioConfig, bench_planner, compare_planners
 from usvauv_mj.planning.fim import CRITERIA, criterion_cost, criterion_cost_grid
 from usvauv_mj.planning.fim_plot import add_fim_map_arguments, plot_fim_map, run_fim_map
 from usvauv_mj.planning.planner import (
@@ -18,7 +18,7 @@ from usvauv_mj.planning.planner import (
     FixedPlanner,
     make_planner,
 )
-from usvauv_mj.usbl import USBL_FREQUENCIES_HZ
+from usvauv_mj.sensing import USBL_FREQUENCIES_HZ
 
 # The paper's Fig. 9 layouts (sec. V), here at 60 m depth.
 GEOMETRIES = {

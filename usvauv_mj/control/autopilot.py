@@ -131,7 +131,7 @@ def default_usv_gains(speed_wn_rad_s: float = 1.5,
     (:func:`~usvauv_mj.hydro.params.otter_rigid_body`): surge m = 60.5 kg (m + X_udot),
     d = X_u = 77.6 N s/m; yaw m = M66 = 45.3 kg m^2, d = N_r = 45.3 N m s. Speed: PI with
     both closed-loop poles at -wn (kp = 2 wn m - d, ki = m wn^2); heading: otter.py's own
-    heading autopilot, lib/control.py PIDpolePlacement (@fa70c26) with zeta = 1 and
+    heading autopilot, lib/control.py PIDpolePlacement (fa70c26, 2024-03-28), zeta = 1,
     wn = 2.5 rad/s (kp = m wn^2, kd = 2 zeta wn m - d, ki = wn / 10 kp). Output limits: the
     pair's thrust (-120..240 N, the integrator may carry all of it: 194 N of surge drag at
     cruise) and +-90 N m.

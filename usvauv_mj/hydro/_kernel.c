@@ -62,7 +62,8 @@ typedef struct {
   int n_cols;                /* hull: number of buoyancy columns */
   const double* cols;        /* hull: n_cols x 3 body-frame column keels (m) */
   const double* col_area;    /* hull: n_cols waterline areas (m^2) */
-  const double* col_sec;     /* hull: n_cols x 5 section coefficients c0..c4 of a(h)/a_w */
+  const double* col_sec;     /* hull: n_cols x 10: a_w T c_i / (i + 1), a_w T^2 c_i / (i + 2),
+                                i = 0..4, from a(h)/a_w = sum c_i (h/T)^i (volume, moment) */
   double sec_height;         /* hull: height T of the section polynomial (m) */
   double col_height;         /* hull: column height (m) */
   double design_volume;      /* hull: displaced volume at the design draft (m^3) */
@@ -325,32 +326,35 @@ static void body_forces(const mjModel* m, mjData* d, const HydroModel* hm, const
     double Fb[3] = {0, 0, rho * g * b->volume * frac};
     add_wrench(qf, R, p, Fb, zero, P);
   } else {
-    double vsub = 0.0;
-    const double T = b->sec_height, ax[3] = {R[2], R[5], R[8]}; /* body z axis, world */
+    /* Column k: submerged volume v and its first moment q about the keel; the vertical force
+     * rho g v acts at c + (q / v) z_body, so its moment about the origin is
+     * rho g (c_y v + q z_y, -(c_x v + q z_x), 0) (world; no division needed). */
+    double vsub = 0.0, mx = 0.0, my = 0.0;
+    const double T = b->sec_height, invT = 1.0 / T;
+    const double ax = R[2], ay = R[5]; /* x, y of the body z axis in the world */
     for (int k = 0; k < b->n_cols; k++) {
-      double c[3], P[3];
+      double c[3];
       mat_vec(R, b->cols + 3 * k, c);
-      P[0] = p[0] + c[0]; P[1] = p[1] + c[1]; P[2] = p[2] + c[2];
-      double eta_k = ocean_eta(o, P[0], P[1], t);
-      double s = clampd(eta_k - P[2], 0.0, b->col_height);
+      double s = clampd(ocean_eta(o, p[0] + c[0], p[1] + c[1], t) - (p[2] + c[2]), 0.0,
+                        b->col_height);
       if (s <= 0.0) continue;
-      /* volume and first moment about the keel of the submerged section */
-      const double* cs = b->col_sec + 5 * k;
-      const double a = b->col_area[k], e = (s < T ? s : T) / T;
-      double v = e * (cs[0] + e * (cs[1] / 2 + e * (cs[2] / 3 + e * (cs[3] / 4 + e * cs[4] / 5))));
-      double q = e * e * (cs[0] / 2 + e * (cs[1] / 3 + e * (cs[2] / 4 + e * (cs[3] / 5 + e * cs[4] / 6))));
-      v *= a * T;
-      q *= a * T * T;
+      const double* cv = b->col_sec + 10 * k;
+      const double* cq = cv + 5;
+      const double e = (s < T ? s : T) * invT;
+      double v = e * (cv[0] + e * (cv[1] + e * (cv[2] + e * (cv[3] + e * cv[4]))));
+      double q = e * e * (cq[0] + e * (cq[1] + e * (cq[2] + e * (cq[3] + e * cq[4]))));
       if (s > T) {
+        const double a = b->col_area[k];
         v += a * (s - T);
         q += 0.5 * a * (s * s - T * T);
       }
-      const double hc = q / v;
-      double Fb[3] = {0, 0, rho * g * v};
-      P[0] += hc * ax[0]; P[1] += hc * ax[1]; P[2] += hc * ax[2];
-      add_wrench(qf, R, p, Fb, zero, P);
       vsub += v;
+      mx += c[1] * v + q * ay;
+      my -= c[0] * v + q * ax;
     }
+    const double w0 = rho * g;
+    double Fb[3] = {0, 0, w0 * vsub}, Mb[3] = {w0 * mx, w0 * my, 0};
+    add_wrench(qf, R, p, Fb, Mb, p);
     frac = clampd(vsub / b->design_volume, 0.0, 1.0);
   }
   if (frac <= 0.0) return;

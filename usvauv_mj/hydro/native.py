@@ -320,7 +320,11 @@ class Hydrodynamics:
                 b.kind = 1
                 cols = np.ascontiguousarray(p.columns_body_m, dtype=np.float64)
                 area = np.ascontiguousarray(p.column_area_m2, dtype=np.float64)
-                sec = np.ascontiguousarray(p.column_sections, dtype=np.float64)
+                c = np.asarray(p.column_sections, dtype=np.float64)
+                a_t = np.asarray(p.column_area_m2)[:, None] * p.section_height_m
+                i = np.arange(5)
+                sec = np.ascontiguousarray(np.hstack([a_t * c / (i + 1),
+                                                      a_t * p.section_height_m * c / (i + 2)]))
                 self._keep += [cols, area, sec]
                 b.n_cols = len(cols)
                 b.cols = cols.ctypes.data_as(_DPTR)

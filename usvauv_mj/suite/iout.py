@@ -72,7 +72,8 @@ class NetworkConfig:
 
     n_nodes: int = 30
     area_min_m: float = 10.0
-    area_max_m: float = 190.0
+    """Nodes lie in [area_min_m, area_max_m]^2 (m): 10 m inside the area's edges (SPEC §2)."""
+    area_max_m: float = DOMAIN.x_m - 10.0
     seabed_z_m: float = DOMAIN.seabed_z_m
     rates_per_step: tuple[float, ...] = (3.0, 5.0, 8.0, 12.0)
     capacity_units: float = 5000.0

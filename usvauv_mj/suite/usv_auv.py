@@ -324,10 +324,12 @@ class DataCollection(base.Task):
         self.sea.reset(rnd, 0.0)
         self.network.reset(rnd, n)
         self.planner.reset(rnd)
-        # AUVs start at cruise depth, spread inside the area; the USV near the centre
-        start = rnd.uniform(30.0, 170.0, size=(n, 2))
+        # AUVs start at cruise depth, spread inside the area (30 m from its edges); the USV
+        # within 20 m of the centre
+        size = np.array([DOMAIN.x_m, DOMAIN.y_m])
+        start = rnd.uniform(np.full(2, 30.0), size - 30.0, size=(n, 2))
         physics.set_auv_positions(np.column_stack([start, np.full(n, cfg.cruise_depth_m)]))
-        physics.set_usv_position(rnd.uniform(80.0, 120.0, size=2))
+        physics.set_usv_position(rnd.uniform(size / 2 - 20.0, size / 2 + 20.0, size=2))
         place_on_surface(physics.model.ptr, physics.data.ptr, self.sea)
         sim.reset_energy()
         ap = physics.autopilot
@@ -479,7 +481,8 @@ class DataCollection(base.Task):
         surfaced = np.flatnonzero(true[:, 2] > -0.5)
         if surfaced.size:
             self.failure = self.failure or f"AUV(s) {surfaced.tolist()} left the water"
-        far = np.flatnonzero((np.abs(true[:, :2] - 100.0) > 150.0).any(axis=1))
+        half = np.array([DOMAIN.x_m, DOMAIN.y_m]) / 2
+        far = np.flatnonzero((np.abs(true[:, :2] - half) > half + 50.0).any(axis=1))
         if far.size:
             self.failure = self.failure or f"AUV(s) {far.tolist()} left the area by > 50 m"
         failed[surfaced] = failed[far] = True

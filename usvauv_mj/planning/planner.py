@@ -25,6 +25,7 @@ from usvauv_mj.planning.fim import (
     validate_criterion,
 )
 from usvauv_mj.sensing import HYDROPHONE_SPACING_M, SOUND_SPEED_M_S, UsblConfig
+from usvauv_mj.validate import check_vec3
 
 __all__ = [
     "DEFAULT_AREA",
@@ -44,13 +45,6 @@ DEFAULT_AREA = DOMAIN.area
 PLANNERS = ("fim", "fixed_origin", "fixed_center", "external")
 
 Area = tuple[tuple[float, float], tuple[float, float]]
-
-
-def _check_xyz(name: str, value: np.ndarray) -> np.ndarray:
-    arr = np.asarray(value, dtype=float)
-    if arr.shape != (3,) or not np.all(np.isfinite(arr)):
-        raise ValueError(f"{name} must be 3 finite numbers, got {np.asarray(value).tolist()}")
-    return arr
 
 
 def _check_area(area: Area) -> Area:
@@ -255,7 +249,7 @@ class FimPlanner(Planner):
     ) -> tuple[np.ndarray, float]:
         """One DE optimisation; returns (waypoint (2,), criterion value at it)."""
         cfg = self.config
-        usv = _check_xyz("usv_xyz", usv_xyz)
+        usv = check_vec3("usv_xyz", usv_xyz)
         auv = np.asarray(auv_xyz, dtype=float)
         if auv.ndim != 2 or auv.shape[1] != 3 or not 1 <= auv.shape[0] <= len(cfg.frequencies_hz):
             raise ValueError(
@@ -345,7 +339,7 @@ class FixedPlanner(Planner):
     def plan(self, usv_xyz: np.ndarray, auv_xyz_estimates: np.ndarray, t_s: float) -> np.ndarray:
         """Returns the fixed waypoint (and evaluates the criterion if one was given)."""
         if self.criterion is not None:
-            usv = _check_xyz("usv_xyz", usv_xyz)
+            usv = check_vec3("usv_xyz", usv_xyz)
             auv = np.asarray(auv_xyz_estimates, dtype=float)
             ok = np.all(np.isfinite(auv), axis=1)
             if np.any(ok):
@@ -382,7 +376,7 @@ class ExternalPlanner(Planner):
     def plan(self, usv_xyz: np.ndarray, auv_xyz_estimates: np.ndarray, t_s: float) -> np.ndarray:
         """The waypoint last set, or the USV's own position (hold) if none was set."""
         if self._waypoint is None:
-            return _check_xyz("usv_xyz", usv_xyz)[:2].copy()
+            return check_vec3("usv_xyz", usv_xyz)[:2].copy()
         return self._waypoint.copy()
 
 

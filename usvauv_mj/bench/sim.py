@@ -193,7 +193,7 @@ def bench_env(episodes: int = 2, steps: int = 1000) -> dict:
               "planner": "FIM planner (DE, every 10 steps)",
               "usbl_ekf": "USBL, navigation sensors, EKF",
               "fields": "sea fields (FDM, vortices, wind sea)",
-              "task": "task (uploads, reward, metrics, obs, dm_control)"}
+              "task": "rest: task (uploads, reward, metrics, record, obs), dm_control, policy"}
     rows = [
         ("episodes", f"{episodes} x {steps} steps, N = 2, extreme, FIM planner, greedy"),
         ("full step", f"{ms:.3f} ms  ({1000.0 / ms:,.0f} x real time)"),

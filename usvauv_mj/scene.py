@@ -63,7 +63,7 @@ class SceneConfig:
     """Number of AUVs, 1..4."""
     auv_positions_m: tuple[tuple[float, float, float], ...] | None = None
     """Initial AUV positions (m, world); default: a 20 m circle round the centre, 30 m deep."""
-    usv_position_m: tuple[float, float] = (100.0, 100.0)
+    usv_position_m: tuple[float, float] = DOMAIN.center_xy
     """Initial horizontal USV position (m, world)."""
     timestep_s: float = 0.01
     """Physics timestep (s)."""
@@ -92,8 +92,9 @@ class SceneConfig:
         if self.auv_positions_m is not None:
             return np.asarray(self.auv_positions_m, dtype=float)
         ang = 2 * np.pi * np.arange(self.n_auvs) / self.n_auvs
+        cx, cy = self.domain.center_xy
         return np.stack(
-            [100 + 20 * np.cos(ang), 100 + 20 * np.sin(ang), np.full(self.n_auvs, -30.0)], axis=1
+            [cx + 20 * np.cos(ang), cy + 20 * np.sin(ang), np.full(self.n_auvs, -30.0)], axis=1
         )
 
 

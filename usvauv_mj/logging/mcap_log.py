@@ -106,8 +106,8 @@ class LogConfig:
         if self.compression not in _COMPRESSION:
             raise ValueError(f"compression = {self.compression!r}; expected one of "
                              f"{', '.join(_COMPRESSION)}")
-        if not -120.0 <= self.field_z_m <= 0.0:
-            raise ValueError(f"field_z_m = {self.field_z_m}; expected [-120, 0] m")
+        if not DOMAIN.seabed_z_m <= self.field_z_m <= 0.0:
+            raise ValueError(f"field_z_m = {self.field_z_m}; expected [{DOMAIN.seabed_z_m:g}, 0] m")
 
 
 class _UnbufferedSink:

@@ -161,3 +161,17 @@ def test_bench_env_prints_its_profile(capsys):
     assert sum(prof.values()) == pytest.approx(result["ms_per_step_n2"], rel=1e-3)
     out = capsys.readouterr().out
     assert "FIM planner" in out and "USBL" in out and "full step / bare physics" in out
+
+
+def test_task_config_takes_the_sensor_configs_and_checks_them():
+    from usvauv_mj.sensing import UsblConfig, UsvNavConfig
+
+    env = _env(n=2, usbl=UsblConfig(frequencies_hz=(20e3, 22e3)),
+               usv_nav=UsvNavConfig.preset("dgps"))
+    assert env.task.usbl.config.frequencies_hz == (20e3, 22e3)
+    assert env.task.planner.config.frequencies_hz == (20e3, 22e3)
+    assert env.task.nav.config.gps_horizontal_std_m == 0.5
+    with pytest.raises(ValueError, match="USBL channels"):
+        _env(n=3, usbl=UsblConfig(frequencies_hz=(20e3, 22e3)))
+    with pytest.raises(ValueError, match="usv_nav"):
+        _env(usv_nav={"gps": "rtk"})

@@ -57,7 +57,15 @@ from usvauv_mj.domain import DOMAIN, MAX_AUVS
 from usvauv_mj.hydro.native import Hydrodynamics
 from usvauv_mj.planning.planner import PLANNERS, Planner, make_planner
 from usvauv_mj.scene import SceneConfig, SceneIndex, build_scene_xml
-from usvauv_mj.sensing import AuvEkf, AuvNavConfig, AuvNavSensors, Usbl, UsvNavSensors
+from usvauv_mj.sensing import (
+    AuvEkf,
+    AuvNavConfig,
+    AuvNavSensors,
+    Usbl,
+    UsblConfig,
+    UsvNavConfig,
+    UsvNavSensors,
+)
 from usvauv_mj.sim import Simulation, place_on_surface
 from usvauv_mj.suite.actions import V_MAX_M_S, V_MIN_M_S, action_to_command, check_action
 from usvauv_mj.suite.iout import NetworkConfig, SensorNetwork, UplinkConfig, Uploads
@@ -225,6 +233,10 @@ class TaskConfig:
     """The sensor field."""
     auv_nav: AuvNavConfig = field(default_factory=AuvNavConfig)
     """The AUVs' DVL, depth sensor and AHRS (fused by the EKF)."""
+    usbl: UsblConfig = field(default_factory=UsblConfig)
+    """The USV's USBL (the FIM planner models the same one)."""
+    usv_nav: UsvNavConfig = field(default_factory=UsvNavConfig)
+    """The USV's GNSS and attitude sensors."""
     uplink: UplinkConfig = field(default_factory=UplinkConfig)
 
     def __post_init__(self) -> None:
@@ -238,6 +250,14 @@ class TaskConfig:
             raise ValueError(
                 f"unknown usv_planner {self.usv_planner!r}; known: {', '.join(PLANNERS)}"
             )
+        for name, cls in (("reward", RewardWeights), ("network", NetworkConfig),
+                          ("uplink", UplinkConfig), ("auv_nav", AuvNavConfig),
+                          ("usbl", UsblConfig), ("usv_nav", UsvNavConfig)):
+            if not isinstance(getattr(self, name), cls):
+                raise ValueError(f"{name} = {getattr(self, name)!r}; expected a {cls.__name__}")
+        if self.n_auvs > len(self.usbl.frequencies_hz):
+            raise ValueError(f"n_auvs = {self.n_auvs} needs as many USBL channels; "
+                             f"usbl.frequencies_hz has {len(self.usbl.frequencies_hz)}")
         for name in ("replan_interval_steps", "episode_steps"):
             v = getattr(self, name)
             if not isinstance(v, int | np.integer) or v < 1:
@@ -266,8 +286,8 @@ class DataCollection(base.Task):
         self.network = SensorNetwork(config.network)
         self.uploads = Uploads(self.network, config.uplink, config.service_radius_m,
                                config.control_timestep_s)
-        self.usbl = Usbl()
-        self.nav = UsvNavSensors()
+        self.usbl = Usbl(config.usbl)
+        self.nav = UsvNavSensors(config.usv_nav)
         self.auv_nav = AuvNavSensors(config.auv_nav)
         self.planner: Planner = make_planner(config.usv_planner, usbl=self.usbl.config,
                                              **config.planner_kwargs)

@@ -415,8 +415,7 @@ class McapLogger:
     # -- the 3-D scene -------------------------------------------------------------------
     def _static_scene(self, t_ns: int) -> dict:
         stamp = _stamp(t_ns)
-        net = self.task.network
-        bed_z = float(net.config.seabed_z_m)
+        bed_z = float(self.task.config.network.seabed_z_m)
         cx, cy = DOMAIN.x_m / 2, DOMAIN.y_m / 2
         corners = [(0.0, 0.0), (DOMAIN.x_m, 0.0), (DOMAIN.x_m, DOMAIN.y_m), (0.0, DOMAIN.y_m)]
         world = _entity(
@@ -453,20 +452,20 @@ class McapLogger:
         return rec
 
     def _nodes_entity(self, stamp: dict) -> dict:
-        net = self.task.network
-        fill = self._record().buffers_units / net.config.capacity_units
+        rec = self._record()
+        fill = rec.buffers_units / self.task.config.network.capacity_units
         spheres = [{"pose": _pose(p), "size": {"x": 2.0, "y": 2.0, "z": 2.0},
                     "color": _fill_color(f)}
-                   for p, f in zip(net.positions.tolist(), fill.tolist(), strict=True)]
+                   for p, f in zip(rec.node_positions_m.tolist(), fill.tolist(), strict=True)]
         return _entity(stamp, "world", "nodes", spheres=spheres)
 
     def _dynamic_scene(self, t_ns: int, true: np.ndarray) -> dict:
         stamp = _stamp(t_ns)
-        net = self.task.network
+        rec = self._record()
         pts = []
-        for k, node in enumerate(self._record().target.tolist()):
+        for k, node in enumerate(rec.target.tolist()):
             if node >= 0:
-                pts += [_xyz(true[k]), _xyz(net.positions[node])]
+                pts += [_xyz(true[k]), _xyz(rec.node_positions_m[node])]
         entities = [self._nodes_entity(stamp),
                     _entity(stamp, "world", "targets",
                             lines=[_line(pts, _rgba(1.0, 1.0, 0.3, 0.5), 1.0, line_list=True)]
@@ -490,12 +489,13 @@ class McapLogger:
         """Logs the episode's initial state (step 0), the sensor field and the static scene."""
         self._steps = 0
         t_ns = self._t_ns()
-        net = self.task.network
+        rec, net_cfg = self._record(), self.task.config.network
         self._send("/task/nodes", t_ns, {
-            "t_s": t_ns * 1e-9, "step": 0, "positions_m": np.asarray(net.positions, float),
-            "rates_per_step": np.asarray(net.rates, dtype=np.float64),
-            "capacity_units": float(net.config.capacity_units),
-            "bits_per_unit": float(net.config.bits_per_unit)})
+            "t_s": t_ns * 1e-9, "step": 0,
+            "positions_m": np.asarray(rec.node_positions_m, float),
+            "rates_per_step": np.asarray(rec.node_rates_per_step, dtype=np.float64),
+            "capacity_units": float(net_cfg.capacity_units),
+            "bits_per_unit": float(net_cfg.bits_per_unit)})
         self._send("/scene", t_ns, self._static_scene(t_ns))
         self._log_state(t_ns)
         self._writer.flush()

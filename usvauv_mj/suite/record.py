@@ -43,6 +43,10 @@ class StepRecord:
     """The USV's current waypoint (2,) (m, world)."""
     criterion_value: float
     """The planner's criterion at that waypoint (NaN: none)."""
+    node_positions_m: np.ndarray
+    """Sensor node positions (n_nodes, 3) (m, world); drawn at the reset, fixed in an episode."""
+    node_rates_per_step: np.ndarray
+    """Data rate of every node (n_nodes,) (units per step); fixed in an episode."""
     buffers_units: np.ndarray
     """Fill of every node's buffer (n_nodes,) (units)."""
     n_full: int

@@ -535,6 +535,7 @@ class DataCollection(base.Task):
             planner=self.config.usv_planner,
             waypoint_m=None if self.usv_waypoint is None else self.usv_waypoint.copy(),
             criterion_value=float(self.criterion_value),
+            node_positions_m=net.positions, node_rates_per_step=net.rates,
             buffers_units=np.array(net.buffers, dtype=np.float64), n_full=int(net.n_full),
             target=np.array(net.target, dtype=np.int64), servicing=self.servicing.copy(),
             service_rate_bps=self.service_rate.copy(),

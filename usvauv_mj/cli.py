@@ -65,8 +65,6 @@ def _cmd_bench(args: argparse.Namespace) -> int:
     return 0
 
 
-BENCHES = ("physics", "sea", "control", "planner", "env", "run", "train", "log")
-"""The benchmarks ``usvauv-mj bench`` offers (the keys of ``usvauv_mj.bench.BENCHES``)."""
 
 
 def _cmd_run(args: argparse.Namespace) -> int:
@@ -187,7 +185,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=_cmd_analyze)
 
     p = sub.add_parser("bench", help="benchmarks (each prints a ratio to its baseline)")
-    p.add_argument("what", choices=BENCHES)
+    from usvauv_mj.bench import BENCHES
+
+    p.add_argument("what", choices=list(BENCHES))
     p.set_defaults(func=_cmd_bench)
     return parser
 

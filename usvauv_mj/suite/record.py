@@ -14,8 +14,9 @@ __all__ = ["StepRecord"]
 
 @dataclass(frozen=True, eq=False)
 class StepRecord:
-    """One control step of the task (step 0: the state after the reset). Arrays are copies:
-    a record stays what it was when the task emitted it."""
+    """One control step of the task (step 0: the state after the reset). A record stays what
+    it was when the task emitted it: the task never writes into an array it has handed over.
+    Treat the arrays as read-only."""
 
     step: int
     """Control steps since the reset."""

@@ -523,25 +523,23 @@ class DataCollection(base.Task):
         return self._metrics.as_dict()
 
     def _emit(self, physics: Physics, true: np.ndarray) -> None:
-        net, n = self.network, self.n
-        terms = self.last_reward_terms or {k: np.zeros(n) for k in REWARD_TERMS}
+        """Builds :attr:`last_record`. The arrays the task replaces every step (positions,
+        estimates, the ping, the command, the reward and its terms) are handed over as they
+        are, since nothing writes into them afterwards; the ones it updates in place
+        (buffers, targets, upload state) are copied."""
+        net = self.network
+        terms = self.last_reward_terms or {k: np.zeros(self.n) for k in REWARD_TERMS}
         self.last_record = StepRecord(
-            step=self.step_count, t_s=float(physics.data.ptr.time), auv_true_m=true.copy(),
-            estimate_m=np.array(self.estimate, dtype=np.float64),
-            velocity_estimate_m_s=np.array(self.velocity_estimate, dtype=np.float64),
-            heading_estimate_rad=np.array(self.heading_estimate, dtype=np.float64),
-            usbl=self.last_measurement, gps_m=np.array(self.gps, dtype=np.float64),
-            fix_m=np.array(self.fix, dtype=np.float64), commanded=self.commanded.copy(),
-            planner=self.config.usv_planner,
-            waypoint_m=None if self.usv_waypoint is None else self.usv_waypoint.copy(),
+            step=self.step_count, t_s=float(physics.data.ptr.time), auv_true_m=true,
+            estimate_m=self.estimate, velocity_estimate_m_s=self.velocity_estimate,
+            heading_estimate_rad=self.heading_estimate, usbl=self.last_measurement,
+            gps_m=self.gps, fix_m=self.fix, commanded=self.commanded,
+            planner=self.config.usv_planner, waypoint_m=self.usv_waypoint,
             criterion_value=float(self.criterion_value),
             node_positions_m=net.positions, node_rates_per_step=net.rates,
-            buffers_units=np.array(net.buffers, dtype=np.float64), n_full=int(net.n_full),
-            target=np.array(net.target, dtype=np.int64), servicing=self.servicing.copy(),
-            service_rate_bps=self.service_rate.copy(),
-            reward=np.array(self.reward, dtype=np.float64),
-            reward_terms={k: np.array(terms[k], dtype=np.float64) for k in REWARD_TERMS},
-            failure=self.failure,
+            buffers_units=net.buffers.copy(), n_full=net.n_full, target=net.target.copy(),
+            servicing=self.servicing.copy(), service_rate_bps=self.service_rate.copy(),
+            reward=self.reward, reward_terms=dict(terms), failure=self.failure,
             metrics=self.metrics if self.metrics is not None else self.episode_metrics())
 
     # -- outputs -----------------------------------------------------------------------------

@@ -175,3 +175,5 @@ def test_task_config_takes_the_sensor_configs_and_checks_them():
         _env(n=3, usbl=UsblConfig(frequencies_hz=(20e3, 22e3)))
     with pytest.raises(ValueError, match="usv_nav"):
         _env(usv_nav={"gps": "rtk"})
+    with pytest.raises(ValueError, match="TaskConfig.usbl"):
+        _env(planner_kwargs={"usbl": UsblConfig()})

@@ -255,6 +255,9 @@ class TaskConfig:
                           ("usbl", UsblConfig), ("usv_nav", UsvNavConfig)):
             if not isinstance(getattr(self, name), cls):
                 raise ValueError(f"{name} = {getattr(self, name)!r}; expected a {cls.__name__}")
+        if isinstance(self.planner_kwargs, dict) and "usbl" in self.planner_kwargs:
+            raise ValueError("planner_kwargs['usbl'] is not an option: the planner models the "
+                             "task's USBL; set TaskConfig.usbl")
         if self.n_auvs > len(self.usbl.frequencies_hz):
             raise ValueError(f"n_auvs = {self.n_auvs} needs as many USBL channels; "
                              f"usbl.frequencies_hz has {len(self.usbl.frequencies_hz)}")

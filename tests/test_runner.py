@@ -31,7 +31,8 @@ def test_run_end_to_end_and_analyze_regenerates_its_metrics(tmp_path, capsys):
     assert re.fullmatch(r"\d{8}-\d{6}", run_dir.name)
     names = {p.name for p in run_dir.iterdir()}
     assert names == {"episode_000.mcap", "metrics.md", "metrics.csv", "trajectories.png",
-                     "positioning_error.png", "fim_criterion.png", "node_buffers.png"}
+                     "positioning_error.png", "fim_criterion.png", "node_buffers.png",
+                     ".usvauv-mj-outputs.json"}  # the manifest of what `run` wrote
     assert "| episode_000.mcap | fim |" in out and "extreme" in out
     assert f"wrote {run_dir}" in out
     # the table printed by the run is the one analysis rebuilds from the log

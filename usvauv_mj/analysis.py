@@ -20,6 +20,7 @@ skips what needs it; either way :attr:`AnalysisReport.notes` says what was missi
 from __future__ import annotations
 
 import csv
+import io
 import math
 import os
 from collections.abc import Sequence
@@ -30,6 +31,7 @@ import numpy as np
 
 from usvauv_mj.logging.reader import LogError, RunLog, read_log
 from usvauv_mj.logging.schemas import METRIC_KEYS
+from usvauv_mj.safeio import OutputGuard, atomic_write
 
 __all__ = [
     "AnalysisError",
@@ -360,25 +362,57 @@ def format_metrics_table(rows: list[dict]) -> str:
     return "\n".join(lines)
 
 
-def write_metrics(rows: list[dict], out_dir: str | os.PathLike) -> list[Path]:
-    """Writes ``metrics.md`` and ``metrics.csv`` (per-AUV values as ``a;b`` in the CSV).
+def write_metrics(rows: list[dict], out_dir: str | os.PathLike,
+                  guard: OutputGuard | None = None) -> list[Path]:
+    """Writes ``metrics.md`` and ``metrics.csv`` (per-AUV values as ``a;b`` in the CSV),
+    each atomically.
+
+    Args:
+        rows: the table's rows (:func:`metrics_rows`).
+        out_dir: the folder.
+        guard: the command's :class:`~usvauv_mj.safeio.OutputGuard` of ``out_dir`` (None:
+            ``analyze``'s, which refuses to replace files it did not make).
 
     Returns:
         The two paths.
+
+    Raises:
+        OutputError: a file is not the command's to replace, or cannot be written.
     """
-    out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
-    md = out / "metrics.md"
-    md.write_text("# Episode metrics\n\n" + format_metrics_table(rows) + "\n")
-    path = out / "metrics.csv"
+    guard = guard or OutputGuard(out_dir, "analyze")
+    guard.check(METRICS_FILES)
+    md = guard.write_text("metrics.md", "# Episode metrics\n\n" + format_metrics_table(rows)
+                          + "\n")
     keys = [k for k, _ in _COLUMNS if any(str(r.get(k, "")) != "" for r in rows)]
-    with open(path, "w", newline="") as f:
-        w = csv.writer(f)
-        w.writerow(keys)
-        for r in rows:
-            w.writerow([";".join("" if x is None else repr(x) for x in v) if isinstance(v, list)
-                        else ("" if v is None else v) for v in (r.get(k, "") for k in keys)])
+    buf = io.StringIO(newline="")
+    w = csv.writer(buf)
+    w.writerow(keys)
+    for r in rows:
+        w.writerow([";".join("" if x is None else repr(x) for x in v) if isinstance(v, list)
+                    else ("" if v is None else v) for v in (r.get(k, "") for k in keys)])
+    path = guard.write_text("metrics.csv", buf.getvalue())
     return [md, path]
+
+
+METRICS_FILES = ("metrics.md", "metrics.csv")
+"""The table files :func:`write_metrics` writes."""
+FIGURE_FILES = ("trajectories.png", "positioning_error.png", "fim_criterion.png",
+                "node_buffers.png")
+"""The figures :func:`make_figures` writes."""
+
+
+def _savefig(fig, path: Path, guard: OutputGuard | None) -> None:
+    """Saves and closes ``fig``: through ``guard`` (checked, atomic, recorded) or, without
+    one, atomically to ``path``."""
+    plt = _plt()
+    try:
+        if guard is not None:
+            guard.save_figure(Path(path).name, fig, dpi=110)
+        else:
+            with atomic_write(path) as f:
+                fig.savefig(f, format=Path(path).suffix.lstrip(".") or "png", dpi=110)
+    finally:
+        plt.close(fig)
 
 
 # -- figures -----------------------------------------------------------------------------------
@@ -404,8 +438,8 @@ def _grid(n: int, w: float = 6.0, h: float = 5.4):
     return fig, axes.ravel()
 
 
-def plot_trajectories(logs: list[RunLog], summaries: list[LogSummary], path: Path
-                      ) -> tuple[Path | None, list[str]]:
+def plot_trajectories(logs: list[RunLog], summaries: list[LogSummary], path: Path,
+                      guard: OutputGuard | None = None) -> tuple[Path | None, list[str]]:
     """Paper Fig. 10: AUV (true and estimated) and USV tracks, sensor nodes, over the current
     speed and streamlines at the AUVs' depth (the log's sea-field picture nearest to the
     middle of the episode)."""
@@ -415,7 +449,6 @@ def plot_trajectories(logs: list[RunLog], summaries: list[LogSummary], path: Pat
     usable = [(lg, s) for lg, s in zip(logs, summaries, strict=True) if lg.topic("/vehicles")]
     if not usable:
         return None, ["trajectories: no /vehicles messages in any log"]
-    plt = _plt()
     fig, axes = _grid(len(usable))
     for ax, (lg, s) in zip(axes, usable, strict=False):
         fields = lg.topic("/water/field")
@@ -461,8 +494,7 @@ def plot_trajectories(logs: list[RunLog], summaries: list[LogSummary], path: Pat
         ax.legend(loc="upper right", fontsize=7, framealpha=0.85)
     fig.suptitle("Trajectories (o start, X end, dotted: USBL estimates)", fontsize=11)
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    _savefig(fig, path, guard)
     return path, notes
 
 
@@ -476,8 +508,8 @@ def _moving_average(x: np.ndarray, w: int) -> np.ndarray:
         return c / n
 
 
-def plot_positioning_error(logs: list[RunLog], summaries: list[LogSummary], path: Path
-                           ) -> tuple[Path | None, list[str]]:
+def plot_positioning_error(logs: list[RunLog], summaries: list[LogSummary], path: Path,
+                           guard: OutputGuard | None = None) -> tuple[Path | None, list[str]]:
     """Paper Fig. 11: the horizontal USBL positioning error against time, averaged over the
     AUVs, one line per log (labelled by its USV planner); a single log shows each AUV."""
     plt = _plt()
@@ -512,13 +544,12 @@ def plot_positioning_error(logs: list[RunLog], summaries: list[LogSummary], path
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8)
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    _savefig(fig, path, guard)
     return path, []
 
 
-def plot_criterion(logs: list[RunLog], summaries: list[LogSummary], path: Path
-                   ) -> tuple[Path | None, list[str]]:
+def plot_criterion(logs: list[RunLog], summaries: list[LogSummary], path: Path,
+                   guard: OutputGuard | None = None) -> tuple[Path | None, list[str]]:
     """Paper Fig. 8: the FIM criterion value of each USV plan against time."""
     plt = _plt()
     fig, ax = plt.subplots(figsize=(8, 4.5))
@@ -554,13 +585,12 @@ def plot_criterion(logs: list[RunLog], summaries: list[LogSummary], path: Path
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8)
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    _savefig(fig, path, guard)
     return path, notes
 
 
-def plot_buffers(logs: list[RunLog], summaries: list[LogSummary], path: Path
-                 ) -> tuple[Path | None, list[str]]:
+def plot_buffers(logs: list[RunLog], summaries: list[LogSummary], path: Path,
+                 guard: OutputGuard | None = None) -> tuple[Path | None, list[str]]:
     """The sensor nodes' buffers over time (one thin line per node, coloured by its data
     rate), their mean, the number of full buffers (N_DO) and the service events."""
     usable = [(lg, s) for lg, s in zip(logs, summaries, strict=True) if lg.topic("/task")]
@@ -595,26 +625,33 @@ def plot_buffers(logs: list[RunLog], summaries: list[LogSummary], path: Path
         ax.set_title(f"{s.label or s.planner}: node buffers (colour: data rate)", fontsize=10)
         ax.legend(loc="upper left", fontsize=7)
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    _savefig(fig, path, guard)
     return path, []
 
 
-def make_figures(logs: list[RunLog], summaries: list[LogSummary], out_dir: str | os.PathLike
-                 ) -> tuple[list[Path], list[str]]:
+def make_figures(logs: list[RunLog], summaries: list[LogSummary], out_dir: str | os.PathLike,
+                 guard: OutputGuard | None = None) -> tuple[list[Path], list[str]]:
     """Draws every figure into ``out_dir``.
+
+    Args:
+        logs, summaries: the logs and their :func:`summarize`.
+        out_dir: the folder.
+        guard: the command's :class:`~usvauv_mj.safeio.OutputGuard` of ``out_dir`` (None:
+            ``analyze``'s).
 
     Returns:
         (paths written, notes on what could not be drawn).
+
+    Raises:
+        OutputError: a figure is not the command's to replace, or cannot be written.
     """
     out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
+    guard = guard or OutputGuard(out, "analyze")
+    guard.check(FIGURE_FILES)
     files, notes = [], []
-    for fn, name in ((plot_trajectories, "trajectories.png"),
-                     (plot_positioning_error, "positioning_error.png"),
-                     (plot_criterion, "fim_criterion.png"),
-                     (plot_buffers, "node_buffers.png")):
-        p, n = fn(logs, summaries, out / name)
+    for fn, name in zip((plot_trajectories, plot_positioning_error, plot_criterion,
+                         plot_buffers), FIGURE_FILES, strict=True):
+        p, n = fn(logs, summaries, out / name, guard)
         notes.extend(n)
         if p is not None:
             files.append(p)
@@ -622,13 +659,15 @@ def make_figures(logs: list[RunLog], summaries: list[LogSummary], out_dir: str |
 
 
 def analyze(paths: Sequence[str | os.PathLike], out_dir: str | os.PathLike,
-            figures: bool = True) -> AnalysisReport:
+            figures: bool = True, force: bool = False) -> AnalysisReport:
     """Reads logs, recomputes their metrics, writes the table and the figures.
 
     Args:
         paths: one or more ``.mcap`` logs.
         out_dir: where to write ``metrics.md``, ``metrics.csv`` and the figures.
         figures: draw the figures.
+        force: replace files in ``out_dir`` that ``analyze`` did not make (by default they
+            are refused before any log is read: e.g. a run folder's own ``metrics.csv``).
 
     Returns:
         The :class:`AnalysisReport`; ``notes`` lists every file that could not be used and
@@ -636,9 +675,12 @@ def analyze(paths: Sequence[str | os.PathLike], out_dir: str | os.PathLike,
 
     Raises:
         AnalysisError: no log could be analysed at all.
+        OutputError: an output is not ``analyze``'s to replace, or cannot be written.
     """
     if not paths:
         raise AnalysisError("no log given")
+    guard = OutputGuard(out_dir, "analyze", force)
+    guard.check(METRICS_FILES + (FIGURE_FILES if figures else ()))
     logs, summaries, notes = [], [], []
     for p in paths:
         try:
@@ -654,9 +696,9 @@ def analyze(paths: Sequence[str | os.PathLike], out_dir: str | os.PathLike,
         raise AnalysisError("no usable log: " + "; ".join(notes))
     _labels(summaries)
     rows = metrics_rows(summaries)
-    files = write_metrics(rows, out_dir)
+    files = write_metrics(rows, out_dir, guard)
     if figures:
-        figs, fig_notes = make_figures(logs, summaries, out_dir)
+        figs, fig_notes = make_figures(logs, summaries, out_dir, guard)
         files += figs
         notes += fig_notes
     return AnalysisReport(summaries=summaries, files=files, notes=notes,

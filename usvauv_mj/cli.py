@@ -11,14 +11,20 @@ __all__ = ["main"]
 os.environ.setdefault("MUJOCO_GL", "disable")
 
 
-def _positive_int(text: str) -> int:
+def _positive_int(text: str, hi: int = 2**63 - 1) -> int:
     try:
         v = int(text)
     except ValueError:
         raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}") from None
-    if v < 1:
-        raise argparse.ArgumentTypeError(f"expected a positive integer, got {v}")
+    if not 1 <= v <= hi:
+        raise argparse.ArgumentTypeError(f"expected an integer in 1..{hi}, got {v}")
     return v
+
+
+def _int_in(lo: int, hi: int):
+    from usvauv_mj.safeio import arg_int
+
+    return arg_int(lo, hi)
 
 
 def _cmd_demo(args: argparse.Namespace) -> int:
@@ -72,7 +78,7 @@ BENCHES = ("physics", "sea", "control", "planner", "env", "train", "log")
 
 def _cmd_run(args: argparse.Namespace) -> int:
     """The main job: episodes of the full system, logged to MCAP, with table and figures."""
-    from usvauv_mj.runner import RunConfig, run
+    from usvauv_mj.runner import RunConfig, RunInterrupted, run
 
     cfg = RunConfig(n_auvs=args.n_auvs, sea=args.sea, planner=args.planner, policy=args.policy,
                     episodes=args.episodes, seed=args.seed, steps=args.steps, out_dir=args.out,
@@ -80,11 +86,16 @@ def _cmd_run(args: argparse.Namespace) -> int:
                     progress=not args.no_progress)
     try:
         result = run(cfg)
-    except OSError as exc:  # e.g. an unwritable --out (FileNotFoundError: main's message)
-        if isinstance(exc, FileNotFoundError):
-            raise
-        print(f"usvauv-mj run: error: {exc}", file=sys.stderr)
-        return 2
+    except RunInterrupted as exc:
+        r = exc.result
+        if r.episodes:
+            print(r.table)
+        for note in r.notes:
+            print(f"usvauv-mj run: warning: {note}", file=sys.stderr)
+        print(f"usvauv-mj run: interrupted; wrote {r.run_dir}/ "
+              f"({', '.join(f.name for f in r.files) or 'the unfinished log only'})",
+              file=sys.stderr)
+        return 130
     print(f"policy: {result.policy}; N = {cfg.n_auvs}, sea {cfg.sea}, planner {cfg.planner}, "
           f"{cfg.episodes} episode(s) of {cfg.steps} steps, seed {cfg.seed}")
     print(result.table)
@@ -103,7 +114,7 @@ def _cmd_analyze(args: argparse.Namespace) -> int:
         from usvauv_mj.analysis import analyze
 
         out = Path(args.out) if args.out else Path(args.logs[0]).parent / "analysis"
-        report = analyze(args.logs, out, figures=not args.no_figures)
+        report = analyze(args.logs, out, figures=not args.no_figures, force=args.force)
         for note in report.notes:
             print(f"usvauv-mj analyze: warning: {note}", file=sys.stderr)
         print(report.table)
@@ -124,7 +135,7 @@ def _cmd_analyze(args: argparse.Namespace) -> int:
 def _cmd_control_demo(args: argparse.Namespace) -> int:
     from usvauv_mj.control.demo import plot_control_demo
 
-    out = plot_control_demo(args.out, duration_s=args.seconds)
+    out = plot_control_demo(args.out, duration_s=args.seconds, force=args.force)
     print(f"wrote {out}")
     return 0
 
@@ -137,10 +148,13 @@ def build_parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", required=True)
 
     p = sub.add_parser("demo", help="a short simulation that prints the vehicles' state")
-    p.add_argument("--n-auvs", type=int, default=2, choices=range(1, 5), metavar="N")
-    p.add_argument("--sea", default="ideal")
-    p.add_argument("--seconds", type=_positive_int, default=20)
-    p.add_argument("--seed", type=int, default=0)
+    from usvauv_mj.hydro.seas import SEA_PRESETS
+
+    p.add_argument("--n-auvs", type=_int_in(1, 4), default=2, metavar="N")
+    p.add_argument("--sea", default="ideal", choices=SEA_PRESETS)
+    p.add_argument("--seconds", type=_int_in(1, 86_400), default=20,
+                   help="simulated seconds (1..86400)")
+    p.add_argument("--seed", type=_int_in(0, 2**32 - 1), default=0)
     p.set_defaults(func=_cmd_demo)
 
     from usvauv_mj.planning.fim_plot import add_fim_map_arguments, run_fim_map
@@ -155,24 +169,31 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=run_fim_map)
 
     p = sub.add_parser("control-demo", help="plot the autopilots' step responses")
+    from usvauv_mj.control.demo import MAX_DURATION_S
+
     p.add_argument("--out", default="control.png")
-    p.add_argument("--seconds", type=_positive_int, default=40)
+    p.add_argument("--seconds", type=_int_in(1, int(MAX_DURATION_S)), default=40,
+                   help=f"simulated seconds (1..{int(MAX_DURATION_S)})")
+    p.add_argument("--force", action="store_true",
+                   help="replace --out even if this command did not make it")
     p.set_defaults(func=_cmd_control_demo)
 
-    from usvauv_mj.hydro.seas import SEA_PRESETS
-    from usvauv_mj.runner import POLICY_NAMES, RUN_PLANNERS
+    from usvauv_mj.runner import MAX_EPISODES, MAX_STEPS, POLICY_NAMES, RUN_PLANNERS
 
     p = sub.add_parser("run", help="the main job: episodes of the full system, MCAP log, "
                                    "metrics table and figures in runs/<timestamp>/")
+    # n_auvs and seed: RunConfig checks them and names the field
     p.add_argument("--n-auvs", type=int, default=2, metavar="N", help="AUVs, 1..4 (default 2)")
     p.add_argument("--sea", choices=SEA_PRESETS, default="extreme")
     p.add_argument("--planner", choices=RUN_PLANNERS, default="fim", help="USV planner")
     p.add_argument("--policy", default="auto", metavar="POLICY",
                    help=f"{', '.join(POLICY_NAMES)}, or an actor checkpoint file (default auto: "
                         f"the shipped TD3 actor, else greedy)")
-    p.add_argument("--episodes", type=_positive_int, default=1)
+    p.add_argument("--episodes", type=_int_in(1, MAX_EPISODES), default=1,
+                   help=f"episodes (1..{MAX_EPISODES})")
     p.add_argument("--seed", type=int, default=0, help="seed of episode 0 (episode e: seed + e)")
-    p.add_argument("--steps", type=_positive_int, default=1000, help="episode length (steps)")
+    p.add_argument("--steps", type=_int_in(1, MAX_STEPS), default=1000,
+                   help=f"episode length (steps, 1..{MAX_STEPS})")
     p.add_argument("--out", default="runs", help="parent folder of the run (default runs)")
     p.add_argument("--physics-log", action="store_true",
                    help="also log the vehicles at every autopilot tick (10 Hz)")
@@ -185,6 +206,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", default=None, help="output folder (default: analysis/ beside the "
                                                "first log)")
     p.add_argument("--no-figures", action="store_true", help="only the metrics table")
+    p.add_argument("--force", action="store_true",
+                   help="replace files in --out that analyze did not make (e.g. a run's own "
+                        "metrics.csv)")
     p.set_defaults(func=_cmd_analyze)
 
     p = sub.add_parser("bench", help="benchmarks (each prints a ratio to its baseline)")
@@ -194,13 +218,31 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
+    """Runs one command; every failure is a one-line message and a non-zero exit status.
+
+    Exit status: 0 success, 2 bad input or an output that cannot or may not be written,
+    130 interrupted (Ctrl-C), 1 any other failure (``USVAUV_MJ_DEBUG=1`` shows its
+    traceback).
+    """
     parser = build_parser()
     args = parser.parse_args(argv)
     try:
         return int(args.func(args) or 0)
-    except (ValueError, FileNotFoundError) as exc:
-        print(f"usvauv-mj: error: {exc}", file=sys.stderr)
+    except KeyboardInterrupt:
+        print(f"usvauv-mj {args.command}: interrupted", file=sys.stderr)
+        return 130
+    except (ValueError, TypeError, OSError) as exc:
+        print(f"usvauv-mj {args.command}: error: {exc}", file=sys.stderr)
         return 2
+    except MemoryError:
+        print(f"usvauv-mj {args.command}: error: out of memory", file=sys.stderr)
+        return 1
+    except Exception as exc:  # noqa: BLE001 - the CLI boundary: a message, never a traceback
+        if os.environ.get("USVAUV_MJ_DEBUG"):
+            raise
+        print(f"usvauv-mj {args.command}: error: {type(exc).__name__}: {exc}",
+              file=sys.stderr)
+        return 1
 
 
 if __name__ == "__main__":  # pragma: no cover

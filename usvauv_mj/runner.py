@@ -28,7 +28,10 @@ from pathlib import Path
 import numpy as np
 
 __all__ = [
+    "MAX_EPISODES",
+    "MAX_STEPS",
     "RunConfig",
+    "RunInterrupted",
     "EpisodeResult",
     "RunResult",
     "POLICY_NAMES",
@@ -47,6 +50,22 @@ actor checkpoint."""
 
 RUN_PLANNERS = ("fim", "fixed_origin", "fixed_center")
 """USV planners a run can use (``external`` needs a caller that sets the waypoints)."""
+
+MAX_STEPS = 1_000_000
+"""Longest episode a run accepts (steps of 1 s: 11.6 simulated days, ~1 h here; its log
+~2 GB). Larger numbers are typing errors, and beyond 2**64 they cannot even be logged."""
+MAX_EPISODES = 10_000
+"""Most episodes one run accepts (each has its own log)."""
+
+
+class RunInterrupted(KeyboardInterrupt):
+    """A run stopped by Ctrl-C (SIGINT); :attr:`result` holds the finished episodes, whose
+    metrics table was written, and the notes (the interrupted episode's log is readable but
+    unfinished)."""
+
+    def __init__(self, result: RunResult) -> None:
+        super().__init__("interrupted")
+        self.result = result
 
 
 @dataclass(frozen=True)
@@ -87,8 +106,8 @@ class RunConfig:
                 raise ValueError(f"{name} = {v!r}; expected an integer {rng}")
 
         integer("n_auvs", 1, MAX_AUVS)
-        integer("episodes", 1)
-        integer("steps", 1)
+        integer("episodes", 1, MAX_EPISODES)
+        integer("steps", 1, MAX_STEPS)
         integer("seed", 0, 2**32 - 1 - 10_000)
         if self.sea not in SEA_PRESETS:
             raise ValueError(f"sea = {self.sea!r}; known presets: {', '.join(SEA_PRESETS)}")
@@ -98,6 +117,11 @@ class RunConfig:
         if not isinstance(self.policy, str) or not self.policy:
             raise ValueError(f"policy = {self.policy!r}; expected one of "
                              f"{', '.join(POLICY_NAMES)} or a checkpoint path")
+        if not isinstance(self.out_dir, str | os.PathLike) or not str(self.out_dir):
+            raise ValueError(f"out_dir = {self.out_dir!r}; expected a folder path")
+        for name in ("physics_log", "figures", "progress"):
+            if not isinstance(getattr(self, name), bool):
+                raise ValueError(f"{name} = {getattr(self, name)!r}; expected True or False")
 
 
 @dataclass
@@ -175,6 +199,19 @@ def load_policy(path: str | os.PathLike, n_auvs: int) -> Policy:
         raise ValueError(f"the checkpoint {str(p)!r} reads {obs_dim}-wide states, this "
                          f"environment's are {state_dim(n_auvs)} wide for N = {n_auvs} (an "
                          "actor trained on another observation layout)")
+    # a dry run on a neutral state: NaN weights, a wrong output width or a crash show here,
+    # before any folder or log exists, with the file's name
+    try:
+        a = np.asarray(actor(np.zeros((n_auvs, state_dim(n_auvs)))), dtype=np.float64)
+    except Exception as exc:  # noqa: BLE001 - any failure of the actor is the file's fault
+        raise ValueError(f"the checkpoint {str(p)!r} cannot compute an action "
+                         f"({type(exc).__name__}: {exc})") from None
+    if a.shape != (n_auvs, 2):
+        raise ValueError(f"the checkpoint {str(p)!r} returns actions of shape {a.shape}; "
+                         f"expected ({n_auvs}, 2)")
+    if not np.all(np.isfinite(a)):
+        raise ValueError(f"the checkpoint {str(p)!r} returns non-finite actions (NaN or inf "
+                         "weights?)")
     return _ActorPolicy(actor, n_auvs)
 
 
@@ -328,7 +365,10 @@ def run(config: RunConfig, stream=None) -> RunResult:
     # resolve the policy first: a bad checkpoint fails before any simulation or folder
     policy, description = make_run_policy(cfg.policy, cfg.n_auvs, cfg.seed, cfg.sea,
                                           cfg.planner)
+    from usvauv_mj.safeio import OutputGuard
+
     run_dir = _run_dir(Path(cfg.out_dir))
+    guard = OutputGuard(run_dir, "run")
     result = RunResult(run_dir=run_dir, config=cfg, policy=description)
     bar = None
     if cfg.progress:
@@ -336,6 +376,7 @@ def run(config: RunConfig, stream=None) -> RunResult:
 
         bar = tqdm(total=cfg.episodes * cfg.steps, file=sys.stderr, unit="step",
                    mininterval=0.5, dynamic_ncols=True, leave=False)
+    interrupted = False
     try:
         for e in range(cfg.episodes):
             seed = cfg.seed + e
@@ -372,6 +413,12 @@ def run(config: RunConfig, stream=None) -> RunResult:
             if failure:
                 result.notes.append(f"episode {e} ended early after {steps} steps: {failure}")
             del env
+    except KeyboardInterrupt:
+        interrupted = True
+        e = len(result.episodes)
+        result.notes.append(
+            f"interrupted during episode {e}: {run_dir / f'episode_{e:03d}.mcap'} is readable "
+            f"but unfinished; the table holds the {e} finished episode(s)")
     finally:
         if bar is not None:
             bar.close()
@@ -381,19 +428,22 @@ def run(config: RunConfig, stream=None) -> RunResult:
          "status": f"failed: {r.failure}" if r.failure else "complete"}
         for r in result.episodes])
     result.table = analysis.format_metrics_table(rows)
-    result.files += analysis.write_metrics(rows, run_dir)
-    if cfg.figures:
+    if result.episodes:
+        result.files += analysis.write_metrics(rows, run_dir, guard)
+    if cfg.figures and not interrupted:
         from usvauv_mj.logging.reader import read_log
 
         logs = [read_log(r.log_path) for r in result.episodes]
         summaries = [analysis.summarize(lg) for lg in logs]
         for s in summaries:
             s.label = f"{s.planner} / seed {s.seed}" if len(summaries) > 1 else s.planner
-        figs, notes = analysis.make_figures(logs, summaries, run_dir)
+        figs, notes = analysis.make_figures(logs, summaries, run_dir, guard)
         result.files += figs
         result.notes += notes
         for s in summaries:
             result.notes += [f"{s.path.name}: {n}" for n in s.notes]
     result.files = [r.log_path for r in result.episodes] + result.files
     result.wall_s = time.perf_counter() - t_start
+    if interrupted:
+        raise RunInterrupted(result)
     return result

@@ -10,8 +10,15 @@ import numpy as np
 
 from usvauv_mj.hydro.ocean import OceanSnapshot
 from usvauv_mj.hydro.seas import SEA_PRESETS, Sea, make_sea
+from usvauv_mj.safeio import arg_float, arg_int, check_output_file, finite_number, save_figure
 
-__all__ = ["plot_sea", "add_sea_arguments", "run_sea", "main_sea"]
+__all__ = ["MAX_TIME_S", "plot_sea", "add_sea_arguments", "run_sea", "main_sea"]
+
+MAX_TIME_S = 86_400.0
+"""Latest instant ``sea`` draws (s): one day of simulated sea takes ~10 s to advance here
+(the fields are stepped from t = 0); later instants would run for hours."""
+WATER_DEPTH_M = 120.0
+"""Water depth (SPEC §2): the deepest current there is to draw (m)."""
 
 
 def _still_sample(x, y, z):
@@ -37,6 +44,7 @@ def plot_sea(
     extent_m: tuple[float, float] = (200.0, 200.0),
     dt_s: float = 1.0,
     n_points: int = 81,
+    force: bool = False,
 ) -> Path:
     """Draws eta (colour) and the current at ``depth_m`` (streamlines) at each time, side by side.
 
@@ -49,21 +57,27 @@ def plot_sea(
         extent_m: (Lx, Ly) of the drawn domain (m).
         dt_s: control interval the sea is advanced by (s).
         n_points: grid points per axis.
+        force: replace ``out`` even if ``sea`` did not make it.
 
     Returns:
         The path written.
 
     Raises:
-        ValueError: no times, or a negative time.
+        ValueError: no times, a time outside [0, :data:`MAX_TIME_S`] or not finite, a depth
+            outside [0, 120] m.
+        OutputError: ``out`` cannot be written or is not this command's to replace.
     """
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    times = sorted(float(t) for t in times_s)
-    if not times or times[0] < 0:
-        raise ValueError(f"times_s = {list(times_s)!r} is invalid: must be non-empty and >= 0")
+    times = sorted(finite_number("times_s", t, 0.0, MAX_TIME_S, unit="s") for t in times_s)
+    if not times:
+        raise ValueError(f"times_s = {list(times_s)!r} is invalid: must be non-empty")
+    depth_m = finite_number("depth_m", depth_m, 0.0, WATER_DEPTH_M, unit="m")
+    finite_number("dt_s", dt_s, 0.0, 3600.0, lo_open=True, unit="s")
+    check_output_file(out, "sea", force)
     sea = make_sea(preset)
     sea.reset(np.random.RandomState(seed), 0.0)
     xs = np.linspace(0.0, extent_m[0], n_points)
@@ -130,11 +144,10 @@ def plot_sea(
     fig.suptitle(f"sea '{preset}' (seed {seed}): eta (colour), current at {depth_m:g} m depth")
     cbar = fig.colorbar(mesh, ax=axes[0].tolist(), shrink=0.9)
     cbar.set_label("surface elevation eta (m)")
-    out = Path(out)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(out, dpi=110)
-    plt.close(fig)
-    return out
+    try:
+        return save_figure(fig, out, "sea", force, dpi=110)
+    finally:
+        plt.close(fig)
 
 
 def add_sea_arguments(parser: argparse.ArgumentParser) -> argparse.ArgumentParser:
@@ -148,13 +161,17 @@ def add_sea_arguments(parser: argparse.ArgumentParser) -> argparse.ArgumentParse
     """
     parser.add_argument("--preset", default="extreme", choices=SEA_PRESETS, help="sea preset")
     parser.add_argument(
-        "--times", type=float, nargs="+", default=[25.0, 50.0, 75.0], help="instants (s)"
+        "--times", type=arg_float(0.0, MAX_TIME_S, unit="s"), nargs="+",
+        default=[25.0, 50.0, 75.0], help=f"instants (s, 0..{MAX_TIME_S:g})"
     )
     parser.add_argument("--out", type=Path, default=Path("sea.png"), help="image path")
-    parser.add_argument("--seed", type=int, default=0, help="random seed")
+    parser.add_argument("--seed", type=arg_int(0, 2**32 - 1), default=0, help="random seed")
     parser.add_argument(
-        "--depth", type=float, default=20.0, help="depth (m, positive down) of the current"
+        "--depth", type=arg_float(0.0, WATER_DEPTH_M, unit="m"), default=20.0,
+        help="depth (m, positive down, 0..120) of the current"
     )
+    parser.add_argument("--force", action="store_true",
+                        help="replace --out even if this command did not make it")
     return parser
 
 
@@ -167,7 +184,8 @@ def run_sea(args: argparse.Namespace) -> int:
     Returns:
         Exit status 0.
     """
-    path = plot_sea(args.preset, args.times, args.out, seed=args.seed, depth_m=args.depth)
+    path = plot_sea(args.preset, args.times, args.out, seed=args.seed, depth_m=args.depth,
+                    force=getattr(args, "force", False))
     print(path)
     return 0
 

@@ -35,7 +35,8 @@ class NumpyActor:
         meta: free-form description kept with the weights.
 
     Raises:
-        ValueError: inconsistent layer shapes or an unknown head.
+        ValueError: no layers, inconsistent layer shapes, non-finite weights or an unknown
+            head.
     """
 
     def __init__(self, weights: list[tuple[np.ndarray, np.ndarray]], head: str = "tanh",
@@ -43,10 +44,14 @@ class NumpyActor:
         if head not in ("tanh", "tanh_gaussian"):
             raise ValueError(f"head = {head!r}; expected 'tanh' or 'tanh_gaussian'")
         self.weights = [(np.asarray(w, np.float64), np.asarray(b, np.float64)) for w, b in weights]
+        if not self.weights or self.weights[0][0].ndim != 3:
+            raise ValueError("an actor needs at least one layer W (n_agents, in, out)")
         n = self.weights[0][0].shape[0]
         for i, (w, b) in enumerate(self.weights):
             if w.ndim != 3 or w.shape[0] != n or b.shape != (n, w.shape[2]):
                 raise ValueError(f"layer {i}: W {w.shape}, b {b.shape} for {n} agents")
+            if not (np.all(np.isfinite(w)) and np.all(np.isfinite(b))):
+                raise ValueError(f"layer {i} has non-finite (NaN or inf) weights")
             if i and w.shape[1] != self.weights[i - 1][0].shape[2]:
                 raise ValueError(f"layer {i} takes {w.shape[1]} inputs, previous gives "
                                  f"{self.weights[i - 1][0].shape[2]}")
@@ -102,11 +107,23 @@ def load_actor(path: str = SHIPPED_TD3_N2_EXTREME_FIM) -> NumpyActor:
 
     Raises:
         FileNotFoundError: no such file.
-        ValueError: the file is not an exported actor.
+        ValueError: the file is not an exported actor, or its weights are unusable (the
+            message names the file).
     """
-    with np.load(path, allow_pickle=False) as z:
-        if "meta" not in z:
-            raise ValueError(f"{path} is not an exported actor (no 'meta')")
-        meta = json.loads(str(z["meta"]))
-        weights = [(z[f"W{i}"], z[f"b{i}"]) for i in range(int(meta["n_layers"]))]
-    return NumpyActor(weights, head=meta.get("head", "tanh"), meta=meta)
+    try:
+        with np.load(path, allow_pickle=False) as z:
+            if "meta" not in z:
+                raise ValueError("no 'meta' entry")
+            meta = json.loads(str(z["meta"]))
+            if not isinstance(meta, dict):
+                raise ValueError("'meta' is not a JSON object")
+            n_layers = meta.get("n_layers")
+            if isinstance(n_layers, bool) or not isinstance(n_layers, int) or not (
+                    1 <= n_layers <= 64):
+                raise ValueError(f"meta n_layers = {n_layers!r}; expected 1..64")
+            weights = [(z[f"W{i}"], z[f"b{i}"]) for i in range(n_layers)]
+        return NumpyActor(weights, head=meta.get("head", "tanh"), meta=meta)
+    except FileNotFoundError:
+        raise
+    except (ValueError, KeyError, OSError, EOFError, json.JSONDecodeError) as exc:
+        raise ValueError(f"{path} is not a usable exported actor: {exc}") from None

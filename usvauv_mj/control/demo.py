@@ -7,10 +7,15 @@ from pathlib import Path
 import numpy as np
 
 from usvauv_mj.control.autopilot import Autopilot
+from usvauv_mj.safeio import check_output_file, finite_number, save_figure
 from usvauv_mj.scene import SceneConfig
 from usvauv_mj.sim import Simulation
 
-__all__ = ["step_responses", "plot_control_demo"]
+__all__ = ["MAX_DURATION_S", "step_responses", "plot_control_demo"]
+
+MAX_DURATION_S = 3600.0
+"""Longest demo (s of simulated time): ~1 min of computing here and ~3 MB of records; the
+step responses settle within 30 s."""
 
 
 def step_responses(duration_s: float = 40.0) -> dict[str, np.ndarray]:
@@ -20,7 +25,12 @@ def step_responses(duration_s: float = 40.0) -> dict[str, np.ndarray]:
     Returns:
         dict with ``t_s`` (T,), ``speed_m_s``, ``heading_rad``, ``depth_m`` (T,) of the
         respective vehicle, their references, and ``thrust_n`` (T, 3, 8).
+
+    Raises:
+        ValueError: ``duration_s`` not in (0, :data:`MAX_DURATION_S`] s.
     """
+    duration_s = finite_number("duration_s", duration_s, 0.0, MAX_DURATION_S, lo_open=True,
+                               unit="s")
     sim = Simulation(SceneConfig(n_auvs=3, auv_positions_m=(
         (40.0, 60.0, -30.0), (100.0, 60.0, -30.0), (160.0, 60.0, -30.0))))
     sim.reset()
@@ -45,8 +55,17 @@ def step_responses(duration_s: float = 40.0) -> dict[str, np.ndarray]:
     return out
 
 
-def plot_control_demo(out_path: str | Path, duration_s: float = 40.0) -> Path:
-    """Plots the three step responses and the thruster commands to a PNG."""
+def plot_control_demo(out_path: str | Path, duration_s: float = 40.0, force: bool = False
+                      ) -> Path:
+    """Plots the three step responses and the thruster commands to a PNG.
+
+    Raises:
+        ValueError: a bad duration.
+        OutputError: ``out_path`` cannot be written or is not this command's to replace
+            (``force`` replaces it anyway).
+    """
+    finite_number("duration_s", duration_s, 0.0, MAX_DURATION_S, lo_open=True, unit="s")
+    check_output_file(out_path, "control-demo", force)
     import matplotlib
 
     matplotlib.use("Agg")
@@ -70,8 +89,7 @@ def plot_control_demo(out_path: str | Path, duration_s: float = 40.0) -> Path:
     ax[1, 1].legend(ncol=4, fontsize=7)
     for a in ax.flat:
         a.grid(alpha=0.3)
-    out = Path(out_path)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(out, dpi=110)
-    plt.close(fig)
-    return out
+    try:
+        return save_figure(fig, out_path, "control-demo", force, dpi=110)
+    finally:
+        plt.close(fig)

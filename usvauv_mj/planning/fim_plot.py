@@ -11,9 +11,17 @@ import numpy as np
 
 from usvauv_mj.planning.fim import CRITERIA, criterion_cost_grid, validate_criterion
 from usvauv_mj.planning.planner import DEFAULT_AREA, FimPlanner, FimPlannerConfig
+from usvauv_mj.safeio import arg_float, arg_int, check_output_file, save_figure
 from usvauv_mj.usbl import USBL_FREQUENCIES_HZ
 
-__all__ = ["plot_fim_map", "add_fim_map_arguments", "run_fim_map", "parse_xy"]
+__all__ = ["MAX_GRID_POINTS", "MAX_NIT", "plot_fim_map", "add_fim_map_arguments",
+           "run_fim_map", "parse_xy"]
+
+MAX_GRID_POINTS = 1_000_000
+"""Largest map (grid points): the criterion grid needs ~1 kB per point and AUV, so 1e6 points
+stay under ~4 GB for 4 AUVs (0.2 m over the 200 m area)."""
+MAX_NIT = 1000
+"""Most DE generations ``fim-map`` runs (24 is the paper's; 1000 take ~0.3 s)."""
 
 _LABELS = {
     "paper": "log10 det(sum_k J_k)  [1/m^4]  (maximise)",
@@ -43,6 +51,7 @@ def plot_fim_map(
     nit: int = 24,
     seed: int = 0,
     frequencies_hz: Sequence[float] = USBL_FREQUENCIES_HZ,
+    force: bool = False,
 ) -> dict[str, object]:
     """Draws a criterion over the area with the AUVs and the DE optimum, saved to ``out``.
 
@@ -58,12 +67,15 @@ def plot_fim_map(
         nit: DE generations for the marked optimum.
         seed: DE seed.
         frequencies_hz: USBL channels (Hz).
+        force: replace ``out`` even if ``fim-map`` did not make it.
 
     Returns:
         ``{"optimum_xy": (2,), "grid_optimum_xy": (2,), "value": float, "path": Path}``.
 
     Raises:
-        ValueError: on an unknown criterion, no AUVs, too many AUVs or mismatched depths.
+        ValueError: on an unknown criterion, no AUVs, too many AUVs, mismatched depths, or a
+            grid of more than :data:`MAX_GRID_POINTS` points.
+        OutputError: ``out`` cannot be written or is not this command's to replace.
     """
     import matplotlib
 
@@ -85,9 +97,19 @@ def plot_fim_map(
         raise ValueError(f"depth_m = {depth_m!r} must be one positive depth or {n} of them")
     if not (math.isfinite(resolution_m) and resolution_m > 0):
         raise ValueError(f"resolution_m = {resolution_m!r} must be > 0")
+    if not np.all(np.isfinite(xy)):
+        raise ValueError(f"auv_xy = {xy.tolist()!r} must be finite")
     auv = np.column_stack([xy, -depth])
     freq = np.asarray(frequencies_hz[:n], dtype=float)
     (x0, x1), (y0, y1) = area
+    points = (math.floor((x1 - x0) / resolution_m) + 1) * (math.floor((y1 - y0) / resolution_m)
+                                                          + 1)
+    if points > MAX_GRID_POINTS:
+        raise ValueError(f"resolution_m = {resolution_m!r} gives a {points:.3g}-point map; "
+                         f"expected at most {MAX_GRID_POINTS:.0e} points (a coarser resolution)")
+    if not (isinstance(nit, int | np.integer) and 1 <= nit <= MAX_NIT):
+        raise ValueError(f"nit = {nit!r}; expected an integer in 1..{MAX_NIT}")
+    check_output_file(out, "fim-map", force)
     xs = np.arange(x0, x1 + 0.5 * resolution_m, resolution_m)
     ys = np.arange(y0, y1 + 0.5 * resolution_m, resolution_m)
     cost = criterion_cost_grid(xs, ys, auv, freq, criterion, sigma_rad, usv_z)
@@ -149,10 +171,10 @@ def plot_fim_map(
         ylabel="y (m)",
         title=f"USBL FIM criterion '{criterion}', USV at z = {usv_z:g} m",
     )
-    path = Path(out)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
+    try:
+        path = save_figure(fig, out, "fim-map", force, dpi=120)
+    finally:
+        plt.close(fig)
     return {"optimum_xy": opt, "grid_optimum_xy": grid_opt, "value": value, "path": path}
 
 
@@ -186,14 +208,18 @@ def add_fim_map_arguments(parser: argparse.ArgumentParser) -> argparse.ArgumentP
     )
     parser.add_argument(
         "--depth-m",
-        type=float,
+        type=arg_float(0.0, 120.0, lo_open=True, unit="m"),
         nargs="+",
         default=[60.0],
         help="AUV depth below the surface in m: one, or one per AUV",
     )
-    parser.add_argument("--resolution-m", type=float, default=1.0, help="grid step (m)")
-    parser.add_argument("--nit", type=int, default=24, help="DE generations (default 24)")
-    parser.add_argument("--seed", type=int, default=0, help="DE seed")
+    parser.add_argument("--resolution-m", type=arg_float(0.2, 200.0, unit="m"), default=1.0,
+                        help="grid step (m, 0.2..200)")
+    parser.add_argument("--nit", type=arg_int(1, MAX_NIT), default=24,
+                        help=f"DE generations (1..{MAX_NIT}, default 24)")
+    parser.add_argument("--seed", type=arg_int(0, 2**32 - 1), default=0, help="DE seed")
+    parser.add_argument("--force", action="store_true",
+                        help="replace --out even if this command did not make it")
     return parser
 
 
@@ -208,6 +234,7 @@ def run_fim_map(args: argparse.Namespace) -> int:
         resolution_m=args.resolution_m,
         nit=args.nit,
         seed=args.seed,
+        force=getattr(args, "force", False),
     )
     ox, oy = res["optimum_xy"]
     gx, gy = res["grid_optimum_xy"]

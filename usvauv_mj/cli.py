@@ -84,6 +84,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
                     episodes=args.episodes, seed=args.seed, steps=args.steps, out_dir=args.out,
                     physics_log=args.physics_log, figures=not args.no_figures,
                     progress=not args.no_progress)
+    _sigterm_as_interrupt()
     try:
         result = run(cfg)
     except RunInterrupted as exc:
@@ -130,6 +131,35 @@ def _cmd_analyze(args: argparse.Namespace) -> int:
         print(f"usvauv-mj analyze: error: {exc}", file=sys.stderr)
         return 2
     return 0
+
+
+def _cmd_log_repair(args: argparse.Namespace) -> int:
+    """Rewrites a damaged or unfinished log into a complete one beside it."""
+    from pathlib import Path
+
+    from usvauv_mj.logging.reader import repair_log
+
+    src = Path(args.log)
+    dst = Path(args.out) if args.out else src.with_name(src.stem + ".repaired.mcap")
+    res = repair_log(src, dst)
+    state = "complete" if res["complete"] else "unfinished"
+    print(f"{src} ({state}): copied {res['messages']} messages and {res['metadata']} metadata "
+          f"records to {dst}" + (f"; the copy ended at: {res['problem']}" if res["problem"]
+                                 else ""))
+    return 0
+
+
+def _sigterm_as_interrupt() -> None:
+    """SIGTERM ends ``run`` like Ctrl-C does: logs closed with a summary, the table written."""
+    import signal
+
+    def handler(signum, frame):
+        raise KeyboardInterrupt
+
+    try:
+        signal.signal(signal.SIGTERM, handler)
+    except ValueError:  # not the main thread (e.g. called from a test runner's worker)
+        pass
 
 
 def _cmd_control_demo(args: argparse.Namespace) -> int:
@@ -210,6 +240,15 @@ def build_parser() -> argparse.ArgumentParser:
                    help="replace files in --out that analyze did not make (e.g. a run's own "
                         "metrics.csv)")
     p.set_defaults(func=_cmd_analyze)
+
+    p = sub.add_parser("log", help="log tools: repair")
+    log_sub = p.add_subparsers(dest="log_command", required=True)
+    q = log_sub.add_parser("repair", help="rewrite a damaged or unfinished log (e.g. from a "
+                                          "killed run) into a complete one with a summary")
+    q.add_argument("log", metavar="RUN.mcap")
+    q.add_argument("--out", default=None, help="the new file (default RUN.repaired.mcap; "
+                                               "never an existing file)")
+    q.set_defaults(func=_cmd_log_repair)
 
     p = sub.add_parser("bench", help="benchmarks (each prints a ratio to its baseline)")
     p.add_argument("what", choices=BENCHES)

@@ -307,7 +307,8 @@ def run_episode(env, policy: Policy, log_path: Path | None = None, metadata: dic
                 ) -> tuple[dict, str | None, int]:
     """Runs one episode of ``env`` under ``policy``, logging it to ``log_path`` if given.
 
-    A crash or an interrupt leaves a readable (unfinished) log and is re-raised.
+    A crash or an interrupt ends the log through ``McapLogger.abort`` (readable, with an
+    ``episode_aborted`` record) and is re-raised.
 
     Returns:
         (the task's episode metrics, its failure or None, the steps run).
@@ -332,9 +333,9 @@ def run_episode(env, policy: Policy, log_path: Path | None = None, metadata: dic
                 logger.log_step()
             if on_step is not None:
                 on_step(steps)
-    except BaseException:
+    except BaseException as exc:
         if logger is not None:
-            logger.abort()
+            logger.abort(f"{type(exc).__name__}: {exc}" if str(exc) else type(exc).__name__)
         raise
     if logger is not None:
         logger.close()

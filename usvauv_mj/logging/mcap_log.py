@@ -9,10 +9,13 @@ Design (SPEC §1 "MCAP log of every step"):
   never steps them and never draws a random number, so a logged run is bit-for-bit the run
   without a log (tested). Physics-rate logging wraps the autopilot's ``tick`` on the
   instance (the wrapper logs, then calls the original) and restores it on :meth:`close`.
-* **Robust to a kill**: chunked writing (zstd) into an unbuffered file, with a chunk closed
-  and written every ``flush_interval_steps`` control steps; the schemas and channels are in
-  the first chunk. A run killed mid-episode leaves a file that streaming MCAP readers read up
-  to its last complete chunk (it just lacks the summary and the ``episode_end`` metadata).
+* **Robust to a kill**: chunked writing, with a chunk closed and committed every
+  ``flush_interval_steps`` control steps; each commit ends the file with a ``DataEnd`` and a
+  footer without a summary (:class:`_CrashSafeSink`), which the next commit overwrites. A
+  run killed at any moment (SIGKILL, a full disk) leaves a file that MCAP's default reader
+  (``make_reader(f).iter_messages()``) reads up to its last commit; an exception or Ctrl-C
+  ends it through :meth:`McapLogger.abort`, with a summary and an ``episode_aborted``
+  record. ``usvauv-mj log repair`` rewrites a damaged file (e.g. from another writer).
 * **Cheap**: orjson with native NumPy serialisation, precomputed static parts, the 3-D scene
   entities sent once and updated every ``scene_interval_steps`` (the vehicles' shapes ride
   on their ``/tf`` frames, so they need no per-step scene update) and a fast water sampler
@@ -26,8 +29,10 @@ Every metadata value is a JSON string.
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import datetime
+import errno
 import math
 import os
 from dataclasses import dataclass
@@ -79,6 +84,10 @@ class LogConfig:
     """Control steps between two updates of the 3-D scene (nodes, targets, path segments)."""
     path_interval_steps: int = 50
     """Control steps between two messages of the USV's whole path (``/usv/path``)."""
+    path_max_poses: int = 500
+    """Most poses in one ``/usv/path`` message: when the path grows past it, every other pose
+    is dropped and poses are kept at twice the spacing, so the message covers the whole track
+    at a bounded size and the log grows linearly with the episode (not quadratically)."""
     field_interval_steps: int = 100
     """Control steps between two pictures of the sea field (``/water/field``)."""
     field_points: int = 26
@@ -93,43 +102,113 @@ class LogConfig:
     """Chunk compression: ``zstd``, ``lz4`` or ``none``."""
 
     def __post_init__(self) -> None:
-        for name in ("scene_interval_steps", "path_interval_steps", "field_interval_steps",
-                     "flush_interval_steps", "chunk_size_bytes"):
+        for name, hi in (("scene_interval_steps", 10**6), ("path_interval_steps", 10**6),
+                         ("field_interval_steps", 10**6), ("flush_interval_steps", 10**6),
+                         ("chunk_size_bytes", 64 * 2**20), ("path_max_poses", 10**5)):
             v = getattr(self, name)
-            if not isinstance(v, int) or v < 1:
-                raise ValueError(f"{name} = {v!r}; expected an integer >= 1")
-        if not isinstance(self.field_points, int) or self.field_points < 2:
-            raise ValueError(f"field_points = {self.field_points!r}; expected an integer >= 2")
+            if isinstance(v, bool) or not isinstance(v, int) or not 1 <= v <= hi:
+                raise ValueError(f"{name} = {v!r}; expected an integer in 1..{hi}")
+        if self.path_max_poses < 2:
+            raise ValueError(f"path_max_poses = {self.path_max_poses!r}; expected >= 2")
+        for name in ("physics_rate",):
+            if not isinstance(getattr(self, name), bool):
+                raise ValueError(f"{name} = {getattr(self, name)!r}; expected True or False")
+        if isinstance(self.field_points, bool) or not isinstance(self.field_points, int) or not (
+                2 <= self.field_points <= 500):
+            raise ValueError(f"field_points = {self.field_points!r}; expected an integer in "
+                             "2..500")
         if self.compression not in _COMPRESSION:
             raise ValueError(f"compression = {self.compression!r}; expected one of "
                              f"{', '.join(_COMPRESSION)}")
-        if not -120.0 <= self.field_z_m <= 0.0:
+        if isinstance(self.field_z_m, bool) or not isinstance(self.field_z_m, int | float) or (
+                not -120.0 <= self.field_z_m <= 0.0):
             raise ValueError(f"field_z_m = {self.field_z_m}; expected [-120, 0] m")
 
 
-class _UnbufferedSink:
-    """A binary file whose every write reaches the OS at once (no user-space buffer), so
-    a SIGKILL loses nothing the writer has emitted. ``mcap.writer.Writer`` wraps a
-    ``RawIOBase`` in a ``BufferedWriter``; this class is not one, so it is used as is."""
+def _trailer() -> bytes:
+    """``DataEnd`` + a ``Footer`` without a summary + the closing magic (50 bytes): what a
+    file needs at its end for ``mcap.reader.make_reader(f).iter_messages()`` to read it (the
+    seeking reader reads the footer first; with ``summary_start = 0`` it falls back to a linear
+    read of the whole file)."""
+    from mcap.data_stream import RecordBuilder
+    from mcap.records import DataEnd, Footer
+
+    b = RecordBuilder()
+    DataEnd(data_section_crc=0).write(b)
+    Footer(summary_start=0, summary_offset_start=0, summary_crc=0).write(b)
+    return bytes(b.end()) + b"\x89MCAP0\r\n"
+
+
+_TRAILER = _trailer()
+
+
+class _CrashSafeSink:
+    """The log file, kept readable by MCAP's *default* reader at every commit point.
+
+    ``mcap.writer.Writer`` writes through this object (it is not a ``RawIOBase``, so the
+    writer does not buffer it). Bytes are held until :meth:`commit`, which writes them with
+    one ``pwrite`` followed by :data:`_TRAILER`, then moves the write position back to the
+    trailer's start, so the next commit overwrites it. Between commits the file on disk is a
+    complete MCAP file without a summary; a SIGKILL loses at most what was written since the
+    last commit (the logger commits every ``flush_interval_steps``). A failed write (a full
+    disk) cuts the file back to the last commit and its trailer and raises; every later
+    write is dropped, so the file stays readable.
+    """
 
     def __init__(self, path: Path) -> None:
-        self._f = open(path, "wb", buffering=0)  # noqa: SIM115 - closed in close()
+        self._fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o666)
+        self._pos = 0  # committed bytes (the trailer starts here)
+        self._buf = bytearray()
+        self.broken: OSError | None = None
+        self._pwrite = os.pwrite
 
     def write(self, data) -> int:
-        view = memoryview(data)
-        while view.nbytes:
-            n = self._f.write(view)
-            view = view[n:]
+        if self.broken is None:
+            self._buf += data
         return len(data)
 
     def tell(self) -> int:
-        return self._f.tell()
+        return self._pos + len(self._buf)
 
     def flush(self) -> None:
         pass
 
+    def _write_all(self, data: bytes, offset: int) -> None:
+        view = memoryview(data)
+        while view.nbytes:
+            n = self._pwrite(self._fd, view, offset)
+            if n <= 0:
+                raise OSError(errno.EIO, "short write")
+            view, offset = view[n:], offset + n
+
+    def commit(self, final: bool = False) -> None:
+        """Writes the held bytes (and the trailer unless ``final``) to the file.
+
+        Raises:
+            OSError: the write failed; the file is cut back to the last commit.
+        """
+        if self.broken is not None or self._fd < 0:
+            return
+        data = bytes(self._buf) + (b"" if final else _TRAILER)
+        try:
+            self._write_all(data, self._pos)
+            if final:
+                os.ftruncate(self._fd, self._pos + len(data))
+        except OSError as exc:
+            self.broken = exc
+            self._buf.clear()
+            with contextlib.suppress(OSError):  # the trailer's bytes were there before
+                os.ftruncate(self._fd, self._pos)
+                self._write_all(_TRAILER, self._pos)
+            raise OSError(exc.errno, f"writing the log failed ({exc.strerror or exc}); "
+                                     "it is kept readable up to its last flushed step") from None
+        self._pos += len(self._buf)
+        self._buf.clear()
+
     def close(self) -> None:
-        self._f.close()
+        if self._fd >= 0:
+            os.close(self._fd)
+            self._fd = -1
 
 
 def _stamp(t_ns: int) -> dict:
@@ -230,13 +309,16 @@ class McapLogger:
         self._closed = False
         self._path_usv: list[dict] = []
         self._path_poses: list[dict] = []
+        self._path_stride = 1  # every how many control steps a pose is kept (doubles)
+        self._path_seen = 0
+        self._path_last: dict | None = None
         self._path_auv: list[list[dict]] = [[] for _ in range(self.n)]
         self._segment = 0
         self._last_plan: tuple | None = None
         self._last_tf_ns = -1
         self.message_count = 0
 
-        self._sink = _UnbufferedSink(self.path)
+        self._sink = _CrashSafeSink(self.path)
         try:
             self._writer = Writer(self._sink, chunk_size=cfg.chunk_size_bytes,
                                   compression=_COMPRESSION[cfg.compression])
@@ -252,6 +334,7 @@ class McapLogger:
                 self._channels[topic] = self._writer.register_channel(
                     topic=topic, message_encoding="json", schema_id=schema_ids[name])
             self._writer.add_metadata("usvauv_mj", self._start_metadata(metadata or {}))
+            self._sink.commit()
         except BaseException:
             self._sink.close()
             raise
@@ -504,7 +587,7 @@ class McapLogger:
             "bits_per_unit": float(net.config.bits_per_unit)})
         self._send("/scene", t_ns, self._static_scene(t_ns))
         self._log_state(t_ns)
-        self._writer.flush()
+        self._flush()
 
     def log_step(self) -> None:
         """Logs the state after one ``env.step()``."""
@@ -512,7 +595,12 @@ class McapLogger:
         t_ns = self._t_ns()
         self._log_state(t_ns)
         if self._steps % self.config.flush_interval_steps == 0:
-            self._writer.flush()
+            self._flush()
+
+    def _flush(self) -> None:
+        """Closes the chunk in progress and commits the file (readable as it is on disk)."""
+        self._writer.flush()
+        self._sink.commit()
 
     def _log_state(self, t_ns: int) -> None:
         cfg, step = self.config, self._steps
@@ -545,7 +633,13 @@ class McapLogger:
         # paths for the scene
         usv_p = self.physics.data.ptr.xpos[self._usv_b].tolist()
         self._path_usv.append({"x": usv_p[0], "y": usv_p[1], "z": usv_p[2]})
-        self._path_poses.append(_pose(usv_p))
+        pose = self._path_last = _pose(usv_p)
+        if self._path_seen % self._path_stride == 0:
+            self._path_poses.append(pose)
+            if len(self._path_poses) > cfg.path_max_poses:
+                self._path_poses = self._path_poses[::2]
+                self._path_stride *= 2
+        self._path_seen += 1
         for k, p in enumerate(true.tolist()):
             self._path_auv[k].append({"x": p[0], "y": p[1], "z": p[2]})
         if step > 0 and step % cfg.scene_interval_steps == 0:
@@ -554,8 +648,11 @@ class McapLogger:
             self._send_path(t_ns)
 
     def _send_path(self, t_ns: int) -> None:
+        poses = self._path_poses
+        if poses and poses[-1] is not self._path_last:
+            poses = [*poses, self._path_last]  # the path always reaches the USV
         self._send("/usv/path", t_ns, {"timestamp": _stamp(t_ns), "frame_id": "world",
-                                       "poses": self._path_poses})
+                                       "poses": poses})
 
     def close(self, extra: dict | None = None) -> None:
         """Writes the ``episode_end`` metadata and the MCAP summary, and closes the file.
@@ -586,11 +683,19 @@ class McapLogger:
             self._writer.add_metadata("episode_end", {k: dumps(v).decode()
                                                       for k, v in end.items()})
             self._writer.finish()
+            self._sink.commit(final=True)
         finally:
             self._sink.close()
 
-    def abort(self) -> None:
-        """Closes the file without a summary (what a crash leaves, minus the lost chunk)."""
+    def abort(self, reason: str | None = None) -> None:
+        """Ends the log after a crash or an interrupt: an ``episode_aborted`` metadata record
+        (the reason, the steps and the metrics so far) and the MCAP summary, when the file
+        can still be written; otherwise the file stays as it was at its last commit, which
+        every MCAP reader reads. Never raises.
+
+        Args:
+            reason: why the episode stopped (e.g. ``"KeyboardInterrupt"``).
+        """
         if self._closed:
             return
         self._closed = True
@@ -598,7 +703,23 @@ class McapLogger:
             del self._ap.tick
             self._orig_tick = None
         try:
-            self._writer.flush()
+            if self._sink.broken is None:
+                t_ns = self._t_ns()
+                info = {"steps": self._steps, "t_s": t_ns * 1e-9, "reason": reason,
+                        "message_count": self.message_count}
+                try:
+                    task = self.task
+                    info["metrics"] = (task.metrics if task.metrics is not None
+                                       else task.episode_metrics())
+                    info["failure"] = task.failure
+                except Exception:  # noqa: BLE001 - a crash may leave the task half-stepped
+                    info["metrics"] = None
+                self._writer.add_metadata("episode_aborted", {k: dumps(v).decode()
+                                                              for k, v in info.items()})
+                self._writer.finish()
+                self._sink.commit(final=True)
+        except Exception:  # noqa: BLE001 - the file stays readable at its last commit
+            pass
         finally:
             self._sink.close()
 
@@ -609,4 +730,4 @@ class McapLogger:
         if exc_type is None:
             self.close()
         else:
-            self.abort()
+            self.abort(f"{exc_type.__name__}: {exc}")

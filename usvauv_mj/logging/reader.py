@@ -3,10 +3,17 @@
 The reader walks the file's records in order (``mcap.stream_reader.StreamReader``), so it
 needs neither the summary nor the footer: a file whose writer was killed reads up to its last
 complete chunk, and :attr:`RunLog.complete` / :attr:`RunLog.problems` say what was missing.
+
+It is also safe on hostile files: chunks are decompressed by this module with a bound on the
+output (:data:`MAX_CHUNK_BYTES` per chunk and :data:`MAX_EXPANSION` times the file's size in
+all, at least :data:`MIN_TOTAL_BYTES`), so a small crafted file cannot expand into gigabytes
+(a "decompression bomb"); a record longer than the file is damage, not an allocation.
+:func:`repair_log` rewrites whatever is readable into a complete file.
 """
 
 from __future__ import annotations
 
+import io
 import os
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -14,10 +21,19 @@ from pathlib import Path
 import numpy as np
 import orjson
 from mcap.exceptions import InvalidMagic, McapError
-from mcap.records import Channel, Footer, Message, Metadata, Schema
-from mcap.stream_reader import StreamReader
+from mcap.records import Channel, Chunk, Footer, Message, Metadata, Schema
+from mcap.stream_reader import StreamReader, breakup_chunk
 
-__all__ = ["LogError", "RunLog", "read_log", "validate_log"]
+__all__ = ["LogError", "MAX_CHUNK_BYTES", "MAX_EXPANSION", "MIN_TOTAL_BYTES", "RunLog",
+           "iter_records", "read_log", "repair_log", "validate_log"]
+
+MAX_CHUNK_BYTES = 64 * 2**20
+"""Largest uncompressed chunk read (bytes); the logger writes ~0.5 MiB chunks
+(``LogConfig.chunk_size_bytes``, at most this)."""
+MAX_EXPANSION = 100
+"""Most uncompressed bytes per byte of file (the logger's lz4 chunks expand ~4-8 x)."""
+MIN_TOTAL_BYTES = 256 * 2**20
+"""Uncompressed bytes any file may expand to, whatever its size."""
 
 
 class LogError(ValueError):
@@ -34,7 +50,8 @@ class RunLog:
             start, ``episode_end`` at a clean close).
         messages: per topic, ``(log_time_ns, message)`` in file order.
         schemas: per topic, ``(schema name, JSON Schema)``.
-        complete: the file ends with an MCAP footer (the writer closed it).
+        complete: the file ends with an MCAP summary and footer (the writer closed it; the
+            logger's commit trailer, a footer without a summary, does not count).
         problems: what was wrong or missing, in words.
     """
 
@@ -74,6 +91,62 @@ def _decode_metadata(record: Metadata) -> dict:
     return out
 
 
+def _decompress(chunk: Chunk, limit: int) -> bytes:
+    """The chunk's records, decompressed with at most ``min(declared size, limit)`` bytes of
+    output (a chunk that expands further is refused, not allocated)."""
+    size = int(chunk.uncompressed_size)
+    if size > limit:
+        raise McapError(f"a chunk declares {size} bytes uncompressed, more than the "
+                        f"{limit} this file may expand to")
+    if chunk.compression == "":
+        data = bytes(chunk.data)
+    elif chunk.compression == "zstd":
+        import zstandard
+
+        with zstandard.ZstdDecompressor().stream_reader(io.BytesIO(chunk.data)) as r:
+            data = r.read(size + 1)
+    elif chunk.compression == "lz4":
+        import lz4.frame
+
+        data = lz4.frame.LZ4FrameDecompressor().decompress(chunk.data, max_length=size + 1)
+    else:
+        raise McapError(f"unknown chunk compression {chunk.compression!r}")
+    if len(data) != size:
+        raise McapError(f"a chunk holds {'more' if len(data) > size else 'fewer'} bytes than "
+                        f"the {size} it declares")
+    return data
+
+
+def iter_records(f, file_size: int):
+    """The records of an MCAP stream in file order, chunks opened with bounded output.
+
+    Args:
+        f: the file, open for binary reading at its start.
+        file_size: its size in bytes (bounds records and the total expansion).
+
+    Yields:
+        ``mcap.records`` objects (the records inside chunks, not the chunks).
+
+    Raises:
+        McapError, InvalidMagic, EndOfFile, ...: the file is damaged from there on.
+    """
+    budget = max(MIN_TOTAL_BYTES, MAX_EXPANSION * file_size)
+    reader = StreamReader(f, emit_chunks=True, validate_crcs=True,
+                          record_size_limit=max(file_size, 64))
+    for record in reader.records:
+        if isinstance(record, Chunk):
+            data = _decompress(record, min(MAX_CHUNK_BYTES, budget))
+            budget -= len(data)
+            plain = Chunk(compression="", data=data,
+                          message_start_time=record.message_start_time,
+                          message_end_time=record.message_end_time,
+                          uncompressed_crc=record.uncompressed_crc,
+                          uncompressed_size=record.uncompressed_size)
+            yield from breakup_chunk(plain, validate_crc=True)
+        else:
+            yield record
+
+
 def read_log(path: str | os.PathLike, topics: set[str] | None = None) -> RunLog:
     """Reads a log, tolerating truncation.
 
@@ -98,10 +171,13 @@ def read_log(path: str | os.PathLike, topics: set[str] | None = None) -> RunLog:
     schemas: dict[int, Schema] = {}
     n_records = 0
     bad_json = 0
-    with open(p, "rb") as f:
-        reader = StreamReader(f, validate_crcs=True)
+    try:
+        f = open(p, "rb")  # noqa: SIM115 - closed below
+    except OSError as exc:
+        raise LogError(f"{p}: cannot be read ({exc.strerror or exc})") from None
+    with f:
         try:
-            for record in reader.records:
+            for record in iter_records(f, p.stat().st_size):
                 n_records += 1
                 if isinstance(record, Schema):
                     schemas[record.id] = record
@@ -129,7 +205,8 @@ def read_log(path: str | os.PathLike, topics: set[str] | None = None) -> RunLog:
                 elif isinstance(record, Metadata):
                     log.metadata[record.name] = _decode_metadata(record)
                 elif isinstance(record, Footer):
-                    log.complete = True
+                    # the logger's commit trailer has no summary: only close() writes one
+                    log.complete = record.summary_start != 0
         except InvalidMagic:
             if n_records == 0:
                 raise LogError(f"{p}: not an MCAP file (its first bytes are not the MCAP "
@@ -147,13 +224,79 @@ def read_log(path: str | os.PathLike, topics: set[str] | None = None) -> RunLog:
     if bad_json:
         log.problems.append(f"{bad_json} messages were not valid JSON and were skipped")
     if not log.complete and not log.problems:
-        log.problems.append("the file has no MCAP footer (the writer did not finish it)")
+        log.problems.append("the file has no MCAP summary (the writer did not finish it; "
+                            "read up to its last commit)")
     if "usvauv_mj" not in log.metadata:
         log.problems.append("no 'usvauv_mj' metadata record: not a usvauv-mj log?")
-    if log.end is None:
+    aborted = log.metadata.get("episode_aborted")
+    if aborted is not None:
+        log.problems.append(f"the episode was aborted after {aborted.get('steps')} steps "
+                            f"({aborted.get('reason')})")
+    elif log.end is None:
         log.problems.append("no 'episode_end' record: the run was interrupted before the "
                             "end of its episode")
     return log
+
+
+def repair_log(src: str | os.PathLike, dst: str | os.PathLike) -> dict:
+    """Rewrites everything readable in ``src`` into a new, complete MCAP file ``dst`` (with a
+    summary and indexes), for readers that need one; ``src`` is left untouched.
+
+    Args:
+        src: a log, e.g. truncated by a crash or written by another tool.
+        dst: the new file; it must not exist.
+
+    Returns:
+        ``{"messages": int, "metadata": int, "complete": bool, "problem": str | None}``:
+        what was copied, whether ``src`` was complete, and the damage that ended the copy.
+
+    Raises:
+        LogError: ``src`` is missing or holds no readable record.
+        FileExistsError: ``dst`` exists.
+    """
+    from mcap.writer import CompressionType, Writer
+
+    from usvauv_mj.safeio import atomic_write
+
+    p, out = Path(src), Path(dst)
+    if not p.is_file():
+        raise LogError(f"{p}: no such file")
+    if out.exists():
+        raise FileExistsError(f"{out} exists; choose another output")
+    counts = {"messages": 0, "metadata": 0, "complete": False, "problem": None}
+    n_records = 0
+    with open(p, "rb") as f, atomic_write(out) as g:
+        w = Writer(g, compression=CompressionType.LZ4)
+        w.start(profile="", library="usvauv-mj log repair")
+        schema_ids: dict[int, int] = {0: 0}
+        channel_ids: dict[int, int] = {}
+        try:
+            for record in iter_records(f, p.stat().st_size):
+                n_records += 1
+                if isinstance(record, Schema):
+                    schema_ids[record.id] = w.register_schema(record.name, record.encoding,
+                                                              record.data)
+                elif isinstance(record, Channel):
+                    channel_ids[record.id] = w.register_channel(
+                        record.topic, record.message_encoding,
+                        schema_ids.get(record.schema_id, 0), dict(record.metadata))
+                elif isinstance(record, Message) and record.channel_id in channel_ids:
+                    w.add_message(channel_ids[record.channel_id], record.log_time,
+                                  record.data, record.publish_time, record.sequence)
+                    counts["messages"] += 1
+                elif isinstance(record, Metadata):
+                    w.add_metadata(record.name, dict(record.metadata))
+                    counts["metadata"] += 1
+                elif isinstance(record, Footer):
+                    counts["complete"] = True
+        except Exception as exc:  # noqa: BLE001 - the damage ends the copy
+            if n_records == 0:
+                raise LogError(f"{p}: not a readable MCAP file ({type(exc).__name__}: "
+                               f"{exc})") from None
+            counts["problem"] = f"{type(exc).__name__}: {exc}" if str(exc) else type(
+                exc).__name__
+        w.finish()
+    return counts
 
 
 def validate_log(log: RunLog, max_errors: int = 20) -> list[str]:

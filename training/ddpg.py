@@ -29,4 +29,4 @@ def main(argv=None) -> dict:
 
 
 if __name__ == "__main__":
-    main()
+    sys.exit(utils.cli_main("ddpg", DDPG))

@@ -28,7 +28,9 @@ class TD3(utils.ModuleCheckpoint):
 
     checkpoint_modules = ("actor", "critic", "actor_target", "critic_target", "actor_opt",
                           "critic_opt")
-    checkpoint_counters = ("n_critic_updates",)
+    checkpoint_counters = ("n_critic_updates", "last_actor_loss")
+    """``last_actor_loss`` too: a critic-only update reports it, so a resumed run's first
+    losses equal the uninterrupted run's."""
     target_smoothing = True
     """Target policy smoothing noise (TD3); DDPG turns it off."""
 
@@ -46,6 +48,7 @@ class TD3(utils.ModuleCheckpoint):
         self.actor_opt = utils.make_optimizer(self.actor.parameters(), o.actor_lr, cfg)
         self.critic_opt = utils.make_optimizer(self.critic.parameters(), o.critic_lr, cfg)
         self.n_critic_updates = 0
+        self.last_actor_loss = torch.tensor(float("nan"))  # no actor update yet
         self.n_critics = self.critic.members // self.n
 
     def q(self, net, obs, act, sl=None):
@@ -82,7 +85,7 @@ class TD3(utils.ModuleCheckpoint):
             utils.soft_update(self.actor_target, self.actor, o.tau)
             utils.soft_update(self.critic_target, self.critic, o.tau)
             self.last_actor_loss = actor_loss.detach() / self.n
-        out["actor_loss"] = getattr(self, "last_actor_loss", torch.tensor(float("nan")))
+        out["actor_loss"] = self.last_actor_loss
         return out
 
 
@@ -92,4 +95,4 @@ def main(argv=None) -> dict:
 
 
 if __name__ == "__main__":
-    main()
+    sys.exit(utils.cli_main("td3", TD3))

@@ -7,6 +7,7 @@ file and the command line at the edge (:func:`make_config`).
 from __future__ import annotations
 
 import argparse
+import contextlib
 import dataclasses
 import json
 import math
@@ -177,31 +178,133 @@ class Config:
     logger: LoggerConfig = field(default_factory=LoggerConfig)
 
     def __post_init__(self) -> None:
+        self.validate()
+
+    def validate(self) -> None:
+        """Checks every field's type and range (called after each change of the config).
+
+        Raises:
+            ValueError, TypeError: the message names the field (``section.name``), its value
+                and what was expected.
+        """
+        from usvauv_mj.hydro.seas import SEA_PRESETS
+        from usvauv_mj.runner import RUN_PLANNERS
+        from usvauv_mj.safeio import bounded_int, finite_number
+
         if self.algorithm not in ("td3", "ddpg", "sac"):
             raise ValueError(f"algorithm = {self.algorithm!r}; expected td3, ddpg or sac")
-        if not 1 <= self.env.n_auvs <= 4:
-            raise ValueError(f"env.n_auvs = {self.env.n_auvs}; expected 1..4")
-        for name, v in (("replay_buffer.size", self.replay_buffer.size),
-                        ("replay_buffer.batch_size", self.replay_buffer.batch_size),
-                        ("collector.frames_per_batch", self.collector.frames_per_batch),
-                        ("env.episode_steps", self.env.episode_steps),
-                        ("optim.policy_delay", self.optim.policy_delay)):
-            if int(v) < 1:
-                raise ValueError(f"{name} = {v}; expected >= 1")
-        if not 0.0 < self.optim.gamma <= 1.0:
-            raise ValueError(f"optim.gamma = {self.optim.gamma}; expected (0, 1]")
+        for name, section in (("env", EnvConfig), ("collector", CollectorConfig),
+                              ("replay_buffer", ReplayBufferConfig),
+                              ("network", NetworkConfig), ("optim", OptimConfig),
+                              ("exploration", ExplorationConfig), ("logger", LoggerConfig)):
+            if not isinstance(getattr(self, name), section):
+                raise TypeError(f"{name} = {getattr(self, name)!r}; expected a "
+                                f"{section.__name__} (a JSON object in the config file)")
+        e, c, r, n, o, x, lg = (self.env, self.collector, self.replay_buffer, self.network,
+                                self.optim, self.exploration, self.logger)
+        big = 2**31 - 1
+        bounded_int("env.n_auvs", e.n_auvs, 1, 4)
+        if e.sea not in SEA_PRESETS:
+            raise ValueError(f"env.sea = {e.sea!r}; expected one of {', '.join(SEA_PRESETS)}")
+        if e.usv_planner not in RUN_PLANNERS:
+            raise ValueError(f"env.usv_planner = {e.usv_planner!r}; expected one of "
+                             f"{', '.join(RUN_PLANNERS)}")
+        for name, v, lo, hi in (
+                ("env.episode_steps", e.episode_steps, 1, 10**6),
+                ("collector.total_episodes", c.total_episodes, 1, 10**7),
+                ("collector.total_frames", c.total_frames, 0, 10**10),
+                ("collector.init_random_frames", c.init_random_frames, 0, 10**10),
+                ("collector.frames_per_batch", c.frames_per_batch, 1, 10**6),
+                ("collector.seed", c.seed, 0, 2**32 - 1 - 2 * 10**5),
+                ("replay_buffer.size", r.size, 1, 10**8),
+                ("replay_buffer.batch_size", r.batch_size, 1, 10**6),
+                ("optim.policy_delay", o.policy_delay, 1, 10**6),
+                ("optim.num_threads", o.num_threads, 1, 1024),
+                ("logger.checkpoint_every_episodes", lg.checkpoint_every_episodes, 1, big),
+                ("logger.validation_every_episodes", lg.validation_every_episodes, 0, big),
+                ("logger.validation_episodes", lg.validation_episodes, 1, 10**4),
+                ("logger.validation_seed", lg.validation_seed, 0, 2**32 - 1 - 10**4),
+                ("logger.convergence_window", lg.convergence_window, 1, 10**6),
+                ("logger.convergence_patience", lg.convergence_patience, 1, 10**7)):
+            bounded_int(name, v, lo, hi)
+        for name, v, lo, hi, lo_open in (
+                ("env.reward_scale", e.reward_scale, 0.0, 1e6, True),
+                ("optim.actor_lr", o.actor_lr, 0.0, 1.0, True),
+                ("optim.critic_lr", o.critic_lr, 0.0, 1.0, True),
+                ("optim.alpha_lr", o.alpha_lr, 0.0, 1.0, True),
+                ("optim.gamma", o.gamma, 0.0, 1.0, True),
+                ("optim.tau", o.tau, 0.0, 1.0, True),
+                ("optim.target_noise_std", o.target_noise_std, 0.0, 10.0, False),
+                ("optim.target_noise_clip", o.target_noise_clip, 0.0, 10.0, False),
+                ("optim.utd_ratio", o.utd_ratio, 0.0, 1000.0, False),
+                ("exploration.sigma_init", x.sigma_init, 0.0, 10.0, False),
+                ("exploration.sigma_decay", x.sigma_decay, 0.0, 1.0, True),
+                ("exploration.sigma_min", x.sigma_min, 0.0, 10.0, False),
+                ("logger.convergence_slope", lg.convergence_slope, 0.0, 1e9, False)):
+            finite_number(name, v, lo, hi, lo_open=lo_open)
+        for name, v in (("network.actor_hidden", n.actor_hidden),
+                        ("network.critic_hidden", n.critic_hidden)):
+            if not isinstance(v, list) or not v or not all(
+                    isinstance(h, int) and not isinstance(h, bool) and 1 <= h <= 4096
+                    for h in v):
+                raise ValueError(f"{name} = {v!r}; expected a non-empty list of layer widths "
+                                 "in 1..4096")
+        for name in ("collector.async_collection", "optim.fused_adam",
+                     "logger.stop_on_convergence", "logger.tensorboard",
+                     "logger.progress_bar"):
+            sec, leaf = name.split(".")
+            if not isinstance(getattr(getattr(self, sec), leaf), bool):
+                raise TypeError(f"{name} = {getattr(getattr(self, sec), leaf)!r}; expected "
+                                "true or false")
+        if lg.validation_metric not in ("ARPT", "SDR_Mbps", "EC_W", "SSN"):
+            raise ValueError(f"logger.validation_metric = {lg.validation_metric!r}; expected "
+                             "ARPT, SDR_Mbps, EC_W or SSN")
+        if not isinstance(lg.output_dir, str) or not lg.output_dir:
+            raise ValueError(f"logger.output_dir = {lg.output_dir!r}; expected a folder path")
         RewardWeights.with_overrides(self.env.reward, "env.reward")  # validates it
         own = {"n_auvs", "sea", "usv_planner", "episode_steps", "reward", "random"}
         fields = {f.name for f in dataclasses.fields(TaskConfig)} - own
         if not isinstance(self.env.task, dict) or set(self.env.task) - fields:
             raise ValueError(f"env.task = {self.env.task!r}; expected a dict with keys among "
                              f"{', '.join(sorted(fields))}")
+        try:  # the task's own checks (types and ranges of every field)
+            TaskConfig(n_auvs=e.n_auvs, sea=e.sea, usv_planner=e.usv_planner,
+                       episode_steps=e.episode_steps,
+                       reward=RewardWeights.with_overrides(e.reward), **e.task)
+        except (ValueError, TypeError) as exc:
+            raise type(exc)(f"env.task: {exc}") from None
 
     def to_dict(self) -> dict:
         return dataclasses.asdict(self)
 
 
+def _coerce(key: str, cur, value):
+    """``value`` for the field ``key`` whose default is ``cur``: the same JSON type (an int
+    is a valid float), else a ``TypeError`` naming the key."""
+    if isinstance(cur, bool):
+        ok = isinstance(value, bool)
+    elif isinstance(cur, int):
+        ok = isinstance(value, int) and not isinstance(value, bool)
+    elif isinstance(cur, float):
+        ok = isinstance(value, int | float) and not isinstance(value, bool)
+        value = float(value) if ok else value
+    elif isinstance(cur, str):
+        ok = isinstance(value, str)
+    elif isinstance(cur, list):
+        ok = isinstance(value, list)
+    elif isinstance(cur, dict):
+        ok = isinstance(value, dict)
+    else:  # pragma: no cover - every field has one of the types above
+        ok = True
+    if not ok:
+        raise TypeError(f"config key {key!r} = {value!r}; expected a {type(cur).__name__}")
+    return value
+
+
 def _merge(obj, data: dict, where: str = ""):
+    if not isinstance(data, dict):
+        raise TypeError(f"config {where.rstrip('.') or 'file'} = {data!r}; expected a JSON "
+                        "object")
     for key, value in data.items():
         if key.startswith("_"):
             continue  # comments
@@ -211,9 +314,76 @@ def _merge(obj, data: dict, where: str = ""):
         if dataclasses.is_dataclass(cur):
             _merge(cur, value, f"{where}{key}.")
         else:
-            setattr(obj, key, type(cur)(value) if isinstance(cur, int | float | str | bool)
-                    and not isinstance(cur, bool) else value)
+            setattr(obj, key, _coerce(f"{where}{key}", cur, value))
     return obj
+
+
+def _read_json(path: str, what: str) -> dict:
+    try:
+        with open(path) as f:
+            return json.load(f)
+    except FileNotFoundError:
+        raise FileNotFoundError(f"{what} {path!r} not found") from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise OSError(f"cannot read {what} {path!r}: {exc}") from None
+    except json.JSONDecodeError as exc:
+        raise ValueError(f"{what} {path!r} is not valid JSON: {exc}") from None
+
+
+RUN_FILES = ("config.json", "train.csv", "summary.json", "actor.npz", "best_actor.npz",
+             "checkpoints", "tb")
+"""What a training run writes into its ``logger.output_dir``."""
+
+
+def check_new_run_dir(output_dir: str, force: bool) -> None:
+    """Refuses to start a new run over an existing one (``--resume`` continues it,
+    ``--force`` replaces it).
+
+    Raises:
+        FileExistsError: ``output_dir`` holds a run's files and not ``force``.
+        NotADirectoryError: ``output_dir`` is a file.
+    """
+    if os.path.exists(output_dir) and not os.path.isdir(output_dir):
+        raise NotADirectoryError(f"--output-dir {output_dir!r} is a file, not a folder")
+    found = [f for f in RUN_FILES if os.path.lexists(os.path.join(output_dir, f))]
+    if found and not force:
+        raise FileExistsError(
+            f"--output-dir {output_dir!r} already holds a run ({', '.join(found)}); "
+            f"continue it with --resume {output_dir}, choose another --output-dir, or pass "
+            "--force to replace it")
+
+
+def check_resumable(run_dir: str, algorithm: str) -> dict:
+    """The saved config of a run that ``algorithm`` can resume.
+
+    Raises:
+        FileNotFoundError: no such run, or no ``config.json`` / ``checkpoints/last.pt``.
+        ValueError: the run was made by another algorithm (its learner state would be
+            misread: a TD3 run resumed by DDPG, a SAC learner fed a TD3 checkpoint).
+    """
+    if not os.path.isdir(run_dir):
+        raise FileNotFoundError(f"--resume {run_dir!r}: no such run folder")
+    data = _read_json(os.path.join(run_dir, "config.json"), "the run's config")
+    if not os.path.isfile(os.path.join(run_dir, "checkpoints", "last.pt")):
+        raise FileNotFoundError(f"--resume {run_dir!r}: no checkpoints/last.pt (the run never "
+                                "reached its first checkpoint)")
+    theirs = data.get("algorithm") if isinstance(data, dict) else None
+    if theirs != algorithm:
+        raise ValueError(f"--resume {run_dir!r}: that is a {theirs} run; resume it with "
+                         f"training/{theirs}.py (this is {algorithm}.py)")
+    return data
+
+
+def _parse_set(item: str) -> tuple[str, object]:
+    key, sep, value = item.partition("=")
+    if not sep or not key:
+        raise ValueError(f"--set {item!r}; expected KEY=VALUE, e.g. optim.tau=0.005")
+    if value[:1] in "[{0123456789-tfn" or value[:1] == '"':
+        try:
+            return key, json.loads(value)
+        except json.JSONDecodeError as exc:
+            raise ValueError(f"--set {item!r}: the value is not valid JSON ({exc})") from None
+    return key, value
 
 
 def make_parser(algorithm: str) -> argparse.ArgumentParser:
@@ -230,6 +400,8 @@ def make_parser(algorithm: str) -> argparse.ArgumentParser:
     p.add_argument("--seed", type=int, help="collector.seed")
     p.add_argument("--output-dir", help="logger.output_dir")
     p.add_argument("--resume", metavar="DIR", help="resume the run in DIR from its last.pt")
+    p.add_argument("--force", action="store_true",
+                   help="start a new run even if --output-dir holds one (replaces its files)")
     p.add_argument("--sync", action="store_true", help="collect in-process (no second process)")
     p.add_argument("--checkpoint-every", type=int, help="logger.checkpoint_every_episodes")
     p.add_argument("--validate-every", type=int, help="logger.validation_every_episodes")
@@ -241,16 +413,21 @@ def make_parser(algorithm: str) -> argparse.ArgumentParser:
 
 def make_config(algorithm: str, argv=None) -> tuple[Config, argparse.Namespace]:
     """The run's config: the JSON file, then the command line; on ``--resume`` the run's own
-    saved config (command-line overrides other than the budget are ignored then)."""
+    saved config (command-line overrides other than the budget are ignored then).
+
+    Raises:
+        ValueError, TypeError: a bad option or config value (the message names it).
+        FileNotFoundError: a missing ``--config`` or ``--resume`` run.
+        FileExistsError: ``--output-dir`` holds a run and neither ``--resume`` nor
+            ``--force`` was given.
+    """
     args = make_parser(algorithm).parse_args(argv)
     cfg = Config(algorithm=algorithm)
     if args.resume:
-        with open(os.path.join(args.resume, "config.json")) as f:
-            _merge(cfg, json.load(f))
+        _merge(cfg, check_resumable(args.resume, algorithm))
         cfg.logger.output_dir = args.resume
     else:
-        with open(args.config) as f:
-            _merge(cfg, json.load(f))
+        _merge(cfg, _read_json(args.config, "--config"))
     over = {
         "env.n_auvs": args.n_auvs, "env.sea": args.sea, "env.usv_planner": args.planner,
         "collector.total_episodes": args.episodes, "collector.total_frames": args.frames,
@@ -263,24 +440,58 @@ def make_config(algorithm: str, argv=None) -> tuple[Config, argparse.Namespace]:
     if args.resume:  # a resumed run keeps its environment and seed; the budget may grow
         over = {k: v for k, v in over.items() if k.startswith("collector.total")}
     for item in args.set:
-        key, _, value = item.partition("=")
-        over[key] = json.loads(value) if value[:1] in "[{0123456789-tfn" else value
+        key, value = _parse_set(item)
+        over[key] = value
     for key, value in over.items():
         if value is None:
             continue
         head, _, leaf = key.rpartition(".")
         obj = cfg
         for part in filter(None, head.split(".")):
-            obj = getattr(obj, part)
-        if not hasattr(obj, leaf):
+            obj = getattr(obj, part, None)
+            if not dataclasses.is_dataclass(obj):
+                raise ValueError(f"unknown config key {key!r}")
+        if not hasattr(obj, leaf) or dataclasses.is_dataclass(getattr(obj, leaf)) or (
+                leaf.startswith("_")):
             raise ValueError(f"unknown config key {key!r}")
-        setattr(obj, leaf, value)
+        setattr(obj, leaf, _coerce(key, getattr(obj, leaf), value))
     if args.sync:
         cfg.collector.async_collection = False
     if args.no_progress:
         cfg.logger.progress_bar = False
-    cfg.__post_init__()
+    cfg.validate()
+    if not args.resume:
+        check_new_run_dir(cfg.logger.output_dir, args.force)
     return cfg, args
+
+
+def cli_main(algorithm: str, learner_factory, argv=None) -> int:
+    """A training script's command line: every failure is a one-line message and an exit
+    status (2 bad input, 1 a failure while training, 130 interrupted), never a traceback
+    (``USVAUV_MJ_DEBUG=1`` shows it).
+
+    Returns:
+        The exit status (0: trained; the summary is in ``summary.json``).
+    """
+    prog = f"{algorithm}.py"
+    try:
+        cfg, args = make_config(algorithm, argv)
+    except (ValueError, TypeError, OSError) as exc:
+        print(f"{prog}: error: {exc}", file=sys.stderr)
+        return 2
+    try:
+        train(cfg, args, learner_factory)
+    except KeyboardInterrupt:
+        print(f"{prog}: interrupted; continue with --resume {cfg.logger.output_dir} (from the "
+              "last checkpoint)", file=sys.stderr)
+        return 130
+    except Exception as exc:  # noqa: BLE001 - the CLI boundary
+        if os.environ.get("USVAUV_MJ_DEBUG"):
+            raise
+        kind = "" if isinstance(exc, OSError | RuntimeError) else f"{type(exc).__name__}: "
+        print(f"{prog}: error: {kind}{exc}", file=sys.stderr)
+        return 1
+    return 0
 
 
 # --------------------------------------------------------------------------------------------
@@ -615,10 +826,17 @@ def _worker(conn, env_cfg, seed, stochastic):
         os.nice(int(os.environ.get("USVAUV_COLLECTOR_NICE", "0")))
     except OSError:
         pass
-    col = _Collector(env_cfg, seed, stochastic)
+    try:
+        col = _Collector(env_cfg, seed, stochastic)
+    except Exception as exc:  # noqa: BLE001 - reported to the learner, which exits cleanly
+        conn.send(("error", _worker_error(exc, "starting the environment")))
+        return
     conn.send(("ready", None))
     while True:
-        cmd, arg = conn.recv()
+        try:
+            cmd, arg = conn.recv()
+        except (EOFError, OSError):  # the learner is gone
+            return
         try:
             if cmd == "collect":
                 res = col.collect(*arg)
@@ -633,9 +851,17 @@ def _worker(conn, env_cfg, seed, stochastic):
                 raise ValueError(f"unknown command {cmd!r}")
             conn.send(("ok", res))
         except Exception as exc:  # report to the learner rather than hang it
-            import traceback
+            conn.send(("error", _worker_error(exc, f"running {cmd!r}")))
 
-            conn.send(("error", f"{exc!r}\n{traceback.format_exc()}"))
+
+def _worker_error(exc: BaseException, doing: str) -> str:
+    """One line for the user; the traceback too with ``USVAUV_MJ_DEBUG=1``."""
+    msg = f"{type(exc).__name__} while {doing}: {exc}"
+    if os.environ.get("USVAUV_MJ_DEBUG"):
+        import traceback
+
+        msg += "\n" + traceback.format_exc()
+    return msg
 
 
 class Collector:
@@ -657,27 +883,46 @@ class Collector:
             self.proc = ctx.Process(target=_worker, args=(child, cfg.env, seed, stochastic),
                                     daemon=True)
             self.proc.start()
-            self._recv()
+            try:
+                self._recv()
+            except BaseException:
+                self.close()
+                raise
         else:
             self.local = _Collector(cfg.env, seed, stochastic)
         self._result = None
 
     def _recv(self):
-        status, res = self.conn.recv()
+        try:
+            status, res = self.conn.recv()
+        except (EOFError, OSError):
+            self.proc.join(timeout=5)
+            code = self.proc.exitcode
+            how = (f"was killed by signal {-code}" if code is not None and code < 0
+                   else f"exited with status {code}" if code is not None else "stopped answering")
+            raise RuntimeError(f"the collector process {how} (out of memory?); the run can "
+                               "continue from its last checkpoint with --resume") from None
         if status == "error":
-            raise RuntimeError(f"collector worker failed: {res}")
+            raise RuntimeError(f"the collector process failed: {res}")
         return res
+
+    def _send(self, msg) -> None:
+        try:
+            self.conn.send(msg)
+        except (BrokenPipeError, EOFError, OSError):
+            self._recv()  # raises with the worker's exit status
+            raise
 
     def _call(self, cmd, arg=None):
         if self.async_:
-            self.conn.send((cmd, arg))
+            self._send((cmd, arg))
             return self._recv()
         return getattr(self.local, cmd)(*(() if arg is None else (arg,)))
 
     def start(self, actor: NumpyActor, n_steps: int, sigma: float, random_actions: bool):
         arg = (actor.weights, self.head, n_steps, sigma, random_actions)
         if self.async_:
-            self.conn.send(("collect", arg))
+            self._send(("collect", arg))
         else:
             self._result = self.local.collect(*arg)
 
@@ -814,10 +1059,11 @@ class Logger:
         os.makedirs(d, exist_ok=True)
         self.path = os.path.join(d, "train.csv")
         if resume_episodes is not None and os.path.exists(self.path):
+            from usvauv_mj.safeio import atomic_write_text
+
             with open(self.path) as f:
                 lines = f.readlines()
-            with open(self.path, "w") as f:
-                f.writelines(lines[: 1 + resume_episodes])
+            atomic_write_text(self.path, "".join(lines[: 1 + resume_episodes]))
         elif resume_episodes is None or not os.path.exists(self.path):
             with open(self.path, "w") as f:
                 f.write(",".join(CSV_FIELDS) + "\n")
@@ -883,12 +1129,39 @@ def make_checkpointer(cfg: Config):
     def save(name: str, state: dict) -> str:
         path = os.path.join(d, name)
         tmp = path + ".tmp"
-        torch.save(state, tmp)
-        os.replace(tmp, path)
+        try:
+            torch.save(state, tmp)
+            with open(tmp, "rb+") as f:
+                os.fsync(f.fileno())
+            os.replace(tmp, path)
+        except (OSError, RuntimeError) as exc:  # a full disk: torch raises RuntimeError
+            with contextlib.suppress(OSError):
+                os.unlink(tmp)
+            why = getattr(exc, "strerror", None) or str(exc).splitlines()[0][:200]
+            raise OSError(f"cannot write the checkpoint {path} ({why}); the previous "
+                          f"{name}, if any, is intact (disk full?)") from None
         return path
 
     def load(name: str) -> dict:
-        return torch.load(os.path.join(d, name), weights_only=False)
+        path = os.path.join(d, name)
+        try:
+            ck = torch.load(path, weights_only=False)
+        except FileNotFoundError:
+            raise FileNotFoundError(f"no checkpoint {path}") from None
+        except Exception as exc:  # noqa: BLE001 - a damaged file, whatever torch says
+            raise ValueError(f"the checkpoint {path} cannot be read ({type(exc).__name__}: "
+                             f"{str(exc).splitlines()[0][:200] if str(exc) else ''})") from None
+        keys = {"learner", "replay_buffer", "convergence", "counters", "rng", "collector",
+                "config"}
+        missing = sorted(keys - set(ck)) if isinstance(ck, dict) else sorted(keys)
+        if missing:
+            raise ValueError(f"the checkpoint {path} is not a training checkpoint (missing "
+                             f"{', '.join(missing)})")
+        theirs = ck["config"].get("algorithm") if isinstance(ck["config"], dict) else None
+        if theirs != cfg.algorithm:
+            raise ValueError(f"the checkpoint {path} holds a {theirs} learner, not "
+                             f"{cfg.algorithm}")
+        return ck
 
     return save, load
 
@@ -896,10 +1169,9 @@ def make_checkpointer(cfg: Config):
 def save_config(cfg: Config) -> None:
     d = cfg.logger.output_dir
     os.makedirs(d, exist_ok=True)
-    tmp = os.path.join(d, "config.json.tmp")
-    with open(tmp, "w") as f:
-        json.dump(cfg.to_dict(), f, indent=2)
-    os.replace(tmp, os.path.join(d, "config.json"))
+    from usvauv_mj.safeio import atomic_write_text
+
+    atomic_write_text(os.path.join(d, "config.json"), json.dumps(cfg.to_dict(), indent=2))
 
 
 # --------------------------------------------------------------------------------------------
@@ -918,10 +1190,15 @@ class ModuleCheckpoint:
         return sd
 
     def load_state_dict(self, sd: dict) -> None:
+        missing = [k for k in self.checkpoint_modules if k not in sd]
+        if missing:
+            raise ValueError(f"the checkpoint has no {', '.join(missing)}: it was not written "
+                             f"by {type(self).__name__}")
         for k in self.checkpoint_modules:
             getattr(self, k).load_state_dict(sd[k])
         for k in self.checkpoint_counters:
-            setattr(self, k, sd[k])
+            if k in sd:  # counters added later keep their initial value on old checkpoints
+                setattr(self, k, sd[k])
 
 
 def soft_update(target: nn.Module, source: nn.Module, tau: float) -> None:
@@ -1087,8 +1364,10 @@ def train(cfg: Config, args: argparse.Namespace, learner_factory) -> dict:
                    learning_wall_s=c["learning_wall_s"],
                    steps_per_s_learning=(c["learning_frames"] / c["learning_wall_s"]
                                          if c["learning_wall_s"] else None))
-    with open(os.path.join(cfg.logger.output_dir, "summary.json"), "w") as f:
-        json.dump(summary, f, indent=2, default=float)
+    from usvauv_mj.safeio import atomic_write_text
+
+    atomic_write_text(os.path.join(cfg.logger.output_dir, "summary.json"),
+                      json.dumps(summary, indent=2, default=float))
     return summary
 
 

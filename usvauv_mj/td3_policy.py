@@ -97,9 +97,10 @@ def save_actor(path: str, actor: NumpyActor) -> None:
         arrays[f"b{i}"] = b.astype(np.float32)
     meta = dict(actor.meta, head=actor.head, n_layers=len(actor.weights))
     arrays["meta"] = np.array(json.dumps(meta))
-    tmp = f"{path}.tmp.npz"
-    np.savez_compressed(tmp, **arrays)
-    os.replace(tmp, path)
+    from usvauv_mj.safeio import atomic_write
+
+    with atomic_write(path) as f:  # a failed write leaves the old file and no temporary
+        np.savez_compressed(f, **arrays)
 
 
 def load_actor(path: str = SHIPPED_TD3_N2_EXTREME_FIM) -> NumpyActor:

@@ -153,8 +153,10 @@ class Simulation:
         Raises:
             ValueError: the durations are not whole numbers of physics steps / ticks.
             SimulationDiverged: the state became invalid.
+            CallbackLost: ``mjcb_passive`` is no longer the hydrodynamics callback.
         """
         n = self.substeps(duration_s)
+        self.hydro.check_callback()
         if ctrl is not None:
             self.data.ctrl[:] = ctrl
         if refresh_ocean:
@@ -172,6 +174,13 @@ class Simulation:
                 controller.tick(d)
                 mujoco.mj_step(m, d, nstep=k)
         check_state(m, d)
+
+    def __reduce_ex__(self, protocol):
+        raise TypeError("a Simulation cannot be copied or pickled: its hydrodynamics are bound "
+                        "to this process's MuJoCo model; build a new one")
+
+    def __deepcopy__(self, memo):
+        self.__reduce_ex__(4)
 
     def close(self) -> None:
         self.hydro.close()

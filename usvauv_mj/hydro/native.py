@@ -27,7 +27,13 @@ import numpy as np
 from usvauv_mj.hydro.ocean import OceanSnapshot, _COcean
 from usvauv_mj.hydro.params import HullHydro, RigidBodyHydro, WaterParams
 
-__all__ = ["Hydrodynamics", "callback_installed", "kernel_library", "registered_model_count"]
+__all__ = ["CallbackLost", "Hydrodynamics", "callback_installed", "callback_is_ours",
+           "kernel_library", "registered_model_count"]
+
+
+class CallbackLost(RuntimeError):
+    """``mjcb_passive`` no longer holds the hydrodynamics callback (another library replaced
+    or cleared it): stepping on would silently drop buoyancy, damping and added mass."""
 
 _SRC = Path(__file__).with_name("_kernel.c")
 _PASSIVE = ctypes.CFUNCTYPE(None, ctypes.c_void_p, ctypes.c_void_p)
@@ -125,6 +131,20 @@ def kernel_library() -> ctypes.CDLL:
 
 def _passive_fn():
     return ctypes.cast(kernel_library().hydro_passive, _PASSIVE)
+
+
+_PASSIVE_ADDRESS: list[int] = []
+
+
+def callback_is_ours() -> bool:
+    """True if ``mjcb_passive`` is the native hydrodynamics callback (a cheap check, made
+    before every control step)."""
+    cb = mujoco.get_mjcb_passive()
+    if not isinstance(cb, ctypes._CFuncPtr):
+        return False
+    if not _PASSIVE_ADDRESS:
+        _PASSIVE_ADDRESS.append(ctypes.cast(_passive_fn(), ctypes.c_void_p).value)
+    return ctypes.cast(cb, ctypes.c_void_p).value == _PASSIVE_ADDRESS[0]
 
 
 def registered_model_count() -> int:
@@ -318,6 +338,28 @@ class Hydrodynamics:
     def _release(lib: ctypes.CDLL, address: int) -> None:
         lib.hydro_unregister(address)
         _INSTALL.release()
+
+    def check_callback(self) -> None:
+        """Raises :class:`CallbackLost` if ``mjcb_passive`` is no longer the hydrodynamics
+        callback (e.g. another library called ``mujoco.set_mjcb_passive(None)``).
+
+        Raises:
+            CallbackLost: with what is installed instead.
+        """
+        if not callback_is_ours():
+            raise CallbackLost(
+                f"mjcb_passive is no longer the usvauv-mj hydrodynamics callback (it holds "
+                f"{mujoco.get_mjcb_passive()!r}): another library replaced or cleared it, and "
+                "the vehicles would move with no buoyancy, damping or added mass. Stop it from "
+                "setting mjcb_passive, or have it restore the previous callback when done")
+
+    def __reduce_ex__(self, protocol):
+        raise TypeError("Hydrodynamics cannot be copied or pickled: it is registered with the "
+                        "native callback by its MuJoCo model's address; build a new one for "
+                        "the new model")
+
+    def __deepcopy__(self, memo):
+        self.__reduce_ex__(4)
 
     def set_ocean(self, snapshot: OceanSnapshot) -> None:
         """Hands the kernel the water of the next control interval (call between steps)."""

@@ -140,12 +140,34 @@ class Physics(dm_mujoco.Physics):
         self._auv_qpos = np.array([self.model.ptr.jnt_qposadr[self.model.ptr.body_jntadr[b]]
                                    for b in self.autopilot.auv_body])
 
+    _NO_COPY = ("usv_auv physics cannot be copied or pickled: the native hydrodynamics and "
+                "autopilots are bound to this process's MuJoCo model (a copy would step with "
+                "neither); build another with suite.load('usv_auv', ...) and the same "
+                "task_kwargs and seed, which replays the same episode")
+
+    def copy(self, share_model: bool = False):
+        """Refused once the hydrodynamics are attached (a copy would silently lose them).
+
+        Raises:
+            TypeError: always, for an attached physics.
+        """
+        if self.hydro is not None:
+            raise TypeError(self._NO_COPY)
+        return super().copy(share_model=share_model)
+
+    def __reduce_ex__(self, protocol):
+        raise TypeError(self._NO_COPY)
+
+    def __deepcopy__(self, memo):
+        raise TypeError(self._NO_COPY)
+
     def step(self, nstep: int = 1) -> None:
         m, d = self.model.ptr, self.data.ptr
         ap = self.autopilot
         if ap is None:
             mujoco.mj_step(m, d, nstep)
             return
+        self.hydro.check_callback()  # CallbackLost: never step without the hydrodynamics
         k = int(round(ap.config.dt_s / m.opt.timestep))
         if k < 1 or nstep % k:
             raise ValueError(f"{nstep} physics steps are not a whole number of {k}-step ticks")
@@ -319,32 +341,54 @@ class TaskConfig:
     uplink: UplinkConfig = field(default_factory=UplinkConfig)
 
     def __post_init__(self) -> None:
-        if not isinstance(self.n_auvs, int | np.integer) or not 1 <= self.n_auvs <= MAX_AUVS:
+        from usvauv_mj.safeio import finite_number
+
+        if (isinstance(self.n_auvs, bool) or not isinstance(self.n_auvs, int | np.integer)
+                or not 1 <= self.n_auvs <= MAX_AUVS):
             raise ValueError(f"n_auvs = {self.n_auvs!r}; expected an integer in 1..{MAX_AUVS}")
         from usvauv_mj.hydro.seas import SEA_PRESETS
 
-        if self.sea not in SEA_PRESETS:
+        if not isinstance(self.sea, str) or self.sea not in SEA_PRESETS:
             raise ValueError(f"unknown sea {self.sea!r}; known presets: {', '.join(SEA_PRESETS)}")
-        if self.usv_planner not in PLANNERS:
+        if not isinstance(self.usv_planner, str) or self.usv_planner not in PLANNERS:
             raise ValueError(
                 f"unknown usv_planner {self.usv_planner!r}; known: {', '.join(PLANNERS)}"
             )
+        if not isinstance(self.planner_kwargs, dict) or not all(
+                isinstance(k, str) for k in self.planner_kwargs):
+            raise TypeError(f"planner_kwargs = {self.planner_kwargs!r}; expected a dict of "
+                            "planner options (e.g. {'nit': 12})")
         for name in ("replan_interval_steps", "episode_steps"):
             v = getattr(self, name)
-            if not isinstance(v, int | np.integer) or v < 1:
-                raise ValueError(f"{name} = {v!r}; expected an integer >= 1")
+            if isinstance(v, bool) or not isinstance(v, int | np.integer) or not 1 <= v <= 10**7:
+                raise ValueError(f"{name} = {v!r}; expected an integer in 1..10000000")
+        finite_number("physics_timestep_s", self.physics_timestep_s, 0.0, 0.1, lo_open=True,
+                      unit="s")
+        finite_number("control_timestep_s", self.control_timestep_s, 0.0, 3600.0,
+                      lo_open=True, unit="s")
         ratio = self.control_timestep_s / self.physics_timestep_s
-        if self.control_timestep_s <= 0 or abs(ratio - round(ratio)) > 1e-9:
+        if abs(ratio - round(ratio)) > 1e-9:
             raise ValueError(
                 f"control_timestep_s = {self.control_timestep_s} must be a positive multiple "
                 f"of physics_timestep_s = {self.physics_timestep_s}"
             )
-        if not (isinstance(self.min_speed_m_s, int | float)
+        if isinstance(self.min_speed_m_s, bool) or not (
+                isinstance(self.min_speed_m_s, int | float)
                 and 0.0 <= self.min_speed_m_s < V_MAX_M_S):
             raise ValueError(f"min_speed_m_s = {self.min_speed_m_s!r}; expected [0, "
                              f"{V_MAX_M_S}) m/s")
-        if not -115.0 < self.cruise_depth_m < -2.0:
-            raise ValueError(f"cruise_depth_m = {self.cruise_depth_m}; expected (-115, -2) m")
+        finite_number("cruise_depth_m", self.cruise_depth_m, -115.0, -2.0, lo_open=True,
+                      hi_open=True, unit="m")
+        finite_number("service_radius_m", self.service_radius_m, 0.0, 50.0, lo_open=True,
+                      unit="m")
+        finite_number("collision_distance_m", self.collision_distance_m, 0.0, 100.0,
+                      unit="m")
+        if not isinstance(self.use_ekf, bool | np.bool_):
+            raise TypeError(f"use_ekf = {self.use_ekf!r}; expected True or False")
+        for name, cls in (("reward", RewardWeights), ("network", NetworkConfig),
+                          ("uplink", UplinkConfig)):
+            if not isinstance(getattr(self, name), cls):
+                raise TypeError(f"{name} = {getattr(self, name)!r}; expected a {cls.__name__}")
 
 
 @dataclass
@@ -494,6 +538,7 @@ class DataCollection(base.Task):
     def before_step(self, action, physics: Physics) -> None:
         cfg = self.config
         a = self._check_action(action)
+        physics.hydro.check_callback()  # refuse before any state changes
         speed, heading = action_to_command(a, v_min=cfg.min_speed_m_s)
         self.commanded = np.column_stack([speed, heading])
         ap = physics.autopilot
@@ -615,8 +660,14 @@ class DataCollection(base.Task):
 
     def episode_metrics(self) -> dict:
         """SDR (Mbps), EC (W), ARPT, SSN, trajectory lengths, collisions, border violations
-        and mean USBL positioning error per AUV, over the steps so far."""
-        m = self._m
+        and mean USBL positioning error per AUV, over the steps so far.
+
+        Raises:
+            RuntimeError: no episode yet (call ``env.reset()`` first).
+        """
+        m = getattr(self, "_m", None)
+        if m is None:
+            raise RuntimeError("episode_metrics() needs an episode: call env.reset() first")
         t = max(m.steps, 1) * self.config.control_timestep_s
         with np.errstate(invalid="ignore"):
             err = m.position_error_sum_m / m.position_error_count
@@ -670,16 +721,42 @@ class DataCollection(base.Task):
 
 
 class Environment(control.Environment):
-    """``control.Environment`` whose reward spec is the task's per-AUV array."""
+    """``control.Environment`` whose reward spec is the task's per-AUV array.
+
+    It cannot be copied or pickled (``TypeError``, see :meth:`Physics.copy`): vectorised or
+    remote workers build their own with ``suite.load`` and a seed.
+    """
+
+    def __reduce_ex__(self, protocol):
+        raise TypeError(Physics._NO_COPY.replace("physics", "environments", 1))
+
+    def __deepcopy__(self, memo):
+        raise TypeError(Physics._NO_COPY.replace("physics", "environments", 1))
 
     def reward_spec(self):
         return self._task.reward_spec()
 
 
+def _check_random(random) -> None:
+    if random is None or isinstance(random, np.random.RandomState):
+        return
+    if isinstance(random, bool) or not isinstance(random, int | np.integer):
+        raise TypeError(f"random = {random!r}; expected None, an integer seed in 0..2**32 - 1 "
+                        "or a numpy.random.RandomState")
+    if not 0 <= int(random) <= 2**32 - 1:
+        raise ValueError(f"random = {random!r}; expected an integer seed in 0..2**32 - 1")
+
+
 @SUITE.add("benchmarking")
 def data_collection(n_auvs: int = 2, sea: str = "extreme", usv_planner: str = "fim",
                     random=None, environment_kwargs=None, **config) -> control.Environment:
-    """The IoUT data-collection task (see the module docstring)."""
+    """The IoUT data-collection task (see the module docstring).
+
+    Raises:
+        ValueError, TypeError: a bad option (the message names it), including ``random``,
+            which must be None, an integer seed in 0..2**32 - 1 or a ``numpy`` RandomState.
+    """
+    _check_random(random)
     cfg = TaskConfig(n_auvs=n_auvs, sea=sea, usv_planner=usv_planner, **config)
     xml = build_scene_xml(SceneConfig(n_auvs=cfg.n_auvs, timestep_s=cfg.physics_timestep_s))
     physics = Physics.from_xml_string(xml)

@@ -18,6 +18,7 @@ from __future__ import annotations
 import argparse
 import csv
 import glob
+import io
 import json
 import os
 import sys
@@ -30,7 +31,10 @@ import numpy as np  # noqa: E402
 
 sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
+from usvauv_mj.hydro.seas import SEA_PRESETS  # noqa: E402
 from usvauv_mj.policies import SCRIPTED_POLICIES, make_policy  # noqa: E402
+from usvauv_mj.runner import MAX_STEPS, RUN_PLANNERS  # noqa: E402
+from usvauv_mj.safeio import OutputGuard, arg_int  # noqa: E402
 from usvauv_mj.suite.usv_auv import RewardWeights  # noqa: E402
 from usvauv_mj.td3_policy import NumpyActor, load_actor  # noqa: E402
 
@@ -140,24 +144,39 @@ def main(argv=None) -> list[dict]:
     p.add_argument("--policy", nargs="*", default=[], help=".npz actors or .pt checkpoints")
     p.add_argument("--scripted", nargs="*", default=list(SCRIPTED_POLICIES),
                    help="scripted baselines (default: greedy random; none: --scripted)")
-    p.add_argument("--n-auvs", type=int, nargs="*", default=[2],
+    p.add_argument("--n-auvs", type=arg_int(1, 4), nargs="*", default=[2],
                    help="N for the scripted rows (learned rows use their own N)")
     p.add_argument("--seas", nargs="*", default=None,
                    help="sea presets (default: ideal extreme for scripted rows; a learned "
                         "policy's own sea plus the other preset)")
-    p.add_argument("--planner", default="fim", help="USV planner")
-    p.add_argument("--episodes", type=int, default=10, help="episodes per row (>= 10 for "
+    p.add_argument("--planner", default="fim", choices=RUN_PLANNERS, help="USV planner")
+    p.add_argument("--episodes", type=arg_int(1, 10_000), default=10,
+                   help="episodes per row (>= 10 for "
                    "the paper-style table)")
-    p.add_argument("--steps", type=int, default=1000, help="steps per episode")
-    p.add_argument("--seed", type=int, default=200_000, help="first held-out seed")
+    p.add_argument("--steps", type=arg_int(1, MAX_STEPS), default=1000,
+                   help="steps per episode")
+    p.add_argument("--seed", type=arg_int(0, 2**32 - 1 - 10_000), default=200_000,
+                   help="first held-out seed")
     p.add_argument("--reward", default=None, help="reward of the ARPT column: the task's "
                    "default, 'paper' (eq. 24 literally) or JSON overrides")
     p.add_argument("--out", default=None, help="directory for table.md/.csv, episodes.csv")
+    p.add_argument("--force", action="store_true",
+                   help="replace files in --out that evaluate did not make")
     args = p.parse_args(argv)
     try:
         reward = reward_weights(args.reward)
     except ValueError as exc:
         p.error(str(exc))
+    bad = [s for s in args.seas or [] if s not in SEA_PRESETS]
+    if bad:
+        p.error(f"--seas {' '.join(bad)}: unknown; expected among {', '.join(SEA_PRESETS)}")
+    guard = None
+    if args.out:  # refuse before hours of evaluation, not after
+        try:
+            guard = OutputGuard(args.out, "evaluate", args.force)
+            guard.check(["table.md", "table.csv", "episodes.csv"])
+        except OSError as exc:
+            p.error(str(exc))
 
     jobs = []  # (label, policy_fn, n, sea)
     paths = [q for pat in args.runs for q in sorted(glob.glob(pat))] + list(args.policy)
@@ -201,18 +220,19 @@ def main(argv=None) -> list[dict]:
               f"{time.perf_counter() - t0:.0f} s", file=sys.stderr)
     md = markdown(table)
     print(md)
-    if args.out:
-        os.makedirs(args.out, exist_ok=True)
-        with open(os.path.join(args.out, "table.md"), "w") as f:
-            f.write(f"Deterministic evaluation, {args.episodes} episodes x {args.steps} steps "
-                    f"per row, seeds {args.seed}..{args.seed + args.episodes - 1}, USV planner "
-                    f"{args.planner}, reward {args.reward or 'default'} ({reward}).\n\n{md}\n")
+    if guard is not None:
+        guard.write_text("table.md",
+                         f"Deterministic evaluation, {args.episodes} episodes x {args.steps} "
+                         f"steps per row, seeds {args.seed}..{args.seed + args.episodes - 1}, "
+                         f"USV planner {args.planner}, reward {args.reward or 'default'} "
+                         f"({reward}).\n\n{md}\n")
         for name, data in (("table.csv", table), ("episodes.csv", episodes)):
             if data:
-                with open(os.path.join(args.out, name), "w", newline="") as f:
-                    w = csv.DictWriter(f, fieldnames=list(data[0]))
-                    w.writeheader()
-                    w.writerows(data)
+                buf = io.StringIO(newline="")
+                w = csv.DictWriter(buf, fieldnames=list(data[0]))
+                w.writeheader()
+                w.writerows(data)
+                guard.write_text(name, buf.getvalue())
     return table
 
 

@@ -31,6 +31,8 @@ def main(argv=None) -> str:
     p.add_argument("runs", nargs="+", help="run directories (each with train.csv)")
     p.add_argument("--out", default="training/curves.png")
     p.add_argument("--window", type=int, default=25)
+    p.add_argument("--force", action="store_true",
+                   help="replace --out even if this script did not make it")
     a = p.parse_args(argv)
     fig, axes = plt.subplots(1, 4, figsize=(16, 3.6))
     for run in a.runs:
@@ -64,8 +66,9 @@ def main(argv=None) -> str:
             ax.grid(alpha=0.3)
     axes[0].legend(fontsize=7)
     fig.tight_layout()
-    os.makedirs(os.path.dirname(os.path.abspath(a.out)), exist_ok=True)
-    fig.savefig(a.out, dpi=110)
+    from usvauv_mj.safeio import save_figure
+
+    save_figure(fig, a.out, "plot-curves", a.force, dpi=110)
     print(f"wrote {a.out}")
     return a.out
 

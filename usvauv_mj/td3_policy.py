@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import json
 import os
+import zipfile
 
 import numpy as np
 
@@ -126,5 +127,5 @@ def load_actor(path: str = SHIPPED_TD3_N2_EXTREME_FIM) -> NumpyActor:
         return NumpyActor(weights, head=meta.get("head", "tanh"), meta=meta)
     except FileNotFoundError:
         raise
-    except (ValueError, KeyError, OSError, EOFError, json.JSONDecodeError) as exc:
+    except (ValueError, KeyError, OSError, EOFError, zipfile.BadZipFile) as exc:
         raise ValueError(f"{path} is not a usable exported actor: {exc}") from None

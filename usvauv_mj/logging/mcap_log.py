@@ -173,10 +173,11 @@ class _CrashSafeSink:
     def flush(self) -> None:
         pass
 
-    def _write_all(self, data: bytes, offset: int) -> None:
+    def _write_all(self, data: bytes, offset: int, pwrite=None) -> None:
+        pwrite = pwrite or self._pwrite
         view = memoryview(data)
         while view.nbytes:
-            n = self._pwrite(self._fd, view, offset)
+            n = pwrite(self._fd, view, offset)
             if n <= 0:
                 raise OSError(errno.EIO, "short write")
             view, offset = view[n:], offset + n
@@ -199,7 +200,7 @@ class _CrashSafeSink:
             self._buf.clear()
             with contextlib.suppress(OSError):  # the trailer's bytes were there before
                 os.ftruncate(self._fd, self._pos)
-                self._write_all(_TRAILER, self._pos)
+                self._write_all(_TRAILER, self._pos, os.pwrite)
             raise OSError(exc.errno, f"writing the log failed ({exc.strerror or exc}); "
                                      "it is kept readable up to its last flushed step") from None
         self._pos += len(self._buf)

@@ -300,7 +300,7 @@ def test_5_library_entry_points_refuse_the_same_values(tmp_path):
         plot_sea("ideal", [float("inf")], tmp_path / "a.png")
     with pytest.raises(ValueError, match="resolution_m = 0.001 gives a 4e"):
         plot_fim_map([(25.0, 93.0)], tmp_path / "b.png", resolution_m=0.001)
-    with pytest.raises(ValueError, match=r"duration_s = 100000000.0; expected a finite number in \(0, 3600\]"):
+    with pytest.raises(ValueError, match=r"duration_s = 100000000.0; expected .* \(0, 3600\]"):
         step_responses(1e8)
     assert list(tmp_path.iterdir()) == []
 

@@ -96,6 +96,9 @@ class RunConfig:
     """Show a progress bar on stderr."""
 
     def __post_init__(self) -> None:
+        from usvauv_mj.safeio import check_field_types
+
+        check_field_types(self)  # types first: a TypeError naming the field
         from usvauv_mj.hydro.seas import SEA_PRESETS
         from usvauv_mj.scene import MAX_AUVS
 

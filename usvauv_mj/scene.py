@@ -76,6 +76,9 @@ class SceneConfig:
     extra_options: dict = field(default_factory=dict)
 
     def __post_init__(self) -> None:
+        from usvauv_mj.safeio import check_field_types
+
+        check_field_types(self)  # types first: a TypeError naming the field
         if not isinstance(self.n_auvs, int | np.integer) or not 1 <= self.n_auvs <= MAX_AUVS:
             raise ValueError(f"n_auvs = {self.n_auvs!r}; expected an integer in 1..{MAX_AUVS}")
         if self.auv_positions_m is not None:

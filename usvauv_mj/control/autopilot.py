@@ -170,6 +170,9 @@ class AutopilotConfig:
     )
 
     def __post_init__(self) -> None:
+        from usvauv_mj.safeio import check_field_types
+
+        check_field_types(self)  # types first: a TypeError naming the field
         if not (0 < self.rate_hz <= 200):
             raise ValueError(f"rate_hz = {self.rate_hz}; expected 0 < rate <= 200 Hz")
         for name in ("speed_slew_m_s2", "usv_max_speed_m_s", "usv_arrival_radius_m",

@@ -102,6 +102,9 @@ class LogConfig:
     """Chunk compression: ``zstd``, ``lz4`` or ``none``."""
 
     def __post_init__(self) -> None:
+        from usvauv_mj.safeio import check_field_types
+
+        check_field_types(self)  # types first: a TypeError naming the field
         for name, hi in (("scene_interval_steps", 10**6), ("path_interval_steps", 10**6),
                          ("field_interval_steps", 10**6), ("flush_interval_steps", 10**6),
                          ("chunk_size_bytes", 64 * 2**20), ("path_max_poses", 10**5)):

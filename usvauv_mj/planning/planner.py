@@ -126,6 +126,9 @@ class FimPlannerConfig:
     """scipy DE ``init`` strategy."""
 
     def __post_init__(self) -> None:
+        from usvauv_mj.safeio import check_field_types
+
+        check_field_types(self)  # types first: a TypeError naming the field
         validate_criterion(self.criterion)
         if not (isinstance(self.nit, (int, np.integer)) and self.nit >= 1):
             raise ValueError(f"nit = {self.nit!r} must be an integer >= 1")

@@ -42,6 +42,9 @@ class UplinkConfig:
     """Wind speed for the noise model (m/s); the extreme sea's surface."""
 
     def __post_init__(self) -> None:
+        from usvauv_mj.safeio import check_field_types
+
+        check_field_types(self)  # types first: a TypeError naming the field
         for name in ("frequency_hz", "bandwidth_hz", "spreading_factor"):
             if not getattr(self, name) > 0:
                 raise ValueError(f"{name} must be > 0, got {getattr(self, name)}")
@@ -82,6 +85,9 @@ class NetworkConfig:
     few seconds for the transmission bonus."""
 
     def __post_init__(self) -> None:
+        from usvauv_mj.safeio import check_field_types
+
+        check_field_types(self)  # types first: a TypeError naming the field
         if not (isinstance(self.n_nodes, int | np.integer) and self.n_nodes >= 1):
             raise ValueError(f"n_nodes must be an integer >= 1, got {self.n_nodes!r}")
         if not self.area_min_m < self.area_max_m:

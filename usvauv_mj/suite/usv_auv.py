@@ -275,6 +275,9 @@ class RewardWeights:
     APPROACH_FORMS = ("progress", "distance")
 
     def __post_init__(self) -> None:
+        from usvauv_mj.safeio import check_field_types
+
+        check_field_types(self)  # types first: a TypeError naming the field
         for f in dataclasses.fields(self):
             v = getattr(self, f.name)
             if f.name == "approach":
@@ -341,6 +344,9 @@ class TaskConfig:
     uplink: UplinkConfig = field(default_factory=UplinkConfig)
 
     def __post_init__(self) -> None:
+        from usvauv_mj.safeio import check_field_types
+
+        check_field_types(self)  # types first: a TypeError naming the field
         from usvauv_mj.safeio import finite_number
 
         if (isinstance(self.n_auvs, bool) or not isinstance(self.n_auvs, int | np.integer)
@@ -526,7 +532,11 @@ class DataCollection(base.Task):
 
     # -- step --------------------------------------------------------------------------------
     def _check_action(self, action) -> np.ndarray:
-        a = np.asarray(action, dtype=np.float64)
+        try:
+            a = np.asarray(action, dtype=np.float64)
+        except (ValueError, TypeError) as exc:
+            raise TypeError(f"action must be an array of numbers of shape ({self.n}, 2), got "
+                            f"{action!r} ({exc})") from None
         if a.shape != (self.n, 2):
             raise ValueError(f"action must have shape ({self.n}, 2), got {a.shape}")
         if not np.all(np.isfinite(a)):

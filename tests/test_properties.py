@@ -1,0 +1,229 @@
+"""Property-based tests (Hypothesis): arbitrary values for the configuration dataclasses, the
+action and the command-line parsers either work or raise ``ValueError``/``TypeError`` that
+names the field (never another exception, never a silent acceptance of NaN)."""
+
+from __future__ import annotations
+
+import contextlib
+import dataclasses
+import io
+import math
+import os
+import sys
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+os.environ.setdefault("MUJOCO_GL", "disable")
+
+from usvauv_mj import cli, suite  # noqa: E402
+from usvauv_mj.control.autopilot import AutopilotConfig  # noqa: E402
+from usvauv_mj.logging.mcap_log import LogConfig  # noqa: E402
+from usvauv_mj.planning.planner import FimPlannerConfig  # noqa: E402
+from usvauv_mj.runner import RunConfig  # noqa: E402
+from usvauv_mj.scene import SceneConfig  # noqa: E402
+from usvauv_mj.suite.iout import NetworkConfig, UplinkConfig  # noqa: E402
+from usvauv_mj.suite.usv_auv import RewardWeights, TaskConfig  # noqa: E402
+
+SETTINGS = settings(max_examples=60, deadline=None,
+                    suppress_health_check=[HealthCheck.function_scoped_fixture,
+                                           HealthCheck.too_slow])
+
+HOSTILE = st.one_of(
+    st.none(), st.booleans(), st.integers(-(10**20), 10**20),
+    st.floats(allow_nan=True, allow_infinity=True), st.text(max_size=6),
+    st.lists(st.floats(allow_nan=True), max_size=3), st.dictionaries(st.text(max_size=3),
+                                                                      st.integers(), max_size=2))
+
+
+def _near(default):
+    """Values of the default's own kind (so that many examples pass the type checks)."""
+    if isinstance(default, bool):
+        return st.booleans()
+    if isinstance(default, int):
+        return st.integers(-3, max(10, 4 * default))
+    if isinstance(default, float):
+        return st.one_of(st.floats(allow_nan=True, allow_infinity=True),
+                         st.floats(-4 * abs(default) - 1, 4 * abs(default) + 1))
+    if isinstance(default, tuple) and default and all(isinstance(x, float) for x in default):
+        return st.lists(st.floats(allow_nan=True), min_size=len(default),
+                        max_size=len(default)).map(tuple)
+    return HOSTILE
+
+
+def field_values(cls, skip=()):
+    """A dict of some of ``cls``'s fields, each near its default or hostile."""
+    fields = [f for f in dataclasses.fields(cls) if f.init and f.name not in skip]
+
+    @st.composite
+    def draw(draw_):
+        out = {}
+        for f in draw_(st.lists(st.sampled_from(fields), min_size=1, max_size=3, unique=True)):
+            default = (f.default if f.default is not dataclasses.MISSING
+                       else f.default_factory())
+            out[f.name] = draw_(st.one_of(_near(default), HOSTILE))
+        return out
+
+    return draw()
+
+
+def assert_works_or_names_the_field(cls, kwargs):
+    try:
+        obj = cls(**kwargs)
+    except (ValueError, TypeError) as exc:
+        msg = str(exc)
+        assert any(name in msg for name in kwargs), (cls.__name__, kwargs, msg)
+        return None
+    for name, v in kwargs.items():  # accepted: then no NaN slipped through
+        if isinstance(v, float):
+            assert not math.isnan(v), (cls.__name__, name, v)
+    return obj
+
+
+CONFIGS = [TaskConfig, RewardWeights, RunConfig, LogConfig, SceneConfig, FimPlannerConfig,
+           NetworkConfig, UplinkConfig, AutopilotConfig]
+
+
+@pytest.mark.parametrize("cls", CONFIGS, ids=lambda c: c.__name__)
+@SETTINGS
+@given(data=st.data())
+def test_config_dataclasses_work_or_name_the_field(cls, data):
+    kwargs = data.draw(field_values(cls))
+    assert_works_or_names_the_field(cls, kwargs)
+
+
+# -- the action ------------------------------------------------------------------------------
+_ENV = {}
+
+
+def _env():
+    if "env" not in _ENV:
+        env = suite.load("usv_auv", "data_collection", task_kwargs=dict(
+            n_auvs=2, sea="ideal", usv_planner="fixed_center", random=0, episode_steps=10**6))
+        env.reset()
+        _ENV["env"] = env
+    return _ENV["env"]
+
+
+ACTIONS = st.one_of(
+    st.lists(st.lists(st.floats(allow_nan=True, allow_infinity=True), min_size=0, max_size=3),
+             min_size=0, max_size=3),
+    st.lists(st.floats(-1.5, 1.5), min_size=4, max_size=4).map(lambda v: np.reshape(v, (2, 2))),
+    HOSTILE)
+
+
+@SETTINGS
+@given(action=ACTIONS)
+def test_actions_work_or_are_refused_before_any_state_change(action):
+    env = _env()
+    task = env.task
+    try:
+        a = task._check_action(action)
+    except (ValueError, TypeError) as exc:
+        assert "action" in str(exc)
+        t = env.physics.data.time
+        with pytest.raises((ValueError, TypeError), match="action"):
+            env.step(action)
+        assert env.physics.data.time == t  # refused before the physics moved
+        return
+    assert a.shape == (2, 2) and np.all(np.abs(a) <= 1.0)
+
+
+# -- the command lines ------------------------------------------------------------------------
+OPTIONS = {
+    "run": ["--n-auvs", "--sea", "--planner", "--episodes", "--seed", "--steps"],
+    "sea": ["--times", "--seed", "--depth", "--preset"],
+    "fim-map": ["--resolution-m", "--nit", "--seed", "--depth-m", "--criterion"],
+    "control-demo": ["--seconds"],
+    "demo": ["--n-auvs", "--seconds", "--seed", "--sea"],
+}
+TOKENS = st.one_of(st.text(min_size=0, max_size=8),
+                   st.integers(-(10**22), 10**22).map(str),
+                   st.floats(allow_nan=True, allow_infinity=True).map(repr),
+                   st.sampled_from(["nan", "inf", "-inf", "1e400", "0", "-0", "", "1.5"]))
+
+
+@st.composite
+def argv(draw):
+    command = draw(st.sampled_from(sorted(OPTIONS)))
+    args = [command]
+    if command == "fim-map":
+        args += ["--auvs", "25,93"]
+    for opt in draw(st.lists(st.sampled_from(OPTIONS[command]), max_size=3, unique=True)):
+        args += [opt, draw(TOKENS)]
+    return args
+
+
+def _parse_or_refuse(parser, args):
+    """Parsed args, or None after argparse refused them with exit status 2 and a message."""
+    err = io.StringIO()
+    try:
+        with contextlib.redirect_stderr(err):
+            return parser.parse_args(args)
+    except SystemExit as exc:
+        assert exc.code == 2 and "error: argument" in err.getvalue(), err.getvalue()
+        return None
+
+
+@SETTINGS
+@given(args=argv())
+def test_cli_options_parse_or_are_refused_with_a_message(args):
+    ns = _parse_or_refuse(cli.build_parser(), args)
+    if ns is None or ns.command != "run":
+        return
+    kwargs = dict(n_auvs=ns.n_auvs, sea=ns.sea, planner=ns.planner, episodes=ns.episodes,
+                  seed=ns.seed, steps=ns.steps)
+    assert_works_or_names_the_field(RunConfig, kwargs)
+
+
+@SETTINGS
+@given(value=TOKENS, option=st.sampled_from(["--times", "--depth"]))
+def test_sea_numbers_are_finite_and_in_range(value, option):
+    ns = _parse_or_refuse(cli.build_parser(), ["sea", option, value])
+    if ns is not None:
+        v = ns.times[0] if option == "--times" else ns.depth
+        assert math.isfinite(v) and 0 <= v <= (86_400 if option == "--times" else 120)
+
+
+# -- the training configuration ------------------------------------------------------------------
+try:
+    import torch  # noqa: F401
+
+    sys.path.insert(0, os.path.join(os.path.dirname(os.path.dirname(
+        os.path.abspath(__file__))), "training"))
+    import utils as train_utils
+except ImportError:  # pragma: no cover
+    train_utils = None
+
+SECTIONS = ["env", "collector", "replay_buffer", "network", "optim", "exploration", "logger"]
+
+
+@st.composite
+def training_overrides(draw):
+    cfg = train_utils.Config()
+    out = {}
+    for section in draw(st.lists(st.sampled_from(SECTIONS), min_size=1, max_size=2,
+                                 unique=True)):
+        sec = getattr(cfg, section)
+        fields = [f.name for f in dataclasses.fields(sec)]
+        for name in draw(st.lists(st.sampled_from(fields), min_size=1, max_size=2,
+                                  unique=True)):
+            out.setdefault(section, {})[name] = draw(st.one_of(_near(getattr(sec, name)),
+                                                               HOSTILE))
+    return out
+
+
+@pytest.mark.skipif(train_utils is None, reason="training extras not installed")
+@SETTINGS
+@given(over=training_overrides())
+def test_training_config_values_work_or_name_the_key(over):
+    cfg = train_utils.Config()
+    try:
+        train_utils._merge(cfg, over)
+        cfg.validate()
+    except (ValueError, TypeError) as exc:
+        keys = [f"{s}.{k}" for s, d in over.items() for k in d] + [
+            k for d in over.values() for k in d]
+        assert any(k in str(exc) for k in keys), (over, str(exc))

@@ -557,7 +557,8 @@ def test_13_commands_refuse_to_overwrite_what_they_did_not_make(tmp_path, capsys
     assert rc == 0 and precious.read_bytes() != b"someone's picture"
 
 
-def test_13_ctrl_c_on_run_writes_the_finished_episodes(tmp_path):
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
+def test_13_ctrl_c_on_run_writes_the_finished_episodes(tmp_path, sig):
     out = tmp_path / "runs"
     proc = subprocess.Popen([sys.executable, "-m", "usvauv_mj.cli", "run", "--episodes", "3",
                              "--steps", "8", "--sea", "ideal", "--planner", "fixed_center",
@@ -568,7 +569,7 @@ def test_13_ctrl_c_on_run_writes_the_finished_episodes(tmp_path):
         deadline = time.time() + 120
         while time.time() < deadline and not list(out.glob("*/episode_001.mcap")):
             time.sleep(0.05)
-        proc.send_signal(signal.SIGINT)
+        proc.send_signal(sig)
         stdout, stderr = proc.communicate(timeout=60)
     finally:
         if proc.poll() is None:

@@ -465,6 +465,10 @@ def make_config(algorithm: str, argv=None) -> tuple[Config, argparse.Namespace]:
     return cfg, args
 
 
+def _raise_interrupt(signum, frame) -> None:
+    raise KeyboardInterrupt
+
+
 def cli_main(algorithm: str, learner_factory, argv=None) -> int:
     """A training script's command line: every failure is a one-line message and an exit
     status (2 bad input, 1 a failure while training, 130 interrupted), never a traceback
@@ -473,7 +477,13 @@ def cli_main(algorithm: str, learner_factory, argv=None) -> int:
     Returns:
         The exit status (0: trained; the summary is in ``summary.json``).
     """
+    import signal
+
     prog = f"{algorithm}.py"
+    try:  # SIGTERM (a scheduler's stop) ends the run like Ctrl-C: the worker is shut down
+        signal.signal(signal.SIGTERM, _raise_interrupt)
+    except ValueError:  # not the main thread
+        pass
     try:
         cfg, args = make_config(algorithm, argv)
     except (ValueError, TypeError, OSError) as exc:

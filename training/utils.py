@@ -831,6 +831,11 @@ class _Collector:
 
 
 def _worker(conn, env_cfg, seed, stochastic):
+    import signal
+
+    # Ctrl-C reaches the whole process group: the learner handles it and closes this worker
+    # (which would otherwise die in recv() with a traceback of its own)
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
     os.environ["OMP_NUM_THREADS"] = "1"
     try:
         os.nice(int(os.environ.get("USVAUV_COLLECTOR_NICE", "0")))

@@ -20,6 +20,18 @@ os.environ.setdefault("MUJOCO_GL", "disable")
 
 from usvauv_mj import cli, suite  # noqa: E402
 from usvauv_mj.control.autopilot import AutopilotConfig  # noqa: E402
+from usvauv_mj.control.thrusters import AuvPowerConfig, T200Config  # noqa: E402
+from usvauv_mj.hydro.fdm import BoundaryWave, ShallowWaterConfig  # noqa: E402
+from usvauv_mj.hydro.params import (  # noqa: E402
+    BLUEROV2_HEAVY,
+    OTTER_USV,
+    HullHydro,
+    RigidBodyHydro,
+    WaterParams,
+)
+from usvauv_mj.hydro.seas import SeaConfig  # noqa: E402
+from usvauv_mj.hydro.vortex import VortexConfig  # noqa: E402
+from usvauv_mj.hydro.wind_sea import WindSeaConfig  # noqa: E402
 from usvauv_mj.logging.mcap_log import LogConfig  # noqa: E402
 from usvauv_mj.planning.planner import FimPlannerConfig  # noqa: E402
 from usvauv_mj.runner import RunConfig  # noqa: E402
@@ -56,12 +68,14 @@ def _near(default):
 def field_values(cls, skip=()):
     """A dict of some of ``cls``'s fields, each near its default or hostile."""
     fields = [f for f in dataclasses.fields(cls) if f.init and f.name not in skip]
+    base = BASES.get(cls)
 
     @st.composite
     def draw(draw_):
         out = {}
         for f in draw_(st.lists(st.sampled_from(fields), min_size=1, max_size=3, unique=True)):
-            default = (f.default if f.default is not dataclasses.MISSING
+            default = (getattr(base, f.name) if base is not None
+                       else f.default if f.default is not dataclasses.MISSING
                        else f.default_factory())
             out[f.name] = draw_(st.one_of(_near(default), HOSTILE))
         return out
@@ -69,9 +83,13 @@ def field_values(cls, skip=()):
     return draw()
 
 
+BASES = {}
+"""Instances to vary for the classes whose fields have no defaults."""
+
+
 def assert_works_or_names_the_field(cls, kwargs):
     try:
-        obj = cls(**kwargs)
+        obj = (dataclasses.replace(BASES[cls], **kwargs) if cls in BASES else cls(**kwargs))
     except (ValueError, TypeError) as exc:
         msg = str(exc)
         assert any(name in msg for name in kwargs), (cls.__name__, kwargs, msg)
@@ -83,7 +101,11 @@ def assert_works_or_names_the_field(cls, kwargs):
 
 
 CONFIGS = [TaskConfig, RewardWeights, RunConfig, LogConfig, SceneConfig, FimPlannerConfig,
-           NetworkConfig, UplinkConfig, AutopilotConfig]
+           NetworkConfig, UplinkConfig, AutopilotConfig, T200Config, AuvPowerConfig,
+           BoundaryWave, ShallowWaterConfig, WaterParams, RigidBodyHydro, HullHydro, SeaConfig,
+           VortexConfig, WindSeaConfig]
+BASES.update({RigidBodyHydro: BLUEROV2_HEAVY, HullHydro: OTTER_USV,
+              BoundaryWave: BoundaryWave(amplitude_m=0.5, period_s=60.0)})
 
 
 @pytest.mark.parametrize("cls", CONFIGS, ids=lambda c: c.__name__)

@@ -377,6 +377,7 @@ def check_field_types(obj) -> None:
 
 
 def _check_value(name: str, v, hint, default, np) -> None:
+    import dataclasses
     import types
     import typing
 
@@ -391,7 +392,10 @@ def _check_value(name: str, v, hint, default, np) -> None:
         if len(rest) == 1:
             _check_value(name, v, rest[0], default, np)
         return
-    if hint is bool:
+    if isinstance(hint, type) and dataclasses.is_dataclass(hint):
+        if not isinstance(v, hint):
+            raise FieldTypeError(f"{name} = {v!r}; expected a {hint.__name__}")
+    elif hint is bool:
         if not isinstance(v, bool | np.bool_):
             raise FieldTypeError(f"{name} = {v!r}; expected True or False")
     elif hint is int:

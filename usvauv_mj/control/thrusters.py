@@ -185,6 +185,9 @@ class T200Config:
     idle_power_w: float = 0.0
 
     def __post_init__(self) -> None:
+        from usvauv_mj.safeio import check_field_types
+
+        check_field_types(self)  # types first: a TypeError naming the field
         for name in (
             "voltage_v",
             "max_forward_thrust_n",
@@ -246,6 +249,9 @@ class AuvPowerConfig:
     hotel_load_w: float = 20.0
 
     def __post_init__(self) -> None:
+        from usvauv_mj.safeio import check_field_types
+
+        check_field_types(self)  # types first: a TypeError naming the field
         _check(
             "hotel_load_w",
             self.hotel_load_w,

@@ -103,6 +103,9 @@ class BoundaryWave:
     meant for periods much longer than that (tides)."""
 
     def __post_init__(self) -> None:
+        from usvauv_mj.safeio import check_field_types
+
+        check_field_types(self)  # types first: a TypeError naming the field
         _check(
             math.isfinite(self.amplitude_m) and self.amplitude_m >= 0,
             "amplitude_m",
@@ -159,19 +162,22 @@ class ShallowWaterConfig:
     whose Courant number exceeds 1 (e.g. the paper's 10 s) is refused."""
 
     def __post_init__(self) -> None:
+        from usvauv_mj.safeio import check_field_types
+
+        check_field_types(self)  # types first: a TypeError naming the field
         for name in ("length_x_m", "length_y_m", "dx_m", "dy_m", "depth_m", "gravity_m_s2"):
             val = getattr(self, name)
             _check(math.isfinite(val) and val > 0, name, val, "finite and > 0")
-        for name, length, d in (
-            ("length_x_m", self.length_x_m, self.dx_m),
-            ("length_y_m", self.length_y_m, self.dy_m),
+        for name, length, d, dname in (
+            ("length_x_m", self.length_x_m, self.dx_m, "dx_m"),
+            ("length_y_m", self.length_y_m, self.dy_m, "dy_m"),
         ):
             n = round(length / d)
             _check(
                 n >= 2 and abs(n * d - length) <= 1e-9 * length,
                 name,
                 length,
-                f"an integer multiple (>= 2) of the grid spacing {d} m",
+                f"an integer multiple (>= 2) of the grid spacing {dname} = {d} m",
             )
         for side in _SIDES:
             kind = getattr(self, f"boundary_{side}")

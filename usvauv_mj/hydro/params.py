@@ -41,6 +41,9 @@ class WaterParams:
     """Sea-water density (kg/m^3); 1025 is the standard value used by Fossen (2021) §4.1."""
 
     def __post_init__(self) -> None:
+        from usvauv_mj.safeio import check_field_types
+
+        check_field_types(self)  # types first: a TypeError naming the field
         if not (900.0 <= self.density_kg_m3 <= 1100.0):
             raise ValueError(
                 f"density_kg_m3 = {self.density_kg_m3} outside the range of water [900, 1100]"
@@ -73,6 +76,9 @@ class RigidBodyHydro:
     """diag(D_q) (N s^2/m^2, ..., N m s^2/rad^2)."""
 
     def __post_init__(self) -> None:
+        from usvauv_mj.safeio import check_field_types
+
+        check_field_types(self)  # types first: a TypeError naming the field
         if not (self.volume_m3 > 0 and np.isfinite(self.volume_m3)):
             raise ValueError(f"volume_m3 must be > 0, got {self.volume_m3}")
         if not (self.height_m > 0 and np.isfinite(self.height_m)):
@@ -106,6 +112,9 @@ class HullHydro:
     quadratic_damping: tuple[float, ...]
 
     def __post_init__(self) -> None:
+        from usvauv_mj.safeio import check_field_types
+
+        check_field_types(self)  # types first: a TypeError naming the field
         cols = np.asarray(self.columns_body_m, dtype=float)
         if cols.ndim != 2 or cols.shape[1] != 3 or len(cols) < 3:
             raise ValueError(f"columns_body_m must be (n >= 3, 3), got shape {cols.shape}")

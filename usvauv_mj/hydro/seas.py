@@ -60,6 +60,9 @@ class SeaConfig:
     Drawn from the task's random state after the long-wave phases."""
 
     def __post_init__(self) -> None:
+        from usvauv_mj.safeio import check_field_types
+
+        check_field_types(self)  # types first: a TypeError naming the field
         cur = tuple(self.background_current_m_s)
         _check(
             len(cur) == 3 and all(math.isfinite(c) for c in cur),

@@ -132,6 +132,9 @@ class VortexConfig:
     """e-folding depth of the velocity, exp(z / decay_depth_m) (m), > 0; inf = depth-uniform."""
 
     def __post_init__(self) -> None:
+        from usvauv_mj.safeio import check_field_types
+
+        check_field_types(self)  # types first: a TypeError naming the field
         _check(isinstance(self.count, int) and self.count >= 0, "count", self.count, "int >= 0")
         _check(
             math.isfinite(self.gamma_min_m2_s) and 0 <= self.gamma_min_m2_s <= self.gamma_max_m2_s,

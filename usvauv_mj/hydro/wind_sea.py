@@ -50,6 +50,9 @@ class WindSeaConfig:
     gravity_m_s2: float = 9.81
 
     def __post_init__(self) -> None:
+        from usvauv_mj.safeio import check_field_types
+
+        check_field_types(self)  # types first: a TypeError naming the field
         if not (self.hs_m >= 0 and math.isfinite(self.hs_m)):
             raise ValueError(f"hs_m = {self.hs_m!r}; expected a finite value >= 0 (m)")
         if not (self.tp_s > 0 and math.isfinite(self.tp_s)):

@@ -36,6 +36,7 @@ from usvauv_mj.logging.mcap_log import LogConfig  # noqa: E402
 from usvauv_mj.planning.planner import FimPlannerConfig  # noqa: E402
 from usvauv_mj.runner import RunConfig  # noqa: E402
 from usvauv_mj.scene import SceneConfig  # noqa: E402
+from usvauv_mj.suite.actions import check_action  # noqa: E402
 from usvauv_mj.suite.iout import NetworkConfig, UplinkConfig  # noqa: E402
 from usvauv_mj.suite.usv_auv import RewardWeights, TaskConfig  # noqa: E402
 
@@ -142,7 +143,7 @@ def test_actions_work_or_are_refused_before_any_state_change(action):
     env = _env()
     task = env.task
     try:
-        a = task._check_action(action)
+        a = check_action(action, task.n)
     except (ValueError, TypeError) as exc:
         assert "action" in str(exc)
         t = env.physics.data.time

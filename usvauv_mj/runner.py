@@ -99,8 +99,8 @@ class RunConfig:
         from usvauv_mj.safeio import check_field_types
 
         check_field_types(self)  # types first: a TypeError naming the field
+        from usvauv_mj.domain import MAX_AUVS
         from usvauv_mj.hydro.seas import SEA_PRESETS
-        from usvauv_mj.scene import MAX_AUVS
 
         def integer(name: str, lo: int, hi: float = math.inf) -> None:
             v = getattr(self, name)

@@ -36,6 +36,9 @@ from usvauv_mj.logging.mcap_log import LogConfig  # noqa: E402
 from usvauv_mj.planning.planner import FimPlannerConfig  # noqa: E402
 from usvauv_mj.runner import RunConfig  # noqa: E402
 from usvauv_mj.scene import SceneConfig  # noqa: E402
+from usvauv_mj.sensing.ekf import AuvEkfConfig  # noqa: E402
+from usvauv_mj.sensing.navigation import AuvNavConfig, UsvNavConfig  # noqa: E402
+from usvauv_mj.sensing.usbl import UsblConfig  # noqa: E402
 from usvauv_mj.suite.actions import check_action  # noqa: E402
 from usvauv_mj.suite.iout import NetworkConfig, UplinkConfig  # noqa: E402
 from usvauv_mj.suite.usv_auv import RewardWeights, TaskConfig  # noqa: E402
@@ -104,7 +107,7 @@ def assert_works_or_names_the_field(cls, kwargs):
 CONFIGS = [TaskConfig, RewardWeights, RunConfig, LogConfig, SceneConfig, FimPlannerConfig,
            NetworkConfig, UplinkConfig, AutopilotConfig, T200Config, AuvPowerConfig,
            BoundaryWave, ShallowWaterConfig, WaterParams, RigidBodyHydro, HullHydro, SeaConfig,
-           VortexConfig, WindSeaConfig]
+           VortexConfig, WindSeaConfig, AuvEkfConfig, AuvNavConfig, UsvNavConfig, UsblConfig]
 BASES.update({RigidBodyHydro: BLUEROV2_HEAVY, HullHydro: OTTER_USV,
               BoundaryWave: BoundaryWave(amplitude_m=0.5, period_s=60.0)})
 

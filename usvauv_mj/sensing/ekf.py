@@ -32,6 +32,9 @@ class AuvEkfConfig:
     manoeuvre the constant-velocity model missed must not lock the filter out)."""
 
     def __post_init__(self) -> None:
+        from usvauv_mj.safeio import check_field_types
+
+        check_field_types(self)  # types first: a TypeError naming the field
         for name in ("accel_noise_std_m_s2", "initial_velocity_std_m_s", "gate_sigma"):
             check_finite_positive(name, float(getattr(self, name)))
         if not (isinstance(self.max_rejections, int) and self.max_rejections >= 1):

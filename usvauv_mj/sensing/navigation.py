@@ -66,6 +66,9 @@ class UsvNavConfig:
     """Heading error std (rad): 0.3 deg, dual-antenna GNSS compass / MEMS AHRS (0.2-0.5)."""
 
     def __post_init__(self) -> None:
+        from usvauv_mj.safeio import check_field_types
+
+        check_field_types(self)  # types first: a TypeError naming the field
         for name in (
             "gps_horizontal_std_m",
             "gps_vertical_std_m",
@@ -131,6 +134,9 @@ class AuvNavConfig:
     """AHRS heading error std (rad): 1 deg, the order of a MEMS AHRS's magnetic heading."""
 
     def __post_init__(self) -> None:
+        from usvauv_mj.safeio import check_field_types
+
+        check_field_types(self)  # types first: a TypeError naming the field
         for name in ("dvl_std_m_s", "depth_std_m", "heading_std_rad"):
             check_finite_positive(name, float(getattr(self, name)), allow_zero=True)
 

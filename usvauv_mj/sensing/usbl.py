@@ -129,6 +129,9 @@ class UsblConfig:
     """Array centre in the USV body frame (m): below the hull, under the GPS reference point."""
 
     def __post_init__(self) -> None:
+        from usvauv_mj.safeio import check_field_types
+
+        check_field_types(self)  # types first: a TypeError naming the field
         if len(self.frequencies_hz) < 1:
             raise ValueError("frequencies_hz must hold at least one frequency")
         for k, f in enumerate(self.frequencies_hz):

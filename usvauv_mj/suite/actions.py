@@ -42,8 +42,13 @@ def check_action(action, n_auvs: int) -> np.ndarray:
     Raises:
         ValueError: another shape, NaN/inf, or a value outside [-1, 1] (the spec is enforced:
             clip exploration noise in the agent).
+        TypeError: not an array of numbers.
     """
-    a = np.asarray(action, dtype=np.float64)
+    try:
+        a = np.asarray(action, dtype=np.float64)
+    except (ValueError, TypeError) as exc:
+        raise TypeError(f"action must be an array of numbers of shape ({n_auvs}, 2), got "
+                        f"{action!r} ({exc})") from None
     if a.shape != (n_auvs, 2):
         raise ValueError(f"action must have shape ({n_auvs}, 2), got {a.shape}")
     if not np.all(np.isfinite(a)):

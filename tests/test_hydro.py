@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import ctypes
 import dataclasses
 from pathlib import Path
 
@@ -468,3 +469,25 @@ def test_the_usv_model_carries_the_usbl_array_the_simulator_uses():
     offsets = np.array([m.site(f"usbl_h{i}").pos - centre for i in range(4)])
     # four hydrophones at +-d/2 on x and y, just below the transducer centre
     np.testing.assert_allclose(np.sort(np.abs(offsets[:, :2]).max(axis=1)), [cfg.spacing_m / 2] * 4)
+
+
+def test_bench_physics_runs_and_restores_every_callback(capsys):
+    """The benchmark toggles the process-global callbacks per run; afterwards the callbacks
+    are what they were before (other live simulations of this process keep theirs)."""
+    import gc
+
+    from usvauv_mj.bench.sim import bench_physics
+
+    gc.collect()
+
+    def getters():
+        return [ctypes.cast(f(), ctypes.c_void_p).value if f() is not None else None
+                for f in (mujoco.get_mjcb_passive, mujoco.get_mjcb_act_dyn,
+                          mujoco.get_mjcb_act_gain)]
+
+    before = getters()
+    res = bench_physics(steps=200, numpy_steps=10, repeats=1)
+    gc.collect()
+    assert res["hydro_over_bare"] > 0 and res["bare_without_actuator_callbacks_steps_per_s"] > 0
+    assert getters() == before
+    assert "x bare" in capsys.readouterr().out

@@ -32,22 +32,50 @@ def bench_physics(steps: int = 20000, numpy_steps: int = 1000, repeats: int = 5)
             mujoco.mj_step(m, d, nstep=n)
         return go
 
-    hydro_s = timed(run(steps), repeats)
     with python_callback(reference.python_callback(sim.hydro)):
         numpy_s = timed(run(numpy_steps), max(1, repeats // 2))
     # Bare: no hydro callback, and gravity off so that the vehicles, without buoyancy, hang
     # where the hydro run keeps them instead of falling onto the seabed (contacts would cost
     # extra). The thrusters keep their native dynamics (T200 eq. 19, Otter n|n|): they are
     # actuators, not hydrodynamics, and replace MuJoCo's built-in filter a bare run had before.
-    from usvauv_mj.control.actuator_dynamics import NativeActuators
+    # "no_act" also drops those (for the record). The three runs alternate within each round
+    # and the ratio is the median of the per-round ratios, so a shared machine's load, which
+    # drifts over seconds, hits all of them alike.
+    gravity = int(mujoco.mjtDisableBit.mjDSBL_GRAVITY)
 
-    actuators = NativeActuators(m)
-    sim.hydro.close()
-    m.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_GRAVITY)
-    bare_s = timed(run(steps), repeats)
-    actuators.close()
-    no_act_s = timed(run(steps), repeats)  # for the record: no callback of ours at all
-    m.opt.disableflags &= ~int(mujoco.mjtDisableBit.mjDSBL_GRAVITY)
+    def variant(kind):
+        go = run(steps)
+
+        def timed_once():
+            saved = (mujoco.get_mjcb_passive(), mujoco.get_mjcb_act_dyn(),
+                     mujoco.get_mjcb_act_gain())
+            if kind != "hydro":
+                mujoco.set_mjcb_passive(None)
+                m.opt.disableflags |= gravity
+            if kind == "no_act":
+                mujoco.set_mjcb_act_dyn(None)
+                mujoco.set_mjcb_act_gain(None)
+            try:
+                t0 = time.perf_counter()
+                go()
+                return time.perf_counter() - t0
+            finally:
+                mujoco.set_mjcb_passive(saved[0])
+                mujoco.set_mjcb_act_dyn(saved[1])
+                mujoco.set_mjcb_act_gain(saved[2])
+                m.opt.disableflags &= ~gravity
+        return timed_once
+
+    runs = {k: variant(k) for k in ("hydro", "bare", "no_act")}
+    for f in runs.values():
+        f()  # warm-up
+    samples = {k: [] for k in runs}
+    for _ in range(2 * repeats):
+        for k, f in runs.items():
+            samples[k].append(f())
+    hydro_s, bare_s, no_act_s = (float(np.median(samples[k])) for k in runs)
+    ratio = float(np.median(np.array(samples["bare"]) / np.array(samples["hydro"])))
+    sim.close()
     bare = steps / bare_s
     hydro = steps / hydro_s
     numpy_rate = numpy_steps / numpy_s
@@ -57,7 +85,7 @@ def bench_physics(steps: int = 20000, numpy_steps: int = 1000, repeats: int = 5)
         "bare_without_actuator_callbacks_steps_per_s": round(steps / no_act_s, 1),
         "hydro_steps_per_s": round(hydro, 1),
         "numpy_steps_per_s": round(numpy_rate, 1),
-        "hydro_over_bare": round(hydro / bare, 3),
+        "hydro_over_bare": round(ratio, 3),
         "native_over_numpy": round(hydro / numpy_rate, 1),
         "realtime_factor": round(hydro * dt, 1),
         "timestep_s": dt,
@@ -67,7 +95,7 @@ def bench_physics(steps: int = 20000, numpy_steps: int = 1000, repeats: int = 5)
         ("timestep", f"{dt} s"),
         ("bare (no hydro, no gravity)", f"{bare:,.0f} steps/s"),
         ("  without our actuator callbacks", f"{steps / no_act_s:,.0f} steps/s"),
-        ("native hydro", f"{hydro:,.0f} steps/s  ({hydro / bare:.2f} x bare)"),
+        ("native hydro", f"{hydro:,.0f} steps/s  ({ratio:.2f} x bare, median of rounds)"),
         ("NumPy reference (Python cb)", f"{numpy_rate:,.0f} steps/s  "
                                         f"(native is {hydro / numpy_rate:.0f} x faster)"),
         ("real-time factor (native)", f"{hydro * dt:,.0f} x"),

@@ -37,6 +37,7 @@ import numpy as np
 from usvauv_mj.control.allocation import (
     BLUEROV2_HEAVY_THRUSTERS,
     USV_CRUISE_SPEED_M_S,
+    USV_PROP_K_N_S2,
     USV_THRUSTERS,
     ThrustAllocator,
     ThrusterLayout,
@@ -390,6 +391,7 @@ class Autopilot:
         self.usv_scale = np.ones(1)
         self.auv_thrust = np.zeros((n, self.config.auv_layout.n_thrusters))
         self.usv_thrust = np.zeros(self.config.usv_layout.n_thrusters)
+        self._usv_ctrl = np.zeros(self.config.usv_layout.n_thrusters)
 
     def _switch(self, k: np.ndarray, hold: bool) -> None:
         changed = k[self.hold_mode[k] != hold]
@@ -492,8 +494,9 @@ class Autopilot:
                          self._no_waypoint if wp is None else wp, wp is not None,
                          cfg.usv_max_speed_m_s, cfg.usv_arrival_radius_m, cfg.usv_slowdown_m,
                          self._usv_gains, self._usv_integral, self.usv_scale, self._usv_pinv_t,
-                         self._usv_inv_fwd, self._usv_neg_inv_rev, dt, self.usv_thrust)
-        data.ctrl[self.usv_act] = usv_shaft_speed(self.usv_thrust)
+                         self._usv_inv_fwd, self._usv_neg_inv_rev, dt, self.usv_thrust,
+                         USV_PROP_K_N_S2[0], USV_PROP_K_N_S2[1], self._usv_ctrl)
+        data.ctrl[self.usv_act] = self._usv_ctrl
 
     def tick_reference(self, data: mujoco.MjData) -> None:
         """:meth:`tick` in NumPy (the PID bank of :mod:`usvauv_mj.control.pid`)."""
@@ -610,7 +613,8 @@ class Autopilot:
 @numba.njit(cache=True)
 def _usv_tick_kernel(xmat, xpos, qvel, body, dof, waypoint, has_waypoint, max_speed, arrival,
                      slowdown, gains, integral, scale, pinv_t, inv_fwd, neg_inv_rev, dt,
-                     thrust):  # pragma: no cover - compiled; checked against the reference
+                     thrust, k_pos, k_neg, ctrl):  # pragma: no cover - compiled; checked
+    # against the reference
     """:meth:`Autopilot._usv_tick_reference`, compiled."""
     c, sn = xmat[body, 0], xmat[body, 3]
     yaw = math.atan2(sn, c)
@@ -633,6 +637,9 @@ def _usv_tick_kernel(xmat, xpos, qvel, body, dof, waypoint, has_waypoint, max_sp
             integral[ch], err, err, rate, gains[ch, 0], gains[ch, 1], gains[ch, 2],
             gains[ch, 3], gains[ch, 4], gains[ch, 5], saturated, dt)
     scale[0] = _allocate_scaled(out, pinv_t, inv_fwd, neg_inv_rev, thrust)
+    for i in range(thrust.shape[0]):  # shaft speed of the thrust (usv_shaft_speed)
+        f = thrust[i]
+        ctrl[i] = math.sqrt(f / k_pos) if f > 0 else -math.sqrt(-f / k_neg)
 
 
 def _gain_row(g: PidGains) -> list[float]:

@@ -120,6 +120,14 @@ def section_coefficients(fullness: float) -> tuple[float, ...]:
     raise AssertionError("unreachable")  # pragma: no cover
 
 
+def _float_array(name: str, value) -> np.ndarray:
+    """``value`` as a float array, or a ValueError that names the field."""
+    try:
+        return np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        raise ValueError(f"{name} = {value!r}; expected numbers") from None
+
+
 @dataclass(frozen=True)
 class HullHydro:
     """A surface hull floating on eta(x, y, t), its buoyancy summed over vertical columns.
@@ -166,12 +174,16 @@ class HullHydro:
         from usvauv_mj.safeio import check_field_types
 
         check_field_types(self)  # types first: a TypeError naming the field
-        cols = np.asarray(self.columns_body_m, dtype=float)
+        cols = _float_array("columns_body_m", self.columns_body_m)
         if cols.ndim != 2 or cols.shape[1] != 3 or len(cols) < 3:
             raise ValueError(f"columns_body_m must be (n >= 3, 3), got shape {cols.shape}")
         n = len(cols)
         object.__setattr__(self, "columns_body_m", tuple(map(tuple, cols.tolist())))
-        area = np.broadcast_to(np.asarray(self.column_area_m2, dtype=float), (n,))
+        area = _float_array("column_area_m2", self.column_area_m2)
+        if area.ndim > 1 or area.size not in (1, n):
+            raise ValueError(f"column_area_m2 must be one value or {n} (one per column), "
+                             f"got shape {area.shape}")
+        area = np.broadcast_to(area, (n,))
         if not np.all(np.isfinite(area) & (area > 0)):
             raise ValueError(f"column_area_m2 must be > 0 for every column, got {area}")
         object.__setattr__(self, "column_area_m2", tuple(float(a) for a in area))
@@ -186,7 +198,7 @@ class HullHydro:
             )
         object.__setattr__(self, "section_height_m", float(sh))
         sec = (np.tile([1.0, 0, 0, 0, 0], (n, 1)) if self.column_sections is None
-               else np.asarray(self.column_sections, dtype=float))
+               else _float_array("column_sections", self.column_sections))
         if sec.shape != (n, 5) or not np.all(np.isfinite(sec)):
             raise ValueError(f"column_sections must be ({n}, 5) finite, got shape {sec.shape}")
         eta = np.linspace(0.0, 1.0, 11)

@@ -16,6 +16,7 @@ from collections.abc import Callable
 import mujoco
 import numpy as np
 
+from usvauv_mj.control.actuator_dynamics import NativeActuators
 from usvauv_mj.control.autopilot import Autopilot, AutopilotConfig
 from usvauv_mj.control.thrusters import AuvPowerConfig, accumulate_auv_energy_j
 from usvauv_mj.hydro.native import Hydrodynamics
@@ -134,6 +135,10 @@ class Simulation:
         self.data = data if data is not None else mujoco.MjData(self.model)
         self.sea = sea if sea is not None else StillWater()
         self.hydro = Hydrodynamics(self.model, default_vehicle_params(self.model), water)
+        self.actuators = NativeActuators(self.model)
+        """The thrusters' native dynamics (T200 eq. 19, Otter n|n|; ``mjcb_act_dyn`` /
+        ``mjcb_act_gain``), held as long as the simulation: they are actuators, not
+        hydrodynamics, so the core owns them beside the hydro, not inside it."""
         self.n_auvs = sum(1 for n in self.hydro.vehicles if n.startswith("auv"))
         self.index: SceneIndex | None = _scene_index(self.model, self.n_auvs)
         """The vehicles' ids (None for a model not built by :func:`build_scene`, e.g. one
@@ -299,4 +304,7 @@ class Simulation:
         return None
 
     def close(self) -> None:
+        """Releases the hydrodynamics and the actuator callbacks (the previous callbacks are
+        restored when the last owner closes)."""
         self.hydro.close()
+        self.actuators.close()

@@ -39,13 +39,10 @@ def bench_physics(steps: int = 20000, numpy_steps: int = 1000, repeats: int = 5)
     # where the hydro run keeps them instead of falling onto the seabed (contacts would cost
     # extra). The thrusters keep their native dynamics (T200 eq. 19, Otter n|n|): they are
     # actuators, not hydrodynamics, and replace MuJoCo's built-in filter a bare run had before.
-    from usvauv_mj.control.actuator_dynamics import NativeActuators
-
-    actuators = NativeActuators(m)
-    sim.hydro.close()
+    sim.hydro.close()  # the simulation keeps its actuators
     m.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_GRAVITY)
     bare_s = timed(run(steps), repeats)
-    actuators.close()
+    sim.actuators.close()
     no_act_s = timed(run(steps), repeats)  # for the record: no callback of ours at all
     m.opt.disableflags &= ~int(mujoco.mjtDisableBit.mjDSBL_GRAVITY)
     bare = steps / bare_s

@@ -348,12 +348,6 @@ class Hydrodynamics:
             raise RuntimeError("the native hydro registry is full (256 models)")
         _INSTALL.acquire()
         self._finalizer = weakref.finalize(self, Hydrodynamics._release, lib, self._address)
-        # The thrusters' native dynamics (T200 eq. 19, Otter n|n|) live in the control package;
-        # every physics owner holds them for as long as it holds the hydrodynamics.
-        from usvauv_mj.control.actuator_dynamics import NativeActuators
-
-        self.actuators = NativeActuators(model)
-        weakref.finalize(self, self.actuators.close)
 
     @staticmethod
     def _release(lib: ctypes.CDLL, address: int) -> None:
@@ -376,7 +370,6 @@ class Hydrodynamics:
     def close(self) -> None:
         """Unregisters the model; the callback is uninstalled when the last one closes."""
         self._finalizer()
-        self.actuators.close()
 
     @property
     def closed(self) -> bool:

@@ -532,6 +532,16 @@ def test_13_unwritable_outputs_are_messages(tmp_path, capsys, command, where):
     assert tree_hashes(tmp_path) == before
 
 
+def test_13_run_into_a_file_is_a_message(tmp_path, capsys):
+    blocker = tmp_path / "a_file"
+    blocker.write_text("keep me")
+    before = tree_hashes(tmp_path)
+    rc, _, err = run_cli(capsys, "run", "--steps", 2, "--out", blocker, "--no-progress",
+                         "--policy", "greedy")
+    assert rc == 2 and "usvauv-mj run: error:" in err and "a_file" in err
+    assert tree_hashes(tmp_path) == before
+
+
 @pytest.mark.parametrize("args,message", [(["--times", "nan"], "argument --times"),
                                           (["--depth", "nan"], "argument --depth"),
                                           (["--depth", "500"], "argument --depth")])

@@ -71,8 +71,6 @@ def _cmd_bench(args: argparse.Namespace) -> int:
     return 0
 
 
-BENCHES = ("physics", "sea", "control", "planner", "env", "run", "train", "log")
-"""The benchmarks ``usvauv-mj bench`` offers (the keys of ``usvauv_mj.bench.BENCHES``)."""
 
 
 def _cmd_run(args: argparse.Namespace) -> int:
@@ -162,10 +160,13 @@ def _sigterm_as_interrupt() -> None:
 
 
 def _cmd_control_demo(args: argparse.Namespace) -> int:
-    from usvauv_mj.control.demo import plot_control_demo
+    from usvauv_mj.control.demo import plot_control_demo, step_metrics
 
     out = plot_control_demo(args.out, duration_s=args.seconds, force=args.force)
     print(f"wrote {out}")
+    print("| step | overshoot | settling (2 %) |\n|---|---|---|")
+    for name, over, settle in step_metrics(args.seconds):
+        print(f"| {name} | {over:.1f} % | {settle:.1f} s |")
     return 0
 
 
@@ -250,7 +251,9 @@ def build_parser() -> argparse.ArgumentParser:
     q.set_defaults(func=_cmd_log_repair)
 
     p = sub.add_parser("bench", help="benchmarks (each prints a ratio to its baseline)")
-    p.add_argument("what", choices=BENCHES)
+    from usvauv_mj.bench import BENCHES
+
+    p.add_argument("what", choices=list(BENCHES))
     p.set_defaults(func=_cmd_bench)
     return parser
 

@@ -14,8 +14,9 @@ __all__ = ["StepRecord"]
 
 @dataclass(frozen=True, eq=False)
 class StepRecord:
-    """One control step of the task (step 0: the state after the reset). Arrays are copies:
-    a record stays what it was when the task emitted it."""
+    """One control step of the task (step 0: the state after the reset). A record stays what
+    it was when the task emitted it: the task never writes into an array it has handed over.
+    Treat the arrays as read-only."""
 
     step: int
     """Control steps since the reset."""
@@ -43,6 +44,10 @@ class StepRecord:
     """The USV's current waypoint (2,) (m, world)."""
     criterion_value: float
     """The planner's criterion at that waypoint (NaN: none)."""
+    node_positions_m: np.ndarray
+    """Sensor node positions (n_nodes, 3) (m, world); drawn at the reset, fixed in an episode."""
+    node_rates_per_step: np.ndarray
+    """Data rate of every node (n_nodes,) (units per step); fixed in an episode."""
     buffers_units: np.ndarray
     """Fill of every node's buffer (n_nodes,) (units)."""
     n_full: int

@@ -57,7 +57,15 @@ from usvauv_mj.domain import DOMAIN, MAX_AUVS
 from usvauv_mj.hydro.native import Hydrodynamics
 from usvauv_mj.planning.planner import PLANNERS, Planner, make_planner
 from usvauv_mj.scene import SceneConfig, SceneIndex, build_scene_xml
-from usvauv_mj.sensing import AuvEkf, AuvNavConfig, AuvNavSensors, Usbl, UsvNavSensors
+from usvauv_mj.sensing import (
+    AuvEkf,
+    AuvNavConfig,
+    AuvNavSensors,
+    Usbl,
+    UsblConfig,
+    UsvNavConfig,
+    UsvNavSensors,
+)
 from usvauv_mj.sim import Simulation, place_on_surface
 from usvauv_mj.suite.actions import V_MAX_M_S, V_MIN_M_S, action_to_command, check_action
 from usvauv_mj.suite.iout import NetworkConfig, SensorNetwork, UplinkConfig, Uploads
@@ -246,6 +254,10 @@ class TaskConfig:
     """The sensor field."""
     auv_nav: AuvNavConfig = field(default_factory=AuvNavConfig)
     """The AUVs' DVL, depth sensor and AHRS (fused by the EKF)."""
+    usbl: UsblConfig = field(default_factory=UsblConfig)
+    """The USV's USBL (the FIM planner models the same one)."""
+    usv_nav: UsvNavConfig = field(default_factory=UsvNavConfig)
+    """The USV's GNSS and attitude sensors."""
     uplink: UplinkConfig = field(default_factory=UplinkConfig)
 
     def __post_init__(self) -> None:
@@ -269,6 +281,17 @@ class TaskConfig:
                 isinstance(k, str) for k in self.planner_kwargs):
             raise TypeError(f"planner_kwargs = {self.planner_kwargs!r}; expected a dict of "
                             "planner options (e.g. {'nit': 12})")
+        for name, cls in (("reward", RewardWeights), ("network", NetworkConfig),
+                          ("uplink", UplinkConfig), ("auv_nav", AuvNavConfig),
+                          ("usbl", UsblConfig), ("usv_nav", UsvNavConfig)):
+            if not isinstance(getattr(self, name), cls):
+                raise ValueError(f"{name} = {getattr(self, name)!r}; expected a {cls.__name__}")
+        if isinstance(self.planner_kwargs, dict) and "usbl" in self.planner_kwargs:
+            raise ValueError("planner_kwargs['usbl'] is not an option: the planner models the "
+                             "task's USBL; set TaskConfig.usbl")
+        if self.n_auvs > len(self.usbl.frequencies_hz):
+            raise ValueError(f"n_auvs = {self.n_auvs} needs as many USBL channels; "
+                             f"usbl.frequencies_hz has {len(self.usbl.frequencies_hz)}")
         for name in ("replan_interval_steps", "episode_steps"):
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, int | np.integer) or not 1 <= v <= 10**7:
@@ -312,8 +335,8 @@ class DataCollection(base.Task):
         self.network = SensorNetwork(config.network)
         self.uploads = Uploads(self.network, config.uplink, config.service_radius_m,
                                config.control_timestep_s)
-        self.usbl = Usbl()
-        self.nav = UsvNavSensors()
+        self.usbl = Usbl(config.usbl)
+        self.nav = UsvNavSensors(config.usv_nav)
         self.auv_nav = AuvNavSensors(config.auv_nav)
         self.planner: Planner = make_planner(config.usv_planner, usbl=self.usbl.config,
                                              **config.planner_kwargs)
@@ -370,10 +393,12 @@ class DataCollection(base.Task):
         self.sea.reset(rnd, 0.0)
         self.network.reset(rnd, n)
         self.planner.reset(rnd)
-        # AUVs start at cruise depth, spread inside the area; the USV near the centre
-        start = rnd.uniform(30.0, 170.0, size=(n, 2))
+        # AUVs start at cruise depth, spread inside the area (30 m from its edges); the USV
+        # within 20 m of the centre
+        size = np.array([DOMAIN.x_m, DOMAIN.y_m])
+        start = rnd.uniform(np.full(2, 30.0), size - 30.0, size=(n, 2))
         physics.set_auv_positions(np.column_stack([start, np.full(n, cfg.cruise_depth_m)]))
-        physics.set_usv_position(rnd.uniform(80.0, 120.0, size=2))
+        physics.set_usv_position(rnd.uniform(size / 2 - 20.0, size / 2 + 20.0, size=2))
         place_on_surface(physics.model.ptr, physics.data.ptr, self.sea)
         sim.reset_energy()
         ap = physics.autopilot
@@ -526,7 +551,8 @@ class DataCollection(base.Task):
         surfaced = np.flatnonzero(true[:, 2] > -0.5)
         if surfaced.size:
             self.failure = self.failure or f"AUV(s) {surfaced.tolist()} left the water"
-        far = np.flatnonzero((np.abs(true[:, :2] - 100.0) > 150.0).any(axis=1))
+        half = np.array([DOMAIN.x_m, DOMAIN.y_m]) / 2
+        far = np.flatnonzero((np.abs(true[:, :2] - half) > half + 50.0).any(axis=1))
         if far.size:
             self.failure = self.failure or f"AUV(s) {far.tolist()} left the area by > 50 m"
         failed[surfaced] = failed[far] = True
@@ -553,24 +579,23 @@ class DataCollection(base.Task):
         return self._metrics.as_dict()
 
     def _emit(self, physics: Physics, true: np.ndarray) -> None:
-        net, n = self.network, self.n
-        terms = self.last_reward_terms or {k: np.zeros(n) for k in REWARD_TERMS}
+        """Builds :attr:`last_record`. The arrays the task replaces every step (positions,
+        estimates, the ping, the command, the reward and its terms) are handed over as they
+        are, since nothing writes into them afterwards; the ones it updates in place
+        (buffers, targets, upload state) are copied."""
+        net = self.network
+        terms = self.last_reward_terms or {k: np.zeros(self.n) for k in REWARD_TERMS}
         self.last_record = StepRecord(
-            step=self.step_count, t_s=float(physics.data.ptr.time), auv_true_m=true.copy(),
-            estimate_m=np.array(self.estimate, dtype=np.float64),
-            velocity_estimate_m_s=np.array(self.velocity_estimate, dtype=np.float64),
-            heading_estimate_rad=np.array(self.heading_estimate, dtype=np.float64),
-            usbl=self.last_measurement, gps_m=np.array(self.gps, dtype=np.float64),
-            fix_m=np.array(self.fix, dtype=np.float64), commanded=self.commanded.copy(),
-            planner=self.config.usv_planner,
-            waypoint_m=None if self.usv_waypoint is None else self.usv_waypoint.copy(),
+            step=self.step_count, t_s=float(physics.data.ptr.time), auv_true_m=true,
+            estimate_m=self.estimate, velocity_estimate_m_s=self.velocity_estimate,
+            heading_estimate_rad=self.heading_estimate, usbl=self.last_measurement,
+            gps_m=self.gps, fix_m=self.fix, commanded=self.commanded,
+            planner=self.config.usv_planner, waypoint_m=self.usv_waypoint,
             criterion_value=float(self.criterion_value),
-            buffers_units=np.array(net.buffers, dtype=np.float64), n_full=int(net.n_full),
-            target=np.array(net.target, dtype=np.int64), servicing=self.servicing.copy(),
-            service_rate_bps=self.service_rate.copy(),
-            reward=np.array(self.reward, dtype=np.float64),
-            reward_terms={k: np.array(terms[k], dtype=np.float64) for k in REWARD_TERMS},
-            failure=self.failure,
+            node_positions_m=net.positions, node_rates_per_step=net.rates,
+            buffers_units=net.buffers.copy(), n_full=net.n_full, target=net.target.copy(),
+            servicing=self.servicing.copy(), service_rate_bps=self.service_rate.copy(),
+            reward=self.reward, reward_terms=dict(terms), failure=self.failure,
             metrics=self.metrics if self.metrics is not None else self.episode_metrics())
 
     # -- outputs -----------------------------------------------------------------------------

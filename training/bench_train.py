@@ -18,12 +18,17 @@ import sys
 import tempfile
 import time
 
-sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+if not __package__:  # a checkout: python training/bench_train.py (installed: usvauv_mj.training)
+    sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 
 import numpy as np  # noqa: E402
-import td3  # noqa: E402
 import torch  # noqa: E402
-import utils  # noqa: E402
+
+if __package__:
+    from . import td3, utils
+else:
+    import td3  # noqa: E402
+    import utils  # noqa: E402
 
 from usvauv_mj.suite.usv_auv import state_dim  # noqa: E402
 

@@ -9,10 +9,13 @@ from __future__ import annotations
 import os
 import sys
 
-sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-
-import utils  # noqa: E402
-from td3 import TD3  # noqa: E402
+if __package__:  # installed: usvauv_mj.training.ddpg
+    from . import utils
+    from .td3 import TD3
+else:  # a checkout: python training/ddpg.py
+    sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+    import utils
+    from td3 import TD3
 
 
 class DDPG(TD3):

@@ -28,7 +28,9 @@ os.environ.setdefault("RL_LOGGING_LEVEL", "WARNING")
 
 import numpy as np  # noqa: E402
 
-sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+_ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+if not __package__ and os.path.isdir(os.path.join(_ROOT, "usvauv_mj")):
+    sys.path.insert(0, _ROOT)  # a checkout: python training/evaluate.py
 
 from usvauv_mj.policies import SCRIPTED_POLICIES, make_policy  # noqa: E402
 from usvauv_mj.suite.usv_auv import RewardWeights  # noqa: E402

@@ -13,10 +13,15 @@ import math
 import os
 import sys
 
-sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+if not __package__:  # a checkout: python training/sac.py (installed: usvauv_mj.training)
+    sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 
 import torch  # noqa: E402
-import utils  # noqa: E402
+
+if __package__:
+    from . import utils
+else:
+    import utils  # noqa: E402
 
 LOG_STD_MIN, LOG_STD_MAX = -5.0, 2.0  # the same clamp as usvauv_mj.td3_policy.NumpyActor
 

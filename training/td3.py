@@ -11,10 +11,15 @@ from __future__ import annotations
 import os
 import sys
 
-sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+if not __package__:  # a checkout: python training/td3.py (installed: usvauv_mj.training)
+    sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 
 import torch  # noqa: E402
-import utils  # noqa: E402
+
+if __package__:
+    from . import utils
+else:
+    import utils  # noqa: E402
 
 
 class TD3(utils.ModuleCheckpoint):

@@ -24,10 +24,13 @@ import numpy as np  # noqa: E402
 import torch  # noqa: E402
 from torch import nn  # noqa: E402
 
-sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+_ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+if not __package__ and os.path.isdir(os.path.join(_ROOT, "usvauv_mj")):
+    sys.path.insert(0, _ROOT)  # a checkout: python training/td3.py (installed: importable)
 
 from usvauv_mj.suite.usv_auv import RewardWeights, TaskConfig, state_dim  # noqa: E402
 from usvauv_mj.td3_policy import NumpyActor, save_actor  # noqa: E402
+from usvauv_mj.wrappers.common import reseed  # noqa: E402
 
 __all__ = [
     "Config", "ModuleCheckpoint", "make_config", "make_env", "make_dm_env", "make_actor",
@@ -284,107 +287,35 @@ def make_config(algorithm: str, argv=None) -> tuple[Config, argparse.Namespace]:
 
 
 # --------------------------------------------------------------------------------------------
-# environment: a TorchRL EnvBase over the dm_control environment (multi-agent conventions)
+# environment: usvauv_mj.wrappers.torchrl_env (a TorchRL EnvBase with an agents dimension)
 # --------------------------------------------------------------------------------------------
+def _task_kwargs(env_cfg: EnvConfig) -> dict:
+    return dict(n_auvs=env_cfg.n_auvs, sea=env_cfg.sea, usv_planner=env_cfg.usv_planner,
+                episode_steps=env_cfg.episode_steps, reward=RewardWeights(**env_cfg.reward),
+                **env_cfg.task)
+
+
 def make_dm_env(env_cfg: EnvConfig, seed: int):
     """The dm_control environment ``usv_auv/data_collection`` with its own RandomState."""
-    from usvauv_mj import suite
+    from usvauv_mj.wrappers import make_dm_env as make
 
-    return suite.load("usv_auv", "data_collection", task_kwargs=dict(
-        n_auvs=env_cfg.n_auvs, sea=env_cfg.sea, usv_planner=env_cfg.usv_planner,
-        random=np.random.RandomState(seed), episode_steps=env_cfg.episode_steps,
-        reward=RewardWeights(**env_cfg.reward), **env_cfg.task))
+    return make(seed=seed, **_task_kwargs(env_cfg))
 
 
-def _torchrl_env_class():
-    from tensordict import TensorDict
-    from torchrl.data import Bounded, Categorical, Composite, Unbounded
-    from torchrl.envs import EnvBase
-
-    class UsvAuvEnv(EnvBase):
-        """TorchRL view of ``usv_auv/data_collection`` with an ``agents`` dimension.
-
-        ========================  ===========  ==============================================
-        key                       shape        meaning
-        ========================  ===========  ==============================================
-        ("agents","observation")  (N, D)       per-AUV state: eq. 21 + navigation (``obs["state"]``)
-        ("agents","servicing")    (N, 1)       1 while the AUV hovers uploading (action unused)
-        ("agents","action")       (N, 2)       [v_norm, theta_norm] in [-1, 1]
-        ("agents","reward")       (N, 1)       eq. 24, raw (unscaled)
-        done/terminated/truncated (1,)         shared by the team; time limit = truncated,
-                                               a failure (discount 0) = terminated
-        ========================  ===========  ==============================================
-        """
-
-        batch_locked = True
-
-        def __init__(self, env_cfg: EnvConfig, seed: int = 0, dm_env=None):
-            super().__init__(device="cpu", batch_size=torch.Size([]))
-            self.env_cfg = env_cfg
-            self.dm_env = dm_env if dm_env is not None else make_dm_env(env_cfg, seed)
-            n = env_cfg.n_auvs
-            d = state_dim(n)
-            self.n_agents, self.obs_dim = n, d
-            self.observation_spec = Composite(
-                agents=Composite(
-                    observation=Unbounded(shape=(n, d), dtype=torch.float32),
-                    servicing=Unbounded(shape=(n, 1), dtype=torch.float32),
-                    shape=(n,)))
-            self.action_spec = Composite(agents=Composite(
-                action=Bounded(-1.0, 1.0, shape=(n, 2), dtype=torch.float32), shape=(n,)))
-            self.reward_spec = Composite(agents=Composite(
-                reward=Unbounded(shape=(n, 1), dtype=torch.float32), shape=(n,)))
-            self.done_spec = Composite(**{
-                k: Categorical(2, shape=(1,), dtype=torch.bool)
-                for k in ("done", "terminated", "truncated")})
-            self._seed = seed
-
-        @property
-        def task(self):
-            return self.dm_env.task
-
-        def _obs(self, ts, out: dict) -> dict:
-            o = ts.observation
-            out["agents"] = TensorDict({
-                "observation": torch.as_tensor(o["state"], dtype=torch.float32),
-                "servicing": torch.as_tensor(o["servicing"], dtype=torch.float32)[:, None],
-            }, batch_size=[self.n_agents])
-            return out
-
-        def _reset(self, tensordict=None, **kwargs):
-            ts = self.dm_env.reset()
-            out = self._obs(ts, {})
-            f = torch.zeros(1, dtype=torch.bool)
-            out.update(done=f, terminated=f.clone(), truncated=f.clone())
-            return TensorDict(out, batch_size=[])
-
-        def _step(self, tensordict):
-            a = tensordict["agents", "action"].detach().numpy().astype(np.float64)
-            ts = self.dm_env.step(np.clip(a, -1.0, 1.0))
-            out = self._obs(ts, {})
-            out["agents"]["reward"] = torch.as_tensor(ts.reward, dtype=torch.float32)[:, None]
-            last = bool(ts.last())
-            term = last and float(ts.discount) == 0.0
-            out.update(done=torch.tensor([last]), terminated=torch.tensor([term]),
-                       truncated=torch.tensor([last and not term]))
-            return TensorDict(out, batch_size=[])
-
-        def _set_seed(self, seed):
-            self.dm_env.task._random = np.random.RandomState(seed)
-            self._seed = seed
-
-    return UsvAuvEnv
-
-
-def __getattr__(name):  # UsvAuvEnv is built lazily (torchrl import is slow)
+def __getattr__(name):  # UsvAuvEnv lives in the package; torchrl is imported on demand
     if name == "UsvAuvEnv":
-        return _torchrl_env_class()
+        from usvauv_mj.wrappers.torchrl_api import UsvAuvEnv
+
+        return UsvAuvEnv
     raise AttributeError(name)
 
 
 def make_env(env_cfg: EnvConfig, seed: int = 0):
-    """The TorchRL environment (passes ``torchrl.envs.utils.check_env_specs``)."""
-    return _torchrl_env_class()(env_cfg, seed)
+    """The TorchRL environment :class:`usvauv_mj.wrappers.torchrl_api.UsvAuvEnv` (passes
+    ``torchrl.envs.utils.check_env_specs``; done keys also under ``("agents", ...)``)."""
+    from usvauv_mj.wrappers import torchrl_env
+
+    return torchrl_env(seed=seed, **_task_kwargs(env_cfg))
 
 
 # --------------------------------------------------------------------------------------------
@@ -714,7 +645,7 @@ def make_collector(cfg: Config) -> Collector:
 # --------------------------------------------------------------------------------------------
 def run_episode(dm_env, policy, seed: int, max_steps: int | None = None) -> dict:
     """One episode of ``dm_env`` reseeded with ``seed``; ``policy(time_step) -> action``."""
-    dm_env.task._random = np.random.RandomState(seed)
+    reseed(dm_env, seed)
     if hasattr(policy, "reset"):
         policy.reset()
     ts = dm_env.reset()

@@ -235,19 +235,16 @@ def bench_env(episodes: int = 2, steps: int = 1000) -> dict:
 
 def bench_train(frames: int = 2000) -> dict:
     """TD3 with the paper's settings for N = 2 under ``extreme``: runs ``training/
-    bench_train.py`` in a subprocess (the library never imports ``training/``) and relays its
-    table and JSON line (``steps_per_s``, ``projected_minutes_paper_protocol``)."""
+    bench_train.py`` (installed: ``usvauv_mj.training.bench_train``) in a subprocess (the
+    library never imports ``training/``) and relays its table and JSON line
+    (``steps_per_s``, ``projected_minutes_paper_protocol``)."""
     import json
     import subprocess
     import sys
-    from pathlib import Path
 
-    script = Path(__file__).resolve().parents[1] / "training" / "bench_train.py"
-    if not script.is_file():
-        raise FileNotFoundError(
-            f"{script} not found: `bench train` needs the repository's training/ folder"
-        )
-    proc = subprocess.run([sys.executable, str(script), "--frames", str(frames)],
+    from usvauv_mj import _training
+
+    proc = subprocess.run([*_training.command("bench_train"), "--frames", str(frames)],
                           capture_output=True, text=True)
     sys.stdout.write(proc.stdout)
     if proc.returncode != 0:

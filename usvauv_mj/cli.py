@@ -67,13 +67,76 @@ def _cmd_bench(args: argparse.Namespace) -> int:
     return 0
 
 
-BENCHES = ("physics", "sea", "control", "planner", "env", "train", "log")
+BENCHES = {
+    "physics": "native hydro vs bare MuJoCo vs the NumPy reference (steps/s)",
+    "sea": "advancing the sea fields vs the physics of one control step",
+    "control": "autopilots in the loop vs fixed thrusts",
+    "planner": "one FIM optimisation, vectorised vs scalar objective",
+    "env": "a full environment step vs its bare physics",
+    "train": "TD3 training throughput and the paper protocol's projected wall time",
+    "log": "an episode with vs without MCAP logging",
+}
+
+ALGORITHMS = ("td3", "ddpg", "sac")
+
+
+class _TrainingError(Exception):
+    """A training command could not start (message for the user)."""
+
+
+def _training(name: str):
+    from usvauv_mj import _training
+
+    try:
+        return _training.load(name)
+    except (FileNotFoundError, ModuleNotFoundError) as exc:
+        raise _TrainingError(str(exc)) from None
+
+
+def _call_script(prog: str, fn, argv: list[str]):
+    """Runs a training script's ``main(argv)`` with ``prog`` as its name in help and errors."""
+    old = sys.argv[0]
+    sys.argv[0] = prog
+    try:
+        return fn(argv)
+    finally:
+        sys.argv[0] = old
+
+
+def _cmd_train(args: argparse.Namespace) -> int:
+    """``usvauv-mj train {td3,ddpg,sac} [options]``: the training scripts of ``training/``."""
+    if any(a in ("-h", "--help") for a in args.options):
+        module = _training(args.algorithm)  # help needs no kernels
+        _call_script(f"usvauv-mj train {args.algorithm}", module.main, args.options)
+        return 0
+    module = _training(args.algorithm)
+    from usvauv_mj.native_build import ensure_built
+
+    ensure_built()
+    summary = _call_script(f"usvauv-mj train {args.algorithm}", module.main, args.options)
+    if isinstance(summary, dict):
+        print(f"trained {summary.get('episodes')} episode(s), {summary.get('frames')} steps, "
+              f"{summary.get('updates')} updates in {float(summary.get('wall_s') or 0):.0f} s")
+    return 0
+
+
+def _cmd_evaluate(args: argparse.Namespace) -> int:
+    """``usvauv-mj evaluate [options]``: ``training/evaluate.py``."""
+    module = _training("evaluate")
+    if not any(a in ("-h", "--help") for a in args.options):
+        from usvauv_mj.native_build import ensure_built
+
+        ensure_built()
+    _call_script("usvauv-mj evaluate", module.main, args.options)
+    return 0
 
 
 def _cmd_run(args: argparse.Namespace) -> int:
     """The main job: episodes of the full system, logged to MCAP, with table and figures."""
+    from usvauv_mj.native_build import ensure_built
     from usvauv_mj.runner import RunConfig, run
 
+    ensure_built()
     cfg = RunConfig(n_auvs=args.n_auvs, sea=args.sea, planner=args.planner, policy=args.policy,
                     episodes=args.episodes, seed=args.seed, steps=args.steps, out_dir=args.out,
                     physics_log=args.physics_log, figures=not args.no_figures,
@@ -137,10 +200,12 @@ def build_parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", required=True)
 
     p = sub.add_parser("demo", help="a short simulation that prints the vehicles' state")
-    p.add_argument("--n-auvs", type=int, default=2, choices=range(1, 5), metavar="N")
-    p.add_argument("--sea", default="ideal")
-    p.add_argument("--seconds", type=_positive_int, default=20)
-    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--n-auvs", type=int, default=2, choices=range(1, 5), metavar="N",
+                   help="AUVs, 1..4 (default 2)")
+    p.add_argument("--sea", default="ideal", help="sea preset (default ideal)")
+    p.add_argument("--seconds", type=_positive_int, default=20,
+                   help="simulated seconds (default 20)")
+    p.add_argument("--seed", type=int, default=0, help="seed of the placement and thrusts")
     p.set_defaults(func=_cmd_demo)
 
     from usvauv_mj.planning.fim_plot import add_fim_map_arguments, run_fim_map
@@ -155,8 +220,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=run_fim_map)
 
     p = sub.add_parser("control-demo", help="plot the autopilots' step responses")
-    p.add_argument("--out", default="control.png")
-    p.add_argument("--seconds", type=_positive_int, default=40)
+    p.add_argument("--out", default="control.png", help="image path (default control.png)")
+    p.add_argument("--seconds", type=_positive_int, default=40,
+                   help="simulated seconds per step response (default 40)")
     p.set_defaults(func=_cmd_control_demo)
 
     from usvauv_mj.hydro.seas import SEA_PRESETS
@@ -165,12 +231,14 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("run", help="the main job: episodes of the full system, MCAP log, "
                                    "metrics table and figures in runs/<timestamp>/")
     p.add_argument("--n-auvs", type=int, default=2, metavar="N", help="AUVs, 1..4 (default 2)")
-    p.add_argument("--sea", choices=SEA_PRESETS, default="extreme")
+    p.add_argument("--sea", choices=SEA_PRESETS, default="extreme",
+                   help="sea preset (default extreme)")
     p.add_argument("--planner", choices=RUN_PLANNERS, default="fim", help="USV planner")
     p.add_argument("--policy", default="auto", metavar="POLICY",
                    help=f"{', '.join(POLICY_NAMES)}, or an actor checkpoint file (default auto: "
                         f"the shipped TD3 actor, else greedy)")
-    p.add_argument("--episodes", type=_positive_int, default=1)
+    p.add_argument("--episodes", type=_positive_int, default=1,
+                   help="episodes to run (default 1)")
     p.add_argument("--seed", type=int, default=0, help="seed of episode 0 (episode e: seed + e)")
     p.add_argument("--steps", type=_positive_int, default=1000, help="episode length (steps)")
     p.add_argument("--out", default="runs", help="parent folder of the run (default runs)")
@@ -181,24 +249,49 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=_cmd_run)
 
     p = sub.add_parser("analyze", help="metrics table and figures from MCAP logs")
-    p.add_argument("logs", nargs="+", metavar="RUN.mcap")
+    p.add_argument("logs", nargs="+", metavar="RUN.mcap", help="MCAP logs of usvauv-mj run")
     p.add_argument("--out", default=None, help="output folder (default: analysis/ beside the "
                                                "first log)")
     p.add_argument("--no-figures", action="store_true", help="only the metrics table")
     p.set_defaults(func=_cmd_analyze)
 
-    p = sub.add_parser("bench", help="benchmarks (each prints a ratio to its baseline)")
-    p.add_argument("what", choices=BENCHES)
+    p = sub.add_parser("bench", help="benchmarks (each prints a ratio to its baseline)",
+                       formatter_class=argparse.RawDescriptionHelpFormatter,
+                       description="benchmarks:\n" + "\n".join(
+                           f"  {k:<8} {v}" for k, v in BENCHES.items()))
+    p.add_argument("what", choices=list(BENCHES), help="which benchmark (listed above)")
     p.set_defaults(func=_cmd_bench)
+
+    p = sub.add_parser("train", help="train TD3, DDPG or SAC (training/; needs the training "
+                                     "extras)",
+                       usage="usvauv-mj train {td3,ddpg,sac} [options]")
+    p.add_argument("algorithm", choices=ALGORITHMS,
+                   help="the algorithm; `usvauv-mj train td3 --help` lists its options")
+    p.add_argument("options", nargs=argparse.REMAINDER,
+                   help="options of the algorithm's script (--episodes, --n-auvs, --sea, ...)")
+    p.set_defaults(func=_cmd_train)
+
+    p = sub.add_parser("evaluate", help="deterministic evaluation of trained and scripted "
+                                        "policies (Table III style)", add_help=False,
+                       usage="usvauv-mj evaluate [options]")
+    p.add_argument("options", nargs=argparse.REMAINDER,
+                   help="options of the evaluation; `usvauv-mj evaluate --help` lists them")
+    p.set_defaults(func=_cmd_evaluate)
     return parser
 
 
 def main(argv: list[str] | None = None) -> int:
+    from usvauv_mj.hydro.native import NativeBuildError
+
     parser = build_parser()
-    args = parser.parse_args(argv)
+    argv = sys.argv[1:] if argv is None else list(argv)
+    if argv[:1] == ["evaluate"]:  # every option, --help included, is evaluate.py's own
+        args = argparse.Namespace(command="evaluate", options=argv[1:], func=_cmd_evaluate)
+    else:
+        args = parser.parse_args(argv)
     try:
         return int(args.func(args) or 0)
-    except (ValueError, FileNotFoundError) as exc:
+    except (ValueError, FileNotFoundError, NativeBuildError, _TrainingError) as exc:
         print(f"usvauv-mj: error: {exc}", file=sys.stderr)
         return 2
 

@@ -37,17 +37,27 @@ _REF_ATTRS = ("name", "site", "objname", "joint", "body", "target", "refname", "
 
 
 def models_dir() -> Path:
-    """The folder that holds the vehicle models (``$USVAUV_MJ_MODELS`` overrides it).
+    """The folder that holds the vehicle models.
+
+    ``$USVAUV_MJ_MODELS`` overrides it; an installed wheel carries the repository's top-level
+    ``models/`` as package data (``usvauv_mj/models``); a checkout reads ``models/`` beside the
+    ``usvauv_mj`` folder.
 
     Raises:
         FileNotFoundError: the folder does not exist.
     """
     env = os.environ.get("USVAUV_MJ_MODELS")
-    path = Path(env) if env else Path(__file__).resolve().parents[1] / "models"
+    if env:
+        path = Path(env)
+    else:
+        package = Path(__file__).resolve().parent
+        path = package / "models"  # the wheel (pyproject: package-dir usvauv_mj.models)
+        if not path.is_dir():
+            path = package.parent / "models"  # a checkout
     if not path.is_dir():
         raise FileNotFoundError(
-            f"vehicle models not found at {path}; install the package from its repository "
-            "(pip install -e .) or set USVAUV_MJ_MODELS to the models/ folder"
+            f"vehicle models not found at {path}; reinstall the package (pip install usvauv_mj "
+            "from its repository or a wheel) or set USVAUV_MJ_MODELS to the models/ folder"
         )
     return path
 

@@ -27,7 +27,14 @@ import numpy as np
 from usvauv_mj.hydro.ocean import OceanSnapshot, _COcean
 from usvauv_mj.hydro.params import HullHydro, RigidBodyHydro, WaterParams
 
-__all__ = ["Hydrodynamics", "callback_installed", "kernel_library", "registered_model_count"]
+__all__ = [
+    "Hydrodynamics",
+    "NativeBuildError",
+    "callback_installed",
+    "kernel_library",
+    "kernel_path",
+    "registered_model_count",
+]
 
 _SRC = Path(__file__).with_name("_kernel.c")
 _PASSIVE = ctypes.CFUNCTYPE(None, ctypes.c_void_p, ctypes.c_void_p)
@@ -75,6 +82,24 @@ def _cache_dir() -> Path:
     return Path(os.environ.get("XDG_CACHE_HOME", Path.home() / ".cache")) / "usvauv_mj"
 
 
+class NativeBuildError(RuntimeError):
+    """The native kernel could not be built: no C compiler, or the compilation failed."""
+
+
+_NO_COMPILER = (
+    "usvauv_mj compiles its hydrodynamics kernel (hydro/_kernel.c) once, with a C compiler, "
+    "and found none ({tried}). Install one - Debian/Ubuntu: apt-get install gcc; "
+    "Fedora/RHEL: dnf install gcc; Alpine: apk add gcc musl-dev; macOS: xcode-select "
+    "--install - or set CC to a C compiler."
+)
+
+
+def kernel_path() -> Path:
+    """Where the compiled kernel for this source, MuJoCo version and platform is cached."""
+    key = hashlib.sha256(_SRC.read_bytes() + mujoco.__version__.encode() + sys.platform.encode())
+    return _cache_dir() / f"libusvauv_hydro_{key.hexdigest()[:16]}.so"
+
+
 _lib_lock = threading.Lock()
 _lib: ctypes.CDLL | None = None
 
@@ -83,7 +108,8 @@ def kernel_library() -> ctypes.CDLL:
     """Compiles (once, cached by content hash) and loads the kernel.
 
     Raises:
-        RuntimeError: no C compiler, or the compilation failed (its output is quoted).
+        NativeBuildError: no C compiler (the message says what to install), or the
+            compilation failed (its output is quoted).
     """
     global _lib
     with _lib_lock:
@@ -92,22 +118,27 @@ def kernel_library() -> ctypes.CDLL:
         include = Path(mujoco.__file__).parent / "include"
         if not (include / "mujoco" / "mjdata.h").exists():
             raise RuntimeError(f"MuJoCo headers not found under {include}")
-        src = _SRC.read_bytes()
-        key = hashlib.sha256(src + mujoco.__version__.encode() + sys.platform.encode())
-        out_dir = _cache_dir()
-        out = out_dir / f"libusvauv_hydro_{key.hexdigest()[:16]}.so"
+        out = kernel_path()
+        out_dir = out.parent
         if not out.exists():
-            cc = os.environ.get("CC") or shutil.which("cc") or shutil.which("gcc")
+            env_cc = os.environ.get("CC")
+            cc = env_cc or shutil.which("cc") or shutil.which("gcc") or shutil.which("clang")
             if cc is None:
-                raise RuntimeError("no C compiler (cc/gcc) found: the hydro kernel needs one")
+                raise NativeBuildError(_NO_COMPILER.format(tried="looked for $CC, cc, gcc, "
+                                                                 "clang"))
             out_dir.mkdir(parents=True, exist_ok=True)
             fd, tmp = tempfile.mkstemp(suffix=".so", dir=out_dir)
             os.close(fd)
             cmd = [cc, "-O2", "-fPIC", "-shared", f"-I{include}", str(_SRC), "-o", tmp, "-lm"]
-            proc = subprocess.run(cmd, capture_output=True, text=True)
+            try:
+                proc = subprocess.run(cmd, capture_output=True, text=True)
+            except OSError as exc:  # CC names a program that is not there or cannot run
+                os.unlink(tmp)
+                raise NativeBuildError(_NO_COMPILER.format(
+                    tried=f"{'CC=' if env_cc else ''}{cc}: {exc.strerror or exc}")) from None
             if proc.returncode != 0:
                 os.unlink(tmp)
-                raise RuntimeError(
+                raise NativeBuildError(
                     f"compiling the hydro kernel failed:\n{' '.join(cmd)}\n{proc.stderr}"
                 )
             os.replace(tmp, out)  # atomic: parallel test workers never see half a file

@@ -267,7 +267,7 @@ class McapLogger:
         meta = {
             "version": usvauv_mj.__version__,
             "mujoco_version": mujoco.__version__,
-            "created_utc": datetime.datetime.now(datetime.timezone.utc).isoformat(
+            "created_utc": datetime.datetime.now(datetime.UTC).isoformat(
                 timespec="seconds"),
             "task_config": dataclasses.asdict(task.config),
             "control_timestep_s": task.config.control_timestep_s,

@@ -1,0 +1,98 @@
+"""First-run build of the native kernels (the C hydrodynamics kernel and the numba kernels).
+
+The C kernel is compiled into ``~/.cache/usvauv_mj`` and the numba kernels into their
+``__pycache__`` (``cache=True``) the first time they run, about 9 s in all on this machine.
+:func:`ensure_built` does that up front, says so on ``stream`` once, and reports how long it
+took, so that a command's progress bar does not start with a 9 s "step". A marker in the
+cache folder, keyed by the versions and the kernels' sources, records that it was done.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import os
+import sys
+import time
+from pathlib import Path
+
+__all__ = ["ensure_built", "build_marker"]
+
+# the modules that hold numba kernels (numba's own cache is keyed by each file's stamp)
+_NUMBA_MODULES = ("control/autopilot.py", "hydro/fdm.py", "logging/water.py",
+                  "suite/usv_auv.py")
+
+
+def build_marker() -> Path:
+    """The marker file for this combination of versions and kernel sources."""
+    import mujoco
+    import numba
+
+    import usvauv_mj
+    from usvauv_mj.hydro.native import _cache_dir, kernel_path
+
+    package = Path(usvauv_mj.__file__).resolve().parent
+    h = hashlib.sha256()
+    for part in (usvauv_mj.__version__, mujoco.__version__, numba.__version__, sys.version,
+                 kernel_path().name, str(package)):
+        h.update(part.encode())
+    for rel in _NUMBA_MODULES:
+        p = package / rel
+        if p.exists():
+            st = p.stat()
+            h.update(f"{rel}:{st.st_mtime_ns}:{st.st_size}".encode())
+    return _cache_dir() / f"built-{h.hexdigest()[:16]}"
+
+
+def _build() -> None:
+    """Runs every kernel once: the C kernel and the numba kernels compile and are cached."""
+    import numpy as np
+
+    from usvauv_mj import suite
+    from usvauv_mj.logging.water import water_at
+
+    env = suite.load("usv_auv", "data_collection", task_kwargs=dict(
+        n_auvs=1, sea="extreme", usv_planner="fixed_center", random=np.random.RandomState(0),
+        episode_steps=2))
+    try:
+        env.reset()
+        env.step(np.zeros((1, 2)))
+        snap = getattr(env.task, "snapshot", None)
+        if snap is not None:
+            water_at(snap, np.zeros((1, 3)), float(env.physics.data.time))
+    finally:
+        env.physics.hydro.close()
+
+
+def ensure_built(stream=None, prog: str = "usvauv-mj") -> float | None:
+    """Builds the native kernels if this installation has not yet, saying so on ``stream``.
+
+    Args:
+        stream: where the two lines go (default stderr).
+        prog: the name the lines start with.
+
+    Returns:
+        The seconds the build took, or ``None`` if it had been done already.
+
+    Raises:
+        usvauv_mj.hydro.native.NativeBuildError: no C compiler (the message says which to
+            install) or the kernel does not compile.
+    """
+    stream = sys.stderr if stream is None else stream
+    marker = build_marker()
+    if marker.exists():
+        return None
+    print(f"{prog}: first run: compiling the native kernels (C hydrodynamics and numba "
+          "autopilot, sea and task kernels); they are cached for later runs ...",
+          file=stream, flush=True)
+    t0 = time.perf_counter()
+    _build()
+    seconds = time.perf_counter() - t0
+    print(f"{prog}: native kernels compiled in {seconds:.1f} s", file=stream, flush=True)
+    try:
+        marker.parent.mkdir(parents=True, exist_ok=True)
+        tmp = marker.with_suffix(f".tmp{os.getpid()}")
+        tmp.write_text(f"compiled in {seconds:.1f} s\n")
+        os.replace(tmp, marker)
+    except OSError:  # a read-only cache: the kernels still work, the note comes again
+        pass
+    return seconds

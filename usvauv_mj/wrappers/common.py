@@ -1,0 +1,58 @@
+"""What the wrappers share: building the dm_control environment and reseeding its task."""
+
+from __future__ import annotations
+
+import numpy as np
+
+__all__ = ["make_dm_env", "reseed", "close_dm_env", "RENDER_MODES"]
+
+RENDER_MODES: tuple[str, ...] = ()
+"""Render modes the wrappers accept. Empty until the simulator renders (issue 14): the hook is
+``render_mode`` in every wrapper's constructor and its ``render()``."""
+
+
+def make_dm_env(n_auvs: int = 2, sea: str = "extreme", usv_planner: str = "fim",
+                seed: int | None = 0, **task_kwargs):
+    """``suite.load("usv_auv", "data_collection", ...)`` with a task seeded by ``seed``.
+
+    Args:
+        n_auvs: AUVs, 1..4.
+        sea: sea preset.
+        usv_planner: USV planner.
+        seed: seed of the task's ``RandomState`` (``None``: fresh entropy).
+        **task_kwargs: other ``TaskConfig`` fields (``random`` is refused: use ``seed``).
+
+    Raises:
+        ValueError: a bad configuration (the task's own message), or ``random`` given.
+    """
+    from usvauv_mj import suite
+
+    if "random" in task_kwargs:
+        raise ValueError("pass seed=..., not random=..., to the wrappers")
+    return suite.load("usv_auv", "data_collection", task_kwargs=dict(
+        n_auvs=n_auvs, sea=sea, usv_planner=usv_planner, random=np.random.RandomState(seed),
+        **task_kwargs))
+
+
+def reseed(dm_env, seed: int | None) -> None:
+    """Gives the task a fresh ``RandomState(seed)``: the next reset draws from it."""
+    task = dm_env.task
+    fn = getattr(task, "reseed", None)
+    if callable(fn):
+        fn(seed)
+    else:  # dm_control's base.Task keeps its RandomState in ``_random`` (``task.random``)
+        task._random = np.random.RandomState(seed)
+
+
+def check_render_mode(render_mode: str | None) -> None:
+    """Raises ``ValueError`` for a render mode the simulator cannot serve yet."""
+    if render_mode is not None and render_mode not in RENDER_MODES:
+        known = ", ".join(RENDER_MODES) or "none yet: the simulator does not render"
+        raise ValueError(f"render_mode = {render_mode!r}; expected None ({known})")
+
+
+def close_dm_env(dm_env) -> None:
+    """Releases the environment's native hydrodynamics registration (idempotent)."""
+    hydro = getattr(dm_env.physics, "hydro", None)
+    if hydro is not None and not hydro.closed:
+        hydro.close()

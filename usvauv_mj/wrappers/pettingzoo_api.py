@@ -1,0 +1,138 @@
+"""A PettingZoo ``ParallelEnv`` of the data-collection task: ``usvauv_mj.wrappers.parallel_env``.
+
+Agents ``auv0`` ... ``auv{N-1}``. Per agent: observation ``Box(-inf, inf, (14 + 2(N-1),))``
+float32 (the task's ``state`` row of that AUV), action ``Box(-1, 1, (2,))`` float32
+(``[v_norm, theta_norm]``), its own reward, termination and truncation. The team ends together
+(one task): a failure terminates every agent, the time limit truncates every agent, and then
+``agents`` is empty until the next ``reset``. ``infos[agent]`` carries ``servicing`` (1.0
+while the AUV hovers uploading: its action is unused) and ``reward_terms``; on the last step
+also ``metrics`` and ``failure``.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from gymnasium import spaces
+from pettingzoo import ParallelEnv
+
+from usvauv_mj.suite.usv_auv import state_dim
+from usvauv_mj.wrappers.common import (
+    RENDER_MODES,
+    check_render_mode,
+    close_dm_env,
+    make_dm_env,
+    reseed,
+)
+
+__all__ = ["DataCollectionParallelEnv"]
+
+
+class DataCollectionParallelEnv(ParallelEnv):
+    """N AUVs as PettingZoo agents (see the module docstring).
+
+    Args:
+        n_auvs: AUVs, 1..4.
+        sea: sea preset.
+        usv_planner: USV planner.
+        seed: seed of the task's random state until ``reset(seed=...)`` gives another.
+        render_mode: only ``None`` until the simulator renders.
+        **task_kwargs: other ``TaskConfig`` fields.
+
+    Raises:
+        ValueError: a bad task configuration or render mode.
+    """
+
+    metadata = {"name": "usvauv_mj_data_collection_v0", "render_modes": list(RENDER_MODES),
+                "is_parallelizable": True, "render_fps": 1}
+
+    def __init__(self, n_auvs: int = 2, sea: str = "extreme", usv_planner: str = "fim",
+                 seed: int | None = None, render_mode: str | None = None,
+                 **task_kwargs) -> None:
+        check_render_mode(render_mode)
+        self.render_mode = render_mode
+        self.dm_env = make_dm_env(n_auvs, sea, usv_planner, seed, **task_kwargs)
+        self.n_auvs = int(n_auvs)
+        self.possible_agents = [f"auv{k}" for k in range(self.n_auvs)]
+        self.agents: list[str] = []
+        d = state_dim(self.n_auvs)
+        self._observation_spaces = {a: spaces.Box(-np.inf, np.inf, (d,), np.float32)
+                                    for a in self.possible_agents}
+        self._action_spaces = {a: spaces.Box(-1.0, 1.0, (2,), np.float32)
+                               for a in self.possible_agents}
+
+    @property
+    def task(self):
+        """The dm_control task (metrics, failure reason, reward terms)."""
+        return self.dm_env.task
+
+    def observation_space(self, agent: str) -> spaces.Box:
+        return self._observation_spaces[agent]
+
+    def action_space(self, agent: str) -> spaces.Box:
+        return self._action_spaces[agent]
+
+    def _split(self, ts):
+        state = np.asarray(ts.observation["state"], dtype=np.float32)
+        serv = ts.observation["servicing"]
+        obs = {a: state[k] for k, a in enumerate(self.possible_agents)}
+        infos = {a: {"servicing": float(serv[k])} for k, a in enumerate(self.possible_agents)}
+        terms = self.task.last_reward_terms if not ts.first() else {}
+        for name, v in (terms or {}).items():
+            v = np.broadcast_to(np.asarray(v, float).reshape(-1), (self.n_auvs,))
+            for k, a in enumerate(self.possible_agents):
+                infos[a].setdefault("reward_terms", {})[name] = float(v[k])
+        return obs, infos
+
+    def reset(self, seed: int | None = None, options: dict | None = None):
+        """Starts an episode; ``seed`` reseeds the task (the same seed, the same episode)."""
+        if seed is not None:
+            reseed(self.dm_env, seed)
+        ts = self.dm_env.reset()
+        self.agents = list(self.possible_agents)
+        return self._split(ts)
+
+    def step(self, actions: dict):
+        """One 1 s control step for the whole team.
+
+        Raises:
+            ValueError: the episode is over (call ``reset``), an agent's action is missing or
+                unknown, or an action is not 2 finite numbers in [-1, 1].
+        """
+        if not self.agents:
+            raise ValueError("step() after the episode ended; call reset() first")
+        unknown = set(actions) - set(self.agents)
+        missing = set(self.agents) - set(actions)
+        if unknown or missing:
+            raise ValueError(f"actions for {sorted(actions)}; expected exactly "
+                             f"{self.agents}")
+        rows = []
+        for k in self.possible_agents:
+            a_k = np.asarray(actions[k], dtype=np.float64)
+            if a_k.shape != (2,):
+                raise ValueError(f"action of {k} has shape {a_k.shape}; expected (2,) = "
+                                 "[v_norm, theta_norm]")
+            rows.append(a_k)
+        a = np.stack(rows)
+        ts = self.dm_env.step(a)
+        obs, infos = self._split(ts)
+        reward = np.asarray(ts.reward, float).reshape(-1)
+        rewards = {k: float(reward[i]) for i, k in enumerate(self.possible_agents)}
+        last = bool(ts.last())
+        term = last and float(ts.discount) == 0.0
+        terminations = dict.fromkeys(self.possible_agents, term)
+        truncations = dict.fromkeys(self.possible_agents, last and not term)
+        if last:
+            metrics = dict(self.task.episode_metrics())
+            for k in self.possible_agents:
+                infos[k]["metrics"] = metrics
+                infos[k]["failure"] = self.task.failure or None
+            self.agents = []
+        return obs, rewards, terminations, truncations, infos
+
+    def render(self):
+        """Nothing to render yet (``render_mode`` can only be ``None``)."""
+        return None
+
+    def close(self) -> None:
+        close_dm_env(self.dm_env)
+

@@ -1,0 +1,118 @@
+"""The TorchRL environment with an ``agents`` dimension: ``usvauv_mj.wrappers.torchrl_env``.
+
+Importing this module imports torch and torchrl; :mod:`usvauv_mj.wrappers` does so only when
+:func:`~usvauv_mj.wrappers.torchrl_env` is called. ``training/`` trains on this class.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import torch
+from tensordict import TensorDict
+from torchrl.data import Bounded, Categorical, Composite, Unbounded
+from torchrl.envs import EnvBase
+
+from usvauv_mj.suite.usv_auv import state_dim
+from usvauv_mj.wrappers.common import close_dm_env, make_dm_env, reseed
+
+__all__ = ["UsvAuvEnv", "DONE_KEYS"]
+
+DONE_KEYS = ("done", "terminated", "truncated")
+
+
+class UsvAuvEnv(EnvBase):
+    """TorchRL view of ``usv_auv/data_collection`` (MARL conventions of TorchRL/BenchMARL).
+
+    ==============================  ======  ==================================================
+    key                             shape   meaning
+    ==============================  ======  ==================================================
+    ("agents", "observation")       (N, D)  per-AUV state: eq. 21 + navigation (``state``)
+    ("agents", "servicing")         (N, 1)  1 while the AUV hovers uploading (action unused)
+    ("agents", "action")            (N, 2)  [v_norm, theta_norm] in [-1, 1]
+    ("agents", "reward")            (N, 1)  the task's per-AUV reward, raw
+    done / terminated / truncated   (1,)    the team's episode end; time limit = truncated,
+                                            a failure (discount 0) = terminated
+    ("agents", done / terminated /  (N, 1)  the same, per agent (what ``TD3Loss`` & co. and
+    truncated)                              BenchMARL read with the ``agents`` group)
+    ==============================  ======  ==================================================
+
+    Args:
+        n_auvs: AUVs (agents), 1..4.
+        sea: sea preset.
+        usv_planner: USV planner.
+        seed: seed of the task's random state (``set_seed`` reseeds it).
+        dm_env: an existing dm_control environment to wrap instead of building one.
+        **task_kwargs: other ``TaskConfig`` fields (e.g. ``episode_steps``, ``reward``).
+
+    Raises:
+        ValueError: a bad task configuration.
+    """
+
+    batch_locked = True
+
+    def __init__(self, n_auvs: int = 2, sea: str = "extreme", usv_planner: str = "fim",
+                 seed: int = 0, dm_env=None, **task_kwargs) -> None:
+        super().__init__(device="cpu", batch_size=torch.Size([]))
+        self.dm_env = (dm_env if dm_env is not None
+                       else make_dm_env(n_auvs, sea, usv_planner, seed, **task_kwargs))
+        n = self.dm_env.task.config.n_auvs
+        d = state_dim(n)
+        self.n_agents, self.obs_dim = n, d
+        self.observation_spec = Composite(
+            agents=Composite(
+                observation=Unbounded(shape=(n, d), dtype=torch.float32),
+                servicing=Unbounded(shape=(n, 1), dtype=torch.float32),
+                shape=(n,)))
+        self.action_spec = Composite(agents=Composite(
+            action=Bounded(-1.0, 1.0, shape=(n, 2), dtype=torch.float32), shape=(n,)))
+        self.reward_spec = Composite(agents=Composite(
+            reward=Unbounded(shape=(n, 1), dtype=torch.float32), shape=(n,)))
+        self.done_spec = Composite(
+            **{k: Categorical(2, shape=(1,), dtype=torch.bool) for k in DONE_KEYS},
+            agents=Composite(
+                **{k: Categorical(2, shape=(n, 1), dtype=torch.bool) for k in DONE_KEYS},
+                shape=(n,)))
+        self._seed = seed
+
+    @property
+    def task(self):
+        """The dm_control task (metrics, failure reason, reward terms)."""
+        return self.dm_env.task
+
+    def _obs(self, ts) -> TensorDict:
+        o = ts.observation
+        return TensorDict({
+            "observation": torch.as_tensor(o["state"], dtype=torch.float32),
+            "servicing": torch.as_tensor(o["servicing"], dtype=torch.float32)[:, None],
+        }, batch_size=[self.n_agents])
+
+    def _done(self, out: dict, agents: TensorDict, last: bool, term: bool) -> None:
+        n = self.n_agents
+        for key, value in zip(DONE_KEYS, (last, term, last and not term), strict=True):
+            out[key] = torch.tensor([value])
+            agents[key] = torch.full((n, 1), value)
+
+    def _reset(self, tensordict=None, **kwargs) -> TensorDict:
+        ts = self.dm_env.reset()
+        agents = self._obs(ts)
+        out = {"agents": agents}
+        self._done(out, agents, False, False)
+        return TensorDict(out, batch_size=[])
+
+    def _step(self, tensordict) -> TensorDict:
+        a = tensordict["agents", "action"].detach().cpu().numpy().astype(np.float64)
+        ts = self.dm_env.step(np.clip(a, -1.0, 1.0))
+        agents = self._obs(ts)
+        agents["reward"] = torch.as_tensor(np.asarray(ts.reward), dtype=torch.float32)[:, None]
+        last = bool(ts.last())
+        out = {"agents": agents}
+        self._done(out, agents, last, last and float(ts.discount) == 0.0)
+        return TensorDict(out, batch_size=[])
+
+    def _set_seed(self, seed: int | None) -> None:
+        reseed(self.dm_env, seed)
+        self._seed = seed
+
+    def close(self, *, raise_if_closed: bool = True) -> None:
+        close_dm_env(self.dm_env)
+        super().close(raise_if_closed=raise_if_closed)

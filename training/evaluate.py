@@ -10,7 +10,9 @@ Episodes are played on held-out seeds (``--seed``, default 200 000 + i; training
 run's seed and validation 100 000 + i). Rows: every (policy, sea, N) combination; a learned
 policy is evaluated at its own N (and, unless ``--seas`` says otherwise, its own sea and
 under the other preset too). Prints Markdown, and writes ``table.md``, ``table.csv`` and
-``episodes.csv`` (one row per episode) to ``--out``.
+``episodes.csv`` (one row per episode) to ``--out``. ``--workers K`` plays the episodes in K
+processes: every episode is a pure function of its seed (the task is reseeded and reset
+before each), so the table is the same for any K (tested).
 """
 
 from __future__ import annotations
@@ -35,6 +37,7 @@ if not __package__ and os.path.isdir(os.path.join(_ROOT, "usvauv_mj")):
 from usvauv_mj.policies import SCRIPTED_POLICIES, make_policy  # noqa: E402
 from usvauv_mj.suite.usv_auv import RewardWeights  # noqa: E402
 from usvauv_mj.td3_policy import NumpyActor, load_actor  # noqa: E402
+from usvauv_mj.wrappers.common import reseed  # noqa: E402
 
 SEA_LABEL = {"ideal": "ISC", "extreme": "ESC"}
 
@@ -81,29 +84,105 @@ def reward_weights(spec: str | None) -> RewardWeights:
     return RewardWeights.with_overrides(over, "--reward")
 
 
+def _make_env(n_auvs: int, sea: str, planner: str, steps: int, reward: RewardWeights | None,
+              seed: int = 0):
+    from usvauv_mj import suite
+
+    return suite.load("usv_auv", "data_collection", task_kwargs=dict(
+        n_auvs=n_auvs, sea=sea, usv_planner=planner, random=np.random.RandomState(seed),
+        episode_steps=steps, reward=reward or RewardWeights()))
+
+
+def play_episode(env, policy_fn, seed: int) -> dict:
+    """One deterministic episode of ``env`` on task seed ``seed``; its metrics."""
+    reseed(env, seed)
+    if hasattr(policy_fn, "seed"):  # a scripted random policy: its own stream per episode
+        policy_fn.seed = seed
+    if hasattr(policy_fn, "reset"):
+        policy_fn.reset()
+    ts = env.reset()
+    while not ts.last():
+        ts = env.step(np.clip(policy_fn(ts), -1.0, 1.0))
+    m = dict(env.task.episode_metrics())
+    m["failure"] = env.task.failure or ""
+    m["seed"] = seed
+    return m
+
+
 def evaluate(policy_fn, n_auvs: int, sea: str, planner: str, episodes: int, seed: int,
              steps: int, reward: RewardWeights | None = None) -> list[dict]:
     """Plays ``episodes`` deterministic episodes; ``policy_fn(time_step) -> action``."""
-    from usvauv_mj import suite
+    env = _make_env(n_auvs, sea, planner, steps, reward, seed)
+    return [play_episode(env, policy_fn, seed + i) for i in range(episodes)]
 
-    env = suite.load("usv_auv", "data_collection", task_kwargs=dict(
-        n_auvs=n_auvs, sea=sea, usv_planner=planner, random=np.random.RandomState(seed),
-        episode_steps=steps, reward=reward or RewardWeights()))
-    rows = []
-    for i in range(episodes):
-        env.task._random = np.random.RandomState(seed + i)
-        if hasattr(policy_fn, "seed"):  # a scripted random policy: its own stream per episode
-            policy_fn.seed = seed + i
-        if hasattr(policy_fn, "reset"):
-            policy_fn.reset()
-        ts = env.reset()
-        while not ts.last():
-            ts = env.step(np.clip(policy_fn(ts), -1.0, 1.0))
-        m = dict(env.task.episode_metrics())
-        m["failure"] = env.task.failure or ""
-        m["seed"] = seed + i
-        rows.append(m)
-    return rows
+
+# -- one episode of one row, in this process or a worker (envs and policies cached) ----------
+_ENVS: dict = {}
+_POLICIES: dict = {}
+
+
+def _policy(spec: tuple):
+    """``("actor", path)`` or ``("scripted", name, n_auvs, seed)`` -> ``policy_fn``."""
+    if spec not in _POLICIES:
+        if spec[0] == "actor":
+            actor = actor_from_path(spec[1])
+            _POLICIES[spec] = lambda ts: actor(ts.observation["state"])
+        else:
+            _POLICIES[spec] = make_policy(spec[1], spec[2], seed=spec[3])
+    return _POLICIES[spec]
+
+
+def _play_unit(unit: tuple) -> tuple[int, int, dict]:
+    """``(row, episode, policy spec, n, sea, planner, steps, reward, seed)`` -> metrics."""
+    row, episode, spec, n, sea, planner, steps, reward, seed = unit
+    key = (n, sea, planner, steps, reward)
+    if key not in _ENVS:
+        _ENVS[key] = _make_env(n, sea, planner, steps, reward, seed)
+    return row, episode, play_episode(_ENVS[key], _policy(spec), seed)
+
+
+def _init_worker() -> None:
+    os.environ["OMP_NUM_THREADS"] = "1"
+
+
+def play_all(jobs: list[tuple], planner: str, episodes: int, seed: int, steps: int,
+             reward: RewardWeights, workers: int = 1, progress: bool = True) -> list[list[dict]]:
+    """Every episode of every row ``(label, policy spec, n, sea)``, in ``workers`` processes,
+    with a progress bar; returns the rows' episode metrics in seed order."""
+    from tqdm import tqdm
+
+    units = [(j, i, spec, n, sea, planner, steps, reward, seed + i)
+             for j, (_, spec, n, sea) in enumerate(jobs) for i in range(episodes)]
+    out = [[None] * episodes for _ in jobs]
+    left = [episodes] * len(jobs)
+    t0 = time.perf_counter()
+    bar = tqdm(total=len(units), unit="episode", disable=not progress, dynamic_ncols=True,
+               file=sys.stderr, desc="evaluate")
+    pool = None
+    try:
+        if workers > 1 and len(units) > 1:
+            import multiprocessing as mp
+
+            pool = mp.get_context("spawn").Pool(min(workers, len(units)),
+                                                initializer=_init_worker)
+            results = pool.imap_unordered(_play_unit, units)
+        else:
+            results = map(_play_unit, units)
+        for j, i, m in results:
+            out[j][i] = m
+            left[j] -= 1
+            bar.update(1)
+            if not left[j]:
+                label, _, n, sea = jobs[j]
+                bar.write(f"  {label:<24} {sea:<8} N={n}: {episodes} episodes "
+                          f"({time.perf_counter() - t0:.0f} s into the evaluation)",
+                          file=sys.stderr)
+    finally:
+        bar.close()
+        if pool is not None:
+            pool.terminate()
+            pool.join()
+    return out
 
 
 def _pm(values, fmt: str) -> str:
@@ -155,13 +234,19 @@ def main(argv=None) -> list[dict]:
     p.add_argument("--reward", default=None, help="reward of the ARPT column: the task's "
                    "default, 'paper' (eq. 24 literally) or JSON overrides")
     p.add_argument("--out", default=None, help="directory for table.md/.csv, episodes.csv")
+    p.add_argument("--workers", type=int, default=1,
+                   help="processes that play episodes in parallel (default 1; the table is "
+                        "the same for any number)")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
     args = p.parse_args(argv)
+    if args.workers < 1:
+        p.error(f"--workers {args.workers}: expected a positive integer")
     try:
         reward = reward_weights(args.reward)
     except ValueError as exc:
         p.error(str(exc))
 
-    jobs = []  # (label, policy_fn, n, sea)
+    jobs = []  # (label, policy spec, n, sea)
     paths = [q for pat in args.runs for q in sorted(glob.glob(pat))] + list(args.policy)
     for path in paths:
         try:
@@ -179,17 +264,17 @@ def main(argv=None) -> list[dict]:
                 label += f" best-val ep {meta['episode']}"
             elif "episodes" in meta:  # actor.npz: the end of training
                 label += f" final ep {meta['episodes']}"
-            jobs.append((label, (lambda a: lambda ts: a(ts.observation["state"]))(actor),
-                         actor.n_agents, sea))
+            jobs.append((label, ("actor", os.path.abspath(path)), actor.n_agents, sea))
     for name in args.scripted:
+        make_policy(name, 1)  # an unknown name fails before any episode
         for n in args.n_auvs:
             for sea in args.seas or ["ideal", "extreme"]:
-                jobs.append((name, make_policy(name, n, seed=args.seed), n, sea))
+                jobs.append((name, ("scripted", name, n, args.seed), n, sea))
 
+    played = play_all(jobs, args.planner, args.episodes, args.seed, args.steps, reward,
+                      workers=args.workers, progress=not args.no_progress)
     table, episodes = [], []
-    for label, fn, n, sea in jobs:
-        t0 = time.perf_counter()
-        rows = evaluate(fn, n, sea, args.planner, args.episodes, args.seed, args.steps, reward)
+    for (label, _, n, sea), rows in zip(jobs, played, strict=True):
         table.append(summarise(label, n, sea, rows))
         for r in rows:
             episodes.append(dict(policy=label, sea=sea, N=n, seed=r["seed"],
@@ -199,8 +284,6 @@ def main(argv=None) -> list[dict]:
                                  collisions=r["collisions"],
                                  border_violations=r["border_violations"],
                                  failure=r["failure"]))
-        print(f"  {label:<24} {sea:<8} N={n}: {len(rows)} episodes in "
-              f"{time.perf_counter() - t0:.0f} s", file=sys.stderr)
     md = markdown(table)
     print(md)
     if args.out:

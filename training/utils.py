@@ -762,6 +762,23 @@ class Logger:
                 self.tb = SummaryWriter(os.path.join(d, "tb"), purge_step=purge)
             except ImportError:  # pragma: no cover - tensorboard missing
                 self.tb = None
+        if self.tb is not None and resume_episodes is None:
+            self._log_hparams(cfg)
+
+    def _log_hparams(self, cfg: Config) -> None:
+        """The run's config as TensorBoard hparams (the HPARAMS tab), beside its scalars:
+        every config key, flattened (``optim.tau``); lists and dicts as JSON text."""
+        from torch.utils.tensorboard.summary import hparams
+
+        hp = {}
+        for key, value in _flatten(cfg.to_dict()).items():
+            hp[key] = value if isinstance(value, bool | int | float | str) else json.dumps(value)
+        metrics = {f"train/{k}": 0.0 for k in ("return", "ARPT", "SDR_Mbps", "EC_W", "SSN",
+                                               "val_ARPT")}
+        writer = self.tb._get_file_writer()
+        for summary in hparams(hp, metrics):
+            writer.add_summary(summary)
+        self.tb.add_text("config", "```\n" + json.dumps(cfg.to_dict(), indent=2) + "\n```", 0)
 
     def log(self, row: dict) -> None:
         def fmt(v):
@@ -785,6 +802,16 @@ class Logger:
     def close(self) -> None:
         if self.tb is not None:
             self.tb.close()
+
+
+def _flatten(d: dict, prefix: str = "") -> dict:
+    out = {}
+    for k, v in d.items():
+        if isinstance(v, dict) and k not in ("task", "reward"):  # those two stay JSON objects
+            out.update(_flatten(v, f"{prefix}{k}."))
+        else:
+            out[f"{prefix}{k}"] = v
+    return out
 
 
 def make_logger(cfg: Config, resume_episodes: int | None = None) -> Logger:

@@ -78,9 +78,13 @@ def ensure_built(stream=None, prog: str = "usvauv-mj") -> float | None:
             install) or the kernel does not compile.
     """
     stream = sys.stderr if stream is None else stream
+    from usvauv_mj.hydro.native import find_compiler, kernel_path
+
     marker = build_marker()
     if marker.exists():
         return None
+    if not kernel_path().exists():
+        find_compiler()  # no compiler: its message alone, before any note
     print(f"{prog}: first run: compiling the native kernels (C hydrodynamics and numba "
           "autopilot, sea and task kernels); they are cached for later runs ...",
           file=stream, flush=True)

@@ -32,6 +32,7 @@ __all__ = [
     "NativeBuildError",
     "callback_installed",
     "kernel_library",
+    "find_compiler",
     "kernel_path",
     "registered_model_count",
 ]
@@ -100,6 +101,23 @@ def kernel_path() -> Path:
     return _cache_dir() / f"libusvauv_hydro_{key.hexdigest()[:16]}.so"
 
 
+def find_compiler() -> str:
+    """The C compiler that builds the kernel: ``$CC``, else ``cc``, ``gcc`` or ``clang``.
+
+    Raises:
+        NativeBuildError: none is there (the message says what to install).
+    """
+    env_cc = os.environ.get("CC")
+    if env_cc:
+        if shutil.which(env_cc.split()[0]) is None:
+            raise NativeBuildError(_NO_COMPILER.format(tried=f"CC={env_cc} does not exist"))
+        return env_cc
+    cc = shutil.which("cc") or shutil.which("gcc") or shutil.which("clang")
+    if cc is None:
+        raise NativeBuildError(_NO_COMPILER.format(tried="looked for $CC, cc, gcc, clang"))
+    return cc
+
+
 _lib_lock = threading.Lock()
 _lib: ctypes.CDLL | None = None
 
@@ -122,10 +140,7 @@ def kernel_library() -> ctypes.CDLL:
         out_dir = out.parent
         if not out.exists():
             env_cc = os.environ.get("CC")
-            cc = env_cc or shutil.which("cc") or shutil.which("gcc") or shutil.which("clang")
-            if cc is None:
-                raise NativeBuildError(_NO_COMPILER.format(tried="looked for $CC, cc, gcc, "
-                                                                 "clang"))
+            cc = find_compiler()
             out_dir.mkdir(parents=True, exist_ok=True)
             fd, tmp = tempfile.mkstemp(suffix=".so", dir=out_dir)
             os.close(fd)

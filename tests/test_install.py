@@ -1,0 +1,137 @@
+"""The package as a user meets it: ``usvauv-mj train``/``evaluate`` through the package's CLI,
+help on every option, the first-run note, a clear message without a C compiler, TensorBoard
+hparams. (Building and installing the wheel: ``test_wheel.py``, slow.)"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+ENV = dict(os.environ, MUJOCO_GL="disable", RL_LOGGING_LEVEL="WARNING", OMP_NUM_THREADS="1",
+           PYTHONPATH=str(ROOT))
+
+
+def cli(*args: str, env: dict | None = None, cwd: Path | None = None,
+        timeout: int = 300) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, "-m", "usvauv_mj.cli", *args], env=env or ENV,
+                          capture_output=True, text=True, timeout=timeout, cwd=cwd or ROOT)
+
+
+def _actions(parser: argparse.ArgumentParser, where: str):
+    for action in parser._actions:
+        if isinstance(action, argparse._SubParsersAction):
+            for name, sub in action.choices.items():
+                yield from _actions(sub, f"{where} {name}")
+        elif not isinstance(action, argparse._HelpAction):
+            yield where, action
+
+
+def test_every_cli_option_has_help():
+    from usvauv_mj.cli import build_parser
+
+    missing = [f"{where} {a.option_strings or a.dest}" for where, a in
+               _actions(build_parser(), "usvauv-mj") if not (a.help or "").strip()]
+    assert not missing, missing
+
+
+@pytest.mark.parametrize("command", [["train", "td3", "--help"], ["train", "sac", "--help"],
+                                     ["evaluate", "--help"]])
+def test_train_and_evaluate_help_lists_their_options(command):
+    pytest.importorskip("torch")
+    proc = cli(*command)
+    assert proc.returncode == 0, proc.stderr
+    assert proc.stdout.startswith(f"usage: usvauv-mj {' '.join(command[:-1])}")
+    for option in (["--episodes", "--resume", "--set"] if command[0] == "train"
+                   else ["--workers", "--runs", "--no-progress"]):
+        assert option in proc.stdout
+
+
+def test_cli_trains_evaluates_in_parallel_and_logs_hparams(tmp_path):
+    """``usvauv-mj train td3`` (tiny budget, TensorBoard on) then ``usvauv-mj evaluate`` with 1
+    and 2 worker processes: the same table."""
+    pytest.importorskip("torchrl")
+    pytest.importorskip("tensorboard")
+    run = tmp_path / "td3"
+    proc = cli("train", "td3", "--frames", "100", "--steps-per-episode", "50",
+               "--learning-starts", "64", "--sync", "--validate-every", "0", "--no-progress",
+               "--output-dir", str(run), "--n-auvs", "1", "--sea", "ideal")
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    assert "trained 2 episode(s), 100 steps" in proc.stdout
+    assert (run / "actor.npz").is_file()
+
+    from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
+    from tensorboard.plugins.hparams import plugin_data_pb2
+
+    ea = EventAccumulator(str(run / "tb"))
+    ea.Reload()
+    content = ea.PluginTagToContent("hparams")
+    info = plugin_data_pb2.HParamsPluginData.FromString(
+        content["_hparams_/session_start_info"]).session_start_info
+    assert info.hparams["env.n_auvs"].number_value == 1
+    assert info.hparams["env.sea"].string_value == "ideal"
+    assert info.hparams["algorithm"].string_value == "td3"
+    assert info.hparams["optim.tau"].number_value == pytest.approx(1e-3)
+    experiment = plugin_data_pb2.HParamsPluginData.FromString(
+        content["_hparams_/experiment"]).experiment
+    assert "train/ARPT" in {m.name.tag for m in experiment.metric_infos}
+    assert "train/ARPT" in ea.Tags()["scalars"]
+
+    tables = []
+    for workers in ("1", "2"):
+        out = tmp_path / f"eval{workers}"
+        proc = cli("evaluate", "--runs", str(run), "--scripted", "random", "--seas", "ideal",
+                   "--n-auvs", "1", "--episodes", "2", "--steps", "12", "--workers", workers,
+                   "--out", str(out))
+        assert proc.returncode == 0, proc.stderr[-3000:]
+        assert "4/4" in proc.stderr  # the progress bar counted every episode
+        with open(out / "episodes.csv") as f:
+            tables.append(list(csv.DictReader(f)))
+    assert len(tables[0]) == 4 and tables[0] == tables[1]
+    assert {r["policy"] for r in tables[0]} == {"TD3 (ISC-trained) final ep 2", "random"}
+
+
+def test_evaluate_refuses_bad_workers():
+    pytest.importorskip("torch")
+    proc = cli("evaluate", "--workers", "0")
+    assert proc.returncode == 2 and "--workers 0" in proc.stderr
+
+
+def test_the_first_run_says_once_that_it_compiles_the_native_kernels(tmp_path):
+    env = dict(ENV, USVAUV_MJ_CACHE=str(tmp_path / "cache"))
+    notes = []
+    for _ in range(2):
+        proc = cli("run", "--steps", "2", "--n-auvs", "1", "--policy", "greedy",
+                   "--no-figures", "--no-progress", "--out", str(tmp_path / "runs"), env=env)
+        assert proc.returncode == 0, proc.stderr[-3000:]
+        notes.append([line for line in proc.stderr.splitlines() if "native kernels" in line])
+    assert len(notes[0]) == 2
+    assert "first run: compiling the native kernels" in notes[0][0]
+    assert notes[0][1].startswith("usvauv-mj: native kernels compiled in ")
+    assert notes[1] == []
+
+
+def test_a_missing_c_compiler_gives_one_clear_message(tmp_path):
+    env = dict(ENV, USVAUV_MJ_CACHE=str(tmp_path / "cache"), CC=str(tmp_path / "no-such-cc"))
+    proc = cli("run", "--steps", "2", "--no-progress", "--out", str(tmp_path / "runs"),
+               env=env)
+    assert proc.returncode == 2
+    assert "Traceback" not in proc.stderr
+    lines = [line for line in proc.stderr.splitlines() if line.strip()]
+    assert len(lines) == 1, proc.stderr
+    assert "apt-get install gcc" in lines[0] and "no-such-cc" in lines[0]
+    assert not (tmp_path / "runs").exists()
+
+
+def test_training_scripts_are_found_in_a_checkout():
+    from usvauv_mj import _training
+
+    where, installed = _training.training_dir()
+    assert where == ROOT / "training" and not installed
+    assert _training.command("bench_train")[-1] == str(ROOT / "training" / "bench_train.py")

@@ -13,6 +13,7 @@ import contextlib
 import ctypes
 import hashlib
 import os
+import shlex
 import shutil
 import subprocess
 import sys
@@ -109,7 +110,7 @@ def find_compiler() -> str:
     """
     env_cc = os.environ.get("CC")
     if env_cc:
-        if shutil.which(env_cc.split()[0]) is None:
+        if shutil.which(shlex.split(env_cc)[0]) is None:
             raise NativeBuildError(_NO_COMPILER.format(tried=f"CC={env_cc} does not exist"))
         return env_cc
     cc = shutil.which("cc") or shutil.which("gcc") or shutil.which("clang")
@@ -144,7 +145,8 @@ def kernel_library() -> ctypes.CDLL:
             out_dir.mkdir(parents=True, exist_ok=True)
             fd, tmp = tempfile.mkstemp(suffix=".so", dir=out_dir)
             os.close(fd)
-            cmd = [cc, "-O2", "-fPIC", "-shared", f"-I{include}", str(_SRC), "-o", tmp, "-lm"]
+            cmd = [*shlex.split(cc), "-O2", "-fPIC", "-shared", f"-I{include}", str(_SRC),
+                   "-o", tmp, "-lm"]
             try:
                 proc = subprocess.run(cmd, capture_output=True, text=True)
             except OSError as exc:  # CC names a program that is not there or cannot run

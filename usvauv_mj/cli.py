@@ -79,6 +79,9 @@ BENCHES = {
 
 ALGORITHMS = ("td3", "ddpg", "sac")
 
+# commands that run the compiled kernels (train/evaluate build them once their imports work)
+_NEEDS_KERNELS = ("demo", "sea", "control-demo", "bench")  # run: once its options are valid
+
 
 class _TrainingError(Exception):
     """A training command could not start (message for the user)."""
@@ -136,11 +139,11 @@ def _cmd_run(args: argparse.Namespace) -> int:
     from usvauv_mj.native_build import ensure_built
     from usvauv_mj.runner import RunConfig, run
 
-    ensure_built()
     cfg = RunConfig(n_auvs=args.n_auvs, sea=args.sea, planner=args.planner, policy=args.policy,
                     episodes=args.episodes, seed=args.seed, steps=args.steps, out_dir=args.out,
                     physics_log=args.physics_log, figures=not args.no_figures,
                     progress=not args.no_progress)
+    ensure_built()  # after the options are checked: a bad one fails at once
     try:
         result = run(cfg)
     except OSError as exc:  # e.g. an unwritable --out (FileNotFoundError: main's message)
@@ -290,6 +293,10 @@ def main(argv: list[str] | None = None) -> int:
     else:
         args = parser.parse_args(argv)
     try:
+        if args.command in _NEEDS_KERNELS:
+            from usvauv_mj.native_build import ensure_built
+
+            ensure_built()
         return int(args.func(args) or 0)
     except (ValueError, FileNotFoundError, NativeBuildError, _TrainingError) as exc:
         print(f"usvauv-mj: error: {exc}", file=sys.stderr)

@@ -8,8 +8,6 @@ import sys
 
 __all__ = ["main"]
 
-os.environ.setdefault("MUJOCO_GL", "disable")
-
 
 def _positive_int(text: str) -> int:
     try:
@@ -58,21 +56,22 @@ def _make_sea(name: str):
 
 
 def _cmd_bench(args: argparse.Namespace) -> int:
-    from usvauv_mj import bench
+    from usvauv_mj.bench import BENCHES as registry
 
-    fn = getattr(bench, f"bench_{args.what}", None)
+    fn = registry.get(args.what)
     if fn is None:
-        raise SystemExit(f"unknown benchmark {args.what!r}")
+        raise SystemExit(f"unknown benchmark {args.what!r}; known: {', '.join(registry)}")
     fn()
     return 0
 
 
-BENCHES = {
+BENCHES = {  # the keys of usvauv_mj.bench.BENCHES, with what each measures
     "physics": "native hydro vs bare MuJoCo vs the NumPy reference (steps/s)",
     "sea": "advancing the sea fields vs the physics of one control step",
     "control": "autopilots in the loop vs fixed thrusts",
     "planner": "one FIM optimisation, vectorised vs scalar objective",
     "env": "a full environment step vs its bare physics",
+    "run": "usvauv-mj run's default episode with its log and figures vs the same stepped bare",
     "train": "TD3 training throughput and the paper protocol's projected wall time",
     "log": "an episode with vs without MCAP logging",
 }

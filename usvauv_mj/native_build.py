@@ -18,8 +18,8 @@ from pathlib import Path
 __all__ = ["ensure_built", "build_marker"]
 
 # the modules that hold numba kernels (numba's own cache is keyed by each file's stamp)
-_NUMBA_MODULES = ("control/autopilot.py", "hydro/fdm.py", "logging/water.py",
-                  "suite/usv_auv.py")
+_NUMBA_MODULES = ("control/autopilot.py", "control/thrusters.py", "hydro/fdm.py",
+                  "hydro/water.py")
 
 
 def build_marker() -> Path:
@@ -48,7 +48,7 @@ def _build() -> None:
     import numpy as np
 
     from usvauv_mj import suite
-    from usvauv_mj.logging.water import water_at
+    from usvauv_mj.hydro.water import water_at
 
     env = suite.load("usv_auv", "data_collection", task_kwargs=dict(
         n_auvs=1, sea="extreme", usv_planner="fixed_center", random=np.random.RandomState(0),
@@ -56,7 +56,8 @@ def _build() -> None:
     try:
         env.reset()
         env.step(np.zeros((1, 2)))
-        snap = getattr(env.task, "snapshot", None)
+        sim = getattr(env.physics, "simulation", None)
+        snap = getattr(sim, "snapshot", None)
         if snap is not None:
             water_at(snap, np.zeros((1, 3)), float(env.physics.data.time))
     finally:

@@ -36,12 +36,8 @@ def make_dm_env(n_auvs: int = 2, sea: str = "extreme", usv_planner: str = "fim",
 
 def reseed(dm_env, seed: int | None) -> None:
     """Gives the task a fresh ``RandomState(seed)``: the next reset draws from it."""
-    task = dm_env.task
-    fn = getattr(task, "reseed", None)
-    if callable(fn):
-        fn(seed)
-    else:  # dm_control's base.Task keeps its RandomState in ``_random`` (``task.random``)
-        task._random = np.random.RandomState(seed)
+    # the task's public reseed takes an int or a RandomState (None: fresh entropy)
+    dm_env.task.reseed(np.random.RandomState(None) if seed is None else seed)
 
 
 def check_render_mode(render_mode: str | None) -> None:

@@ -135,3 +135,41 @@ def test_training_scripts_are_found_in_a_checkout():
     where, installed = _training.training_dir()
     assert where == ROOT / "training" and not installed
     assert _training.command("bench_train")[-1] == str(ROOT / "training" / "bench_train.py")
+
+
+def test_the_wheel_carries_every_file_the_package_needs(tmp_path):
+    """Built here without isolation (the venv's setuptools): every tracked module and data
+    file of usvauv_mj/, the top-level models/ and training/ (not its results) is in it."""
+    import shutil
+    import zipfile
+
+    if shutil.which("git") is None or not (ROOT / ".git").exists():
+        pytest.skip("not a git checkout")
+    proc = subprocess.run([sys.executable, "-m", "pip", "wheel", str(ROOT), "--no-deps",
+                           "--no-build-isolation", "-q", "-w", str(tmp_path)],
+                          capture_output=True, text=True, timeout=300)
+    if proc.returncode != 0 and "No module named" in proc.stderr:
+        pytest.skip(f"cannot build without isolation here: {proc.stderr[-300:]}")
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    (wheel,) = tmp_path.glob("usvauv_mj-*.whl")
+    names = set(zipfile.ZipFile(wheel).namelist())
+    tracked = subprocess.run(["git", "ls-files", "usvauv_mj", "models", "training"], cwd=ROOT,
+                             capture_output=True, text=True, check=True).stdout.split()
+    want = set()
+    for path in tracked:
+        if path.startswith(("training/results/", "training/curves")) or \
+                path.endswith(".png") or "/__pycache__/" in path:
+            continue
+        if path.startswith("models/"):
+            want.add("usvauv_mj/" + path)
+        elif path.startswith("training/"):
+            want.add("usvauv_mj/" + path)
+        else:
+            want.add(path)
+    assert not want - names, sorted(want - names)
+    assert not any(n.startswith("usvauv_mj/training/results") for n in names)
+    meta = zipfile.ZipFile(wheel).read(
+        next(n for n in names if n.endswith(".dist-info/METADATA"))).decode()
+    assert "Requires-Python: <3.13,>=3.11" in meta and "License-Expression: Apache-2.0" in meta
+    assert any(n.endswith(".dist-info/licenses/LICENSE") for n in names)
+    assert not any(n.endswith("py.typed") for n in names)

@@ -41,6 +41,16 @@ def test_every_cli_option_has_help():
     assert not missing, missing
 
 
+def test_every_training_script_option_has_help():
+    pytest.importorskip("torch")
+    from usvauv_mj import _training
+
+    utils = _training.load("utils")
+    missing = [f"{a.option_strings or a.dest}" for _, a in
+               _actions(utils.make_parser("td3"), "train") if not (a.help or "").strip()]
+    assert not missing, missing
+
+
 @pytest.mark.parametrize("command", [["train", "td3", "--help"], ["train", "sac", "--help"],
                                      ["evaluate", "--help"]])
 def test_train_and_evaluate_help_lists_their_options(command):

@@ -70,8 +70,8 @@ def bench_env(cfg: utils.Config, n: int = 300) -> float:
 def main(argv=None) -> dict:
     p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     p.add_argument("--frames", type=int, default=2000, help="learning steps to time")
-    p.add_argument("--n-auvs", type=int, default=2)
-    p.add_argument("--sea", default="extreme")
+    p.add_argument("--n-auvs", type=int, default=2, help="AUVs, 1..4 (default 2)")
+    p.add_argument("--sea", default="extreme", help="sea preset (default extreme)")
     p.add_argument("--sync", action="store_true", help="in-process collection")
     a = p.parse_args(argv)
     with tempfile.TemporaryDirectory() as out:

@@ -29,8 +29,9 @@ def _col(rows, key):
 def main(argv=None) -> str:
     p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     p.add_argument("runs", nargs="+", help="run directories (each with train.csv)")
-    p.add_argument("--out", default="training/curves.png")
-    p.add_argument("--window", type=int, default=25)
+    p.add_argument("--out", default="training/curves.png", help="image path")
+    p.add_argument("--window", type=int, default=25,
+                   help="moving-average window (episodes, default 25)")
     a = p.parse_args(argv)
     fig, axes = plt.subplots(1, 4, figsize=(16, 3.6))
     for run in a.runs:

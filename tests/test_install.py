@@ -183,3 +183,13 @@ def test_the_wheel_carries_every_file_the_package_needs(tmp_path):
     assert "Requires-Python: <3.13,>=3.11" in meta and "License-Expression: Apache-2.0" in meta
     assert any(n.endswith(".dist-info/licenses/LICENSE") for n in names)
     assert not any(n.endswith("py.typed") for n in names)
+
+
+def test_train_without_torch_says_which_extras_to_install():
+    code = ("import sys; sys.modules['torch'] = None\n"
+            "from usvauv_mj.cli import main\n"
+            "sys.exit(main(['train', 'td3', '--frames', '10']))\n")
+    proc = subprocess.run([sys.executable, "-c", code], env=ENV, capture_output=True,
+                          text=True, timeout=120, cwd=ROOT)
+    assert proc.returncode == 2 and "Traceback" not in proc.stderr
+    assert "pip install 'usvauv_mj[training]'" in proc.stderr

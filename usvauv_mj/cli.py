@@ -105,16 +105,17 @@ def _call_script(prog: str, fn, argv: list[str]):
         sys.argv[0] = old
 
 
+def _asks_help(options: list[str]) -> bool:
+    return any(a in ("-h", "--help") for a in options)
+
+
 def _cmd_train(args: argparse.Namespace) -> int:
     """``usvauv-mj train {td3,ddpg,sac} [options]``: the training scripts of ``training/``."""
-    if any(a in ("-h", "--help") for a in args.options):
-        module = _training(args.algorithm)  # help needs no kernels
-        _call_script(f"usvauv-mj train {args.algorithm}", module.main, args.options)
-        return 0
-    module = _training(args.algorithm)
     from usvauv_mj.native_build import ensure_built
 
-    ensure_built()
+    module = _training(args.algorithm)  # a missing torch fails before any build
+    if not _asks_help(args.options):
+        ensure_built()
     summary = _call_script(f"usvauv-mj train {args.algorithm}", module.main, args.options)
     if isinstance(summary, dict):
         print(f"trained {summary.get('episodes')} episode(s), {summary.get('frames')} steps, "
@@ -124,10 +125,10 @@ def _cmd_train(args: argparse.Namespace) -> int:
 
 def _cmd_evaluate(args: argparse.Namespace) -> int:
     """``usvauv-mj evaluate [options]``: ``training/evaluate.py``."""
-    module = _training("evaluate")
-    if not any(a in ("-h", "--help") for a in args.options):
-        from usvauv_mj.native_build import ensure_built
+    from usvauv_mj.native_build import ensure_built
 
+    module = _training("evaluate")
+    if not _asks_help(args.options):
         ensure_built()
     _call_script("usvauv-mj evaluate", module.main, args.options)
     return 0

@@ -58,6 +58,9 @@ def test_the_wheel_installs_and_runs_outside_the_repository(tmp_path):
                  "--output-dir", "td3"], work, env)  # the collector in a second process
     assert "trained 2 episode(s), 100 steps" in proc.stdout
     assert (work / "td3" / "actor.npz").is_file() and (work / "td3" / "tb").is_dir()
+    # `usvauv-mj bench train` runs the installed script as a module
+    proc = _run([py, "-m", "usvauv_mj.training.bench_train", "--help"], work, env)
+    assert "--frames" in proc.stdout
     proc = _run([exe, "evaluate", "--runs", "td3", "--scripted", "greedy", "--seas", "ideal",
                  "--episodes", "2", "--steps", "10", "--workers", "2", "--out", "eval"],
                 work, env)

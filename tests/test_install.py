@@ -110,7 +110,7 @@ def test_cli_trains_evaluates_in_parallel_and_logs_hparams(tmp_path):
 def test_evaluate_refuses_bad_workers():
     pytest.importorskip("torch")
     proc = cli("evaluate", "--workers", "0")
-    assert proc.returncode == 2 and "--workers 0" in proc.stderr
+    assert proc.returncode == 2 and "--workers: expected an integer in 1..64, got 0" in proc.stderr
 
 
 def test_the_first_run_says_once_that_it_compiles_the_native_kernels(tmp_path):

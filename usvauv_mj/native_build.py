@@ -1,9 +1,10 @@
-"""First-run build of the native kernels (the C hydrodynamics kernel and the numba kernels).
+"""First-run build of the native kernels (the C libraries and the numba kernels).
 
-The C kernel is compiled into ``~/.cache/usvauv_mj`` and the numba kernels into their
-``__pycache__`` (``cache=True``) the first time they run, about 9 s in all on this machine.
-:func:`ensure_built` does that up front, says so on ``stream`` once, and reports how long it
-took, so that a command's progress bar does not start with a 9 s "step". A marker in the
+The C hydrodynamics and actuator-dynamics libraries are compiled into ``~/.cache/usvauv_mj``
+and the numba kernels into their ``__pycache__`` (``cache=True``) the first time they run:
+8.5 s to 47 s on this machine, depending on its load. :func:`ensure_built` does that up
+front, says so on ``stream`` once, and reports how long it took, so that a command's
+progress bar does not start with a "step" of that length. A marker in the
 cache folder, keyed by the versions and the kernels' sources, records that it was done.
 """
 
@@ -22,18 +23,26 @@ _NUMBA_MODULES = ("control/autopilot.py", "control/thrusters.py", "hydro/fdm.py"
                   "hydro/water.py")
 
 
+def _c_libraries() -> list[Path]:
+    """Where the compiled C libraries (hydrodynamics, actuator dynamics) are cached."""
+    from usvauv_mj.control.actuator_dynamics import _SRC as actuators_src
+    from usvauv_mj.hydro.native import kernel_path, library_path
+
+    return [kernel_path(), library_path(actuators_src, "libusvauv_actuators")]
+
+
 def build_marker() -> Path:
     """The marker file for this combination of versions and kernel sources."""
     import mujoco
     import numba
 
     import usvauv_mj
-    from usvauv_mj.hydro.native import _cache_dir, kernel_path
+    from usvauv_mj.hydro.native import _cache_dir
 
     package = Path(usvauv_mj.__file__).resolve().parent
     h = hashlib.sha256()
     for part in (usvauv_mj.__version__, mujoco.__version__, numba.__version__, sys.version,
-                 kernel_path().name, str(package)):
+                 *(p.name for p in _c_libraries()), str(package)):
         h.update(part.encode())
     for rel in _NUMBA_MODULES:
         p = package / rel
@@ -48,7 +57,12 @@ def _build() -> None:
     import numpy as np
 
     from usvauv_mj import suite
+    from usvauv_mj.control.actuator_dynamics import actuator_library
+    from usvauv_mj.hydro.native import kernel_library
     from usvauv_mj.hydro.water import water_at
+
+    kernel_library()
+    actuator_library()
 
     env = suite.load("usv_auv", "data_collection", task_kwargs=dict(
         n_auvs=1, sea="extreme", usv_planner="fixed_center", random=np.random.RandomState(0),
@@ -79,15 +93,16 @@ def ensure_built(stream=None, prog: str = "usvauv-mj") -> float | None:
             install) or the kernel does not compile.
     """
     stream = sys.stderr if stream is None else stream
-    from usvauv_mj.hydro.native import find_compiler, kernel_path
+    from usvauv_mj.hydro.native import find_compiler
 
     marker = build_marker()
     if marker.exists():
         return None
-    if not kernel_path().exists():
+    if not all(p.exists() for p in _c_libraries()):
         find_compiler()  # no compiler: its message alone, before any note
-    print(f"{prog}: first run: compiling the native kernels (C hydrodynamics and numba "
-          "autopilot, sea and task kernels); they are cached for later runs ...",
+    print(f"{prog}: first run: compiling the native kernels (C hydrodynamics and thruster "
+          "dynamics, numba autopilot, sea and energy kernels); they are cached for later "
+          "runs ...",
           file=stream, flush=True)
     t0 = time.perf_counter()
     _build()

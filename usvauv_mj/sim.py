@@ -227,8 +227,10 @@ class Simulation:
         Raises:
             ValueError: the durations are not whole numbers of physics steps / ticks.
             SimulationDiverged: the state became invalid.
+            CallbackLost: ``mjcb_passive`` is no longer the hydrodynamics callback.
         """
         n = self.substeps(duration_s)
+        self.hydro.check_callback()
         if ctrl is not None:
             self.data.ctrl[:] = ctrl
         if refresh_ocean:
@@ -260,8 +262,10 @@ class Simulation:
 
         Raises:
             ValueError: ``nstep`` is not a whole number of autopilot ticks.
+            CallbackLost: ``mjcb_passive`` is no longer the hydrodynamics callback.
         """
         m, d = self.model, self.data
+        self.hydro.check_callback()  # never step without the hydrodynamics
         ap = self.autopilot
         if ap is None:
             mujoco.mj_step(m, d, nstep)
@@ -297,6 +301,13 @@ class Simulation:
             if prof is not None:
                 prof["physics"] = prof.get("physics", 0.0) + (time.perf_counter() - t0)
         return None
+
+    def __reduce_ex__(self, protocol):
+        raise TypeError("a Simulation cannot be copied or pickled: its hydrodynamics are bound "
+                        "to this process's MuJoCo model; build a new one")
+
+    def __deepcopy__(self, memo):
+        self.__reduce_ex__(4)
 
     def close(self) -> None:
         self.hydro.close()

@@ -36,15 +36,18 @@ import numpy as np
 
 from usvauv_mj.control.allocation import (
     BLUEROV2_HEAVY_THRUSTERS,
+    USV_CRUISE_SPEED_M_S,
     USV_THRUSTERS,
     ThrustAllocator,
     ThrusterLayout,
+    usv_shaft_speed,
 )
 from usvauv_mj.control.pid import PidGains, PidState, pid_init, pid_step, wrap_angle
 from usvauv_mj.hydro.params import BLUEROV2_HEAVY, RigidBodyHydro
 from usvauv_mj.scene import SceneIndex
 
 __all__ = [
+    "default_usv_gains",
     "AutopilotConfig",
     "Autopilot",
     "default_auv_gains",
@@ -120,6 +123,32 @@ def default_auv_gains(
     return track, hold
 
 
+def default_usv_gains(speed_wn_rad_s: float = 1.5,
+                      heading_wn_rad_s: float = 2.5) -> tuple[PidGains, PidGains]:
+    """Pole-placement gains of the USV's speed PI and heading PID (Fossen 2021, §15.3).
+
+    Both loops see a first-order plant m x' + d x = tau with Otter's numbers
+    (:func:`~usvauv_mj.hydro.params.otter_rigid_body`): surge m = 60.5 kg (m + X_udot),
+    d = X_u = 77.6 N s/m; yaw m = M66 = 45.3 kg m^2, d = N_r = 45.3 N m s. Speed: PI with
+    both closed-loop poles at -wn (kp = 2 wn m - d, ki = m wn^2); heading: otter.py's own
+    heading autopilot, lib/control.py PIDpolePlacement (fa70c26, 2024-03-28), zeta = 1,
+    wn = 2.5 rad/s (kp = m wn^2, kd = 2 zeta wn m - d, ki = wn / 10 kp). Output limits: the
+    pair's thrust (-120..240 N, the integrator may carry all of it: 194 N of surge drag at
+    cruise) and +-90 N m.
+    """
+    from usvauv_mj.hydro.params import otter_rigid_body
+
+    o = otter_rigid_body()
+    m_u, d_u = o["mass_matrix"][0, 0], o["linear_damping"][0]
+    m_r, d_r = o["mass_matrix"][5, 5], o["linear_damping"][5]
+    w, wh = speed_wn_rad_s, heading_wn_rad_s
+    speed = PidGains(kp=2 * w * m_u - d_u, ki=m_u * w * w, output_min=-120.0,
+                     output_max=240.0, integral_limit=240.0)
+    heading = PidGains(kp=m_r * wh * wh, ki=wh / 10 * m_r * wh * wh, kd=2 * wh * m_r - d_r,
+                       output_min=-90.0, output_max=90.0, integral_limit=10.0)
+    return speed, heading
+
+
 @dataclass(frozen=True)
 class AutopilotConfig:
     """Rates, limits and gains of the autopilots."""
@@ -132,24 +161,21 @@ class AutopilotConfig:
     speed_slew_m_s2: float = 0.5
     """Largest rate of change of an AUV's speed setpoint (m/s^2); the thrusters could give
     ~5 m/s^2, the limit keeps step commands from winding up the speed loop."""
-    usv_max_speed_m_s: float = 1.8
-    """USV cruise speed (m/s); its two 120 N propellers reach ~2.0 m/s (README)."""
+    usv_max_speed_m_s: float = USV_CRUISE_SPEED_M_S
+    """USV cruise speed (m/s), :data:`~usvauv_mj.control.allocation.USV_CRUISE_SPEED_M_S`."""
     usv_arrival_radius_m: float = 1.0
     """Within this distance of its waypoint the USV stops driving (m)."""
     usv_slowdown_m: float = 8.0
     """The USV's speed ramps down linearly over this distance to the waypoint (m)."""
-    usv_speed_gains: PidGains = field(
-        default_factory=lambda: PidGains(
-            kp=200.0, ki=40.0, output_min=-120.0, output_max=240.0, integral_limit=120.0
-        )
-    )
-    usv_heading_gains: PidGains = field(
-        default_factory=lambda: PidGains(
-            kp=30.0, ki=0.5, kd=40.0, output_min=-90.0, output_max=90.0, integral_limit=10.0
-        )
-    )
+    usv_speed_gains: PidGains = field(default_factory=lambda: default_usv_gains()[0])
+    """USV surge-speed PI (N per m/s): :func:`default_usv_gains`."""
+    usv_heading_gains: PidGains = field(default_factory=lambda: default_usv_gains()[1])
+    """USV heading PID (N m per rad): :func:`default_usv_gains`."""
 
     def __post_init__(self) -> None:
+        from usvauv_mj.safeio import check_field_types
+
+        check_field_types(self)  # types first: a TypeError naming the field
         if not (0 < self.rate_hz <= 200):
             raise ValueError(f"rate_hz = {self.rate_hz}; expected 0 < rate <= 200 Hz")
         for name in ("speed_slew_m_s2", "usv_max_speed_m_s", "usv_arrival_radius_m",
@@ -467,7 +493,7 @@ class Autopilot:
                          cfg.usv_max_speed_m_s, cfg.usv_arrival_radius_m, cfg.usv_slowdown_m,
                          self._usv_gains, self._usv_integral, self.usv_scale, self._usv_pinv_t,
                          self._usv_inv_fwd, self._usv_neg_inv_rev, dt, self.usv_thrust)
-        data.ctrl[self.usv_act] = self.usv_thrust
+        data.ctrl[self.usv_act] = usv_shaft_speed(self.usv_thrust)
 
     def tick_reference(self, data: mujoco.MjData) -> None:
         """:meth:`tick` in NumPy (the PID bank of :mod:`usvauv_mj.control.pid`)."""
@@ -578,7 +604,7 @@ class Autopilot:
         alloc = self.usv_alloc.allocate(np.array(out))
         self.usv_scale[0] = float(alloc.scale)
         self.usv_thrust[:] = alloc.thrust_n
-        data.ctrl[self.usv_act] = alloc.thrust_n
+        data.ctrl[self.usv_act] = usv_shaft_speed(alloc.thrust_n)
 
 
 @numba.njit(cache=True)

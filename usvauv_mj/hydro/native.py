@@ -29,14 +29,24 @@ from usvauv_mj.hydro.ocean import OceanSnapshot, _COcean
 from usvauv_mj.hydro.params import HullHydro, RigidBodyHydro, WaterParams
 
 __all__ = [
+    "CallbackLost",
     "Hydrodynamics",
     "NativeBuildError",
     "callback_installed",
-    "kernel_library",
+    "callback_is_ours",
+    "compile_library",
     "find_compiler",
+    "kernel_library",
     "kernel_path",
+    "library_path",
     "registered_model_count",
 ]
+
+
+class CallbackLost(RuntimeError):
+    """``mjcb_passive`` no longer holds the hydrodynamics callback (another library replaced
+    or cleared it): stepping on would silently drop buoyancy, damping and added mass."""
+
 
 _SRC = Path(__file__).with_name("_kernel.c")
 _PASSIVE = ctypes.CFUNCTYPE(None, ctypes.c_void_p, ctypes.c_void_p)
@@ -60,9 +70,14 @@ class _CBody(ctypes.Structure):
         ("quad_damp", ctypes.c_double * 6),
         ("n_cols", ctypes.c_int),
         ("cols", _DPTR),
-        ("col_area", ctypes.c_double),
+        ("col_area", _DPTR),
+        ("col_sec", _DPTR),
+        ("sec_height", ctypes.c_double),
         ("col_height", ctypes.c_double),
         ("design_volume", ctypes.c_double),
+        ("cf_strips", ctypes.c_int),
+        ("cf_length", ctypes.c_double),
+        ("cf_draft_cd", ctypes.c_double),
     ]
 
 
@@ -89,17 +104,23 @@ class NativeBuildError(RuntimeError):
 
 
 _NO_COMPILER = (
-    "usvauv_mj compiles its hydrodynamics kernel (hydro/_kernel.c) once, with a C compiler, "
+    "usvauv_mj compiles its native kernels (hydro/_kernel.c, control/_actuators.c) once, "
+    "with a C compiler, "
     "and found none ({tried}). Install one - Debian/Ubuntu: apt-get install gcc; "
     "Fedora/RHEL: dnf install gcc; Alpine: apk add gcc musl-dev; macOS: xcode-select "
     "--install - or set CC to a C compiler."
 )
 
 
+def library_path(src: Path, stem: str) -> Path:
+    """Where ``src`` compiled for this MuJoCo version and platform is cached."""
+    key = hashlib.sha256(src.read_bytes() + mujoco.__version__.encode() + sys.platform.encode())
+    return _cache_dir() / f"{stem}_{key.hexdigest()[:16]}.so"
+
+
 def kernel_path() -> Path:
-    """Where the compiled kernel for this source, MuJoCo version and platform is cached."""
-    key = hashlib.sha256(_SRC.read_bytes() + mujoco.__version__.encode() + sys.platform.encode())
-    return _cache_dir() / f"libusvauv_hydro_{key.hexdigest()[:16]}.so"
+    """Where the compiled hydrodynamics kernel is cached."""
+    return library_path(_SRC, "libusvauv_hydro")
 
 
 def find_compiler() -> str:
@@ -123,6 +144,46 @@ _lib_lock = threading.Lock()
 _lib: ctypes.CDLL | None = None
 
 
+def compile_library(src: Path, stem: str) -> Path:
+    """Compiles a C source against MuJoCo's headers into a shared library, cached by content.
+
+    Args:
+        src: the C file.
+        stem: the library's file-name prefix.
+
+    Returns:
+        The path of the compiled library (``<cache>/<stem>_<hash>.so``).
+
+    Raises:
+        NativeBuildError: no C compiler (the message says what to install), or the
+            compilation failed (its output is quoted).
+        RuntimeError: no MuJoCo headers.
+    """
+    include = Path(mujoco.__file__).parent / "include"
+    if not (include / "mujoco" / "mjdata.h").exists():
+        raise RuntimeError(f"MuJoCo headers not found under {include}")
+    out = library_path(src, stem)
+    if not out.exists():
+        cc = find_compiler()
+        out.parent.mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(suffix=".so", dir=out.parent)
+        os.close(fd)
+        cmd = [*shlex.split(cc), "-O2", "-fPIC", "-shared", f"-I{include}", str(src), "-o",
+               tmp, "-lm"]
+        try:
+            proc = subprocess.run(cmd, capture_output=True, text=True)
+        except OSError as exc:  # CC names a program that cannot run
+            os.unlink(tmp)
+            raise NativeBuildError(_NO_COMPILER.format(
+                tried=f"{cc}: {exc.strerror or exc}")) from None
+        if proc.returncode != 0:
+            os.unlink(tmp)
+            raise NativeBuildError(
+                f"compiling {src.name} failed:\n{' '.join(cmd)}\n{proc.stderr}")
+        os.replace(tmp, out)  # atomic: parallel test workers never see half a file
+    return out
+
+
 def kernel_library() -> ctypes.CDLL:
     """Compiles (once, cached by content hash) and loads the kernel.
 
@@ -134,31 +195,7 @@ def kernel_library() -> ctypes.CDLL:
     with _lib_lock:
         if _lib is not None:
             return _lib
-        include = Path(mujoco.__file__).parent / "include"
-        if not (include / "mujoco" / "mjdata.h").exists():
-            raise RuntimeError(f"MuJoCo headers not found under {include}")
-        out = kernel_path()
-        out_dir = out.parent
-        if not out.exists():
-            env_cc = os.environ.get("CC")
-            cc = find_compiler()
-            out_dir.mkdir(parents=True, exist_ok=True)
-            fd, tmp = tempfile.mkstemp(suffix=".so", dir=out_dir)
-            os.close(fd)
-            cmd = [*shlex.split(cc), "-O2", "-fPIC", "-shared", f"-I{include}", str(_SRC),
-                   "-o", tmp, "-lm"]
-            try:
-                proc = subprocess.run(cmd, capture_output=True, text=True)
-            except OSError as exc:  # CC names a program that is not there or cannot run
-                os.unlink(tmp)
-                raise NativeBuildError(_NO_COMPILER.format(
-                    tried=f"{'CC=' if env_cc else ''}{cc}: {exc.strerror or exc}")) from None
-            if proc.returncode != 0:
-                os.unlink(tmp)
-                raise NativeBuildError(
-                    f"compiling the hydro kernel failed:\n{' '.join(cmd)}\n{proc.stderr}"
-                )
-            os.replace(tmp, out)  # atomic: parallel test workers never see half a file
+        out = compile_library(_SRC, "libusvauv_hydro")
         lib = ctypes.CDLL(str(out))
         lib.hydro_register.argtypes = [ctypes.c_void_p, ctypes.POINTER(_CModel)]
         lib.hydro_register.restype = ctypes.c_int
@@ -173,6 +210,20 @@ def kernel_library() -> ctypes.CDLL:
 
 def _passive_fn():
     return ctypes.cast(kernel_library().hydro_passive, _PASSIVE)
+
+
+_PASSIVE_ADDRESS: list[int] = []
+
+
+def callback_is_ours() -> bool:
+    """True if ``mjcb_passive`` is the native hydrodynamics callback (a cheap check, made
+    before every control step)."""
+    cb = mujoco.get_mjcb_passive()
+    if not isinstance(cb, ctypes._CFuncPtr):
+        return False
+    if not _PASSIVE_ADDRESS:
+        _PASSIVE_ADDRESS.append(ctypes.cast(_passive_fn(), ctypes.c_void_p).value)
+    return ctypes.cast(cb, ctypes.c_void_p).value == _PASSIVE_ADDRESS[0]
 
 
 def registered_model_count() -> int:
@@ -340,11 +391,19 @@ class Hydrodynamics:
             else:
                 b.kind = 1
                 cols = np.ascontiguousarray(p.columns_body_m, dtype=np.float64)
-                self._keep.append(cols)
+                area = np.ascontiguousarray(p.column_area_m2, dtype=np.float64)
+                sec = np.ascontiguousarray(p.column_sections, dtype=np.float64)
+                self._keep += [cols, area, sec]
                 b.n_cols = len(cols)
                 b.cols = cols.ctypes.data_as(_DPTR)
-                b.col_area, b.col_height = p.column_area_m2, p.column_height_m
+                b.col_area = area.ctypes.data_as(_DPTR)
+                b.col_sec = sec.ctypes.data_as(_DPTR)
+                b.sec_height, b.col_height = p.section_height_m, p.column_height_m
                 b.design_volume = p.design_volume_m3
+                has_cf = p.crossflow_length_m > 0 and p.crossflow_draft_m * p.crossflow_cd > 0
+                b.cf_strips = p.crossflow_strips if has_cf else 0
+                b.cf_length = p.crossflow_length_m
+                b.cf_draft_cd = p.crossflow_draft_m * p.crossflow_cd
                 b.volume = p.volume_m3
         # MuJoCo folds dof_armature into constants computed at compile time; refresh them.
         mujoco.mj_setConst(model, mujoco.MjData(model))
@@ -361,11 +420,39 @@ class Hydrodynamics:
             raise RuntimeError("the native hydro registry is full (256 models)")
         _INSTALL.acquire()
         self._finalizer = weakref.finalize(self, Hydrodynamics._release, lib, self._address)
+        # The thrusters' native dynamics (T200 eq. 19, Otter n|n|) live in the control package;
+        # every physics owner holds them for as long as it holds the hydrodynamics.
+        from usvauv_mj.control.actuator_dynamics import NativeActuators
+
+        self.actuators = NativeActuators(model)
+        weakref.finalize(self, self.actuators.close)
 
     @staticmethod
     def _release(lib: ctypes.CDLL, address: int) -> None:
         lib.hydro_unregister(address)
         _INSTALL.release()
+
+    def check_callback(self) -> None:
+        """Raises :class:`CallbackLost` if ``mjcb_passive`` is no longer the hydrodynamics
+        callback (e.g. another library called ``mujoco.set_mjcb_passive(None)``).
+
+        Raises:
+            CallbackLost: with what is installed instead.
+        """
+        if not callback_is_ours():
+            raise CallbackLost(
+                f"mjcb_passive is no longer the usvauv-mj hydrodynamics callback (it holds "
+                f"{mujoco.get_mjcb_passive()!r}): another library replaced or cleared it, and "
+                "the vehicles would move with no buoyancy, damping or added mass. Stop it from "
+                "setting mjcb_passive, or have it restore the previous callback when done")
+
+    def __reduce_ex__(self, protocol):
+        raise TypeError("Hydrodynamics cannot be copied or pickled: it is registered with the "
+                        "native callback by its MuJoCo model's address; build a new one for "
+                        "the new model")
+
+    def __deepcopy__(self, memo):
+        self.__reduce_ex__(4)
 
     def set_ocean(self, snapshot: OceanSnapshot) -> None:
         """Hands the kernel the water of the next control interval (call between steps)."""
@@ -383,6 +470,7 @@ class Hydrodynamics:
     def close(self) -> None:
         """Unregisters the model; the callback is uninstalled when the last one closes."""
         self._finalizer()
+        self.actuators.close()
 
     @property
     def closed(self) -> bool:

@@ -16,6 +16,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.optimize import differential_evolution
 
+from usvauv_mj.control.allocation import USV_CRUISE_SPEED_M_S
 from usvauv_mj.domain import DOMAIN
 from usvauv_mj.planning.fim import (
     CRITERION_SENSE,
@@ -25,6 +26,7 @@ from usvauv_mj.planning.fim import (
     validate_criterion,
 )
 from usvauv_mj.sensing import HYDROPHONE_SPACING_M, SOUND_SPEED_M_S, UsblConfig
+from usvauv_mj.validate import check_vec3
 
 __all__ = [
     "DEFAULT_AREA",
@@ -44,13 +46,6 @@ DEFAULT_AREA = DOMAIN.area
 PLANNERS = ("fim", "fixed_origin", "fixed_center", "external")
 
 Area = tuple[tuple[float, float], tuple[float, float]]
-
-
-def _check_xyz(name: str, value: np.ndarray) -> np.ndarray:
-    arr = np.asarray(value, dtype=float)
-    if arr.shape != (3,) or not np.all(np.isfinite(arr)):
-        raise ValueError(f"{name} must be 3 finite numbers, got {np.asarray(value).tolist()}")
-    return arr
 
 
 def _check_area(area: Area) -> Area:
@@ -107,8 +102,9 @@ class FimPlannerConfig:
     """Differential-evolution generations (scipy ``maxiter``); paper: 6/12/18/24."""
     popsize: int = 15
     """Population multiplier (scipy ``popsize``): 15 x 2 = 30 candidates per generation."""
-    max_speed_m_s: float = 2.0
-    """USV speed (m/s) that bounds the reachable square between two replans."""
+    max_speed_m_s: float = USV_CRUISE_SPEED_M_S
+    """USV speed (m/s) that bounds the reachable square between two replans: the guidance's
+    cruise speed (:data:`~usvauv_mj.control.autopilot.USV_CRUISE_SPEED_M_S`)."""
     replan_interval_s: float = 10.0
     """Time between two optimisations (s); the waypoint is held in between."""
     area: Area = DEFAULT_AREA
@@ -129,6 +125,9 @@ class FimPlannerConfig:
         return tuple(self.usbl.frequencies_hz)
 
     def __post_init__(self) -> None:
+        from usvauv_mj.safeio import check_field_types
+
+        check_field_types(self)  # types first: a TypeError naming the field
         validate_criterion(self.criterion)
         if not (isinstance(self.nit, (int, np.integer)) and self.nit >= 1):
             raise ValueError(f"nit = {self.nit!r} must be an integer >= 1")
@@ -255,7 +254,7 @@ class FimPlanner(Planner):
     ) -> tuple[np.ndarray, float]:
         """One DE optimisation; returns (waypoint (2,), criterion value at it)."""
         cfg = self.config
-        usv = _check_xyz("usv_xyz", usv_xyz)
+        usv = check_vec3("usv_xyz", usv_xyz)
         auv = np.asarray(auv_xyz, dtype=float)
         if auv.ndim != 2 or auv.shape[1] != 3 or not 1 <= auv.shape[0] <= len(cfg.frequencies_hz):
             raise ValueError(
@@ -345,7 +344,7 @@ class FixedPlanner(Planner):
     def plan(self, usv_xyz: np.ndarray, auv_xyz_estimates: np.ndarray, t_s: float) -> np.ndarray:
         """Returns the fixed waypoint (and evaluates the criterion if one was given)."""
         if self.criterion is not None:
-            usv = _check_xyz("usv_xyz", usv_xyz)
+            usv = check_vec3("usv_xyz", usv_xyz)
             auv = np.asarray(auv_xyz_estimates, dtype=float)
             ok = np.all(np.isfinite(auv), axis=1)
             if np.any(ok):
@@ -382,7 +381,7 @@ class ExternalPlanner(Planner):
     def plan(self, usv_xyz: np.ndarray, auv_xyz_estimates: np.ndarray, t_s: float) -> np.ndarray:
         """The waypoint last set, or the USV's own position (hold) if none was set."""
         if self._waypoint is None:
-            return _check_xyz("usv_xyz", usv_xyz)[:2].copy()
+            return check_vec3("usv_xyz", usv_xyz)[:2].copy()
         return self._waypoint.copy()
 
 

@@ -45,6 +45,9 @@ class UplinkConfig:
     """Wind speed for the noise model (m/s); the extreme sea's surface."""
 
     def __post_init__(self) -> None:
+        from usvauv_mj.safeio import check_field_types
+
+        check_field_types(self)  # types first: a TypeError naming the field
         for name in ("frequency_hz", "bandwidth_hz", "spreading_factor"):
             if not getattr(self, name) > 0:
                 raise ValueError(f"{name} must be > 0, got {getattr(self, name)}")
@@ -72,7 +75,8 @@ class NetworkConfig:
 
     n_nodes: int = 30
     area_min_m: float = 10.0
-    area_max_m: float = 190.0
+    """Nodes lie in [area_min_m, area_max_m]^2 (m): 10 m inside the area's edges (SPEC §2)."""
+    area_max_m: float = DOMAIN.x_m - 10.0
     seabed_z_m: float = DOMAIN.seabed_z_m
     rates_per_step: tuple[float, ...] = (3.0, 5.0, 8.0, 12.0)
     capacity_units: float = 5000.0
@@ -85,6 +89,9 @@ class NetworkConfig:
     few seconds for the transmission bonus."""
 
     def __post_init__(self) -> None:
+        from usvauv_mj.safeio import check_field_types
+
+        check_field_types(self)  # types first: a TypeError naming the field
         if not (isinstance(self.n_nodes, int | np.integer) and self.n_nodes >= 1):
             raise ValueError(f"n_nodes must be an integer >= 1, got {self.n_nodes!r}")
         if not self.area_min_m < self.area_max_m:

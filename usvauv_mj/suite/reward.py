@@ -60,6 +60,9 @@ class RewardWeights:
     APPROACH_FORMS = ("progress", "distance")
 
     def __post_init__(self) -> None:
+        from usvauv_mj.safeio import check_field_types
+
+        check_field_types(self)  # types first: a TypeError naming the field
         for f in dataclasses.fields(self):
             v = getattr(self, f.name)
             if f.name == "approach":

@@ -17,6 +17,8 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
+from usvauv_mj.rendering.world import add_world
+
 __all__ = [
     "DOMAIN_X_M",
     "DOMAIN_Y_M",
@@ -114,6 +116,20 @@ def _load_vehicle(vehicle: str) -> ET.Element:
         raise ValueError(f"model file for {vehicle!r} is not valid XML: {exc}") from exc
 
 
+def _copy_assets(scene: ET.Element, src: ET.Element, vehicle: str) -> None:
+    """Copies a vehicle's materials and meshes (names are unique per vehicle model); mesh
+    files are resolved against the vehicle's folder and its ``compiler/meshdir``."""
+    folder = _vehicle_file(vehicle).parent
+    compiler = src.find("compiler")
+    meshdir = folder / (compiler.get("meshdir", "") if compiler is not None else "")
+    for asset in src.findall("asset"):
+        for child in asset:
+            c = copy.deepcopy(child)
+            if c.get("file"):
+                c.set("file", str((meshdir / c.get("file")).resolve()))
+            scene.find("asset").append(c)
+
+
 def _add_vehicle(scene: ET.Element, src: ET.Element, instance: str, pos, defaults_done: set,
                  vehicle: str) -> None:
     world_src = src.find("worldbody")
@@ -122,6 +138,7 @@ def _add_vehicle(scene: ET.Element, src: ET.Element, instance: str, pos, default
     if vehicle not in defaults_done:
         for d in src.findall("default"):
             scene.find("default").extend(copy.deepcopy(list(d)))
+        _copy_assets(scene, src, vehicle)
         defaults_done.add(vehicle)
     body = copy.deepcopy(world_src.find("body"))
     root_name = body.get("name")
@@ -158,21 +175,12 @@ def build_scene_xml(config: SceneConfig | None = None) -> str:
     ET.SubElement(scene, "option", opts)
     ET.SubElement(scene, "size", memory="4M")
     ET.SubElement(scene, "statistic", center="100 100 -60", extent="200")
-    visual = ET.SubElement(scene, "visual")
-    ET.SubElement(visual, "headlight", diffuse="0.6 0.6 0.6", ambient="0.3 0.3 0.3")
-    ET.SubElement(visual, "map", znear="0.01", zfar="2000")
+    ET.SubElement(scene, "visual")
     ET.SubElement(scene, "default")
-    asset = ET.SubElement(scene, "asset")
-    ET.SubElement(asset, "texture", type="2d", name="seabed", builtin="checker", mark="edge",
-                  rgb1="0.35 0.3 0.22", rgb2="0.3 0.26 0.2", markrgb="0.5 0.5 0.5",
-                  width="300", height="300")
-    ET.SubElement(asset, "material", name="seabed", texture="seabed", texuniform="true",
-                  texrepeat="0.1 0.1")
+    ET.SubElement(scene, "asset")
     world = ET.SubElement(scene, "worldbody")
-    ET.SubElement(world, "light", pos="100 100 50", dir="0 0 -1", directional="true")
-    half_x, half_y = DOMAIN_X_M / 2, DOMAIN_Y_M / 2
-    ET.SubElement(world, "geom", name="seabed", type="plane", material="seabed",
-                  pos=f"{half_x} {half_y} {-WATER_DEPTH_M}", size=f"{half_x} {half_y} 0.1")
+    # seabed plane, water surface (visual only), sky, light, fog, overview camera
+    add_world(scene, DOMAIN_X_M, DOMAIN_Y_M, WATER_DEPTH_M)
     ET.SubElement(world, "site", name="origin", pos="0 0 0", size="0.5", rgba="1 1 1 0.5")
     ET.SubElement(scene, "actuator")
     ET.SubElement(scene, "sensor")

@@ -3,13 +3,14 @@
      of gravity. It floats through usvauv_mj/hydro (buoyancy summed over columns submerged to the
      local surface eta(x, y, t)); the model itself adds no fluid forces (density = viscosity = 0). -->
 <mujoco model="otter_usv">
-  <compiler angle="radian" autolimits="true"/>
+  <compiler angle="radian" autolimits="true" meshdir="assets"/>
   <option timestep="0.01" density="0" viscosity="0" integrator="implicitfast"/>
 
   <default>
     <default class="usv">
       <default class="usv_visual">
-        <geom type="box" contype="0" conaffinity="0" group="2" density="0" rgba="0.9 0.45 0.1 1"/>
+        <!-- Visual only: no collision, no mass (density 0, explicit <inertial>; tested). -->
+        <geom type="box" contype="0" conaffinity="0" group="2" density="0" material="usv_hull"/>
       </default>
       <default class="usv_collision">
         <geom type="box" group="3" density="0" contype="1" conaffinity="1"/>
@@ -23,14 +24,42 @@
     </default>
   </default>
 
+  <asset>
+    <!-- Colours after the Otter: signal-orange pontoons, a dark deck, white mast and GPS. -->
+    <material name="usv_hull" rgba="0.95 0.42 0.08 1" specular="0.5" shininess="0.5"/>
+    <material name="usv_deck" rgba="0.18 0.19 0.21 1" specular="0.2" shininess="0.2"/>
+    <material name="usv_white" rgba="0.92 0.92 0.90 1" specular="0.4" shininess="0.4"/>
+    <material name="usv_metal" rgba="0.55 0.56 0.58 1" specular="0.7" shininess="0.6"/>
+    <material name="usv_usbl" rgba="0.95 0.80 0.10 1" specular="0.4" shininess="0.4"/>
+    <mesh name="usv_pontoon" file="pontoon.obj"/>
+  </asset>
+
   <worldbody>
     <body name="usv" pos="0 0 0.013" childclass="usv">
       <freejoint name="root"/>
       <!-- Otter: m = 55 kg; radii of gyration R44 = 0.4 B, R55 = R66 = 0.25 L (B = 1.08 m, L = 2 m). -->
       <inertial pos="0 0 0" mass="55" diaginertia="10.26 13.75 13.75"/>
-      <geom name="pontoon_left" class="usv_visual" pos="0 0.395 0.075" size="1.0 0.125 0.175"/>
-      <geom name="pontoon_right" class="usv_visual" pos="0 -0.395 0.075" size="1.0 0.125 0.175"/>
-      <geom name="deck" class="usv_visual" pos="0 0 0.27" size="0.6 0.54 0.02" rgba="0.25 0.25 0.28 1"/>
+      <!-- Visuals: two 2.0 x 0.25 x 0.35 m pontoons (the collision envelope, bow at +x), the
+           deck with its electronics box, the GPS mast (antenna at the gps site), the USBL
+           pole and transducer under the hull (at the usbl site) and the propeller pods. -->
+      <geom name="pontoon_left" class="usv_visual" type="mesh" mesh="usv_pontoon" pos="0 0.395 0.075"/>
+      <geom name="pontoon_right" class="usv_visual" type="mesh" mesh="usv_pontoon" pos="0 -0.395 0.075"/>
+      <geom name="deck" class="usv_visual" pos="-0.05 0 0.27" size="0.6 0.54 0.02" material="usv_deck"/>
+      <geom name="electronics_box" class="usv_visual" pos="-0.15 0 0.36" size="0.25 0.2 0.07" material="usv_white"/>
+      <geom name="hatch" class="usv_visual" pos="0.3 0 0.295" size="0.18 0.25 0.005" material="usv_metal"/>
+      <geom name="gps_mast" class="usv_visual" type="cylinder" pos="0 0 0.47" size="0.015 0.08" material="usv_metal"/>
+      <geom name="gps_antenna" class="usv_visual" type="cylinder" pos="0 0 0.56" size="0.06 0.012" material="usv_white"/>
+      <geom name="usbl_pole" class="usv_visual" type="cylinder" pos="0 0 0.0" size="0.02 0.27" material="usv_metal"/>
+      <geom name="usbl_transducer" class="usv_visual" type="cylinder" pos="0 0 -0.3" size="0.05 0.04" material="usv_usbl"/>
+      <geom name="strut_left" class="usv_visual" pos="-0.8 0.395 -0.16" size="0.04 0.01 0.07" material="usv_metal"/>
+      <geom name="strut_right" class="usv_visual" pos="-0.8 -0.395 -0.16" size="0.04 0.01 0.07" material="usv_metal"/>
+      <geom name="pod_left" class="usv_visual" type="capsule" pos="-0.78 0.395 -0.25" quat="0.70710678 0 0.70710678 0" size="0.04 0.08" material="usv_deck"/>
+      <geom name="pod_right" class="usv_visual" type="capsule" pos="-0.78 -0.395 -0.25" quat="0.70710678 0 0.70710678 0" size="0.04 0.08" material="usv_deck"/>
+      <geom name="prop_left" class="usv_visual" type="cylinder" pos="-0.9 0.395 -0.25" quat="0.70710678 0 0.70710678 0" size="0.09 0.006" material="usv_metal"/>
+      <geom name="prop_right" class="usv_visual" type="cylinder" pos="-0.9 -0.395 -0.25" quat="0.70710678 0 0.70710678 0" size="0.09 0.006" material="usv_metal"/>
+      <!-- Following camera: its offset keeps a fixed world orientation (mode track), so the
+           picture does not roll and pitch with the hull in a seaway. -->
+      <camera name="track" mode="track" pos="-7 -5 4" xyaxes="0.581238 -0.813733 0 0.328 0.234 0.915"/>
       <geom name="collision_hull" class="usv_collision" pos="0 0 0.075" size="1.0 0.52 0.175"/>
       <site name="gps" pos="0 0 0.55"/>
       <!-- USBL transducer under the hull; 4 hydrophones at +-d/2 on x and y, d = 0.033 m. -->

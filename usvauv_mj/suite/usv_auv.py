@@ -168,6 +168,25 @@ class Physics(dm_mujoco.Physics):
             d.qpos[:], d.qvel[:], d.act[:], d.time = qpos, qvel, act, t
             mujoco.mj_forward(m, d)
 
+    # -- rendering ------------------------------------------------------------------------
+    render_source = None
+    """What :meth:`render` draws of the task (nodes, targets, the sea surface): the task sets
+    itself here at each episode start; None draws the model alone."""
+
+    def render(self, height=240, width=320, camera_id=-1, overlays=(), depth=False,
+               segmentation=False, scene_option=None, render_flag_overrides=None,
+               scene_callback=None):
+        """``dm_control``'s ``Physics.render`` with the sea surface, sensor nodes and targets
+        of the running episode (:func:`usvauv_mj.rendering.visuals.render`, the one render
+        path of the project). Cameras: ``overview``, ``usv_track``, ``auv{k}_track``,
+        ``auv{k}_fpv``; headless it needs ``MUJOCO_GL=egl`` or ``osmesa``."""
+        from usvauv_mj.rendering.visuals import render
+
+        return render(self, height, width, camera_id, source=self.render_source,
+                      overlays=overlays, depth=depth, segmentation=segmentation,
+                      scene_option=scene_option, render_flag_overrides=render_flag_overrides,
+                      scene_callback=scene_callback)
+
     # -- named accessors ------------------------------------------------------------------
     def auv_position(self, k: int) -> np.ndarray:
         """True position of AUV k (m, world)."""
@@ -387,6 +406,7 @@ class DataCollection(base.Task):
         if self.sea is None:
             self.sea = make_sea(cfg.sea)
         physics.failure = None
+        physics.render_source = self
         self.failure = None
         self.sea.reset(rnd, 0.0)
         self.network.reset(rnd, n)

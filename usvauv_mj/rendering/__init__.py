@@ -1,0 +1,1 @@
+"""Rendering: the visual world, scene decorations, cameras, frames, videos."""

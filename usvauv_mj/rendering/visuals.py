@@ -1,0 +1,282 @@
+"""What a frame shows beyond the model: the moving sea surface, the sensor nodes and targets.
+
+One code path renders every picture: :func:`render` (and :meth:`usvauv_mj.suite.usv_auv.Physics.render`,
+which calls it, so ``env.physics.render(...)`` and a Gymnasium ``render_mode="rgb_array"`` wrapper
+give the same frames). Before each frame :class:`SceneVisuals`
+
+- writes the elevation of the active sea, eta(x, y, t), into the water height field and uploads
+  it to the GPU (``mjr_uploadHField``), and moves the field's geom so that the surface sits at
+  eta (the geom is visual only: ``contype = conaffinity = 0``);
+- adds to the scene (``scene_callback``, not the model, so a non-rendering episode pays
+  nothing): each sensor node as a beacon on the seabed with its service disc (radius R_dc),
+  coloured by its buffer fill (green empty -> yellow -> red full), and each AUV's current
+  target as a ring and a line in that AUV's colour; in the ``overview`` a halo marks each
+  vehicle, which is a few pixels wide at that distance.
+
+Underwater cameras (``auv{k}_*``) render with fog (:data:`usvauv_mj.rendering.world.
+UNDERWATER_FOG_END_M`) so that depth reads.
+
+The scene's source of task state is duck-typed: anything with ``network`` (a
+:class:`usvauv_mj.suite.iout.SensorNetwork`), ``sea`` (an ocean provider) and optionally
+``servicing`` (the :class:`~usvauv_mj.suite.usv_auv.DataCollection` task has them). Without a
+source only the model is drawn (flat sea at z = 0).
+"""
+
+from __future__ import annotations
+
+import mujoco
+import numpy as np
+
+from usvauv_mj.rendering.world import (
+    OVERVIEW_CAMERA,
+    WATER_ELEVATION_RANGE_M,
+    WATER_GEOM,
+    WATER_HFIELD,
+)
+
+__all__ = [
+    "AUV_COLORS",
+    "USV_COLOR",
+    "fill_rgba",
+    "SceneVisuals",
+    "render",
+    "camera_names",
+]
+
+AUV_COLORS = ((0.95, 0.45, 0.10), (0.10, 0.60, 0.95), (0.65, 0.25, 0.90), (0.20, 0.80, 0.30))
+"""Marker colour of AUV k (RGB; the same in Foxglove)."""
+USV_COLOR = (0.95, 0.95, 0.95)
+
+_NODE_BEACON_RADIUS_M = 0.35
+_NODE_BEACON_HALF_HEIGHT_M = 0.6
+
+
+def fill_rgba(fill: float, alpha: float = 1.0) -> tuple[float, float, float, float]:
+    """Colour of a buffer fill in [0, 1]: green (empty), yellow (half), red (full)."""
+    f = min(max(float(fill), 0.0), 1.0)
+    if f < 0.5:
+        return (0.15 + 1.6 * f, 0.85, 0.15, alpha)
+    return (0.95, 0.85 - 1.5 * (f - 0.5), 0.15, alpha)
+
+
+def camera_names(model: mujoco.MjModel) -> list[str]:
+    """The named cameras of a model, in id order."""
+    return [mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_CAMERA, i) for i in range(model.ncam)]
+
+
+def _add_geom(scn: mujoco.MjvScene, gtype: int, size, pos, mat, rgba) -> bool:
+    if scn.ngeom >= scn.maxgeom:
+        return False
+    scn.ngeom += 1  # the bindings expose geoms[:ngeom] only
+    g = scn.geoms[scn.ngeom - 1]
+    mujoco.mjv_initGeom(g, gtype, np.asarray(size, float), np.asarray(pos, float),
+                        np.asarray(mat, float).reshape(9), np.asarray(rgba, np.float32))
+    g.category = mujoco.mjtCatBit.mjCAT_DECOR
+    return True
+
+
+def _add_line(scn: mujoco.MjvScene, a, b, rgba, width: float) -> bool:
+    if scn.ngeom >= scn.maxgeom:
+        return False
+    scn.ngeom += 1
+    g = scn.geoms[scn.ngeom - 1]
+    mujoco.mjv_initGeom(g, mujoco.mjtGeom.mjGEOM_LINE, np.zeros(3), np.zeros(3), np.eye(3).ravel(),
+                        np.asarray(rgba, np.float32))
+    mujoco.mjv_connector(g, mujoco.mjtGeom.mjGEOM_LINE, width, np.asarray(a, float),
+                         np.asarray(b, float))
+    g.category = mujoco.mjtCatBit.mjCAT_DECOR
+    return True
+
+
+_EYE = np.eye(3).ravel()
+
+
+class SceneVisuals:
+    """Render-time state of one physics: the water height field and the decorations.
+
+    Args:
+        model: the scene's ``MjModel`` (from :func:`usvauv_mj.scene.build_scene_xml`); a model
+            without the water field renders without it.
+    """
+
+    def __init__(self, model: mujoco.MjModel) -> None:
+        self.water_geom = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, WATER_GEOM)
+        self.water_hfield = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_HFIELD, WATER_HFIELD)
+        self.auv_bodies = []
+        k = 0
+        while (b := mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, f"auv{k}")) >= 0:
+            self.auv_bodies.append(b)
+            k += 1
+        self.usv_body = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, "usv")
+        self._grid = None
+        if self.water_hfield >= 0:
+            nrow, ncol = int(model.hfield_nrow[self.water_hfield]), int(model.hfield_ncol[
+                self.water_hfield])
+            rx, ry = model.hfield_size[self.water_hfield, :2]
+            c = model.geom_pos[self.water_geom]
+            # MuJoCo's height field: row i spans y from -ry to +ry, column j x from -rx to +rx
+            xs = c[0] + np.linspace(-rx, rx, ncol)
+            ys = c[1] + np.linspace(-ry, ry, nrow)
+            self._grid = np.meshgrid(xs, ys)
+        self.water_time_s: float | None = None
+        """Simulated time of the elevations in the height field (None: never written)."""
+
+    # -- the sea surface --------------------------------------------------------------------
+    @staticmethod
+    def elevation(sea, x: np.ndarray, y: np.ndarray, t_s: float) -> np.ndarray:
+        """eta(x, y, t) of an ocean provider (m): its last snapshot where that covers t,
+        else its own sampler, else its scalar elevation; None gives a flat sea at 0."""
+        if sea is None:
+            return np.zeros_like(x)
+        snap = getattr(sea, "snapshot", None)
+        if snap is not None:
+            t0, t1 = snap.grid_t_s if snap.has_grid else (t_s, t_s)
+            if t0 - 1e-9 <= t_s <= t1 + 1e-9:
+                return np.asarray(snap.eta_only(x, y, t_s), float)
+        if hasattr(sea, "sample"):
+            try:
+                return np.asarray(sea.sample(x, y, np.zeros_like(x), t_s)[1], float)
+            except ValueError:
+                pass
+        return np.full_like(x, float(sea.elevation_m(float(x.mean()), float(y.mean()))))
+
+    def update_water(self, physics, sea) -> None:
+        """Writes eta(x, y, t) at the physics' time into the height field, moves the water
+        geom to follow its mean, and uploads the field if a GL context exists."""
+        if self._grid is None:
+            return
+        m, d = physics.model.ptr, physics.data.ptr
+        eta = self.elevation(sea, self._grid[0], self._grid[1], float(d.time))
+        # the field is a solid from its base up: keep the base just below the lowest trough
+        # so that its walls are no taller than the waves
+        base = float(np.min(eta)) - 0.05
+        data = np.clip((eta - base) / WATER_ELEVATION_RANGE_M, 0.0, 1.0)
+        adr = int(m.hfield_adr[self.water_hfield])
+        m.hfield_data[adr : adr + data.size] = data.astype(np.float32).ravel()
+        # a visual geom on the world body: moving it changes no force or contact
+        m.geom_pos[self.water_geom, 2] = base
+        d.geom_xpos[self.water_geom, 2] = base
+        self.water_time_s = float(d.time)
+        ctx = physics.contexts
+        with ctx.gl.make_current() as gl:
+            gl.call(mujoco.mjr_uploadHField, m, ctx.mujoco.ptr, self.water_hfield)
+
+    # -- decorations ------------------------------------------------------------------------
+    def decorate(self, physics, scn: mujoco.MjvScene, source, camera: str | None) -> None:
+        """Adds the nodes, the targets and (overview) the vehicle halos to ``scn``."""
+        d = physics.data.ptr
+        overview = camera == OVERVIEW_CAMERA
+        net = getattr(source, "network", None) if source is not None else None
+        if net is not None and getattr(net, "positions", None) is not None:
+            cap = float(net.config.capacity_units)
+            radius = float(getattr(getattr(source, "config", None), "service_radius_m", 6.0))
+            fill = np.asarray(net.buffers, float) / cap
+            for p, f in zip(np.asarray(net.positions, float), fill, strict=True):
+                top = p + (0.0, 0.0, _NODE_BEACON_HALF_HEIGHT_M)
+                _add_geom(scn, mujoco.mjtGeom.mjGEOM_CYLINDER,
+                          (_NODE_BEACON_RADIUS_M, _NODE_BEACON_RADIUS_M,
+                           _NODE_BEACON_HALF_HEIGHT_M), top, _EYE, fill_rgba(f))
+                _add_geom(scn, mujoco.mjtGeom.mjGEOM_SPHERE, (0.2, 0.2, 0.2),
+                          top + (0.0, 0.0, _NODE_BEACON_HALF_HEIGHT_M + 0.1), _EYE,
+                          (1.0, 1.0, 0.9, 1.0))
+                _add_geom(scn, mujoco.mjtGeom.mjGEOM_CYLINDER, (radius, radius, 0.03),
+                          p + (0.0, 0.0, 0.05), _EYE, fill_rgba(f, 0.45))
+            servicing = np.asarray(getattr(source, "servicing", np.zeros(len(net.target))))
+            for k, node in enumerate(np.asarray(net.target).tolist()):
+                if node < 0 or k >= len(self.auv_bodies):
+                    continue
+                rgb = AUV_COLORS[k % len(AUV_COLORS)]
+                p = np.asarray(net.positions[node], float)
+                _add_geom(scn, mujoco.mjtGeom.mjGEOM_CYLINDER, (radius + 0.6, radius + 0.6, 0.04),
+                          p + (0.0, 0.0, 0.02), _EYE, (*rgb, 0.9))
+                auv = d.xpos[self.auv_bodies[k]]
+                width = 4.0 if servicing[k] else 2.0
+                _add_line(scn, p + (0.0, 0.0, 1.5), auv, (*rgb, 0.9), width)
+        if overview:
+            for k, b in enumerate(self.auv_bodies):
+                _add_geom(scn, mujoco.mjtGeom.mjGEOM_SPHERE, (2.2, 2.2, 2.2), d.xpos[b], _EYE,
+                          (*AUV_COLORS[k % len(AUV_COLORS)], 0.8))
+            if self.usv_body >= 0:
+                _add_geom(scn, mujoco.mjtGeom.mjGEOM_SPHERE, (2.5, 2.5, 2.5),
+                          d.xpos[self.usv_body], _EYE, (*USV_COLOR, 0.6))
+
+
+def _camera_name(model: mujoco.MjModel, camera) -> str | None:
+    if isinstance(camera, str):
+        return camera
+    if isinstance(camera, int | np.integer) and 0 <= camera < model.ncam:
+        return mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_CAMERA, int(camera))
+    return None
+
+
+def render(physics, height: int = 240, width: int = 320, camera_id=-1, source=None,
+           overlays=(), depth: bool = False, segmentation: bool = False, scene_option=None,
+           render_flag_overrides=None, scene_callback=None, fog: bool | None = None
+           ) -> np.ndarray:
+    """Renders one frame of a ``usv_auv`` physics with the sea, nodes and targets.
+
+    Args:
+        physics: a ``dm_control.mujoco.Physics`` of a :func:`usvauv_mj.scene.build_scene_xml`
+            scene.
+        height, width: image size (pixels), at most 1080 x 1920 (the offscreen buffer).
+        camera_id: a camera name or index (``overview``, ``usv_track``, ``auv{k}_track``,
+            ``auv{k}_fpv``), -1 for the free camera, or a ``dict(lookat=(x, y, z),
+            distance=m, azimuth=deg, elevation=deg)`` for a free camera at that pose.
+        source: the task state to draw (see the module docstring); None: only the model.
+        overlays: ``dm_control.mujoco.TextOverlay`` objects drawn on the frame.
+        depth, segmentation, scene_option, render_flag_overrides: as in
+            ``dm_control.mujoco.Physics.render``.
+        scene_callback: called after the decorations, before drawing.
+        fog: underwater fog; None: on for the AUV cameras, off otherwise.
+
+    Returns:
+        (height, width, 3) uint8 RGB, or (height, width) float32 depth (m), or the
+        segmentation labels.
+
+    Raises:
+        ValueError: an unknown camera name, or a size outside the offscreen buffer.
+    """
+    from dm_control.mujoco import engine
+
+    m = physics.model.ptr
+    off_h, off_w = int(m.vis.global_.offheight), int(m.vis.global_.offwidth)
+    for name, v, hi in (("height", height, off_h), ("width", width, off_w)):
+        if isinstance(v, bool) or not isinstance(v, int | np.integer) or not 1 <= v <= hi:
+            raise ValueError(f"{name} = {v!r}; expected an integer in 1..{hi} pixels")
+    name = _camera_name(m, camera_id)
+    if isinstance(camera_id, str) and mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_CAMERA,
+                                                        camera_id) < 0:
+        raise ValueError(f"unknown camera {camera_id!r}; this scene has "
+                         f"{', '.join(camera_names(m))}")
+    visuals = getattr(physics, "_usvauv_visuals", None)
+    if visuals is None:
+        visuals = SceneVisuals(m)
+        physics._usvauv_visuals = visuals
+    visuals.update_water(physics, getattr(source, "sea", None))
+
+    def callback(phys, scn) -> None:
+        visuals.decorate(phys, scn, source, name)
+        if scene_callback is not None:
+            scene_callback(phys, scn)
+
+    if isinstance(camera_id, dict):
+        cam = engine.MovableCamera(physics, height, width, max_geom=_max_geom(m),
+                                   scene_callback=callback)
+        pose = dict(camera_id)
+        cam.set_pose(np.asarray(pose["lookat"], float), float(pose["distance"]),
+                     float(pose.get("azimuth", 90.0)), float(pose.get("elevation", -45.0)))
+    else:
+        cam = engine.Camera(physics, height, width, camera_id, max_geom=_max_geom(m),
+                            scene_callback=callback)
+    flags = dict(render_flag_overrides or {})
+    if fog is None:
+        fog = bool(name and name.startswith("auv"))
+    if not (depth or segmentation):
+        flags.setdefault(mujoco.mjtRndFlag.mjRND_FOG, fog)
+    return cam.render(overlays=overlays, depth=depth, segmentation=segmentation,
+                      scene_option=scene_option, render_flag_overrides=flags or None)
+
+
+def _max_geom(model: mujoco.MjModel) -> int:
+    # model geoms + 3 per node + 2 per target + halos, with room to spare
+    return int(model.ngeom + 400)

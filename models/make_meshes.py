@@ -101,10 +101,8 @@ def t200() -> _Mesh:
     m.add(*cylinder_x(0.010, 0.030, 0.040, seg=16))     # nose
     for k in range(3):                                  # blades, pitched 30 deg
         a = 2 * np.pi * k / 3
-        r = _rot_x(a) @ np.array([[np.cos(0.5), 0, 0], [0, 1, 0], [0, 0, 1]])
         blade_rot = _rot_x(a) @ np.array(
             [[np.cos(0.52), 0, np.sin(0.52)], [0, 1, 0], [-np.sin(0.52), 0, np.cos(0.52)]])
-        del r
         center = _rot_x(a) @ np.array([0.012, 0.031, 0.0])
         m.add(*box(center, (0.0025, 0.013, 0.011), blade_rot))
     for a in (np.pi / 4, 5 * np.pi / 4):                # struts hub -> duct, at the rear

@@ -8,7 +8,6 @@ import sys
 
 __all__ = ["main"]
 
-os.environ.setdefault("MUJOCO_GL", "disable")
 
 
 def _positive_int(text: str) -> int:
@@ -67,7 +66,7 @@ def _cmd_bench(args: argparse.Namespace) -> int:
     return 0
 
 
-BENCHES = ("physics", "sea", "control", "planner", "env", "train", "log")
+BENCHES = ("physics", "sea", "control", "planner", "env", "train", "log", "render")
 
 
 def _cmd_run(args: argparse.Namespace) -> int:
@@ -77,7 +76,8 @@ def _cmd_run(args: argparse.Namespace) -> int:
     cfg = RunConfig(n_auvs=args.n_auvs, sea=args.sea, planner=args.planner, policy=args.policy,
                     episodes=args.episodes, seed=args.seed, steps=args.steps, out_dir=args.out,
                     physics_log=args.physics_log, figures=not args.no_figures,
-                    progress=not args.no_progress)
+                    progress=not args.no_progress, video=args.video, video_camera=args.camera,
+                    video_fps=args.fps, video_size=args.video_size)
     try:
         result = run(cfg)
     except OSError as exc:  # e.g. an unwritable --out (FileNotFoundError: main's message)
@@ -92,6 +92,29 @@ def _cmd_run(args: argparse.Namespace) -> int:
         print(f"usvauv-mj run: warning: {note}", file=sys.stderr)
     print(f"wrote {result.run_dir}/ ({', '.join(f.name for f in result.files)}) "
           f"in {result.wall_s:.1f} s")
+    return 0
+
+
+def _size(text: str) -> tuple[int, int]:
+    try:
+        w, h = (int(v) for v in text.lower().split("x"))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected WIDTHxHEIGHT in pixels, e.g. 640x480, got "
+                                         f"{text!r}") from None
+    if w < 16 or h < 16 or w % 2 or h % 2:
+        raise argparse.ArgumentTypeError(f"expected even sizes of at least 16 pixels, got {text!r}")
+    return w, h
+
+
+def _cmd_render(args: argparse.Namespace) -> int:
+    """A still of an episode at simulated time T."""
+    from usvauv_mj.rendering.still import StillConfig, render_still
+
+    cfg = StillConfig(out=args.out, camera=args.camera, time_s=args.time, size=args.size,
+                      n_auvs=args.n_auvs, sea=args.sea, planner=args.planner,
+                      policy=args.policy, seed=args.seed, overlay=not args.no_overlay)
+    path = render_still(cfg)
+    print(f"wrote {path} ({cfg.camera}, t = {cfg.time_s:g} s)")
     return 0
 
 
@@ -178,7 +201,32 @@ def build_parser() -> argparse.ArgumentParser:
                    help="also log the vehicles at every autopilot tick (10 Hz)")
     p.add_argument("--no-figures", action="store_true", help="skip the figures")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.add_argument("--video", nargs="?", const="", default=None, metavar="PATH.mp4",
+                   help="film each episode (default <run folder>/episode_000.mp4); needs "
+                        "MUJOCO_GL=egl or osmesa on a machine without a display")
+    p.add_argument("--camera", default="overview",
+                   help="video camera: overview, usv_track, auv<k>_track, auv<k>_fpv or grid "
+                        "(default overview)")
+    p.add_argument("--fps", type=_positive_int, default=10,
+                   help="video frames per second; one frame per 1 s step (default 10)")
+    p.add_argument("--video-size", type=_size, default=(640, 480), metavar="WxH",
+                   help="video frame size in pixels (default 640x480)")
     p.set_defaults(func=_cmd_run)
+
+    p = sub.add_parser("render", help="a still of an episode at a given time (PNG)")
+    p.add_argument("--camera", default="overview",
+                   help="overview, usv_track, auv<k>_track, auv<k>_fpv or grid")
+    p.add_argument("--time", type=float, default=0.0, metavar="T",
+                   help="simulated time of the still (s, a whole number of 1 s steps)")
+    p.add_argument("--out", required=True, metavar="PNG", help="output file (must not exist)")
+    p.add_argument("--size", type=_size, default=(640, 480), metavar="WxH")
+    p.add_argument("--n-auvs", type=int, default=2, metavar="N", help="AUVs, 1..4 (default 2)")
+    p.add_argument("--sea", choices=SEA_PRESETS, default="extreme")
+    p.add_argument("--planner", choices=RUN_PLANNERS, default="fim")
+    p.add_argument("--policy", default="auto", metavar="POLICY")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--no-overlay", action="store_true", help="no text on the picture")
+    p.set_defaults(func=_cmd_render)
 
     p = sub.add_parser("analyze", help="metrics table and figures from MCAP logs")
     p.add_argument("logs", nargs="+", metavar="RUN.mcap")
@@ -198,7 +246,7 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     try:
         return int(args.func(args) or 0)
-    except (ValueError, FileNotFoundError) as exc:
+    except (ValueError, FileNotFoundError, FileExistsError) as exc:
         print(f"usvauv-mj: error: {exc}", file=sys.stderr)
         return 2
 

@@ -7,6 +7,7 @@ actor is shipped). Everything goes to ``runs/<timestamp>/``:
 ==========================  ======================================================
 ``episode_000.mcap``        the MCAP log of episode 0 (:mod:`usvauv_mj.logging`)
 ``metrics.md``, ``.csv``    the task's episode metrics, one row per episode
+``episode_000.mp4``         with ``--video``: the episode filmed, one frame per step
 ``trajectories.png`` ...    the figures of :mod:`usvauv_mj.analysis`, from the logs
 ==========================  ======================================================
 
@@ -75,6 +76,15 @@ class RunConfig:
     """Draw the figures after the episodes."""
     progress: bool = True
     """Show a progress bar on stderr."""
+    video: str | None = None
+    """Film the episodes: an ``.mp4`` path for episode 0 (episode e > 0 adds ``_e<e>``), ``""``
+    for ``<run folder>/episode_000.mp4``, None for no video. Never overwrites a file."""
+    video_camera: str = "overview"
+    """Camera of the video (``usvauv_mj.rendering.video.camera_choices``) or ``grid``."""
+    video_fps: int = 10
+    """Frames per second of the video (one frame per 1 s control step)."""
+    video_size: tuple[int, int] = (640, 480)
+    """Video frame width, height (pixels, even)."""
 
     def __post_init__(self) -> None:
         from usvauv_mj.hydro.seas import SEA_PRESETS
@@ -98,6 +108,27 @@ class RunConfig:
         if not isinstance(self.policy, str) or not self.policy:
             raise ValueError(f"policy = {self.policy!r}; expected one of "
                              f"{', '.join(POLICY_NAMES)} or a checkpoint path")
+        if self.video is not None:
+            from usvauv_mj.rendering.video import VideoConfig, check_camera
+
+            check_camera(self.video_camera, self.n_auvs)
+            VideoConfig(self.video or "x.mp4", self.video_camera, self.video_fps,
+                        *self.video_size)  # validates
+            for path in self.video_paths(None):
+                if path.exists():
+                    raise ValueError(f"video file {str(path)!r} exists; a run never overwrites "
+                                     "a file (remove it or pick another name)")
+
+    def video_paths(self, run_dir: Path | None) -> list[Path]:
+        """The video file of each episode (empty without a video; with the default name,
+        only once the run folder is known)."""
+        if self.video is None or (not self.video and run_dir is None):
+            return []
+        first = Path(self.video) if self.video else run_dir / "episode_000.mp4"
+        if not self.video:
+            return [run_dir / f"episode_{e:03d}.mp4" for e in range(self.episodes)]
+        return [first] + [first.with_name(f"{first.stem}_e{e}{first.suffix}")
+                          for e in range(1, self.episodes)]
 
 
 @dataclass
@@ -266,11 +297,13 @@ def _run_dir(parent: Path) -> Path:
 
 
 def run_episode(env, policy: Policy, log_path: Path | None = None, metadata: dict | None = None,
-                physics_log: bool = False, on_step: Callable[[int], None] | None = None
-                ) -> tuple[dict, str | None, int]:
+                physics_log: bool = False, on_step: Callable[[int], None] | None = None,
+                recorder=None) -> tuple[dict, str | None, int]:
     """Runs one episode of ``env`` under ``policy``, logging it to ``log_path`` if given.
 
-    A crash or an interrupt leaves a readable (unfinished) log and is re-raised.
+    A crash or an interrupt leaves a readable (unfinished) log and is re-raised. A
+    ``recorder`` (:class:`usvauv_mj.rendering.video.VideoRecorder`) films the reset state and
+    every step; without one nothing is rendered.
 
     Returns:
         (the task's episode metrics, its failure or None, the steps run).
@@ -288,22 +321,46 @@ def run_episode(env, policy: Policy, log_path: Path | None = None, metadata: dic
     try:
         if logger is not None:
             logger.log_reset()
+        if recorder is not None:
+            recorder.record()
         while not ts.last():
             ts = env.step(policy(ts))
             steps += 1
             if logger is not None:
                 logger.log_step()
+            if recorder is not None:
+                recorder.record()
             if on_step is not None:
                 on_step(steps)
     except BaseException:
         if logger is not None:
             logger.abort()
+        if recorder is not None:
+            recorder.close()
         raise
     if logger is not None:
         logger.close()
+    if recorder is not None:
+        recorder.close()
     task = env.task
     metrics = task.metrics if task.metrics is not None else task.episode_metrics()
     return metrics, task.failure, steps
+
+
+def _video_recorder(env, cfg: RunConfig, path: Path):
+    """A recorder for one episode, after a probe frame that turns a missing GL backend into
+    a clear error before anything is simulated."""
+    from usvauv_mj.rendering.video import VideoConfig, VideoRecorder
+
+    try:  # before the reset: rendering draws nothing from the task's random state
+        env.physics.render(16, 16, camera_id="overview")
+    except Exception as exc:  # noqa: BLE001 - any GL failure is the same user error
+        raise ValueError(f"--video: offscreen rendering failed ({type(exc).__name__}: {exc}); "
+                         "headless, set MUJOCO_GL=egl (apt-get install libegl1 libegl-mesa0 "
+                         "libgl1-mesa-dri) or MUJOCO_GL=osmesa (apt-get install libosmesa6)"
+                         ) from None
+    w, h = cfg.video_size
+    return VideoRecorder(env, VideoConfig(str(path), cfg.video_camera, cfg.video_fps, w, h))
 
 
 def run(config: RunConfig, stream=None) -> RunResult:
@@ -328,6 +385,12 @@ def run(config: RunConfig, stream=None) -> RunResult:
     # resolve the policy first: a bad checkpoint fails before any simulation or folder
     policy, description = make_run_policy(cfg.policy, cfg.n_auvs, cfg.seed, cfg.sea,
                                           cfg.planner)
+    if cfg.video is not None:
+        from usvauv_mj.rendering.video import gl_backend_problem
+
+        problem = gl_backend_problem()
+        if problem:
+            raise ValueError(f"--video: {problem}")
     run_dir = _run_dir(Path(cfg.out_dir))
     result = RunResult(run_dir=run_dir, config=cfg, policy=description)
     bar = None
@@ -361,9 +424,13 @@ def run(config: RunConfig, stream=None) -> RunResult:
                     _bar.update(k - done)
                 done = k
 
+            recorder = None
+            if cfg.video is not None:
+                recorder = _video_recorder(env, cfg, cfg.video_paths(run_dir)[e])
+                result.files.append(recorder.path)
             t0 = time.perf_counter()
             metrics, failure, steps = run_episode(env, policy, log_path, meta,
-                                                  cfg.physics_log, on_step)
+                                                  cfg.physics_log, on_step, recorder)
             if bar is not None and steps < cfg.steps:
                 bar.update(cfg.steps - steps)  # an episode that ended early
             result.episodes.append(EpisodeResult(

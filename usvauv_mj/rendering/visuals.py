@@ -1,8 +1,9 @@
 """What a frame shows beyond the model: the moving sea surface, the sensor nodes and targets.
 
-One code path renders every picture: :func:`render` (and :meth:`usvauv_mj.suite.usv_auv.Physics.render`,
-which calls it, so ``env.physics.render(...)`` and a Gymnasium ``render_mode="rgb_array"`` wrapper
-give the same frames). Before each frame :class:`SceneVisuals`
+One code path renders every picture: :func:`render` (and
+:meth:`usvauv_mj.suite.usv_auv.Physics.render`, which calls it, so ``env.physics.render(...)``
+and a Gymnasium ``render_mode="rgb_array"`` wrapper give the same frames).
+Before each frame :class:`SceneVisuals`
 
 - writes the elevation of the active sea, eta(x, y, t), into the water height field and uploads
   it to the GPU (``mjr_uploadHField``), and moves the field's geom so that the surface sits at
@@ -166,6 +167,7 @@ class SceneVisuals:
         """Adds the nodes, the targets and (overview) the vehicle halos to ``scn``."""
         d = physics.data.ptr
         overview = camera == OVERVIEW_CAMERA
+        above = camera is None or not camera.startswith("auv")
         net = getattr(source, "network", None) if source is not None else None
         if net is not None and getattr(net, "positions", None) is not None:
             cap = float(net.config.capacity_units)
@@ -179,15 +181,17 @@ class SceneVisuals:
                 _add_geom(scn, mujoco.mjtGeom.mjGEOM_SPHERE, (0.2, 0.2, 0.2),
                           top + (0.0, 0.0, _NODE_BEACON_HALF_HEIGHT_M + 0.1), _EYE,
                           (1.0, 1.0, 0.9, 1.0))
-                _add_geom(scn, mujoco.mjtGeom.mjGEOM_CYLINDER, (radius, radius, 0.03),
-                          p + (0.0, 0.0, 0.05), _EYE, fill_rgba(f, 0.45))
+                if above:  # the service disc: what reads from afar
+                    _add_geom(scn, mujoco.mjtGeom.mjGEOM_CYLINDER, (radius, radius, 0.03),
+                              p + (0.0, 0.0, 0.05), _EYE, fill_rgba(f, 0.45))
             servicing = np.asarray(getattr(source, "servicing", np.zeros(len(net.target))))
             for k, node in enumerate(np.asarray(net.target).tolist()):
                 if node < 0 or k >= len(self.auv_bodies):
                     continue
                 rgb = AUV_COLORS[k % len(AUV_COLORS)]
                 p = np.asarray(net.positions[node], float)
-                _add_geom(scn, mujoco.mjtGeom.mjGEOM_CYLINDER, (radius + 0.6, radius + 0.6, 0.04),
+                ring = radius + 0.6 if above else 1.2
+                _add_geom(scn, mujoco.mjtGeom.mjGEOM_CYLINDER, (ring, ring, 0.04),
                           p + (0.0, 0.0, 0.02), _EYE, (*rgb, 0.9))
                 auv = d.xpos[self.auv_bodies[k]]
                 width = 4.0 if servicing[k] else 2.0

@@ -35,8 +35,8 @@ UNDERWATER_FOG_END_M = 45.0
 """Distance at which the underwater cameras' fog is opaque (m). Horizontal visibility in
 clear coastal water is 10-50 m (Jerlov water types; Mobley 1994, Light and Water, ch. 3)."""
 
-_OVERVIEW_POS = (-70.0, -95.0, 150.0)
-_OVERVIEW_AT = (100.0, 100.0, -75.0)
+_OVERVIEW_POS = (-45.0, -75.0, 125.0)
+_OVERVIEW_AT = (100.0, 95.0, -70.0)
 _WATER_RGBA = "0.05 0.28 0.42 0.55"
 _FOG_RGBA = "0.03 0.16 0.24 1"
 

@@ -1,0 +1,99 @@
+"""``usvauv-mj render``: a still of an episode at a given simulated time."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from pathlib import Path
+
+__all__ = ["StillConfig", "render_still"]
+
+
+@dataclass(frozen=True)
+class StillConfig:
+    """A still: which episode, when, from where (validated)."""
+
+    out: str
+    """Output PNG; it must not exist."""
+    camera: str = "overview"
+    """A camera of the scene or ``grid``."""
+    time_s: float = 0.0
+    """Simulated time of the picture (s): a whole number of 1 s control steps."""
+    size: tuple[int, int] = (640, 480)
+    """Width, height (pixels, even)."""
+    n_auvs: int = 2
+    """Number of AUVs, 1..4."""
+    sea: str = "extreme"
+    """Sea preset."""
+    planner: str = "fim"
+    """USV planner."""
+    policy: str = "auto"
+    """Policy of the AUVs (as ``usvauv-mj run --policy``)."""
+    seed: int = 0
+    """Task seed."""
+    overlay: bool = True
+    """Draw time, SSN and the AUVs' states."""
+
+    def __post_init__(self) -> None:
+        from usvauv_mj.rendering.video import VideoConfig, check_camera
+        from usvauv_mj.runner import RunConfig
+
+        if not isinstance(self.out, str) or not self.out.lower().endswith(".png"):
+            raise ValueError(f"out = {self.out!r}; expected a file name ending in .png")
+        if Path(self.out).exists():
+            raise ValueError(f"{self.out} exists; render never overwrites a file (remove it or "
+                             "pick another name)")
+        t = self.time_s
+        if not (isinstance(t, int | float) and math.isfinite(t) and t >= 0
+                and abs(t - round(t)) < 1e-9):
+            raise ValueError(f"time = {t!r}; expected a whole number of seconds >= 0 (the "
+                             "control step is 1 s)")
+        RunConfig(n_auvs=self.n_auvs, sea=self.sea, planner=self.planner, policy=self.policy,
+                  seed=self.seed, steps=max(1, int(round(t))))  # validates the episode
+        check_camera(self.camera, self.n_auvs)
+        VideoConfig("x.mp4", self.camera, 10, *self.size)  # validates the size
+
+
+def render_still(cfg: StillConfig) -> Path:
+    """Runs the episode of ``cfg`` to ``cfg.time_s`` and writes the picture.
+
+    Returns:
+        The PNG written.
+
+    Raises:
+        ValueError: a bad configuration, no GL backend, or an episode that ended earlier.
+    """
+    import imageio.v3 as iio
+
+    from usvauv_mj import suite
+    from usvauv_mj.rendering.video import gl_backend_problem, render_frame
+    from usvauv_mj.runner import make_run_policy, planner_kwargs
+
+    problem = gl_backend_problem()
+    if problem:
+        raise ValueError(f"render: {problem}")
+    steps = int(round(cfg.time_s))
+    policy, _ = make_run_policy(cfg.policy, cfg.n_auvs, cfg.seed, cfg.sea, cfg.planner)
+    env = suite.load("usv_auv", "data_collection", task_kwargs=dict(
+        n_auvs=cfg.n_auvs, sea=cfg.sea, usv_planner=cfg.planner, random=cfg.seed,
+        episode_steps=max(steps, 1), planner_kwargs=planner_kwargs(cfg.planner)))
+    if hasattr(policy, "reset"):
+        policy.reset()
+    ts = env.reset()
+    for _ in range(steps):
+        if ts.last():
+            raise ValueError(f"the episode ended at t = {env.physics.data.time:.0f} s before "
+                             f"{cfg.time_s:g} s ({env.task.failure})")
+        ts = env.step(policy(ts))
+    w, h = cfg.size
+    try:
+        img = render_frame(env, cfg.camera, h, w, cfg.overlay)
+    except Exception as exc:  # noqa: BLE001 - a GL failure: one clear message
+        raise ValueError(f"render: offscreen rendering failed ({type(exc).__name__}: {exc}); "
+                         "headless, set MUJOCO_GL=egl (apt-get install libegl1 libegl-mesa0 "
+                         "libgl1-mesa-dri) or MUJOCO_GL=osmesa (apt-get install libosmesa6)"
+                         ) from None
+    out = Path(cfg.out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    iio.imwrite(out, img)
+    return out

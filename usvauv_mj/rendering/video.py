@@ -1,0 +1,239 @@
+"""Frames with an overlay, camera grids and episode videos (imageio-ffmpeg).
+
+:func:`render_frame` is the function a wrapper calls for an RGB frame of a ``usv_auv``
+environment (a Gymnasium ``render_mode="rgb_array"`` included): it renders through
+``env.physics.render`` (:func:`usvauv_mj.rendering.visuals.render`) and adds the overlay.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+__all__ = [
+    "GRID",
+    "VideoConfig",
+    "camera_choices",
+    "check_camera",
+    "gl_backend_problem",
+    "overlay_lines",
+    "render_frame",
+    "VideoRecorder",
+]
+
+GRID = "grid"
+"""Camera name of the 2 x 2 grid: overview, usv_track, auv0_track, auv0_fpv."""
+_GRID_CAMERAS = ("overview", "usv_track", "auv0_track", "auv0_fpv")
+_MAX_SIZE = (1920, 1080)  # the scene's offscreen buffer (usvauv_mj.rendering.world)
+
+
+def camera_choices(n_auvs: int) -> list[str]:
+    """The cameras of a scene with ``n_auvs`` AUVs, and ``grid``."""
+    names = ["overview", "usv_track"]
+    for k in range(n_auvs):
+        names += [f"auv{k}_track", f"auv{k}_fpv"]
+    return names + [GRID]
+
+
+def check_camera(camera: str, n_auvs: int) -> str:
+    """Returns ``camera`` if a scene with ``n_auvs`` AUVs has it.
+
+    Raises:
+        ValueError: naming the camera and the known ones.
+    """
+    known = camera_choices(n_auvs)
+    if camera not in known:
+        raise ValueError(f"camera {camera!r} is not in the scene (N = {n_auvs}); expected one "
+                         f"of {', '.join(known)}")
+    return camera
+
+
+def gl_backend_problem() -> str | None:
+    """Why offscreen rendering cannot work in this process, or None if it may.
+
+    The package never sets ``MUJOCO_GL``; this reads it (dm_control picks its backend from it
+    at import) and names the Debian packages of the two headless backends.
+    """
+    gl = os.environ.get("MUJOCO_GL")
+    hint = ("set MUJOCO_GL=egl (Debian/Ubuntu: apt-get install libegl1 libegl-mesa0 "
+            "libgl1-mesa-dri) or MUJOCO_GL=osmesa (apt-get install libosmesa6); with a display, "
+            "MUJOCO_GL=glfw")
+    if gl is not None and gl.lower() == "disable":
+        return f"rendering is disabled (MUJOCO_GL=disable): {hint}"
+    if gl is None and not os.environ.get("DISPLAY") and not os.environ.get("WAYLAND_DISPLAY"):
+        return f"no display and MUJOCO_GL is not set: {hint}"
+    return None
+
+
+@dataclass(frozen=True)
+class VideoConfig:
+    """An episode video."""
+
+    path: str
+    """Output file (``.mp4``); it must not exist yet."""
+    camera: str = "overview"
+    """A camera of the scene, or ``grid`` (overview, usv_track, auv0_track, auv0_fpv)."""
+    fps: int = 10
+    """Frames per second of the file; one frame per control step (1 s): 10 fps plays 10x."""
+    width: int = 640
+    """Frame width (pixels, even)."""
+    height: int = 480
+    """Frame height (pixels, even)."""
+    overlay: bool = True
+    """Draw time, SSN and each AUV's state on the frames."""
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.path, str) or not self.path.lower().endswith(".mp4"):
+            raise ValueError(f"video path = {self.path!r}; expected a file name ending in .mp4")
+        if isinstance(self.fps, bool) or not isinstance(self.fps, int) or not 1 <= self.fps <= 120:
+            raise ValueError(f"fps = {self.fps!r}; expected an integer in 1..120")
+        for name, v, hi in (("width", self.width, _MAX_SIZE[0]),
+                            ("height", self.height, _MAX_SIZE[1])):
+            if (isinstance(v, bool) or not isinstance(v, int) or not 16 <= v <= hi or v % 2):
+                raise ValueError(f"{name} = {v!r}; expected an even integer in 16..{hi} pixels")
+
+
+def overlay_lines(env) -> tuple[str, str]:
+    """The overlay's two columns: labels and values (time, SSN, each AUV's state)."""
+    task, physics = env.task, env.physics
+    t = float(physics.data.time)
+    metrics = getattr(task, "metrics", None) or {}
+    labels, values = ["time", "SSN"], [f"{t:6.0f} s", str(int(metrics.get("SSN", 0)))]
+    net = getattr(task, "network", None)
+    servicing = getattr(task, "servicing", None)
+    left = getattr(task, "service_left_s", None)
+    if net is not None and getattr(net, "target", None) is not None:
+        pos = physics.auv_positions()
+        for k, node in enumerate(np.asarray(net.target).tolist()):
+            labels.append(f"AUV {k}")
+            if node < 0:
+                values.append("idle")
+            elif servicing is not None and servicing[k]:
+                values.append(f"uploading node {node}, {float(left[k]):.0f} s left")
+            else:
+                d = math.hypot(*(pos[k, :2] - net.xy[node]))
+                values.append(f"travelling to node {node}, {d:.0f} m")
+    return "\n".join(labels), "\n".join(values)
+
+
+def _draw_text(img: np.ndarray, rows: list[tuple[str, str]], corner: str) -> np.ndarray:
+    """Draws rows of (label, value) in a translucent box in a corner of ``img`` (PIL; its
+    scalable default font, sized to the frame)."""
+    from PIL import Image, ImageDraw, ImageFont
+
+    h = img.shape[0]
+    size = max(9, round(h / 30))
+    try:
+        font = ImageFont.load_default(size=size)
+    except TypeError:  # Pillow < 10.1: the fixed bitmap font
+        font = ImageFont.load_default()
+    im = Image.fromarray(img).convert("RGBA")
+    layer = Image.new("RGBA", im.size, (0, 0, 0, 0))
+    draw = ImageDraw.Draw(layer)
+    pad, line = max(3, size // 3), round(size * 1.25)
+    label_w = max((draw.textlength(a, font=font) for a, _ in rows), default=0)
+    value_w = max((draw.textlength(b, font=font) for _, b in rows), default=0)
+    gap = size if value_w else 0
+    box_w, box_h = int(label_w + gap + value_w + 2 * pad), int(len(rows) * line + 2 * pad)
+    x0 = 0 if "left" in corner else im.size[0] - box_w
+    y0 = 0 if "top" in corner else im.size[1] - box_h
+    draw.rectangle((x0, y0, x0 + box_w, y0 + box_h), fill=(0, 0, 0, 140))
+    for i, (a, b) in enumerate(rows):
+        y = y0 + pad + i * line
+        draw.text((x0 + pad, y), a, font=font, fill=(190, 200, 210, 255))
+        if b:
+            draw.text((x0 + pad + label_w + gap, y), b, font=font, fill=(255, 255, 255, 255))
+    return np.asarray(Image.alpha_composite(im, layer).convert("RGB"))
+
+
+def _one(env, camera: str, height: int, width: int, status: list | None, label: bool
+         ) -> np.ndarray:
+    img = np.asarray(env.physics.render(height, width, camera_id=camera))
+    if status:
+        img = _draw_text(img, status, "top left")
+    if label:
+        img = _draw_text(img, [(camera, "")], "bottom left")
+    return img
+
+
+def render_frame(env, camera: str = "overview", height: int = 480, width: int = 640,
+                 overlay: bool = True) -> np.ndarray:
+    """An RGB frame of a ``usv_auv`` environment: one camera, or the 2 x 2 ``grid``.
+
+    This is the render entry point for wrappers (a Gymnasium ``render_mode="rgb_array"``
+    returns ``render_frame(env)``): it goes through ``env.physics.render``, so the
+    dm_control-style call and the wrapper draw the same scene.
+
+    Args:
+        env: a ``suite.load("usv_auv", ...)`` environment (after ``reset``).
+        camera: a camera name (:func:`camera_choices`) or ``grid``.
+        height, width: frame size (pixels); grid tiles are half of each.
+        overlay: draw the time, SSN and the AUVs' states (and camera names on a grid).
+
+    Returns:
+        (height, width, 3) uint8.
+
+    Raises:
+        ValueError: an unknown camera or a bad size.
+    """
+    status = list(zip(*(c.split("\n") for c in overlay_lines(env)), strict=True)) \
+        if overlay else None
+    if camera != GRID:
+        return _one(env, camera, height, width, status, False)
+    if height % 2 or width % 2:
+        raise ValueError(f"a grid needs an even size, got {width} x {height}")
+    h, w = height // 2, width // 2
+    tiles = [_one(env, cam, h, w, status if i == 0 else None, overlay)
+             for i, cam in enumerate(_GRID_CAMERAS)]
+    return np.concatenate([np.concatenate(tiles[:2], axis=1),
+                           np.concatenate(tiles[2:], axis=1)], axis=0)
+
+
+class VideoRecorder:
+    """Writes one frame per call of :meth:`record` into an MP4 (H.264, imageio-ffmpeg).
+
+    Args:
+        env: the environment to film.
+        config: the video.
+
+    Raises:
+        FileExistsError: the file exists (a video never overwrites anything).
+        ValueError: an unknown camera.
+        ImportError: imageio or imageio-ffmpeg missing (``pip install usvauv_mj[video]``).
+    """
+
+    def __init__(self, env, config: VideoConfig) -> None:
+        self.config = config
+        self.env = env
+        check_camera(config.camera, len(env.physics.auv_positions()))
+        self.path = Path(config.path)
+        if self.path.exists():
+            raise FileExistsError(f"{self.path} exists; a video never overwrites a file "
+                                  "(remove it or pick another name)")
+        try:
+            import imageio.v2 as imageio
+        except ImportError as exc:  # pragma: no cover - a dependency of the video extra
+            raise ImportError("videos need imageio and imageio-ffmpeg: pip install "
+                              "'usvauv_mj[video]'") from exc
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        self._writer = imageio.get_writer(str(self.path), fps=config.fps, codec="libx264",
+                                          quality=6, macro_block_size=2,
+                                          ffmpeg_log_level="error",
+                                          output_params=["-pix_fmt", "yuv420p"])
+        self.frames = 0
+
+    def record(self) -> None:
+        """Renders the environment's current state and appends it."""
+        c = self.config
+        self._writer.append_data(render_frame(self.env, c.camera, c.height, c.width, c.overlay))
+        self.frames += 1
+
+    def close(self) -> None:
+        """Finishes the file."""
+        if self._writer is not None:
+            self._writer.close()
+            self._writer = None

@@ -119,8 +119,13 @@ class SceneVisuals:
             xs = c[0] + np.linspace(-rx, rx, ncol)
             ys = c[1] + np.linspace(-ry, ry, nrow)
             self._grid = np.meshgrid(xs, ys)
+        self._water_key: tuple | None = None
         self.water_time_s: float | None = None
         """Simulated time of the elevations in the height field (None: never written)."""
+
+    def invalidate(self) -> None:
+        """Forget the water written so far (a new episode starts)."""
+        self._water_key = None
 
     # -- the sea surface --------------------------------------------------------------------
     @staticmethod
@@ -147,6 +152,8 @@ class SceneVisuals:
         if self._grid is None:
             return
         m, d = physics.model.ptr, physics.data.ptr
+        if self._water_key == (id(sea), float(d.time)):  # e.g. the tiles of one grid frame
+            return
         eta = self.elevation(sea, self._grid[0], self._grid[1], float(d.time))
         # the field is a solid from its base up: keep the base just below the lowest trough
         # so that its walls are no taller than the waves
@@ -158,6 +165,7 @@ class SceneVisuals:
         m.geom_pos[self.water_geom, 2] = base
         d.geom_xpos[self.water_geom, 2] = base
         self.water_time_s = float(d.time)
+        self._water_key = (id(sea), float(d.time))
         ctx = physics.contexts
         with ctx.gl.make_current() as gl:
             gl.call(mujoco.mjr_uploadHField, m, ctx.mujoco.ptr, self.water_hfield)

@@ -76,7 +76,7 @@ def add_world(scene: ET.Element, domain_x_m: float, domain_y_m: float, depth_m: 
     ET.SubElement(visual, "map", znear="0.0005", zfar="10", fogstart="0",
                   fogend=f"{UNDERWATER_FOG_END_M / extent:.6g}", haze="0.3")
     ET.SubElement(visual, "rgba", fog=_FOG_RGBA, haze="0.6 0.75 0.9 1")
-    ET.SubElement(visual, "quality", shadowsize="4096", offsamples="4")
+    ET.SubElement(visual, "quality", shadowsize="2048", offsamples="0")
     ET.SubElement(visual, "global", offwidth="1920", offheight="1080", fovy="45")
 
     asset = scene.find("asset")

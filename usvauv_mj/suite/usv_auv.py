@@ -173,6 +173,14 @@ class Physics(dm_mujoco.Physics):
     """What :meth:`render` draws of the task (nodes, targets, the sea surface): the task sets
     itself here at each episode start; None draws the model alone."""
 
+    def set_render_source(self, source) -> None:
+        """Draw ``source``'s nodes, targets and sea from now on (a new episode: nothing
+        rendered before it is reused)."""
+        self.render_source = source
+        visuals = getattr(self, "_usvauv_visuals", None)
+        if visuals is not None:
+            visuals.invalidate()
+
     def render(self, height=240, width=320, camera_id=-1, overlays=(), depth=False,
                segmentation=False, scene_option=None, render_flag_overrides=None,
                scene_callback=None):
@@ -406,7 +414,7 @@ class DataCollection(base.Task):
         if self.sea is None:
             self.sea = make_sea(cfg.sea)
         physics.failure = None
-        physics.render_source = self
+        physics.set_render_source(self)
         self.failure = None
         self.sea.reset(rnd, 0.0)
         self.network.reset(rnd, n)

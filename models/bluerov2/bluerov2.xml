@@ -80,9 +80,9 @@
       <geom name="duct5" class="bluerov2_visual" type="mesh" mesh="bluerov2_t200" pos="0.12 0.218 0" quat="0.70710678 0 -0.70710678 0"/>
       <geom name="duct6" class="bluerov2_visual" type="mesh" mesh="bluerov2_t200" pos="-0.12 -0.218 0" quat="0.70710678 0 -0.70710678 0"/>
       <geom name="duct7" class="bluerov2_visual" type="mesh" mesh="bluerov2_t200" pos="-0.12 0.218 0" quat="0.70710678 0 -0.70710678 0"/>
-      <!-- Cameras: the forward camera in the dome, and a chase camera 2 m behind, 0.8 m up. -->
+      <!-- Cameras: the forward camera in the dome, and a chase camera 1.5 m behind, 0.6 m up. -->
       <camera name="fpv" pos="0.16 0 0.005" xyaxes="0 -1 0 0 0 1" fovy="80"/>
-      <camera name="track" pos="-2.0 0 0.8" xyaxes="0 -1 0 0.371391 0 0.928477" fovy="45"/>
+      <camera name="track" pos="-1.5 0 0.6" xyaxes="0 -1 0 0.371391 0 0.928477" fovy="45"/>
       <light name="lamp" pos="0.22 0 0.03" dir="1 0 0" cutoff="50" exponent="4" diffuse="0.6 0.6 0.55" specular="0.1 0.1 0.1" attenuation="1 0.02 0.002" castshadow="false"/>
       <geom name="collision_hull" class="bluerov2_collision" size="0.2285 0.2875 0.127"/>
       <!-- Thrusters thr0..thr7 = t1..t8 of von Benzon et al. 2022 (Table A1, FRD -> FLU):

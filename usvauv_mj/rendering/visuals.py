@@ -73,6 +73,7 @@ def _add_geom(scn: mujoco.MjvScene, gtype: int, size, pos, mat, rgba) -> bool:
     mujoco.mjv_initGeom(g, gtype, np.asarray(size, float), np.asarray(pos, float),
                         np.asarray(mat, float).reshape(9), np.asarray(rgba, np.float32))
     g.category = mujoco.mjtCatBit.mjCAT_DECOR
+    g.segid = -1  # not a model object: background in segmentation images
     return True
 
 
@@ -86,6 +87,7 @@ def _add_line(scn: mujoco.MjvScene, a, b, rgba, width: float) -> bool:
     mujoco.mjv_connector(g, mujoco.mjtGeom.mjGEOM_LINE, width, np.asarray(a, float),
                          np.asarray(b, float))
     g.category = mujoco.mjtCatBit.mjCAT_DECOR
+    g.segid = -1  # not a model object: background in segmentation images
     return True
 
 

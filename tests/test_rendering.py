@@ -1,0 +1,154 @@
+"""Rendered pictures and videos, checked as a person would check them.
+
+dm_control fixes its GL backend at import and the package never sets ``MUJOCO_GL``, so the
+pictures are made in child processes with ``MUJOCO_GL=egl`` (or ``osmesa``), whichever works
+here (tests/render_checks.py); without either the tests skip, naming the Debian packages. The
+README's test command installs them where they are missing.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+_PACKAGES = ("no headless OpenGL backend: install Debian's libegl1 libegl-mesa0 libgl1-mesa-dri "
+             "(MUJOCO_GL=egl) or libosmesa6 (MUJOCO_GL=osmesa), e.g. sh scripts/headless-gl.sh")
+_PROBE = ("from dm_control import mujoco; "
+          "mujoco.Physics.from_xml_string('<mujoco><worldbody><geom size=\"1\"/></worldbody>"
+          "</mujoco>').render(8, 8)")
+
+
+def _env(backend: str) -> dict:
+    env = dict(os.environ, MUJOCO_GL=backend, PYTHONPATH=str(ROOT))
+    if backend == "osmesa":
+        env["PYOPENGL_PLATFORM"] = "osmesa"
+    return env
+
+
+@pytest.fixture(scope="session")
+def gl_backend() -> str:
+    """``egl`` or ``osmesa``: the first that renders in a child process."""
+    errors = []
+    for backend in ("egl", "osmesa"):
+        r = subprocess.run([sys.executable, "-c", _PROBE], env=_env(backend), cwd=ROOT,
+                           capture_output=True, text=True, timeout=120)
+        if r.returncode == 0:
+            return backend
+        errors.append(f"{backend}: {r.stderr.strip().splitlines()[-1:] or r.returncode}")
+    pytest.skip(f"{_PACKAGES} ({'; '.join(map(str, errors))})")
+
+
+@pytest.fixture(scope="session")
+def checks(gl_backend, tmp_path_factory) -> dict:
+    out = tmp_path_factory.mktemp("render") / "checks.json"
+    r = subprocess.run([sys.executable, str(ROOT / "tests" / "render_checks.py"), str(out)],
+                       env=_env(gl_backend), cwd=out.parent, capture_output=True, text=True,
+                       timeout=600)
+    assert r.returncode == 0, r.stderr[-3000:]
+    return json.loads(out.read_text())
+
+
+def test_the_overview_is_not_an_empty_scene(checks):
+    o = checks["overview"]
+    # the empty scene is the sky alone: a smooth gradient
+    assert o["std"] > 3 * o["empty_std"]
+    assert o["mean_abs_diff"] > 40
+    assert o["changed_share"] > 0.3
+
+
+def test_the_auv_fills_a_sensible_share_of_its_track_camera(checks):
+    a = checks["auv0_track"]
+    assert 0.02 < a["share"] < 0.5
+    row, col = a["centre"]
+    assert 0.3 < row < 0.7 and 0.35 < col < 0.65  # and it is in the middle of the frame
+
+
+def test_the_rendered_water_surface_follows_eta_at_a_probe_point(checks):
+    probes = checks["water"]["probes"]
+    for p in probes:
+        assert p["rendered"] == pytest.approx(p["eta"], abs=0.05), p
+    etas = [p["eta"] for p in probes]
+    assert max(etas) - min(etas) > 0.2  # the sea moved between the probes, and so did the mesh
+
+
+def test_a_nodes_colour_changes_when_its_buffer_empties(checks):
+    n = checks["node"]
+    assert n["fill_before"] == 1.0 and n["fill_after"] == 0.0
+    r0, g0, _ = n["rgb_before"]
+    r1, g1, _ = n["rgb_after"]
+    assert r0 > g0 + 40  # full: red
+    assert g1 > r1 + 40  # emptied by the service: green
+
+
+def test_rendering_does_not_change_the_episode(checks):
+    assert checks["episode"] == {"qpos_equal": True, "rewards_equal": True}
+
+
+def test_run_video_writes_an_mp4_with_one_frame_per_step(gl_backend, tmp_path):
+    import imageio.v3 as iio
+
+    video = tmp_path / "ep.mp4"
+    cmd = [sys.executable, "-m", "usvauv_mj.cli", "run", "--steps", "4", "--policy", "greedy",
+           "--video", str(video), "--camera", "grid", "--video-size", "160x120", "--fps", "5",
+           "--no-figures", "--no-progress", "--out", str(tmp_path / "runs")]
+    r = subprocess.run(cmd, env=_env(gl_backend), cwd=tmp_path, capture_output=True, text=True,
+                       timeout=600)
+    assert r.returncode == 0, r.stderr[-3000:]
+    frames = iio.imread(video)
+    assert frames.shape == (5, 120, 160, 3)  # the reset state and 4 steps
+    assert float(np.std(frames[-1])) > 10
+    meta = iio.immeta(video)
+    assert meta["fps"] == pytest.approx(5.0)
+    # a second run refuses to overwrite it
+    r = subprocess.run(cmd, env=_env(gl_backend), cwd=tmp_path, capture_output=True, text=True,
+                       timeout=600)
+    assert r.returncode == 2 and "exists" in r.stderr and "Traceback" not in r.stderr
+
+
+def test_render_writes_a_still_at_the_requested_time(gl_backend, tmp_path):
+    import imageio.v3 as iio
+
+    out = tmp_path / "still.png"
+    cmd = [sys.executable, "-m", "usvauv_mj.cli", "render", "--camera", "auv1_fpv", "--time",
+           "3", "--size", "64x48", "--policy", "greedy", "--out", str(out)]
+    r = subprocess.run(cmd, env=_env(gl_backend), cwd=tmp_path, capture_output=True, text=True,
+                       timeout=600)
+    assert r.returncode == 0, r.stderr[-3000:]
+    assert iio.imread(out).shape == (48, 64, 3)
+    assert "t = 3 s" in r.stdout
+
+
+def test_rendering_without_a_backend_is_a_clear_error_not_a_traceback(tmp_path):
+    cmd = [sys.executable, "-m", "usvauv_mj.cli", "render", "--time", "1", "--out",
+           str(tmp_path / "x.png")]
+    r = subprocess.run(cmd, env=_env("disable"), cwd=tmp_path, capture_output=True, text=True,
+                       timeout=600)
+    assert r.returncode == 2
+    assert "MUJOCO_GL=egl" in r.stderr and "libosmesa6" in r.stderr
+    assert "Traceback" not in r.stderr and not (tmp_path / "x.png").exists()
+
+
+@pytest.mark.parametrize("argv, needle", [
+    (["render", "--camera", "auv3_fpv", "--out", "x.png"], "auv3_fpv"),
+    (["render", "--time", "2.5", "--out", "x.png"], "whole number"),
+    (["render", "--out", "x.jpg"], ".png"),
+    (["run", "--video", "x.avi"], ".mp4"),
+    (["run", "--video", "x.mp4", "--camera", "top"], "top"),
+])
+def test_bad_render_options_name_the_value(argv, needle, tmp_path, capsys):
+    from usvauv_mj.cli import main
+
+    cwd = os.getcwd()
+    os.chdir(tmp_path)
+    try:
+        assert main(argv) == 2
+    finally:
+        os.chdir(cwd)
+    assert needle in capsys.readouterr().err

@@ -63,7 +63,10 @@ def render_still(cfg: StillConfig) -> Path:
     Raises:
         ValueError: a bad configuration, no GL backend, or an episode that ended earlier.
     """
-    import imageio.v3 as iio
+    try:
+        import imageio.v3 as iio
+    except ImportError as exc:  # pragma: no cover - the video extra
+        raise ValueError(f"stills need imageio ({exc}): pip install -e '.[video]'") from None
 
     from usvauv_mj import suite
     from usvauv_mj.rendering.video import gl_backend_problem, render_frame

@@ -202,8 +202,8 @@ class VideoRecorder:
 
     Raises:
         FileExistsError: the file exists (a video never overwrites anything).
-        ValueError: an unknown camera.
-        ImportError: imageio or imageio-ffmpeg missing (``pip install usvauv_mj[video]``).
+        ValueError: an unknown camera, or imageio / imageio-ffmpeg missing (the ``video``
+            extra).
     """
 
     def __init__(self, env, config: VideoConfig) -> None:
@@ -216,9 +216,10 @@ class VideoRecorder:
                                   "(remove it or pick another name)")
         try:
             import imageio.v2 as imageio
-        except ImportError as exc:  # pragma: no cover - a dependency of the video extra
-            raise ImportError("videos need imageio and imageio-ffmpeg: pip install "
-                              "'usvauv_mj[video]'") from exc
+            import imageio_ffmpeg  # noqa: F401 - the encoder imageio needs for MP4
+        except ImportError as exc:  # pragma: no cover - the video extra
+            raise ValueError(f"videos need imageio and imageio-ffmpeg ({exc}): pip install -e "
+                             "'.[video]'") from None
         self.path.parent.mkdir(parents=True, exist_ok=True)
         self._writer = imageio.get_writer(str(self.path), fps=config.fps, codec="libx264",
                                           quality=6, macro_block_size=2,

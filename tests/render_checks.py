@@ -39,8 +39,8 @@ def overview(env) -> dict:
 
 
 def auv_share(env) -> dict:
-    m = env.physics.model.ptr
     seg = env.physics.render(H, W, camera_id="auv0_track", segmentation=True)
+    m = visuals.render_twin(env.physics).model.ptr  # the drawn model: geoms of the visuals
     body = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, "auv0")
     geom = seg[..., 0]
     is_geom = seg[..., 1] == int(mujoco.mjtObj.mjOBJ_GEOM)
@@ -55,7 +55,7 @@ def water_probe(env, policy, ts, x0: float = 30.0, y0: float = 170.0) -> dict:
     """The rendered surface height above (x0, y0) against eta there, at several times."""
     # transparent geoms write no depth: make the water opaque for the probe (its shape is what
     # is measured here, not its colour)
-    m = env.physics.model.ptr
+    m = visuals.render_twin(env.physics).model.ptr
     g = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, "water_surface")
     m.mat_rgba[m.geom_matid[g], 3] = 1.0
     out = []

@@ -35,7 +35,7 @@ def _without_visuals(xml: str) -> mujoco.MjModel:
 
 @pytest.mark.parametrize("n", [1, 4])
 def test_visual_geoms_change_no_mass_inertia_or_hydro_parameter(n):
-    xml = build_scene_xml(SceneConfig(n_auvs=n))
+    xml = build_scene_xml(SceneConfig(n_auvs=n, visuals=True))
     full = mujoco.MjModel.from_xml_string(xml)
     bare = _without_visuals(xml)
     visual = _visual_geoms(full)
@@ -51,7 +51,7 @@ def test_visual_geoms_change_no_mass_inertia_or_hydro_parameter(n):
 
 
 def test_visual_geoms_leave_a_trajectory_bit_identical():
-    xml = build_scene_xml(SceneConfig(n_auvs=2))
+    xml = build_scene_xml(SceneConfig(n_auvs=2, visuals=True))
     models = [mujoco.MjModel.from_xml_string(xml), _without_visuals(xml)]
     hydros = [Hydrodynamics(m, default_vehicle_params(m)) for m in models]
     rng = np.random.default_rng(3)
@@ -83,7 +83,7 @@ def _quat_mat(q) -> np.ndarray:
 
 
 def test_the_eight_t200_ducts_sit_on_the_allocators_sites_and_directions():
-    m = mujoco.MjModel.from_xml_string(build_scene_xml(SceneConfig(n_auvs=1)))
+    m = mujoco.MjModel.from_xml_string(build_scene_xml(SceneConfig(n_auvs=1, visuals=True)))
     obj = _obj_vertices(models_dir() / "bluerov2" / "assets" / "t200.obj")
     layout = BLUEROV2_HEAVY_THRUSTERS
     for i in range(8):
@@ -106,7 +106,7 @@ def test_the_eight_t200_ducts_sit_on_the_allocators_sites_and_directions():
 
 @pytest.mark.parametrize("n", [1, 2, 4])
 def test_the_scene_has_the_named_cameras(n):
-    m = mujoco.MjModel.from_xml_string(build_scene_xml(SceneConfig(n_auvs=n)))
+    m = mujoco.MjModel.from_xml_string(build_scene_xml(SceneConfig(n_auvs=n, visuals=True)))
     names = {mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_CAMERA, i) for i in range(m.ncam)}
     assert names == set(camera_choices(n)) - {"grid"}
     assert OVERVIEW_CAMERA in names
@@ -115,7 +115,7 @@ def test_the_scene_has_the_named_cameras(n):
 
 
 def test_the_usv_carries_a_gps_mast_and_a_usbl_transducer_at_its_sites():
-    m = mujoco.MjModel.from_xml_string(build_scene_xml(SceneConfig(n_auvs=1)))
+    m = mujoco.MjModel.from_xml_string(build_scene_xml(SceneConfig(n_auvs=1, visuals=True)))
 
     def gid(name):
         return mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, name)
@@ -133,7 +133,7 @@ def test_the_usv_carries_a_gps_mast_and_a_usbl_transducer_at_its_sites():
 
 
 def test_the_water_surface_is_a_visual_height_field():
-    m = mujoco.MjModel.from_xml_string(build_scene_xml(SceneConfig(n_auvs=1)))
+    m = mujoco.MjModel.from_xml_string(build_scene_xml(SceneConfig(n_auvs=1, visuals=True)))
     g = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, WATER_GEOM)
     assert m.geom_type[g] == mujoco.mjtGeom.mjGEOM_HFIELD
     assert m.geom_contype[g] == 0 and m.geom_conaffinity[g] == 0
@@ -144,7 +144,7 @@ def test_the_water_surface_is_a_visual_height_field():
 def test_the_height_field_grid_covers_the_area_and_samples_the_sea():
     from usvauv_mj.hydro.seas import make_sea
 
-    m = mujoco.MjModel.from_xml_string(build_scene_xml(SceneConfig(n_auvs=1)))
+    m = mujoco.MjModel.from_xml_string(build_scene_xml(SceneConfig(n_auvs=1, visuals=True)))
     v = SceneVisuals(m)
     xs, ys = v._grid
     assert xs.min() == pytest.approx(0.0) and xs.max() == pytest.approx(200.0)
@@ -162,3 +162,26 @@ def test_node_colour_runs_from_green_empty_to_red_full():
     assert empty[1] > 0.8 > empty[0]
     assert full[0] > 0.9 and full[1] < 0.2
     assert half[0] > 0.9 and half[1] > 0.8
+
+
+@pytest.mark.parametrize("n", [1, 3])
+def test_the_physics_model_leaves_the_visuals_to_its_render_twin(n):
+    """The environment steps a model without visual geoms, cameras or lights (they would cost
+    it ~40 %); the render twin has the same state layout, bodies and actuators."""
+    bare = mujoco.MjModel.from_xml_string(build_scene_xml(SceneConfig(n_auvs=n)))
+    twin = mujoco.MjModel.from_xml_string(build_scene_xml(SceneConfig(n_auvs=n, visuals=True)))
+    assert _visual_geoms(bare) == []
+    assert bare.ncam == 0 and twin.ncam == 2 + 2 * n
+    for f in ("nq", "nv", "nu", "na", "nbody", "nsite", "nsensor"):
+        assert getattr(bare, f) == getattr(twin, f), f
+
+    def names(m, obj, count):
+        return [mujoco.mj_id2name(m, obj, i) for i in range(count)]
+
+    assert names(bare, mujoco.mjtObj.mjOBJ_BODY, bare.nbody) == names(
+        twin, mujoco.mjtObj.mjOBJ_BODY, twin.nbody)
+    assert names(bare, mujoco.mjtObj.mjOBJ_ACTUATOR, bare.nu) == names(
+        twin, mujoco.mjtObj.mjOBJ_ACTUATOR, twin.nu)
+    for field in ("body_mass", "body_inertia", "body_pos", "site_pos", "actuator_gear",
+                  "actuator_dynprm", "qpos0"):
+        np.testing.assert_array_equal(getattr(bare, field), getattr(twin, field), err_msg=field)

@@ -261,3 +261,11 @@ def bench_log() -> dict:
     from usvauv_mj.logging.bench import bench_log as run
 
     return run()
+
+
+def bench_render() -> dict:
+    """Frame cost, a filmed episode over a plain one, and what the visuals cost the physics
+    (``usvauv_mj.rendering.bench``)."""
+    from usvauv_mj.rendering.bench import bench_render as run
+
+    return run()

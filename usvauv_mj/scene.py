@@ -76,6 +76,11 @@ class SceneConfig:
     auv_model: str = "bluerov2"
     usv_model: str = "usv"
     extra_options: dict = field(default_factory=dict)
+    visuals: bool = False
+    """Include the visual geoms, cameras, lights and the water surface: the scene that is
+    rendered (:mod:`usvauv_mj.rendering`). The physics model leaves them out: they change no
+    force (tested bit for bit) but would cost ~40 % of a bare physics step
+    (``usvauv-mj bench render``); a render copies the state into this twin."""
 
     def __post_init__(self) -> None:
         if not isinstance(self.n_auvs, int | np.integer) or not 1 <= self.n_auvs <= MAX_AUVS:
@@ -130,17 +135,50 @@ def _copy_assets(scene: ET.Element, src: ET.Element, vehicle: str) -> None:
             scene.find("asset").append(c)
 
 
+def _visual_classes(src: ET.Element) -> set[str]:
+    """Default classes whose geoms neither collide nor weigh (``contype = conaffinity = 0``),
+    and the classes nested in them."""
+    out: set[str] = set()
+
+    def walk(d: ET.Element, inherited: bool) -> None:
+        g = d.find("geom")
+        visual = inherited or (g is not None and g.get("contype") == "0"
+                               and g.get("conaffinity") == "0")
+        if visual and d.get("class"):
+            out.add(d.get("class"))
+        for child in d.findall("default"):
+            walk(child, visual)
+
+    for d in src.findall("default"):
+        walk(d, False)
+    return out
+
+
+def _strip_visuals(body: ET.Element, classes: set[str]) -> None:
+    """Removes visual geoms, cameras and lights from a body tree (the physics model)."""
+    for parent in body.iter():
+        for child in list(parent):
+            visual_geom = child.tag == "geom" and (
+                child.get("class") in classes
+                or (child.get("contype") == "0" and child.get("conaffinity") == "0"))
+            if visual_geom or child.tag in ("camera", "light"):
+                parent.remove(child)
+
+
 def _add_vehicle(scene: ET.Element, src: ET.Element, instance: str, pos, defaults_done: set,
-                 vehicle: str) -> None:
+                 vehicle: str, visuals: bool = False) -> None:
     world_src = src.find("worldbody")
     if world_src is None or world_src.find("body") is None:
         raise ValueError(f"model {vehicle!r} has no body in its worldbody")
     if vehicle not in defaults_done:
         for d in src.findall("default"):
             scene.find("default").extend(copy.deepcopy(list(d)))
-        _copy_assets(scene, src, vehicle)
+        if visuals:
+            _copy_assets(scene, src, vehicle)
         defaults_done.add(vehicle)
     body = copy.deepcopy(world_src.find("body"))
+    if not visuals:
+        _strip_visuals(body, _visual_classes(src))
     root_name = body.get("name")
     prefix = f"{instance}_"
     _rename(body, root_name, instance, prefix)
@@ -180,15 +218,16 @@ def build_scene_xml(config: SceneConfig | None = None) -> str:
     ET.SubElement(scene, "asset")
     world = ET.SubElement(scene, "worldbody")
     # seabed plane, water surface (visual only), sky, light, fog, overview camera
-    add_world(scene, DOMAIN_X_M, DOMAIN_Y_M, WATER_DEPTH_M)
+    add_world(scene, DOMAIN_X_M, DOMAIN_Y_M, WATER_DEPTH_M, visuals=cfg.visuals)
     ET.SubElement(world, "site", name="origin", pos="0 0 0", size="0.5", rgba="1 1 1 0.5")
     ET.SubElement(scene, "actuator")
     ET.SubElement(scene, "sensor")
     done: set = set()
     usv_z = float(usv_src.find("worldbody").find("body").get("pos", "0 0 0").split()[2])
-    _add_vehicle(scene, usv_src, "usv", (*cfg.usv_position_m, usv_z), done, cfg.usv_model)
+    _add_vehicle(scene, usv_src, "usv", (*cfg.usv_position_m, usv_z), done, cfg.usv_model,
+                 cfg.visuals)
     for k, pos in enumerate(cfg.default_auv_positions()):
-        _add_vehicle(scene, auv_src, f"auv{k}", pos, done, cfg.auv_model)
+        _add_vehicle(scene, auv_src, f"auv{k}", pos, done, cfg.auv_model, cfg.visuals)
     ET.indent(scene)
     return ET.tostring(scene, encoding="unicode")
 

@@ -42,6 +42,7 @@ __all__ = [
     "SceneVisuals",
     "render",
     "camera_names",
+    "render_twin",
 ]
 
 AUV_COLORS = ((0.95, 0.45, 0.10), (0.10, 0.60, 0.95), (0.65, 0.25, 0.90), (0.20, 0.80, 0.30))
@@ -223,6 +224,53 @@ def _camera_name(model: mujoco.MjModel, camera) -> str | None:
     return None
 
 
+def render_twin(physics):
+    """The physics that is drawn for ``physics``, its state copied in.
+
+    A physics built from a scene without visuals (``scene_config.visuals`` False, as the
+    environment's is) gets a twin built once from the same :class:`~usvauv_mj.scene.
+    SceneConfig` with them: same bodies, joints and actuators in the same order, plus the
+    visual geoms, cameras, lights and water. Its kinematics are recomputed from the state
+    (positions only: nothing is stepped, no callback runs). Any other physics is its own twin.
+
+    Raises:
+        ValueError: the twin's state layout differs from the physics' (a model mismatch).
+    """
+    twin = getattr(physics, "_usvauv_twin", None)
+    if twin is None:
+        cfg = getattr(physics, "scene_config", None)
+        if cfg is None or cfg.visuals:
+            twin = physics
+        else:
+            import dataclasses
+
+            from dm_control import mujoco as dm_mujoco
+
+            from usvauv_mj.scene import build_scene_xml
+
+            twin = dm_mujoco.Physics.from_xml_string(
+                build_scene_xml(dataclasses.replace(cfg, visuals=True)))
+            a, b = physics.model.ptr, twin.model.ptr
+            for f in ("nq", "nv", "na", "nu", "nbody", "nmocap"):
+                if getattr(a, f) != getattr(b, f):
+                    raise ValueError(f"the render twin's {f} = {getattr(b, f)} differs from the "
+                                     f"physics' {getattr(a, f)}")
+        physics._usvauv_twin = twin
+    if twin is not physics:
+        src, dst = physics.data.ptr, twin.data.ptr
+        dst.qpos[:] = src.qpos
+        dst.qvel[:] = src.qvel
+        dst.act[:] = src.act
+        dst.mocap_pos[:] = src.mocap_pos
+        dst.mocap_quat[:] = src.mocap_quat
+        dst.time = src.time
+        m = twin.model.ptr
+        mujoco.mj_kinematics(m, dst)
+        mujoco.mj_comPos(m, dst)
+        mujoco.mj_camlight(m, dst)
+    return twin
+
+
 def render(physics, height: int = 240, width: int = 320, camera_id=-1, source=None,
            overlays=(), depth: bool = False, segmentation: bool = False, scene_option=None,
            render_flag_overrides=None, scene_callback=None, fog: bool | None = None
@@ -252,6 +300,7 @@ def render(physics, height: int = 240, width: int = 320, camera_id=-1, source=No
     """
     from dm_control.mujoco import engine
 
+    physics = render_twin(physics)
     m = physics.model.ptr
     off_h, off_w = int(m.vis.global_.offheight), int(m.vis.global_.offwidth)
     for name, v, hi in (("height", height, off_h), ("width", width, off_w)):

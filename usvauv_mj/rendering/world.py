@@ -57,13 +57,16 @@ def look_at_xyaxes(pos, target) -> str:
     return _f(*right, *up)
 
 
-def add_world(scene: ET.Element, domain_x_m: float, domain_y_m: float, depth_m: float) -> None:
-    """Adds the visual world to a scene's MJCF tree (``visual``, ``asset``, ``worldbody``).
+def add_world(scene: ET.Element, domain_x_m: float, domain_y_m: float, depth_m: float,
+              visuals: bool = True) -> None:
+    """Adds the world to a scene's MJCF tree (``visual``, ``asset``, ``worldbody``).
 
     Args:
         scene: the ``<mujoco>`` element; it must have ``asset`` and ``worldbody`` children.
         domain_x_m, domain_y_m: the area (m); the world spans [0, X] x [0, Y].
         depth_m: water depth (m); the seabed is the plane z = -depth.
+        visuals: also the water surface and the overview camera (the render twin); the
+            physics model has the seabed and the light alone.
     """
     extent = max(domain_x_m, domain_y_m)
     visual = scene.find("visual")
@@ -94,8 +97,10 @@ def add_world(scene: ET.Element, domain_x_m: float, domain_y_m: float, depth_m: 
     ET.SubElement(asset, "material", name="water", rgba=_WATER_RGBA, specular="0.6",
                   shininess="0.8", reflectance="0")
     half_x, half_y = domain_x_m / 2, domain_y_m / 2
-    ET.SubElement(asset, "hfield", name=WATER_HFIELD, nrow=str(WATER_GRID_N),
-                  ncol=str(WATER_GRID_N), size=_f(half_x, half_y, WATER_ELEVATION_RANGE_M, 0.05))
+    if visuals:
+        ET.SubElement(asset, "hfield", name=WATER_HFIELD, nrow=str(WATER_GRID_N),
+                      ncol=str(WATER_GRID_N),
+                      size=_f(half_x, half_y, WATER_ELEVATION_RANGE_M, 0.05))
 
     world = scene.find("worldbody")
     for el in list(world):
@@ -106,6 +111,8 @@ def add_world(scene: ET.Element, domain_x_m: float, domain_y_m: float, depth_m: 
                   castshadow="false")
     ET.SubElement(world, "geom", name="seabed", type="plane", material="seabed",
                   pos=_f(half_x, half_y, -depth_m), size=_f(half_x, half_y, 0.1))
+    if not visuals:
+        return
     # the surface: z = pos + elevation * data; the visuals move pos to follow the sea
     ET.SubElement(world, "geom", name=WATER_GEOM, type="hfield", hfield=WATER_HFIELD,
                   pos=_f(half_x, half_y, -WATER_ELEVATION_RANGE_M / 2), material="water",

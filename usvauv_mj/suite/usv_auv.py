@@ -169,6 +169,8 @@ class Physics(dm_mujoco.Physics):
             mujoco.mj_forward(m, d)
 
     # -- rendering ------------------------------------------------------------------------
+    scene_config: SceneConfig | None = None
+    """The scene this physics was built from (its render twin adds the visuals to it)."""
     render_source = None
     """What :meth:`render` draws of the task (nodes, targets, the sea surface): the task sets
     itself here at each episode start; None draws the model alone."""
@@ -177,7 +179,7 @@ class Physics(dm_mujoco.Physics):
         """Draw ``source``'s nodes, targets and sea from now on (a new episode: nothing
         rendered before it is reused)."""
         self.render_source = source
-        visuals = getattr(self, "_usvauv_visuals", None)
+        visuals = getattr(getattr(self, "_usvauv_twin", self), "_usvauv_visuals", None)
         if visuals is not None:
             visuals.invalidate()
 
@@ -709,8 +711,9 @@ def data_collection(n_auvs: int = 2, sea: str = "extreme", usv_planner: str = "f
                     random=None, environment_kwargs=None, **config) -> control.Environment:
     """The IoUT data-collection task (see the module docstring)."""
     cfg = TaskConfig(n_auvs=n_auvs, sea=sea, usv_planner=usv_planner, **config)
-    xml = build_scene_xml(SceneConfig(n_auvs=cfg.n_auvs, timestep_s=cfg.physics_timestep_s))
-    physics = Physics.from_xml_string(xml)
+    scene = SceneConfig(n_auvs=cfg.n_auvs, timestep_s=cfg.physics_timestep_s)
+    physics = Physics.from_xml_string(build_scene_xml(scene))
+    physics.scene_config = scene
     physics.attach(AutopilotConfig(), cfg.n_auvs)
     task = DataCollection(cfg, random=random)
     kw = dict(environment_kwargs or {})

@@ -5,8 +5,10 @@ Three figures, each against its baseline in the same run:
 - milliseconds per 640 x 480 frame for the overview, an AUV's chase camera and the 2 x 2 grid
   (render + overlay; the GPU here may be Mesa's llvmpipe on the CPU);
 - a filmed episode's wall time over the same episode (same seed) unfilmed: ``video_over_plain``;
-- the physics of the scene with all its visual geoms, cameras and lights over the same scene
-  without them (``visuals_physics_cost``): what an episode that never renders pays for them.
+- the physics of the render twin (the scene with its visual geoms, cameras, lights and water)
+  over the environment's model, which leaves them out (``visuals_physics_cost``): what every
+  step would pay if the visuals were in the stepped model. The environment steps the model
+  without them, so an episode that does not render pays nothing for them.
 """
 
 from __future__ import annotations
@@ -99,15 +101,10 @@ def bench_render(frames: int = 20, steps: int = 60, physics_steps: int = 20000) 
         plain_s = _episode_s(steps, None)
         video_s = _episode_s(steps, Path(tmp) / "bench.mp4")
         plain_s = min(plain_s, _episode_s(steps, None))
-    xml = build_scene_xml(SceneConfig(n_auvs=2))
-    spec = mujoco.MjSpec.from_string(xml)
-    for g in list(spec.geoms):
-        if g.contype == 0 and g.conaffinity == 0:
-            spec.delete(g)
-    for c in list(spec.cameras) + list(spec.lights):
-        spec.delete(c)
-    full_model = mujoco.MjModel.from_xml_string(xml)
-    bare_s = _physics_steps_s(spec.compile(), physics_steps)
+    bare_model = mujoco.MjModel.from_xml_string(build_scene_xml(SceneConfig(n_auvs=2)))
+    full_model = mujoco.MjModel.from_xml_string(build_scene_xml(SceneConfig(n_auvs=2,
+                                                                            visuals=True)))
+    bare_s = _physics_steps_s(bare_model, physics_steps)
     full_s = _physics_steps_s(full_model, physics_steps)
     result = {
         "ms_per_frame_640x480_overview": round(frame_ms["overview"], 1),
@@ -117,7 +114,7 @@ def bench_render(frames: int = 20, steps: int = 60, physics_steps: int = 20000) 
         "plain_ms_per_step": round(plain_s / steps * 1e3, 2),
         "video_ms_per_step": round(video_s / steps * 1e3, 2),
         "visuals_physics_cost": round(full_s / bare_s, 3),
-        "visual_geoms": int(full_model.ngeom - spec.compile().ngeom),
+        "visual_geoms": int(full_model.ngeom - bare_model.ngeom),
     }
     rows = [
         ("frame 640 x 480, overview", f"{frame_ms['overview']:.1f} ms"),
@@ -126,7 +123,7 @@ def bench_render(frames: int = 20, steps: int = 60, physics_steps: int = 20000) 
         (f"episode of {steps} steps, plain", f"{plain_s:.2f} s"),
         (f"episode of {steps} steps, filmed (overview)", f"{video_s:.2f} s  "
          f"(video_over_plain = {video_s / plain_s:.2f})"),
-        (f"physics with / without the {result['visual_geoms']} visual geoms",
+        (f"physics: render twin ({result['visual_geoms']} more geoms) / env model",
          f"{full_s * 1e3:.1f} / {bare_s * 1e3:.1f} ms per {physics_steps} steps  "
          f"(visuals_physics_cost = {full_s / bare_s:.3f})"),
         ("GL", f"{_gl_renderer(env)}"),

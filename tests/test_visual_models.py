@@ -185,3 +185,63 @@ def test_the_physics_model_leaves_the_visuals_to_its_render_twin(n):
     for field in ("body_mass", "body_inertia", "body_pos", "site_pos", "actuator_gear",
                   "actuator_dynprm", "qpos0"):
         np.testing.assert_array_equal(getattr(bare, field), getattr(twin, field), err_msg=field)
+
+
+def test_foxglove_draws_each_vehicle_with_its_mujoco_visual_shapes():
+    from usvauv_mj.rendering.foxglove import vehicle_primitives
+
+    m = mujoco.MjModel.from_xml_string(build_scene_xml(SceneConfig(n_auvs=1, visuals=True)))
+    for body in ("usv", "auv0"):
+        b = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, body)
+        geoms = [g for g in _visual_geoms(m) if m.geom_bodyid[g] == b]
+        prims = vehicle_primitives(m, body)
+        capsules = sum(m.geom_type[g] == mujoco.mjtGeom.mjGEOM_CAPSULE for g in geoms)
+        assert sum(len(v) for v in prims.values()) == len(geoms) + 2 * capsules
+    auv = vehicle_primitives(m, "auv0")
+    assert len(auv["triangles"]) == 8  # the T200s, as meshes
+    duct = auv["triangles"][0]
+    assert max(duct["indices"]) < len(duct["points"]) and len(duct["indices"]) % 3 == 0
+    assert len(vehicle_primitives(m, "usv")["triangles"]) == 2  # the pontoons
+    with pytest.raises(ValueError, match="auv7"):
+        vehicle_primitives(m, "auv7")
+
+
+def test_the_shipped_foxglove_layout_plots_fields_the_log_has(tmp_path):
+    import json
+
+    from usvauv_mj import suite
+    from usvauv_mj.logging import McapLogger
+    from usvauv_mj.logging.reader import read_log
+    from usvauv_mj.policies import make_policy
+    from usvauv_mj.rendering.foxglove import LAYOUT_FILE, make_layout
+
+    layout = json.loads(LAYOUT_FILE.read_text())
+    assert layout == make_layout()  # the file is the generator's output
+    kinds = {k.split("!")[0] for k in layout["configById"]}
+    assert {"3D", "Plot"} <= kinds
+    env = suite.load("usv_auv", "data_collection", task_kwargs=dict(n_auvs=4, random=0))
+    ts = env.reset()
+    policy = make_policy("greedy", 4, 0)
+    path = tmp_path / "ep.mcap"
+    with McapLogger(path, env) as log:
+        log.log_reset()
+        for _ in range(2):
+            ts = env.step(policy(ts))
+            log.log_step()
+    lg = read_log(path)
+    for key, cfg in layout["configById"].items():
+        if key.startswith("Plot"):
+            for p in cfg["paths"]:
+                topic, field = p["value"].split(".", 1)
+                name, _, index = field.partition("[")
+                msg = lg.topic(topic)[-1]
+                assert name in msg, p["value"]
+                if index:
+                    assert int(index.rstrip("]")) < len(msg[name]), p["value"]
+        else:
+            for topic in cfg["topics"]:
+                assert lg.topic(topic), topic
+    scene = lg.topic("/scene")[0]["entities"]
+    auv0 = next(e for e in scene if e["id"] == "auv0")
+    assert len(auv0["triangles"]) == 8 and auv0["cylinders"] and not any(
+        c["size"] == {"x": 0.457, "y": 0.575, "z": 0.254} for c in auv0["cubes"])

@@ -445,17 +445,19 @@ class McapLogger:
                          loop=True, thickness=1.5) for z in (0.0, bed_z)],
             texts=[_label("seabed", 0.0, _rgba(1, 1, 1, 0.5))])
         world["texts"][0]["pose"] = _pose((0.0, 0.0, bed_z))
-        # vehicles: drawn in their own frames (moved by /tf), real dimensions + a label
-        usv = _entity(stamp, "usv", "usv", frame_locked=True, cubes=[
-            {"pose": _pose((0.0, s * 0.4, 0.0)), "size": {"x": 2.0, "y": 0.25, "z": 0.3},
-             "color": _USV_COLOR} for s in (-1.0, 1.0)] + [
-            {"pose": _pose((0.0, 0.0, 0.25)), "size": {"x": 1.0, "y": 1.0, "z": 0.15},
-             "color": _rgba(0.95, 0.75, 0.1)}],
-            texts=[_label("USV", 2.0, _USV_COLOR)])
-        auvs = [_entity(stamp, f"auv{k}", f"auv{k}", frame_locked=True, cubes=[
-            {"pose": _pose((0.0, 0.0, 0.0)), "size": {"x": 0.457, "y": 0.575, "z": 0.254},
-             "color": _AUV_COLORS[k % 4]}], texts=[_label(f"AUV {k}", 1.5, _AUV_COLORS[k % 4])])
-            for k in range(self.n)]
+        # vehicles: drawn in their own frames (moved by /tf), shaped as their MuJoCo visuals
+        # (the render twin's geoms as Foxglove primitives) + a label
+        from usvauv_mj.rendering.foxglove import vehicle_primitives
+        from usvauv_mj.rendering.visuals import render_twin
+
+        visual_model = render_twin(self.physics).model.ptr
+        usv = _entity(stamp, "usv", "usv", frame_locked=True,
+                      texts=[_label("USV", 2.0, _USV_COLOR)],
+                      **vehicle_primitives(visual_model, "usv"))
+        auvs = [_entity(stamp, f"auv{k}", f"auv{k}", frame_locked=True,
+                        texts=[_label(f"AUV {k}", 1.5, _AUV_COLORS[k % 4])],
+                        **vehicle_primitives(visual_model, f"auv{k}"))
+                for k in range(self.n)]
         return {"deletions": [], "entities": [world, usv, *auvs, self._nodes_entity(stamp)]}
 
     def _nodes_entity(self, stamp: dict) -> dict:

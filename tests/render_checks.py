@@ -55,9 +55,7 @@ def water_probe(env, policy, ts, x0: float = 30.0, y0: float = 170.0) -> dict:
     """The rendered surface height above (x0, y0) against eta there, at several times."""
     # transparent geoms write no depth: make the water opaque for the probe (its shape is what
     # is measured here, not its colour)
-    m = visuals.render_twin(env.physics).model.ptr
-    g = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, "water_surface")
-    m.mat_rgba[m.geom_matid[g], 3] = 1.0
+    alpha, visuals.WATER_ALPHA = visuals.WATER_ALPHA, 1.0
     out = []
     for _ in range(3):
         for _ in range(8):
@@ -70,6 +68,7 @@ def water_probe(env, policy, ts, x0: float = 30.0, y0: float = 170.0) -> dict:
                                                           azimuth=0.0, elevation=-89.99),
                                    depth=True)
         out.append({"t": t, "eta": eta, "rendered": dist - float(depth[16, 16])})
+    visuals.WATER_ALPHA = alpha
     return {"probes": out}, ts
 
 

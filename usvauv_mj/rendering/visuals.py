@@ -49,6 +49,11 @@ AUV_COLORS = ((0.95, 0.45, 0.10), (0.10, 0.60, 0.95), (0.65, 0.25, 0.90), (0.20,
 """Marker colour of AUV k (RGB; the same in Foxglove)."""
 USV_COLOR = (0.95, 0.95, 0.95)
 
+_TRACK_SEGMENTS = 200  # per vehicle in the overview
+WATER_ALPHA = 0.85
+"""Opacity of the sea surface: the sea seen from a vehicle camera hides what is deep below."""
+WATER_ALPHA_OVERVIEW = 0.4
+"""In the overview the surface is see-through, so that the seabed and its nodes show."""
 _NODE_BEACON_RADIUS_M = 0.35
 _NODE_BEACON_HALF_HEIGHT_M = 0.6
 
@@ -123,12 +128,30 @@ class SceneVisuals:
             ys = c[1] + np.linspace(-ry, ry, nrow)
             self._grid = np.meshgrid(xs, ys)
         self._water_key: tuple | None = None
+        self.invalidate()
         self.water_time_s: float | None = None
         """Simulated time of the elevations in the height field (None: never written)."""
 
     def invalidate(self) -> None:
-        """Forget the water written so far (a new episode starts)."""
+        """Forget the water written so far and the tracks (a new episode starts)."""
         self._water_key = None
+        self.tracks_t: list[float] = []
+        self.tracks: list[np.ndarray] = []
+
+    def record_track(self, physics) -> None:
+        """Appends the vehicles' positions to the tracks drawn in the overview (once per
+        simulated time: the frames of a video, not the steps of an episode that is not
+        filmed)."""
+        d = physics.data.ptr
+        t = float(d.time)
+        if self.tracks_t and t <= self.tracks_t[-1]:
+            if t < self.tracks_t[-1]:  # time went back: a new episode
+                self.invalidate()
+            else:
+                return
+        bodies = [*self.auv_bodies] + ([self.usv_body] if self.usv_body >= 0 else [])
+        self.tracks_t.append(t)
+        self.tracks.append(d.xpos[bodies].copy())
 
     # -- the sea surface --------------------------------------------------------------------
     @staticmethod
@@ -173,6 +196,17 @@ class SceneVisuals:
         with ctx.gl.make_current() as gl:
             gl.call(mujoco.mjr_uploadHField, m, ctx.mujoco.ptr, self.water_hfield)
 
+    def set_water_alpha(self, physics, alpha: float) -> None:
+        """Opacity of the water surface for the next frame."""
+        if self.water_geom < 0:
+            return
+        m = physics.model.ptr
+        mat = m.geom_matid[self.water_geom]
+        if mat >= 0:
+            m.mat_rgba[mat, 3] = alpha
+        else:
+            m.geom_rgba[self.water_geom, 3] = alpha
+
     # -- decorations ------------------------------------------------------------------------
     def decorate(self, physics, scn: mujoco.MjvScene, source, camera: str | None) -> None:
         """Adds the nodes, the targets and (overview) the vehicle halos to ``scn``."""
@@ -207,6 +241,15 @@ class SceneVisuals:
                 auv = d.xpos[self.auv_bodies[k]]
                 width = 4.0 if servicing[k] else 2.0
                 _add_line(scn, p + (0.0, 0.0, 1.5), auv, (*rgb, 0.9), width)
+        if overview and len(self.tracks) > 1:
+            pts = np.stack(self.tracks)  # (T, vehicles, 3)
+            stride = max(1, len(pts) // _TRACK_SEGMENTS)
+            pts = np.concatenate([pts[:-1:stride], pts[-1:]])
+            colors = [*AUV_COLORS[: len(self.auv_bodies)], USV_COLOR]
+            for v in range(pts.shape[1]):
+                rgba = (*colors[v % len(colors)], 0.9)
+                for a, b in zip(pts[:-1, v], pts[1:, v], strict=True):
+                    _add_line(scn, a, b, rgba, 2.0)
         if overview:
             for k, b in enumerate(self.auv_bodies):
                 _add_geom(scn, mujoco.mjtGeom.mjGEOM_SPHERE, (2.2, 2.2, 2.2), d.xpos[b], _EYE,
@@ -316,6 +359,9 @@ def render(physics, height: int = 240, width: int = 320, camera_id=-1, source=No
         visuals = SceneVisuals(m)
         physics._usvauv_visuals = visuals
     visuals.update_water(physics, getattr(source, "sea", None))
+    visuals.record_track(physics)
+    visuals.set_water_alpha(physics, WATER_ALPHA_OVERVIEW if name == OVERVIEW_CAMERA
+                            else WATER_ALPHA)
 
     def callback(phys, scn) -> None:
         visuals.decorate(phys, scn, source, name)
@@ -341,5 +387,5 @@ def render(physics, height: int = 240, width: int = 320, camera_id=-1, source=No
 
 
 def _max_geom(model: mujoco.MjModel) -> int:
-    # model geoms + 3 per node + 2 per target + halos, with room to spare
-    return int(model.ngeom + 400)
+    # model geoms + 3 per node + 2 per target + halos + the tracks, with room to spare
+    return int(model.ngeom + 400 + 5 * (_TRACK_SEGMENTS + 1))

@@ -23,6 +23,7 @@ __all__ = [
     "overlay_lines",
     "render_frame",
     "VideoRecorder",
+    "video_to_gif",
 ]
 
 GRID = "grid"
@@ -238,3 +239,30 @@ class VideoRecorder:
         if self._writer is not None:
             self._writer.close()
             self._writer = None
+
+
+def video_to_gif(video: str | Path, gif: str | Path, every: int = 10, colors: int = 64,
+                 frame_ms: int = 150) -> Path:
+    """A small animated GIF of every ``every``-th frame of a video (adaptive palettes of
+    ``colors`` colours, no dithering: what the README shows).
+
+    Raises:
+        FileExistsError: ``gif`` exists.
+        ValueError: bad ``every`` or ``colors``.
+    """
+    import imageio.v3 as iio
+    from PIL import Image
+
+    out = Path(gif)
+    if out.exists():
+        raise FileExistsError(f"{out} exists; remove it or pick another name")
+    if not (isinstance(every, int) and every >= 1 and isinstance(colors, int)
+            and 2 <= colors <= 256):
+        raise ValueError(f"every = {every!r}, colors = {colors!r}; expected every >= 1 and "
+                         "colors in 2..256")
+    frames = [Image.fromarray(f).quantize(colors=colors, method=Image.Quantize.MEDIANCUT,
+                                          dither=Image.Dither.NONE)
+              for f in iio.imread(Path(video))[::every]]
+    frames[0].save(out, save_all=True, append_images=frames[1:], duration=frame_ms, loop=0,
+                   optimize=True)
+    return out

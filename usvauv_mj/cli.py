@@ -5,8 +5,13 @@ from __future__ import annotations
 import argparse
 import os
 import sys
+import warnings
 
 __all__ = ["main"]
+
+# Without MUJOCO_GL, dm_control tries GLFW first, which warns on a machine without a display
+# even when nothing is rendered; a command that renders says what to set (rendering.video).
+warnings.filterwarnings("ignore", message=r".*DISPLAY environment variable is missing")
 
 
 

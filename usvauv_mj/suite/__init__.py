@@ -2,11 +2,7 @@
 
 from __future__ import annotations
 
-import os
-
-os.environ.setdefault("MUJOCO_GL", "disable")
-
-from dm_control.rl import control  # noqa: E402
+from dm_control.rl import control
 
 __all__ = ["load", "DOMAINS", "ALL_TASKS"]
 

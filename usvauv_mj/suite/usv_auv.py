@@ -34,10 +34,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
-import os
 from dataclasses import dataclass, field
-
-os.environ.setdefault("MUJOCO_GL", "disable")
 
 import mujoco  # noqa: E402
 import numba  # noqa: E402

@@ -87,8 +87,8 @@ class RunConfig:
     """Video frame width, height (pixels, even)."""
 
     def __post_init__(self) -> None:
+        from usvauv_mj.domain import MAX_AUVS
         from usvauv_mj.hydro.seas import SEA_PRESETS
-        from usvauv_mj.scene import MAX_AUVS
 
         def integer(name: str, lo: int, hi: float = math.inf) -> None:
             v = getattr(self, name)

@@ -1,4 +1,4 @@
-"""Scene builder: one USV and N BlueROV2-like AUVs in the 200 m x 200 m x 120 m domain.
+"""Scene builder: one USV and N BlueROV2-like AUVs in the domain (:mod:`usvauv_mj.domain`).
 
 The vehicle models live in ``models/<vehicle>/<vehicle>.xml`` (MuJoCo Menagerie layout). The
 builder copies each vehicle's body, actuators and sensors into one scene, renaming them: the
@@ -17,23 +17,18 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
+from usvauv_mj.domain import DOMAIN, MAX_AUVS, Domain
 from usvauv_mj.rendering.world import add_world
 
 __all__ = [
-    "DOMAIN_X_M",
-    "DOMAIN_Y_M",
-    "WATER_DEPTH_M",
     "SceneConfig",
+    "SceneIndex",
     "build_scene_xml",
     "build_scene",
     "models_dir",
     "MAX_AUVS",
 ]
 
-DOMAIN_X_M = 200.0  # paper Table II: 200 m x 200 m area
-DOMAIN_Y_M = 200.0
-WATER_DEPTH_M = 120.0  # paper Table II: water depth 120 m; seabed plane at z = -120 m
-MAX_AUVS = 4  # paper: N = 1..4 (USBL frequencies 12/14/16/18 kHz)
 
 _REF_ATTRS = ("name", "site", "objname", "joint", "body", "target", "refname", "tendon")
 
@@ -76,6 +71,8 @@ class SceneConfig:
     auv_model: str = "bluerov2"
     usv_model: str = "usv"
     extra_options: dict = field(default_factory=dict)
+    domain: Domain = DOMAIN
+    """The area and depth: the seabed plane lies at ``-domain.depth_m``."""
     visuals: bool = False
     """Include the visual geoms, cameras, lights and the water surface: the scene that is
     rendered (:mod:`usvauv_mj.rendering`). The physics model leaves them out: they change no
@@ -91,8 +88,9 @@ class SceneConfig:
                 raise ValueError(
                     f"auv_positions_m must be {self.n_auvs} finite (x, y, z) triples, got {pos!r}"
                 )
-            if np.any(pos[:, 2] >= 0) or np.any(pos[:, 2] <= -WATER_DEPTH_M):
-                raise ValueError(f"AUV depths must lie in (-{WATER_DEPTH_M}, 0) m, got {pos[:, 2]}")
+            depth = self.domain.depth_m
+            if np.any(pos[:, 2] >= 0) or np.any(pos[:, 2] <= -depth):
+                raise ValueError(f"AUV depths must lie in (-{depth}, 0) m, got {pos[:, 2]}")
         if not 1e-4 <= self.timestep_s <= 0.05:
             raise ValueError(f"timestep_s = {self.timestep_s}; expected 1e-4 .. 0.05 s")
 
@@ -212,13 +210,16 @@ def build_scene_xml(config: SceneConfig | None = None) -> str:
     opts.update({k: str(v) for k, v in cfg.extra_options.items()})
     ET.SubElement(scene, "option", opts)
     ET.SubElement(scene, "size", memory="4M")
-    ET.SubElement(scene, "statistic", center="100 100 -60", extent="200")
+    dom = cfg.domain
+    cx, cy = dom.center_xy
+    ET.SubElement(scene, "statistic", center=f"{cx:g} {cy:g} {-dom.depth_m / 2:g}",
+                  extent=f"{max(dom.x_m, dom.y_m):g}")
     ET.SubElement(scene, "visual")
     ET.SubElement(scene, "default")
     ET.SubElement(scene, "asset")
     world = ET.SubElement(scene, "worldbody")
     # seabed plane, water surface (visual only), sky, light, fog, overview camera
-    add_world(scene, DOMAIN_X_M, DOMAIN_Y_M, WATER_DEPTH_M, visuals=cfg.visuals)
+    add_world(scene, dom.x_m, dom.y_m, dom.depth_m, visuals=cfg.visuals)
     ET.SubElement(world, "site", name="origin", pos="0 0 0", size="0.5", rgba="1 1 1 0.5")
     ET.SubElement(scene, "actuator")
     ET.SubElement(scene, "sensor")
@@ -235,3 +236,103 @@ def build_scene_xml(config: SceneConfig | None = None) -> str:
 def build_scene(config: SceneConfig | None = None) -> mujoco.MjModel:
     """Compiles :func:`build_scene_xml` into a model."""
     return mujoco.MjModel.from_xml_string(build_scene_xml(config))
+
+
+@dataclass(frozen=True, eq=False)
+class SceneIndex:
+    """Where each vehicle's parts live in a compiled scene: body, dof, qpos, actuator and site
+    ids by vehicle (the names :func:`build_scene_xml` gives them).
+
+    The autopilots, the ``Physics`` accessors, the simulation's energy meter, the logger and
+    the tests all read ids from here instead of looking names up themselves.
+    """
+
+    n_auvs: int
+    """Number of AUVs ``auv0`` ... ``auv{N-1}``."""
+    usv_body: int
+    """Body id of ``usv``."""
+    auv_body: np.ndarray
+    """Body ids of the AUVs, (N,)."""
+    usv_dof: int
+    """First dof of the USV's free joint (3 linear, world frame, then 3 angular, body frame)."""
+    auv_dof: np.ndarray
+    """First dof of each AUV's free joint, (N,)."""
+    usv_qpos: int
+    """First qpos address of the USV's free joint (position (3), quaternion (4))."""
+    auv_qpos: np.ndarray
+    """First qpos address of each AUV's free joint, (N,)."""
+    usv_act: np.ndarray
+    """Actuator ids of the USV's propellers ``usv_thr<i>``, (n_usv,)."""
+    auv_act: np.ndarray
+    """Actuator ids of the AUVs' thrusters ``auv<k>_thr<i>``, (N, n_auv)."""
+    sites: dict
+    """Site name -> id of every named site (``usv_gps``, ``usv_usbl``, ``auv0_thr3`` ...)."""
+
+    @classmethod
+    def from_model(cls, model: mujoco.MjModel, n_auvs: int | None = None,
+                   auv_thrusters: int = 8, usv_thrusters: int = 2) -> SceneIndex:
+        """Reads the ids off a scene built by :func:`build_scene`.
+
+        Args:
+            model: the compiled scene.
+            n_auvs: AUVs to index (default: every ``auv<k>`` body of the model).
+            auv_thrusters: thrusters per AUV (``auv<k>_thr0`` ...).
+            usv_thrusters: propellers of the USV (``usv_thr0`` ...).
+
+        Raises:
+            ValueError: a body or actuator the scene should have is missing.
+        """
+        def body(name: str) -> int:
+            bid = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, name)
+            if bid < 0:
+                raise ValueError(f"scene has no body {name!r}")
+            return int(bid)
+
+        def actuators(prefix: str, count: int) -> np.ndarray:
+            ids = [mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_ACTUATOR, f"{prefix}_thr{i}")
+                   for i in range(count)]
+            if min(ids) < 0:
+                raise ValueError(f"scene lacks actuators {prefix}_thr0..{count - 1}")
+            return np.array(ids)
+
+        if n_auvs is None:
+            n_auvs = 0
+            while mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, f"auv{n_auvs}") >= 0:
+                n_auvs += 1
+        auv_body = np.array([body(f"auv{k}") for k in range(n_auvs)], dtype=int)
+        usv_body = body("usv")
+
+        def dof(b: int) -> int:
+            return int(model.jnt_dofadr[model.body_jntadr[b]])
+
+        def qpos(b: int) -> int:
+            return int(model.jnt_qposadr[model.body_jntadr[b]])
+
+        sites = {}
+        for i in range(model.nsite):
+            name = mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_SITE, i)
+            if name:
+                sites[name] = i
+        return cls(
+            n_auvs=n_auvs,
+            usv_body=usv_body,
+            auv_body=auv_body,
+            usv_dof=dof(usv_body),
+            auv_dof=np.array([dof(b) for b in auv_body], dtype=int),
+            usv_qpos=qpos(usv_body),
+            auv_qpos=np.array([qpos(b) for b in auv_body], dtype=int),
+            usv_act=actuators("usv", usv_thrusters),
+            auv_act=(np.stack([actuators(f"auv{k}", auv_thrusters) for k in range(n_auvs)])
+                     if n_auvs else np.zeros((0, auv_thrusters), dtype=int)),
+            sites=sites,
+        )
+
+    @property
+    def bodies(self) -> np.ndarray:
+        """The USV's body id, then the AUVs' (N + 1,)."""
+        return np.concatenate([[self.usv_body], self.auv_body])
+
+    @property
+    def names(self) -> list[str]:
+        """``usv``, ``auv0`` ... in the order of :attr:`bodies`."""
+        return ["usv"] + [f"auv{k}" for k in range(self.n_auvs)]

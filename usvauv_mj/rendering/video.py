@@ -106,7 +106,8 @@ def overlay_lines(env) -> tuple[str, str]:
     labels, values = ["time", "SSN"], [f"{t:6.0f} s", str(int(metrics.get("SSN", 0)))]
     net = getattr(task, "network", None)
     servicing = getattr(task, "servicing", None)
-    left = getattr(task, "service_left_s", None)
+    uploads = getattr(task, "uploads", None)  # the upload protocol's state, if the task has it
+    left = getattr(uploads, "left_s", getattr(task, "service_left_s", None))
     if net is not None and getattr(net, "target", None) is not None:
         pos = physics.auv_positions()
         for k, node in enumerate(np.asarray(net.target).tolist()):
@@ -114,7 +115,8 @@ def overlay_lines(env) -> tuple[str, str]:
             if node < 0:
                 values.append("idle")
             elif servicing is not None and servicing[k]:
-                values.append(f"uploading node {node}, {float(left[k]):.0f} s left")
+                values.append(f"uploading node {node}" + (
+                    f", {float(left[k]):.0f} s left" if left is not None else ""))
             else:
                 d = math.hypot(*(pos[k, :2] - net.xy[node]))
                 values.append(f"travelling to node {node}, {d:.0f} m")

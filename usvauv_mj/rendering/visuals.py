@@ -49,6 +49,9 @@ AUV_COLORS = ((0.95, 0.45, 0.10), (0.10, 0.60, 0.95), (0.65, 0.25, 0.90), (0.20,
 """Marker colour of AUV k (RGB; the same in Foxglove)."""
 USV_COLOR = (0.95, 0.95, 0.95)
 
+_UNDERWATER_LIGHT = np.array([0.55, 0.85, 1.0], np.float32)
+"""Light reaching the AUV cameras, per RGB channel: the diffuse attenuation of sea water is
+highest in the red (Mobley 1994, Light and Water, ch. 3); a visual scale, not a model."""
 _TRACK_SEGMENTS = 200  # per vehicle in the overview
 WATER_ALPHA = 0.85
 """Opacity of the sea surface: the sea seen from a vehicle camera hides what is deep below."""
@@ -213,6 +216,10 @@ class SceneVisuals:
         d = physics.data.ptr
         overview = camera == OVERVIEW_CAMERA
         above = camera is None or not camera.startswith("auv")
+        if not above:  # under water the light is blue-green: red goes first (Jerlov types)
+            for i in range(scn.nlight):
+                scn.lights[i].diffuse[:] = scn.lights[i].diffuse * _UNDERWATER_LIGHT
+                scn.lights[i].ambient[:] = scn.lights[i].ambient * _UNDERWATER_LIGHT
         net = getattr(source, "network", None) if source is not None else None
         if net is not None and getattr(net, "positions", None) is not None:
             cap = float(net.config.capacity_units)

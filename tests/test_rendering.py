@@ -152,3 +152,28 @@ def test_bad_render_options_name_the_value(argv, needle, tmp_path, capsys):
     finally:
         os.chdir(cwd)
     assert needle in capsys.readouterr().err
+
+
+def test_video_paths_name_each_episode_and_refuse_existing_files(tmp_path):
+    from usvauv_mj.runner import RunConfig
+
+    cfg = RunConfig(episodes=3, video=str(tmp_path / "ep.mp4"))
+    assert [p.name for p in cfg.video_paths(None)] == ["ep.mp4", "ep_e1.mp4", "ep_e2.mp4"]
+    default = RunConfig(episodes=2, video="")
+    assert [p.name for p in default.video_paths(tmp_path)] == ["episode_000.mp4",
+                                                               "episode_001.mp4"]
+    (tmp_path / "ep_e1.mp4").write_bytes(b"not ours")
+    with pytest.raises(ValueError, match="ep_e1.mp4"):
+        RunConfig(episodes=2, video=str(tmp_path / "ep.mp4"))
+
+
+@pytest.mark.parametrize("kwargs, needle", [
+    (dict(fps=0), "fps"), (dict(fps=True), "fps"), (dict(width=641), "width"),
+    (dict(height=8), "height"), (dict(path="a.gif"), ".mp4"),
+])
+def test_video_config_names_the_bad_value(kwargs, needle):
+    from usvauv_mj.rendering.video import VideoConfig
+
+    args = dict(path="a.mp4") | kwargs
+    with pytest.raises(ValueError, match=needle):
+        VideoConfig(**args)

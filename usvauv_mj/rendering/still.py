@@ -70,6 +70,7 @@ def render_still(cfg: StillConfig) -> Path:
 
     from usvauv_mj import suite
     from usvauv_mj.rendering.video import gl_backend_problem, render_frame
+    from usvauv_mj.rendering.visuals import record_tracks
     from usvauv_mj.runner import make_run_policy, planner_kwargs
 
     problem = gl_backend_problem()
@@ -83,11 +84,13 @@ def render_still(cfg: StillConfig) -> Path:
     if hasattr(policy, "reset"):
         policy.reset()
     ts = env.reset()
+    record_tracks(env.physics)
     for _ in range(steps):
         if ts.last():
             raise ValueError(f"the episode ended at t = {env.physics.data.time:.0f} s before "
                              f"{cfg.time_s:g} s ({env.task.failure})")
         ts = env.step(policy(ts))
+        record_tracks(env.physics)  # the overview draws the way there
     w, h = cfg.size
     try:
         img = render_frame(env, cfg.camera, h, w, cfg.overlay)

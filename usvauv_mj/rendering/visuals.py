@@ -42,6 +42,7 @@ __all__ = [
     "SceneVisuals",
     "render",
     "camera_names",
+    "record_tracks",
     "render_twin",
 ]
 
@@ -274,6 +275,24 @@ def _camera_name(model: mujoco.MjModel, camera) -> str | None:
     return None
 
 
+def _visuals_of(twin) -> SceneVisuals:
+    visuals = getattr(twin, "_usvauv_visuals", None)
+    if visuals is None:
+        visuals = SceneVisuals(twin.model.ptr)
+        twin._usvauv_visuals = visuals
+    return visuals
+
+
+def record_tracks(physics) -> None:
+    """Adds the vehicles' current positions to the tracks the ``overview`` draws, without
+    rendering (a still at time T shows the way there). The bodies have the same ids in the
+    physics and its render twin."""
+    twin = getattr(physics, "_usvauv_twin", None)
+    if twin is None:
+        twin = render_twin(physics)
+    _visuals_of(twin).record_track(physics)
+
+
 def render_twin(physics):
     """The physics that is drawn for ``physics``, its state copied in.
 
@@ -361,10 +380,7 @@ def render(physics, height: int = 240, width: int = 320, camera_id=-1, source=No
                                                         camera_id) < 0:
         raise ValueError(f"unknown camera {camera_id!r}; this scene has "
                          f"{', '.join(camera_names(m))}")
-    visuals = getattr(physics, "_usvauv_visuals", None)
-    if visuals is None:
-        visuals = SceneVisuals(m)
-        physics._usvauv_visuals = visuals
+    visuals = _visuals_of(physics)
     visuals.update_water(physics, getattr(source, "sea", None))
     visuals.record_track(physics)
     visuals.set_water_alpha(physics, WATER_ALPHA_OVERVIEW if name == OVERVIEW_CAMERA

@@ -8,7 +8,8 @@ import mujoco
 import numpy as np
 import pytest
 
-from usvauv_mj.control.allocation import BLUEROV2_HEAVY_THRUSTERS, USV_THRUSTERS
+from usvauv_mj.control.actuator_dynamics import t200_dynprm
+from usvauv_mj.control.allocation import BLUEROV2_HEAVY_THRUSTERS, USV_THRUSTERS, usv_shaft_speed
 from usvauv_mj.control.autopilot import Autopilot
 from usvauv_mj.scene import SceneConfig, models_dir
 from usvauv_mj.sim import Simulation
@@ -168,6 +169,36 @@ def test_usv_reaches_a_waypoint_50_m_away_within_2_m():
     assert np.linalg.norm(sim.data.xpos[ap.usv_body, :2] - goal) < 2.0
 
 
+def test_usv_cruises_at_its_cruise_speed_and_the_planner_reach_assumes_it():
+    """On a long leg the Otter-like USV holds the guidance's cruise speed (within 3 %: the
+    speed loop's PI settles it; 2.5 m/s is 81 % of Otter's top speed), and the planner's
+    reachable square is that speed times the replan interval."""
+    from usvauv_mj.control.allocation import USV_CRUISE_SPEED_M_S
+    from usvauv_mj.planning.planner import FimPlannerConfig
+
+    sim, ap = _setup()
+    sim.refresh_ocean(1.0)
+    start = sim.data.xpos[ap.usv_body, :2].copy()
+    ap.set_usv_waypoint(start + [90.0, 0.0])
+    speed = _run(sim, ap, 25, lambda s: np.linalg.norm(s.data.qvel[ap.usv_dof:ap.usv_dof + 2]))
+    assert ap.config.usv_max_speed_m_s == USV_CRUISE_SPEED_M_S
+    assert speed[-50:].mean() == pytest.approx(USV_CRUISE_SPEED_M_S, rel=0.03)
+    assert FimPlannerConfig().max_speed_m_s == USV_CRUISE_SPEED_M_S
+
+
+def test_usv_speed_and_heading_steps_settle():
+    """Pole-placed loops on the Otter-like hull (default_usv_gains): the speed step to cruise
+    settles (2 %) in < 5 s without overshoot, a 90 deg line-of-sight turn at cruise in < 12 s
+    with < 10 % overshoot (measured 3.1 s / 0 % and 8.2 s / 4.1 %, README)."""
+    from usvauv_mj.control.demo import _overshoot_and_settling, usv_step_responses
+
+    r = usv_step_responses(30.0)
+    over, settle = _overshoot_and_settling(*r["usv_speed"], 0.0, r["usv_speed_ref"])
+    assert over < 1.0 and settle < 5.0
+    over, settle = _overshoot_and_settling(*r["usv_heading"], np.pi / 2, 0.0)
+    assert over < 10.0 and settle < 12.0
+
+
 def test_action_maps_to_speed_and_heading_as_in_eq_22():
     speed, heading = action_to_command(np.array([[-1.0, -1.0], [1.0, 1.0], [0.0, 0.5]]))
     v_min = V_MAX_M_S * 1.2 / 2.2  # the paper's 1.2-2.2 m/s, scaled to the vehicle
@@ -198,6 +229,17 @@ def test_model_thruster_sites_match_the_allocation_layout():
             np.testing.assert_allclose(pos_body, layout.positions_m[i], atol=1e-9)
             np.testing.assert_allclose(axis_body, layout.directions[i], atol=1e-7)
             act = m.actuator(f"thr{i}")
-            np.testing.assert_allclose(act.ctrlrange, [-layout.max_reverse_n[i],
-                                                       layout.max_forward_n[i]], rtol=1e-6)
-            assert act.dynprm[0] == pytest.approx(layout.time_constant_s)
+            if vehicle == "bluerov2":
+                np.testing.assert_allclose(act.ctrlrange, [-layout.max_reverse_n[i],
+                                                           layout.max_forward_n[i]], rtol=1e-6)
+                # eq. 19 discretised at the file's timestep
+                np.testing.assert_allclose(act.dynprm, t200_dynprm(m.opt.timestep), rtol=1e-10)
+            else:
+                # ctrl = shaft speed: its limits produce the thrust limits, k n|n|
+                lo, hi = act.ctrlrange
+                k_pos, k_neg = act.gainprm[:2]
+                np.testing.assert_allclose([k_neg * lo * abs(lo), k_pos * hi * hi],
+                                           [-layout.max_reverse_n[i], layout.max_forward_n[i]],
+                                           rtol=1e-6)
+                np.testing.assert_allclose(usv_shaft_speed([hi * hi * act.gainprm[0]]), [hi])
+                assert act.dynprm[0] == pytest.approx(layout.time_constant_s)

@@ -70,8 +70,6 @@ def _cmd_bench(args: argparse.Namespace) -> int:
     return 0
 
 
-BENCHES = ("physics", "sea", "control", "planner", "env", "run", "train", "log", "render")
-"""The benchmarks ``usvauv-mj bench`` offers (the keys of ``usvauv_mj.bench.BENCHES``)."""
 
 
 def _cmd_run(args: argparse.Namespace) -> int:
@@ -150,10 +148,13 @@ def _cmd_analyze(args: argparse.Namespace) -> int:
 
 
 def _cmd_control_demo(args: argparse.Namespace) -> int:
-    from usvauv_mj.control.demo import plot_control_demo
+    from usvauv_mj.control.demo import plot_control_demo, step_metrics
 
     out = plot_control_demo(args.out, duration_s=args.seconds)
     print(f"wrote {out}")
+    print("| step | overshoot | settling (2 %) |\n|---|---|---|")
+    for name, over, settle in step_metrics(args.seconds):
+        print(f"| {name} | {over:.1f} % | {settle:.1f} s |")
     return 0
 
 
@@ -241,7 +242,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=_cmd_analyze)
 
     p = sub.add_parser("bench", help="benchmarks (each prints a ratio to its baseline)")
-    p.add_argument("what", choices=BENCHES)
+    from usvauv_mj.bench import BENCHES
+
+    p.add_argument("what", choices=list(BENCHES))
     p.set_defaults(func=_cmd_bench)
     return parser
 

@@ -57,7 +57,15 @@ from usvauv_mj.domain import DOMAIN, MAX_AUVS
 from usvauv_mj.hydro.native import Hydrodynamics
 from usvauv_mj.planning.planner import PLANNERS, Planner, make_planner
 from usvauv_mj.scene import SceneConfig, SceneIndex, build_scene_xml
-from usvauv_mj.sensing import AuvEkf, AuvNavConfig, AuvNavSensors, Usbl, UsvNavSensors
+from usvauv_mj.sensing import (
+    AuvEkf,
+    AuvNavConfig,
+    AuvNavSensors,
+    Usbl,
+    UsblConfig,
+    UsvNavConfig,
+    UsvNavSensors,
+)
 from usvauv_mj.sim import Simulation, place_on_surface
 from usvauv_mj.suite.actions import V_MAX_M_S, V_MIN_M_S, action_to_command, check_action
 from usvauv_mj.suite.iout import NetworkConfig, SensorNetwork, UplinkConfig, Uploads
@@ -254,6 +262,10 @@ class TaskConfig:
     """The sensor field."""
     auv_nav: AuvNavConfig = field(default_factory=AuvNavConfig)
     """The AUVs' DVL, depth sensor and AHRS (fused by the EKF)."""
+    usbl: UsblConfig = field(default_factory=UsblConfig)
+    """The USV's USBL (the FIM planner models the same one)."""
+    usv_nav: UsvNavConfig = field(default_factory=UsvNavConfig)
+    """The USV's GNSS and attitude sensors."""
     uplink: UplinkConfig = field(default_factory=UplinkConfig)
 
     def __post_init__(self) -> None:
@@ -267,6 +279,14 @@ class TaskConfig:
             raise ValueError(
                 f"unknown usv_planner {self.usv_planner!r}; known: {', '.join(PLANNERS)}"
             )
+        for name, cls in (("reward", RewardWeights), ("network", NetworkConfig),
+                          ("uplink", UplinkConfig), ("auv_nav", AuvNavConfig),
+                          ("usbl", UsblConfig), ("usv_nav", UsvNavConfig)):
+            if not isinstance(getattr(self, name), cls):
+                raise ValueError(f"{name} = {getattr(self, name)!r}; expected a {cls.__name__}")
+        if self.n_auvs > len(self.usbl.frequencies_hz):
+            raise ValueError(f"n_auvs = {self.n_auvs} needs as many USBL channels; "
+                             f"usbl.frequencies_hz has {len(self.usbl.frequencies_hz)}")
         for name in ("replan_interval_steps", "episode_steps"):
             v = getattr(self, name)
             if not isinstance(v, int | np.integer) or v < 1:
@@ -295,8 +315,8 @@ class DataCollection(base.Task):
         self.network = SensorNetwork(config.network)
         self.uploads = Uploads(self.network, config.uplink, config.service_radius_m,
                                config.control_timestep_s)
-        self.usbl = Usbl()
-        self.nav = UsvNavSensors()
+        self.usbl = Usbl(config.usbl)
+        self.nav = UsvNavSensors(config.usv_nav)
         self.auv_nav = AuvNavSensors(config.auv_nav)
         self.planner: Planner = make_planner(config.usv_planner, usbl=self.usbl.config,
                                              **config.planner_kwargs)
@@ -354,10 +374,12 @@ class DataCollection(base.Task):
         self.sea.reset(rnd, 0.0)
         self.network.reset(rnd, n)
         self.planner.reset(rnd)
-        # AUVs start at cruise depth, spread inside the area; the USV near the centre
-        start = rnd.uniform(30.0, 170.0, size=(n, 2))
+        # AUVs start at cruise depth, spread inside the area (30 m from its edges); the USV
+        # within 20 m of the centre
+        size = np.array([DOMAIN.x_m, DOMAIN.y_m])
+        start = rnd.uniform(np.full(2, 30.0), size - 30.0, size=(n, 2))
         physics.set_auv_positions(np.column_stack([start, np.full(n, cfg.cruise_depth_m)]))
-        physics.set_usv_position(rnd.uniform(80.0, 120.0, size=2))
+        physics.set_usv_position(rnd.uniform(size / 2 - 20.0, size / 2 + 20.0, size=2))
         place_on_surface(physics.model.ptr, physics.data.ptr, self.sea)
         sim.reset_energy()
         ap = physics.autopilot
@@ -509,7 +531,8 @@ class DataCollection(base.Task):
         surfaced = np.flatnonzero(true[:, 2] > -0.5)
         if surfaced.size:
             self.failure = self.failure or f"AUV(s) {surfaced.tolist()} left the water"
-        far = np.flatnonzero((np.abs(true[:, :2] - 100.0) > 150.0).any(axis=1))
+        half = np.array([DOMAIN.x_m, DOMAIN.y_m]) / 2
+        far = np.flatnonzero((np.abs(true[:, :2] - half) > half + 50.0).any(axis=1))
         if far.size:
             self.failure = self.failure or f"AUV(s) {far.tolist()} left the area by > 50 m"
         failed[surfaced] = failed[far] = True
@@ -542,6 +565,7 @@ class DataCollection(base.Task):
             planner=self.config.usv_planner,
             waypoint_m=None if self.usv_waypoint is None else self.usv_waypoint.copy(),
             criterion_value=float(self.criterion_value),
+            node_positions_m=net.positions, node_rates_per_step=net.rates,
             buffers_units=np.array(net.buffers, dtype=np.float64), n_full=int(net.n_full),
             target=np.array(net.target, dtype=np.int64), servicing=self.servicing.copy(),
             service_rate_bps=self.service_rate.copy(),

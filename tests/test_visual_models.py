@@ -245,3 +245,8 @@ def test_the_shipped_foxglove_layout_plots_fields_the_log_has(tmp_path):
     auv0 = next(e for e in scene if e["id"] == "auv0")
     assert len(auv0["triangles"]) == 8 and auv0["cylinders"] and not any(
         c["size"] == {"x": 0.457, "y": 0.575, "z": 0.254} for c in auv0["cubes"])
+
+
+def test_scene_config_visuals_must_be_a_bool():
+    with pytest.raises(ValueError, match="visuals"):
+        SceneConfig(visuals="yes")

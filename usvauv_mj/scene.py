@@ -93,6 +93,8 @@ class SceneConfig:
                 raise ValueError(f"AUV depths must lie in (-{depth}, 0) m, got {pos[:, 2]}")
         if not 1e-4 <= self.timestep_s <= 0.05:
             raise ValueError(f"timestep_s = {self.timestep_s}; expected 1e-4 .. 0.05 s")
+        if not isinstance(self.visuals, bool):
+            raise ValueError(f"visuals = {self.visuals!r}; expected True or False")
 
     def default_auv_positions(self) -> np.ndarray:
         if self.auv_positions_m is not None:

@@ -243,7 +243,7 @@ class VideoRecorder:
             self._writer = None
 
 
-def video_to_gif(video: str | Path, gif: str | Path, every: int = 10, colors: int = 64,
+def video_to_gif(video: str | Path, gif: str | Path, every: int = 10, colors: int = 128,
                  frame_ms: int = 150) -> Path:
     """A small animated GIF of every ``every``-th frame of a video (adaptive palettes of
     ``colors`` colours, no dithering: what the README shows).

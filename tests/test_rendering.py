@@ -106,10 +106,15 @@ def test_run_video_writes_an_mp4_with_one_frame_per_step(gl_backend, tmp_path):
     assert float(np.std(frames[-1])) > 10
     meta = iio.immeta(video)
     assert meta["fps"] == pytest.approx(5.0)
-    # a second run refuses to overwrite it
+    # a file the run did not make is never replaced (checked before anything is simulated)
+    foreign = tmp_path / "mine.mp4"
+    foreign.write_bytes(b"not usvauv-mj's")
+    cmd[cmd.index(str(video))] = str(foreign)
     r = subprocess.run(cmd, env=_env(gl_backend), cwd=tmp_path, capture_output=True, text=True,
                        timeout=600)
-    assert r.returncode == 2 and "exists" in r.stderr and "Traceback" not in r.stderr
+    assert r.returncode == 2 and "would overwrite" in r.stderr and "Traceback" not in r.stderr
+    assert foreign.read_bytes() == b"not usvauv-mj's"
+    assert not list(tmp_path.glob(".*.part.mp4"))  # no temporary file left behind
 
 
 def test_render_writes_a_still_at_the_requested_time(gl_backend, tmp_path):
@@ -123,6 +128,16 @@ def test_render_writes_a_still_at_the_requested_time(gl_backend, tmp_path):
     assert r.returncode == 0, r.stderr[-3000:]
     assert iio.imread(out).shape == (48, 64, 3)
     assert "t = 3 s" in r.stdout
+    # its own still it may replace; a file it did not make only with --force
+    foreign = tmp_path / "foreign.png"
+    foreign.write_bytes(b"x")
+    cmd[cmd.index(str(out))] = str(foreign)
+    r = subprocess.run(cmd, env=_env(gl_backend), cwd=tmp_path, capture_output=True, text=True,
+                       timeout=600)
+    assert r.returncode == 2 and "would overwrite" in r.stderr and foreign.read_bytes() == b"x"
+    r = subprocess.run(cmd + ["--force"], env=_env(gl_backend), cwd=tmp_path,
+                       capture_output=True, text=True, timeout=600)
+    assert r.returncode == 0 and iio.imread(foreign).shape == (48, 64, 3)
 
 
 def test_rendering_without_a_backend_is_a_clear_error_not_a_traceback(tmp_path):
@@ -163,7 +178,7 @@ def test_video_paths_name_each_episode_and_refuse_existing_files(tmp_path):
     assert [p.name for p in default.video_paths(tmp_path)] == ["episode_000.mp4",
                                                                "episode_001.mp4"]
     (tmp_path / "ep_e1.mp4").write_bytes(b"not ours")
-    with pytest.raises(ValueError, match="ep_e1.mp4"):
+    with pytest.raises(FileExistsError, match="ep_e1.mp4"):
         RunConfig(episodes=2, video=str(tmp_path / "ep.mp4"))
 
 

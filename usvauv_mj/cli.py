@@ -127,7 +127,8 @@ def _cmd_render(args: argparse.Namespace) -> int:
 
     cfg = StillConfig(out=args.out, camera=args.camera, time_s=args.time, size=args.size,
                       n_auvs=args.n_auvs, sea=args.sea, planner=args.planner,
-                      policy=args.policy, seed=args.seed, overlay=not args.no_overlay)
+                      policy=args.policy, seed=args.seed, overlay=not args.no_overlay,
+                      force=args.force)
     path = render_still(cfg)
     print(f"wrote {path} ({cfg.camera}, t = {cfg.time_s:g} s)")
     return 0
@@ -283,6 +284,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--policy", default="auto", metavar="POLICY")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--no-overlay", action="store_true", help="no text on the picture")
+    p.add_argument("--force", action="store_true",
+                   help="replace --out even if another command made it")
     p.set_defaults(func=_cmd_render)
 
     p = sub.add_parser("analyze", help="metrics table and figures from MCAP logs")

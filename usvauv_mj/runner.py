@@ -136,15 +136,28 @@ class RunConfig:
             if not isinstance(getattr(self, name), bool):
                 raise ValueError(f"{name} = {getattr(self, name)!r}; expected True or False")
         if self.video is not None:
-            from usvauv_mj.rendering.video import VideoConfig, check_camera
+            from usvauv_mj.rendering.video import VideoConfig, camera_choices
 
-            check_camera(self.video_camera, self.n_auvs)
-            VideoConfig(self.video or "x.mp4", self.video_camera, self.video_fps,
-                        *self.video_size)  # validates
-            for path in self.video_paths(None):
-                if path.exists():
-                    raise ValueError(f"video file {str(path)!r} exists; a run never overwrites "
-                                     "a file (remove it or pick another name)")
+            if self.video and not self.video.lower().endswith(".mp4"):
+                raise ValueError(f"video = {self.video!r}; expected a file name ending in .mp4 "
+                                 "(or '' for the run folder's episode_000.mp4)")
+            if self.video_camera not in camera_choices(self.n_auvs):
+                raise ValueError(f"video_camera = {self.video_camera!r} is not in the scene "
+                                 f"(N = {self.n_auvs}); expected one of "
+                                 f"{', '.join(camera_choices(self.n_auvs))}")
+            size = self.video_size
+            if not (isinstance(size, tuple) and len(size) == 2):
+                raise ValueError(f"video_size = {size!r}; expected (width, height) in pixels")
+            for name, args in (("video_fps", dict(fps=self.video_fps)),
+                               ("video_size", dict(width=size[0], height=size[1]))):
+                try:
+                    VideoConfig("x.mp4", **args)
+                except ValueError as exc:
+                    raise ValueError(f"{name}: {exc}") from None
+            from usvauv_mj.safeio import check_output_file
+
+            for path in self.video_paths(None):  # refused before anything is simulated
+                check_output_file(path, "run")
 
     def video_paths(self, run_dir: Path | None) -> list[Path]:
         """The video file of each episode (empty without a video; with the default name,

@@ -33,16 +33,17 @@ class StillConfig:
     """Task seed."""
     overlay: bool = True
     """Draw time, SSN and the AUVs' states."""
+    force: bool = False
+    """Replace ``out`` even if another command (or a person) made it."""
 
     def __post_init__(self) -> None:
         from usvauv_mj.rendering.video import VideoConfig, check_camera
         from usvauv_mj.runner import RunConfig
+        from usvauv_mj.safeio import check_field_types, check_output_file
 
-        if not isinstance(self.out, str) or not self.out.lower().endswith(".png"):
+        check_field_types(self)
+        if not self.out.lower().endswith(".png"):
             raise ValueError(f"out = {self.out!r}; expected a file name ending in .png")
-        if Path(self.out).exists():
-            raise ValueError(f"{self.out} exists; render never overwrites a file (remove it or "
-                             "pick another name)")
         t = self.time_s
         if not (isinstance(t, int | float) and math.isfinite(t) and t >= 0
                 and abs(t - round(t)) < 1e-9):
@@ -51,7 +52,13 @@ class StillConfig:
         RunConfig(n_auvs=self.n_auvs, sea=self.sea, planner=self.planner, policy=self.policy,
                   seed=self.seed, steps=max(1, int(round(t))))  # validates the episode
         check_camera(self.camera, self.n_auvs)
-        VideoConfig("x.mp4", self.camera, 10, *self.size)  # validates the size
+        if len(self.size) != 2:
+            raise ValueError(f"size = {self.size!r}; expected (width, height) in pixels")
+        try:
+            VideoConfig("x.mp4", self.camera, 10, *self.size)
+        except ValueError as exc:
+            raise ValueError(f"size: {exc}") from None
+        check_output_file(self.out, "render", self.force)  # refused before any simulation
 
 
 def render_still(cfg: StillConfig) -> Path:
@@ -99,7 +106,8 @@ def render_still(cfg: StillConfig) -> Path:
                          "headless, set MUJOCO_GL=egl (apt-get install libegl1 libegl-mesa0 "
                          "libgl1-mesa-dri) or MUJOCO_GL=osmesa (apt-get install libosmesa6)"
                          ) from None
+    from usvauv_mj.safeio import OutputGuard
+
     out = Path(cfg.out)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    iio.imwrite(out, img)
-    return out
+    return OutputGuard(out.parent, "render", cfg.force).write_with(
+        out.name, lambda f: iio.imwrite(f, img, extension=".png"))

@@ -199,32 +199,42 @@ def render_frame(env, camera: str = "overview", height: int = 480, width: int = 
 class VideoRecorder:
     """Writes one frame per call of :meth:`record` into an MP4 (H.264, imageio-ffmpeg).
 
+    The frames go to a temporary file beside the target; :meth:`close` moves the finished
+    video into place through :class:`usvauv_mj.safeio.OutputGuard`, which records it as
+    ``command``'s output and never replaces a file another command (or a person) made.
+
     Args:
         env: the environment to film.
         config: the video.
+        command: the command the video belongs to (its ownership record).
+        force: replace an existing file whoever made it.
 
     Raises:
-        FileExistsError: the file exists (a video never overwrites anything).
+        OutputExistsError: the file exists and is not ``command``'s (and no ``force``).
         ValueError: an unknown camera, or imageio / imageio-ffmpeg missing (the ``video``
             extra).
     """
 
-    def __init__(self, env, config: VideoConfig) -> None:
+    def __init__(self, env, config: VideoConfig, command: str = "run",
+                 force: bool = False) -> None:
+        from usvauv_mj.safeio import OutputGuard
+
         self.config = config
         self.env = env
         check_camera(config.camera, len(env.physics.auv_positions()))
         self.path = Path(config.path)
-        if self.path.exists():
-            raise FileExistsError(f"{self.path} exists; a video never overwrites a file "
-                                  "(remove it or pick another name)")
+        if self.path.is_dir():
+            raise ValueError(f"video path {self.path} is a folder; expected a .mp4 file name")
+        self._guard = OutputGuard(self.path.parent, command, force)
+        self._guard.check([self.path.name])  # before any frame is rendered
         try:
             import imageio.v2 as imageio
             import imageio_ffmpeg  # noqa: F401 - the encoder imageio needs for MP4
         except ImportError as exc:  # pragma: no cover - the video extra
             raise ValueError(f"videos need imageio and imageio-ffmpeg ({exc}): pip install -e "
                              "'.[video]'") from None
-        self.path.parent.mkdir(parents=True, exist_ok=True)
-        self._writer = imageio.get_writer(str(self.path), fps=config.fps, codec="libx264",
+        self._tmp = self.path.with_name(f".{self.path.stem}.part{self.path.suffix}")
+        self._writer = imageio.get_writer(str(self._tmp), fps=config.fps, codec="libx264",
                                           quality=6, macro_block_size=2,
                                           ffmpeg_log_level="error",
                                           output_params=["-pix_fmt", "yuv420p"])
@@ -237,10 +247,19 @@ class VideoRecorder:
         self.frames += 1
 
     def close(self) -> None:
-        """Finishes the file."""
-        if self._writer is not None:
-            self._writer.close()
-            self._writer = None
+        """Finishes the file and moves it into place (also after an interrupted episode: the
+        frames so far make a valid video)."""
+        if self._writer is None:
+            return
+        import shutil
+
+        self._writer.close()
+        self._writer = None
+        try:
+            with open(self._tmp, "rb") as src:
+                self._guard.write_with(self.path.name, lambda f: shutil.copyfileobj(src, f))
+        finally:
+            self._tmp.unlink(missing_ok=True)
 
 
 def video_to_gif(video: str | Path, gif: str | Path, every: int = 10, colors: int = 128,
@@ -249,15 +268,15 @@ def video_to_gif(video: str | Path, gif: str | Path, every: int = 10, colors: in
     ``colors`` colours, no dithering: what the README shows).
 
     Raises:
-        FileExistsError: ``gif`` exists.
+        OutputExistsError: ``gif`` exists and was not made by this function.
         ValueError: bad ``every`` or ``colors``.
     """
     import imageio.v3 as iio
     from PIL import Image
 
-    out = Path(gif)
-    if out.exists():
-        raise FileExistsError(f"{out} exists; remove it or pick another name")
+    from usvauv_mj.safeio import check_output_file
+
+    out = check_output_file(gif, "video_to_gif")
     if not (isinstance(every, int) and every >= 1 and isinstance(colors, int)
             and 2 <= colors <= 256):
         raise ValueError(f"every = {every!r}, colors = {colors!r}; expected every >= 1 and "
@@ -265,6 +284,9 @@ def video_to_gif(video: str | Path, gif: str | Path, every: int = 10, colors: in
     frames = [Image.fromarray(f).quantize(colors=colors, method=Image.Quantize.MEDIANCUT,
                                           dither=Image.Dither.NONE)
               for f in iio.imread(Path(video))[::every]]
-    frames[0].save(out, save_all=True, append_images=frames[1:], duration=frame_ms, loop=0,
-                   optimize=True)
-    return out
+    from usvauv_mj.safeio import OutputGuard
+
+    return OutputGuard(out.parent, "video_to_gif").write_with(
+        out.name, lambda f: frames[0].save(f, format="GIF", save_all=True,
+                                           append_images=frames[1:], duration=frame_ms, loop=0,
+                                           optimize=True))

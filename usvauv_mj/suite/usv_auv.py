@@ -172,6 +172,35 @@ class Physics(dm_mujoco.Physics):
         """Why the last step was rolled back (None: it was not)."""
         return None if self.simulation is None else self.simulation.failure
 
+    # -- rendering ------------------------------------------------------------------------
+    scene_config: SceneConfig | None = None
+    """The scene this physics was built from (its render twin adds the visuals to it)."""
+    render_source = None
+    """What :meth:`render` draws of the task (nodes, targets, the sea surface): the task sets
+    itself here at each episode start; None draws the model alone."""
+
+    def set_render_source(self, source) -> None:
+        """Draw ``source``'s nodes, targets and sea from now on (a new episode: nothing
+        rendered before it is reused)."""
+        self.render_source = source
+        visuals = getattr(getattr(self, "_usvauv_twin", self), "_usvauv_visuals", None)
+        if visuals is not None:
+            visuals.invalidate()
+
+    def render(self, height=240, width=320, camera_id=-1, overlays=(), depth=False,
+               segmentation=False, scene_option=None, render_flag_overrides=None,
+               scene_callback=None):
+        """``dm_control``'s ``Physics.render`` with the sea surface, sensor nodes and targets
+        of the running episode (:func:`usvauv_mj.rendering.visuals.render`, the one render
+        path of the project). Cameras: ``overview``, ``usv_track``, ``auv{k}_track``,
+        ``auv{k}_fpv``; headless it needs ``MUJOCO_GL=egl`` or ``osmesa``."""
+        from usvauv_mj.rendering.visuals import render
+
+        return render(self, height, width, camera_id, source=self.render_source,
+                      overlays=overlays, depth=depth, segmentation=segmentation,
+                      scene_option=scene_option, render_flag_overrides=render_flag_overrides,
+                      scene_callback=scene_callback)
+
     # -- named accessors ------------------------------------------------------------------
     def auv_position(self, k: int) -> np.ndarray:
         """True position of AUV k (m, world)."""
@@ -389,6 +418,7 @@ class DataCollection(base.Task):
         sim.sea = self.sea
         sim.snapshot = None
         sim.failure = None
+        physics.set_render_source(self)
         self.failure = None
         self.sea.reset(rnd, 0.0)
         self.network.reset(rnd, n)
@@ -673,8 +703,9 @@ def data_collection(n_auvs: int = 2, sea: str = "extreme", usv_planner: str = "f
     """
     _check_random(random)
     cfg = TaskConfig(n_auvs=n_auvs, sea=sea, usv_planner=usv_planner, **config)
-    xml = build_scene_xml(SceneConfig(n_auvs=cfg.n_auvs, timestep_s=cfg.physics_timestep_s))
-    physics = Physics.from_xml_string(xml)
+    scene = SceneConfig(n_auvs=cfg.n_auvs, timestep_s=cfg.physics_timestep_s)
+    physics = Physics.from_xml_string(build_scene_xml(scene))
+    physics.scene_config = scene
     physics.attach(AutopilotConfig(), cfg.n_auvs)
     task = DataCollection(cfg, random=random)
     kw = dict(environment_kwargs or {})

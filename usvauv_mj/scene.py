@@ -18,6 +18,7 @@ import mujoco
 import numpy as np
 
 from usvauv_mj.domain import DOMAIN, MAX_AUVS, Domain
+from usvauv_mj.rendering.world import add_world
 
 __all__ = [
     "SceneConfig",
@@ -33,17 +34,27 @@ _REF_ATTRS = ("name", "site", "objname", "joint", "body", "target", "refname", "
 
 
 def models_dir() -> Path:
-    """The folder that holds the vehicle models (``$USVAUV_MJ_MODELS`` overrides it).
+    """The folder that holds the vehicle models.
+
+    ``$USVAUV_MJ_MODELS`` overrides it; an installed wheel carries the repository's top-level
+    ``models/`` as package data (``usvauv_mj/models``); a checkout reads ``models/`` beside the
+    ``usvauv_mj`` folder.
 
     Raises:
         FileNotFoundError: the folder does not exist.
     """
     env = os.environ.get("USVAUV_MJ_MODELS")
-    path = Path(env) if env else Path(__file__).resolve().parents[1] / "models"
+    if env:
+        path = Path(env)
+    else:
+        package = Path(__file__).resolve().parent
+        path = package / "models"  # the wheel (pyproject: package-dir usvauv_mj.models)
+        if not path.is_dir():
+            path = package.parent / "models"  # a checkout
     if not path.is_dir():
         raise FileNotFoundError(
-            f"vehicle models not found at {path}; install the package from its repository "
-            "(pip install -e .) or set USVAUV_MJ_MODELS to the models/ folder"
+            f"vehicle models not found at {path}; reinstall the package (pip install usvauv_mj "
+            "from its repository or a wheel) or set USVAUV_MJ_MODELS to the models/ folder"
         )
     return path
 
@@ -72,6 +83,11 @@ class SceneConfig:
     extra_options: dict = field(default_factory=dict)
     domain: Domain = DOMAIN
     """The area and depth: the seabed plane lies at ``-domain.depth_m``."""
+    visuals: bool = False
+    """Include the visual geoms, cameras, lights and the water surface: the scene that is
+    rendered (:mod:`usvauv_mj.rendering`). The physics model leaves them out: they change no
+    force (tested bit for bit) but would cost ~40 % of a bare physics step
+    (``usvauv-mj bench render``); a render copies the state into this twin."""
 
     def __post_init__(self) -> None:
         from usvauv_mj.safeio import check_field_types
@@ -90,6 +106,8 @@ class SceneConfig:
                 raise ValueError(f"AUV depths must lie in (-{depth}, 0) m, got {pos[:, 2]}")
         if not 1e-4 <= self.timestep_s <= 0.05:
             raise ValueError(f"timestep_s = {self.timestep_s}; expected 1e-4 .. 0.05 s")
+        if not isinstance(self.visuals, bool):
+            raise ValueError(f"visuals = {self.visuals!r}; expected True or False")
 
     def default_auv_positions(self) -> np.ndarray:
         if self.auv_positions_m is not None:
@@ -117,16 +135,64 @@ def _load_vehicle(vehicle: str) -> ET.Element:
         raise ValueError(f"model file for {vehicle!r} is not valid XML: {exc}") from exc
 
 
+def _copy_assets(scene: ET.Element, src: ET.Element, vehicle: str) -> None:
+    """Copies a vehicle's materials and meshes (names are unique per vehicle model); mesh
+    files are resolved against the vehicle's folder and its ``compiler/meshdir``."""
+    folder = _vehicle_file(vehicle).parent
+    compiler = src.find("compiler")
+    meshdir = folder / (compiler.get("meshdir", "") if compiler is not None else "")
+    for asset in src.findall("asset"):
+        for child in asset:
+            c = copy.deepcopy(child)
+            if c.get("file"):
+                c.set("file", str((meshdir / c.get("file")).resolve()))
+            scene.find("asset").append(c)
+
+
+def _visual_classes(src: ET.Element) -> set[str]:
+    """Default classes whose geoms neither collide nor weigh (``contype = conaffinity = 0``),
+    and the classes nested in them."""
+    out: set[str] = set()
+
+    def walk(d: ET.Element, inherited: bool) -> None:
+        g = d.find("geom")
+        visual = inherited or (g is not None and g.get("contype") == "0"
+                               and g.get("conaffinity") == "0")
+        if visual and d.get("class"):
+            out.add(d.get("class"))
+        for child in d.findall("default"):
+            walk(child, visual)
+
+    for d in src.findall("default"):
+        walk(d, False)
+    return out
+
+
+def _strip_visuals(body: ET.Element, classes: set[str]) -> None:
+    """Removes visual geoms, cameras and lights from a body tree (the physics model)."""
+    for parent in body.iter():
+        for child in list(parent):
+            visual_geom = child.tag == "geom" and (
+                child.get("class") in classes
+                or (child.get("contype") == "0" and child.get("conaffinity") == "0"))
+            if visual_geom or child.tag in ("camera", "light"):
+                parent.remove(child)
+
+
 def _add_vehicle(scene: ET.Element, src: ET.Element, instance: str, pos, defaults_done: set,
-                 vehicle: str) -> None:
+                 vehicle: str, visuals: bool = False) -> None:
     world_src = src.find("worldbody")
     if world_src is None or world_src.find("body") is None:
         raise ValueError(f"model {vehicle!r} has no body in its worldbody")
     if vehicle not in defaults_done:
         for d in src.findall("default"):
             scene.find("default").extend(copy.deepcopy(list(d)))
+        if visuals:
+            _copy_assets(scene, src, vehicle)
         defaults_done.add(vehicle)
     body = copy.deepcopy(world_src.find("body"))
+    if not visuals:
+        _strip_visuals(body, _visual_classes(src))
     root_name = body.get("name")
     prefix = f"{instance}_"
     _rename(body, root_name, instance, prefix)
@@ -164,29 +230,21 @@ def build_scene_xml(config: SceneConfig | None = None) -> str:
     cx, cy = dom.center_xy
     ET.SubElement(scene, "statistic", center=f"{cx:g} {cy:g} {-dom.depth_m / 2:g}",
                   extent=f"{max(dom.x_m, dom.y_m):g}")
-    visual = ET.SubElement(scene, "visual")
-    ET.SubElement(visual, "headlight", diffuse="0.6 0.6 0.6", ambient="0.3 0.3 0.3")
-    ET.SubElement(visual, "map", znear="0.01", zfar="2000")
+    ET.SubElement(scene, "visual")
     ET.SubElement(scene, "default")
-    asset = ET.SubElement(scene, "asset")
-    ET.SubElement(asset, "texture", type="2d", name="seabed", builtin="checker", mark="edge",
-                  rgb1="0.35 0.3 0.22", rgb2="0.3 0.26 0.2", markrgb="0.5 0.5 0.5",
-                  width="300", height="300")
-    ET.SubElement(asset, "material", name="seabed", texture="seabed", texuniform="true",
-                  texrepeat="0.1 0.1")
+    ET.SubElement(scene, "asset")
     world = ET.SubElement(scene, "worldbody")
-    ET.SubElement(world, "light", pos=f"{cx:g} {cy:g} 50", dir="0 0 -1", directional="true")
-    half_x, half_y = dom.x_m / 2, dom.y_m / 2
-    ET.SubElement(world, "geom", name="seabed", type="plane", material="seabed",
-                  pos=f"{half_x} {half_y} {-dom.depth_m}", size=f"{half_x} {half_y} 0.1")
+    # seabed plane, water surface (visual only), sky, light, fog, overview camera
+    add_world(scene, dom.x_m, dom.y_m, dom.depth_m, visuals=cfg.visuals)
     ET.SubElement(world, "site", name="origin", pos="0 0 0", size="0.5", rgba="1 1 1 0.5")
     ET.SubElement(scene, "actuator")
     ET.SubElement(scene, "sensor")
     done: set = set()
     usv_z = float(usv_src.find("worldbody").find("body").get("pos", "0 0 0").split()[2])
-    _add_vehicle(scene, usv_src, "usv", (*cfg.usv_position_m, usv_z), done, cfg.usv_model)
+    _add_vehicle(scene, usv_src, "usv", (*cfg.usv_position_m, usv_z), done, cfg.usv_model,
+                 cfg.visuals)
     for k, pos in enumerate(cfg.default_auv_positions()):
-        _add_vehicle(scene, auv_src, f"auv{k}", pos, done, cfg.auv_model)
+        _add_vehicle(scene, auv_src, f"auv{k}", pos, done, cfg.auv_model, cfg.visuals)
     ET.indent(scene)
     return ET.tostring(scene, encoding="unicode")
 

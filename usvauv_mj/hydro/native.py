@@ -392,7 +392,11 @@ class Hydrodynamics:
                 b.kind = 1
                 cols = np.ascontiguousarray(p.columns_body_m, dtype=np.float64)
                 area = np.ascontiguousarray(p.column_area_m2, dtype=np.float64)
-                sec = np.ascontiguousarray(p.column_sections, dtype=np.float64)
+                c = np.asarray(p.column_sections, dtype=np.float64)
+                a_t = np.asarray(p.column_area_m2)[:, None] * p.section_height_m
+                i = np.arange(5)
+                sec = np.ascontiguousarray(np.hstack([a_t * c / (i + 1),
+                                                      a_t * p.section_height_m * c / (i + 2)]))
                 self._keep += [cols, area, sec]
                 b.n_cols = len(cols)
                 b.cols = cols.ctypes.data_as(_DPTR)
@@ -420,12 +424,6 @@ class Hydrodynamics:
             raise RuntimeError("the native hydro registry is full (256 models)")
         _INSTALL.acquire()
         self._finalizer = weakref.finalize(self, Hydrodynamics._release, lib, self._address)
-        # The thrusters' native dynamics (T200 eq. 19, Otter n|n|) live in the control package;
-        # every physics owner holds them for as long as it holds the hydrodynamics.
-        from usvauv_mj.control.actuator_dynamics import NativeActuators
-
-        self.actuators = NativeActuators(model)
-        weakref.finalize(self, self.actuators.close)
 
     @staticmethod
     def _release(lib: ctypes.CDLL, address: int) -> None:
@@ -470,7 +468,6 @@ class Hydrodynamics:
     def close(self) -> None:
         """Unregisters the model; the callback is uninstalled when the last one closes."""
         self._finalizer()
-        self.actuators.close()
 
     @property
     def closed(self) -> bool:

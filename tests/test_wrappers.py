@@ -88,9 +88,8 @@ def test_gymnasium_reset_seed_is_deterministic_and_seeds_differ():
 def test_gymnasium_refuses_bad_arguments():
     with pytest.raises(ValueError, match="n_auvs = 2"):
         gymnasium.make(GYMNASIUM_ID, n_auvs=2)
-    # rendering arrives with the simulator's renderer; until then no mode is faked
-    with pytest.raises(ValueError, match="render_mode = 'rgb_array'"):
-        gymnasium.make(GYMNASIUM_ID, render_mode="rgb_array")
+    with pytest.raises(ValueError, match="render_mode = 'ansi'"):
+        gymnasium.make(GYMNASIUM_ID, render_mode="ansi")
     with pytest.raises(ValueError, match="unknown sea 'stormy'"):
         gymnasium.make(GYMNASIUM_ID, sea="stormy")
     env = gymnasium.make(GYMNASIUM_ID, sea="ideal", seed=0).unwrapped
@@ -100,6 +99,49 @@ def test_gymnasium_refuses_bad_arguments():
     with pytest.raises(ValueError):
         env.step(np.array([2.0, 0.0]))  # outside [-1, 1]: the task refuses it
     env.close()
+
+
+_RENDER_CHILD = """
+import numpy as np, gymnasium, usvauv_mj
+from gymnasium.utils.env_checker import check_env
+from usvauv_mj.wrappers import parallel_env
+env = gymnasium.make("usvauv_mj/DataCollection-v0", sea="ideal", seed=0, episode_steps=4,
+                     render_mode="rgb_array", render_kwargs=dict(height=120, width=160))
+check_env(env.unwrapped)  # its render check included
+env.reset(seed=0)
+frame = env.render()
+assert frame.shape == (120, 160, 3) and frame.dtype == np.uint8 and frame.std() > 0
+pz = parallel_env(n_auvs=2, sea="ideal", seed=0, render_mode="rgb_array",
+                  render_kwargs=dict(height=90, width=120))
+pz.reset(seed=0)
+assert pz.render().shape == (90, 120, 3)
+print("rendered")
+"""
+
+
+def test_gymnasium_and_pettingzoo_render_rgb_arrays():
+    """In a child process with a headless GL backend (dm_control fixes it at import)."""
+    import os
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    pytest.importorskip("pettingzoo")
+    root = Path(__file__).resolve().parents[1]
+    errors = []
+    for backend in ("egl", "osmesa"):
+        env = dict(os.environ, MUJOCO_GL=backend, PYTHONPATH=str(root))
+        if backend == "osmesa":
+            env["PYOPENGL_PLATFORM"] = "osmesa"
+        r = subprocess.run([sys.executable, "-W", "ignore", "-c", _RENDER_CHILD], env=env,
+                           cwd=root, capture_output=True, text=True, timeout=300)
+        if r.returncode == 0:
+            assert "rendered" in r.stdout
+            return
+        errors.append(f"{backend}: {r.stderr[-600:]}")
+    if any("AssertionError" in e or "check_env" in e for e in errors):
+        raise AssertionError("\n".join(errors))
+    pytest.skip("no headless OpenGL backend (sh scripts/headless-gl.sh): " + " | ".join(errors))
 
 
 # -- PettingZoo --------------------------------------------------------------------------------

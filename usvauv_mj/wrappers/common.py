@@ -4,11 +4,12 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["make_dm_env", "reseed", "close_dm_env", "RENDER_MODES"]
+__all__ = ["make_dm_env", "reseed", "close_dm_env", "render_rgb", "RENDER_MODES"]
 
-RENDER_MODES: tuple[str, ...] = ()
-"""Render modes the wrappers accept. Empty until the simulator renders (issue 14): the hook is
-``render_mode`` in every wrapper's constructor and its ``render()``."""
+RENDER_MODES: tuple[str, ...] = ("rgb_array",)
+"""Render modes the wrappers accept: ``rgb_array`` returns
+``usvauv_mj.rendering.video.render_frame(env)`` (needs a GL backend: ``MUJOCO_GL=egl`` or
+``osmesa``, set before anything imports dm_control)."""
 
 
 def make_dm_env(n_auvs: int = 2, sea: str = "extreme", usv_planner: str = "fim",
@@ -41,10 +42,21 @@ def reseed(dm_env, seed: int | None) -> None:
 
 
 def check_render_mode(render_mode: str | None) -> None:
-    """Raises ``ValueError`` for a render mode the simulator cannot serve yet."""
+    """Raises ``ValueError`` for a render mode the wrappers do not serve."""
     if render_mode is not None and render_mode not in RENDER_MODES:
-        known = ", ".join(RENDER_MODES) or "none yet: the simulator does not render"
-        raise ValueError(f"render_mode = {render_mode!r}; expected None ({known})")
+        raise ValueError(f"render_mode = {render_mode!r}; expected None or one of "
+                         f"{', '.join(RENDER_MODES)}")
+
+
+def render_rgb(dm_env, render_mode: str | None, render_kwargs: dict):
+    """The frame a wrapper's ``render()`` returns: (H, W, 3) uint8 for ``rgb_array``, else
+    ``None`` (``render_kwargs``: ``camera``, ``height``, ``width``, ``overlay`` of
+    ``render_frame``)."""
+    if render_mode != "rgb_array":
+        return None
+    from usvauv_mj.rendering.video import render_frame
+
+    return render_frame(dm_env, **render_kwargs)
 
 
 def close_dm_env(dm_env) -> None:

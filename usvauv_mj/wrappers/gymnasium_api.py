@@ -30,6 +30,7 @@ from usvauv_mj.wrappers.common import (
     check_render_mode,
     close_dm_env,
     make_dm_env,
+    render_rgb,
     reseed,
 )
 
@@ -43,7 +44,9 @@ class DataCollectionEnv(gymnasium.Env):
         sea: sea preset (``ideal``, ``tide``, ``extreme``).
         usv_planner: ``fim``, ``fixed_origin``, ``fixed_center`` or ``external``.
         seed: seed of the task's random state until ``reset(seed=...)`` gives another.
-        render_mode: only ``None`` until the simulator renders (the ``RENDER_MODES`` hook).
+        render_mode: ``None`` or ``"rgb_array"`` (``render()`` returns the frame).
+        render_kwargs: ``camera`` (default ``overview``), ``height``, ``width``, ``overlay``
+            of ``usvauv_mj.rendering.video.render_frame``.
         **task_kwargs: other ``TaskConfig`` fields (``n_auvs``, if given, must be 1).
 
     Raises:
@@ -53,8 +56,10 @@ class DataCollectionEnv(gymnasium.Env):
     metadata = {"render_modes": list(RENDER_MODES), "render_fps": 1}
 
     def __init__(self, sea: str = "extreme", usv_planner: str = "fim", seed: int | None = None,
-                 render_mode: str | None = None, **task_kwargs) -> None:
+                 render_mode: str | None = None, render_kwargs: dict | None = None,
+                 **task_kwargs) -> None:
         check_render_mode(render_mode)
+        self.render_kwargs = dict(render_kwargs or {})
         n = task_kwargs.pop("n_auvs", 1)
         if n != 1:
             raise ValueError(f"n_auvs = {n!r}; the Gymnasium environment has one AUV (for N "
@@ -108,8 +113,8 @@ class DataCollectionEnv(gymnasium.Env):
                 last and not terminated, info)
 
     def render(self):
-        """Nothing to render yet (``render_mode`` can only be ``None``)."""
-        return None
+        """The current frame, (H, W, 3) uint8, for ``render_mode="rgb_array"``; else None."""
+        return render_rgb(self.dm_env, self.render_mode, self.render_kwargs)
 
     def close(self) -> None:
         close_dm_env(self.dm_env)

@@ -21,6 +21,7 @@ from usvauv_mj.wrappers.common import (
     check_render_mode,
     close_dm_env,
     make_dm_env,
+    render_rgb,
     reseed,
 )
 
@@ -35,7 +36,9 @@ class DataCollectionParallelEnv(ParallelEnv):
         sea: sea preset.
         usv_planner: USV planner.
         seed: seed of the task's random state until ``reset(seed=...)`` gives another.
-        render_mode: only ``None`` until the simulator renders.
+        render_mode: ``None`` or ``"rgb_array"`` (``render()`` returns the frame).
+        render_kwargs: ``camera``, ``height``, ``width``, ``overlay`` of
+            ``usvauv_mj.rendering.video.render_frame``.
         **task_kwargs: other ``TaskConfig`` fields.
 
     Raises:
@@ -47,8 +50,9 @@ class DataCollectionParallelEnv(ParallelEnv):
 
     def __init__(self, n_auvs: int = 2, sea: str = "extreme", usv_planner: str = "fim",
                  seed: int | None = None, render_mode: str | None = None,
-                 **task_kwargs) -> None:
+                 render_kwargs: dict | None = None, **task_kwargs) -> None:
         check_render_mode(render_mode)
+        self.render_kwargs = dict(render_kwargs or {})
         self.render_mode = render_mode
         self.dm_env = make_dm_env(n_auvs, sea, usv_planner, seed, **task_kwargs)
         self.n_auvs = int(n_auvs)
@@ -130,8 +134,8 @@ class DataCollectionParallelEnv(ParallelEnv):
         return obs, rewards, terminations, truncations, infos
 
     def render(self):
-        """Nothing to render yet (``render_mode`` can only be ``None``)."""
-        return None
+        """The current frame, (H, W, 3) uint8, for ``render_mode="rgb_array"``; else None."""
+        return render_rgb(self.dm_env, self.render_mode, self.render_kwargs)
 
     def close(self) -> None:
         close_dm_env(self.dm_env)

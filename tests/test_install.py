@@ -185,11 +185,14 @@ def test_the_wheel_carries_every_file_the_package_needs(tmp_path):
     assert not any(n.endswith("py.typed") for n in names)
 
 
-def test_train_without_torch_says_which_extras_to_install():
-    code = ("import sys; sys.modules['torch'] = None\n"
-            "from usvauv_mj.cli import main\n"
-            "sys.exit(main(['train', 'td3', '--frames', '10']))\n")
-    proc = subprocess.run([sys.executable, "-c", code], env=ENV, capture_output=True,
-                          text=True, timeout=120, cwd=ROOT)
-    assert proc.returncode == 2 and "Traceback" not in proc.stderr
+def test_train_without_torch_says_which_extras_to_install(tmp_path):
+    # a torch that cannot be imported, as in an install without the training extras
+    # (sys.modules['torch'] = None would not do: scipy and others look torch up there)
+    fake = tmp_path / "no_torch" / "torch"
+    fake.mkdir(parents=True)
+    (fake / "__init__.py").write_text(
+        "raise ModuleNotFoundError(\"No module named 'torch'\", name='torch')\n")
+    env = dict(ENV, PYTHONPATH=f"{fake.parent}{os.pathsep}{ROOT}")
+    proc = cli("train", "td3", "--frames", "10", env=env)
+    assert proc.returncode == 2 and "Traceback" not in proc.stderr, proc.stderr[-2000:]
     assert "pip install 'usvauv_mj[training]'" in proc.stderr

@@ -198,10 +198,18 @@ def test_foxglove_draws_each_vehicle_with_its_mujoco_visual_shapes():
         capsules = sum(m.geom_type[g] == mujoco.mjtGeom.mjGEOM_CAPSULE for g in geoms)
         assert sum(len(v) for v in prims.values()) == len(geoms) + 2 * capsules
     auv = vehicle_primitives(m, "auv0")
-    assert len(auv["triangles"]) == 8  # the T200s, as meshes
-    duct = auv["triangles"][0]
-    assert max(duct["indices"]) < len(duct["points"]) and len(duct["indices"]) % 3 == 0
-    assert len(vehicle_primitives(m, "usv")["triangles"]) == 2  # the pontoons
+    # the T200 meshes become their ducts: 100 mm cylinders along each thrust direction
+    ducts = [c for c in auv["cylinders"] if abs(c["size"]["x"] - 0.100) < 0.002]
+    assert len(ducts) == 8
+    axes = []
+    for c in ducts:
+        q = c["pose"]["orientation"]
+        axes.append(_quat_mat((q["w"], q["x"], q["y"], q["z"]))[:, 2])
+    for d in BLUEROV2_HEAVY_THRUSTERS.directions:
+        assert max(abs(float(np.dot(a, d))) for a in axes) > 0.999
+    hulls = [c for c in vehicle_primitives(m, "usv")["cubes"]
+             if sorted(c["size"].values())[-1] > 1.9]
+    assert len(hulls) == 2  # the pontoons' 2 m boxes
     with pytest.raises(ValueError, match="auv7"):
         vehicle_primitives(m, "auv7")
 
@@ -243,7 +251,7 @@ def test_the_shipped_foxglove_layout_plots_fields_the_log_has(tmp_path):
                 assert lg.topic(topic), topic
     scene = lg.topic("/scene")[0]["entities"]
     auv0 = next(e for e in scene if e["id"] == "auv0")
-    assert len(auv0["triangles"]) == 8 and auv0["cylinders"] and not any(
+    assert len(auv0["cylinders"]) >= 8 and not any(
         c["size"] == {"x": 0.457, "y": 0.575, "z": 0.254} for c in auv0["cubes"])
 
 

@@ -3,8 +3,8 @@
 :func:`vehicle_primitives` reads a body's visual geoms (``contype = conaffinity = 0``) from the
 render twin's model and turns each into the Foxglove primitive of the same shape, in the body
 frame (which ``/tf`` moves): box -> cube, sphere -> sphere, cylinder -> cylinder (Foxglove's
-axis is z, as MuJoCo's), capsule -> cylinder + two spheres, mesh -> an indexed triangle list
-of the mesh as MuJoCo compiled it. So ``/scene`` draws what the MuJoCo camera shows.
+axis is z, as MuJoCo's), capsule -> cylinder + two spheres, mesh -> the cylinder or box of its
+bounds (the T200's duct, a pontoon). So ``/scene`` draws the shapes the MuJoCo camera shows.
 """
 
 from __future__ import annotations
@@ -39,9 +39,44 @@ def _geom_rgba(model: mujoco.MjModel, g: int) -> np.ndarray:
     return model.mat_rgba[mat] if mat >= 0 else model.geom_rgba[g]
 
 
+def _quat_mul(a, b) -> np.ndarray:
+    q = np.zeros(4)
+    mujoco.mju_mulQuat(q, np.asarray(a, float), np.asarray(b, float))
+    return q
+
+
+# rotations taking a primitive's z axis onto the mesh frame's x, y or z axis
+_Z_TO_AXIS = (np.array([np.sqrt(0.5), 0.0, np.sqrt(0.5), 0.0]),
+              np.array([np.sqrt(0.5), -np.sqrt(0.5), 0.0, 0.0]),
+              np.array([1.0, 0.0, 0.0, 0.0]))
+
+
+def _mesh_primitive(model: mujoco.MjModel, g: int, color: dict) -> tuple[str, dict]:
+    """A mesh as one primitive of its bounds, in the compiled mesh frame (principal axes):
+    a cylinder along the axis whose two cross extents agree within 10 % (the T200's duct),
+    else a cube of its bounding box (a pontoon). Meshes as triangle lists would make the
+    first ``/scene`` message ~0.5 MB for two AUVs; this keeps it a few kB."""
+    mesh = model.geom_dataid[g]
+    va, nv = model.mesh_vertadr[mesh], model.mesh_vertnum[mesh]
+    v = model.mesh_vert[va : va + nv]
+    lo, hi = v.min(axis=0), v.max(axis=0)
+    ext, centre = hi - lo, (hi + lo) / 2
+    R = np.zeros(9)
+    mujoco.mju_quat2Mat(R, model.geom_quat[g])
+    pos = model.geom_pos[g] + R.reshape(3, 3) @ centre
+    for axis in range(3):
+        a, b = (i for i in range(3) if i != axis)
+        if abs(ext[a] - ext[b]) <= 0.1 * max(ext[a], ext[b]):
+            d = max(ext[a], ext[b])
+            quat = _quat_mul(model.geom_quat[g], _Z_TO_AXIS[axis])
+            return "cylinders", {"pose": _pose(pos, quat), "size": _vec(d, d, ext[axis]),
+                                 "bottom_scale": 1.0, "top_scale": 1.0, "color": color}
+    return "cubes", {"pose": _pose(pos, model.geom_quat[g]), "size": _vec(*ext), "color": color}
+
+
 def vehicle_primitives(model: mujoco.MjModel, body: str) -> dict[str, list[dict]]:
-    """Foxglove primitives (``cubes``, ``spheres``, ``cylinders``, ``triangles``) of the visual
-    geoms of ``body``, posed in the body's frame.
+    """Foxglove primitives (``cubes``, ``spheres``, ``cylinders``) of the visual geoms of
+    ``body``, posed in the body's frame.
 
     Args:
         model: a model with visuals (``SceneConfig(visuals=True)``).
@@ -53,7 +88,7 @@ def vehicle_primitives(model: mujoco.MjModel, body: str) -> dict[str, list[dict]
     b = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, body)
     if b < 0:
         raise ValueError(f"no body {body!r} in the model")
-    out: dict[str, list[dict]] = {"cubes": [], "spheres": [], "cylinders": [], "triangles": []}
+    out: dict[str, list[dict]] = {"cubes": [], "spheres": [], "cylinders": []}
     G = mujoco.mjtGeom
     for g in np.flatnonzero(model.geom_bodyid == b):
         if model.geom_contype[g] or model.geom_conaffinity[g]:
@@ -79,14 +114,8 @@ def vehicle_primitives(model: mujoco.MjModel, body: str) -> dict[str, list[dict]
                     out["spheres"].append({"pose": _pose(end, quat), "size": _vec(d, d, d),
                                            "color": color})
         elif t == int(G.mjGEOM_MESH):
-            mesh = model.geom_dataid[g]
-            va, nv = model.mesh_vertadr[mesh], model.mesh_vertnum[mesh]
-            fa, nf = model.mesh_faceadr[mesh], model.mesh_facenum[mesh]
-            verts = np.round(model.mesh_vert[va : va + nv], 5)
-            faces = model.mesh_face[fa : fa + nf].ravel()
-            out["triangles"].append({
-                "pose": _pose(pos, quat), "points": [_vec(*v) for v in verts.tolist()],
-                "color": color, "colors": [], "indices": faces.astype(int).tolist()})
+            kind, prim = _mesh_primitive(model, g, color)
+            out[kind].append(prim)
     return out
 
 

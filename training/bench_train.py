@@ -18,12 +18,17 @@ import sys
 import tempfile
 import time
 
-sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+if not __package__:  # a checkout: python training/bench_train.py (installed: usvauv_mj.training)
+    sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 
 import numpy as np  # noqa: E402
-import td3  # noqa: E402
 import torch  # noqa: E402
-import utils  # noqa: E402
+
+if __package__:
+    from . import td3, utils
+else:
+    import td3  # noqa: E402
+    import utils  # noqa: E402
 
 from usvauv_mj.suite.usv_auv import state_dim  # noqa: E402
 
@@ -65,8 +70,8 @@ def bench_env(cfg: utils.Config, n: int = 300) -> float:
 def main(argv=None) -> dict:
     p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     p.add_argument("--frames", type=int, default=2000, help="learning steps to time")
-    p.add_argument("--n-auvs", type=int, default=2)
-    p.add_argument("--sea", default="extreme")
+    p.add_argument("--n-auvs", type=int, default=2, help="AUVs, 1..4 (default 2)")
+    p.add_argument("--sea", default="extreme", help="sea preset (default extreme)")
     p.add_argument("--sync", action="store_true", help="in-process collection")
     a = p.parse_args(argv)
     with tempfile.TemporaryDirectory() as out:

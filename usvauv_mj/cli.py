@@ -76,10 +76,78 @@ def _cmd_bench(args: argparse.Namespace) -> int:
     return 0
 
 
+BENCHES = {  # the keys of usvauv_mj.bench.BENCHES, with what each measures
+    "physics": "native hydro vs bare MuJoCo vs the NumPy reference (steps/s)",
+    "sea": "advancing the sea fields vs the physics of one control step",
+    "control": "autopilots in the loop vs fixed thrusts",
+    "planner": "one FIM optimisation, vectorised vs scalar objective",
+    "env": "a full environment step vs its bare physics",
+    "run": "usvauv-mj run's default episode with its log and figures vs the same stepped bare",
+    "train": "TD3 training throughput and the paper protocol's projected wall time",
+    "log": "an episode with vs without MCAP logging",
+}
+
+ALGORITHMS = ("td3", "ddpg", "sac")
+
+# commands that run the compiled kernels (train/evaluate build them once their imports work)
+_NEEDS_KERNELS = ("demo", "sea", "control-demo", "bench")  # run: once its options are valid
+
+
+class _TrainingError(Exception):
+    """A training command could not start (message for the user)."""
+
+
+def _training(name: str):
+    from usvauv_mj import _training
+
+    try:
+        return _training.load(name)
+    except (FileNotFoundError, ModuleNotFoundError) as exc:
+        raise _TrainingError(str(exc)) from None
+
+
+def _call_script(prog: str, fn, argv: list[str]):
+    """Runs a training script's ``main(argv)`` with ``prog`` as its name in help and errors."""
+    old = sys.argv[0]
+    sys.argv[0] = prog
+    try:
+        return fn(argv)
+    finally:
+        sys.argv[0] = old
+
+
+def _asks_help(options: list[str]) -> bool:
+    return any(a in ("-h", "--help") for a in options)
+
+
+def _cmd_train(args: argparse.Namespace) -> int:
+    """``usvauv-mj train {td3,ddpg,sac} [options]``: the training scripts of ``training/``."""
+    from usvauv_mj.native_build import ensure_built
+
+    module = _training(args.algorithm)  # a missing torch fails before any build
+    if not _asks_help(args.options):
+        ensure_built()
+    summary = _call_script(f"usvauv-mj train {args.algorithm}", module.main, args.options)
+    if isinstance(summary, dict):
+        print(f"trained {summary.get('episodes')} episode(s), {summary.get('frames')} steps, "
+              f"{summary.get('updates')} updates in {float(summary.get('wall_s') or 0):.0f} s")
+    return 0
+
+
+def _cmd_evaluate(args: argparse.Namespace) -> int:
+    """``usvauv-mj evaluate [options]``: ``training/evaluate.py``."""
+    from usvauv_mj.native_build import ensure_built
+
+    module = _training("evaluate")
+    if not _asks_help(args.options):
+        ensure_built()
+    _call_script("usvauv-mj evaluate", module.main, args.options)
+    return 0
 
 
 def _cmd_run(args: argparse.Namespace) -> int:
     """The main job: episodes of the full system, logged to MCAP, with table and figures."""
+    from usvauv_mj.native_build import ensure_built
     from usvauv_mj.runner import RunConfig, RunInterrupted, run
 
     cfg = RunConfig(n_auvs=args.n_auvs, sea=args.sea, planner=args.planner, policy=args.policy,
@@ -87,6 +155,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
                     physics_log=args.physics_log, figures=not args.no_figures,
                     progress=not args.no_progress, video=args.video, video_camera=args.camera,
                     video_fps=args.fps, video_size=args.video_size)
+    ensure_built()  # after the options are checked: a bad one fails at once
     _sigterm_as_interrupt()
     try:
         result = run(cfg)
@@ -123,12 +192,14 @@ def _size(text: str) -> tuple[int, int]:
 
 def _cmd_render(args: argparse.Namespace) -> int:
     """A still of an episode at simulated time T."""
+    from usvauv_mj.native_build import ensure_built
     from usvauv_mj.rendering.still import StillConfig, render_still
 
     cfg = StillConfig(out=args.out, camera=args.camera, time_s=args.time, size=args.size,
                       n_auvs=args.n_auvs, sea=args.sea, planner=args.planner,
                       policy=args.policy, seed=args.seed, overlay=not args.no_overlay,
                       force=args.force)
+    ensure_built()  # after the options are checked: a bad one fails at once
     path = render_still(cfg)
     print(f"wrote {path} ({cfg.camera}, t = {cfg.time_s:g} s)")
     return 0
@@ -210,11 +281,14 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("demo", help="a short simulation that prints the vehicles' state")
     from usvauv_mj.hydro.seas import SEA_PRESETS
 
-    p.add_argument("--n-auvs", type=_int_in(1, 4), default=2, metavar="N")
-    p.add_argument("--sea", default="ideal", choices=SEA_PRESETS)
+    p.add_argument("--n-auvs", type=_int_in(1, 4), default=2, metavar="N",
+                   help="AUVs, 1..4 (default 2)")
+    p.add_argument("--sea", default="ideal", choices=SEA_PRESETS,
+                   help="sea preset (default ideal)")
     p.add_argument("--seconds", type=_int_in(1, 86_400), default=20,
                    help="simulated seconds (1..86400)")
-    p.add_argument("--seed", type=_int_in(0, 2**32 - 1), default=0)
+    p.add_argument("--seed", type=_int_in(0, 2**32 - 1), default=0,
+                   help="seed of the placement and thrusts")
     p.set_defaults(func=_cmd_demo)
 
     from usvauv_mj.planning.fim_plot import add_fim_map_arguments, run_fim_map
@@ -231,7 +305,7 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("control-demo", help="plot the autopilots' step responses")
     from usvauv_mj.control.demo import MAX_DURATION_S
 
-    p.add_argument("--out", default="control.png")
+    p.add_argument("--out", default="control.png", help="image path (default control.png)")
     p.add_argument("--seconds", type=_int_in(1, int(MAX_DURATION_S)), default=40,
                    help=f"simulated seconds (1..{int(MAX_DURATION_S)})")
     p.add_argument("--force", action="store_true",
@@ -244,7 +318,8 @@ def build_parser() -> argparse.ArgumentParser:
                                    "metrics table and figures in runs/<timestamp>/")
     # n_auvs and seed: RunConfig checks them and names the field
     p.add_argument("--n-auvs", type=int, default=2, metavar="N", help="AUVs, 1..4 (default 2)")
-    p.add_argument("--sea", choices=SEA_PRESETS, default="extreme")
+    p.add_argument("--sea", choices=SEA_PRESETS, default="extreme",
+                   help="sea preset (default extreme)")
     p.add_argument("--planner", choices=RUN_PLANNERS, default="fim", help="USV planner")
     p.add_argument("--policy", default="auto", metavar="POLICY",
                    help=f"{', '.join(POLICY_NAMES)}, or an actor checkpoint file (default auto: "
@@ -277,19 +352,23 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--time", type=float, default=0.0, metavar="T",
                    help="simulated time of the still (s, a whole number of 1 s steps)")
     p.add_argument("--out", required=True, metavar="PNG", help="output file (must not exist)")
-    p.add_argument("--size", type=_size, default=(640, 480), metavar="WxH")
+    p.add_argument("--size", type=_size, default=(640, 480), metavar="WxH",
+                   help="picture size in pixels (default 640x480)")
     p.add_argument("--n-auvs", type=int, default=2, metavar="N", help="AUVs, 1..4 (default 2)")
-    p.add_argument("--sea", choices=SEA_PRESETS, default="extreme")
-    p.add_argument("--planner", choices=RUN_PLANNERS, default="fim")
-    p.add_argument("--policy", default="auto", metavar="POLICY")
-    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--sea", choices=SEA_PRESETS, default="extreme",
+                   help="sea preset (default extreme)")
+    p.add_argument("--planner", choices=RUN_PLANNERS, default="fim",
+                   help="USV planner (default fim)")
+    p.add_argument("--policy", default="auto", metavar="POLICY",
+                   help="AUV policy: auto (the shipped actor), greedy, random or an .npz actor")
+    p.add_argument("--seed", type=int, default=0, help="episode seed (default 0)")
     p.add_argument("--no-overlay", action="store_true", help="no text on the picture")
     p.add_argument("--force", action="store_true",
                    help="replace --out even if another command made it")
     p.set_defaults(func=_cmd_render)
 
     p = sub.add_parser("analyze", help="metrics table and figures from MCAP logs")
-    p.add_argument("logs", nargs="+", metavar="RUN.mcap")
+    p.add_argument("logs", nargs="+", metavar="RUN.mcap", help="MCAP logs of usvauv-mj run")
     p.add_argument("--out", default=None, help="output folder (default: analysis/ beside the "
                                                "first log)")
     p.add_argument("--no-figures", action="store_true", help="only the metrics table")
@@ -302,16 +381,33 @@ def build_parser() -> argparse.ArgumentParser:
     log_sub = p.add_subparsers(dest="log_command", required=True)
     q = log_sub.add_parser("repair", help="rewrite a damaged or unfinished log (e.g. from a "
                                           "killed run) into a complete one with a summary")
-    q.add_argument("log", metavar="RUN.mcap")
+    q.add_argument("log", metavar="RUN.mcap", help="the log to repair")
     q.add_argument("--out", default=None, help="the new file (default RUN.repaired.mcap; "
                                                "never an existing file)")
     q.set_defaults(func=_cmd_log_repair)
 
-    p = sub.add_parser("bench", help="benchmarks (each prints a ratio to its baseline)")
-    from usvauv_mj.bench import BENCHES
-
-    p.add_argument("what", choices=list(BENCHES))
+    p = sub.add_parser("bench", help="benchmarks (each prints a ratio to its baseline)",
+                       formatter_class=argparse.RawDescriptionHelpFormatter,
+                       description="benchmarks:\n" + "\n".join(
+                           f"  {k:<8} {v}" for k, v in BENCHES.items()))
+    p.add_argument("what", choices=list(BENCHES), help="which benchmark (listed above)")
     p.set_defaults(func=_cmd_bench)
+
+    p = sub.add_parser("train", help="train TD3, DDPG or SAC (training/; needs the training "
+                                     "extras)",
+                       usage="usvauv-mj train {td3,ddpg,sac} [options]")
+    p.add_argument("algorithm", choices=ALGORITHMS,
+                   help="the algorithm; `usvauv-mj train td3 --help` lists its options")
+    p.add_argument("options", nargs=argparse.REMAINDER,
+                   help="options of the algorithm's script (--episodes, --n-auvs, --sea, ...)")
+    p.set_defaults(func=_cmd_train)
+
+    p = sub.add_parser("evaluate", help="deterministic evaluation of trained and scripted "
+                                        "policies (Table III style)", add_help=False,
+                       usage="usvauv-mj evaluate [options]")
+    p.add_argument("options", nargs=argparse.REMAINDER,
+                   help="options of the evaluation; `usvauv-mj evaluate --help` lists them")
+    p.set_defaults(func=_cmd_evaluate)
     return parser
 
 
@@ -322,10 +418,23 @@ def main(argv: list[str] | None = None) -> int:
     130 interrupted (Ctrl-C), 1 any other failure (``USVAUV_MJ_DEBUG=1`` shows its
     traceback).
     """
+    from usvauv_mj.hydro.native import NativeBuildError
+
     parser = build_parser()
-    args = parser.parse_args(argv)
+    argv = sys.argv[1:] if argv is None else list(argv)
+    if argv[:1] == ["evaluate"]:  # every option, --help included, is evaluate.py's own
+        args = argparse.Namespace(command="evaluate", options=argv[1:], func=_cmd_evaluate)
+    else:
+        args = parser.parse_args(argv)
     try:
+        if args.command in _NEEDS_KERNELS:
+            from usvauv_mj.native_build import ensure_built
+
+            ensure_built()
         return int(args.func(args) or 0)
+    except (NativeBuildError, _TrainingError) as exc:  # what to install: a message, exit 2
+        print(f"usvauv-mj {args.command}: error: {exc}", file=sys.stderr)
+        return 2
     except KeyboardInterrupt:
         print(f"usvauv-mj {args.command}: interrupted", file=sys.stderr)
         return 130

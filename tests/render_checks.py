@@ -118,6 +118,22 @@ def no_effect_on_the_episode() -> dict:
             "rewards_equal": runs[0][1] == runs[1][1]}
 
 
+def gymnasium_frame() -> dict:
+    """The Gymnasium wrapper's rgb_array frame is the render path's frame, pixel for pixel."""
+    from usvauv_mj.rendering.video import render_frame
+    from usvauv_mj.wrappers.gymnasium_api import DataCollectionEnv
+
+    env = DataCollectionEnv(sea="extreme", seed=3, render_mode="rgb_array")
+    env.reset(seed=3)
+    for _ in range(2):
+        env.step(np.zeros(2, np.float32))
+    frame = env.render()
+    same = render_frame(env.dm_env, "overview", 480, 640)
+    env.close()
+    return {"shape": list(frame.shape), "dtype": str(frame.dtype),
+            "equal": bool(np.array_equal(frame, same)), "std": float(frame.std())}
+
+
 def main(path: str) -> None:
     env = _env()
     policy = make_policy("greedy", 2, 0)
@@ -128,6 +144,7 @@ def main(path: str) -> None:
     res["water"], ts = water_probe(env, policy, ts)
     res["node"], ts = node_colour(env, policy, ts)
     res["episode"] = no_effect_on_the_episode()
+    res["gymnasium"] = gymnasium_frame()
     with open(path, "w") as f:
         json.dump(res, f, indent=1)
 

@@ -91,6 +91,12 @@ def test_rendering_does_not_change_the_episode(checks):
     assert checks["episode"] == {"qpos_equal": True, "rewards_equal": True}
 
 
+def test_gymnasium_rgb_array_is_the_render_paths_frame(checks):
+    g = checks["gymnasium"]
+    assert g["shape"] == [480, 640, 3] and g["dtype"] == "uint8"
+    assert g["equal"] and g["std"] > 10
+
+
 def test_run_video_writes_an_mp4_with_one_frame_per_step(gl_backend, tmp_path):
     import imageio.v3 as iio
 

@@ -88,9 +88,12 @@ def test_gymnasium_reset_seed_is_deterministic_and_seeds_differ():
 def test_gymnasium_refuses_bad_arguments():
     with pytest.raises(ValueError, match="n_auvs = 2"):
         gymnasium.make(GYMNASIUM_ID, n_auvs=2)
-    # rendering arrives with the simulator's renderer; until then no mode is faked
-    with pytest.raises(ValueError, match="render_mode = 'rgb_array'"):
-        gymnasium.make(GYMNASIUM_ID, render_mode="rgb_array")
+    # rgb_array is served (tests/test_rendering.py renders it); nothing else is faked
+    # (gymnasium.make itself would wrap "human" around rgb_array with pygame)
+    from usvauv_mj.wrappers.gymnasium_api import DataCollectionEnv
+
+    with pytest.raises(ValueError, match="render_mode = 'ansi'"):
+        DataCollectionEnv(render_mode="ansi")
     with pytest.raises(ValueError, match="unknown sea 'stormy'"):
         gymnasium.make(GYMNASIUM_ID, sea="stormy")
     env = gymnasium.make(GYMNASIUM_ID, sea="ideal", seed=0).unwrapped

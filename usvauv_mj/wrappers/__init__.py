@@ -29,7 +29,7 @@ def parallel_env(n_auvs: int = 2, sea: str = "extreme", usv_planner: str = "fim"
         sea: sea preset (``ideal``, ``tide``, ``extreme``).
         usv_planner: ``fim``, ``fixed_origin``, ``fixed_center`` or ``external``.
         seed: seed of the task's random state (``reset(seed=...)`` reseeds it).
-        render_mode: only ``None`` until the simulator renders.
+        render_mode: ``None`` or ``"rgb_array"``.
         **task_kwargs: other :class:`~usvauv_mj.suite.usv_auv.TaskConfig` fields.
 
     Raises:

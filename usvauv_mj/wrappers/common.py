@@ -4,11 +4,25 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["make_dm_env", "reseed", "close_dm_env", "RENDER_MODES"]
+__all__ = ["make_dm_env", "reseed", "close_dm_env", "RENDER_MODES", "render_rgb"]
 
-RENDER_MODES: tuple[str, ...] = ()
-"""Render modes the wrappers accept. Empty until the simulator renders (issue 14): the hook is
-``render_mode`` in every wrapper's constructor and its ``render()``."""
+RENDER_MODES: tuple[str, ...] = ("rgb_array",)
+"""Render modes the wrappers accept: ``rgb_array`` returns :func:`render_rgb` of the
+environment (the project's one render path, ``env.physics.render``, with the overlay)."""
+
+RENDER_CAMERA = "overview"
+"""Camera of the wrappers' ``rgb_array`` frames."""
+RENDER_SIZE = (480, 640)
+"""Height, width of the wrappers' ``rgb_array`` frames (pixels)."""
+
+
+def render_rgb(dm_env) -> np.ndarray:
+    """An RGB frame (H, W, 3) uint8 of the environment: the ``overview`` with the overlay
+    (:func:`usvauv_mj.rendering.video.render_frame`). Headless it needs ``MUJOCO_GL=egl`` or
+    ``osmesa``."""
+    from usvauv_mj.rendering.video import render_frame
+
+    return render_frame(dm_env, RENDER_CAMERA, *RENDER_SIZE)
 
 
 def make_dm_env(n_auvs: int = 2, sea: str = "extreme", usv_planner: str = "fim",
@@ -41,10 +55,10 @@ def reseed(dm_env, seed: int | None) -> None:
 
 
 def check_render_mode(render_mode: str | None) -> None:
-    """Raises ``ValueError`` for a render mode the simulator cannot serve yet."""
+    """Raises ``ValueError`` for a render mode the simulator does not serve."""
     if render_mode is not None and render_mode not in RENDER_MODES:
-        known = ", ".join(RENDER_MODES) or "none yet: the simulator does not render"
-        raise ValueError(f"render_mode = {render_mode!r}; expected None ({known})")
+        raise ValueError(f"render_mode = {render_mode!r}; expected None or "
+                         f"{', '.join(repr(m) for m in RENDER_MODES)}")
 
 
 def close_dm_env(dm_env) -> None:

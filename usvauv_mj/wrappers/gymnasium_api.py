@@ -30,6 +30,7 @@ from usvauv_mj.wrappers.common import (
     check_render_mode,
     close_dm_env,
     make_dm_env,
+    render_rgb,
     reseed,
 )
 
@@ -43,7 +44,7 @@ class DataCollectionEnv(gymnasium.Env):
         sea: sea preset (``ideal``, ``tide``, ``extreme``).
         usv_planner: ``fim``, ``fixed_origin``, ``fixed_center`` or ``external``.
         seed: seed of the task's random state until ``reset(seed=...)`` gives another.
-        render_mode: only ``None`` until the simulator renders (the ``RENDER_MODES`` hook).
+        render_mode: ``None`` or ``"rgb_array"`` (:meth:`render` returns the overview).
         **task_kwargs: other ``TaskConfig`` fields (``n_auvs``, if given, must be 1).
 
     Raises:
@@ -108,7 +109,10 @@ class DataCollectionEnv(gymnasium.Env):
                 last and not terminated, info)
 
     def render(self):
-        """Nothing to render yet (``render_mode`` can only be ``None``)."""
+        """With ``render_mode="rgb_array"`` an RGB frame (H, W, 3) uint8 of the current state
+        (:func:`~usvauv_mj.wrappers.common.render_rgb`); else None."""
+        if self.render_mode == "rgb_array":
+            return render_rgb(self.dm_env)
         return None
 
     def close(self) -> None:

@@ -21,6 +21,7 @@ from usvauv_mj.wrappers.common import (
     check_render_mode,
     close_dm_env,
     make_dm_env,
+    render_rgb,
     reseed,
 )
 
@@ -35,7 +36,7 @@ class DataCollectionParallelEnv(ParallelEnv):
         sea: sea preset.
         usv_planner: USV planner.
         seed: seed of the task's random state until ``reset(seed=...)`` gives another.
-        render_mode: only ``None`` until the simulator renders.
+        render_mode: ``None`` or ``"rgb_array"`` (:meth:`render` returns the overview).
         **task_kwargs: other ``TaskConfig`` fields.
 
     Raises:
@@ -130,7 +131,10 @@ class DataCollectionParallelEnv(ParallelEnv):
         return obs, rewards, terminations, truncations, infos
 
     def render(self):
-        """Nothing to render yet (``render_mode`` can only be ``None``)."""
+        """With ``render_mode="rgb_array"`` an RGB frame (H, W, 3) uint8 of the current state
+        (:func:`~usvauv_mj.wrappers.common.render_rgb`); else None."""
+        if self.render_mode == "rgb_array":
+            return render_rgb(self.dm_env)
         return None
 
     def close(self) -> None:

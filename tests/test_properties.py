@@ -43,7 +43,10 @@ from usvauv_mj.suite.actions import check_action  # noqa: E402
 from usvauv_mj.suite.iout import NetworkConfig, UplinkConfig  # noqa: E402
 from usvauv_mj.suite.usv_auv import RewardWeights, TaskConfig  # noqa: E402
 
-SETTINGS = settings(max_examples=60, deadline=None,
+# The default suite draws the same 60 examples per test every run (reproducible);
+# USVAUV_MJ_EXAMPLES=400 searches afresh with that many (a wider hunt, random each time).
+SETTINGS = settings(max_examples=int(os.environ.get("USVAUV_MJ_EXAMPLES", "60")),
+                    derandomize=not os.environ.get("USVAUV_MJ_EXAMPLES"), deadline=None,
                     suppress_health_check=[HealthCheck.function_scoped_fixture,
                                            HealthCheck.too_slow])
 

@@ -9,16 +9,6 @@ import sys
 __all__ = ["main"]
 
 
-def _positive_int(text: str, hi: int = 2**63 - 1) -> int:
-    try:
-        v = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}") from None
-    if not 1 <= v <= hi:
-        raise argparse.ArgumentTypeError(f"expected an integer in 1..{hi}, got {v}")
-    return v
-
-
 def _int_in(lo: int, hi: int):
     from usvauv_mj.safeio import arg_int
 

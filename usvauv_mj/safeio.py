@@ -376,6 +376,21 @@ def check_field_types(obj) -> None:
         _check_value(f.name, v, hints.get(f.name), f.default, np)
 
 
+def _describe(hint) -> str:
+    import types
+    import typing
+
+    origin = typing.get_origin(hint)
+    if origin in (typing.Union, types.UnionType):
+        return " or ".join(_describe(a) for a in typing.get_args(hint))
+    if hint is type(None):
+        return "None"
+    if origin is tuple:
+        return "a tuple of numbers"
+    return {bool: "True or False", int: "an integer", float: "a finite number",
+            str: "a string"}.get(hint, f"a {getattr(hint, '__name__', hint)}")
+
+
 def _check_value(name: str, v, hint, default, np) -> None:
     import dataclasses
     import types
@@ -388,9 +403,15 @@ def _check_value(name: str, v, hint, default, np) -> None:
         args = typing.get_args(hint)
         if v is None and type(None) in args:
             return
-        rest = [a for a in args if a is not type(None)]
-        if len(rest) == 1:
-            _check_value(name, v, rest[0], default, np)
+        errors = []
+        for member in (a for a in args if a is not type(None)):
+            try:
+                _check_value(name, v, member, default, np)
+                return  # one member of the union accepts it
+            except (TypeError, ValueError) as exc:
+                errors.append(exc)
+        if errors:
+            raise FieldTypeError(f"{name} = {v!r}; expected {_describe(hint)}") from None
         return
     if isinstance(hint, type) and dataclasses.is_dataclass(hint):
         if not isinstance(v, hint):

@@ -166,12 +166,20 @@ class HullHydro:
         from usvauv_mj.safeio import check_field_types
 
         check_field_types(self)  # types first: a TypeError naming the field
-        cols = np.asarray(self.columns_body_m, dtype=float)
+        try:
+            cols = np.asarray(self.columns_body_m, dtype=float)
+        except (ValueError, TypeError):
+            raise ValueError(f"columns_body_m = {self.columns_body_m!r}; expected (n >= 3, 3) "
+                             "numbers") from None
         if cols.ndim != 2 or cols.shape[1] != 3 or len(cols) < 3:
             raise ValueError(f"columns_body_m must be (n >= 3, 3), got shape {cols.shape}")
         n = len(cols)
         object.__setattr__(self, "columns_body_m", tuple(map(tuple, cols.tolist())))
-        area = np.broadcast_to(np.asarray(self.column_area_m2, dtype=float), (n,))
+        try:
+            area = np.broadcast_to(np.asarray(self.column_area_m2, dtype=float), (n,))
+        except ValueError:
+            raise ValueError(f"column_area_m2 = {self.column_area_m2!r}; expected one area or "
+                             f"one per column ({n})") from None
         if not np.all(np.isfinite(area) & (area > 0)):
             raise ValueError(f"column_area_m2 must be > 0 for every column, got {area}")
         object.__setattr__(self, "column_area_m2", tuple(float(a) for a in area))

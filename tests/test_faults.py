@@ -251,6 +251,35 @@ def test_4_a_full_disk_keeps_the_log_readable_to_its_last_commit(tmp_path):
     assert max(m["step"] for t, m in msgs if t == "/vehicles") == 6
 
 
+def test_4_the_log_is_readable_after_every_single_write(tmp_path):
+    """A kill can land between any two writes of the logger: the file as it is after each
+    one must read with the default reader, and never lose what an earlier state held."""
+    env = _tiny_env()
+    env.reset()
+    path = tmp_path / "each.mcap"
+    log = McapLogger(path, env, config=LogConfig(flush_interval_steps=2))
+    states = []
+
+    def recording_pwrite(fd, data, offset):
+        n = os.pwrite(fd, data, offset)
+        states.append(path.read_bytes())
+        return n
+
+    log._sink._pwrite = recording_pwrite
+    log.log_reset()
+    for _ in range(9):
+        env.step(np.zeros((2, 2)))
+        log.log_step()
+    log.abort("test")
+    assert len(states) >= 8
+    counts = []
+    for i, data in enumerate(states):
+        snap = tmp_path / f"state{i}.mcap"
+        snap.write_bytes(data)
+        counts.append(len(_default_reader_messages(snap)))
+    assert counts == sorted(counts) and counts[-1] > 0  # all readable, none loses data
+
+
 def test_4_log_repair_rewrites_a_truncated_log(tmp_path, capsys):
     env = _tiny_env()
     env.reset()

@@ -149,16 +149,17 @@ _TRAILER = _trailer()
 
 
 class _CrashSafeSink:
-    """The log file, kept readable by MCAP's *default* reader at every commit point.
+    """The log file, kept readable by MCAP's *default* reader at every moment.
 
     ``mcap.writer.Writer`` writes through this object (it is not a ``RawIOBase``, so the
-    writer does not buffer it). Bytes are held until :meth:`commit`, which writes them with
-    one ``pwrite`` followed by :data:`_TRAILER`, then moves the write position back to the
-    trailer's start, so the next commit overwrites it. Between commits the file on disk is a
-    complete MCAP file without a summary; a SIGKILL loses at most what was written since the
-    last commit (the logger commits every ``flush_interval_steps``). A failed write (a full
-    disk) cuts the file back to the last commit and its trailer and raises; every later
-    write is dropped, so the file stays readable.
+    writer does not buffer it). Bytes are held until :meth:`commit`, which writes them
+    followed by :data:`_TRAILER` and moves the write position back to the trailer's start,
+    so that the next commit replaces it (in an order that keeps the file readable throughout,
+    see :meth:`commit`). The file on disk is always a complete MCAP file without a summary; a
+    SIGKILL loses at most what was written since the last commit (the logger commits every
+    ``flush_interval_steps``). A failed write (a full disk) cuts the file back to the last
+    commit and its trailer and raises; every later write is dropped, so the file stays
+    readable.
     """
 
     def __init__(self, path: Path) -> None:
@@ -191,25 +192,37 @@ class _CrashSafeSink:
     def commit(self, final: bool = False) -> None:
         """Writes the held bytes (and the trailer unless ``final``) to the file.
 
+        In two writes, so that the file is a complete MCAP file after each: first everything
+        but the held bytes' first 50 goes *behind* the current trailer, followed by a new
+        trailer (the default reader reads the footer at the end, falls back to a linear read
+        and stops at the old trailer: the old content); then the first 50 bytes overwrite
+        the old trailer (now it reads through to the new one). A kill between or during the
+        two writes leaves one of the two readable files (a 50-byte write is not torn).
+
         Raises:
             OSError: the write failed; the file is cut back to the last commit.
         """
         if self.broken is not None or self._fd < 0:
             return
-        data = bytes(self._buf) + (b"" if final else _TRAILER)
+        data, k = bytes(self._buf), len(_TRAILER)
         try:
-            self._write_all(data, self._pos)
             if final:
+                self._write_all(data, self._pos)
                 os.ftruncate(self._fd, self._pos + len(data))
+            elif len(data) > k:
+                self._write_all(data[k:] + _TRAILER, self._pos + k)
+                self._write_all(data[:k], self._pos)
+            elif data:
+                self._write_all(data + _TRAILER, self._pos)
         except OSError as exc:
             self.broken = exc
             self._buf.clear()
-            with contextlib.suppress(OSError):  # the trailer's bytes were there before
+            with contextlib.suppress(OSError):  # the old trailer's bytes were there before
                 os.ftruncate(self._fd, self._pos)
                 self._write_all(_TRAILER, self._pos, os.pwrite)
             raise OSError(exc.errno, f"writing the log failed ({exc.strerror or exc}); "
                                      "it is kept readable up to its last flushed step") from None
-        self._pos += len(self._buf)
+        self._pos += len(data)
         self._buf.clear()
 
     def close(self) -> None:

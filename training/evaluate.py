@@ -183,7 +183,9 @@ def main(argv=None) -> list[dict]:
     for path in paths:
         try:
             actor = actor_from_path(path)
-        except (FileNotFoundError, ValueError, KeyError) as exc:
+        except Exception as exc:  # noqa: BLE001 - any unreadable policy file is skipped, named
+            exc = f"{type(exc).__name__}: {exc}" if not isinstance(
+                exc, FileNotFoundError | ValueError) else exc
             print(f"skipping {path}: {exc}", file=sys.stderr)
             continue
         meta = actor.meta
@@ -236,5 +238,23 @@ def main(argv=None) -> list[dict]:
     return table
 
 
+def cli(argv=None) -> int:
+    """The script's command line: a failure is a one-line message and an exit status."""
+    try:
+        main(argv)
+    except KeyboardInterrupt:
+        print("evaluate.py: interrupted", file=sys.stderr)
+        return 130
+    except (ValueError, TypeError, OSError) as exc:
+        print(f"evaluate.py: error: {exc}", file=sys.stderr)
+        return 2
+    except Exception as exc:  # noqa: BLE001 - the CLI boundary
+        if os.environ.get("USVAUV_MJ_DEBUG"):
+            raise
+        print(f"evaluate.py: error: {type(exc).__name__}: {exc}", file=sys.stderr)
+        return 1
+    return 0
+
+
 if __name__ == "__main__":
-    main()
+    sys.exit(cli())

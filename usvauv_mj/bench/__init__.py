@@ -9,6 +9,7 @@ from __future__ import annotations
 
 from usvauv_mj.bench.log import bench_log
 from usvauv_mj.bench.planner import bench_planner
+from usvauv_mj.bench.render import bench_render
 from usvauv_mj.bench.sim import (
     bench_control,
     bench_env,
@@ -20,7 +21,7 @@ from usvauv_mj.bench.sim import (
 from usvauv_mj.bench.timing import emit, timed
 
 __all__ = ["BENCHES", "bench_physics", "bench_sea", "bench_control", "bench_planner",
-           "bench_env", "bench_run", "bench_train", "bench_log", "emit", "timed"]
+           "bench_env", "bench_run", "bench_train", "bench_log", "bench_render", "emit", "timed"]
 
 #: ``usvauv-mj bench <name>`` -> the function it runs.
 BENCHES = {
@@ -32,4 +33,5 @@ BENCHES = {
     "run": bench_run,
     "train": bench_train,
     "log": bench_log,
+    "render": bench_render,
 }

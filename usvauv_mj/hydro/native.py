@@ -13,6 +13,7 @@ import contextlib
 import ctypes
 import hashlib
 import os
+import shlex
 import shutil
 import subprocess
 import sys
@@ -30,10 +31,14 @@ from usvauv_mj.hydro.params import HullHydro, RigidBodyHydro, WaterParams
 __all__ = [
     "CallbackLost",
     "Hydrodynamics",
+    "NativeBuildError",
     "callback_installed",
     "callback_is_ours",
     "compile_library",
+    "find_compiler",
     "kernel_library",
+    "kernel_path",
+    "library_path",
     "registered_model_count",
 ]
 
@@ -94,6 +99,47 @@ def _cache_dir() -> Path:
     return Path(os.environ.get("XDG_CACHE_HOME", Path.home() / ".cache")) / "usvauv_mj"
 
 
+class NativeBuildError(RuntimeError):
+    """The native kernel could not be built: no C compiler, or the compilation failed."""
+
+
+_NO_COMPILER = (
+    "usvauv_mj compiles its native kernels (hydro/_kernel.c, control/_actuators.c) once, "
+    "with a C compiler, "
+    "and found none ({tried}). Install one - Debian/Ubuntu: apt-get install gcc; "
+    "Fedora/RHEL: dnf install gcc; Alpine: apk add gcc musl-dev; macOS: xcode-select "
+    "--install - or set CC to a C compiler."
+)
+
+
+def library_path(src: Path, stem: str) -> Path:
+    """Where ``src`` compiled for this MuJoCo version and platform is cached."""
+    key = hashlib.sha256(src.read_bytes() + mujoco.__version__.encode() + sys.platform.encode())
+    return _cache_dir() / f"{stem}_{key.hexdigest()[:16]}.so"
+
+
+def kernel_path() -> Path:
+    """Where the compiled hydrodynamics kernel is cached."""
+    return library_path(_SRC, "libusvauv_hydro")
+
+
+def find_compiler() -> str:
+    """The C compiler that builds the kernel: ``$CC``, else ``cc``, ``gcc`` or ``clang``.
+
+    Raises:
+        NativeBuildError: none is there (the message says what to install).
+    """
+    env_cc = os.environ.get("CC")
+    if env_cc:
+        if shutil.which(shlex.split(env_cc)[0]) is None:
+            raise NativeBuildError(_NO_COMPILER.format(tried=f"CC={env_cc} does not exist"))
+        return env_cc
+    cc = shutil.which("cc") or shutil.which("gcc") or shutil.which("clang")
+    if cc is None:
+        raise NativeBuildError(_NO_COMPILER.format(tried="looked for $CC, cc, gcc, clang"))
+    return cc
+
+
 _lib_lock = threading.Lock()
 _lib: ctypes.CDLL | None = None
 
@@ -109,28 +155,31 @@ def compile_library(src: Path, stem: str) -> Path:
         The path of the compiled library (``<cache>/<stem>_<hash>.so``).
 
     Raises:
-        RuntimeError: no C compiler, no MuJoCo headers, or the compilation failed (its output
-            is quoted).
+        NativeBuildError: no C compiler (the message says what to install), or the
+            compilation failed (its output is quoted).
+        RuntimeError: no MuJoCo headers.
     """
     include = Path(mujoco.__file__).parent / "include"
     if not (include / "mujoco" / "mjdata.h").exists():
         raise RuntimeError(f"MuJoCo headers not found under {include}")
-    code = src.read_bytes()
-    key = hashlib.sha256(code + mujoco.__version__.encode() + sys.platform.encode())
-    out_dir = _cache_dir()
-    out = out_dir / f"{stem}_{key.hexdigest()[:16]}.so"
+    out = library_path(src, stem)
     if not out.exists():
-        cc = os.environ.get("CC") or shutil.which("cc") or shutil.which("gcc")
-        if cc is None:
-            raise RuntimeError(f"no C compiler (cc/gcc) found: {src.name} needs one")
-        out_dir.mkdir(parents=True, exist_ok=True)
-        fd, tmp = tempfile.mkstemp(suffix=".so", dir=out_dir)
+        cc = find_compiler()
+        out.parent.mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(suffix=".so", dir=out.parent)
         os.close(fd)
-        cmd = [cc, "-O2", "-fPIC", "-shared", f"-I{include}", str(src), "-o", tmp, "-lm"]
-        proc = subprocess.run(cmd, capture_output=True, text=True)
+        cmd = [*shlex.split(cc), "-O2", "-fPIC", "-shared", f"-I{include}", str(src), "-o",
+               tmp, "-lm"]
+        try:
+            proc = subprocess.run(cmd, capture_output=True, text=True)
+        except OSError as exc:  # CC names a program that cannot run
+            os.unlink(tmp)
+            raise NativeBuildError(_NO_COMPILER.format(
+                tried=f"{cc}: {exc.strerror or exc}")) from None
         if proc.returncode != 0:
             os.unlink(tmp)
-            raise RuntimeError(f"compiling {src.name} failed:\n{' '.join(cmd)}\n{proc.stderr}")
+            raise NativeBuildError(
+                f"compiling {src.name} failed:\n{' '.join(cmd)}\n{proc.stderr}")
         os.replace(tmp, out)  # atomic: parallel test workers never see half a file
     return out
 
@@ -139,7 +188,8 @@ def kernel_library() -> ctypes.CDLL:
     """Compiles (once, cached by content hash) and loads the kernel.
 
     Raises:
-        RuntimeError: no C compiler, or the compilation failed (its output is quoted).
+        NativeBuildError: no C compiler (the message says what to install), or the
+            compilation failed (its output is quoted).
     """
     global _lib
     with _lib_lock:
@@ -342,7 +392,11 @@ class Hydrodynamics:
                 b.kind = 1
                 cols = np.ascontiguousarray(p.columns_body_m, dtype=np.float64)
                 area = np.ascontiguousarray(p.column_area_m2, dtype=np.float64)
-                sec = np.ascontiguousarray(p.column_sections, dtype=np.float64)
+                c = np.asarray(p.column_sections, dtype=np.float64)
+                a_t = np.asarray(p.column_area_m2)[:, None] * p.section_height_m
+                i = np.arange(5)
+                sec = np.ascontiguousarray(np.hstack([a_t * c / (i + 1),
+                                                      a_t * p.section_height_m * c / (i + 2)]))
                 self._keep += [cols, area, sec]
                 b.n_cols = len(cols)
                 b.cols = cols.ctypes.data_as(_DPTR)
@@ -370,12 +424,6 @@ class Hydrodynamics:
             raise RuntimeError("the native hydro registry is full (256 models)")
         _INSTALL.acquire()
         self._finalizer = weakref.finalize(self, Hydrodynamics._release, lib, self._address)
-        # The thrusters' native dynamics (T200 eq. 19, Otter n|n|) live in the control package;
-        # every physics owner holds them for as long as it holds the hydrodynamics.
-        from usvauv_mj.control.actuator_dynamics import NativeActuators
-
-        self.actuators = NativeActuators(model)
-        weakref.finalize(self, self.actuators.close)
 
     @staticmethod
     def _release(lib: ctypes.CDLL, address: int) -> None:
@@ -420,7 +468,6 @@ class Hydrodynamics:
     def close(self) -> None:
         """Unregisters the model; the callback is uninstalled when the last one closes."""
         self._finalizer()
-        self.actuators.close()
 
     @property
     def closed(self) -> bool:

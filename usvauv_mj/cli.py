@@ -330,7 +330,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--camera", default="overview",
                    help="video camera: overview, usv_track, auv<k>_track, auv<k>_fpv or grid "
                         "(default overview)")
-    p.add_argument("--fps", type=_positive_int, default=10,
+    p.add_argument("--fps", type=_int_in(1, 240), default=10,
                    help="video frames per second; one frame per 1 s step (default 10)")
     p.add_argument("--video-size", type=_size, default=(640, 480), metavar="WxH",
                    help="video frame size in pixels (default 640x480)")

@@ -117,6 +117,7 @@ def _cmd_train(args: argparse.Namespace) -> int:
     module = _training(args.algorithm)  # a missing torch fails before any build
     if not _asks_help(args.options):
         ensure_built()
+    _sigterm_as_interrupt()  # a scheduler's stop ends training like Ctrl-C
     summary = _call_script(f"usvauv-mj train {args.algorithm}", module.main, args.options)
     if isinstance(summary, dict):
         print(f"trained {summary.get('episodes')} episode(s), {summary.get('frames')} steps, "

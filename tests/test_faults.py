@@ -290,7 +290,7 @@ def test_4_log_repair_rewrites_a_truncated_log(tmp_path, capsys):
             env.step(np.zeros((2, 2)))
             log.log_step()
     cut = tmp_path / "cut.mcap"
-    cut.write_bytes(path.read_bytes()[: path.stat().st_size // 2])
+    cut.write_bytes(path.read_bytes()[: path.stat().st_size * 4 // 5])  # past the 1st chunk
     before = tree_hashes(tmp_path)
     rc, out, _ = run_cli(capsys, "log", "repair", cut)
     assert rc == 0 and "unfinished" in out
@@ -321,7 +321,9 @@ def test_5_unbounded_work_is_refused_at_once(tmp_path, capsys, args, message):
 
 
 def test_5_library_entry_points_refuse_the_same_values(tmp_path):
-    from usvauv_mj.control.demo import step_responses
+    from usvauv_mj.control.demo import MAX_DURATION_S, step_responses
+
+    assert cli.CONTROL_DEMO_MAX_S == MAX_DURATION_S
     from usvauv_mj.planning.fim_plot import plot_fim_map
     from usvauv_mj.sea_plot import plot_sea
 

@@ -9,6 +9,10 @@ import warnings
 
 __all__ = ["main"]
 
+CONTROL_DEMO_MAX_S = 3600
+"""``usvauv_mj.control.demo.MAX_DURATION_S``, here so that building the parser imports no
+simulation code (tested equal)."""
+
 # Without MUJOCO_GL, dm_control tries GLFW first, which warns on a machine without a display
 # even when nothing is rendered; a command that renders says what to set (rendering.video).
 warnings.filterwarnings("ignore", message=r".*DISPLAY environment variable is missing")
@@ -294,11 +298,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=run_fim_map)
 
     p = sub.add_parser("control-demo", help="plot the autopilots' step responses")
-    from usvauv_mj.control.demo import MAX_DURATION_S
 
     p.add_argument("--out", default="control.png", help="image path (default control.png)")
-    p.add_argument("--seconds", type=_int_in(1, int(MAX_DURATION_S)), default=40,
-                   help=f"simulated seconds (1..{int(MAX_DURATION_S)})")
+    p.add_argument("--seconds", type=_int_in(1, CONTROL_DEMO_MAX_S), default=40,
+                   help=f"simulated seconds (1..{CONTROL_DEMO_MAX_S})")
     p.add_argument("--force", action="store_true",
                    help="replace --out even if this command did not make it")
     p.set_defaults(func=_cmd_control_demo)

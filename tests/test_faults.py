@@ -251,6 +251,35 @@ def test_4_a_full_disk_keeps_the_log_readable_to_its_last_commit(tmp_path):
     assert max(m["step"] for t, m in msgs if t == "/vehicles") == 6
 
 
+def test_4_the_log_is_readable_after_every_single_write(tmp_path):
+    """A kill can land between any two writes of the logger: the file as it is after each
+    one must read with the default reader, and never lose what an earlier state held."""
+    env = _tiny_env()
+    env.reset()
+    path = tmp_path / "each.mcap"
+    log = McapLogger(path, env, config=LogConfig(flush_interval_steps=2))
+    states = []
+
+    def recording_pwrite(fd, data, offset):
+        n = os.pwrite(fd, data, offset)
+        states.append(path.read_bytes())
+        return n
+
+    log._sink._pwrite = recording_pwrite
+    log.log_reset()
+    for _ in range(9):
+        env.step(np.zeros((2, 2)))
+        log.log_step()
+    log.abort("test")
+    assert len(states) >= 8
+    counts = []
+    for i, data in enumerate(states):
+        snap = tmp_path / f"state{i}.mcap"
+        snap.write_bytes(data)
+        counts.append(len(_default_reader_messages(snap)))
+    assert counts == sorted(counts) and counts[-1] > 0  # all readable, none loses data
+
+
 def test_4_log_repair_rewrites_a_truncated_log(tmp_path, capsys):
     env = _tiny_env()
     env.reset()
@@ -261,7 +290,7 @@ def test_4_log_repair_rewrites_a_truncated_log(tmp_path, capsys):
             env.step(np.zeros((2, 2)))
             log.log_step()
     cut = tmp_path / "cut.mcap"
-    cut.write_bytes(path.read_bytes()[: path.stat().st_size // 2])
+    cut.write_bytes(path.read_bytes()[: path.stat().st_size * 4 // 5])  # past the 1st chunk
     before = tree_hashes(tmp_path)
     rc, out, _ = run_cli(capsys, "log", "repair", cut)
     assert rc == 0 and "unfinished" in out
@@ -292,7 +321,9 @@ def test_5_unbounded_work_is_refused_at_once(tmp_path, capsys, args, message):
 
 
 def test_5_library_entry_points_refuse_the_same_values(tmp_path):
-    from usvauv_mj.control.demo import step_responses
+    from usvauv_mj.control.demo import MAX_DURATION_S, step_responses
+
+    assert cli.CONTROL_DEMO_MAX_S == MAX_DURATION_S
     from usvauv_mj.planning.fim_plot import plot_fim_map
     from usvauv_mj.sea_plot import plot_sea
 

@@ -9,19 +9,13 @@ import warnings
 
 __all__ = ["main"]
 
+CONTROL_DEMO_MAX_S = 3600
+"""``usvauv_mj.control.demo.MAX_DURATION_S``, here so that building the parser imports no
+simulation code (tested equal)."""
+
 # Without MUJOCO_GL, dm_control tries GLFW first, which warns on a machine without a display
 # even when nothing is rendered; a command that renders says what to set (rendering.video).
 warnings.filterwarnings("ignore", message=r".*DISPLAY environment variable is missing")
-
-
-def _positive_int(text: str, hi: int = 2**63 - 1) -> int:
-    try:
-        v = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}") from None
-    if not 1 <= v <= hi:
-        raise argparse.ArgumentTypeError(f"expected an integer in 1..{hi}, got {v}")
-    return v
 
 
 def _int_in(lo: int, hi: int):
@@ -127,6 +121,7 @@ def _cmd_train(args: argparse.Namespace) -> int:
     module = _training(args.algorithm)  # a missing torch fails before any build
     if not _asks_help(args.options):
         ensure_built()
+    _sigterm_as_interrupt()  # a scheduler's stop ends training like Ctrl-C
     summary = _call_script(f"usvauv-mj train {args.algorithm}", module.main, args.options)
     if isinstance(summary, dict):
         print(f"trained {summary.get('episodes')} episode(s), {summary.get('frames')} steps, "
@@ -303,11 +298,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=run_fim_map)
 
     p = sub.add_parser("control-demo", help="plot the autopilots' step responses")
-    from usvauv_mj.control.demo import MAX_DURATION_S
 
     p.add_argument("--out", default="control.png", help="image path (default control.png)")
-    p.add_argument("--seconds", type=_int_in(1, int(MAX_DURATION_S)), default=40,
-                   help=f"simulated seconds (1..{int(MAX_DURATION_S)})")
+    p.add_argument("--seconds", type=_int_in(1, CONTROL_DEMO_MAX_S), default=40,
+                   help=f"simulated seconds (1..{CONTROL_DEMO_MAX_S})")
     p.add_argument("--force", action="store_true",
                    help="replace --out even if this command did not make it")
     p.set_defaults(func=_cmd_control_demo)
@@ -340,7 +334,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--camera", default="overview",
                    help="video camera: overview, usv_track, auv<k>_track, auv<k>_fpv or grid "
                         "(default overview)")
-    p.add_argument("--fps", type=_positive_int, default=10,
+    p.add_argument("--fps", type=_int_in(1, 240), default=10,
                    help="video frames per second; one frame per 1 s step (default 10)")
     p.add_argument("--video-size", type=_size, default=(640, 480), metavar="WxH",
                    help="video frame size in pixels (default 640x480)")

@@ -156,12 +156,19 @@ class UsblConfig:
                 f"bandwidth_hz * pulse_duration_s = {self.bandwidth_hz * self.pulse_duration_s!r}"
                 " must be >= 1 (a pulse cannot be shorter than 1/B)"
             )
+        # Sea water: 1400-1600 m/s over the ocean's temperatures, salinities and depths
+        # (Medwin & Clay 1998, "Fundamentals of Acoustical Oceanography", ch. 3); the bounds
+        # leave a margin for fresh or unusual water.
+        if not 1300.0 <= self.sound_speed_m_s <= 1700.0:
+            raise ValueError(f"sound_speed_m_s = {self.sound_speed_m_s!r}; expected a sound "
+                             "speed of water in [1300, 1700] m/s")
         f_max = max(self.frequencies_hz)
         if self.spacing_m >= self.sound_speed_m_s / (2.0 * f_max):
             raise ValueError(
                 f"spacing_m = {self.spacing_m!r} must be < half a wavelength "
-                f"({self.sound_speed_m_s / (2.0 * f_max):.4f} m at {f_max:.0f} Hz) "
-                "or the phase differences are ambiguous"
+                f"({self.sound_speed_m_s / (2.0 * f_max):.4f} m at {f_max:.0f} Hz and "
+                f"sound_speed_m_s = {self.sound_speed_m_s!r}) or the phase differences are "
+                "ambiguous"
             )
         if len(self.array_offset_body_m) != 3 or not all(
             math.isfinite(v) for v in self.array_offset_body_m

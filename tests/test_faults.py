@@ -31,18 +31,16 @@ from usvauv_mj.logging import LogConfig, McapLogger, read_log  # noqa: E402
 from usvauv_mj.safeio import MANIFEST, OutputExistsError, OutputGuard  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
-TRAINING = ROOT / "training"
 ENV = dict(os.environ, MUJOCO_GL="disable", RL_LOGGING_LEVEL="WARNING", OMP_NUM_THREADS="1",
            PYTHONPATH=str(ROOT) + os.pathsep + os.environ.get("PYTHONPATH", ""))
 
 try:
     import torch
 
-    sys.path.insert(0, str(TRAINING))
-    import utils as train_utils
-    from ddpg import DDPG
-    from sac import SAC
-    from td3 import TD3
+    from training import utils as train_utils
+    from training.ddpg import DDPG
+    from training.sac import SAC
+    from training.td3 import TD3
 except ImportError:  # pragma: no cover - installed without the training extras
     torch = train_utils = None
 
@@ -126,7 +124,7 @@ def test_3_resume_refuses_another_algorithms_run(fake_td3_run, capsys, algorithm
                               ["--resume", str(fake_td3_run), "--no-progress"])
     err = capsys.readouterr().err
     assert rc == 2
-    assert "that is a td3 run" in err and "training/td3.py" in err
+    assert "that is a td3 run" in err and "python -m training.td3" in err
     assert "Traceback" not in err and "KeyError" not in err
     assert tree_hashes(fake_td3_run) == before
 
@@ -394,7 +392,7 @@ def test_7_bad_training_options_are_one_line_messages(tmp_path, capsys, args, me
 
 @needs_torch
 def test_7_a_bad_option_in_a_real_script_process_is_a_message(tmp_path):
-    proc = subprocess.run([sys.executable, str(TRAINING / "td3.py"), "--frames", "-5",
+    proc = subprocess.run([sys.executable, "-m", "training.td3", "--frames", "-5",
                            "--output-dir", str(tmp_path / "r")], env=ENV, capture_output=True,
                           text=True, timeout=120)
     assert proc.returncode == 2
@@ -631,7 +629,9 @@ def test_13_ctrl_c_on_run_writes_the_finished_episodes(tmp_path, sig):
 def test_14_td3_checkpoints_its_last_actor_loss():
     cfg = train_utils.Config()
     cfg.network.actor_hidden, cfg.network.critic_hidden = [8], [8]
-    d = train_utils.state_dim(2)
+    from usvauv_mj.suite.usv_auv import state_dim
+
+    d = state_dim(2)
     gen = torch.Generator().manual_seed(0)
     batch = (torch.randn(2, 4, d, generator=gen), torch.rand(2, 4, 2, generator=gen) * 2 - 1,
              torch.randn(2, 4, 1, generator=gen), torch.randn(2, 4, d, generator=gen),

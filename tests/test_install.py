@@ -144,7 +144,8 @@ def test_training_scripts_are_found_in_a_checkout():
 
     where, installed = _training.training_dir()
     assert where == ROOT / "training" and not installed
-    assert _training.command("bench_train")[-1] == str(ROOT / "training" / "bench_train.py")
+    argv, cwd = _training.command("bench_train")
+    assert argv[-2:] == ["-m", "training.bench_train"] and cwd == ROOT
 
 
 def test_the_wheel_carries_every_file_the_package_needs(tmp_path):

@@ -9,7 +9,6 @@ import dataclasses
 import io
 import math
 import os
-import sys
 
 import numpy as np
 import pytest
@@ -220,9 +219,7 @@ def test_sea_numbers_are_finite_and_in_range(value, option):
 try:
     import torch  # noqa: F401
 
-    sys.path.insert(0, os.path.join(os.path.dirname(os.path.dirname(
-        os.path.abspath(__file__))), "training"))
-    import utils as train_utils
+    from training import utils as train_utils
 except ImportError:  # pragma: no cover
     train_utils = None
 

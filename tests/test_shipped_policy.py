@@ -1,4 +1,4 @@
-"""The TD3 actor shipped in ``usvauv_mj/assets`` (trained with ``training/td3.py``).
+"""The TD3 actor shipped in ``usvauv_mj/assets`` (trained with ``python -m training.td3``).
 
 These tests need neither torch nor the training extras: the actor is plain NumPy.
 """

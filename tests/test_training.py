@@ -14,14 +14,12 @@ import numpy as np
 import pytest
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-TRAINING = os.path.join(ROOT, "training")
 
 try:  # the training extras (torch, torchrl) are optional; the shipped policy needs neither
     import torch
     import torchrl  # noqa: F401
 
-    sys.path.insert(0, TRAINING)
-    import utils
+    from training import utils
 except ImportError:  # pragma: no cover - installed without the training extras
     torch = utils = None
 
@@ -34,7 +32,8 @@ TINY = ["--steps-per-episode", "50", "--learning-starts", "64", "--checkpoint-ev
 
 
 def run_script(name: str, *args: str) -> subprocess.CompletedProcess:
-    proc = subprocess.run([sys.executable, os.path.join(TRAINING, name), *args], env=ENV,
+    module = "training." + name.removesuffix(".py")  # the scripts are modules of the package
+    proc = subprocess.run([sys.executable, "-m", module, *args], env=ENV,
                           capture_output=True, text=True, timeout=300, cwd=ROOT)
     assert proc.returncode == 0, proc.stderr[-3000:]
     return proc

@@ -1,1 +1,1 @@
-"""Training scripts (TD3, DDPG, SAC); installed as ``usvauv_mj.training``, run as scripts here."""
+"""Training scripts (TD3, DDPG, SAC): ``usvauv_mj.training`` installed, ``training`` here."""

@@ -1,6 +1,6 @@
 """Training throughput of TD3 with the paper's settings (N = 2, ``extreme``, FIM planner).
 
-    python training/bench_train.py [--frames 2000] [--sync]
+    python -m training.bench_train [--frames 2000] [--sync]
 
 Runs the real ``td3.py`` loop for 1280 warm-up transitions plus ``--frames`` learning steps
 (one update per step), and times in isolation the environment step and the update. Prints a
@@ -14,29 +14,21 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import sys
 import tempfile
 import time
 
-if not __package__:  # a checkout: python training/bench_train.py (installed: usvauv_mj.training)
-    sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+import numpy as np
+import torch
 
-import numpy as np  # noqa: E402
-import torch  # noqa: E402
-
-if __package__:
-    from . import td3, utils
-else:
-    import td3  # noqa: E402
-    import utils  # noqa: E402
-
-from usvauv_mj.suite.usv_auv import state_dim  # noqa: E402
+from . import td3, utils
 
 PAPER_FRAMES = 450 * 1000
 
 
 def bench_update(cfg: utils.Config, n: int = 500) -> float:
     """Updates per second of the TD3 learner alone (replay filled with random data)."""
+    from usvauv_mj.suite.usv_auv import state_dim
+
     torch.set_num_threads(cfg.optim.num_threads)
     obs_dim = state_dim(cfg.env.n_auvs)
     learner = td3.TD3(cfg, obs_dim)
@@ -74,6 +66,7 @@ def main(argv=None) -> dict:
     p.add_argument("--sea", default="extreme", help="sea preset (default extreme)")
     p.add_argument("--sync", action="store_true", help="in-process collection")
     a = p.parse_args(argv)
+    utils.hide_no_display_warning()
     with tempfile.TemporaryDirectory() as out:
         argv_train = ["--n-auvs", str(a.n_auvs), "--sea", str(a.sea), "--planner", "fim",
                       "--frames", str(1280 + a.frames), "--output-dir", out,

@@ -1,21 +1,15 @@
 """DDPG (Lillicrap et al. 2016), the paper's first comparison (Table III): independent learners,
 one actor and one critic per AUV, batched across agents like ``td3.py``.
 
-    python training/ddpg.py --episodes 450 --n-auvs 2 --sea extreme --output-dir runs/ddpg_n2
+    python -m training.ddpg --episodes 450 --n-auvs 2 --sea extreme --output-dir runs/ddpg_n2
 """
 
 from __future__ import annotations
 
-import os
 import sys
 
-if __package__:  # installed: usvauv_mj.training.ddpg
-    from . import utils
-    from .td3 import TD3
-else:  # a checkout: python training/ddpg.py
-    sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-    import utils
-    from td3 import TD3
+from . import utils
+from .td3 import TD3
 
 
 class DDPG(TD3):

@@ -1,10 +1,10 @@
 """Deterministic evaluation of trained and scripted policies: a table like the paper's Table III.
 
     # every run under runs/ plus the scripted baselines, N = 2, extreme sea, 10 episodes each
-    python training/evaluate.py --runs runs/* --scripted greedy random --n-auvs 2 \
+    python -m training.evaluate --runs runs/* --scripted greedy random --n-auvs 2 \
         --seas extreme --episodes 10 --out docs/eval
     # an exported actor (.npz), a checkpoint (.pt) or a run directory are all accepted
-    python training/evaluate.py --policy usvauv_mj/assets/td3_n2_extreme_fim.npz
+    python -m training.evaluate --policy usvauv_mj/assets/td3_n2_extreme_fim.npz
 
 Episodes are played on held-out seeds (``--seed``, default 200 000 + i; training uses the
 run's seed and validation 100 000 + i). Rows: every (policy, sea, N) combination; a learned
@@ -25,23 +25,20 @@ import json
 import os
 import sys
 import time
+import warnings
+from typing import TYPE_CHECKING
 
-os.environ.setdefault("MUJOCO_GL", "disable")
-os.environ.setdefault("RL_LOGGING_LEVEL", "WARNING")
+import numpy as np
 
-import numpy as np  # noqa: E402
+from usvauv_mj.hydro.seas import SEA_PRESETS
+from usvauv_mj.policies import SCRIPTED_POLICIES, make_policy
+from usvauv_mj.runner import MAX_STEPS, RUN_PLANNERS
+from usvauv_mj.safeio import OutputGuard, arg_int
+from usvauv_mj.td3_policy import NumpyActor, load_actor
+from usvauv_mj.wrappers.common import reseed
 
-_ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-if not __package__ and os.path.isdir(os.path.join(_ROOT, "usvauv_mj")):
-    sys.path.insert(0, _ROOT)  # a checkout: python training/evaluate.py
-
-from usvauv_mj.hydro.seas import SEA_PRESETS  # noqa: E402
-from usvauv_mj.policies import SCRIPTED_POLICIES, make_policy  # noqa: E402
-from usvauv_mj.runner import MAX_STEPS, RUN_PLANNERS  # noqa: E402
-from usvauv_mj.safeio import OutputGuard, arg_int  # noqa: E402
-from usvauv_mj.suite.usv_auv import RewardWeights  # noqa: E402
-from usvauv_mj.td3_policy import NumpyActor, load_actor  # noqa: E402
-from usvauv_mj.wrappers.common import reseed  # noqa: E402
+if TYPE_CHECKING:
+    from usvauv_mj.suite.usv_auv import RewardWeights
 
 SEA_LABEL = {"ideal": "ISC", "extreme": "ESC"}
 
@@ -77,6 +74,8 @@ def reward_weights(spec: str | None) -> RewardWeights:
     Raises:
         ValueError: not JSON, not an object, or an unknown/invalid weight.
     """
+    from usvauv_mj.suite.usv_auv import RewardWeights  # the suite imports dm_control
+
     if spec is None:
         return RewardWeights()
     if spec == "paper":
@@ -91,6 +90,7 @@ def reward_weights(spec: str | None) -> RewardWeights:
 def _make_env(n_auvs: int, sea: str, planner: str, steps: int, reward: RewardWeights | None,
               seed: int = 0):
     from usvauv_mj import suite
+    from usvauv_mj.suite.usv_auv import RewardWeights
 
     return suite.load("usv_auv", "data_collection", task_kwargs=dict(
         n_auvs=n_auvs, sea=sea, usv_planner=planner, random=np.random.RandomState(seed),
@@ -145,8 +145,15 @@ def _play_unit(unit: tuple) -> tuple[int, int, dict]:
     return row, episode, play_episode(_ENVS[key], _policy(spec), seed)
 
 
+def _hide_no_display_warning() -> None:
+    # without MUJOCO_GL, dm_control tries GLFW first, which warns on a machine without a
+    # display even when nothing is rendered (usvauv-mj hides it the same way)
+    warnings.filterwarnings("ignore", message=r".*DISPLAY environment variable is missing")
+
+
 def _init_worker() -> None:
     os.environ["OMP_NUM_THREADS"] = "1"
+    _hide_no_display_warning()  # a spawned process starts with the default filters
 
 
 def play_all(jobs: list[tuple], planner: str, episodes: int, seed: int, steps: int,
@@ -220,6 +227,7 @@ def markdown(table: list[dict]) -> str:
 
 
 def main(argv=None) -> list[dict]:
+    _hide_no_display_warning()
     p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     p.add_argument("--runs", nargs="*", default=[], help="run directories (glob patterns ok)")
     p.add_argument("--policy", nargs="*", default=[], help=".npz actors or .pt checkpoints")

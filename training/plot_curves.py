@@ -1,6 +1,6 @@
 """Learning curves (the paper's Fig. 4 layout) from one or more runs' ``train.csv``.
 
-    python training/plot_curves.py runs/td3_n2_extreme_fim --out training/curves.png
+    python -m training.plot_curves runs/td3_n2_extreme_fim --out training/curves.png
 
 Per metric (SDR, EC, ARPT, SSN): the raw episode values (faint), their 25-episode moving
 average, the validation rounds (dots) and the convergence episode (dashed line, paper §IV.D).
@@ -13,11 +13,8 @@ import csv
 import json
 import os
 
-import matplotlib
-
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
+import numpy as np
+from matplotlib.figure import Figure
 
 PANELS = (("SDR_Mbps", "SDR (Mbps)"), ("EC_W", "EC (W)"), ("ARPT", "ARPT"), ("SSN", "SSN"))
 
@@ -35,7 +32,8 @@ def main(argv=None) -> str:
     p.add_argument("--force", action="store_true",
                    help="replace --out even if this script did not make it")
     a = p.parse_args(argv)
-    fig, axes = plt.subplots(1, 4, figsize=(16, 3.6))
+    fig = Figure(figsize=(16, 3.6))  # no pyplot: no GUI backend, nothing global to set
+    axes = fig.subplots(1, 4)
     for run in a.runs:
         with open(os.path.join(run, "train.csv")) as f:
             rows = list(csv.DictReader(f))

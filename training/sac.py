@@ -1,7 +1,7 @@
 """SAC (Haarnoja et al. 2018), the paper's second comparison (Table III): independent learners,
 one tanh-Gaussian actor, twin critics and one temperature per AUV, batched across agents.
 
-    python training/sac.py --episodes 450 --n-auvs 2 --sea extreme --output-dir runs/sac_n2
+    python -m training.sac --episodes 450 --n-auvs 2 --sea extreme --output-dir runs/sac_n2
 
 Exploration is the policy's own sampling (the ``exploration`` section is unused); the
 deterministic (evaluation) action is ``tanh(mean)``.
@@ -10,18 +10,11 @@ deterministic (evaluation) action is ``tanh(mean)``.
 from __future__ import annotations
 
 import math
-import os
 import sys
 
-if not __package__:  # a checkout: python training/sac.py (installed: usvauv_mj.training)
-    sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+import torch
 
-import torch  # noqa: E402
-
-if __package__:
-    from . import utils
-else:
-    import utils  # noqa: E402
+from . import utils
 
 LOG_STD_MIN, LOG_STD_MAX = -5.0, 2.0  # the same clamp as usvauv_mj.td3_policy.NumpyActor
 

@@ -1,25 +1,18 @@
 """TD3 (paper §III.C, Algorithm 1) for the USV-guided AUV team: independent learners, one actor
 and twin critics per AUV, all agents batched in one ensemble matmul per layer.
 
-    python training/td3.py --episodes 450 --n-auvs 2 --sea extreme --planner fim \
+    python -m training.td3 --episodes 450 --n-auvs 2 --sea extreme --planner fim \
         --output-dir runs/td3_n2_extreme
-    python training/td3.py --resume runs/td3_n2_extreme      # continue a killed run
+    python -m training.td3 --resume runs/td3_n2_extreme      # continue a killed run
 """
 
 from __future__ import annotations
 
-import os
 import sys
 
-if not __package__:  # a checkout: python training/td3.py (installed: usvauv_mj.training)
-    sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+import torch
 
-import torch  # noqa: E402
-
-if __package__:
-    from . import utils
-else:
-    import utils  # noqa: E402
+from . import utils
 
 
 class TD3(utils.ModuleCheckpoint):

@@ -16,22 +16,15 @@ import os
 import random
 import sys
 import time
+import warnings
 from dataclasses import dataclass, field
 
-os.environ.setdefault("MUJOCO_GL", "disable")
-os.environ.setdefault("RL_LOGGING_LEVEL", "WARNING")
+import numpy as np
+import torch
+from torch import nn
 
-import numpy as np  # noqa: E402
-import torch  # noqa: E402
-from torch import nn  # noqa: E402
-
-_ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-if not __package__ and os.path.isdir(os.path.join(_ROOT, "usvauv_mj")):
-    sys.path.insert(0, _ROOT)  # a checkout: python training/td3.py (installed: importable)
-
-from usvauv_mj.suite.usv_auv import RewardWeights, TaskConfig, state_dim  # noqa: E402
-from usvauv_mj.td3_policy import NumpyActor, save_actor  # noqa: E402
-from usvauv_mj.wrappers.common import reseed  # noqa: E402
+from usvauv_mj.td3_policy import NumpyActor, save_actor
+from usvauv_mj.wrappers.common import reseed
 
 __all__ = [
     "Config", "ModuleCheckpoint", "make_config", "make_env", "make_dm_env", "make_actor",
@@ -264,6 +257,8 @@ class Config:
                              "ARPT, SDR_Mbps, EC_W or SSN")
         if not isinstance(lg.output_dir, str) or not lg.output_dir:
             raise ValueError(f"logger.output_dir = {lg.output_dir!r}; expected a folder path")
+        from usvauv_mj.suite.usv_auv import RewardWeights, TaskConfig
+
         RewardWeights.with_overrides(self.env.reward, "env.reward")  # validates it
         own = {"n_auvs", "sea", "usv_planner", "episode_steps", "reward", "random"}
         fields = {f.name for f in dataclasses.fields(TaskConfig)} - own
@@ -373,7 +368,7 @@ def check_resumable(run_dir: str, algorithm: str) -> dict:
     theirs = data.get("algorithm") if isinstance(data, dict) else None
     if theirs != algorithm:
         raise ValueError(f"--resume {run_dir!r}: that is a {theirs} run; resume it with "
-                         f"training/{theirs}.py (this is {algorithm}.py)")
+                         f"python -m training.{theirs} (this is {algorithm}.py)")
     return data
 
 
@@ -472,6 +467,18 @@ def _raise_interrupt(signum, frame) -> None:
     raise KeyboardInterrupt
 
 
+def hide_no_display_warning() -> None:
+    """Hides GLFW's warning on a machine without a display (as ``usvauv-mj`` does): without
+    ``MUJOCO_GL``, dm_control tries GLFW first even when nothing is rendered."""
+    warnings.filterwarnings("ignore", message=r".*DISPLAY environment variable is missing")
+
+
+def quiet_torchrl() -> None:
+    """TorchRL logs at INFO unless ``RL_LOGGING_LEVEL`` says otherwise when it is first
+    imported (its logger's level is set then); a script's ``main`` calls this before that."""
+    os.environ.setdefault("RL_LOGGING_LEVEL", "WARNING")
+
+
 def cli_main(algorithm: str, learner_factory, argv=None) -> int:
     """A training script's command line: every failure is a one-line message and an exit
     status (2 bad input, 1 a failure while training, 130 interrupted), never a traceback
@@ -482,6 +489,8 @@ def cli_main(algorithm: str, learner_factory, argv=None) -> int:
     """
     import signal
 
+    hide_no_display_warning()
+    quiet_torchrl()
     prog = f"{algorithm}.py"
     try:  # SIGTERM (a scheduler's stop) ends the run like Ctrl-C: the worker is shut down
         signal.signal(signal.SIGTERM, _raise_interrupt)
@@ -511,6 +520,8 @@ def cli_main(algorithm: str, learner_factory, argv=None) -> int:
 # environment: usvauv_mj.wrappers.torchrl_env (a TorchRL EnvBase with an agents dimension)
 # --------------------------------------------------------------------------------------------
 def _task_kwargs(env_cfg: EnvConfig) -> dict:
+    from usvauv_mj.suite.usv_auv import RewardWeights
+
     return dict(n_auvs=env_cfg.n_auvs, sea=env_cfg.sea, usv_planner=env_cfg.usv_planner,
                 episode_steps=env_cfg.episode_steps, reward=RewardWeights(**env_cfg.reward),
                 **env_cfg.task)
@@ -603,6 +614,8 @@ def make_optimizer(params, lr: float, cfg: Config) -> torch.optim.Adam:
 
 def numpy_actor(actor: EnsembleMLP, cfg: Config) -> NumpyActor:
     """The actor's current weights as a torch-free :class:`NumpyActor`."""
+    from usvauv_mj.suite.usv_auv import RewardWeights
+
     with torch.no_grad():
         weights = [(layer.weight.detach().numpy().copy(),
                     layer.bias.detach().numpy()[:, 0, :].copy()) for layer in actor.layers]
@@ -764,6 +777,7 @@ class _Collector:
 def _worker(conn, env_cfg, seed, stochastic):
     import signal
 
+    hide_no_display_warning()  # a spawned process starts with the default warning filters
     # Ctrl-C reaches the whole process group: the learner handles it and closes this worker
     # (which would otherwise die in recv() with a traceback of its own)
     signal.signal(signal.SIGINT, signal.SIG_IGN)
@@ -1195,6 +1209,8 @@ def train(cfg: Config, args: argparse.Namespace, learner_factory) -> dict:
     torch.manual_seed(cfg.collector.seed)
     np.random.seed(cfg.collector.seed)  # noqa: NPY002
     random.seed(cfg.collector.seed)
+    from usvauv_mj.suite.usv_auv import state_dim
+
     obs_dim = state_dim(cfg.env.n_auvs)
     learner = learner_factory(cfg, obs_dim)
     buffer = make_replay_buffer(cfg, obs_dim)

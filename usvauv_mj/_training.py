@@ -1,14 +1,15 @@
 """Where the training scripts are, for the command line (the library never imports them).
 
 A wheel carries the repository's top-level ``training/`` as ``usvauv_mj.training`` (setup.py);
-a checkout has ``training/`` beside the ``usvauv_mj`` folder and runs its scripts there (as
-``python training/td3.py`` does, with ``training/`` on ``sys.path``, which spawned collector
-processes inherit).
+a checkout has ``training/`` beside the ``usvauv_mj`` folder, a package imported as ``training``
+from the repository root (``python -m training.td3`` there) or as ``usvauv_mj.training`` through
+an editable install (``pip install -e .`` maps it like the wheel).
 """
 
 from __future__ import annotations
 
 import importlib
+import importlib.util
 import sys
 from pathlib import Path
 from types import ModuleType
@@ -48,13 +49,9 @@ def load(name: str) -> ModuleType:
         FileNotFoundError: no training scripts.
         ModuleNotFoundError: torch or torchrl is missing (the message says what to install).
     """
-    where, installed = training_dir()
+    package = _package_name()
     try:
-        if installed:
-            return importlib.import_module(f"usvauv_mj.training.{name}")
-        if str(where) not in sys.path:
-            sys.path.insert(0, str(where))
-        return importlib.import_module(name)
+        return importlib.import_module(f"{package}.{name}")
     except ModuleNotFoundError as exc:
         if exc.name in ("torch", "torchrl", "tensordict"):
             raise ModuleNotFoundError(f"{exc.name} is not installed: {TRAINING_EXTRAS_HINT}",
@@ -62,9 +59,34 @@ def load(name: str) -> ModuleType:
         raise
 
 
-def command(name: str) -> list[str]:
-    """The command line that runs training script ``name`` in a new Python process."""
+def _package_name() -> str:
+    """``usvauv_mj.training`` or, in a checkout, whichever name imports *its* ``training/``.
+
+    Raises:
+        FileNotFoundError: no training scripts, or a checkout's are not importable.
+    """
     where, installed = training_dir()
     if installed:
-        return [sys.executable, "-m", f"usvauv_mj.training.{name}"]
-    return [sys.executable, str(where / f"{name}.py")]
+        return "usvauv_mj.training"
+    for package in ("training", "usvauv_mj.training"):
+        try:
+            spec = importlib.util.find_spec(package)
+        except ImportError:
+            continue
+        if spec is not None and spec.origin and \
+                Path(spec.origin).resolve() == (where / "__init__.py").resolve():
+            return package
+    raise FileNotFoundError(f"the training scripts in {where} are not importable here: run "
+                            f"from {where.parent} (python -m training.td3), or add it to "
+                            f"PYTHONPATH, or install the checkout with pip install -e "
+                            f"{where.parent}")
+
+
+def command(name: str) -> tuple[list[str], Path | None]:
+    """The command line that runs training script ``name`` in a new Python process, and the
+    folder to run it in (a checkout's root, where ``training`` is importable; ``None``:
+    anywhere)."""
+    where, installed = training_dir()
+    if installed:
+        return [sys.executable, "-m", f"usvauv_mj.training.{name}"], None
+    return [sys.executable, "-m", f"training.{name}"], where.parent

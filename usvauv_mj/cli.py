@@ -130,7 +130,7 @@ def _cmd_train(args: argparse.Namespace) -> int:
 
 
 def _cmd_evaluate(args: argparse.Namespace) -> int:
-    """``usvauv-mj evaluate [options]``: ``training/evaluate.py``."""
+    """``usvauv-mj evaluate [options]``: ``python -m training.evaluate``."""
     from usvauv_mj.native_build import ensure_built
 
     module = _training("evaluate")

@@ -289,8 +289,8 @@ def bench_run(steps: int = 1000) -> dict:
 
 
 def bench_train(frames: int = 2000) -> dict:
-    """TD3 with the paper's settings for N = 2 under ``extreme``: runs ``training/
-    bench_train.py`` (installed: ``usvauv_mj.training.bench_train``) in a subprocess (the
+    """TD3 with the paper's settings for N = 2 under ``extreme``: runs ``python -m
+    training.bench_train`` (installed: ``usvauv_mj.training.bench_train``) in a subprocess (the
     library never imports ``training/``) and relays its table and JSON line
     (``steps_per_s``, ``projected_minutes_paper_protocol``)."""
     import json
@@ -299,10 +299,11 @@ def bench_train(frames: int = 2000) -> dict:
 
     from usvauv_mj import _training
 
-    proc = subprocess.run([*_training.command("bench_train"), "--frames", str(frames)],
-                          capture_output=True, text=True)
+    argv, cwd = _training.command("bench_train")
+    proc = subprocess.run([*argv, "--frames", str(frames)], capture_output=True, text=True,
+                          cwd=cwd)
     sys.stdout.write(proc.stdout)
     if proc.returncode != 0:
-        raise RuntimeError(f"training/bench_train.py failed ({proc.returncode}):\n"
+        raise RuntimeError(f"training.bench_train failed ({proc.returncode}):\n"
                            f"{proc.stderr[-2000:]}")
     return json.loads(proc.stdout.strip().splitlines()[-1])

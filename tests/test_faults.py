@@ -24,11 +24,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-os.environ.setdefault("MUJOCO_GL", "disable")
-
-from usvauv_mj import cli, runner, suite  # noqa: E402
-from usvauv_mj.logging import LogConfig, McapLogger, read_log  # noqa: E402
-from usvauv_mj.safeio import MANIFEST, OutputExistsError, OutputGuard  # noqa: E402
+from usvauv_mj import cli, runner, suite
+from usvauv_mj.logging import LogConfig, McapLogger, read_log
+from usvauv_mj.safeio import MANIFEST, OutputExistsError, OutputGuard
 
 ROOT = Path(__file__).resolve().parents[1]
 ENV = dict(os.environ, MUJOCO_GL="disable", RL_LOGGING_LEVEL="WARNING", OMP_NUM_THREADS="1",

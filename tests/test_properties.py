@@ -15,32 +15,30 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-os.environ.setdefault("MUJOCO_GL", "disable")
-
-from usvauv_mj import cli, suite  # noqa: E402
-from usvauv_mj.control.autopilot import AutopilotConfig  # noqa: E402
-from usvauv_mj.control.thrusters import AuvPowerConfig, T200Config  # noqa: E402
-from usvauv_mj.hydro.fdm import BoundaryWave, ShallowWaterConfig  # noqa: E402
-from usvauv_mj.hydro.params import (  # noqa: E402
+from usvauv_mj import cli, suite
+from usvauv_mj.control.autopilot import AutopilotConfig
+from usvauv_mj.control.thrusters import AuvPowerConfig, T200Config
+from usvauv_mj.hydro.fdm import BoundaryWave, ShallowWaterConfig
+from usvauv_mj.hydro.params import (
     BLUEROV2_HEAVY,
     OTTER_USV,
     HullHydro,
     RigidBodyHydro,
     WaterParams,
 )
-from usvauv_mj.hydro.seas import SeaConfig  # noqa: E402
-from usvauv_mj.hydro.vortex import VortexConfig  # noqa: E402
-from usvauv_mj.hydro.wind_sea import WindSeaConfig  # noqa: E402
-from usvauv_mj.logging.mcap_log import LogConfig  # noqa: E402
-from usvauv_mj.planning.planner import FimPlannerConfig  # noqa: E402
-from usvauv_mj.runner import RunConfig  # noqa: E402
-from usvauv_mj.scene import SceneConfig  # noqa: E402
-from usvauv_mj.sensing.ekf import AuvEkfConfig  # noqa: E402
-from usvauv_mj.sensing.navigation import AuvNavConfig, UsvNavConfig  # noqa: E402
-from usvauv_mj.sensing.usbl import UsblConfig  # noqa: E402
-from usvauv_mj.suite.actions import check_action  # noqa: E402
-from usvauv_mj.suite.iout import NetworkConfig, UplinkConfig  # noqa: E402
-from usvauv_mj.suite.usv_auv import RewardWeights, TaskConfig  # noqa: E402
+from usvauv_mj.hydro.seas import SeaConfig
+from usvauv_mj.hydro.vortex import VortexConfig
+from usvauv_mj.hydro.wind_sea import WindSeaConfig
+from usvauv_mj.logging.mcap_log import LogConfig
+from usvauv_mj.planning.planner import FimPlannerConfig
+from usvauv_mj.runner import RunConfig
+from usvauv_mj.scene import SceneConfig
+from usvauv_mj.sensing.ekf import AuvEkfConfig
+from usvauv_mj.sensing.navigation import AuvNavConfig, UsvNavConfig
+from usvauv_mj.sensing.usbl import UsblConfig
+from usvauv_mj.suite.actions import check_action
+from usvauv_mj.suite.iout import NetworkConfig, UplinkConfig
+from usvauv_mj.suite.usv_auv import RewardWeights, TaskConfig
 
 # The default suite draws the same 60 examples per test every run (reproducible);
 # USVAUV_MJ_EXAMPLES=400 searches afresh with that many (a wider hunt, random each time).

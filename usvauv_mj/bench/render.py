@@ -14,7 +14,6 @@ Three figures, each against its baseline in the same run:
 from __future__ import annotations
 
 import json
-import statistics
 import tempfile
 import time
 from pathlib import Path
@@ -22,17 +21,14 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
+from usvauv_mj.bench.timing import timed
+
 __all__ = ["bench_render"]
 
 
 def _median_ms(fn, repeats: int) -> float:
-    fn()
-    samples = []
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        fn()
-        samples.append(time.perf_counter() - t0)
-    return statistics.median(samples) * 1e3
+    """Median wall time of ``fn()`` in ms (:func:`usvauv_mj.bench.timing.timed`)."""
+    return timed(fn, repeats) * 1e3
 
 
 def _episode_s(steps: int, video_path: Path | None) -> float:

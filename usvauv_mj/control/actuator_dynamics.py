@@ -33,6 +33,7 @@ import mujoco
 import numpy as np
 from scipy.signal import cont2discrete
 
+from usvauv_mj.callbacks import SharedInstall
 from usvauv_mj.hydro.native import compile_library
 
 __all__ = [
@@ -166,33 +167,8 @@ def callbacks_installed():
         lib.actuators_set_previous(None, None)
 
 
-class _Install:
-    """Reference-counted installation shared by all live :class:`NativeActuators`."""
-
-    def __init__(self) -> None:
-        self.count = 0
-        self.ctx = None
-        self.lock = threading.Lock()
-
-    def acquire(self) -> None:
-        with self.lock:
-            if self.count == 0 or mujoco.get_mjcb_act_dyn() is None:
-                if self.ctx is not None:
-                    with contextlib.suppress(Exception):
-                        self.ctx.__exit__(None, None, None)
-                self.ctx = callbacks_installed()
-                self.ctx.__enter__()
-            self.count += 1
-
-    def release(self) -> None:
-        with self.lock:
-            self.count -= 1
-            if self.count == 0 and self.ctx is not None:
-                self.ctx.__exit__(None, None, None)
-                self.ctx = None
-
-
-_INSTALL = _Install()
+_INSTALL = SharedInstall(callbacks_installed, mujoco.get_mjcb_act_dyn)
+"""Reference-counted installation shared by all live :class:`NativeActuators`."""
 
 
 class NativeActuators:

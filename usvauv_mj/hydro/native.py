@@ -25,6 +25,7 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
+from usvauv_mj.callbacks import SharedInstall
 from usvauv_mj.hydro.ocean import OceanSnapshot, _COcean
 from usvauv_mj.hydro.params import HullHydro, RigidBodyHydro, WaterParams
 
@@ -268,33 +269,8 @@ def _same_function(a, b) -> bool:
     return ctypes.cast(a, ctypes.c_void_p).value == ctypes.cast(b, ctypes.c_void_p).value
 
 
-class _GlobalInstall:
-    """Reference-counted installation shared by all live :class:`Hydrodynamics` objects."""
-
-    def __init__(self) -> None:
-        self.count = 0
-        self.ctx = None
-        self.lock = threading.Lock()
-
-    def acquire(self) -> None:
-        with self.lock:
-            if self.count == 0 or mujoco.get_mjcb_passive() is None:
-                if self.ctx is not None:
-                    with contextlib.suppress(Exception):
-                        self.ctx.__exit__(None, None, None)
-                self.ctx = callback_installed()
-                self.ctx.__enter__()
-            self.count += 1
-
-    def release(self) -> None:
-        with self.lock:
-            self.count -= 1
-            if self.count == 0 and self.ctx is not None:
-                self.ctx.__exit__(None, None, None)
-                self.ctx = None
-
-
-_INSTALL = _GlobalInstall()
+_INSTALL = SharedInstall(callback_installed, mujoco.get_mjcb_passive)
+"""Reference-counted installation shared by all live :class:`Hydrodynamics` objects."""
 
 
 def _free_joint_of(model: mujoco.MjModel, body_id: int, name: str) -> tuple[int, int]:

@@ -618,8 +618,12 @@ def test_13_ctrl_c_on_run_writes_the_finished_episodes(tmp_path, sig):
     rows = (run_dir / "metrics.csv").read_text().splitlines()
     assert len(rows) >= 2 and "episode_000.mcap" in rows[1]  # the finished episode(s)
     assert "| episode_000.mcap |" in stdout
+    finished = {line.split(",")[0] for line in rows[1:]}
     for log in sorted(run_dir.glob("*.mcap")):  # every log, finished or not, reads
-        assert _default_reader_messages(log)
+        messages = _default_reader_messages(log)  # raises if the default reader cannot
+        # the signal may land before the interrupted episode's first record: that log may be
+        # empty, but a finished episode's log holds its records
+        assert messages or log.name not in finished, log.name
 
 
 # -- 14. resume logs -------------------------------------------------------------------------------

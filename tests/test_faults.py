@@ -24,6 +24,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from tests._proc import sigkill_when_ready
 from usvauv_mj import cli, runner, suite
 from usvauv_mj.logging import LogConfig, McapLogger, read_log
 from usvauv_mj.safeio import MANIFEST, OutputExistsError, OutputGuard
@@ -175,18 +176,8 @@ def _default_reader_messages(path: Path) -> list:
 
 def test_4_sigkilled_log_is_read_by_the_default_mcap_reader(tmp_path):
     path = tmp_path / "killed.mcap"
-    proc = subprocess.Popen([sys.executable, "-c", _LOGGING_CHILD, str(path)], env=ENV,
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    try:
-        line = proc.stdout.readline()
-        assert line.strip() == "ready", proc.stderr.read()
-        os.kill(proc.pid, signal.SIGKILL)
-        proc.wait(timeout=30)
-    finally:
-        if proc.poll() is None:
-            proc.kill()
-            proc.wait()
-    assert proc.returncode == -signal.SIGKILL
+    rc = sigkill_when_ready([sys.executable, "-c", _LOGGING_CHILD, str(path)], ENV)
+    assert rc == -signal.SIGKILL
     msgs = _default_reader_messages(path)
     steps = sorted({m["step"] for t, m in msgs if t == "/vehicles"})
     assert steps[:11] == list(range(11))  # committed every 5 steps: at least 0..10

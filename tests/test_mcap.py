@@ -6,7 +6,6 @@ import dataclasses
 import io
 import os
 import signal
-import subprocess
 import sys
 import textwrap
 
@@ -14,6 +13,7 @@ import numpy as np
 import pytest
 
 import usvauv_mj
+from tests._proc import sigkill_when_ready
 from usvauv_mj import suite
 from usvauv_mj.hydro.water import water_at
 from usvauv_mj.logging import (
@@ -198,18 +198,8 @@ def _stream_messages(data: bytes) -> list:
 def test_killed_writer_leaves_a_readable_file(tmp_path):
     path = tmp_path / "killed.mcap"
     env = dict(os.environ, MUJOCO_GL="disable")
-    proc = subprocess.Popen([sys.executable, "-c", _KILLED_WRITER, str(path)],
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, env=env, text=True)
-    try:
-        line = proc.stdout.readline()
-        assert line.strip() == "ready", proc.stderr.read()
-        os.kill(proc.pid, signal.SIGKILL)
-        proc.wait(timeout=30)
-    finally:
-        if proc.poll() is None:
-            proc.kill()
-            proc.wait()
-    assert proc.returncode == -signal.SIGKILL
+    rc = sigkill_when_ready([sys.executable, "-c", _KILLED_WRITER, str(path)], env)
+    assert rc == -signal.SIGKILL
     msgs = _stream_messages(path.read_bytes())
     steps = sorted({m["step"] for t, m in msgs if t == "/vehicles"})
     assert steps[:31] == list(range(31))  # flushed every 10 steps: at least 0..30

@@ -11,14 +11,13 @@ from __future__ import annotations
 import argparse
 import json
 import math
-import statistics
-import time
 from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
 from scipy.optimize import differential_evolution
 
+from usvauv_mj.bench.timing import timed
 from usvauv_mj.planning.fim import CRITERIA
 from usvauv_mj.planning.planner import (
     DEFAULT_AREA,
@@ -290,12 +289,8 @@ def compare_planners(
 
 
 def _time(fn, repeats: int) -> float:
-    ts = []
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        fn()
-        ts.append(time.perf_counter() - t0)
-    return statistics.median(ts)
+    """Median wall time (s) of ``repeats`` runs, no warm-up (scipy's first call is timed)."""
+    return timed(fn, repeats, warmup=False)
 
 
 def bench_planner(

@@ -13,9 +13,11 @@ import mujoco
 __all__ = ["timed", "emit", "python_callback"]
 
 
-def timed(fn: Callable[[], object], repeats: int = 5) -> float:
-    """Median wall time (s) of ``fn()`` over ``repeats`` runs, after one warm-up run."""
-    fn()
+def timed(fn: Callable[[], object], repeats: int = 5, warmup: bool = True) -> float:
+    """Median wall time (s) of ``fn()`` over ``repeats`` runs, after one warm-up run unless
+    ``warmup`` is False."""
+    if warmup:
+        fn()
     samples = []
     for _ in range(repeats):
         t0 = time.perf_counter()

@@ -34,7 +34,7 @@ from usvauv_mj.hydro.seas import SEA_PRESETS
 from usvauv_mj.policies import SCRIPTED_POLICIES, make_policy
 from usvauv_mj.runner import MAX_STEPS, RUN_PLANNERS
 from usvauv_mj.safeio import OutputGuard, arg_int
-from usvauv_mj.td3_policy import NumpyActor, load_actor
+from usvauv_mj.td3_policy import ActorPolicy, NumpyActor, load_actor
 from usvauv_mj.wrappers.common import reseed
 
 if TYPE_CHECKING:
@@ -129,8 +129,7 @@ def _policy(spec: tuple):
     """``("actor", path)`` or ``("scripted", name, n_auvs, seed)`` -> ``policy_fn``."""
     if spec not in _POLICIES:
         if spec[0] == "actor":
-            actor = actor_from_path(spec[1])
-            _POLICIES[spec] = lambda ts: actor(ts.observation["state"])
+            _POLICIES[spec] = ActorPolicy(actor_from_path(spec[1]))
         else:
             _POLICIES[spec] = make_policy(spec[1], spec[2], seed=spec[3])
     return _POLICIES[spec]
@@ -291,7 +290,11 @@ def main(argv=None) -> list[dict]:
                 label += f" best-val ep {meta['episode']}"
             elif "episodes" in meta:  # actor.npz: the end of training
                 label += f" final ep {meta['episodes']}"
-            jobs.append((label, ("actor", os.path.abspath(path)), actor.n_agents, sea))
+            if meta.get("label"):
+                label = f"{meta['label']} ({SEA_LABEL.get(own, own)}-trained)"
+            # a shared actor drives any team size: one row per --n-auvs
+            for n in (args.n_auvs if actor.shared else [actor.n_agents]):
+                jobs.append((label, ("actor", os.path.abspath(path)), n, sea))
     for name in args.scripted:
         make_policy(name, 1)  # an unknown name fails before any episode
         for n in args.n_auvs:

@@ -25,7 +25,7 @@ class SAC:
 
     def __init__(self, cfg: utils.Config, obs_dim: int) -> None:
         self.cfg, o = cfg, cfg.optim
-        self.n = cfg.env.n_auvs
+        self.n = utils.n_members(cfg)
         self.actor = utils.make_actor(cfg, obs_dim)  # outputs [mean, log_std]
         self.critic = utils.make_critic(cfg, obs_dim)
         self.critic_target = utils.make_critic(cfg, obs_dim)

@@ -34,7 +34,7 @@ class TD3(utils.ModuleCheckpoint):
 
     def __init__(self, cfg: utils.Config, obs_dim: int) -> None:
         self.cfg, o = cfg, cfg.optim
-        self.n = cfg.env.n_auvs
+        self.n = utils.n_members(cfg)
         self.actor = utils.make_actor(cfg, obs_dim)
         self.critic = utils.make_critic(cfg, obs_dim)
         self.actor_target = utils.make_actor(cfg, obs_dim)
@@ -74,7 +74,8 @@ class TD3(utils.ModuleCheckpoint):
         self.critic_opt.step()
         self.n_critic_updates += 1
         out = {"critic_loss": critic_loss.detach() / self.n, "q_mean": q.detach().mean()}
-        if self.n_critic_updates % o.policy_delay == 0:
+        if (self.n_critic_updates % o.policy_delay == 0
+                and self.n_critic_updates > o.actor_warmup_updates):
             q1 = self.q(self.critic, obs, torch.tanh(self.actor(obs)), slice(0, self.n))
             actor_loss = -q1.mean(dim=(1, 2)).sum()
             self.actor_opt.zero_grad(set_to_none=True)

@@ -23,7 +23,7 @@ import numpy as np
 import torch
 from torch import nn
 
-from usvauv_mj.td3_policy import NumpyActor, save_actor
+from usvauv_mj.td3_policy import ActorPolicy, NumpyActor, save_actor
 from usvauv_mj.wrappers.common import reseed
 
 __all__ = [
@@ -61,6 +61,13 @@ class EnvConfig:
     reward: dict = field(default_factory=dict)
     """Overrides of ``usvauv_mj.suite.usv_auv.RewardWeights`` (e.g. ``{"energy": 1e-4}``;
     ``{"approach": "distance", "energy": 0.085}`` is eq. 24 literally)."""
+    observation: str = "state"
+    """What each agent sees: ``state`` (eq. 21 + navigation, width grows with N: the paper)
+    or ``team`` (own part + the 3 nearest team-mates with a mask, the same width for every N;
+    ``usvauv_mj.suite.observations``)."""
+    action_frame: str = "absolute"
+    """Heading action: ``absolute`` (eq. 22: the paper) or ``target`` (relative to the
+    bearing of the AUV's target, so that [1, 0] is the greedy policy)."""
 
 
 @dataclass
@@ -95,6 +102,13 @@ class NetworkConfig:
     """Actor hidden layers (paper §IV.A: 3 × 128 ReLU, tanh output)."""
     critic_hidden: list = field(default_factory=lambda: [128, 128])
     """Critic hidden layers (paper §IV.A: twin 2 × 128 ReLU)."""
+    shared: bool = False
+    """One actor and one pair of critics for all AUVs, trained on every AUV's transitions
+    (N times the data per update); False: the paper's independent learners."""
+    actor_init: str = "default"
+    """``default`` (nn.Linear's) or ``greedy``: the actor's last layer starts at zero weights
+    and a bias of [atanh(0.96), 0], so with ``env.action_frame = target`` the untrained actor
+    is the greedy policy at 98 % speed (a residual on the greedy script)."""
 
 
 @dataclass
@@ -115,6 +129,9 @@ class OptimConfig:
     """Target policy smoothing noise N(0, 0.1) (paper Table II)."""
     target_noise_clip: float = 1.0
     """... clipped to ±1 (paper Table II)."""
+    actor_warmup_updates: int = 0
+    """Critic updates before the first actor update: the critic first learns the value of
+    the initial (e.g. greedy-initialised) actor instead of steering it with random Q."""
     utd_ratio: float = 1.0
     """Gradient updates per environment step once learning has started."""
     fused_adam: bool = True
@@ -215,6 +232,7 @@ class Config:
                 ("replay_buffer.size", r.size, 1, 10**8),
                 ("replay_buffer.batch_size", r.batch_size, 1, 10**6),
                 ("optim.policy_delay", o.policy_delay, 1, 10**6),
+                ("optim.actor_warmup_updates", o.actor_warmup_updates, 0, 10**9),
                 ("optim.num_threads", o.num_threads, 1, 1024),
                 ("logger.checkpoint_every_episodes", lg.checkpoint_every_episodes, 1, big),
                 ("logger.validation_every_episodes", lg.validation_every_episodes, 0, big),
@@ -245,7 +263,18 @@ class Config:
                     for h in v):
                 raise ValueError(f"{name} = {v!r}; expected a non-empty list of layer widths "
                                  "in 1..4096")
-        for name in ("collector.async_collection", "optim.fused_adam",
+        from usvauv_mj.suite.actions import ACTION_FRAMES
+        from usvauv_mj.suite.observations import OBSERVATIONS
+
+        for name, v, allowed in (("env.observation", e.observation, OBSERVATIONS),
+                                 ("env.action_frame", e.action_frame, ACTION_FRAMES),
+                                 ("network.actor_init", n.actor_init, ("default", "greedy"))):
+            if v not in allowed:
+                raise ValueError(f"{name} = {v!r}; expected one of {', '.join(allowed)}")
+        if n.actor_init == "greedy" and (self.algorithm == "sac" or e.action_frame != "target"):
+            raise ValueError("network.actor_init = 'greedy' needs env.action_frame = 'target' "
+                             "and a deterministic actor (td3 or ddpg)")
+        for name in ("collector.async_collection", "optim.fused_adam", "network.shared",
                      "logger.stop_on_convergence", "logger.tensorboard",
                      "logger.progress_bar"):
             sec, leaf = name.split(".")
@@ -260,7 +289,8 @@ class Config:
         from usvauv_mj.suite.usv_auv import RewardWeights, TaskConfig
 
         RewardWeights.with_overrides(self.env.reward, "env.reward")  # validates it
-        own = {"n_auvs", "sea", "usv_planner", "episode_steps", "reward", "random"}
+        own = {"n_auvs", "sea", "usv_planner", "episode_steps", "reward", "random",
+               "observation", "action_frame"}
         fields = {f.name for f in dataclasses.fields(TaskConfig)} - own
         if not isinstance(self.env.task, dict) or set(self.env.task) - fields:
             raise ValueError(f"env.task = {self.env.task!r}; expected a dict with keys among "
@@ -527,6 +557,32 @@ def _task_kwargs(env_cfg: EnvConfig) -> dict:
                 **env_cfg.task)
 
 
+def obs_dim(env_cfg: EnvConfig) -> int:
+    """Width of one agent's observation."""
+    from usvauv_mj.suite.observations import team_dim
+    from usvauv_mj.suite.usv_auv import state_dim
+
+    return team_dim() if env_cfg.observation == "team" else state_dim(env_cfg.n_auvs)
+
+
+def n_members(cfg: Config) -> int:
+    """Networks per role: 1 with parameter sharing, else one per AUV."""
+    return 1 if cfg.network.shared else cfg.env.n_auvs
+
+
+def fold_agents(batch):
+    """A team batch (N, B, ...) -> one shared learner's batch (1, N·B, ...); ``not_done``
+    (1, B, 1) is the team's, repeated for every agent."""
+    obs, act, rew, next_obs, not_done = batch
+    n = obs.shape[0]
+
+    def fold(x):
+        return x.reshape(1, -1, x.shape[-1])
+
+    return (fold(obs), fold(act), fold(rew), fold(next_obs),
+            fold(not_done.expand(n, -1, -1)))
+
+
 def make_dm_env(env_cfg: EnvConfig, seed: int):
     """The dm_control environment ``usv_auv/data_collection`` with its own RandomState."""
     from usvauv_mj.wrappers import make_dm_env as make
@@ -547,7 +603,8 @@ def make_env(env_cfg: EnvConfig, seed: int = 0):
     ``torchrl.envs.utils.check_env_specs``; done keys also under ``("agents", ...)``)."""
     from usvauv_mj.wrappers import torchrl_env
 
-    return torchrl_env(seed=seed, **_task_kwargs(env_cfg))
+    return torchrl_env(seed=seed, observation=env_cfg.observation,
+                       action_frame=env_cfg.action_frame, **_task_kwargs(env_cfg))
 
 
 # --------------------------------------------------------------------------------------------
@@ -591,14 +648,21 @@ class EnsembleMLP(nn.Module):
 def make_actor(cfg: Config, obs_dim: int) -> EnsembleMLP:
     """One actor per agent: (N, B, D) -> (N, B, 2) pre-tanh (SAC: (N, B, 4) mean, log_std)."""
     out = 4 if cfg.algorithm == "sac" else 2
-    return EnsembleMLP(cfg.env.n_auvs, obs_dim, list(cfg.network.actor_hidden), out)
+    actor = EnsembleMLP(n_members(cfg), obs_dim, list(cfg.network.actor_hidden), out)
+    if cfg.network.actor_init == "greedy":
+        with torch.no_grad():
+            last = actor.layers[-1]
+            last.weight.zero_()
+            last.bias.zero_()
+            last.bias[..., 0] = math.atanh(0.96)
+    return actor
 
 
 def make_critic(cfg: Config, obs_dim: int) -> EnsembleMLP:
     """Q-networks Q(s_k, a_k) of every agent, members ordered critic-major: member c·N + k is
     critic c of agent k (TD3/SAC: twin critics, DDPG: one)."""
     n_critics = 1 if cfg.algorithm == "ddpg" else 2
-    return EnsembleMLP(n_critics * cfg.env.n_auvs, obs_dim + 2,
+    return EnsembleMLP(n_critics * n_members(cfg), obs_dim + 2,
                        list(cfg.network.critic_hidden), 1)
 
 
@@ -620,8 +684,10 @@ def numpy_actor(actor: EnsembleMLP, cfg: Config) -> NumpyActor:
         weights = [(layer.weight.detach().numpy().copy(),
                     layer.bias.detach().numpy()[:, 0, :].copy()) for layer in actor.layers]
     head = "tanh_gaussian" if cfg.algorithm == "sac" else "tanh"
-    meta = dict(algorithm=cfg.algorithm, n_agents=cfg.env.n_auvs, sea=cfg.env.sea,
-                usv_planner=cfg.env.usv_planner, obs_dim=int(weights[0][0].shape[1]),
+    meta = dict(algorithm=cfg.algorithm, n_agents=n_members(cfg), n_auvs=cfg.env.n_auvs,
+                sea=cfg.env.sea, usv_planner=cfg.env.usv_planner,
+                obs_dim=int(weights[0][0].shape[1]), shared=cfg.network.shared,
+                observation=cfg.env.observation, action_frame=cfg.env.action_frame,
                 reward=dataclasses.asdict(RewardWeights(**cfg.env.reward)))
     return NumpyActor(weights, head=head, meta=meta)
 
@@ -721,7 +787,7 @@ class _Collector:
         self.episode_step = 0
 
     def collect(self, weights, head, n_steps: int, sigma: float, random_actions: bool):
-        actor = NumpyActor(weights, head=head)
+        actor = NumpyActor(weights, head=head, meta={"shared": len(weights[0][0]) == 1})
         env, n = self.env, self.env.n_agents
         obs_l, act_l, rew_l, nxt_l, term_l, serv_l = [], [], [], [], [], []
         episodes = []
@@ -942,8 +1008,9 @@ def make_validator(cfg: Config):
     def validate(actor: NumpyActor) -> dict:
         if "env" not in state:
             state["env"] = make_dm_env(cfg.env, lg.validation_seed)
-        rows = [run_episode(state["env"], lambda ts: actor(ts.observation["state"]),
-                            lg.validation_seed + i) for i in range(lg.validation_episodes)]
+        policy = ActorPolicy(actor)
+        rows = [run_episode(state["env"], policy, lg.validation_seed + i)
+                for i in range(lg.validation_episodes)]
         return {k: float(np.mean([r[k] for r in rows]))
                 for k in ("ARPT", "SDR_Mbps", "EC_W", "SSN", "collisions", "border_violations")}
 
@@ -1209,11 +1276,13 @@ def train(cfg: Config, args: argparse.Namespace, learner_factory) -> dict:
     torch.manual_seed(cfg.collector.seed)
     np.random.seed(cfg.collector.seed)  # noqa: NPY002
     random.seed(cfg.collector.seed)
-    from usvauv_mj.suite.usv_auv import state_dim
+    width = obs_dim(cfg.env)
+    learner = learner_factory(cfg, width)
+    buffer = make_replay_buffer(cfg, width)
 
-    obs_dim = state_dim(cfg.env.n_auvs)
-    learner = learner_factory(cfg, obs_dim)
-    buffer = make_replay_buffer(cfg, obs_dim)
+    def sample():
+        batch = buffer.sample(cfg.replay_buffer.batch_size)
+        return fold_agents(batch) if cfg.network.shared else batch
     sigma_of = make_exploration(cfg)
     monitor = make_convergence_monitor(cfg)
     validate = make_validator(cfg)
@@ -1268,7 +1337,7 @@ def train(cfg: Config, args: argparse.Namespace, learner_factory) -> dict:
             t0 = time.perf_counter()
             k = int(c["owed"])
             for _ in range(k):
-                ep_losses.append(learner.update(buffer.sample(cfg.replay_buffer.batch_size)))
+                ep_losses.append(learner.update(sample()))
                 c["updates"] += 1
             c["owed"] -= k
             ep_updates += k
@@ -1333,7 +1402,7 @@ def train(cfg: Config, args: argparse.Namespace, learner_factory) -> dict:
         k = int(c["owed"])
         t0 = time.perf_counter()
         for _ in range(k):
-            learner.update(buffer.sample(cfg.replay_buffer.batch_size))
+            learner.update(sample())
             c["updates"] += 1
         c["owed"] -= k
         c["learn_s"] += time.perf_counter() - t0

@@ -236,20 +236,24 @@ def load_policy(path: str | os.PathLike, n_auvs: int) -> Policy:
         raise ValueError(f"{str(p)!r} is not a readable actor checkpoint "
                          f"({type(exc).__name__}: {exc})") from None
     n_agents = getattr(actor, "n_agents", None)
-    if n_agents is not None and int(n_agents) != n_auvs:
+    shared = bool(getattr(actor, "shared", False))
+    if n_agents is not None and not shared and int(n_agents) != n_auvs:
         raise ValueError(f"the checkpoint {str(p)!r} drives {n_agents} AUVs, the run has "
                          f"{n_auvs} (--n-auvs)")
+    from usvauv_mj.suite.observations import team_dim
     from usvauv_mj.suite.usv_auv import state_dim
 
+    key = getattr(actor, "observation", "state")
+    width = team_dim() if key == "team" else state_dim(n_auvs)
     obs_dim = getattr(actor, "obs_dim", None)
-    if obs_dim is not None and int(obs_dim) != state_dim(n_auvs):
-        raise ValueError(f"the checkpoint {str(p)!r} reads {obs_dim}-wide states, this "
-                         f"environment's are {state_dim(n_auvs)} wide for N = {n_auvs} (an "
-                         "actor trained on another observation layout)")
+    if obs_dim is not None and int(obs_dim) != width:
+        raise ValueError(f"the checkpoint {str(p)!r} reads {obs_dim}-wide {key!r} "
+                         f"observations, this environment's are {width} wide for N = {n_auvs} "
+                         "(an actor trained on another observation layout)")
     # a dry run on a neutral state: NaN weights, a wrong output width or a crash show here,
     # before any folder or log exists, with the file's name
     try:
-        a = np.asarray(actor(np.zeros((n_auvs, state_dim(n_auvs)))), dtype=np.float64)
+        a = np.asarray(actor(np.zeros((n_auvs, width))), dtype=np.float64)
     except Exception as exc:  # noqa: BLE001 - any failure of the actor is the file's fault
         raise ValueError(f"the checkpoint {str(p)!r} cannot compute an action "
                          f"({type(exc).__name__}: {exc})") from None
@@ -263,18 +267,21 @@ def load_policy(path: str | os.PathLike, n_auvs: int) -> Policy:
 
 
 class _ActorPolicy:
-    """``time_step -> actor(time_step.observation["state"])``, clipped to [-1, 1]."""
+    """``time_step -> action``: the actor on the observation it was trained on (``state`` or
+    ``team``), its heading turned into eq. 22's frame, clipped to [-1, 1]."""
 
     def __init__(self, actor, n_auvs: int) -> None:
+        from usvauv_mj.td3_policy import ActorPolicy
+
         self.actor = actor
         self.n = n_auvs
+        self.policy = ActorPolicy(actor)
 
     def reset(self) -> None:
         pass
 
     def __call__(self, time_step) -> np.ndarray:
-        state = np.asarray(time_step.observation["state"], dtype=np.float64)
-        a = np.asarray(self.actor(state), dtype=np.float64)
+        a = np.asarray(self.policy(time_step), dtype=np.float64)
         if a.shape != (self.n, 2):
             raise ValueError(f"the actor returned actions of shape {a.shape}; expected "
                              f"({self.n}, 2)")

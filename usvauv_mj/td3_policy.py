@@ -6,10 +6,17 @@ and a JSON ``meta`` string (algorithm, n_agents, obs_dim, sea, planner, head). T
 ``"tanh"`` (deterministic actor: ``a = tanh(x)``) or ``"tanh_gaussian"`` (SAC: the last layer
 gives ``[mean, log_std]`` and the deterministic action is ``tanh(mean)``).
 
+An actor with one member (``n_agents`` = 1 in its file, meta ``shared``) is a *shared* policy:
+the same weights act for every AUV, for any team size. Its meta also names the observation it
+reads (``observation``: ``state`` or ``team``, :mod:`usvauv_mj.suite.observations`) and the frame
+of its heading (``action_frame``: ``absolute`` = eq. 22, ``target`` = relative to the target's
+bearing, :func:`usvauv_mj.suite.actions.from_target_frame`); :class:`ActorPolicy` applies both.
+
 Example::
 
-    policy = load_actor("usvauv_mj/assets/td3_n2_extreme_fim.npz")
-    action = policy(time_step.observation["state"])     # (N, 2) in [-1, 1]
+    actor = load_actor("usvauv_mj/assets/td3_n2_extreme_fim.npz")
+    policy = ActorPolicy(actor)
+    action = policy(time_step)     # (N, 2) eq. 22 actions in [-1, 1]
 """
 
 from __future__ import annotations
@@ -20,7 +27,8 @@ import zipfile
 
 import numpy as np
 
-__all__ = ["NumpyActor", "load_actor", "save_actor", "SHIPPED_TD3_N2_EXTREME_FIM"]
+__all__ = ["NumpyActor", "ActorPolicy", "load_actor", "save_actor",
+           "SHIPPED_TD3_N2_EXTREME_FIM"]
 
 SHIPPED_TD3_N2_EXTREME_FIM = os.path.join(os.path.dirname(__file__), "assets",
                                           "td3_n2_extreme_fim.npz")
@@ -59,18 +67,32 @@ class NumpyActor:
         self.head = head
         self.meta = dict(meta or {})
         self.n_agents = n
+        self.shared = n == 1 and bool(self.meta.get("shared", False))
+        """One set of weights for every AUV (any number of rows)."""
+        self.observation = self.meta.get("observation", "state")
+        """The observation key it reads (``state`` or ``team``)."""
+        self.action_frame = self.meta.get("action_frame", "absolute")
+        """``absolute`` (eq. 22) or ``target`` (heading relative to the target's bearing)."""
+        if self.observation not in ("state", "team"):
+            raise ValueError(f"meta observation = {self.observation!r}; expected 'state' or "
+                             "'team'")
+        if self.action_frame not in ("absolute", "target"):
+            raise ValueError(f"meta action_frame = {self.action_frame!r}; expected 'absolute' "
+                             "or 'target'")
         self.obs_dim = self.weights[0][0].shape[1]
         self.action_dim = self.weights[-1][0].shape[2] // (2 if head == "tanh_gaussian" else 1)
 
     def raw(self, state: np.ndarray) -> np.ndarray:
         """The last layer's output (n_agents, out) for ``state`` (n_agents, obs_dim)."""
         x = np.asarray(state, np.float64)
-        if x.shape != (self.n_agents, self.obs_dim):
-            raise ValueError(f"state has shape {x.shape}; expected "
-                             f"({self.n_agents}, {self.obs_dim})")
+        shared = self.shared
+        if x.ndim != 2 or x.shape[1] != self.obs_dim or (
+                not shared and x.shape[0] != self.n_agents):
+            rows = "N" if shared else self.n_agents
+            raise ValueError(f"state has shape {x.shape}; expected ({rows}, {self.obs_dim})")
         last = len(self.weights) - 1
         for i, (w, b) in enumerate(self.weights):
-            x = np.einsum("ni,nio->no", x, w) + b
+            x = (x @ w[0] + b[0]) if shared else (np.einsum("ni,nio->no", x, w) + b)
             if i < last:
                 x = np.maximum(x, 0.0)
         return x
@@ -88,6 +110,30 @@ class NumpyActor:
         mean, log_std = out[:, : self.action_dim], out[:, self.action_dim :]
         std = np.exp(np.clip(log_std, -5.0, 2.0))
         return np.tanh(mean + std * rng.standard_normal(mean.shape))
+
+
+class ActorPolicy:
+    """``policy(time_step) -> (N, 2)`` eq. 22 actions from an actor: reads the observation
+    the actor was trained on and turns a target-frame heading into an absolute one."""
+
+    def __init__(self, actor: NumpyActor) -> None:
+        self.actor = actor
+
+    def reset(self) -> None:
+        pass
+
+    def actor_action(self, observation: dict) -> np.ndarray:
+        """The actor's own action (its frame) for a task observation dict."""
+        return self.actor(np.asarray(observation[self.actor.observation], np.float64))
+
+    def __call__(self, time_step) -> np.ndarray:
+        obs = time_step.observation
+        a = np.clip(self.actor_action(obs), -1.0, 1.0)
+        if self.actor.action_frame == "target":
+            from usvauv_mj.suite.actions import from_target_frame
+
+            a = from_target_frame(a, obs["position_estimate"], obs["target_position"])
+        return a
 
 
 def save_actor(path: str, actor: NumpyActor) -> None:

@@ -12,7 +12,13 @@ import numpy as np
 
 from usvauv_mj.control.autopilot import CRUISE_SPEED_MAX_M_S
 
-__all__ = ["V_MAX_M_S", "V_MIN_M_S", "action_to_command", "check_action"]
+__all__ = ["V_MAX_M_S", "V_MIN_M_S", "ACTION_FRAMES", "action_to_command", "check_action",
+           "from_target_frame", "to_target_frame"]
+
+#: How a learner's heading action is expressed: ``absolute`` = eq. 22 (theta = pi theta_norm,
+#: world frame); ``target`` = relative to the bearing of the AUV's target from its estimated
+#: position (theta = beta + pi delta_norm), so that [1, 0] is the greedy policy.
+ACTION_FRAMES = ("absolute", "target")
 
 #: Fastest commanded speed (m/s): the BlueROV2 model's cruise limit
 #: (:data:`usvauv_mj.control.autopilot.CRUISE_SPEED_MAX_M_S`, measured).
@@ -56,3 +62,28 @@ def check_action(action, n_auvs: int) -> np.ndarray:
     if np.any(np.abs(a) > 1.0 + 1e-9):
         raise ValueError(f"action outside [-1, 1]: {a.tolist()}")
     return np.clip(a, -1.0, 1.0)
+
+
+def from_target_frame(action, position_xy, target_xy) -> np.ndarray:
+    """A target-frame action ``[v_norm, delta_norm]`` (N, 2) -> the eq. 22 action (N, 2).
+
+    ``theta = beta + pi delta_norm`` with ``beta`` the bearing from the estimated position to
+    the target, wrapped into [-pi, pi); the speed part is unchanged. ``[1, 0]`` is the
+    greedy policy (:class:`usvauv_mj.policies.GreedyPolicy`).
+    """
+    from usvauv_mj.suite.observations import target_bearing
+
+    a = np.array(action, dtype=np.float64)
+    beta = target_bearing(np.asarray(position_xy)[:, :2], target_xy)
+    a[:, 1] = (beta / math.pi + a[:, 1] + 1.0) % 2.0 - 1.0
+    return a
+
+
+def to_target_frame(action, position_xy, target_xy) -> np.ndarray:
+    """The inverse of :func:`from_target_frame` (delta wrapped into [-1, 1))."""
+    from usvauv_mj.suite.observations import target_bearing
+
+    a = np.array(action, dtype=np.float64)
+    beta = target_bearing(np.asarray(position_xy)[:, :2], target_xy)
+    a[:, 1] = (a[:, 1] - beta / math.pi + 1.0) % 2.0 - 1.0
+    return a

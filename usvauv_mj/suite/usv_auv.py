@@ -70,6 +70,7 @@ from usvauv_mj.sim import Simulation, place_on_surface
 from usvauv_mj.suite.actions import V_MAX_M_S, V_MIN_M_S, action_to_command, check_action
 from usvauv_mj.suite.iout import NetworkConfig, SensorNetwork, UplinkConfig, Uploads
 from usvauv_mj.suite.metrics import EpisodeMetrics
+from usvauv_mj.suite.observations import own_features, team_dim, team_features
 from usvauv_mj.suite.record import StepRecord
 from usvauv_mj.suite.reward import (
     REWARD_TERMS,
@@ -509,6 +510,7 @@ class DataCollection(base.Task):
         n = self.n
         return {
             "state": specs.Array((n, state_dim(n)), np.float64, name="state"),
+            "team": specs.Array((n, team_dim()), np.float64, name="team"),
             "position_estimate": specs.Array((n, 3), np.float64, name="position_estimate"),
             "target_position": specs.Array((n, 2), np.float64, name="target_position"),
             "servicing": specs.Array((n,), np.float64, name="servicing"),
@@ -637,17 +639,15 @@ class DataCollection(base.Task):
         tgt_xy = net.xy[np.maximum(net.target, 0)]
         rel_tgt = tgt_xy / _B_NORM - p
         rho = net.n_full / net.config.n_nodes
-        border = self._border
-        psi = self.heading_estimate
-        beta = np.arctan2(rel_tgt[:, 1], rel_tgt[:, 0])  # bearing of the target
+        vel = self.velocity_estimate[:, :2]
+        own = own_features(p, rel_tgt, rho, self._border, vel / V_MAX_M_S,
+                           self.heading_estimate)
         state = np.concatenate([
             np.stack([o.reshape(-1) for o in others]) if n > 1 else np.zeros((1, 0)),
-            rel_tgt, p, np.full((n, 1), rho), border[:, None],
-            self.velocity_estimate[:, :2] / V_MAX_M_S,
-            np.column_stack([np.cos(psi), np.sin(psi), np.cos(beta), np.sin(beta),
-                             np.cos(beta - psi), np.sin(beta - psi)])], axis=1)
+            own], axis=1)
         return {
             "state": state,
+            "team": team_features(own, est, vel, V_MAX_M_S),
             "position_estimate": est.copy(),
             "target_position": tgt_xy.copy(),
             "servicing": self.servicing.astype(np.float64),

@@ -12,6 +12,8 @@ from tensordict import TensorDict
 from torchrl.data import Bounded, Categorical, Composite, Unbounded
 from torchrl.envs import EnvBase
 
+from usvauv_mj.suite.actions import ACTION_FRAMES, from_target_frame
+from usvauv_mj.suite.observations import OBSERVATIONS, team_dim
 from usvauv_mj.suite.usv_auv import state_dim
 from usvauv_mj.wrappers.common import close_dm_env, make_dm_env, reseed
 
@@ -26,9 +28,11 @@ class UsvAuvEnv(EnvBase):
     ==============================  ======  ==================================================
     key                             shape   meaning
     ==============================  ======  ==================================================
-    ("agents", "observation")       (N, D)  per-AUV state: eq. 21 + navigation (``state``)
+    ("agents", "observation")       (N, D)  per-AUV ``state`` (eq. 21 + navigation) or ``team``
+                                            (N-independent, :mod:`~usvauv_mj.suite.observations`)
     ("agents", "servicing")         (N, 1)  1 while the AUV hovers uploading (action unused)
-    ("agents", "action")            (N, 2)  [v_norm, theta_norm] in [-1, 1]
+    ("agents", "action")            (N, 2)  [v_norm, theta_norm] in [-1, 1] (``target`` frame:
+                                            theta relative to the target's bearing)
     ("agents", "reward")            (N, 1)  the task's per-AUV reward, raw
     done / terminated / truncated   (1,)    the team's episode end; time limit = truncated,
                                             a failure (discount 0) = terminated
@@ -42,6 +46,9 @@ class UsvAuvEnv(EnvBase):
         usv_planner: USV planner.
         seed: seed of the task's random state (``set_seed`` reseeds it).
         dm_env: an existing dm_control environment to wrap instead of building one.
+        observation: the task observation the agents see: ``state`` or ``team``.
+        action_frame: ``absolute`` (eq. 22) or ``target``
+            (:func:`usvauv_mj.suite.actions.from_target_frame`).
         **task_kwargs: other ``TaskConfig`` fields (e.g. ``episode_steps``, ``reward``).
 
     Raises:
@@ -51,12 +58,21 @@ class UsvAuvEnv(EnvBase):
     batch_locked = True
 
     def __init__(self, n_auvs: int = 2, sea: str = "extreme", usv_planner: str = "fim",
-                 seed: int = 0, dm_env=None, **task_kwargs) -> None:
+                 seed: int = 0, dm_env=None, observation: str = "state",
+                 action_frame: str = "absolute", **task_kwargs) -> None:
+        if observation not in OBSERVATIONS:
+            raise ValueError(f"observation = {observation!r}; expected one of "
+                             f"{', '.join(OBSERVATIONS)}")
+        if action_frame not in ACTION_FRAMES:
+            raise ValueError(f"action_frame = {action_frame!r}; expected one of "
+                             f"{', '.join(ACTION_FRAMES)}")
         super().__init__(device="cpu", batch_size=torch.Size([]))
         self.dm_env = (dm_env if dm_env is not None
                        else make_dm_env(n_auvs, sea, usv_planner, seed, **task_kwargs))
         n = self.dm_env.task.config.n_auvs
-        d = state_dim(n)
+        self.observation_key, self.action_frame = observation, action_frame
+        self._last_obs = None
+        d = team_dim() if observation == "team" else state_dim(n)
         self.n_agents, self.obs_dim = n, d
         self.observation_spec = Composite(
             agents=Composite(
@@ -80,9 +96,9 @@ class UsvAuvEnv(EnvBase):
         return self.dm_env.task
 
     def _obs(self, ts) -> TensorDict:
-        o = ts.observation
+        o = self._last_obs = ts.observation
         return TensorDict({
-            "observation": torch.as_tensor(o["state"], dtype=torch.float32),
+            "observation": torch.as_tensor(o[self.observation_key], dtype=torch.float32),
             "servicing": torch.as_tensor(o["servicing"], dtype=torch.float32)[:, None],
         }, batch_size=[self.n_agents])
 
@@ -100,8 +116,12 @@ class UsvAuvEnv(EnvBase):
         return TensorDict(out, batch_size=[])
 
     def _step(self, tensordict) -> TensorDict:
-        a = tensordict["agents", "action"].detach().cpu().numpy().astype(np.float64)
-        ts = self.dm_env.step(np.clip(a, -1.0, 1.0))
+        a = np.clip(tensordict["agents", "action"].detach().cpu().numpy().astype(np.float64),
+                    -1.0, 1.0)
+        if self.action_frame == "target":
+            o = self._last_obs
+            a = from_target_frame(a, o["position_estimate"], o["target_position"])
+        ts = self.dm_env.step(a)
         agents = self._obs(ts)
         agents["reward"] = torch.as_tensor(np.asarray(ts.reward), dtype=torch.float32)[:, None]
         last = bool(ts.last())

@@ -1,0 +1,100 @@
+"""The per-AUV observations of the data-collection task, as pure functions.
+
+``state`` (paper eq. 21 + navigation) lists every team-mate, so its width grows with N and a
+policy trained at one N cannot run at another. ``team`` has the same own-AUV part and a fixed
+number of team-mate slots (the ``k_nearest`` nearest mates *within* :data:`MATE_RANGE_M`,
+nearest first, with a mask), so its width does not depend on N, and an AUV whose mates are
+all far away sees exactly what a lone AUV sees: one shared policy serves N = 1..4.
+
+Everything here is computed from *estimates* (USBL/EKF positions, DVL velocities, compass
+headings): what the AUV could know.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+__all__ = ["OBSERVATIONS", "OWN_DIM", "MATE_DIM", "K_NEAREST", "MATE_RANGE_M", "team_dim",
+           "own_features", "team_features", "target_bearing"]
+
+#: Observation layouts a learner can read (``TaskConfig``-independent keys of the task).
+OBSERVATIONS = ("state", "team")
+#: Width of the own-AUV part: relative target (2), position (2), rho (1), I_border (1),
+#: velocity (2), cos/sin of heading, of the target bearing and of their difference (6).
+OWN_DIM = 14
+#: Width of one team-mate slot: unit vector to the mate (2), closeness (1), relative velocity
+#: (2), mask (1).
+MATE_DIM = 6
+#: Team-mate slots of ``team``: 3 = every mate of the largest team (N = 4).
+K_NEAREST = 3
+#: Distance at which a mate's closeness reaches 0 (m): 5 x the 12 m collision range of the
+#: reward (SPEC §4.6), so the closeness resolves the range where the penalty lives, which a
+#: position normalised by the area's 1.4 km diagonal does not (12 m is 0.008 of it).
+MATE_RANGE_M = 60.0
+
+
+def team_dim(k_nearest: int = K_NEAREST) -> int:
+    """Width of the ``team`` observation (independent of N)."""
+    return OWN_DIM + MATE_DIM * k_nearest
+
+
+def target_bearing(position_xy: np.ndarray, target_xy: np.ndarray) -> np.ndarray:
+    """Bearing (rad, world frame) from each AUV's estimated position to its target (N,)."""
+    d = np.asarray(target_xy, float) - np.asarray(position_xy, float)
+    return np.arctan2(d[:, 1], d[:, 0])
+
+
+def own_features(p_norm: np.ndarray, rel_tgt_norm: np.ndarray, rho: float, border: np.ndarray,
+                 vel_norm: np.ndarray, heading: np.ndarray) -> np.ndarray:
+    """The own-AUV part (N, :data:`OWN_DIM`) shared by ``state`` and ``team``.
+
+    Args:
+        p_norm: estimated positions / ||b|| (N, 2).
+        rel_tgt_norm: (target - position) / ||b|| (N, 2).
+        rho: the fraction of nodes with a full buffer.
+        border: I_border (N,).
+        vel_norm: estimated velocities / V_max (N, 2).
+        heading: estimated headings (rad) (N,).
+    """
+    n = len(p_norm)
+    beta = np.arctan2(rel_tgt_norm[:, 1], rel_tgt_norm[:, 0])
+    return np.concatenate([
+        rel_tgt_norm, p_norm, np.full((n, 1), rho), np.asarray(border, float)[:, None], vel_norm,
+        np.column_stack([np.cos(heading), np.sin(heading), np.cos(beta), np.sin(beta),
+                         np.cos(beta - heading), np.sin(beta - heading)])], axis=1)
+
+
+def team_features(own: np.ndarray, position_m: np.ndarray, velocity_m_s: np.ndarray,
+                  v_max_m_s: float, k_nearest: int = K_NEAREST,
+                  mate_range_m: float = MATE_RANGE_M) -> np.ndarray:
+    """The ``team`` observation (N, :func:`team_dim`): ``own`` then ``k_nearest`` mate slots.
+
+    Slot j of AUV k holds its j-th nearest mate m closer than ``mate_range_m`` (estimated
+    horizontal distance d, ties by index): ``[(x_m - x_k)/d, (y_m - y_k)/d,
+    1 - d/mate_range_m, (v_m - v_k)/v_max (2), 1]``; the other slots are all zeros, mask
+    included.
+
+    Args:
+        own: :func:`own_features` (N, OWN_DIM).
+        position_m: estimated positions (N, >= 2) (m).
+        velocity_m_s: estimated velocities (N, >= 2) (m/s).
+        v_max_m_s: the velocity scale.
+    """
+    n = len(own)
+    xy = np.asarray(position_m, float)[:, :2]
+    v = np.asarray(velocity_m_s, float)[:, :2]
+    out = np.zeros((n, OWN_DIM + MATE_DIM * k_nearest))
+    out[:, :OWN_DIM] = own
+    for k in range(n):
+        diff = np.delete(xy, k, axis=0) - xy[k]
+        dv = (np.delete(v, k, axis=0) - v[k]) / v_max_m_s
+        d = np.hypot(diff[:, 0], diff[:, 1])
+        order = [m for m in np.argsort(d, kind="stable") if d[m] < mate_range_m][:k_nearest]
+        for j, m in enumerate(order):
+            s = OWN_DIM + MATE_DIM * j
+            unit = diff[m] / d[m] if d[m] > 0 else np.zeros(2)
+            out[k, s:s + 2] = unit
+            out[k, s + 2] = 1.0 - d[m] / mate_range_m
+            out[k, s + 3:s + 5] = dv[m]
+            out[k, s + 5] = 1.0
+    return out

@@ -174,6 +174,18 @@ def _cmd_run(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_table5(args: argparse.Namespace) -> int:
+    """Paper Table V: the USV planners on the same held-out seeds (``usvauv_mj.table5``)."""
+    from usvauv_mj.native_build import ensure_built
+    from usvauv_mj.table5 import TableConfig, run_from_args
+
+    TableConfig(episodes=args.episodes, seed=args.seed, steps=args.steps, n_auvs=args.n_auvs,
+                sea=args.sea, workers=args.workers,
+                rows=tuple(args.rows) if args.rows else TableConfig().rows)  # fail at once
+    ensure_built()
+    return run_from_args(args)
+
+
 def _size(text: str) -> tuple[int, int]:
     try:
         w, h = (int(v) for v in text.lower().split("x"))
@@ -370,6 +382,13 @@ def build_parser() -> argparse.ArgumentParser:
                    help="replace files in --out that analyze did not make (e.g. a run's own "
                         "metrics.csv)")
     p.set_defaults(func=_cmd_analyze)
+
+    p = sub.add_parser("table5", help="paper Table V: FIM, fixed and learned USVs on the "
+                                      "same held-out seeds (and Fig. 11's logs)")
+    from usvauv_mj.table5 import add_arguments as add_table5_arguments
+
+    add_table5_arguments(p)
+    p.set_defaults(func=_cmd_table5)
 
     p = sub.add_parser("log", help="log tools: repair")
     log_sub = p.add_subparsers(dest="log_command", required=True)

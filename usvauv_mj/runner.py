@@ -40,6 +40,7 @@ __all__ = [
     "load_policy",
     "make_run_policy",
     "planner_kwargs",
+    "auv_policy_planner",
     "run_episode",
     "run",
 ]
@@ -49,8 +50,9 @@ POLICY_NAMES = ("auto", "td3", "greedy", "random")
 else ``greedy``; ``td3`` is the shipped actor (an error if none); anything else is a path to an
 actor checkpoint."""
 
-RUN_PLANNERS = ("fim", "fixed_origin", "fixed_center")
-"""USV planners a run can use (``external`` needs a caller that sets the waypoints)."""
+RUN_PLANNERS = ("fim", "fixed_origin", "fixed_center", "td3_rs", "td3_rd")
+"""USV planners a run can use (``external`` needs a caller that sets the waypoints;
+``td3_rs`` / ``td3_rd`` are the shipped learned USVs, ``usvauv_mj.suite.usv_agent``)."""
 
 MAX_STEPS = 1_000_000
 """Longest episode a run accepts (steps of 1 s: 11.6 simulated days, ~1 h here; its log
@@ -333,11 +335,20 @@ def make_run_policy(spec: str, n_auvs: int, seed: int, sea: str = "extreme",
     return load_policy(spec, n_auvs), f"checkpoint {spec}"
 
 
+def auv_policy_planner(planner: str) -> str:
+    """The planner under which ``--policy auto`` resolves the AUVs' policy: a learned USV
+    (``td3_rs``, ``td3_rd``) was trained with the AUVs on the shipped FIM-planner AUV policy,
+    frozen, so its AUVs run that policy (``fim``); every other planner is itself."""
+    from usvauv_mj.planning.planner import LEARNED_USV_PLANNERS
+
+    return "fim" if planner in LEARNED_USV_PLANNERS else planner
+
+
 # -- episodes -----------------------------------------------------------------------------------
 def planner_kwargs(planner: str) -> dict:
-    """Options of the USV planner: a fixed planner also evaluates the FIM planner's criterion
-    at the USV's position, so that the runs' criterion curves (Fig. 8) compare."""
-    if planner.startswith("fixed"):
+    """Options of the USV planner: a fixed or learned planner also evaluates the FIM planner's
+    criterion at the USV's position, so that the runs' criterion curves (Fig. 8) compare."""
+    if planner.startswith("fixed") or planner.startswith("td3_"):
         from usvauv_mj.planning.planner import FimPlannerConfig
 
         return {"criterion": FimPlannerConfig().criterion}
@@ -445,7 +456,11 @@ def run(config: RunConfig, stream=None) -> RunResult:
     cfg = config
     # resolve the policy first: a bad checkpoint fails before any simulation or folder
     policy, description = make_run_policy(cfg.policy, cfg.n_auvs, cfg.seed, cfg.sea,
-                                          cfg.planner)
+                                          auv_policy_planner(cfg.planner))
+    if cfg.planner.startswith("td3_"):  # a missing USV actor fails before any folder exists
+        from usvauv_mj.suite.usv_agent import load_usv_actor
+
+        load_usv_actor(None, cfg.planner)
     if cfg.video is not None:
         from usvauv_mj.rendering.video import gl_backend_problem
 
@@ -469,7 +484,7 @@ def run(config: RunConfig, stream=None) -> RunResult:
             seed = cfg.seed + e
             if e:
                 policy, description = make_run_policy(cfg.policy, cfg.n_auvs, seed, cfg.sea,
-                                                      cfg.planner)
+                                                      auv_policy_planner(cfg.planner))
             env = suite.load("usv_auv", "data_collection", task_kwargs=dict(
                 n_auvs=cfg.n_auvs, sea=cfg.sea, usv_planner=cfg.planner, random=seed,
                 episode_steps=cfg.steps, planner_kwargs=planner_kwargs(cfg.planner)))

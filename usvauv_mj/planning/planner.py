@@ -3,7 +3,8 @@
 Every planner implements :class:`Planner`: ``reset(random)`` at the start of an episode,
 ``plan(usv_xyz, auv_xyz_estimates, t_s)`` at every control step (it returns the current
 waypoint and replans only every ``replan_interval_s``), and ``last_criterion_value``. An
-RL-driven USV implements the same interface (or drives :class:`ExternalPlanner`).
+RL-driven USV implements the same interface (:class:`LearnedUsvPlanner`, the paper's TD3-R/S
+and TD3-R/D) or drives :class:`ExternalPlanner` (the TorchRL environment that trains it).
 """
 
 from __future__ import annotations
@@ -36,6 +37,8 @@ __all__ = [
     "FimPlanner",
     "FixedPlanner",
     "ExternalPlanner",
+    "LearnedUsvPlanner",
+    "LEARNED_USV_PLANNERS",
     "make_planner",
     "make_objective",
 ]
@@ -43,7 +46,9 @@ __all__ = [
 #: Operating area ((x_min, x_max), (y_min, y_max)) in metres (SPEC section 2).
 DEFAULT_AREA = DOMAIN.area
 #: Names accepted by :func:`make_planner`.
-PLANNERS = ("fim", "fixed_origin", "fixed_center", "external")
+PLANNERS = ("fim", "fixed_origin", "fixed_center", "external", "td3_rs", "td3_rd")
+#: The learned USV planners and the reward each was trained on (``usv_agent.USV_REWARDS``).
+LEARNED_USV_PLANNERS = {"td3_rs": "rs", "td3_rd": "rd"}
 
 Area = tuple[tuple[float, float], tuple[float, float]]
 
@@ -385,12 +390,118 @@ class ExternalPlanner(Planner):
         return self._waypoint.copy()
 
 
+def _criterion_at(criterion: str, usbl: UsblConfig, usv_xyz, auv_xyz_estimates) -> float | None:
+    """The FIM criterion at the USV's position (None without a finite estimate)."""
+    usv = check_vec3("usv_xyz", usv_xyz)
+    auv = np.asarray(auv_xyz_estimates, dtype=float)
+    ok = np.all(np.isfinite(auv), axis=1)
+    if not np.any(ok):
+        return None
+    freq = np.asarray(usbl.frequencies_hz[: auv.shape[0]])[ok]
+    return float(criterion_value(usv[None], auv[ok], freq, criterion,
+                                 sound_speed_m_s=usbl.sound_speed_m_s,
+                                 spacing_m=usbl.spacing_m)[0])
+
+
+class LearnedUsvPlanner(Planner):
+    """A USV steered by a trained actor (TD3-R/S or TD3-R/D, paper Table V).
+
+    At every replan it builds the observation of :func:`usvauv_mj.suite.usv_agent.
+    usv_observation` from the task's :meth:`~usvauv_mj.suite.usv_auv.DataCollection.usv_view`
+    (the task hands it in through :meth:`observe` before each :meth:`plan`), runs the actor and
+    turns its action into a waypoint inside the reachable square
+    (:func:`~usvauv_mj.suite.usv_agent.action_to_waypoint`), exactly as the TorchRL
+    environment it was trained in (:mod:`usvauv_mj.wrappers.torchrl_usv`) does.
+    """
+
+    def __init__(self, name: str = "td3_rs", actor=None, criterion: str | None = None,
+                 usbl: UsblConfig | None = None, replan_interval_s: float = 10.0,
+                 max_speed_m_s: float = USV_CRUISE_SPEED_M_S, area: Area = DEFAULT_AREA) -> None:
+        """Args:
+        name: ``td3_rs`` or ``td3_rd`` (:data:`LEARNED_USV_PLANNERS`).
+        actor: the actor: None for the shipped one of ``name``
+            (:data:`usvauv_mj.suite.usv_agent.SHIPPED_USV_ACTORS`), a path to an exported
+            ``.npz``, or a :class:`usvauv_mj.td3_policy.NumpyActor`.
+        criterion: if given, ``last_criterion_value`` reports this FIM criterion at the USV
+            (as :class:`FixedPlanner` does), for comparison with the FIM planner.
+        usbl: the USBL of ``criterion``.
+        replan_interval_s: time between two decisions (s).
+        max_speed_m_s: the speed that bounds a decision's step (m/s).
+        area: operating area.
+
+        Raises:
+            ValueError: an unknown name, or an actor that is not a USV actor of this reward.
+            FileNotFoundError: no shipped actor for ``name`` (and none given).
+        """
+        super().__init__()
+        from usvauv_mj.suite.usv_agent import UsvAgentConfig, load_usv_actor
+
+        if name not in LEARNED_USV_PLANNERS:
+            raise ValueError(f"name = {name!r}; expected one of "
+                             f"{', '.join(LEARNED_USV_PLANNERS)}")
+        if criterion is not None:
+            validate_criterion(criterion)
+        self.name = name
+        self.agent = UsvAgentConfig(reward=LEARNED_USV_PLANNERS[name],
+                                    decision_interval_s=float(replan_interval_s),
+                                    max_speed_m_s=float(max_speed_m_s))
+        self.actor = load_usv_actor(actor, name)
+        self.criterion = criterion
+        self.usbl = usbl if usbl is not None else UsblConfig()
+        self.area = _check_area(area)
+        self._view = None
+        self._waypoint: np.ndarray | None = None
+        self._t_last = -math.inf
+        self.last_action: np.ndarray | None = None
+        """The actor's last action (2,) in [-1, 1]."""
+
+    def reset(self, random: np.random.RandomState) -> None:
+        """Starts an episode: forgets the waypoint and the task's view."""
+        super().reset(random)
+        self._view = None
+        self._waypoint = None
+        self._t_last = -math.inf
+        self.last_action = None
+
+    def observe(self, view) -> None:
+        """The task's :class:`~usvauv_mj.suite.usv_agent.UsvView` for the next :meth:`plan`."""
+        self._view = view
+
+    def plan(self, usv_xyz: np.ndarray, auv_xyz_estimates: np.ndarray, t_s: float) -> np.ndarray:
+        """The actor's waypoint, recomputed when ``replan_interval_s`` has elapsed.
+
+        Raises:
+            RuntimeError: no :meth:`reset`, or no :meth:`observe` before a replan.
+        """
+        from usvauv_mj.suite.usv_agent import action_to_waypoint, usv_observation
+
+        if self._random is None:
+            raise RuntimeError(f"{type(self).__name__}.plan called before reset(random)")
+        t_s = float(t_s)
+        due = t_s - self._t_last >= self.agent.decision_interval_s * (1.0 - 1e-9)
+        if self._waypoint is None or due:
+            if self._view is None:
+                raise RuntimeError(f"{self.name}: plan() needs the task's view first "
+                                   "(observe(task.usv_view())); the data-collection task "
+                                   "hands it in")
+            obs = usv_observation(self._view)
+            a = np.clip(self.actor(obs[None])[0], -1.0, 1.0)
+            self.last_action = a
+            self._waypoint = action_to_waypoint(a, self._view.gps_xy, self.agent, self.area)
+            self._t_last = t_s
+        if self.criterion is not None:
+            self.last_criterion_value = _criterion_at(self.criterion, self.usbl, usv_xyz,
+                                                      auv_xyz_estimates)
+        return self._waypoint.copy()
+
+
 def make_planner(name: str, usbl: UsblConfig | None = None, **kwargs: object) -> Planner:
     """Planner factory.
 
     Args:
         name: ``fim`` (options of :class:`FimPlannerConfig`), ``fixed_origin`` (0, 0),
-            ``fixed_center`` (the centre of the area), or ``external``.
+            ``fixed_center`` (the centre of the area), ``external``, or a learned USV
+            ``td3_rs`` / ``td3_rd`` (options of :class:`LearnedUsvPlanner`, e.g. ``actor``).
         usbl: The USBL the planner models (default :class:`UsblConfig()`).
         **kwargs: Options of that planner.
 
@@ -403,6 +514,8 @@ def make_planner(name: str, usbl: UsblConfig | None = None, **kwargs: object) ->
         return FixedPlanner((0.0, 0.0), name="fixed_origin", usbl=usbl, **kwargs)
     if name == "fixed_center":
         return FixedPlanner(DOMAIN.center_xy, name="fixed_center", usbl=usbl, **kwargs)
+    if name in LEARNED_USV_PLANNERS:
+        return LearnedUsvPlanner(name, usbl=usbl, **kwargs)
     if name == "external":
         if kwargs:
             raise ValueError(f"external planner takes no options, got {sorted(kwargs)}")

@@ -258,7 +258,8 @@ class TaskConfig:
     sea: str = "extreme"
     """Sea preset (``usvauv_mj.hydro.seas.SEA_PRESETS``)."""
     usv_planner: str = "fim"
-    """``fim``, ``fixed_origin``, ``fixed_center`` or ``external``."""
+    """``fim``, ``fixed_origin``, ``fixed_center``, ``external``, or a learned USV: ``td3_rs``,
+    ``td3_rd`` (:class:`~usvauv_mj.planning.planner.LearnedUsvPlanner`)."""
     planner_kwargs: dict = field(default_factory=dict)
     """Extra arguments of the planner (e.g. ``nit``, ``criterion``)."""
     replan_interval_steps: int = 10
@@ -462,6 +463,13 @@ class DataCollection(base.Task):
         meas = self.usbl.measure(physics.usv_position(), physics.usv_rpy(), true, rnd)
         gps, rpy = self.nav.measure(physics.usv_position(), physics.usv_rpy(), rnd)
         fix = self.usbl.estimate(meas, gps, rpy)
+        # the USV's own navigation (what an RL-driven USV observes, usv_agent.UsvView):
+        # velocity over ground from the GPS fixes, heading from the attitude sensor
+        self.usv_velocity_estimate = (np.zeros(2) if first else
+                                      (np.asarray(gps, float)[:2] - self.gps[:2])
+                                      / self.config.control_timestep_s)
+        self.usv_rpy_estimate = np.asarray(rpy, float)
+        self.usv_true_xy = physics.usv_position()[:2]
         self.last_measurement, self.gps, self.fix = meas, gps, fix
         # deployment: the launch positions are known (surveyed at the surface), the AUVs at rest
         prev = true if first else self.estimate
@@ -493,7 +501,37 @@ class DataCollection(base.Task):
         fn(*args)
         prof[part] = prof.get(part, 0.0) + (time.perf_counter() - t0)
 
+    def usv_view(self):
+        """What the USV knows now (:class:`usvauv_mj.suite.usv_agent.UsvView`): its GPS fix
+        and GPS velocity, its measured heading, the AUVs' estimates and their targets."""
+        from usvauv_mj.suite.usv_agent import UsvView
+
+        net, est = self.network, self.estimate
+        has = net.target >= 0
+        tgt = np.where(has[:, None], net.xy[np.maximum(net.target, 0)], est[:, :2])
+        return UsvView(gps_xy=np.asarray(self.gps, float)[:2].copy(),
+                       velocity_xy=self.usv_velocity_estimate.copy(),
+                       heading_rad=float(self.usv_rpy_estimate[2]),
+                       auv_xy=est[:, :2].copy(), target_xy=tgt)
+
+    def set_usv_waypoint(self, physics: Physics, xy) -> None:
+        """Steers the USV to ``xy`` (m) now, for an ``external`` planner (which then holds it
+        at its replans): what an agent outside the task does at a decision.
+
+        Raises:
+            ValueError: another planner, or not 2 finite numbers.
+        """
+        if not hasattr(self.planner, "set_waypoint"):
+            raise ValueError(f"set_usv_waypoint needs usv_planner='external', not "
+                             f"{self.config.usv_planner!r}")
+        self.planner.set_waypoint(xy)
+        self.usv_waypoint = np.asarray(xy, float).copy()
+        physics.autopilot.set_usv_waypoint(self.usv_waypoint)
+
     def _plan(self, physics: Physics) -> None:
+        observe = getattr(self.planner, "observe", None)
+        if observe is not None:  # a learned USV decides from the task's state (usv_agent)
+            observe(self.usv_view())
         wp = self.planner.plan(self.gps, self.estimate, float(physics.data.time))
         self.usv_waypoint = np.asarray(wp, float)
         value = getattr(self.planner, "last_criterion_value", None)

@@ -1,0 +1,161 @@
+"""The TorchRL environment of the USV as a learning agent (TD3-R/S, TD3-R/D; paper Table V).
+
+It has the interface of :class:`usvauv_mj.wrappers.torchrl_api.UsvAuvEnv` with one agent, the
+USV, so the training stack trains it with an environment switch only. One step of this
+environment is one USV decision: the action becomes a waypoint
+(:func:`usvauv_mj.suite.usv_agent.action_to_waypoint`), then the data-collection task runs
+one replan interval (``replan_interval_steps`` control steps, 10 s) with the AUVs driven by a
+frozen AUV policy; the reward is the mean of the USV reward over those steps
+(:func:`usvauv_mj.suite.usv_agent.usv_reward`). Importing this module imports torch and
+torchrl.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import torch
+from tensordict import TensorDict
+from torchrl.data import Bounded, Categorical, Composite, Unbounded
+from torchrl.envs import EnvBase
+
+from usvauv_mj.suite.usv_agent import (
+    OBS_DIM,
+    UsvAgentConfig,
+    action_to_waypoint,
+    frozen_auv_policy,
+    usv_observation,
+    usv_reward,
+)
+from usvauv_mj.wrappers.common import close_dm_env, make_dm_env, reseed
+
+__all__ = ["UsvAgentEnv", "frozen_auv_policy"]
+
+DONE_KEYS = ("done", "terminated", "truncated")
+
+
+class UsvAgentEnv(EnvBase):
+    """TorchRL view of the USV deciding its waypoints in ``usv_auv/data_collection``.
+
+    ==============================  ======  ==================================================
+    key                             shape   meaning
+    ==============================  ======  ==================================================
+    ("agents", "observation")       (1, D)  :func:`usvauv_mj.suite.usv_agent.usv_observation`
+                                            (D = 26 for every N)
+    ("agents", "servicing")         (1, 1)  always 0 (the USV never hovers to upload)
+    ("agents", "action")            (1, 2)  waypoint step in [-1, 1]^2 of the reach square
+    ("agents", "reward")            (1, 1)  mean R/S or R/D over the decision's steps
+    done / terminated / truncated   (1,)    the task's episode end (time limit: truncated;
+                                            a failure: terminated)
+    ("agents", done / ...)          (1, 1)  the same, per agent
+    ==============================  ======  ==================================================
+
+    Args:
+        n_auvs: AUVs, 1..4.
+        sea: sea preset.
+        seed: seed of the task's random state (``set_seed`` reseeds it).
+        usv_reward: ``rs`` or ``rd``.
+        auv_policy: the frozen AUV policy (:func:`frozen_auv_policy`): ``auto``, ``greedy``,
+            or an actor path.
+        agent: the agent's action bound and reward parameters (its ``reward`` and
+            ``decision_interval_s`` are set from ``usv_reward`` and the task).
+        **task_kwargs: other ``TaskConfig`` fields (``usv_planner`` is refused: the
+            environment steers the USV itself).
+
+    Raises:
+        ValueError: a bad configuration.
+    """
+
+    batch_locked = True
+
+    def __init__(self, n_auvs: int = 2, sea: str = "extreme", seed: int = 0,
+                 usv_reward: str = "rs", auv_policy: str = "auto",
+                 agent: UsvAgentConfig | None = None, **task_kwargs) -> None:
+        if "usv_planner" in task_kwargs:
+            raise ValueError("usv_planner is not an option of the USV environment: the agent "
+                             "steers the USV (the task runs the 'external' planner)")
+        super().__init__(device="cpu", batch_size=torch.Size([]))
+        self.dm_env = make_dm_env(n_auvs, sea, "external", seed, **task_kwargs)
+        cfg = self.dm_env.task.config
+        self.decision_steps = int(cfg.replan_interval_steps)
+        base = agent if agent is not None else UsvAgentConfig()
+        fields = {f: getattr(base, f) for f in base.__dataclass_fields__}
+        fields.update(reward=usv_reward,
+                      decision_interval_s=self.decision_steps * cfg.control_timestep_s)
+        self.agent = UsvAgentConfig(**fields)
+        self.auv_policy, self.auv_policy_description = frozen_auv_policy(
+            auv_policy, cfg.n_auvs, seed, sea)
+        self.n_agents, self.obs_dim = 1, OBS_DIM
+        self.observation_spec = Composite(agents=Composite(
+            observation=Unbounded(shape=(1, OBS_DIM), dtype=torch.float32),
+            servicing=Unbounded(shape=(1, 1), dtype=torch.float32), shape=(1,)))
+        self.action_spec = Composite(agents=Composite(
+            action=Bounded(-1.0, 1.0, shape=(1, 2), dtype=torch.float32), shape=(1,)))
+        self.reward_spec = Composite(agents=Composite(
+            reward=Unbounded(shape=(1, 1), dtype=torch.float32), shape=(1,)))
+        self.done_spec = Composite(
+            **{k: Categorical(2, shape=(1,), dtype=torch.bool) for k in DONE_KEYS},
+            agents=Composite(
+                **{k: Categorical(2, shape=(1, 1), dtype=torch.bool) for k in DONE_KEYS},
+                shape=(1,)))
+        self._ts = None
+        self.last_waypoint: np.ndarray | None = None
+        """The waypoint of the last decision (m)."""
+        self.last_rewards: np.ndarray | None = None
+        """The USV reward of each control step of the last decision."""
+
+    @property
+    def task(self):
+        """The dm_control task (metrics, failure reason)."""
+        return self.dm_env.task
+
+    def _obs(self) -> TensorDict:
+        o = usv_observation(self.task.usv_view())
+        return TensorDict({
+            "observation": torch.as_tensor(o, dtype=torch.float32)[None],
+            "servicing": torch.zeros(1, 1),
+        }, batch_size=[1])
+
+    @staticmethod
+    def _done(out: dict, agents: TensorDict, last: bool, term: bool) -> None:
+        for key, value in zip(DONE_KEYS, (last, term, last and not term), strict=True):
+            out[key] = torch.tensor([value])
+            agents[key] = torch.full((1, 1), value)
+
+    def _reset(self, tensordict=None, **kwargs) -> TensorDict:
+        if hasattr(self.auv_policy, "reset"):
+            self.auv_policy.reset()
+        self._ts = self.dm_env.reset()
+        agents = self._obs()
+        out = {"agents": agents}
+        self._done(out, agents, False, False)
+        return TensorDict(out, batch_size=[])
+
+    def _step(self, tensordict) -> TensorDict:
+        a = tensordict["agents", "action"].detach().cpu().numpy().astype(np.float64)
+        a = np.clip(a.reshape(-1), -1.0, 1.0)
+        task = self.task
+        wp = action_to_waypoint(a, task.usv_view().gps_xy, self.agent)
+        task.set_usv_waypoint(self.dm_env.physics, wp)
+        self.last_waypoint = wp
+        rewards = []
+        ts = self._ts
+        for _ in range(self.decision_steps):
+            ts = self.dm_env.step(self.auv_policy(ts))
+            rewards.append(usv_reward(task, self.agent))
+            if ts.last():
+                break
+        self._ts = ts
+        self.last_rewards = np.asarray(rewards)
+        agents = self._obs()
+        agents["reward"] = torch.tensor([[float(np.mean(rewards))]], dtype=torch.float32)
+        last = bool(ts.last())
+        out = {"agents": agents}
+        self._done(out, agents, last, last and float(ts.discount) == 0.0)
+        return TensorDict(out, batch_size=[])
+
+    def _set_seed(self, seed: int | None) -> None:
+        reseed(self.dm_env, seed)
+
+    def close(self, *, raise_if_closed: bool = True) -> None:
+        close_dm_env(self.dm_env)
+        super().close(raise_if_closed=raise_if_closed)

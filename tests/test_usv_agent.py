@@ -346,5 +346,10 @@ def test_table5_statistics_and_paired_tests(usv_actors, tmp_path):
     assert e["SDR_Mbps"] == m["SDR_Mbps"]
     text = (tmp_path / "t5" / "paired.md").read_text()
     assert "| fixed centre | EKF error, mean (m) | 2 |" in text
+    # `usvauv-mj analyze` on the rows' logs tells the FIM criteria apart (Fig. 11's legend)
+    from usvauv_mj import analysis
+
+    rep = analysis.analyze(sorted((tmp_path / "logs").glob("*.mcap")), tmp_path / "fig11")
+    assert sorted(s.label for s in rep.summaries) == ["fim (aopt)", "fixed_center", "td3_rd"]
     with pytest.raises(ValueError, match="rows ="):
         TableConfig(rows=("magic",))

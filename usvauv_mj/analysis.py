@@ -211,7 +211,11 @@ def summarize(log: RunLog) -> LogSummary:
     policy = start.get("policy", "?")
     if isinstance(policy, dict):
         policy = policy.get("name", "?")
-    s = LogSummary(path=log.path, planner=str(cfg.get("usv_planner", "?")),
+    planner = str(cfg.get("usv_planner", "?"))
+    kw = cfg.get("planner_kwargs")
+    if planner == "fim" and isinstance(kw, dict) and kw.get("criterion"):
+        planner = f"fim ({kw['criterion']})"  # e.g. Table V's rows, one per criterion
+    s = LogSummary(path=log.path, planner=planner,
                    policy=str(policy), sea=str(cfg.get("sea", "?")),
                    seed=start.get("task_seed", start.get("seed")),
                    n_auvs=int(cfg.get("n_auvs", 0)), expected_steps=cfg.get("episode_steps"),

@@ -78,13 +78,14 @@ def render_still(cfg: StillConfig) -> Path:
     from usvauv_mj import suite
     from usvauv_mj.rendering.video import gl_backend_problem, render_frame
     from usvauv_mj.rendering.visuals import record_tracks
-    from usvauv_mj.runner import make_run_policy, planner_kwargs
+    from usvauv_mj.runner import auv_policy_planner, make_run_policy, planner_kwargs
 
     problem = gl_backend_problem()
     if problem:
         raise ValueError(f"render: {problem}")
     steps = int(round(cfg.time_s))
-    policy, _ = make_run_policy(cfg.policy, cfg.n_auvs, cfg.seed, cfg.sea, cfg.planner)
+    policy, _ = make_run_policy(cfg.policy, cfg.n_auvs, cfg.seed, cfg.sea,
+                                auv_policy_planner(cfg.planner))
     env = suite.load("usv_auv", "data_collection", task_kwargs=dict(
         n_auvs=cfg.n_auvs, sea=cfg.sea, usv_planner=cfg.planner, random=cfg.seed,
         episode_steps=max(steps, 1), planner_kwargs=planner_kwargs(cfg.planner)))

@@ -353,3 +353,18 @@ def test_table5_statistics_and_paired_tests(usv_actors, tmp_path):
     assert sorted(s.label for s in rep.summaries) == ["fim (aopt)", "fixed_center", "td3_rd"]
     with pytest.raises(ValueError, match="rows ="):
         TableConfig(rows=("magic",))
+
+
+def test_table5_resume_keeps_earlier_rows_and_refuses_other_settings(tmp_path):
+    from usvauv_mj.table5 import TableConfig, read_episodes, run_table
+
+    out = str(tmp_path / "t5")
+    run_table(TableConfig(episodes=1, steps=5, rows=("fixed centre",)), out)
+    first = read_episodes(tmp_path / "t5" / "episodes.csv")
+    run_table(TableConfig(episodes=1, steps=5, rows=("fixed origin",)), out, resume=True)
+    both = read_episodes(tmp_path / "t5" / "episodes.csv")
+    assert [e["row"] for e in both] == ["fixed origin", "fixed centre"]
+    assert both[1] == first[0]  # kept as it was, not re-run
+    assert len(both[0]["auv_policy_sha256"]) == 64  # the shipped AUV actor, byte for byte
+    with pytest.raises(ValueError, match="another setting"):
+        run_table(TableConfig(episodes=1, steps=6, rows=("fixed origin",)), out, resume=True)

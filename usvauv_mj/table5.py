@@ -180,7 +180,9 @@ def run_row_episode(row_name: str, seed: int, cfg: TableConfig,
     close_dm_env(env)
     raw_a, ekf_a = np.asarray(raw).reshape(-1, n), np.asarray(ekf).reshape(-1, n)
     out = {"row": row.name, "planner": row.planner, "seed": seed, "steps": steps,
-           "failure": failure or "", "auv_policy": description, "wall_s": wall,
+           "n_auvs": n, "sea": cfg.sea, "episode_steps": cfg.steps,
+           "failure": failure or "", "auv_policy": _shown(description),
+           "auv_policy_sha256": _policy_hash(description), "wall_s": wall,
            "SDR_Mbps": metrics["SDR_Mbps"], "EC_W": metrics["EC_W"], "ARPT": metrics["ARPT"],
            "SSN": metrics["SSN"], "usv_distance_m": usv["distance"],
            "usv_energy_kj": usv["energy"] / 1e3,
@@ -193,6 +195,38 @@ def run_row_episode(row_name: str, seed: int, cfg: TableConfig,
     out["raw_mean_m"] = float(np.mean([out[f"raw_mean_m_{k}"] for k in range(n)]))
     out["ekf_mean_m"] = float(np.mean([out[f"ekf_mean_m_{k}"] for k in range(n)]))
     return out
+
+
+def _shown(description: str) -> str:
+    """A policy description with the package's own folder written as ``usvauv_mj/``."""
+    pkg = str(Path(__file__).resolve().parent)
+    return description.replace(pkg + os.sep, "usvauv_mj/")
+
+
+def _policy_hash(description: str) -> str:
+    """sha256 of the AUV actor file a policy description names (``td3 (PATH)``,
+    ``checkpoint PATH``), or ``""`` for a scripted policy: rows resumed from an earlier run
+    must have had the same AUV policy, byte for byte."""
+    from usvauv_mj.safeio import file_sha256
+
+    path = description.split("(", 1)[1].rstrip(")") if "(" in description else (
+        description.split(" ", 1)[1] if description.startswith("checkpoint ") else "")
+    return file_sha256(Path(path)) if path and Path(path).is_file() else ""
+
+
+def _parse(v: str):
+    for t in (int, float):
+        try:
+            return t(v)
+        except ValueError:
+            pass
+    return v
+
+
+def read_episodes(path: Path) -> list[dict]:
+    """The rows of an ``episodes.csv`` written by :func:`run_table`, typed."""
+    with open(path, newline="") as f:
+        return [{k: _parse(v) for k, v in r.items()} for r in csv.DictReader(f)]
 
 
 def _job(args):
@@ -306,8 +340,12 @@ OUTPUT_FILES = ("table5.md", "table5.csv", "episodes.csv", "paired.md")
 
 
 def run_table(cfg: TableConfig, out_dir: str, log_dir: str | None = None, force: bool = False,
-              stream=None) -> list[Path]:
+              stream=None, resume: bool = False) -> list[Path]:
     """Runs every row's episodes and writes the outputs; returns their paths.
+
+    With ``resume``, the episodes already in ``out_dir/episodes.csv`` (written by this
+    command with the same N, sea, episode length and AUV actor file) are kept and only the
+    missing (row, seed) pairs run: rows can be added later (the learned USVs once trained).
 
     Raises:
         FileNotFoundError, ValueError: a missing USV actor or AUV policy (before any
@@ -329,16 +367,38 @@ def run_table(cfg: TableConfig, out_dir: str, log_dir: str | None = None, force:
         names = [_log_name(r) for r in cfg.rows]
         lg.check(names)
         for r, nm in zip(cfg.rows, names, strict=True):
-            logs[r] = str(Path(log_dir) / nm)
-            if Path(logs[r]).exists():
-                os.unlink(logs[r])  # checked above: made by table5
+            logs[r] = str(Path(log_dir) / f".partial-{nm}")  # moved into place when done
     jobs = [(r, cfg.seed + e, cfg, logs.get(r) if e == 0 else None)
             for e in range(cfg.episodes) for r in cfg.rows]
-    print(f"table5: {len(jobs)} episodes ({len(cfg.rows)} rows x {cfg.episodes}), AUV policy "
-          f"{description}, {cfg.workers} worker(s)", file=stream)
-    episodes = []
+    kept = []
+    if resume and (Path(out_dir) / "episodes.csv").exists():
+        if not guard.owned("episodes.csv"):
+            raise ValueError(f"--resume: {Path(out_dir) / 'episodes.csv'} was not made by "
+                             "table5 (or was changed since)")
+        want = dict(n_auvs=cfg.n_auvs, sea=cfg.sea, episode_steps=cfg.steps,
+                    auv_policy_sha256=_policy_hash(description))
+        for e in read_episodes(Path(out_dir) / "episodes.csv"):
+            bad = {k: (e.get(k), v) for k, v in want.items() if e.get(k) != v}
+            if bad:
+                raise ValueError(f"--resume: episode {e.get('row')!r} seed {e.get('seed')} "
+                                 f"of {out_dir}/episodes.csv was run with another setting "
+                                 f"(found, wanted): {bad}")
+            kept.append(e)
+        done = {(e["row"], e["seed"]) for e in kept}
+        for j in jobs:
+            if j[3] is not None and (j[0], j[1]) in done:
+                raise ValueError(f"--resume with --log-dir: {j[0]!r} is already in "
+                                 f"{out_dir}/episodes.csv; its log would not be written")
+        jobs = [j for j in jobs if (j[0], j[1]) not in done]
+        print(f"table5: resuming, {len(kept)} episode(s) kept from {out_dir}/episodes.csv",
+              file=stream)
+    print(f"table5: {len(jobs)} episodes to run ({len(cfg.rows)} rows x {cfg.episodes}), AUV "
+          f"policy {_shown(description)}, {cfg.workers} worker(s)", file=stream)
+    episodes = list(kept)
     t0 = time.perf_counter()
-    if cfg.workers == 1:
+    if not jobs:
+        pass
+    elif cfg.workers == 1:
         for i, job in enumerate(jobs):
             episodes.append(_job(job))
             print(f"  [{i + 1}/{len(jobs)}] {job[0]} seed {job[1]}: SDR "
@@ -350,24 +410,38 @@ def run_table(cfg: TableConfig, out_dir: str, log_dir: str | None = None, force:
         from concurrent.futures import ProcessPoolExecutor
 
         with ProcessPoolExecutor(cfg.workers, mp_context=mp.get_context("spawn")) as ex:
-            episodes = list(ex.map(_job, jobs))
+            episodes += list(ex.map(_job, jobs))
+    rank = {r.name: k for k, r in enumerate(ROWS)}
+    episodes.sort(key=lambda e: (e["seed"], rank[e["row"]]))
+    rows_run = sorted({e["row"] for e in episodes}, key=rank.get)
     summary = summarise(episodes, cfg.n_auvs)
     tests = paired_tests(episodes)
-    head = (f"# Table V: USV planners (N = {cfg.n_auvs}, {cfg.sea}, {cfg.episodes} episodes "
-            f"of {cfg.steps} steps per row, seeds {cfg.seed}..{cfg.seed + cfg.episodes - 1}, "
-            f"AUV policy {description})\n\nmean ± std over the episodes; made by `usvauv-mj "
-            f"table5 --episodes {cfg.episodes} --seed {cfg.seed} --steps {cfg.steps}`\n\n")
+    seeds = sorted({e["seed"] for e in episodes})
+    head = (f"# Table V: USV planners (N = {cfg.n_auvs}, {cfg.sea}, episodes of {cfg.steps} "
+            f"steps on seeds {seeds[0]}..{seeds[-1]}, the same AUV policy in every row: "
+            f"{_shown(description)})\n\nmean ± std over the episodes of each row "
+            f"({', '.join(rows_run)}); "
+            f"made by `usvauv-mj table5 --episodes {cfg.episodes} --seed {cfg.seed} --steps "
+            f"{cfg.steps}` (see episodes.csv for every episode)\n\n")
     files = [guard.write_text("table5.md", head + format_table(summary, cfg.n_auvs) + "\n"),
              guard.write_text("table5.csv", _csv(summary)),
              guard.write_text("episodes.csv", _csv(episodes)),
              guard.write_text("paired.md", format_paired(tests) + "\n")]
-    if logs:
+    for r, tmp in logs.items():  # the finished logs, recorded as table5's own
+        if Path(tmp).exists():
+            data = Path(tmp).read_bytes()
+            lg.write_bytes(_log_name(r), data)
+            os.unlink(tmp)
+    # Fig. 11 from every row's log in log_dir (a resumed run adds its rows' logs to the
+    # earlier ones)
+    fig_rows = [r for r in rows_run if log_dir and lg.owned(_log_name(r))]
+    if fig_rows:
         from usvauv_mj import analysis
         from usvauv_mj.logging.reader import read_log
 
-        lgs = [read_log(logs[r]) for r in cfg.rows]
+        lgs = [read_log(Path(log_dir) / _log_name(r)) for r in fig_rows]
         sums = [analysis.summarize(x) for x in lgs]
-        for s, r in zip(sums, cfg.rows, strict=True):
+        for s, r in zip(sums, fig_rows, strict=True):
             s.label = r
         p, notes = analysis.plot_positioning_error(
             lgs, sums, Path(out_dir) / "fig11_positioning_error.png", guard)
@@ -402,6 +476,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="write each row's first episode as MCAP here and draw Fig. 11")
     p.add_argument("--force", action="store_true",
                    help="replace outputs that table5 did not make")
+    p.add_argument("--resume", action="store_true",
+                   help="keep the episodes already in --out/episodes.csv (same settings and "
+                        "AUV actor) and run only the missing ones")
 
 
 def run_from_args(args: argparse.Namespace) -> int:
@@ -410,7 +487,7 @@ def run_from_args(args: argparse.Namespace) -> int:
                       n_auvs=args.n_auvs, sea=args.sea, policy=args.policy,
                       rows=tuple(args.rows) if args.rows else TableConfig().rows,
                       workers=args.workers)
-    files = run_table(cfg, args.out, args.log_dir, args.force)
+    files = run_table(cfg, args.out, args.log_dir, args.force, resume=args.resume)
     print((Path(args.out) / "table5.md").read_text())
     print(f"wrote {', '.join(str(f) for f in files)}")
     return 0

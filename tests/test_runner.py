@@ -82,7 +82,7 @@ def test_run_with_an_actor_checkpoint(tmp_path):
     old = tmp_path / "old.npz"  # the eq. 21-only layout of earlier versions
     td3.save_actor(str(old), td3.NumpyActor([(w[:, :8] if i == 0 else w, b) for i, (w, b) in
                                              enumerate(weights)], meta={"n_agents": 2}))
-    with pytest.raises(ValueError, match="reads 8-wide states.*16 wide"):
+    with pytest.raises(ValueError, match="reads 8-wide .state. observations.*16 wide"):
         runner.load_policy(old, 2)
 
 

@@ -1,0 +1,225 @@
+"""The pieces of the shared-parameter learner (issue 15): the N-independent ``team``
+observation, the target-frame action, shared actors, and the greedy-initialised actor."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from usvauv_mj.suite.actions import from_target_frame, to_target_frame
+from usvauv_mj.suite.observations import (
+    K_NEAREST,
+    MATE_DIM,
+    MATE_RANGE_M,
+    OWN_DIM,
+    team_dim,
+    team_features,
+)
+from usvauv_mj.td3_policy import ActorPolicy, NumpyActor
+
+
+def _slots_by_hand(xy, v, k, v_max):
+    """The mate slots of AUV k, written out with plain loops (the oracle)."""
+    mates = []
+    for m in range(len(xy)):
+        if m == k:
+            continue
+        dx, dy = xy[m][0] - xy[k][0], xy[m][1] - xy[k][1]
+        d = math.sqrt(dx * dx + dy * dy)
+        if d < MATE_RANGE_M:
+            mates.append((d, m, dx, dy))
+    mates.sort()
+    out = [0.0] * (MATE_DIM * K_NEAREST)
+    for j, (d, m, dx, dy) in enumerate(mates[:K_NEAREST]):
+        out[j * MATE_DIM:(j + 1) * MATE_DIM] = [
+            dx / d, dy / d, 1.0 - d / MATE_RANGE_M, (v[m][0] - v[k][0]) / v_max,
+            (v[m][1] - v[k][1]) / v_max, 1.0]
+    return out
+
+
+@pytest.mark.parametrize("n", [1, 2, 3, 4])
+def test_team_features_match_a_hand_computation(n):
+    rng = np.random.default_rng(n)
+    for _ in range(20):
+        xy = rng.uniform(0.0, 120.0, size=(n, 3))  # mates both within and beyond 60 m
+        v = rng.normal(size=(n, 3))
+        own = rng.normal(size=(n, OWN_DIM))
+        got = team_features(own, xy, v, 0.8)
+        assert got.shape == (n, team_dim())
+        np.testing.assert_array_equal(got[:, :OWN_DIM], own)
+        for k in range(n):
+            np.testing.assert_allclose(got[k, OWN_DIM:], _slots_by_hand(xy, v, k, 0.8),
+                                       atol=1e-12)
+
+
+def test_a_lone_auv_and_one_whose_mates_are_far_see_the_same():
+    own = np.ones((1, OWN_DIM))
+    alone = team_features(own, np.zeros((1, 3)), np.zeros((1, 3)), 0.8)
+    far = team_features(np.ones((3, OWN_DIM)),
+                        np.array([[0, 0, 0], [MATE_RANGE_M + 1, 0, 0], [0, -200, 0.0]]),
+                        np.ones((3, 3)), 0.8)
+    np.testing.assert_array_equal(far[0], alone[0])
+
+
+@pytest.fixture(scope="module")
+def env3():
+    from usvauv_mj import suite
+
+    env = suite.load("usv_auv", "data_collection", task_kwargs=dict(
+        n_auvs=3, sea="extreme", random=np.random.RandomState(3), episode_steps=40))
+    yield env
+    env.close()
+
+
+def test_env_team_observation_is_state_without_the_mates_plus_slots(env3):
+    from usvauv_mj.suite.usv_auv import V_MAX_M_S
+
+    ts = env3.reset()
+    for _ in range(5):
+        ts = env3.step(np.tile([1.0, 0.3], (3, 1)))
+    o = ts.observation
+    assert o["team"].shape == (3, team_dim())
+    # state = [the mates' relative positions 2(N-1), own part]; team = [own part, slots]
+    np.testing.assert_allclose(o["team"][:, :OWN_DIM], o["state"][:, 2 * 2:], atol=1e-12)
+    task = env3.task
+    for k in range(3):
+        np.testing.assert_allclose(
+            o["team"][k, OWN_DIM:],
+            _slots_by_hand(task.estimate[:, :2], task.velocity_estimate[:, :2], k, V_MAX_M_S),
+            atol=1e-12)
+
+
+def test_target_frame_zero_heading_is_the_greedy_policy(env3):
+    from usvauv_mj.policies import GreedyPolicy
+
+    ts = env3.reset()
+    for _ in range(3):
+        ts = env3.step(np.tile([0.5, -0.2], (3, 1)))
+    o = ts.observation
+    a = from_target_frame(np.tile([1.0, 0.0], (3, 1)), o["position_estimate"],
+                          o["target_position"])
+    np.testing.assert_allclose(a, GreedyPolicy(3)(ts), atol=1e-12)
+
+
+def test_target_frame_round_trip_and_range():
+    rng = np.random.default_rng(0)
+    for _ in range(200):
+        pos = rng.uniform(-500, 500, size=(4, 3))
+        tgt = rng.uniform(-500, 500, size=(4, 2))
+        a = rng.uniform(-1, 1, size=(4, 2))
+        b = from_target_frame(a, pos, tgt)
+        assert np.all(b >= -1.0) and np.all(b < 1.0)
+        np.testing.assert_allclose(b[:, 0], a[:, 0])
+        back = to_target_frame(b, pos, tgt)
+        # the heading is an angle: compare on the circle
+        np.testing.assert_allclose(np.cos(math.pi * back[:, 1]), np.cos(math.pi * a[:, 1]),
+                                   atol=1e-9)
+        np.testing.assert_allclose(np.sin(math.pi * back[:, 1]), np.sin(math.pi * a[:, 1]),
+                                   atol=1e-9)
+        # the absolute heading points delta away from the target's bearing
+        beta = np.arctan2(tgt[:, 1] - pos[:, 1], tgt[:, 0] - pos[:, 0])
+        np.testing.assert_allclose(np.cos(math.pi * b[:, 1]), np.cos(beta + math.pi * a[:, 1]),
+                                   atol=1e-9)
+
+
+def _weights(members, sizes, seed):
+    rng = np.random.default_rng(seed)
+    return [(rng.normal(size=(members, a, b)), rng.normal(size=(members, b)))
+            for a, b in zip(sizes[:-1], sizes[1:], strict=True)]
+
+
+@pytest.mark.parametrize("n", [1, 2, 3, 4])
+def test_a_shared_actor_acts_row_by_row_for_any_team_size(n):
+    w = _weights(1, [5, 7, 2], 0)
+    shared = NumpyActor(w, meta={"shared": True})
+    x = np.random.default_rng(n).normal(size=(n, 5))
+    got = shared(x)
+    for k in range(n):
+        h = np.maximum(x[k] @ w[0][0][0] + w[0][1][0], 0.0)
+        np.testing.assert_allclose(got[k], np.tanh(h @ w[1][0][0] + w[1][1][0]), atol=1e-12)
+
+
+def test_an_independent_actor_refuses_another_team_size():
+    actor = NumpyActor(_weights(2, [5, 3, 2], 1))
+    assert not actor.shared
+    with pytest.raises(ValueError, match=r"expected \(2, 5\)"):
+        actor(np.zeros((3, 5)))
+
+
+def test_bad_meta_is_named():
+    with pytest.raises(ValueError, match="observation = 'pixels'"):
+        NumpyActor(_weights(1, [3, 2], 0), meta={"observation": "pixels"})
+    with pytest.raises(ValueError, match="action_frame = 'body'"):
+        NumpyActor(_weights(1, [3, 2], 0), meta={"action_frame": "body"})
+
+
+def test_greedy_initialised_actor_drives_like_greedy_at_96_percent(env3):
+    pytest.importorskip("torch")
+    from training import utils
+
+    cfg = utils.Config()
+    cfg.env.n_auvs = 3
+    cfg.env.observation, cfg.env.action_frame = "team", "target"
+    cfg.network.shared, cfg.network.actor_init = True, "greedy"
+    cfg.validate()
+    actor = ActorPolicy(utils.numpy_actor(utils.make_actor(cfg, team_dim()), cfg))
+    assert actor.actor.shared and actor.actor.observation == "team"
+    from usvauv_mj.policies import GreedyPolicy
+
+    ts = env3.reset()
+    for _ in range(4):
+        ts = env3.step(np.tile([1.0, 0.1], (3, 1)))
+    a = actor(ts)
+    np.testing.assert_allclose(a[:, 0], 0.96, atol=1e-12)
+    np.testing.assert_allclose(a[:, 1], GreedyPolicy(3)(ts)[:, 1], atol=1e-12)
+
+
+def test_greedy_init_needs_the_target_frame():
+    pytest.importorskip("torch")
+    from training import utils
+
+    cfg = utils.Config()
+    cfg.network.actor_init = "greedy"
+    with pytest.raises(ValueError, match="action_frame = 'target'"):
+        cfg.validate()
+    cfg.env.action_frame = "body"
+    with pytest.raises(ValueError, match="env.action_frame = 'body'"):
+        cfg.validate()
+
+
+def test_fold_agents_stacks_every_agents_transitions():
+    torch = pytest.importorskip("torch")
+    from training.utils import fold_agents
+
+    n, b, d = 3, 5, 4
+    obs = torch.arange(n * b * d, dtype=torch.float32).reshape(n, b, d)
+    act = torch.randn(n, b, 2)
+    rew = torch.randn(n, b, 1)
+    nd = (torch.rand(1, b, 1) > 0.5).float()
+    fo, fa, fr, fn, fd = fold_agents((obs, act, rew, obs + 1, nd))
+    assert fo.shape == (1, n * b, d) and fd.shape == (1, n * b, 1)
+    for k in range(n):
+        np.testing.assert_array_equal(fo[0, k * b:(k + 1) * b].numpy(), obs[k].numpy())
+        np.testing.assert_array_equal(fa[0, k * b:(k + 1) * b].numpy(), act[k].numpy())
+        np.testing.assert_array_equal(fr[0, k * b:(k + 1) * b].numpy(), rew[k].numpy())
+        np.testing.assert_array_equal(fd[0, k * b:(k + 1) * b].numpy(), nd[0].numpy())
+
+
+def test_a_tiny_shared_run_exports_a_policy_for_every_team_size(tmp_path):
+    pytest.importorskip("torchrl")
+    from training import td3
+    from usvauv_mj.td3_policy import load_actor
+
+    out = tmp_path / "run"
+    td3.main(["--frames", "120", "--steps-per-episode", "40", "--learning-starts", "40",
+              "--n-auvs", "3", "--sync", "--no-progress", "--output-dir", str(out),
+              "--set", "network.shared=true", "--set", 'env.observation="team"',
+              "--set", 'env.action_frame="target"', "--set", 'network.actor_init="greedy"',
+              "--set", "logger.validation_every_episodes=0", "--set", "logger.tensorboard=false"])
+    actor = load_actor(str(out / "actor.npz"))
+    assert actor.shared and actor.n_agents == 1 and actor.obs_dim == team_dim()
+    assert actor.meta["n_auvs"] == 3 and actor.action_frame == "target"
+    for n in (1, 2, 4):
+        assert actor(np.zeros((n, team_dim()))).shape == (n, 2)

@@ -76,8 +76,15 @@ class TD3(utils.ModuleCheckpoint):
         out = {"critic_loss": critic_loss.detach() / self.n, "q_mean": q.detach().mean()}
         if (self.n_critic_updates % o.policy_delay == 0
                 and self.n_critic_updates > o.actor_warmup_updates):
-            q1 = self.q(self.critic, obs, torch.tanh(self.actor(obs)), slice(0, self.n))
-            actor_loss = -q1.mean(dim=(1, 2)).sum()
+            pi = torch.tanh(self.actor(obs))
+            q1 = self.q(self.critic, obs, pi, slice(0, self.n))
+            if o.prior == "greedy":  # TD3+BC toward the greedy action (optim.prior)
+                lam = o.prior_alpha / q1.detach().abs().mean(dim=(1, 2), keepdim=True)
+                prior = pi.new_tensor(utils.GREEDY_TARGET_FRAME_ACTION)
+                actor_loss = (-(lam * q1).mean(dim=(1, 2))
+                              + (pi - prior).pow(2).mean(dim=(1, 2))).sum()
+            else:
+                actor_loss = -q1.mean(dim=(1, 2)).sum()
             self.actor_opt.zero_grad(set_to_none=True)
             actor_loss.backward()
             self.actor_opt.step()

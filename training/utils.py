@@ -34,6 +34,11 @@ __all__ = [
     "EnsembleMLP", "ReplayBuffer", "export_actor", "numpy_actor",
 ]
 
+GREEDY_TARGET_FRAME_ACTION = (0.96, 0.0)
+"""The greedy policy in the target frame at 98 % of V_max (0.96 = tanh(1.95): a saturated
+1.0 would leave no gradient for the speed), the start of a greedy-initialised actor and
+the prior of ``optim.prior = greedy``."""
+
 CONFIG_DIR = os.path.join(os.path.dirname(os.path.abspath(__file__)), "config")
 
 
@@ -132,6 +137,13 @@ class OptimConfig:
     actor_warmup_updates: int = 0
     """Critic updates before the first actor update: the critic first learns the value of
     the initial (e.g. greedy-initialised) actor instead of steering it with random Q."""
+    prior: str = "none"
+    """``none`` or ``greedy``: add TD3+BC's behaviour term (Fujimoto & Gu 2021) toward the
+    greedy action of the target frame, [0.96, 0], to the actor loss:
+    ``-prior_alpha Q / mean|Q| + mean (pi - a_greedy)^2``; the actor leaves greedy only
+    where the critic's gain outweighs the distance (a residual on the script)."""
+    prior_alpha: float = 2.5
+    """TD3+BC's alpha: the weight of the normalised Q against the prior term."""
     utd_ratio: float = 1.0
     """Gradient updates per environment step once learning has started."""
     fused_adam: bool = True
@@ -251,6 +263,7 @@ class Config:
                 ("optim.target_noise_std", o.target_noise_std, 0.0, 10.0, False),
                 ("optim.target_noise_clip", o.target_noise_clip, 0.0, 10.0, False),
                 ("optim.utd_ratio", o.utd_ratio, 0.0, 1000.0, False),
+                ("optim.prior_alpha", o.prior_alpha, 0.0, 1e6, True),
                 ("exploration.sigma_init", x.sigma_init, 0.0, 10.0, False),
                 ("exploration.sigma_decay", x.sigma_decay, 0.0, 1.0, True),
                 ("exploration.sigma_min", x.sigma_min, 0.0, 10.0, False),
@@ -268,12 +281,14 @@ class Config:
 
         for name, v, allowed in (("env.observation", e.observation, OBSERVATIONS),
                                  ("env.action_frame", e.action_frame, ACTION_FRAMES),
-                                 ("network.actor_init", n.actor_init, ("default", "greedy"))):
+                                 ("network.actor_init", n.actor_init, ("default", "greedy")),
+                                 ("optim.prior", o.prior, ("none", "greedy"))):
             if v not in allowed:
                 raise ValueError(f"{name} = {v!r}; expected one of {', '.join(allowed)}")
-        if n.actor_init == "greedy" and (self.algorithm == "sac" or e.action_frame != "target"):
-            raise ValueError("network.actor_init = 'greedy' needs env.action_frame = 'target' "
-                             "and a deterministic actor (td3 or ddpg)")
+        for name, v in (("network.actor_init", n.actor_init), ("optim.prior", o.prior)):
+            if v == "greedy" and (self.algorithm == "sac" or e.action_frame != "target"):
+                raise ValueError(f"{name} = 'greedy' needs env.action_frame = 'target' and a "
+                                 "deterministic actor (td3 or ddpg)")
         for name in ("collector.async_collection", "optim.fused_adam", "network.shared",
                      "logger.stop_on_convergence", "logger.tensorboard",
                      "logger.progress_bar"):
@@ -654,7 +669,7 @@ def make_actor(cfg: Config, obs_dim: int) -> EnsembleMLP:
             last = actor.layers[-1]
             last.weight.zero_()
             last.bias.zero_()
-            last.bias[..., 0] = math.atanh(0.96)
+            last.bias[..., 0] = math.atanh(GREEDY_TARGET_FRAME_ACTION[0])
     return actor
 
 

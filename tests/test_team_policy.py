@@ -223,3 +223,28 @@ def test_a_tiny_shared_run_exports_a_policy_for_every_team_size(tmp_path):
     assert actor.meta["n_auvs"] == 3 and actor.action_frame == "target"
     for n in (1, 2, 4):
         assert actor(np.zeros((n, team_dim()))).shape == (n, 2)
+
+
+def test_compare_runs_blocks_by_hand(tmp_path, capsys):
+    from training.compare_runs import main, summarise_run
+
+    rows = [dict(episode=str(i + 1), ARPT=str(0.1 * i), SSN=str(i), collisions=str(2 * i),
+                 terminated="True" if i == 2 else "False",
+                 val_ARPT="0.5" if i == 3 else "", val_SSN="7" if i == 3 else "")
+            for i in range(5)]
+    b = summarise_run(rows, 4)
+    assert [(x["first"], x["last"]) for x in b] == [(1, 4), (5, 5)]
+    assert b[0]["ARPT"] == pytest.approx((0.0 + 0.1 + 0.2 + 0.3) / 4)
+    assert b[0]["SSN"] == pytest.approx(1.5) and b[0]["collisions"] == pytest.approx(3.0)
+    assert b[0]["early_ends"] == 1 and b[1]["early_ends"] == 0
+    assert b[0]["validation"] == [(4, 0.5, 7.0)] and b[1]["validation"] == []
+    path = tmp_path / "train.csv"
+    import csv
+
+    with open(path, "w", newline="") as f:
+        w = csv.DictWriter(f, fieldnames=list(rows[0]))
+        w.writeheader()
+        w.writerows(rows)
+    assert main([f"a run={path}", "--block", "4"]) == 0
+    assert "| a run | 1–4 | +0.15 | 1.5 | 3.0 | 1 | 4: +0.50, 7.0 |" in capsys.readouterr().out
+    assert main([f"x={tmp_path / 'missing.csv'}"]) == 2

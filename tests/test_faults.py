@@ -36,14 +36,15 @@ ENV = dict(os.environ, MUJOCO_GL="disable", RL_LOGGING_LEVEL="WARNING", OMP_NUM_
 try:
     import torch
 
-    from training import utils as train_utils
+    from training import checkpoints, collector, config
+    from training import cli as train_cli
     from training.ddpg import DDPG
     from training.sac import SAC
     from training.td3 import TD3
 except ImportError:  # pragma: no cover - installed without the training extras
-    torch = train_utils = None
+    torch = train_cli = None
 
-needs_torch = pytest.mark.skipif(train_utils is None, reason="training extras not installed")
+needs_torch = pytest.mark.skipif(train_cli is None, reason="training extras not installed")
 
 
 def tree_hashes(folder: Path) -> dict[str, str]:
@@ -89,7 +90,7 @@ def fake_td3_run(tmp_path) -> Path:
 @needs_torch
 def test_1_training_refuses_to_overwrite_an_existing_run(fake_td3_run, capsys):
     before = tree_hashes(fake_td3_run)
-    rc = train_utils.cli_main("td3", TD3, ["--output-dir", str(fake_td3_run), "--frames",
+    rc = train_cli.cli_main("td3", TD3, ["--output-dir", str(fake_td3_run), "--frames",
                                            "10", "--no-progress"])
     err = capsys.readouterr().err
     assert rc == 2
@@ -119,7 +120,7 @@ def test_2_analyze_refuses_to_replace_a_runs_own_metrics(run_dir, capsys):
 @pytest.mark.parametrize("algorithm,learner", [("ddpg", "DDPG"), ("sac", "SAC")])
 def test_3_resume_refuses_another_algorithms_run(fake_td3_run, capsys, algorithm, learner):
     before = tree_hashes(fake_td3_run)
-    rc = train_utils.cli_main(algorithm, {"DDPG": DDPG, "SAC": SAC}[learner],
+    rc = train_cli.cli_main(algorithm, {"DDPG": DDPG, "SAC": SAC}[learner],
                               ["--resume", str(fake_td3_run), "--no-progress"])
     err = capsys.readouterr().err
     assert rc == 2
@@ -130,9 +131,9 @@ def test_3_resume_refuses_another_algorithms_run(fake_td3_run, capsys, algorithm
 
 @needs_torch
 def test_3_a_checkpoint_of_another_learner_is_refused_by_name(tmp_path):
-    cfg = train_utils.Config(algorithm="sac")
+    cfg = config.Config(algorithm="sac")
     cfg.logger.output_dir = str(tmp_path)
-    save, load = train_utils.make_checkpointer(cfg)
+    save, load = checkpoints.make_checkpointer(cfg)
     save("last.pt", dict(learner={}, replay_buffer={}, convergence={}, counters={}, rng={},
                          collector={}, config={"algorithm": "td3"}))
     with pytest.raises(ValueError, match="holds a td3 learner, not sac"):
@@ -371,7 +372,7 @@ def test_6_usv_path_messages_stay_bounded(tmp_path):
 ])
 def test_7_bad_training_options_are_one_line_messages(tmp_path, capsys, args, message):
     out = tmp_path / "run"
-    rc = train_utils.cli_main("td3", TD3, [*args, "--output-dir", str(out), "--no-progress"])
+    rc = train_cli.cli_main("td3", TD3, [*args, "--output-dir", str(out), "--no-progress"])
     err = capsys.readouterr().err
     assert rc == 2, err
     assert message in err and err.startswith("td3.py: error: ")
@@ -391,9 +392,9 @@ def test_7_a_bad_option_in_a_real_script_process_is_a_message(tmp_path):
 
 @needs_torch
 def test_7_a_full_disk_during_a_checkpoint_leaves_the_previous_one(tmp_path, monkeypatch):
-    cfg = train_utils.Config()
+    cfg = config.Config()
     cfg.logger.output_dir = str(tmp_path)
-    save, _ = train_utils.make_checkpointer(cfg)
+    save, _ = checkpoints.make_checkpointer(cfg)
     save("last.pt", {"a": 1})
     before = tree_hashes(tmp_path)
     real_save = torch.save
@@ -620,7 +621,7 @@ def test_13_ctrl_c_on_run_writes_the_finished_episodes(tmp_path, sig):
 # -- 14. resume logs -------------------------------------------------------------------------------
 @needs_torch
 def test_14_td3_checkpoints_its_last_actor_loss():
-    cfg = train_utils.Config()
+    cfg = config.Config()
     cfg.network.actor_hidden, cfg.network.critic_hidden = [8], [8]
     from usvauv_mj.suite.usv_auv import state_dim
 
@@ -674,7 +675,7 @@ def test_a_dead_collector_worker_is_a_message():
     proc = ctx.Process(target=os._exit, args=(3,))
     proc.start()
     child.close()
-    col = train_utils.Collector.__new__(train_utils.Collector)
+    col = collector.Collector.__new__(collector.Collector)
     col.conn, col.proc, col.async_ = parent, proc, True
     with pytest.raises(RuntimeError, match="collector process exited with status 3"):
         col._recv()

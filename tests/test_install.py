@@ -45,9 +45,9 @@ def test_every_training_script_option_has_help():
     pytest.importorskip("torch")
     from usvauv_mj import _training
 
-    utils = _training.load("utils")
+    cli = _training.load("cli")
     missing = [f"{a.option_strings or a.dest}" for _, a in
-               _actions(utils.make_parser("td3"), "train") if not (a.help or "").strip()]
+               _actions(cli.make_parser("td3"), "train") if not (a.help or "").strip()]
     assert not missing, missing
 
 

@@ -217,16 +217,16 @@ def test_sea_numbers_are_finite_and_in_range(value, option):
 try:
     import torch  # noqa: F401
 
-    from training import utils as train_utils
+    from training import config as train_config
 except ImportError:  # pragma: no cover
-    train_utils = None
+    train_config = None
 
 SECTIONS = ["env", "collector", "replay_buffer", "network", "optim", "exploration", "logger"]
 
 
 @st.composite
 def training_overrides(draw):
-    cfg = train_utils.Config()
+    cfg = train_config.Config()
     out = {}
     for section in draw(st.lists(st.sampled_from(SECTIONS), min_size=1, max_size=2,
                                  unique=True)):
@@ -239,13 +239,13 @@ def training_overrides(draw):
     return out
 
 
-@pytest.mark.skipif(train_utils is None, reason="training extras not installed")
+@pytest.mark.skipif(train_config is None, reason="training extras not installed")
 @SETTINGS
 @given(over=training_overrides())
 def test_training_config_values_work_or_name_the_key(over):
-    cfg = train_utils.Config()
+    cfg = train_config.Config()
     try:
-        train_utils._merge(cfg, over)
+        train_config.merge(cfg, over)
         cfg.validate()
     except (ValueError, TypeError) as exc:
         keys = [f"{s}.{k}" for s, d in over.items() for k in d] + [

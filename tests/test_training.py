@@ -19,11 +19,11 @@ try:  # the training extras (torch, torchrl) are optional; the shipped policy ne
     import torch
     import torchrl  # noqa: F401
 
-    from training import utils
+    from training import cli, config, convergence, envs, networks, replay
 except ImportError:  # pragma: no cover - installed without the training extras
-    torch = utils = None
+    torch = cli = None
 
-needs_torch = pytest.mark.skipif(utils is None, reason="training extras not installed")
+needs_torch = pytest.mark.skipif(cli is None, reason="training extras not installed")
 
 ENV = dict(os.environ, MUJOCO_GL="disable", RL_LOGGING_LEVEL="WARNING", OMP_NUM_THREADS="1")
 TINY = ["--steps-per-episode", "50", "--learning-starts", "64", "--checkpoint-every", "1",
@@ -71,7 +71,7 @@ def test_an_exported_actor_loads_without_torch_and_acts(tmp_path):
 def test_torchrl_env_passes_check_env_specs(n_auvs):
     from torchrl.envs.utils import check_env_specs
 
-    env = utils.make_env(utils.EnvConfig(n_auvs=n_auvs, episode_steps=5), seed=0)
+    env = envs.make_env(config.EnvConfig(n_auvs=n_auvs, episode_steps=5), seed=0)
     check_env_specs(env)
     td = env.rollout(8, break_when_any_done=False)
     assert td["agents", "observation"].shape == (8, n_auvs, 14 + 2 * (n_auvs - 1))
@@ -84,15 +84,15 @@ def test_torchrl_env_passes_check_env_specs(n_auvs):
 def test_numpy_actor_matches_torch_ensemble_and_round_trips(tmp_path):
     from usvauv_mj.td3_policy import load_actor
 
-    cfg = utils.Config()
-    actor = utils.make_actor(cfg, 8)
+    cfg = config.Config()
+    actor = networks.make_actor(cfg, 8)
     s = torch.randn(2, 5, 8)
     want = torch.tanh(actor(s)).detach().numpy()
-    na = utils.numpy_actor(actor, cfg)
+    na = networks.numpy_actor(actor, cfg)
     got = np.stack([na(s[:, i].numpy()) for i in range(5)], axis=1)
     np.testing.assert_allclose(got, want, atol=1e-5)
     path = str(tmp_path / "a.npz")
-    utils.export_actor(actor, cfg, path)
+    networks.export_actor(actor, cfg, path)
     back = load_actor(path)
     np.testing.assert_allclose(back(s[:, 0].numpy()), want[:, 0], atol=1e-5)
     assert back.meta["algorithm"] == "td3" and back.n_agents == 2
@@ -103,23 +103,23 @@ def test_numpy_actor_matches_torch_ensemble_and_round_trips(tmp_path):
 
     assert back.meta["reward"] == dataclasses.asdict(RewardWeights())
     cfg.env.reward = {"energy": 1e-4}
-    utils.export_actor(actor, cfg, path)
+    networks.export_actor(actor, cfg, path)
     assert load_actor(path).meta["reward"]["energy"] == 1e-4
 
 
 def test_config_refuses_a_bad_reward_override():
     with pytest.raises(ValueError, match="env.reward"):
-        utils.make_config("td3", ["--set", 'env.reward={"speed": 1}'])
+        cli.make_config("td3", ["--set", 'env.reward={"speed": 1}'])
     with pytest.raises(ValueError, match="energy"):
-        utils.make_config("td3", ["--set", 'env.reward={"energy": -1}'])
-    cfg, _ = utils.make_config("td3", ["--set", 'env.reward={"approach": "distance"}'])
+        cli.make_config("td3", ["--set", 'env.reward={"energy": -1}'])
+    cfg, _ = cli.make_config("td3", ["--set", 'env.reward={"approach": "distance"}'])
     assert cfg.env.reward == {"approach": "distance"}
 
 
 @needs_torch
 def test_ensemble_members_are_independent():
     """The gradient of agent 0's loss never reaches agent 1's parameters."""
-    net = utils.EnsembleMLP(2, 4, [8, 8], 1)
+    net = networks.EnsembleMLP(2, 4, [8, 8], 1)
     net(torch.randn(2, 3, 4))[0].sum().backward()
     for layer in net.layers:
         assert layer.weight.grad[1].abs().max() == 0 and layer.weight.grad[0].abs().max() > 0
@@ -127,13 +127,13 @@ def test_ensemble_members_are_independent():
 
 @needs_torch
 def test_convergence_monitor_follows_the_paper_rule():
-    flat = utils.ConvergenceMonitor(window=25, slope=0.2, patience=50)
+    flat = convergence.ConvergenceMonitor(window=25, slope=0.2, patience=50)
     rng = np.random.default_rng(0)
     for ep in range(1, 200):
         flat.update(ep, dict(SDR_Mbps=5 + 0.01 * rng.standard_normal(), EC_W=100.0,
                              ARPT=-60.0))
     assert flat.converged_at == 2 * 25 - 1 + 50 - 1
-    ramp = utils.ConvergenceMonitor(window=25, slope=0.2, patience=50)
+    ramp = convergence.ConvergenceMonitor(window=25, slope=0.2, patience=50)
     for ep in range(1, 200):
         ramp.update(ep, dict(SDR_Mbps=5.0, EC_W=100.0, ARPT=-100.0 + 0.5 * ep))
     assert ramp.converged_at is None
@@ -141,12 +141,12 @@ def test_convergence_monitor_follows_the_paper_rule():
 
 @needs_torch
 def test_replay_buffer_state_round_trip():
-    buf = utils.ReplayBuffer(10, 2, 3, 2, seed=0)
+    buf = replay.ReplayBuffer(10, 2, 3, 2, seed=0)
     rng = np.random.default_rng(0)
     for _ in range(3):
         buf.extend(rng.standard_normal((4, 2, 3)), rng.standard_normal((4, 2, 2)),
                    rng.standard_normal((4, 2)), rng.standard_normal((4, 2, 3)), np.zeros(4))
-    other = utils.ReplayBuffer(10, 2, 3, 2, seed=1)
+    other = replay.ReplayBuffer(10, 2, 3, 2, seed=1)
     other.load_state_dict(buf.state_dict())
     for a, b in zip(buf.sample(5), other.sample(5), strict=True):
         assert torch.equal(a, b)

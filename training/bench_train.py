@@ -20,19 +20,23 @@ import time
 import numpy as np
 import torch
 
-from . import td3, utils
+from . import td3
+from .cli import make_config
+from .config import Config
+from .envs import hide_no_display_warning, make_env
+from .replay import make_replay_buffer
 
 PAPER_FRAMES = 450 * 1000
 
 
-def bench_update(cfg: utils.Config, n: int = 500) -> float:
+def bench_update(cfg: Config, n: int = 500) -> float:
     """Updates per second of the TD3 learner alone (replay filled with random data)."""
     from usvauv_mj.suite.usv_auv import state_dim
 
     torch.set_num_threads(cfg.optim.num_threads)
     obs_dim = state_dim(cfg.env.n_auvs)
     learner = td3.TD3(cfg, obs_dim)
-    buf = utils.make_replay_buffer(cfg, obs_dim)
+    buf = make_replay_buffer(cfg, obs_dim)
     rng = np.random.default_rng(0)
     t = 4000
     buf.extend(rng.standard_normal((t, cfg.env.n_auvs, obs_dim)),
@@ -46,9 +50,9 @@ def bench_update(cfg: utils.Config, n: int = 500) -> float:
     return n / (time.perf_counter() - t0)
 
 
-def bench_env(cfg: utils.Config, n: int = 300) -> float:
+def bench_env(cfg: Config, n: int = 300) -> float:
     """Steps per second of the TorchRL environment alone under random actions."""
-    env = utils.make_env(cfg.env, seed=0)
+    env = make_env(cfg.env, seed=0)
     td = env.reset()
     rng = np.random.default_rng(0)
     t0 = time.perf_counter()
@@ -66,13 +70,13 @@ def main(argv=None) -> dict:
     p.add_argument("--sea", default="extreme", help="sea preset (default extreme)")
     p.add_argument("--sync", action="store_true", help="in-process collection")
     a = p.parse_args(argv)
-    utils.hide_no_display_warning()
+    hide_no_display_warning()
     with tempfile.TemporaryDirectory() as out:
         argv_train = ["--n-auvs", str(a.n_auvs), "--sea", str(a.sea), "--planner", "fim",
                       "--frames", str(1280 + a.frames), "--output-dir", out,
                       "--validate-every", "0", "--checkpoint-every", "1000", "--no-progress",
                       "--set", "logger.tensorboard=false"] + (["--sync"] if a.sync else [])
-        cfg, _ = utils.make_config("td3", argv_train)
+        cfg, _ = make_config("td3", argv_train)
         env_rate = bench_env(cfg)
         upd_rate = bench_update(cfg)
         s = td3.main(argv_train)

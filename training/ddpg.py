@@ -8,7 +8,8 @@ from __future__ import annotations
 
 import sys
 
-from . import utils
+from .cli import cli_main, make_config
+from .loop import train
 from .td3 import TD3
 
 
@@ -21,9 +22,9 @@ class DDPG(TD3):
 
 
 def main(argv=None) -> dict:
-    cfg, args = utils.make_config("ddpg", argv)
-    return utils.train(cfg, args, DDPG)
+    cfg, args = make_config("ddpg", argv)
+    return train(cfg, args, DDPG)
 
 
 if __name__ == "__main__":
-    sys.exit(utils.cli_main("ddpg", DDPG))
+    sys.exit(cli_main("ddpg", DDPG))

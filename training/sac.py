@@ -14,7 +14,10 @@ import sys
 
 import torch
 
-from . import utils
+from .cli import cli_main, make_config
+from .config import Config, n_members
+from .loop import train
+from .networks import make_actor, make_critic, make_optimizer, soft_update
 
 LOG_STD_MIN, LOG_STD_MAX = -5.0, 2.0  # the same clamp as usvauv_mj.td3_policy.NumpyActor
 
@@ -23,20 +26,20 @@ class SAC:
     """SAC update over agent ensembles with automatic temperature (target entropy −|A|).
     Critic member c·N + k is critic c of agent k; log α has one entry per agent."""
 
-    def __init__(self, cfg: utils.Config, obs_dim: int) -> None:
+    def __init__(self, cfg: Config, obs_dim: int) -> None:
         self.cfg, o = cfg, cfg.optim
-        self.n = utils.n_members(cfg)
-        self.actor = utils.make_actor(cfg, obs_dim)  # outputs [mean, log_std]
-        self.critic = utils.make_critic(cfg, obs_dim)
-        self.critic_target = utils.make_critic(cfg, obs_dim)
+        self.n = n_members(cfg)
+        self.actor = make_actor(cfg, obs_dim)  # outputs [mean, log_std]
+        self.critic = make_critic(cfg, obs_dim)
+        self.critic_target = make_critic(cfg, obs_dim)
         self.critic_target.load_state_dict(self.critic.state_dict())
         for p in self.critic_target.parameters():
             p.requires_grad_(False)
         self.log_alpha = torch.zeros(self.n, 1, 1, requires_grad=True)
         self.target_entropy = -2.0
-        self.actor_opt = utils.make_optimizer(self.actor.parameters(), o.actor_lr, cfg)
-        self.critic_opt = utils.make_optimizer(self.critic.parameters(), o.critic_lr, cfg)
-        self.alpha_opt = utils.make_optimizer([self.log_alpha], o.alpha_lr, cfg)
+        self.actor_opt = make_optimizer(self.actor.parameters(), o.actor_lr, cfg)
+        self.critic_opt = make_optimizer(self.critic.parameters(), o.critic_lr, cfg)
+        self.alpha_opt = make_optimizer([self.log_alpha], o.alpha_lr, cfg)
         self.n_updates = 0
 
     def pi(self, obs):
@@ -78,7 +81,7 @@ class SAC:
         self.alpha_opt.zero_grad(set_to_none=True)
         alpha_loss.backward()
         self.alpha_opt.step()
-        utils.soft_update(self.critic_target, self.critic, o.tau)
+        soft_update(self.critic_target, self.critic, o.tau)
         self.n_updates += 1
         return {"critic_loss": critic_loss.detach() / self.n, "q_mean": q.detach().mean(),
                 "actor_loss": actor_loss.detach() / self.n, "alpha": alpha.mean()}
@@ -100,9 +103,9 @@ class SAC:
 
 
 def main(argv=None) -> dict:
-    cfg, args = utils.make_config("sac", argv)
-    return utils.train(cfg, args, SAC)
+    cfg, args = make_config("sac", argv)
+    return train(cfg, args, SAC)
 
 
 if __name__ == "__main__":
-    sys.exit(utils.cli_main("sac", SAC))
+    sys.exit(cli_main("sac", SAC))

@@ -12,10 +12,14 @@ import sys
 
 import torch
 
-from . import utils
+from .checkpoints import ModuleCheckpoint
+from .cli import cli_main, make_config
+from .config import Config, n_members
+from .loop import train
+from .networks import make_actor, make_critic, make_optimizer, soft_update
 
 
-class TD3(utils.ModuleCheckpoint):
+class TD3(ModuleCheckpoint):
     """TD3 update (Fujimoto et al. 2018) in plain torch over agent ensembles.
 
     Shapes: obs (N, B, D), act (N, B, 2), rew (N, B, 1), not_done (1, B, 1). Critic member
@@ -32,19 +36,19 @@ class TD3(utils.ModuleCheckpoint):
     target_smoothing = True
     """Target policy smoothing noise (TD3); DDPG turns it off."""
 
-    def __init__(self, cfg: utils.Config, obs_dim: int) -> None:
+    def __init__(self, cfg: Config, obs_dim: int) -> None:
         self.cfg, o = cfg, cfg.optim
-        self.n = utils.n_members(cfg)
-        self.actor = utils.make_actor(cfg, obs_dim)
-        self.critic = utils.make_critic(cfg, obs_dim)
-        self.actor_target = utils.make_actor(cfg, obs_dim)
-        self.critic_target = utils.make_critic(cfg, obs_dim)
+        self.n = n_members(cfg)
+        self.actor = make_actor(cfg, obs_dim)
+        self.critic = make_critic(cfg, obs_dim)
+        self.actor_target = make_actor(cfg, obs_dim)
+        self.critic_target = make_critic(cfg, obs_dim)
         self.actor_target.load_state_dict(self.actor.state_dict())
         self.critic_target.load_state_dict(self.critic.state_dict())
         for p in (*self.actor_target.parameters(), *self.critic_target.parameters()):
             p.requires_grad_(False)
-        self.actor_opt = utils.make_optimizer(self.actor.parameters(), o.actor_lr, cfg)
-        self.critic_opt = utils.make_optimizer(self.critic.parameters(), o.critic_lr, cfg)
+        self.actor_opt = make_optimizer(self.actor.parameters(), o.actor_lr, cfg)
+        self.critic_opt = make_optimizer(self.critic.parameters(), o.critic_lr, cfg)
         self.n_critic_updates = 0
         self.last_actor_loss = torch.tensor(float("nan"))  # no actor update yet
         self.n_critics = self.critic.members // self.n
@@ -81,17 +85,17 @@ class TD3(utils.ModuleCheckpoint):
             self.actor_opt.zero_grad(set_to_none=True)
             actor_loss.backward()
             self.actor_opt.step()
-            utils.soft_update(self.actor_target, self.actor, o.tau)
-            utils.soft_update(self.critic_target, self.critic, o.tau)
+            soft_update(self.actor_target, self.actor, o.tau)
+            soft_update(self.critic_target, self.critic, o.tau)
             self.last_actor_loss = actor_loss.detach() / self.n
         out["actor_loss"] = self.last_actor_loss
         return out
 
 
 def main(argv=None) -> dict:
-    cfg, args = utils.make_config("td3", argv)
-    return utils.train(cfg, args, TD3)
+    cfg, args = make_config("td3", argv)
+    return train(cfg, args, TD3)
 
 
 if __name__ == "__main__":
-    sys.exit(utils.cli_main("td3", TD3))
+    sys.exit(cli_main("td3", TD3))

@@ -34,9 +34,9 @@ def training_dir() -> tuple[Path, bool]:
     """
     pkg = _package_dir()
     checkout = pkg.parent / "training"
-    if (checkout / "utils.py").is_file() and not (pkg / "training").is_dir():
+    if (checkout / "td3.py").is_file() and not (pkg / "training").is_dir():
         return checkout, False
-    if (pkg / "training" / "utils.py").is_file():
+    if (pkg / "training" / "td3.py").is_file():
         return pkg / "training", True
     raise FileNotFoundError(f"the training scripts are not installed (looked in "
                             f"{pkg / 'training'} and {checkout})")

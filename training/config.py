@@ -1,0 +1,343 @@
+"""The typed training config, grouped by concern (TorchRL sota layout); defaults = paper
+Table II and SPEC §2.
+
+Converted once from a JSON file and the command line at the edge (``cli.make_config``); the
+rest of the stack reads only these dataclasses.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import os
+from dataclasses import dataclass, field
+
+__all__ = ["Config", "EnvConfig", "CollectorConfig", "ReplayBufferConfig", "NetworkConfig",
+           "OptimConfig", "ExplorationConfig", "LoggerConfig", "CONFIG_DIR", "coerce", "merge",
+           "read_json", "n_members"]
+
+CONFIG_DIR = os.path.join(os.path.dirname(os.path.abspath(__file__)), "config")
+"""The JSON configs of the three algorithms."""
+
+
+@dataclass
+class EnvConfig:
+    n_auvs: int = 2
+    """Number of AUVs (agents), 1..4."""
+    sea: str = "extreme"
+    """Sea preset: ``ideal`` or ``extreme`` (``usvauv_mj.hydro.seas``)."""
+    usv_planner: str = "fim"
+    """USV planner: ``fim``, ``fixed_origin``, ``fixed_center``."""
+    episode_steps: int = 1000
+    """Steps (1 s each) per episode (SPEC §2)."""
+    reward_scale: float = 1.0
+    """Rewards are multiplied by this in the learner only (logs show the raw reward). The raw
+    per-step reward is O(1) (progress <= 0.48, energy 0.02..0.3 per AUV, overflow 0..-1.5),
+    with rare penalties (collision down to -72 per step, failure -100), so Q ~ r/(1-γ) is
+    O(10): no scaling needed (0.1 left the differences between actions, ~0.03 per step,
+    below the critic's resolution: measured, the learner idled)."""
+    task: dict = field(default_factory=dict)
+    """Other ``TaskConfig`` fields, e.g. ``{"min_speed_m_s": 0.2}``."""
+    reward: dict = field(default_factory=dict)
+    """Overrides of ``usvauv_mj.suite.usv_auv.RewardWeights`` (e.g. ``{"energy": 1e-4}``;
+    ``{"approach": "distance", "energy": 0.085}`` is eq. 24 literally)."""
+    observation: str = "state"
+    """What each agent sees: ``state`` (eq. 21 + navigation, width grows with N: the paper)
+    or ``team`` (own part + the 3 nearest team-mates with a mask, the same width for every N;
+    ``usvauv_mj.suite.observations``)."""
+    action_frame: str = "absolute"
+    """Heading action: ``absolute`` (eq. 22: the paper) or ``target`` (relative to the
+    bearing of the AUV's target, so that [1, 0] is the greedy policy)."""
+
+
+@dataclass
+class CollectorConfig:
+    total_episodes: int = 450
+    """Training episodes (paper Table II)."""
+    total_frames: int = 0
+    """If > 0, stop after this many environment steps instead (tiny budgets)."""
+    init_random_frames: int = 1280
+    """Transitions collected before learning starts (SPEC §2)."""
+    frames_per_batch: int = 50
+    """Steps collected per round trip with the collector (never across an episode end)."""
+    async_collection: bool = True
+    """Step the environment in a second process while this one learns (2 cores). The data
+    of a chunk are collected with the actor of ≤ 2 chunks earlier; False: in-process, the
+    exact paper interleaving when ``frames_per_batch`` = 1."""
+    seed: int = 0
+    """Seed of the training environment, the exploration noise and the networks."""
+
+
+@dataclass
+class ReplayBufferConfig:
+    size: int = 20_000
+    """Replay capacity (paper Table II: 2e4)."""
+    batch_size: int = 64
+    """Minibatch size (paper Table II)."""
+
+
+@dataclass
+class NetworkConfig:
+    actor_hidden: list = field(default_factory=lambda: [128, 128, 128])
+    """Actor hidden layers (paper §IV.A: 3 × 128 ReLU, tanh output)."""
+    critic_hidden: list = field(default_factory=lambda: [128, 128])
+    """Critic hidden layers (paper §IV.A: twin 2 × 128 ReLU)."""
+    shared: bool = False
+    """One actor and one pair of critics for all AUVs, trained on every AUV's transitions
+    (N times the data per update); False: the paper's independent learners."""
+    actor_init: str = "default"
+    """``default`` (nn.Linear's) or ``greedy``: the actor's last layer starts at zero weights
+    and a bias of [atanh(0.96), 0], so with ``env.action_frame = target`` the untrained actor
+    is the greedy policy at 98 % speed (a residual on the greedy script)."""
+
+
+@dataclass
+class OptimConfig:
+    actor_lr: float = 1e-3
+    """Actor learning rate (paper Table II)."""
+    critic_lr: float = 1e-3
+    """Critic learning rate (paper Table II)."""
+    alpha_lr: float = 1e-3
+    """SAC temperature learning rate."""
+    gamma: float = 0.97
+    """Discount factor (paper Table II)."""
+    tau: float = 1e-3
+    """Soft target update rate (paper Table II)."""
+    policy_delay: int = 2
+    """Critic updates per actor/target update (TD3; DDPG/SAC use 1)."""
+    target_noise_std: float = 0.1
+    """Target policy smoothing noise N(0, 0.1) (paper Table II)."""
+    target_noise_clip: float = 1.0
+    """... clipped to ±1 (paper Table II)."""
+    actor_warmup_updates: int = 0
+    """Critic updates before the first actor update: the critic first learns the value of
+    the initial (e.g. greedy-initialised) actor instead of steering it with random Q."""
+    utd_ratio: float = 1.0
+    """Gradient updates per environment step once learning has started."""
+    fused_adam: bool = True
+    """``Adam(fused=True)`` (+35 % here, SPEC §6)."""
+    num_threads: int = 1
+    """torch threads of the learner (a second one gains nothing here, SPEC §6)."""
+
+
+@dataclass
+class ExplorationConfig:
+    sigma_init: float = 0.8
+    """Gaussian exploration std at the start (SPEC §2)."""
+    sigma_decay: float = 0.99998
+    """Multiplied into sigma at every update (SPEC §2)."""
+    sigma_min: float = 0.1
+    """Floor of sigma (SPEC §2)."""
+
+
+@dataclass
+class LoggerConfig:
+    output_dir: str = "runs/td3"
+    """Run directory: config, CSV, TensorBoard, checkpoints, exported actor."""
+    checkpoint_every_episodes: int = 10
+    """Episodes between two resumable checkpoints (``last.pt``)."""
+    validation_every_episodes: int = 25
+    """Episodes between two deterministic validation rounds (0: never)."""
+    validation_episodes: int = 2
+    """Episodes per validation round (held-out seeds)."""
+    validation_seed: int = 100_000
+    """First held-out seed of validation (evaluation uses 200 000+)."""
+    validation_metric: str = "ARPT"
+    """Validation metric that selects ``best.pt`` (higher is better)."""
+    convergence_window: int = 25
+    """Moving-average window of the convergence test (paper §IV.D)."""
+    convergence_slope: float = 0.2
+    """|slope| (per episode) below which a moving average counts as flat (paper §IV.D)."""
+    convergence_patience: int = 50
+    """Consecutive flat episodes that declare convergence (paper §IV.D)."""
+    stop_on_convergence: bool = False
+    """End training at convergence (False: run the whole budget, as the paper reports)."""
+    tensorboard: bool = True
+    """Write TensorBoard scalars beside the CSV."""
+    progress_bar: bool = True
+    """tqdm progress bar."""
+
+
+@dataclass
+class Config:
+    algorithm: str = "td3"
+    """``td3``, ``ddpg`` or ``sac``."""
+    env: EnvConfig = field(default_factory=EnvConfig)
+    collector: CollectorConfig = field(default_factory=CollectorConfig)
+    replay_buffer: ReplayBufferConfig = field(default_factory=ReplayBufferConfig)
+    network: NetworkConfig = field(default_factory=NetworkConfig)
+    optim: OptimConfig = field(default_factory=OptimConfig)
+    exploration: ExplorationConfig = field(default_factory=ExplorationConfig)
+    logger: LoggerConfig = field(default_factory=LoggerConfig)
+
+    def __post_init__(self) -> None:
+        self.validate()
+
+    def validate(self) -> None:
+        """Checks every field's type and range (called after each change of the config).
+
+        Raises:
+            ValueError, TypeError: the message names the field (``section.name``), its value
+                and what was expected.
+        """
+        from usvauv_mj.hydro.seas import SEA_PRESETS
+        from usvauv_mj.runner import RUN_PLANNERS
+        from usvauv_mj.safeio import bounded_int, finite_number
+
+        if self.algorithm not in ("td3", "ddpg", "sac"):
+            raise ValueError(f"algorithm = {self.algorithm!r}; expected td3, ddpg or sac")
+        for name, section in (("env", EnvConfig), ("collector", CollectorConfig),
+                              ("replay_buffer", ReplayBufferConfig),
+                              ("network", NetworkConfig), ("optim", OptimConfig),
+                              ("exploration", ExplorationConfig), ("logger", LoggerConfig)):
+            if not isinstance(getattr(self, name), section):
+                raise TypeError(f"{name} = {getattr(self, name)!r}; expected a "
+                                f"{section.__name__} (a JSON object in the config file)")
+        e, c, r, n, o, x, lg = (self.env, self.collector, self.replay_buffer, self.network,
+                                self.optim, self.exploration, self.logger)
+        big = 2**31 - 1
+        bounded_int("env.n_auvs", e.n_auvs, 1, 4)
+        if e.sea not in SEA_PRESETS:
+            raise ValueError(f"env.sea = {e.sea!r}; expected one of {', '.join(SEA_PRESETS)}")
+        if e.usv_planner not in RUN_PLANNERS:
+            raise ValueError(f"env.usv_planner = {e.usv_planner!r}; expected one of "
+                             f"{', '.join(RUN_PLANNERS)}")
+        for name, v, lo, hi in (
+                ("env.episode_steps", e.episode_steps, 1, 10**6),
+                ("collector.total_episodes", c.total_episodes, 1, 10**7),
+                ("collector.total_frames", c.total_frames, 0, 10**10),
+                ("collector.init_random_frames", c.init_random_frames, 0, 10**10),
+                ("collector.frames_per_batch", c.frames_per_batch, 1, 10**6),
+                ("collector.seed", c.seed, 0, 2**32 - 1 - 2 * 10**5),
+                ("replay_buffer.size", r.size, 1, 10**8),
+                ("replay_buffer.batch_size", r.batch_size, 1, 10**6),
+                ("optim.policy_delay", o.policy_delay, 1, 10**6),
+                ("optim.actor_warmup_updates", o.actor_warmup_updates, 0, 10**9),
+                ("optim.num_threads", o.num_threads, 1, 1024),
+                ("logger.checkpoint_every_episodes", lg.checkpoint_every_episodes, 1, big),
+                ("logger.validation_every_episodes", lg.validation_every_episodes, 0, big),
+                ("logger.validation_episodes", lg.validation_episodes, 1, 10**4),
+                ("logger.validation_seed", lg.validation_seed, 0, 2**32 - 1 - 10**4),
+                ("logger.convergence_window", lg.convergence_window, 1, 10**6),
+                ("logger.convergence_patience", lg.convergence_patience, 1, 10**7)):
+            bounded_int(name, v, lo, hi)
+        for name, v, lo, hi, lo_open in (
+                ("env.reward_scale", e.reward_scale, 0.0, 1e6, True),
+                ("optim.actor_lr", o.actor_lr, 0.0, 1.0, True),
+                ("optim.critic_lr", o.critic_lr, 0.0, 1.0, True),
+                ("optim.alpha_lr", o.alpha_lr, 0.0, 1.0, True),
+                ("optim.gamma", o.gamma, 0.0, 1.0, True),
+                ("optim.tau", o.tau, 0.0, 1.0, True),
+                ("optim.target_noise_std", o.target_noise_std, 0.0, 10.0, False),
+                ("optim.target_noise_clip", o.target_noise_clip, 0.0, 10.0, False),
+                ("optim.utd_ratio", o.utd_ratio, 0.0, 1000.0, False),
+                ("exploration.sigma_init", x.sigma_init, 0.0, 10.0, False),
+                ("exploration.sigma_decay", x.sigma_decay, 0.0, 1.0, True),
+                ("exploration.sigma_min", x.sigma_min, 0.0, 10.0, False),
+                ("logger.convergence_slope", lg.convergence_slope, 0.0, 1e9, False)):
+            finite_number(name, v, lo, hi, lo_open=lo_open)
+        for name, v in (("network.actor_hidden", n.actor_hidden),
+                        ("network.critic_hidden", n.critic_hidden)):
+            if not isinstance(v, list) or not v or not all(
+                    isinstance(h, int) and not isinstance(h, bool) and 1 <= h <= 4096
+                    for h in v):
+                raise ValueError(f"{name} = {v!r}; expected a non-empty list of layer widths "
+                                 "in 1..4096")
+        from usvauv_mj.suite.actions import ACTION_FRAMES
+        from usvauv_mj.suite.observations import OBSERVATIONS
+
+        for name, v, allowed in (("env.observation", e.observation, OBSERVATIONS),
+                                 ("env.action_frame", e.action_frame, ACTION_FRAMES),
+                                 ("network.actor_init", n.actor_init, ("default", "greedy"))):
+            if v not in allowed:
+                raise ValueError(f"{name} = {v!r}; expected one of {', '.join(allowed)}")
+        if n.actor_init == "greedy" and (self.algorithm == "sac" or e.action_frame != "target"):
+            raise ValueError("network.actor_init = 'greedy' needs env.action_frame = 'target' "
+                             "and a deterministic actor (td3 or ddpg)")
+        for name in ("collector.async_collection", "optim.fused_adam", "network.shared",
+                     "logger.stop_on_convergence", "logger.tensorboard",
+                     "logger.progress_bar"):
+            sec, leaf = name.split(".")
+            if not isinstance(getattr(getattr(self, sec), leaf), bool):
+                raise TypeError(f"{name} = {getattr(getattr(self, sec), leaf)!r}; expected "
+                                "true or false")
+        if lg.validation_metric not in ("ARPT", "SDR_Mbps", "EC_W", "SSN"):
+            raise ValueError(f"logger.validation_metric = {lg.validation_metric!r}; expected "
+                             "ARPT, SDR_Mbps, EC_W or SSN")
+        if not isinstance(lg.output_dir, str) or not lg.output_dir:
+            raise ValueError(f"logger.output_dir = {lg.output_dir!r}; expected a folder path")
+        from usvauv_mj.suite.usv_auv import RewardWeights, TaskConfig
+
+        RewardWeights.with_overrides(self.env.reward, "env.reward")  # validates it
+        own = {"n_auvs", "sea", "usv_planner", "episode_steps", "reward", "random",
+               "observation", "action_frame"}
+        fields = {f.name for f in dataclasses.fields(TaskConfig)} - own
+        if not isinstance(self.env.task, dict) or set(self.env.task) - fields:
+            raise ValueError(f"env.task = {self.env.task!r}; expected a dict with keys among "
+                             f"{', '.join(sorted(fields))}")
+        try:  # the task's own checks (types and ranges of every field)
+            TaskConfig(n_auvs=e.n_auvs, sea=e.sea, usv_planner=e.usv_planner,
+                       episode_steps=e.episode_steps,
+                       reward=RewardWeights.with_overrides(e.reward), **e.task)
+        except (ValueError, TypeError) as exc:
+            raise type(exc)(f"env.task: {exc}") from None
+
+    def to_dict(self) -> dict:
+        return dataclasses.asdict(self)
+
+
+def n_members(cfg: Config) -> int:
+    """Networks per role: 1 with parameter sharing, else one per AUV."""
+    return 1 if cfg.network.shared else cfg.env.n_auvs
+
+
+def coerce(key: str, cur, value):
+    """``value`` for the field ``key`` whose default is ``cur``: the same JSON type (an int
+    is a valid float), else a ``TypeError`` naming the key."""
+    if isinstance(cur, bool):
+        ok = isinstance(value, bool)
+    elif isinstance(cur, int):
+        ok = isinstance(value, int) and not isinstance(value, bool)
+    elif isinstance(cur, float):
+        ok = isinstance(value, int | float) and not isinstance(value, bool)
+        value = float(value) if ok else value
+    elif isinstance(cur, str):
+        ok = isinstance(value, str)
+    elif isinstance(cur, list):
+        ok = isinstance(value, list)
+    elif isinstance(cur, dict):
+        ok = isinstance(value, dict)
+    else:  # pragma: no cover - every field has one of the types above
+        ok = True
+    if not ok:
+        raise TypeError(f"config key {key!r} = {value!r}; expected a {type(cur).__name__}")
+    return value
+
+
+def merge(obj, data: dict, where: str = ""):
+    if not isinstance(data, dict):
+        raise TypeError(f"config {where.rstrip('.') or 'file'} = {data!r}; expected a JSON "
+                        "object")
+    for key, value in data.items():
+        if key.startswith("_"):
+            continue  # comments
+        if not hasattr(obj, key):
+            raise ValueError(f"unknown config key {where}{key!r}")
+        cur = getattr(obj, key)
+        if dataclasses.is_dataclass(cur):
+            merge(cur, value, f"{where}{key}.")
+        else:
+            setattr(obj, key, coerce(f"{where}{key}", cur, value))
+    return obj
+
+
+def read_json(path: str, what: str) -> dict:
+    try:
+        with open(path) as f:
+            return json.load(f)
+    except FileNotFoundError:
+        raise FileNotFoundError(f"{what} {path!r} not found") from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise OSError(f"cannot read {what} {path!r}: {exc}") from None
+    except json.JSONDecodeError as exc:
+        raise ValueError(f"{what} {path!r} is not valid JSON: {exc}") from None

@@ -157,14 +157,15 @@ def test_bad_meta_is_named():
 
 def test_greedy_initialised_actor_drives_like_greedy_at_96_percent(env3):
     pytest.importorskip("torch")
-    from training import utils
+    from training.config import Config
+    from training.networks import make_actor, numpy_actor
 
-    cfg = utils.Config()
+    cfg = Config()
     cfg.env.n_auvs = 3
     cfg.env.observation, cfg.env.action_frame = "team", "target"
     cfg.network.shared, cfg.network.actor_init = True, "greedy"
     cfg.validate()
-    actor = ActorPolicy(utils.numpy_actor(utils.make_actor(cfg, team_dim()), cfg))
+    actor = ActorPolicy(numpy_actor(make_actor(cfg, team_dim()), cfg))
     assert actor.actor.shared and actor.actor.observation == "team"
     from usvauv_mj.policies import GreedyPolicy
 
@@ -178,9 +179,9 @@ def test_greedy_initialised_actor_drives_like_greedy_at_96_percent(env3):
 
 def test_greedy_init_needs_the_target_frame():
     pytest.importorskip("torch")
-    from training import utils
+    from training.config import Config
 
-    cfg = utils.Config()
+    cfg = Config()
     cfg.network.actor_init = "greedy"
     with pytest.raises(ValueError, match="action_frame = 'target'"):
         cfg.validate()
@@ -191,7 +192,7 @@ def test_greedy_init_needs_the_target_frame():
 
 def test_fold_agents_stacks_every_agents_transitions():
     torch = pytest.importorskip("torch")
-    from training.utils import fold_agents
+    from training.replay import fold_agents
 
     n, b, d = 3, 5, 4
     obs = torch.arange(n * b * d, dtype=torch.float32).reshape(n, b, d)
@@ -248,3 +249,33 @@ def test_compare_runs_blocks_by_hand(tmp_path, capsys):
     assert main([f"a run={path}", "--block", "4"]) == 0
     assert "| a run | 1–4 | +0.15 | 1.5 | 3.0 | 1 | 4: +0.50, 7.0 |" in capsys.readouterr().out
     assert main([f"x={tmp_path / 'missing.csv'}"]) == 2
+
+
+def test_greedy_prior_actor_loss_is_td3_bc_toward_greedy():
+    torch = pytest.importorskip("torch")
+    import copy
+
+    from training.config import Config
+    from training.networks import GREEDY_TARGET_FRAME_ACTION
+    from training.td3 import TD3
+
+    cfg = Config()
+    cfg.env.n_auvs = 2
+    cfg.env.observation, cfg.env.action_frame = "team", "target"
+    cfg.network.shared, cfg.optim.prior, cfg.optim.policy_delay = True, "greedy", 1
+    cfg.optim.fused_adam = False
+    cfg.validate()
+    torch.manual_seed(0)
+    d = team_dim()
+    learner = TD3(cfg, d)
+    actor0 = copy.deepcopy(learner.actor)
+    b = 32
+    batch = (torch.randn(1, b, d), torch.rand(1, b, 2) * 2 - 1, torch.randn(1, b, 1),
+             torch.randn(1, b, d), torch.ones(1, b, 1))
+    out = learner.update(batch)
+    with torch.no_grad():  # the critic after its step, the actor before its own
+        pi = torch.tanh(actor0(batch[0]))
+        q1 = learner.critic(torch.cat([batch[0], pi], -1), slice(0, 1))
+        lam = cfg.optim.prior_alpha / q1.abs().mean()
+        want = -lam * q1.mean() + ((pi - torch.tensor(GREEDY_TARGET_FRAME_ACTION)) ** 2).mean()
+    assert float(out["actor_loss"]) == pytest.approx(float(want), rel=1e-5)

@@ -368,3 +368,42 @@ def test_table5_resume_keeps_earlier_rows_and_refuses_other_settings(tmp_path):
     assert len(both[0]["auv_policy_sha256"]) == 64  # the shipped AUV actor, byte for byte
     with pytest.raises(ValueError, match="another setting"):
         run_table(TableConfig(episodes=1, steps=6, rows=("fixed origin",)), out, resume=True)
+
+
+# -- training (training/: the same loop, env.agent = usv) ----------------------------------------
+def test_tiny_usv_training_run_exports_a_usv_actor_and_resumes(tmp_path):
+    pytest.importorskip("torchrl")
+    import csv
+    import subprocess
+    import sys
+
+    root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+    env = dict(os.environ, MUJOCO_GL="disable", RL_LOGGING_LEVEL="WARNING", OMP_NUM_THREADS="1")
+    out = str(tmp_path / "usv")
+    args = ["--set", "env.agent=usv", "--set", "env.usv_reward=rd", "--steps-per-episode", "30",
+            "--learning-starts", "4", "--checkpoint-every", "1", "--validate-every", "2",
+            "--set", "logger.validation_episodes=1", "--set", "logger.validation_metric=usv_reward",
+            "--set", "logger.tensorboard=false", "--set", "optim.utd_ratio=2", "--no-progress"]
+
+    def train(*extra):
+        proc = subprocess.run([sys.executable, "-m", "training.td3", *extra], env=env, cwd=root,
+                              capture_output=True, text=True, timeout=600)
+        assert proc.returncode == 0, proc.stderr[-3000:]
+
+    train("--frames", "12", "--output-dir", out, *args)
+    with open(os.path.join(out, "train.csv")) as f:
+        rows = list(csv.DictReader(f))
+    # 30 control steps = 3 USV decisions per episode: 4 episodes of 3 frames
+    assert [r["frames"] for r in rows] == ["3", "6", "9", "12"]
+    assert [r["steps"] for r in rows] == ["30"] * 4  # the AUV task ran its whole episode
+    assert int(rows[-1]["updates"]) > 0 and rows[1]["val_usv_reward"] != ""
+    actor = usv_agent.load_usv_actor(os.path.join(out, "actor.npz"), "td3_rd")
+    assert actor.meta["agent"] == "usv" and actor.meta["auv_policy"] == "auto"
+    dm = _env("td3_rd", steps=12, planner_kwargs={"actor": os.path.join(out, "actor.npz")})
+    ts = dm.reset()
+    while not ts.last():
+        ts = dm.step(np.zeros((2, 2)))
+    assert dm.task.episode_metrics()["steps"] == 12
+    train("--resume", out, "--frames", "15")
+    with open(os.path.join(out, "train.csv")) as f:
+        assert [r["episode"] for r in csv.DictReader(f)] == ["1", "2", "3", "4", "5"]

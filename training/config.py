@@ -14,7 +14,7 @@ from dataclasses import dataclass, field
 
 __all__ = ["Config", "EnvConfig", "CollectorConfig", "ReplayBufferConfig", "NetworkConfig",
            "OptimConfig", "ExplorationConfig", "LoggerConfig", "CONFIG_DIR", "coerce", "merge",
-           "read_json", "n_members"]
+           "read_json", "n_members", "n_agents"]
 
 CONFIG_DIR = os.path.join(os.path.dirname(os.path.abspath(__file__)), "config")
 """The JSON configs of the three algorithms."""
@@ -48,6 +48,17 @@ class EnvConfig:
     action_frame: str = "absolute"
     """Heading action: ``absolute`` (eq. 22: the paper) or ``target`` (relative to the
     bearing of the AUV's target, so that [1, 0] is the greedy policy)."""
+    agent: str = "auvs"
+    """Who learns: ``auvs`` (the AUV team: the paper's TD3) or ``usv`` (the USV steered by
+    TD3 alone, the paper's TD3-R/S and TD3-R/D, with the AUVs on a frozen policy:
+    ``usvauv_mj.wrappers.torchrl_usv.UsvAgentEnv``; ``env.usv_planner``, ``observation``
+    and ``action_frame`` are the AUVs' and unused then)."""
+    usv_reward: str = "rs"
+    """With ``agent = usv``: ``rs`` (sparse: target nodes covered) or ``rd`` (dense: the
+    USBL pings' SNR at the USV), ``usvauv_mj.suite.usv_agent``."""
+    auv_policy: str = "auto"
+    """With ``agent = usv``: the frozen AUV policy, as ``usvauv-mj run --policy`` (``auto``:
+    the shipped AUV actor; or an actor file)."""
 
 
 @dataclass
@@ -260,7 +271,19 @@ class Config:
                                  ("optim.prior", o.prior, ("none", "greedy"))):
             if v not in allowed:
                 raise ValueError(f"{name} = {v!r}; expected one of {', '.join(allowed)}")
+        from usvauv_mj.suite.usv_agent import USV_REWARDS
+
+        for name, v, allowed in (("env.agent", e.agent, ("auvs", "usv")),
+                                 ("env.usv_reward", e.usv_reward, USV_REWARDS)):
+            if v not in allowed:
+                raise ValueError(f"{name} = {v!r}; expected one of {', '.join(allowed)}")
+        if not isinstance(e.auv_policy, str) or not e.auv_policy:
+            raise ValueError(f"env.auv_policy = {e.auv_policy!r}; expected auto, greedy, "
+                             "random or an actor file")
         for name, v in (("network.actor_init", n.actor_init), ("optim.prior", o.prior)):
+            if e.agent == "usv" and v == "greedy":
+                raise ValueError(f"{name} = 'greedy' is the AUVs' greedy action; env.agent = "
+                                 "'usv' has none")
             if v == "greedy" and (self.algorithm == "sac" or e.action_frame != "target"):
                 raise ValueError(f"{name} = 'greedy' needs env.action_frame = 'target' and a "
                                  "deterministic actor (td3 or ddpg)")
@@ -271,9 +294,11 @@ class Config:
             if not isinstance(getattr(getattr(self, sec), leaf), bool):
                 raise TypeError(f"{name} = {getattr(getattr(self, sec), leaf)!r}; expected "
                                 "true or false")
-        if lg.validation_metric not in ("ARPT", "SDR_Mbps", "EC_W", "SSN"):
+        metrics = ("ARPT", "SDR_Mbps", "EC_W", "SSN") + (("usv_reward",) if e.agent == "usv"
+                                                          else ())
+        if lg.validation_metric not in metrics:
             raise ValueError(f"logger.validation_metric = {lg.validation_metric!r}; expected "
-                             "ARPT, SDR_Mbps, EC_W or SSN")
+                             f"one of {', '.join(metrics)}")
         if not isinstance(lg.output_dir, str) or not lg.output_dir:
             raise ValueError(f"logger.output_dir = {lg.output_dir!r}; expected a folder path")
         from usvauv_mj.suite.usv_auv import RewardWeights, TaskConfig
@@ -297,8 +322,13 @@ class Config:
 
 
 def n_members(cfg: Config) -> int:
-    """Networks per role: 1 with parameter sharing, else one per AUV."""
-    return 1 if cfg.network.shared else cfg.env.n_auvs
+    """Networks per role: 1 with parameter sharing or for the USV, else one per AUV."""
+    return 1 if cfg.network.shared else n_agents(cfg)
+
+
+def n_agents(cfg: Config) -> int:
+    """Agents of the environment: the AUVs, or the USV alone (``env.agent = usv``)."""
+    return 1 if cfg.env.agent == "usv" else cfg.env.n_auvs
 
 
 def coerce(key: str, cur, value):

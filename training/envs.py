@@ -24,6 +24,10 @@ def obs_dim(env_cfg: EnvConfig) -> int:
     from usvauv_mj.suite.observations import team_dim
     from usvauv_mj.suite.usv_auv import state_dim
 
+    if env_cfg.agent == "usv":
+        from usvauv_mj.suite.usv_agent import OBS_DIM
+
+        return OBS_DIM
     return team_dim() if env_cfg.observation == "team" else state_dim(env_cfg.n_auvs)
 
 
@@ -45,6 +49,13 @@ def __getattr__(name):  # UsvAuvEnv lives in the package; torchrl is imported on
 def make_env(env_cfg: EnvConfig, seed: int = 0):
     """The TorchRL environment :class:`usvauv_mj.wrappers.torchrl_api.UsvAuvEnv` (passes
     ``torchrl.envs.utils.check_env_specs``; done keys also under ``("agents", ...)``)."""
+    if env_cfg.agent == "usv":  # the USV learns; the AUVs run the frozen policy inside
+        from usvauv_mj.wrappers.torchrl_usv import UsvAgentEnv
+
+        kw = _task_kwargs(env_cfg)
+        del kw["usv_planner"]
+        return UsvAgentEnv(seed=seed, usv_reward=env_cfg.usv_reward,
+                           auv_policy=env_cfg.auv_policy, **kw)
     from usvauv_mj.wrappers import torchrl_env
 
     return torchrl_env(seed=seed, observation=env_cfg.observation,

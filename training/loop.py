@@ -15,7 +15,7 @@ import torch
 
 from .checkpoints import make_checkpointer, rng_state, save_config, set_rng_state
 from .collector import make_collector, make_exploration
-from .config import Config
+from .config import Config, n_agents
 from .convergence import make_convergence_monitor
 from .envs import obs_dim
 from .networks import export_actor, numpy_actor
@@ -137,12 +137,13 @@ def train(cfg: Config, args: argparse.Namespace, learner_factory) -> dict:
                            env_steps_per_s=c["ep_frames"] / max(c["ep_env_s"], 1e-9),
                            updates_per_s=ep_updates / ep_update_s if ep_update_s else None,
                            **losses)
-                row["return"] = c["ep_return"] / cfg.env.n_auvs
+                row["return"] = c["ep_return"] / n_agents(cfg)
                 row["terminated"] = int(m["terminated"])
                 lg = cfg.logger
                 if lg.validation_every_episodes and ep % lg.validation_every_episodes == 0:
                     v = validate(numpy_actor(learner.actor, cfg))
-                    row.update({f"val_{k}": v[k] for k in ("ARPT", "SDR_Mbps", "EC_W", "SSN")})
+                    row.update({f"val_{k}": v[k] for k in ("ARPT", "SDR_Mbps", "EC_W", "SSN",
+                                                           "usv_reward") if k in v})
                     score = v[lg.validation_metric]
                     if score > c["best"]:
                         c["best"], c["best_episode"] = score, ep

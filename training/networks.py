@@ -106,7 +106,11 @@ def numpy_actor(actor: EnsembleMLP, cfg: Config) -> NumpyActor:
                 sea=cfg.env.sea, usv_planner=cfg.env.usv_planner,
                 obs_dim=int(weights[0][0].shape[1]), shared=cfg.network.shared,
                 observation=cfg.env.observation, action_frame=cfg.env.action_frame,
-                reward=dataclasses.asdict(RewardWeights(**cfg.env.reward)))
+                reward=dataclasses.asdict(RewardWeights(**cfg.env.reward)),
+                agent=cfg.env.agent)
+    if cfg.env.agent == "usv":  # what usvauv_mj.suite.usv_agent.load_usv_actor checks
+        meta.update(usv_reward=cfg.env.usv_reward, auv_policy=cfg.env.auv_policy,
+                    usv_planner=f"td3_{cfg.env.usv_reward}")
     return NumpyActor(weights, head=head, meta=meta)
 
 

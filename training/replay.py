@@ -6,7 +6,7 @@ from __future__ import annotations
 
 import torch
 
-from .config import Config
+from .config import Config, n_agents
 
 __all__ = ["ReplayBuffer", "make_replay_buffer", "fold_agents"]
 
@@ -61,7 +61,7 @@ class ReplayBuffer:
 
 
 def make_replay_buffer(cfg: Config, obs_dim: int) -> ReplayBuffer:
-    return ReplayBuffer(cfg.replay_buffer.size, cfg.env.n_auvs, obs_dim, 2,
+    return ReplayBuffer(cfg.replay_buffer.size, n_agents(cfg), obs_dim, 2,
                         seed=cfg.collector.seed + 1)
 
 

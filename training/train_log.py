@@ -17,7 +17,8 @@ CSV_FIELDS = ["episode", "frames", "updates", "wall_s", "return", "ARPT", "SDR_M
               "SSN", "trajectory_length_m", "collisions", "border_violations",
               "positioning_error_m", "steps", "terminated", "sigma", "critic_loss",
               "actor_loss", "q_mean", "alpha", "env_steps_per_s", "updates_per_s",
-              "val_ARPT", "val_SDR_Mbps", "val_EC_W", "val_SSN", "converged"]
+              "val_ARPT", "val_SDR_Mbps", "val_EC_W", "val_SSN", "converged",
+              "val_usv_reward"]
 
 
 class Logger:

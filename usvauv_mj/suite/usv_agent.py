@@ -243,9 +243,10 @@ def load_usv_actor(actor, name: str):
         path = SHIPPED_USV_ACTORS[name] if actor is None else os.fspath(actor)
         where = path
         if not os.path.isfile(path):
-            hint = (f"; train one with `usvauv-mj train td3 --set env.agent=usv "
-                    f"--set env.usv_reward={want}` and copy its actor.npz there, or pass "
-                    "planner_kwargs={'actor': PATH}") if actor is None else ""
+            hint = (f"; train one with `python -m training.td3 --config "
+                    f"training/config/td3_usv.json --set env.usv_reward={want}` and copy its "
+                    "actor.npz there, or pass planner_kwargs={'actor': PATH}"
+                    ) if actor is None else ""
             raise FileNotFoundError(f"USV actor for planner {name!r} not found: {path}{hint}")
         actor = load_actor(path)
     if not isinstance(actor, NumpyActor):

@@ -131,8 +131,7 @@ def test_3_resume_refuses_another_algorithms_run(fake_td3_run, capsys, algorithm
 
 @needs_torch
 def test_3_a_checkpoint_of_another_learner_is_refused_by_name(tmp_path):
-    cfg = config.Config(algorithm="sac")
-    cfg.logger.output_dir = str(tmp_path)
+    cfg = config.override(config.Config.defaults("sac"), {"logger": {"output_dir": str(tmp_path)}})
     save, load = checkpoints.make_checkpointer(cfg)
     save("last.pt", dict(learner={}, replay_buffer={}, convergence={}, counters={}, rng={},
                          collector={}, config={"algorithm": "td3"}))
@@ -361,9 +360,16 @@ def test_6_usv_path_messages_stay_bounded(tmp_path):
     (["--learning-starts", "-1"], "collector.init_random_frames = -1"),
     (["--seed", "-3"], "collector.seed = -3"),
     (["--validate-every", "-1"], "logger.validation_every_episodes = -1"),
-    (["--set", "optim.tau=1e"], "not valid JSON"),
+    (["--set", "optim.tau=1e"], "optim.tau = '1e'; expected a number"),
     (["--set", "nope.x=1"], "unknown config key 'nope.x'"),
-    (["--set", "optim.tau=abc"], "config key 'optim.tau' = 'abc'; expected a float"),
+    (["--set", "optim.tau=abc"], "optim.tau = 'abc'; expected a number"),
+    (["--set", "env.sea=typhoon"], "env.sea = 'typhoon'; expected one of ideal, tide, extreme"),
+    (["--set", "network.shared=maybe"], "network.shared = 'maybe'; expected true or false"),
+    (["--set", "env.n_auvs=2.5"], "env.n_auvs = '2.5'; expected an integer"),
+    (["--set", "network.actor_hidden=[128,"], "network.actor_hidden = '[128,': not valid JSON"),
+    (["--set", "env.task=3"], "env.task = 3; expected a JSON object"),
+    (["--set", "env.sea.x=1"], "unknown config key 'env.sea.x'"),
+    (["--config", "/dev/null"], "--config '/dev/null' is not valid JSON"),
     (["--set", "optim.gamma=2"], "optim.gamma = 2.0"),
     (["--set", "network.actor_hidden=[0]"], "network.actor_hidden = [0]"),
     (["--set", "env.task={\"service_radius_m\": -5}"], "env.task: service_radius_m = -5"),
@@ -392,8 +398,7 @@ def test_7_a_bad_option_in_a_real_script_process_is_a_message(tmp_path):
 
 @needs_torch
 def test_7_a_full_disk_during_a_checkpoint_leaves_the_previous_one(tmp_path, monkeypatch):
-    cfg = config.Config()
-    cfg.logger.output_dir = str(tmp_path)
+    cfg = config.override(config.Config(), {"logger": {"output_dir": str(tmp_path)}})
     save, _ = checkpoints.make_checkpointer(cfg)
     save("last.pt", {"a": 1})
     before = tree_hashes(tmp_path)
@@ -621,8 +626,7 @@ def test_13_ctrl_c_on_run_writes_the_finished_episodes(tmp_path, sig):
 # -- 14. resume logs -------------------------------------------------------------------------------
 @needs_torch
 def test_14_td3_checkpoints_its_last_actor_loss():
-    cfg = config.Config()
-    cfg.network.actor_hidden, cfg.network.critic_hidden = [8], [8]
+    cfg = config.override(config.Config(), {"network": {"actor_hidden": [8], "critic_hidden": [8]}})
     from usvauv_mj.suite.usv_auv import state_dim
 
     d = state_dim(2)

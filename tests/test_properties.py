@@ -245,8 +245,7 @@ def training_overrides(draw):
 def test_training_config_values_work_or_name_the_key(over):
     cfg = train_config.Config()
     try:
-        train_config.merge(cfg, over)
-        cfg.validate()
+        train_config.override(cfg, over)
     except (ValueError, TypeError) as exc:
         keys = [f"{s}.{k}" for s, d in over.items() for k in d] + [
             k for d in over.values() for k in d]

@@ -102,7 +102,7 @@ def test_numpy_actor_matches_torch_ensemble_and_round_trips(tmp_path):
     from usvauv_mj.suite.usv_auv import RewardWeights
 
     assert back.meta["reward"] == dataclasses.asdict(RewardWeights())
-    cfg.env.reward = {"energy": 1e-4}
+    cfg = config.override(cfg, {"env": {"reward": {"energy": 1e-4}}})
     networks.export_actor(actor, cfg, path)
     assert load_actor(path).meta["reward"]["energy"] == 1e-4
 

@@ -4,35 +4,37 @@ turned into a :class:`~.config.Config`, and the exit statuses (never a traceback
 from __future__ import annotations
 
 import argparse
-import dataclasses
 import json
 import os
 import sys
 
 from .checkpoints import check_new_run_dir, check_resumable
-from .config import CONFIG_DIR, Config, coerce, merge, read_json
+from .config import Config, override, parse_text, read_json
 from .envs import hide_no_display_warning, quiet_torchrl
 from .loop import train
 
-__all__ = ["make_parser", "make_config", "cli_main"]
+__all__ = ["make_parser", "make_config", "main", "cli_main", "train_or_print"]
 
 
 def _parse_set(item: str) -> tuple[str, object]:
-    key, sep, value = item.partition("=")
+    """``--set section.key=value`` -> (key, value converted by the field's type)."""
+    key, sep, text = item.partition("=")
     if not sep or not key:
         raise ValueError(f"--set {item!r}; expected KEY=VALUE, e.g. optim.tau=0.005")
-    if value[:1] in "[{0123456789-tfn" or value[:1] == '"':
-        try:
-            return key, json.loads(value)
-        except json.JSONDecodeError as exc:
-            raise ValueError(f"--set {item!r}: the value is not valid JSON ({exc})") from None
-    return key, value
+    return key, parse_text(key.strip(), text)
 
 
 def make_parser(algorithm: str) -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(description=f"{algorithm.upper()} on usv_auv/data_collection")
-    p.add_argument("--config", default=os.path.join(CONFIG_DIR, f"{algorithm}.json"),
-                   help="JSON config (defaults: paper Table II)")
+    p = argparse.ArgumentParser(
+        description=f"{algorithm.upper()} on usv_auv/data_collection. Defaults: the config "
+                    "dataclasses of training/config.py (paper Table II, SPEC §2); "
+                    "--print-config shows them as JSON.")
+    p.add_argument("--config", metavar="FILE",
+                   help="optional JSON file of config values to change (any subset of the "
+                        "sections, e.g. {\"optim\": {\"tau\": 0.005}}); the command-line "
+                        "options and --set apply on top of it")
+    p.add_argument("--print-config", action="store_true",
+                   help="print the resulting config as JSON and exit (a template for --config)")
     p.add_argument("--n-auvs", type=int, help="number of AUVs (env.n_auvs)")
     p.add_argument("--sea", help="sea preset (env.sea)")
     p.add_argument("--planner", help="USV planner (env.usv_planner)")
@@ -50,13 +52,18 @@ def make_parser(algorithm: str) -> argparse.ArgumentParser:
     p.add_argument("--validate-every", type=int, help="logger.validation_every_episodes")
     p.add_argument("--no-progress", action="store_true", help="no tqdm bar")
     p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
-                   help="any config key, e.g. --set optim.tau=0.005 (JSON value)")
+                   help="any config key, converted by the field's type: --set env.sea=ideal, "
+                        "--set network.shared=true, --set optim.actor_lr=1e-4; lists and "
+                        "dicts in JSON: --set 'network.actor_hidden=[256, 256]'")
     return p
 
 
 def make_config(algorithm: str, argv=None) -> tuple[Config, argparse.Namespace]:
-    """The run's config: the JSON file, then the command line; on ``--resume`` the run's own
-    saved config (command-line overrides other than the budget are ignored then).
+    """The run's config: the dataclasses' defaults (:meth:`Config.defaults`), then the
+    ``--config`` file if any, then the options and ``--set``; on ``--resume`` the run's own
+    saved config instead of the defaults and the file (the options other than the budget are
+    ignored then). All changes are applied at once, so that their order does not matter, and
+    the result is validated as a whole.
 
     Raises:
         ValueError, TypeError: a bad option or config value (the message names it).
@@ -65,12 +72,22 @@ def make_config(algorithm: str, argv=None) -> tuple[Config, argparse.Namespace]:
             ``--force`` was given.
     """
     args = make_parser(algorithm).parse_args(argv)
-    cfg = Config(algorithm=algorithm)
     if args.resume:
-        merge(cfg, check_resumable(args.resume, algorithm))
-        cfg.logger.output_dir = args.resume
+        data = check_resumable(args.resume, algorithm)
+        source = f"the run's config {os.path.join(args.resume, 'config.json')!r}"
+    elif args.config:
+        data = read_json(args.config, "--config")
+        source = f"--config {args.config!r}"
+        theirs = data.get("algorithm", algorithm) if isinstance(data, dict) else algorithm
+        if theirs != algorithm:
+            raise ValueError(f"--config {args.config!r} is a {theirs!r} config; this is "
+                             f"{algorithm}.py (remove its \"algorithm\" or run "
+                             f"python -m training.{theirs})")
     else:
-        merge(cfg, read_json(args.config, "--config"))
+        data, source = {}, "the defaults"
+    if not isinstance(data, dict):
+        raise TypeError(f"{source} = {data!r}; expected a JSON object")
+    data = {k: dict(v) if isinstance(v, dict) else v for k, v in data.items()}
     over = {
         "env.n_auvs": args.n_auvs, "env.sea": args.sea, "env.usv_planner": args.planner,
         "collector.total_episodes": args.episodes, "collector.total_frames": args.frames,
@@ -82,30 +99,39 @@ def make_config(algorithm: str, argv=None) -> tuple[Config, argparse.Namespace]:
     }
     if args.resume:  # a resumed run keeps its environment and seed; the budget may grow
         over = {k: v for k, v in over.items() if k.startswith("collector.total")}
+        over["logger.output_dir"] = args.resume
     for item in args.set:
         key, value = _parse_set(item)
         over[key] = value
-    for key, value in over.items():
-        if value is None:
-            continue
-        head, _, leaf = key.rpartition(".")
-        obj = cfg
-        for part in filter(None, head.split(".")):
-            obj = getattr(obj, part, None)
-            if not dataclasses.is_dataclass(obj):
-                raise ValueError(f"unknown config key {key!r}")
-        if not hasattr(obj, leaf) or dataclasses.is_dataclass(getattr(obj, leaf)) or (
-                leaf.startswith("_")):
-            raise ValueError(f"unknown config key {key!r}")
-        setattr(obj, leaf, coerce(key, getattr(obj, leaf), value))
     if args.sync:
-        cfg.collector.async_collection = False
+        over["collector.async_collection"] = False
     if args.no_progress:
-        cfg.logger.progress_bar = False
-    cfg.validate()
-    if not args.resume:
+        over["logger.progress_bar"] = False
+    for key, value in over.items():
+        if value is not None:
+            section, _, name = key.partition(".")
+            if not isinstance(data.setdefault(section, {}), dict):
+                raise TypeError(f"{section} = {data[section]!r} in {source}; expected a JSON "
+                                "object")
+            data[section][name] = value
+    cfg = override(Config.defaults(algorithm), data, source)
+    if not args.resume and not args.print_config:
         check_new_run_dir(cfg.logger.output_dir, args.force)
     return cfg, args
+
+
+def train_or_print(cfg: Config, args: argparse.Namespace, learner_factory) -> dict | None:
+    """Trains (the summary dict), or with ``--print-config`` prints the config as JSON."""
+    if args.print_config:
+        print(json.dumps(cfg.to_dict(), indent=2))
+        return None
+    return train(cfg, args, learner_factory)
+
+
+def main(algorithm: str, learner_factory, argv=None) -> dict | None:
+    """A script's ``main(argv)`` (``usvauv-mj train`` calls it): errors propagate."""
+    cfg, args = make_config(algorithm, argv)
+    return train_or_print(cfg, args, learner_factory)
 
 
 def _raise_interrupt(signum, frame) -> None:
@@ -135,7 +161,7 @@ def cli_main(algorithm: str, learner_factory, argv=None) -> int:
         print(f"{prog}: error: {exc}", file=sys.stderr)
         return 2
     try:
-        train(cfg, args, learner_factory)
+        train_or_print(cfg, args, learner_factory)
     except KeyboardInterrupt:
         print(f"{prog}: interrupted; continue with --resume {cfg.logger.output_dir} (from the "
               "last checkpoint)", file=sys.stderr)

@@ -1,26 +1,28 @@
-"""The typed training config, grouped by concern (TorchRL sota layout); defaults = paper
-Table II and SPEC §2.
+"""The typed training config, grouped by concern (TorchRL sota layout): the only defaults
+(paper Table II and SPEC §2; the per-algorithm differences in :meth:`Config.defaults`).
 
-Converted once from a JSON file and the command line at the edge (``cli.make_config``); the
-rest of the stack reads only these dataclasses.
+Converted once at the edge (``cli.make_config``) from an optional JSON file (``--config``),
+a run's saved ``config.json`` and the command line; the rest of the stack reads only these
+frozen dataclasses.
 """
 
 from __future__ import annotations
 
 import dataclasses
 import json
-import os
+import math
+import typing
 from dataclasses import dataclass, field
 
 __all__ = ["Config", "EnvConfig", "CollectorConfig", "ReplayBufferConfig", "NetworkConfig",
-           "OptimConfig", "ExplorationConfig", "LoggerConfig", "CONFIG_DIR", "coerce", "merge",
-           "read_json", "n_members"]
+           "OptimConfig", "ExplorationConfig", "LoggerConfig", "ALGORITHMS", "SECTIONS",
+           "override", "parse_text", "read_json", "n_members"]
 
-CONFIG_DIR = os.path.join(os.path.dirname(os.path.abspath(__file__)), "config")
-"""The JSON configs of the three algorithms."""
+ALGORITHMS = ("td3", "ddpg", "sac")
+"""The learners of ``training/`` (``td3.py``, ``ddpg.py``, ``sac.py``)."""
 
 
-@dataclass
+@dataclass(frozen=True)
 class EnvConfig:
     n_auvs: int = 2
     """Number of AUVs (agents), 1..4."""
@@ -50,7 +52,7 @@ class EnvConfig:
     bearing of the AUV's target, so that [1, 0] is the greedy policy)."""
 
 
-@dataclass
+@dataclass(frozen=True)
 class CollectorConfig:
     total_episodes: int = 450
     """Training episodes (paper Table II)."""
@@ -68,7 +70,7 @@ class CollectorConfig:
     """Seed of the training environment, the exploration noise and the networks."""
 
 
-@dataclass
+@dataclass(frozen=True)
 class ReplayBufferConfig:
     size: int = 20_000
     """Replay capacity (paper Table II: 2e4)."""
@@ -76,7 +78,7 @@ class ReplayBufferConfig:
     """Minibatch size (paper Table II)."""
 
 
-@dataclass
+@dataclass(frozen=True)
 class NetworkConfig:
     actor_hidden: list = field(default_factory=lambda: [128, 128, 128])
     """Actor hidden layers (paper §IV.A: 3 × 128 ReLU, tanh output)."""
@@ -91,7 +93,7 @@ class NetworkConfig:
     is the greedy policy at 98 % speed (a residual on the greedy script)."""
 
 
-@dataclass
+@dataclass(frozen=True)
 class OptimConfig:
     actor_lr: float = 1e-3
     """Actor learning rate (paper Table II)."""
@@ -104,7 +106,8 @@ class OptimConfig:
     tau: float = 1e-3
     """Soft target update rate (paper Table II)."""
     policy_delay: int = 2
-    """Critic updates per actor/target update (TD3; DDPG/SAC use 1)."""
+    """Critic updates per actor/target update (TD3: 2; ``Config.defaults`` gives DDPG 1, and
+    SAC, which updates its actor at every step, 1)."""
     target_noise_std: float = 0.1
     """Target policy smoothing noise N(0, 0.1) (paper Table II)."""
     target_noise_clip: float = 1.0
@@ -120,7 +123,7 @@ class OptimConfig:
     """torch threads of the learner (a second one gains nothing here, SPEC §6)."""
 
 
-@dataclass
+@dataclass(frozen=True)
 class ExplorationConfig:
     sigma_init: float = 0.8
     """Gaussian exploration std at the start (SPEC §2)."""
@@ -130,7 +133,7 @@ class ExplorationConfig:
     """Floor of sigma (SPEC §2)."""
 
 
-@dataclass
+@dataclass(frozen=True)
 class LoggerConfig:
     output_dir: str = "runs/td3"
     """Run directory: config, CSV, TensorBoard, checkpoints, exported actor."""
@@ -158,7 +161,7 @@ class LoggerConfig:
     """tqdm progress bar."""
 
 
-@dataclass
+@dataclass(frozen=True)
 class Config:
     algorithm: str = "td3"
     """``td3``, ``ddpg`` or ``sac``."""
@@ -173,6 +176,23 @@ class Config:
     def __post_init__(self) -> None:
         self.validate()
 
+    @classmethod
+    def defaults(cls, algorithm: str) -> Config:
+        """The defaults of ``algorithm``: the sections' own (paper Table II, SPEC §2) with the
+        algorithm's differences, ``optim.policy_delay`` 1 for DDPG and SAC (DDPG updates its
+        actor and targets at every step; SAC's update has no delay) and
+        ``logger.output_dir`` ``runs/<algorithm>``.
+
+        Raises:
+            ValueError: an unknown algorithm.
+        """
+        if algorithm not in ALGORITHMS:
+            raise ValueError(f"algorithm = {algorithm!r}; expected one of "
+                             f"{', '.join(ALGORITHMS)}")
+        return cls(algorithm=algorithm,
+                   optim=OptimConfig(policy_delay=2 if algorithm == "td3" else 1),
+                   logger=LoggerConfig(output_dir=f"runs/{algorithm}"))
+
     def validate(self) -> None:
         """Checks every field's type and range (called after each change of the config).
 
@@ -184,12 +204,10 @@ class Config:
         from usvauv_mj.runner import RUN_PLANNERS
         from usvauv_mj.safeio import bounded_int, finite_number
 
-        if self.algorithm not in ("td3", "ddpg", "sac"):
-            raise ValueError(f"algorithm = {self.algorithm!r}; expected td3, ddpg or sac")
-        for name, section in (("env", EnvConfig), ("collector", CollectorConfig),
-                              ("replay_buffer", ReplayBufferConfig),
-                              ("network", NetworkConfig), ("optim", OptimConfig),
-                              ("exploration", ExplorationConfig), ("logger", LoggerConfig)):
+        if self.algorithm not in ALGORITHMS:
+            raise ValueError(f"algorithm = {self.algorithm!r}; expected one of "
+                             f"{', '.join(ALGORITHMS)}")
+        for name, section in SECTIONS.items():
             if not isinstance(getattr(self, name), section):
                 raise TypeError(f"{name} = {getattr(self, name)!r}; expected a "
                                 f"{section.__name__} (a JSON object in the config file)")
@@ -286,52 +304,146 @@ class Config:
         return dataclasses.asdict(self)
 
 
+SECTIONS = {"env": EnvConfig, "collector": CollectorConfig,
+            "replay_buffer": ReplayBufferConfig, "network": NetworkConfig,
+            "optim": OptimConfig, "exploration": ExplorationConfig, "logger": LoggerConfig}
+"""The config's sections, by the name they have in ``Config`` and in a JSON config."""
+
+
 def n_members(cfg: Config) -> int:
     """Networks per role: 1 with parameter sharing, else one per AUV."""
     return 1 if cfg.network.shared else cfg.env.n_auvs
 
 
-def coerce(key: str, cur, value):
-    """``value`` for the field ``key`` whose default is ``cur``: the same JSON type (an int
-    is a valid float), else a ``TypeError`` naming the key."""
-    if isinstance(cur, bool):
-        ok = isinstance(value, bool)
-    elif isinstance(cur, int):
-        ok = isinstance(value, int) and not isinstance(value, bool)
-    elif isinstance(cur, float):
+def field_type(section: str, name: str) -> type:
+    """The type (``bool``, ``int``, ``float``, ``str``, ``list`` or ``dict``) of config key
+    ``section.name``.
+
+    Raises:
+        ValueError: no such key.
+    """
+    cls = SECTIONS.get(section)
+    hints = typing.get_type_hints(cls) if cls is not None else {}
+    if name.startswith("_") or name not in hints:
+        raise ValueError(f"unknown config key {f'{section}.{name}'!r}")
+    return hints[name]
+
+
+def _typed(key: str, typ: type, value):
+    """``value`` (a JSON value) as the field's type ``typ`` (an integer is a valid float).
+
+    Raises:
+        TypeError: another type; the message names the key, the value and the type.
+    """
+    if typ is float:
         ok = isinstance(value, int | float) and not isinstance(value, bool)
         value = float(value) if ok else value
-    elif isinstance(cur, str):
-        ok = isinstance(value, str)
-    elif isinstance(cur, list):
-        ok = isinstance(value, list)
-    elif isinstance(cur, dict):
-        ok = isinstance(value, dict)
-    else:  # pragma: no cover - every field has one of the types above
-        ok = True
+    elif typ is int:
+        ok = isinstance(value, int) and not isinstance(value, bool)
+    else:
+        ok = isinstance(value, typ)
     if not ok:
-        raise TypeError(f"config key {key!r} = {value!r}; expected a {type(cur).__name__}")
+        raise TypeError(f"{key} = {value!r}; expected {_WHAT[typ]}")
     return value
 
 
-def merge(obj, data: dict, where: str = ""):
+_WHAT = {bool: "true or false", int: "an integer", float: "a number", str: "a string",
+         list: "a JSON list", dict: "a JSON object"}
+
+
+def override(cfg: Config, data: dict, source: str = "the config file") -> Config:
+    """A copy of ``cfg`` with the values of ``data``, a nested dict of JSON values
+    (``{"optim": {"tau": 0.005}}``) such as a ``--config`` file or a run's ``config.json``;
+    keys starting with ``_`` are comments. The copy is validated as a whole.
+
+    Raises:
+        ValueError, TypeError: an unknown key, a value of the wrong type or out of range (the
+            message names ``section.key``).
+    """
     if not isinstance(data, dict):
-        raise TypeError(f"config {where.rstrip('.') or 'file'} = {data!r}; expected a JSON "
-                        "object")
+        raise TypeError(f"{source} = {data!r}; expected a JSON object")
+    top = {}
     for key, value in data.items():
         if key.startswith("_"):
-            continue  # comments
-        if not hasattr(obj, key):
-            raise ValueError(f"unknown config key {where}{key!r}")
-        cur = getattr(obj, key)
-        if dataclasses.is_dataclass(cur):
-            merge(cur, value, f"{where}{key}.")
+            continue
+        if key == "algorithm":
+            top[key] = _typed(key, str, value)
+            continue
+        if key not in SECTIONS:
+            raise ValueError(f"unknown config key {key!r} in {source}; expected "
+                             f"algorithm, {', '.join(SECTIONS)}")
+        if not isinstance(value, dict):
+            raise TypeError(f"{key} = {value!r}; expected a JSON object of "
+                            f"{SECTIONS[key].__name__} fields")
+        changes = {leaf: _typed(f"{key}.{leaf}", field_type(key, leaf), v)
+                   for leaf, v in value.items() if not leaf.startswith("_")}
+        top[key] = dataclasses.replace(getattr(cfg, key), **changes)
+    return dataclasses.replace(cfg, **top)
+
+
+_TRUE, _FALSE = ("true", "1", "yes", "on"), ("false", "0", "no", "off")
+
+
+def parse_text(key: str, text: str):
+    """The value of config key ``key`` (``section.name``) written as ``text`` on the command
+    line, converted by the field's type: ``true``/``false`` for a flag, ``1e-4`` for a number,
+    ``ideal`` for a string (a JSON-quoted ``"ideal"`` too), JSON for a list or a dict.
+
+    Raises:
+        ValueError: an unknown key or a text that is not of the field's type (the message
+            names the key, the text and what was expected).
+    """
+    section, dot, name = key.partition(".")
+    if not dot or "." in name:
+        raise ValueError(f"unknown config key {key!r}; expected section.name, e.g. "
+                         "optim.tau")
+    typ = field_type(section, name)
+    t = text.strip()
+    if typ is bool:
+        if t.lower() in _TRUE + _FALSE:
+            return t.lower() in _TRUE
+    elif typ is int:
+        try:
+            return int(t)
+        except ValueError:
+            try:  # 2e4 is an integer too
+                f = float(t)
+            except ValueError:
+                f = math.nan
+            if math.isfinite(f) and f.is_integer():
+                return int(f)
+    elif typ is float:
+        try:
+            return float(t)
+        except ValueError:
+            pass
+    elif typ is str:
+        if t.startswith('"'):
+            try:
+                value = json.loads(t)
+            except json.JSONDecodeError as exc:
+                raise ValueError(f"{key} = {text!r}: not a valid JSON string ({exc})") \
+                    from None
+            if isinstance(value, str):
+                return value
         else:
-            setattr(obj, key, coerce(f"{where}{key}", cur, value))
-    return obj
+            return text
+    else:
+        try:
+            value = json.loads(t)
+        except json.JSONDecodeError as exc:
+            raise ValueError(f"{key} = {text!r}: not valid JSON ({exc}); expected "
+                             f"{_WHAT[typ]}") from None
+        return _typed(key, typ, value)
+    raise ValueError(f"{key} = {text!r}; expected {_WHAT[typ]}")
 
 
 def read_json(path: str, what: str) -> dict:
+    """The JSON document in ``path``; ``what`` names it in the errors.
+
+    Raises:
+        FileNotFoundError, OSError, ValueError: missing, unreadable or not JSON.
+    """
     try:
         with open(path) as f:
             return json.load(f)

@@ -8,8 +8,7 @@ from __future__ import annotations
 
 import sys
 
-from .cli import cli_main, make_config
-from .loop import train
+from . import cli
 from .td3 import TD3
 
 
@@ -21,10 +20,10 @@ class DDPG(TD3):
     target_smoothing = False
 
 
-def main(argv=None) -> dict:
-    cfg, args = make_config("ddpg", argv)
-    return train(cfg, args, DDPG)
+def main(argv=None) -> dict | None:
+    """Trains (or prints the config with ``--print-config``); the summary dict."""
+    return cli.main("ddpg", DDPG, argv)
 
 
 if __name__ == "__main__":
-    sys.exit(cli_main("ddpg", DDPG))
+    sys.exit(cli.cli_main("ddpg", DDPG))

@@ -14,9 +14,8 @@ import sys
 
 import torch
 
-from .cli import cli_main, make_config
+from . import cli
 from .config import Config, n_members
-from .loop import train
 from .networks import make_actor, make_critic, make_optimizer, soft_update
 
 LOG_STD_MIN, LOG_STD_MAX = -5.0, 2.0  # the same clamp as usvauv_mj.td3_policy.NumpyActor
@@ -102,10 +101,10 @@ class SAC:
         self.n_updates = sd["n_updates"]
 
 
-def main(argv=None) -> dict:
-    cfg, args = make_config("sac", argv)
-    return train(cfg, args, SAC)
+def main(argv=None) -> dict | None:
+    """Trains (or prints the config with ``--print-config``); the summary dict."""
+    return cli.main("sac", SAC, argv)
 
 
 if __name__ == "__main__":
-    sys.exit(cli_main("sac", SAC))
+    sys.exit(cli.cli_main("sac", SAC))

@@ -12,10 +12,9 @@ import sys
 
 import torch
 
+from . import cli
 from .checkpoints import ModuleCheckpoint
-from .cli import cli_main, make_config
 from .config import Config, n_members
-from .loop import train
 from .networks import make_actor, make_critic, make_optimizer, soft_update
 
 
@@ -92,10 +91,10 @@ class TD3(ModuleCheckpoint):
         return out
 
 
-def main(argv=None) -> dict:
-    cfg, args = make_config("td3", argv)
-    return train(cfg, args, TD3)
+def main(argv=None) -> dict | None:
+    """Trains (or prints the config with ``--print-config``); the summary dict."""
+    return cli.main("td3", TD3, argv)
 
 
 if __name__ == "__main__":
-    sys.exit(cli_main("td3", TD3))
+    sys.exit(cli.cli_main("td3", TD3))

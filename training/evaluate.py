@@ -67,6 +67,31 @@ def actor_from_path(path: str) -> NumpyActor:
     return NumpyActor(weights, head=head, meta=meta)
 
 
+def auto_jobs(n_auvs: list[int], seas: list[str], seed: int) -> list[tuple]:
+    """The rows of ``--policy auto``: for each N the shipped actor that
+    ``usvauv_mj/assets/policies.json`` lists for it (as ``usvauv-mj run --policy auto``
+    picks it), else the greedy policy, said on stderr.
+
+    Raises:
+        ValueError: a malformed manifest.
+    """
+    from usvauv_mj.shipped_policies import policy_for
+
+    jobs = []
+    for n in n_auvs:
+        shipped = policy_for(n)
+        if shipped is None:
+            print(f"evaluate: --policy auto: no shipped actor for N = {n}; a greedy row "
+                  "instead", file=sys.stderr)
+        for sea in seas:
+            if shipped is None:
+                jobs.append((f"auto: greedy (no shipped actor for N = {n})",
+                             ("scripted", "greedy", n, seed), n, sea))
+            else:
+                jobs.append((shipped.label, ("actor", shipped.path), n, sea))
+    return jobs
+
+
 def reward_weights(spec: str | None) -> RewardWeights:
     """``None``: the task's default reward; ``paper``: eq. 24 literally; else a JSON object of
     ``RewardWeights`` overrides (e.g. ``{"energy": 1e-4}``).
@@ -229,7 +254,10 @@ def main(argv=None) -> list[dict]:
     _hide_no_display_warning()
     p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     p.add_argument("--runs", nargs="*", default=[], help="run directories (glob patterns ok)")
-    p.add_argument("--policy", nargs="*", default=[], help=".npz actors or .pt checkpoints")
+    p.add_argument("--policy", nargs="*", default=[],
+                   help=".npz actors or .pt checkpoints; auto: the shipped actor for each "
+                        "--n-auvs (usvauv_mj/assets/policies.json), else greedy (said on "
+                        "stderr)")
     p.add_argument("--scripted", nargs="*", default=list(SCRIPTED_POLICIES),
                    help="scripted baselines (default: greedy random; none: --scripted)")
     p.add_argument("--n-auvs", type=arg_int(1, 4), nargs="*", default=[2],
@@ -271,7 +299,10 @@ def main(argv=None) -> list[dict]:
             p.error(str(exc))
 
     jobs = []  # (label, policy spec, n, sea)
-    paths = [q for pat in args.runs for q in sorted(glob.glob(pat))] + list(args.policy)
+    paths = [q for pat in args.runs for q in sorted(glob.glob(pat))] + [
+        q for q in args.policy if q != "auto"]
+    if "auto" in args.policy:
+        jobs += auto_jobs(args.n_auvs, args.seas or ["ideal", "extreme"], args.seed)
     for path in paths:
         try:
             actor = actor_from_path(path)

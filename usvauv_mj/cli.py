@@ -317,7 +317,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--planner", choices=RUN_PLANNERS, default="fim", help="USV planner")
     p.add_argument("--policy", default="auto", metavar="POLICY",
                    help=f"{', '.join(POLICY_NAMES)}, or an actor checkpoint file (default auto: "
-                        f"the shipped TD3 actor, else greedy)")
+                        f"the shipped actor for N, usvauv_mj/assets/policies.json, whatever "
+                        f"the planner; else greedy, said on stderr)")
     p.add_argument("--episodes", type=_int_in(1, MAX_EPISODES), default=1,
                    help=f"episodes (1..{MAX_EPISODES})")
     p.add_argument("--seed", type=int, default=0, help="seed of episode 0 (episode e: seed + e)")
@@ -354,7 +355,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--planner", choices=RUN_PLANNERS, default="fim",
                    help="USV planner (default fim)")
     p.add_argument("--policy", default="auto", metavar="POLICY",
-                   help="AUV policy: auto (the shipped actor), greedy, random or an .npz actor")
+                   help="AUV policy: auto (the shipped actor for N, else greedy), greedy, "
+                        "random or an .npz actor")
     p.add_argument("--seed", type=int, default=0, help="episode seed (default 0)")
     p.add_argument("--no-overlay", action="store_true", help="no text on the picture")
     p.add_argument("--force", action="store_true",

@@ -1,8 +1,9 @@
 """The main job, ``usvauv-mj run``: episodes of the full system, logged, tabulated and drawn.
 
 By default one episode of the full system: N = 2 AUVs in the ``extreme`` sea, the USV on the
-FIM planner, the AUVs on the shipped TD3 actor (the ``greedy`` scripted policy while no
-actor is shipped). Everything goes to ``runs/<timestamp>/``:
+FIM planner, the AUVs on the shipped actor for N (``--policy auto``: the ``greedy`` scripted
+policy, said on stderr, for an N that no shipped actor serves). Everything goes to
+``runs/<timestamp>/``:
 
 ==========================  ======================================================
 ``episode_000.mcap``        the MCAP log of episode 0 (:mod:`usvauv_mj.logging`)
@@ -45,9 +46,10 @@ __all__ = [
 ]
 
 POLICY_NAMES = ("auto", "td3", "greedy", "random")
-"""Named policies: ``auto`` is the shipped TD3 actor if there is one for the configuration,
-else ``greedy``; ``td3`` is the shipped actor (an error if none); anything else is a path to an
-actor checkpoint."""
+"""Named policies: ``auto`` is the shipped actor for the run's N
+(``usvauv_mj/assets/policies.json``, whatever the planner and the sea), else ``greedy``, and
+says so; ``td3`` is the shipped actor (an error if none); anything else is a path to an actor
+checkpoint."""
 
 RUN_PLANNERS = ("fim", "fixed_origin", "fixed_center")
 """USV planners a run can use (``external`` needs a caller that sets the waypoints)."""
@@ -288,48 +290,48 @@ class _ActorPolicy:
         return np.clip(a, -1.0, 1.0)
 
 
-def _shipped_actor() -> str | None:
-    try:
-        from usvauv_mj import td3_policy
-    except ImportError:
-        return None
-    path = getattr(td3_policy, "SHIPPED_TD3_N2_EXTREME_FIM", None)
-    return str(path) if path and Path(path).is_file() else None
-
-
 def make_run_policy(spec: str, n_auvs: int, seed: int, sea: str = "extreme",
-                    planner: str = "fim") -> tuple[Policy, str]:
+                    planner: str = "fim", notify=None) -> tuple[Policy, str]:
     """Resolves ``--policy``.
 
     Args:
         spec: one of :data:`POLICY_NAMES` or a checkpoint path.
-        n_auvs, sea, planner: the run's configuration (``auto`` uses the shipped TD3 actor
-            only for the configuration it was trained for: N = 2, extreme, FIM).
+        n_auvs: the run's number of AUVs: ``auto`` and ``td3`` take the shipped actor that
+            ``usvauv_mj/assets/policies.json`` lists for it (``usvauv_mj.shipped_policies``).
         seed: seed of a random policy.
+        sea, planner: the run's sea and USV planner; the AUV policy does not depend on them
+            (kept for the callers' sake).
+        notify: ``notify(line)`` is called with one line saying why, when ``auto`` falls back
+            to ``greedy`` (the command line prints it on stderr).
 
     Returns:
         (policy, description).
 
     Raises:
         FileNotFoundError: a checkpoint path that does not exist, or ``td3`` without a
-            shipped actor.
-        ValueError: an unreadable checkpoint.
+            shipped actor for ``n_auvs``.
+        ValueError: an unreadable checkpoint or a malformed manifest.
     """
     from usvauv_mj.policies import make_policy
 
+    del sea, planner
     if spec in ("greedy", "random"):
         return make_policy(spec, n_auvs, seed), spec
     if spec in ("auto", "td3"):
-        shipped = _shipped_actor()
+        from usvauv_mj.shipped_policies import MANIFEST, policy_for, served
+
+        shipped = policy_for(n_auvs)
         if shipped is None:
+            ns = served()
+            why = (f"no shipped actor for N = {n_auvs} (usvauv_mj/assets/policies.json serves "
+                   f"N = {', '.join(map(str, ns))})" if ns else
+                   f"no shipped actor in this installation ({MANIFEST})")
             if spec == "td3":
-                raise FileNotFoundError("no shipped TD3 actor (usvauv_mj/assets/"
-                                        "td3_n2_extreme_fim.npz) in this installation")
-            return make_policy("greedy", n_auvs, seed), "greedy (no shipped TD3 actor yet)"
-        if spec == "auto" and (n_auvs, sea, planner) != (2, "extreme", "fim"):
-            return make_policy("greedy", n_auvs, seed), (
-                "greedy (the shipped TD3 actor is for N = 2, extreme, FIM)")
-        return load_policy(shipped, n_auvs), f"td3 ({shipped})"
+                raise FileNotFoundError(f"--policy td3: {why}")
+            if notify is not None:
+                notify(f"--policy auto: {why}; using the greedy policy")
+            return make_policy("greedy", n_auvs, seed), f"greedy ({why})"
+        return load_policy(shipped.path, n_auvs), f"{shipped.algorithm} ({shipped.path})"
     return load_policy(spec, n_auvs), f"checkpoint {spec}"
 
 
@@ -444,8 +446,9 @@ def run(config: RunConfig, stream=None) -> RunResult:
     stream = stream or sys.stderr
     cfg = config
     # resolve the policy first: a bad checkpoint fails before any simulation or folder
-    policy, description = make_run_policy(cfg.policy, cfg.n_auvs, cfg.seed, cfg.sea,
-                                          cfg.planner)
+    policy, description = make_run_policy(
+        cfg.policy, cfg.n_auvs, cfg.seed, cfg.sea, cfg.planner,
+        notify=lambda line: print(f"usvauv-mj run: {line}", file=stream))
     if cfg.video is not None:
         from usvauv_mj.rendering.video import gl_backend_problem
 

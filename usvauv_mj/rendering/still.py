@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import sys
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -84,7 +85,9 @@ def render_still(cfg: StillConfig) -> Path:
     if problem:
         raise ValueError(f"render: {problem}")
     steps = int(round(cfg.time_s))
-    policy, _ = make_run_policy(cfg.policy, cfg.n_auvs, cfg.seed, cfg.sea, cfg.planner)
+    policy, _ = make_run_policy(cfg.policy, cfg.n_auvs, cfg.seed, cfg.sea, cfg.planner,
+                                notify=lambda line: print(f"usvauv-mj render: {line}",
+                                                          file=sys.stderr))
     env = suite.load("usv_auv", "data_collection", task_kwargs=dict(
         n_auvs=cfg.n_auvs, sea=cfg.sea, usv_planner=cfg.planner, random=cfg.seed,
         episode_steps=max(steps, 1), planner_kwargs=planner_kwargs(cfg.planner)))

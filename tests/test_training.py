@@ -127,13 +127,14 @@ def test_ensemble_members_are_independent():
 
 @needs_torch
 def test_convergence_monitor_follows_the_paper_rule():
-    flat = convergence.ConvergenceMonitor(window=25, slope=0.2, patience=50)
+    paper = dict(SDR_Mbps=0.2, EC_W=0.2, ARPT=0.2)  # one threshold for all (the paper's)
+    flat = convergence.ConvergenceMonitor(window=25, slopes=paper, patience=50)
     rng = np.random.default_rng(0)
     for ep in range(1, 200):
         flat.update(ep, dict(SDR_Mbps=5 + 0.01 * rng.standard_normal(), EC_W=100.0,
                              ARPT=-60.0))
     assert flat.converged_at == 2 * 25 - 1 + 50 - 1
-    ramp = convergence.ConvergenceMonitor(window=25, slope=0.2, patience=50)
+    ramp = convergence.ConvergenceMonitor(window=25, slopes=paper, patience=50)
     for ep in range(1, 200):
         ramp.update(ep, dict(SDR_Mbps=5.0, EC_W=100.0, ARPT=-100.0 + 0.5 * ep))
     assert ramp.converged_at is None

@@ -149,8 +149,19 @@ class LoggerConfig:
     """Validation metric that selects ``best.pt`` (higher is better)."""
     convergence_window: int = 25
     """Moving-average window of the convergence test (paper §IV.D)."""
-    convergence_slope: float = 0.2
-    """|slope| (per episode) below which a moving average counts as flat (paper §IV.D)."""
+    convergence_slope_sdr_mbps: float = 0.011
+    """|slope| of SDR's moving average (Mbps per episode) below which it counts as flat.
+    Paper §IV.D's single 0.2 mixes units (it is why EC, in W, never let the rule fire); each
+    metric's threshold here is twice the slope that episode-to-episode noise alone gives a
+    flat series: 2 × 0.0124 σ for a 25-episode window (``convergence.noise_slope_std``),
+    with σ the spread of the shipped TD3 over 10 evaluation episodes
+    (training/results/table.md, N = 2, ESC: SDR ±0.45 Mbps, EC ±55 W, ARPT ±1.01)."""
+    convergence_slope_ec_w: float = 1.4
+    """|slope| of EC's moving average (W per episode) that counts as flat (2 × 0.0124 × 55 W;
+    see ``convergence_slope_sdr_mbps``)."""
+    convergence_slope_arpt: float = 0.025
+    """|slope| of ARPT's moving average (reward per step, per episode) that counts as flat
+    (2 × 0.0124 × 1.01; see ``convergence_slope_sdr_mbps``)."""
     convergence_patience: int = 50
     """Consecutive flat episodes that declare convergence (paper §IV.D)."""
     stop_on_convergence: bool = False
@@ -252,7 +263,10 @@ class Config:
                 ("exploration.sigma_init", x.sigma_init, 0.0, 10.0, False),
                 ("exploration.sigma_decay", x.sigma_decay, 0.0, 1.0, True),
                 ("exploration.sigma_min", x.sigma_min, 0.0, 10.0, False),
-                ("logger.convergence_slope", lg.convergence_slope, 0.0, 1e9, False)):
+                ("logger.convergence_slope_sdr_mbps", lg.convergence_slope_sdr_mbps, 0.0, 1e9,
+                 True),
+                ("logger.convergence_slope_ec_w", lg.convergence_slope_ec_w, 0.0, 1e9, True),
+                ("logger.convergence_slope_arpt", lg.convergence_slope_arpt, 0.0, 1e9, True)):
             finite_number(name, v, lo, hi, lo_open=lo_open)
         for name, v in (("network.actor_hidden", n.actor_hidden),
                         ("network.critic_hidden", n.critic_hidden)):
@@ -308,6 +322,13 @@ SECTIONS = {"env": EnvConfig, "collector": CollectorConfig,
             "replay_buffer": ReplayBufferConfig, "network": NetworkConfig,
             "optim": OptimConfig, "exploration": ExplorationConfig, "logger": LoggerConfig}
 """The config's sections, by the name they have in ``Config`` and in a JSON config."""
+
+
+LEGACY_KEYS = {("logger", "convergence_slope"): (
+    "convergence_slope_sdr_mbps", "convergence_slope_ec_w", "convergence_slope_arpt")}
+"""Keys of older configs and the keys that replaced them: ``logger.convergence_slope`` (one
+threshold for the three metrics, up to commit 6ff5437) sets the three per-metric ones, so a
+run started with it resumes with the rule it ran with."""
 
 
 def n_members(cfg: Config) -> int:
@@ -375,8 +396,16 @@ def override(cfg: Config, data: dict, source: str = "the config file") -> Config
         if not isinstance(value, dict):
             raise TypeError(f"{key} = {value!r}; expected a JSON object of "
                             f"{SECTIONS[key].__name__} fields")
-        changes = {leaf: _typed(f"{key}.{leaf}", field_type(key, leaf), v)
-                   for leaf, v in value.items() if not leaf.startswith("_")}
+        changes = {}
+        for leaf, v in value.items():
+            if leaf.startswith("_"):
+                continue
+            if (key, leaf) in LEGACY_KEYS:  # a run made before the key was split
+                v = _typed(f"{key}.{leaf}", float, v)
+                changes.update({new: v for new in LEGACY_KEYS[key, leaf]
+                                if new not in value})
+                continue
+            changes[leaf] = _typed(f"{key}.{leaf}", field_type(key, leaf), v)
         top[key] = dataclasses.replace(getattr(cfg, key), **changes)
     return dataclasses.replace(cfg, **top)
 

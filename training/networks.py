@@ -13,6 +13,11 @@ from usvauv_mj.td3_policy import NumpyActor, save_actor
 
 from .config import Config, n_members
 
+GREEDY_TARGET_FRAME_ACTION = (0.96, 0.0)
+"""The greedy policy in the target frame at 98 % of V_max (0.96 = tanh(1.95): a saturated
+1.0 would leave no gradient for the speed), the start of a greedy-initialised actor and
+the prior of ``optim.prior = greedy``."""
+
 __all__ = ["EnsembleLinear", "EnsembleMLP", "make_actor", "make_critic", "make_optimizer",
            "soft_update", "numpy_actor", "export_actor"]
 
@@ -61,7 +66,7 @@ def make_actor(cfg: Config, obs_dim: int) -> EnsembleMLP:
             last = actor.layers[-1]
             last.weight.zero_()
             last.bias.zero_()
-            last.bias[..., 0] = math.atanh(0.96)
+            last.bias[..., 0] = math.atanh(GREEDY_TARGET_FRAME_ACTION[0])
     return actor
 
 

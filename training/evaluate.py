@@ -88,13 +88,30 @@ def reward_weights(spec: str | None) -> RewardWeights:
 
 
 def _make_env(n_auvs: int, sea: str, planner: str, steps: int, reward: RewardWeights | None,
-              seed: int = 0):
+              seed: int = 0, planner_options: tuple = ()):
     from usvauv_mj import suite
     from usvauv_mj.suite.usv_auv import RewardWeights
 
     return suite.load("usv_auv", "data_collection", task_kwargs=dict(
         n_auvs=n_auvs, sea=sea, usv_planner=planner, random=np.random.RandomState(seed),
-        episode_steps=steps, reward=reward or RewardWeights()))
+        episode_steps=steps, reward=reward or RewardWeights(),
+        planner_kwargs=dict(planner_options)))
+
+
+def planner_options(planner: str, criterion: str | None, nit: int | None) -> tuple:
+    """The FIM planner's options as sorted (key, value) pairs (``--criterion``, ``--nit``).
+
+    Raises:
+        ValueError: an option for a planner that has none, or an unknown criterion.
+    """
+    opts = {k: v for k, v in (("criterion", criterion), ("nit", nit)) if v is not None}
+    if opts and planner != "fim":
+        raise ValueError(f"--criterion/--nit are options of the fim planner, not {planner!r}")
+    if "criterion" in opts:
+        from usvauv_mj.planning.fim import validate_criterion
+
+        validate_criterion(opts["criterion"])
+    return tuple(sorted(opts.items()))
 
 
 def play_episode(env, policy_fn, seed: int) -> dict:
@@ -136,11 +153,13 @@ def _policy(spec: tuple):
 
 
 def _play_unit(unit: tuple) -> tuple[int, int, dict]:
-    """``(row, episode, policy spec, n, sea, planner, steps, reward, seed)`` -> metrics."""
+    """``(row, episode, policy spec, n, sea, (planner, options), steps, reward, seed)`` ->
+    metrics."""
     row, episode, spec, n, sea, planner, steps, reward, seed = unit
-    key = (n, sea, planner, steps, reward)
+    planner, options = planner if isinstance(planner, tuple) else (planner, ())
+    key = (n, sea, planner, options, steps, reward)
     if key not in _ENVS:
-        _ENVS[key] = _make_env(n, sea, planner, steps, reward, seed)
+        _ENVS[key] = _make_env(n, sea, planner, steps, reward, seed, options)
     return row, episode, play_episode(_ENVS[key], _policy(spec), seed)
 
 
@@ -155,7 +174,7 @@ def _init_worker() -> None:
     _hide_no_display_warning()  # a spawned process starts with the default filters
 
 
-def play_all(jobs: list[tuple], planner: str, episodes: int, seed: int, steps: int,
+def play_all(jobs: list[tuple], planner: str | tuple, episodes: int, seed: int, steps: int,
              reward: RewardWeights, workers: int = 1, progress: bool = True) -> list[list[dict]]:
     """Every episode of every row ``(label, policy spec, n, sea)``, in ``workers`` processes,
     with a progress bar; returns the rows' episode metrics in seed order."""
@@ -238,6 +257,10 @@ def main(argv=None) -> list[dict]:
                    help="sea presets (default: ideal extreme for scripted rows; a learned "
                         "policy's own sea plus the other preset)")
     p.add_argument("--planner", default="fim", choices=RUN_PLANNERS, help="USV planner")
+    p.add_argument("--criterion", default=None, help="the fim planner's criterion: aopt "
+                   "(default), dopt or paper (the paper's det J)")
+    p.add_argument("--nit", type=arg_int(1, 1000), default=None,
+                   help="the fim planner's differential-evolution generations (default 24)")
     p.add_argument("--episodes", type=arg_int(1, 10_000), default=10,
                    help="episodes per row (>= 10 for "
                    "the paper-style table)")
@@ -257,6 +280,10 @@ def main(argv=None) -> list[dict]:
     args = p.parse_args(argv)
     try:
         reward = reward_weights(args.reward)
+    except ValueError as exc:
+        p.error(str(exc))
+    try:
+        options = planner_options(args.planner, args.criterion, args.nit)
     except ValueError as exc:
         p.error(str(exc))
     bad = [s for s in args.seas or [] if s not in SEA_PRESETS]
@@ -301,7 +328,8 @@ def main(argv=None) -> list[dict]:
             for sea in args.seas or ["ideal", "extreme"]:
                 jobs.append((name, ("scripted", name, n, args.seed), n, sea))
 
-    played = play_all(jobs, args.planner, args.episodes, args.seed, args.steps, reward,
+    played = play_all(jobs, (args.planner, options) if options else args.planner,
+                      args.episodes, args.seed, args.steps, reward,
                       workers=args.workers, progress=not args.no_progress)
     table, episodes = [], []
     for (label, _, n, sea), rows in zip(jobs, played, strict=True):
@@ -313,6 +341,8 @@ def main(argv=None) -> list[dict]:
                                      [round(x, 1) for x in r["trajectory_length_m"]]),
                                  collisions=r["collisions"],
                                  border_violations=r["border_violations"],
+                                 positioning_error_m=json.dumps(
+                                     [round(x, 4) for x in r["positioning_error_m"]]),
                                  failure=r["failure"]))
     md = markdown(table)
     print(md)
@@ -320,7 +350,8 @@ def main(argv=None) -> list[dict]:
         guard.write_text("table.md",
                          f"Deterministic evaluation, {args.episodes} episodes x {args.steps} "
                          f"steps per row, seeds {args.seed}..{args.seed + args.episodes - 1}, "
-                         f"USV planner {args.planner}, reward {args.reward or 'default'} "
+                         f"USV planner {args.planner} {dict(options) or ''}, "
+                         f"reward {args.reward or 'default'} "
                          f"({reward}).\n\n{md}\n")
         for name, data in (("table.csv", table), ("episodes.csv", episodes)):
             if data:

@@ -140,12 +140,51 @@ def _cmd_evaluate(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_experiment(args: argparse.Namespace) -> int:
+    """``usvauv-mj experiment NAME``: one of the paper's artefacts as a Ray grid."""
+    from usvauv_mj import experiments
+
+    budget = experiments.parse_budget(args.budget)
+    seeds = experiments.parse_seeds(args.seeds)
+    if args.list or args.name is None:
+        if args.name is not None:
+            experiments.resolve(args.name)  # an unknown name is still an error
+        print(experiments.list_specs(budget, seeds, args.cpus))
+        return 0
+    experiments.resolve(args.name)
+    try:
+        import ray  # noqa: F401 - fail with what to install before anything is planned
+    except ModuleNotFoundError:
+        raise _TrainingError("ray is not installed: pip install 'usvauv_mj[experiments]' "
+                             "(ray[default] 2.60)") from None
+    _training("evaluate")  # the training extras: a message, not a failure in every trial
+    from usvauv_mj.native_build import ensure_built
+
+    ensure_built()
+    result = experiments.run_experiment(args.name, budget, seeds, out=args.out,
+                                        trials_dir=args.trials_dir, address=args.address,
+                                        num_cpus=args.cpus, force=args.force)
+    done = {}
+    for action in result.actions.values():
+        done[action] = done.get(action, 0) + 1
+    print(f"experiment {args.name}: {budget.describe()}; seeds "
+          f"{', '.join(map(str, seeds))}; trials "
+          f"{', '.join(f'{v} {k}' for k, v in sorted(done.items()))}; "
+          f"{result.wall_s:.0f} s")
+    for name, files in result.outputs.items():
+        print(f"wrote {name}: {', '.join(str(f) for f in files)}")
+    for f in result.failures:
+        print(f"usvauv-mj experiment: error: {f}", file=sys.stderr)
+    return 1 if result.failures else 0
+
+
 def _cmd_run(args: argparse.Namespace) -> int:
     """The main job: episodes of the full system, logged to MCAP, with table and figures."""
     from usvauv_mj.native_build import ensure_built
     from usvauv_mj.runner import RunConfig, RunInterrupted, run
 
-    cfg = RunConfig(n_auvs=args.n_auvs, sea=args.sea, planner=args.planner, policy=args.policy,
+    cfg = RunConfig(n_auvs=args.n_auvs, sea=args.sea, planner=args.planner,
+                    criterion=args.criterion, nit=args.nit, policy=args.policy,
                     episodes=args.episodes, seed=args.seed, steps=args.steps, out_dir=args.out,
                     physics_log=args.physics_log, figures=not args.no_figures,
                     progress=not args.no_progress, video=args.video, video_camera=args.camera,
@@ -315,6 +354,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--sea", choices=SEA_PRESETS, default="extreme",
                    help="sea preset (default extreme)")
     p.add_argument("--planner", choices=RUN_PLANNERS, default="fim", help="USV planner")
+    p.add_argument("--criterion", choices=("aopt", "dopt", "paper"), default=None,
+                   help="the FIM planner's criterion (default aopt; paper: the paper's det J)")
+    p.add_argument("--nit", type=_int_in(1, 1000), default=None,
+                   help="the FIM planner's differential-evolution generations (default 24)")
     p.add_argument("--policy", default="auto", metavar="POLICY",
                    help=f"{', '.join(POLICY_NAMES)}, or an actor checkpoint file (default auto: "
                         f"the shipped TD3 actor, else greedy)")
@@ -395,6 +438,32 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("options", nargs=argparse.REMAINDER,
                    help="options of the algorithm's script (--episodes, --n-auvs, --sea, ...)")
     p.set_defaults(func=_cmd_train)
+
+    p = sub.add_parser("experiment", help="the paper's tables and figures as Ray grids "
+                                          "(needs the experiments and training extras)")
+    p.add_argument("name", nargs="?", default=None,
+                   help="table3, fig5, fig6, table4, fig8, fig9, fig10, table5, table6 or "
+                        "all (--list describes them)")
+    p.add_argument("--list", action="store_true",
+                   help="list the artefacts, their grid sizes and projected cost here")
+    p.add_argument("--budget", default="paper",
+                   help="paper (450 x 1000 steps, the default), smoke (seconds, for tests) "
+                        "or a number of training episodes")
+    p.add_argument("--seeds", default="3",
+                   help="a count K (seeds 0..K-1, default 3) or a list, e.g. 0,4,7")
+    p.add_argument("--out", default=None,
+                   help="output folder (default experiments/<name>/; with all, DIR/<name>/)")
+    p.add_argument("--trials-dir", default=None,
+                   help="trial directories: checkpoints, logs, evaluations (default "
+                        "runs/experiments/, outside git; on a cluster a shared folder)")
+    p.add_argument("--address", default=None,
+                   help="a Ray cluster to join (default RAY_ADDRESS, else a local Ray "
+                        "started on this machine's cores)")
+    p.add_argument("--cpus", type=_int_in(1, 4096), default=None,
+                   help="CPUs of the local Ray (default: all of this machine's)")
+    p.add_argument("--force", action="store_true",
+                   help="replace output files that this command did not make")
+    p.set_defaults(func=_cmd_experiment)
 
     p = sub.add_parser("evaluate", help="deterministic evaluation of trained and scripted "
                                         "policies (Table III style)", add_help=False,

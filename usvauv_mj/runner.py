@@ -79,6 +79,11 @@ class RunConfig:
     """Sea preset (``usvauv_mj.hydro.seas.SEA_PRESETS``)."""
     planner: str = "fim"
     """USV planner, one of :data:`RUN_PLANNERS`."""
+    criterion: str | None = None
+    """The FIM planner's criterion (``aopt``, ``dopt`` or ``paper``: the paper's det J; None:
+    the planner's default, aopt); a fixed planner reports it at its position."""
+    nit: int | None = None
+    """The FIM planner's differential-evolution generations (None: its default, 24)."""
     policy: str = "auto"
     """One of :data:`POLICY_NAMES`, or the path of an actor checkpoint."""
     episodes: int = 1
@@ -127,6 +132,15 @@ class RunConfig:
         if self.planner not in RUN_PLANNERS:
             raise ValueError(f"planner = {self.planner!r}; expected one of "
                              f"{', '.join(RUN_PLANNERS)}")
+        if self.criterion is not None:
+            from usvauv_mj.planning.fim import validate_criterion
+
+            validate_criterion(self.criterion)
+        if self.nit is not None:
+            integer("nit", 1, 1000)
+            if self.planner != "fim":
+                raise ValueError(f"nit = {self.nit!r} is an option of the fim planner, not "
+                                 f"of {self.planner!r}")
         if not isinstance(self.policy, str) or not self.policy:
             raise ValueError(f"policy = {self.policy!r}; expected one of "
                              f"{', '.join(POLICY_NAMES)} or a checkpoint path")
@@ -334,14 +348,20 @@ def make_run_policy(spec: str, n_auvs: int, seed: int, sea: str = "extreme",
 
 
 # -- episodes -----------------------------------------------------------------------------------
-def planner_kwargs(planner: str) -> dict:
-    """Options of the USV planner: a fixed planner also evaluates the FIM planner's criterion
-    at the USV's position, so that the runs' criterion curves (Fig. 8) compare."""
+def planner_kwargs(planner: str, criterion: str | None = None, nit: int | None = None) -> dict:
+    """Options of the USV planner: ``criterion`` and ``nit`` for the FIM planner (None: its
+    defaults); a fixed planner also evaluates the FIM planner's criterion at the USV's
+    position, so that the runs' criterion curves (Fig. 8) compare."""
     if planner.startswith("fixed"):
         from usvauv_mj.planning.planner import FimPlannerConfig
 
-        return {"criterion": FimPlannerConfig().criterion}
-    return {}
+        return {"criterion": criterion or FimPlannerConfig().criterion}
+    opts = {}
+    if criterion is not None:
+        opts["criterion"] = criterion
+    if nit is not None:
+        opts["nit"] = nit
+    return opts
 
 
 def _run_dir(parent: Path) -> Path:
@@ -472,7 +492,8 @@ def run(config: RunConfig, stream=None) -> RunResult:
                                                       cfg.planner)
             env = suite.load("usv_auv", "data_collection", task_kwargs=dict(
                 n_auvs=cfg.n_auvs, sea=cfg.sea, usv_planner=cfg.planner, random=seed,
-                episode_steps=cfg.steps, planner_kwargs=planner_kwargs(cfg.planner)))
+                episode_steps=cfg.steps,
+                planner_kwargs=planner_kwargs(cfg.planner, cfg.criterion, cfg.nit)))
             log_path = run_dir / f"episode_{e:03d}.mcap"
             meta = {"seed": cfg.seed, "task_seed": seed, "episode": e,
                     "policy": {"spec": cfg.policy, "name": description.split(" ")[0],

@@ -1,0 +1,131 @@
+"""The paper's experiments as code: ``usvauv-mj experiment NAME`` (specs, a Ray grid, reports).
+
+:mod:`~usvauv_mj.experiments.specs` declares one spec per table or figure,
+:mod:`~usvauv_mj.experiments.grid` runs its trials and evaluations on Ray,
+:mod:`~usvauv_mj.experiments.report` aggregates them over seeds into tables and
+:mod:`~usvauv_mj.experiments.figures` draws them. The training stack is reached only through
+its command lines (``usvauv-mj train`` / ``evaluate``).
+"""
+
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+
+from usvauv_mj.experiments.specs import (
+    SPECS,
+    Budget,
+    ExperimentSpec,
+    get_spec,
+    parse_budget,
+    parse_seeds,
+    projected_cost_s,
+    resolve,
+    spec_names,
+)
+
+__all__ = [
+    "SPECS",
+    "Budget",
+    "ExperimentSpec",
+    "ExperimentResult",
+    "get_spec",
+    "list_specs",
+    "parse_budget",
+    "parse_seeds",
+    "resolve",
+    "run_experiment",
+    "spec_names",
+    "DEFAULT_TRIALS_DIR",
+]
+
+DEFAULT_TRIALS_DIR = os.path.join("runs", "experiments")
+"""Where trial directories (checkpoints, logs, evaluations) go by default: under ``runs/``,
+which git ignores; on a cluster, a folder every node sees (``--trials-dir``)."""
+
+
+@dataclass
+class ExperimentResult:
+    """What ``run_experiment`` did."""
+
+    outputs: dict[str, list[Path]] = field(default_factory=dict)
+    """Spec name -> files written."""
+    actions: dict[str, str] = field(default_factory=dict)
+    """Trial directory -> skipped / started / resumed / restarted."""
+    failures: list[str] = field(default_factory=list)
+    notes: list[str] = field(default_factory=list)
+    wall_s: float = 0.0
+
+
+def list_specs(budget: Budget, seeds: tuple[int, ...], cpus: int | None = None) -> str:
+    """The ``--list`` table: every artefact, its grid size and projected cost here."""
+    from usvauv_mj.experiments.grid import _fmt_s
+
+    cpus = cpus or os.cpu_count() or 1
+    lines = [f"{budget.describe()}; seeds {', '.join(map(str, seeds))}; {cpus} CPUs, "
+             f"{max(1, cpus // budget.cpus_per_trial)} trial(s) at a time",
+             "", f"{'name':<8} {'trials':>6} {'cost here':>10}  artefact"]
+    for name in spec_names():
+        specs = resolve(name)
+        n, cost = projected_cost_s(specs, budget, seeds, cpus)
+        title = "every artefact (shared trials counted once)" if name == "all" else \
+            specs[0].title
+        lines.append(f"{name:<8} {n:>6} {_fmt_s(cost):>10}  {title}")
+    lines += ["", "cost: training at 261 env steps/s while learning (usvauv-mj bench train, "
+              "N = 2), evaluation at 330 steps/s, 30 s start-up per trial; trials that "
+              "another artefact already needs are free"]
+    return "\n".join(lines)
+
+
+def _out_dir(spec: ExperimentSpec, out: str | None, several: bool) -> Path:
+    if out is None:
+        return Path("experiments") / spec.name
+    return Path(out) / spec.name if several else Path(out)
+
+
+def run_experiment(name: str, budget: Budget, seeds: tuple[int, ...], out: str | None = None,
+                   trials_dir: str | None = None, address: str | None = None,
+                   num_cpus: int | None = None, force: bool = False,
+                   write=None) -> ExperimentResult:
+    """Runs artefact ``name`` (or ``all``): its trials and evaluations on Ray, then its
+    tables and figures under ``experiments/<name>/`` (``out``: elsewhere).
+
+    Raises:
+        ValueError: an unknown name.
+        OutputExistsError: an output file that this command did not make (without ``force``),
+            refused before anything runs.
+    """
+    import time
+
+    from usvauv_mj.experiments import figures, grid, report
+    from usvauv_mj.safeio import OutputGuard
+
+    t0 = time.time()
+    specs = resolve(name)
+    guards = {}
+    for spec in specs:  # refuse before hours of training, not after
+        g = OutputGuard(_out_dir(spec, out, len(specs) > 1), "experiment", force)
+        names = ["table.md", "table.csv", "seeds.csv", "paired.csv"] if spec.table else []
+        for kind in spec.figures:
+            names += list(figures.FIGURE_FILES.get(kind, (f"{spec.name}.png",)))
+        g.check(names)
+        guards[spec.name] = g
+    tdir = Path(trials_dir or DEFAULT_TRIALS_DIR)
+    trials = grid.plan_trials(specs, budget, seeds, tdir)
+    traced = {t.key for t in trials if t.spec.seed == seeds[0] and any(
+        c.trace and replace(c.trial, seed=t.spec.seed) == t.spec
+        for s in specs for c in s.conditions)}  # one traced episode per row: the first seed
+    res = grid.run_grid(name, trials, address=address, num_cpus=num_cpus, write=write,
+                        traced=traced)
+    result = ExperimentResult(failures=list(res.failures))
+    result.actions = {str(t.run_dir): res.actions.get(t.key, "?") for t in trials}
+    for spec in specs:
+        keys = {k.key(budget) for _, k in spec.trials(seeds)}
+        own = [t for t in trials if t.key in keys]
+        notes = [f for f in res.failures if any(str(t.run_dir) in f for t in own)]
+        result.outputs[spec.name] = report.write_report(spec, own, budget, seeds,
+                                                        guards[spec.name], notes)
+        result.notes += notes
+    result.wall_s = time.time() - t0
+    return result

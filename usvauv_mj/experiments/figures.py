@@ -1,0 +1,267 @@
+"""The experiments' figures (PNG), in the layout of the paper's; each states budget and seeds."""
+
+from __future__ import annotations
+
+import csv
+import tempfile
+from pathlib import Path
+
+import numpy as np
+
+__all__ = ["draw", "moving_average", "FIGURE_FILES"]
+
+
+def _plt():
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def moving_average(x: np.ndarray, window: int) -> np.ndarray:
+    """Trailing mean over ``window`` episodes (fewer at the start)."""
+    x = np.asarray(x, float)
+    c = np.cumsum(np.insert(x, 0, 0.0))
+    idx = np.arange(1, x.size + 1)
+    lo = np.maximum(0, idx - window)
+    return (c[idx] - c[lo]) / (idx - lo)
+
+
+def _save(guard, name: str, fig, tag: str) -> Path:
+    fig.text(0.99, 0.005, tag, ha="right", va="bottom", fontsize=7, color="0.3")
+    plt = _plt()
+    try:
+        return guard.save_figure(name, fig, dpi=110)
+    finally:
+        plt.close(fig)
+
+
+def _train_curves(trial) -> dict | None:
+    path = trial.run_dir / "train.csv"
+    if not path.is_file():
+        return None
+    with open(path, newline="", encoding="utf-8") as f:
+        rows = list(csv.DictReader(f))
+    if not rows:
+        return None
+    return {k: np.asarray([float(r[k] or "nan") for r in rows]) for k in
+            ("episode", "SDR_Mbps", "EC_W", "ARPT")}
+
+
+def _curves(spec, rows, trials, budget, seeds, guard, tag):
+    """Fig. 4: SDR, EC, ARPT per training episode (25-episode moving average), mean ± std
+    over seeds, per algorithm and sea."""
+    plt = _plt()
+    from dataclasses import replace
+
+    by_key = {t.key: t for t in trials}
+    fig, axes = plt.subplots(1, 3, figsize=(15, 4.2), constrained_layout=True)
+    for cond in spec.conditions:
+        curves = []
+        for s in seeds:
+            t = by_key.get(replace(cond.trial, seed=s).key(budget))
+            c = _train_curves(t) if t is not None else None
+            if c is not None:
+                curves.append(c)
+        if not curves:
+            continue
+        n = min(len(c["episode"]) for c in curves)
+        ep = curves[0]["episode"][:n]
+        for ax, key, label in zip(axes, ("SDR_Mbps", "EC_W", "ARPT"),
+                                  ("sum data rate (Mbps)", "energy consumption (W)",
+                                   "average reward per timestep"), strict=True):
+            m = np.stack([moving_average(c[key][:n], 25) for c in curves])
+            mu, sd = m.mean(0), m.std(0, ddof=1) if len(curves) > 1 else np.zeros(n)
+            line, = ax.plot(ep, mu, label=f"{cond.label} (n={len(curves)})")
+            ax.fill_between(ep, mu - sd, mu + sd, color=line.get_color(), alpha=0.2)
+            ax.set(xlabel="episode", ylabel=label)
+    for ax, t in zip(axes, "abc", strict=True):
+        ax.set_title(f"({t})")
+        ax.grid(alpha=0.3)
+    axes[0].legend(fontsize=8)
+    fig.suptitle("Training curves, 25-episode moving average, mean ± std over seeds")
+    return [_save(guard, "fig4_curves.png", fig, tag)]
+
+
+def _series(rows, col):
+    xs, mu, sd = [], [], []
+    from usvauv_mj.experiments.report import mean_std
+
+    for r in rows:
+        if not r.values or col not in r.values[0]:
+            continue
+        m, s, _ = mean_std([v[col] for v in r.values])
+        xs.append(r.x)
+        mu.append(m)
+        sd.append(0.0 if np.isnan(s) else s)
+    return np.asarray(xs, float), np.asarray(mu), np.asarray(sd)
+
+
+def _sweep(spec, rows, trials, budget, seeds, guard, tag):
+    """Figs. 5 and 6: metrics against the weight factor (log axis), mean ± std over seeds."""
+    plt = _plt()
+    cols = ["SDR (Mbps)", "EC (W)", "SSN"]
+    if spec.name == "fig6":
+        cols = ["safety violations", *cols]
+        for r in rows:
+            for v in r.values:
+                v["safety violations"] = v.get("collisions", 0.0) + v.get("border", 0.0)
+    fig, axes = plt.subplots(1, len(cols), figsize=(4.2 * len(cols), 3.8),
+                             constrained_layout=True)
+    for ax, col, letter in zip(axes, cols, "abcd", strict=False):
+        x, mu, sd = _series(rows, col)
+        if x.size:
+            ax.errorbar(x, mu, yerr=sd, marker="o", capsize=4)
+        ax.set(xscale="log", xlabel=spec.x_label, ylabel=col, title=f"({letter}) {col}")
+        ax.grid(alpha=0.3)
+    fig.suptitle(spec.title)
+    return [_save(guard, f"{spec.name}.png", fig, tag)]
+
+
+def _bars(spec, rows, trials, budget, seeds, guard, tag):
+    """Fig. 7: ARPT, SDR, EC, SSN against N (bars, mean ± std over seeds)."""
+    plt = _plt()
+    fig, axes = plt.subplots(2, 2, figsize=(10, 7.5), constrained_layout=True)
+    for ax, col, letter in zip(axes.flat, ("ARPT", "SDR (Mbps)", "EC (W)", "SSN"), "abcd",
+                               strict=True):
+        x, mu, sd = _series(rows, col)
+        if x.size:
+            ax.bar(x, mu, yerr=sd, capsize=5, color="tab:blue", alpha=0.8)
+        ax.set(xlabel=spec.x_label, ylabel=col, title=f"({letter}) {col}", xticks=[1, 2, 3, 4])
+        ax.grid(alpha=0.3, axis="y")
+    fig.suptitle(spec.title)
+    return [_save(guard, "fig7_team_size.png", fig, tag)]
+
+
+def _traces(spec, trials, budget):
+    """The traced episode of each condition's first seed that has one."""
+    from dataclasses import replace
+
+    out = []
+    for cond in spec.conditions:
+        mine = [t for t in trials if replace(cond.trial, seed=t.spec.seed) == t.spec]
+        for t in sorted(mine, key=lambda t: t.spec.seed):
+            if t.trace_path.is_file():
+                with np.load(t.trace_path) as z:
+                    out.append((cond, t, {k: z[k] for k in z.files}))
+                break
+    return out
+
+
+def _criterion(spec, rows, trials, budget, seeds, guard, tag):
+    """Fig. 8: the paper's -det J and the planner's criterion (aopt) over an episode."""
+    plt = _plt()
+    traces = _traces(spec, trials, budget)
+    fig, axes = plt.subplots(2, max(1, len(traces)), figsize=(5 * max(1, len(traces)), 6.5),
+                             constrained_layout=True, squeeze=False)
+    for j, (cond, t, z) in enumerate(traces):
+        axes[0, j].plot(z["t_s"], z["neg_det_j"], color="tab:red")
+        axes[0, j].set(title=f"({'abc'[j]}) {cond.label}, seed {t.spec.seed}",
+                       ylabel="-det J (paper's criterion)")
+        axes[1, j].plot(z["t_s"], z["aopt"], color="tab:blue")
+        axes[1, j].set(xlabel="t (s)", ylabel="aopt: sum of position CRBs (m²)", yscale="log")
+        for ax in axes[:, j]:
+            ax.grid(alpha=0.3)
+    fig.suptitle(spec.title)
+    return [_save(guard, "fig8_criterion.png", fig, tag)]
+
+
+def _trajectories(spec, rows, trials, budget, seeds, guard, tag):
+    """Fig. 10: the AUVs' and the USV's tracks in three equal time windows of an episode."""
+    plt = _plt()
+    traces = _traces(spec, trials, budget)
+    fig, axes = plt.subplots(1, 3, figsize=(15, 5), constrained_layout=True)
+    if traces:
+        cond, t, z = traces[0]
+        n = z["t_s"].size
+        edges = np.linspace(0, n, 4).astype(int)
+        for w, ax in enumerate(axes):
+            sl = slice(edges[w], max(edges[w] + 1, edges[w + 1]))
+            for k in range(z["auv_xyz"].shape[1]):
+                ax.plot(z["auv_xyz"][sl, k, 0], z["auv_xyz"][sl, k, 1], label=f"AUV {k}")
+            ax.plot(z["usv_xyz"][sl, 0], z["usv_xyz"][sl, 1], "k--", label="USV")
+            t0, t1 = z["t_s"][sl][0], z["t_s"][sl][-1]
+            ax.set(xlim=(0, 200), ylim=(0, 200), aspect="equal", xlabel="x (m)",
+                   ylabel="y (m)", title=f"({'abc'[w]}) time period {w + 1}: "
+                                         f"{t0:.0f}-{t1:.0f} s")
+            ax.grid(alpha=0.3)
+        axes[0].legend(fontsize=8)
+        fig.suptitle(f"{spec.title}; seed {t.spec.seed}, evaluation episode seed "
+                     f"{int(z['seed'])}")
+    return [_save(guard, "fig10_trajectories.png", fig, tag)]
+
+
+def _positioning(spec, rows, trials, budget, seeds, guard, tag):
+    """Fig. 11: horizontal positioning error (mean over the AUVs) against time per planner."""
+    plt = _plt()
+    fig, ax = plt.subplots(figsize=(8, 4.5), constrained_layout=True)
+    for cond, _t, z in _traces(spec, trials, budget):
+        err = z["error_m"].mean(axis=1)
+        ax.plot(z["t_s"], err, label=f"{cond.label} (mean {err.mean():.3f} m)")
+    ax.set(xlabel="t (s)", ylabel="horizontal positioning error (m)", title=spec.title)
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8)
+    return [_save(guard, "fig11_positioning.png", fig, tag)]
+
+
+def _positioning_bars(spec, rows, trials, budget, seeds, guard, tag):
+    """Fig. 12: positioning error of the evaluation episodes against nit (mean ± std)."""
+    plt = _plt()
+    fig, ax = plt.subplots(figsize=(6, 4), constrained_layout=True)
+    x, mu, sd = _series(rows, "positioning error (m)")
+    if x.size:
+        ax.bar([str(int(v)) for v in x], mu, yerr=sd, capsize=5, alpha=0.8)
+    ax.set(xlabel="nit", ylabel="horizontal positioning error (m)", title=spec.title)
+    ax.grid(alpha=0.3, axis="y")
+    return [_save(guard, "fig12_positioning_nit.png", fig, tag)]
+
+
+def _fim_maps(spec, rows, trials, budget, seeds, guard, tag):
+    """Fig. 9: the criterion over the area for the paper's AUV configurations, with the DE
+    optimum, for the paper's -det J and for aopt; a table of the optima."""
+    from usvauv_mj.experiments.specs import FIG9_AUVS
+    from usvauv_mj.planning.fim_plot import plot_fim_map
+
+    files, lines = [], []
+    for n, (auvs, paper_opt) in FIG9_AUVS.items():
+        for criterion in ("paper", "aopt"):
+            name = f"fig9_n{n}_{criterion}.png"
+            guard.check([name])
+            with tempfile.TemporaryDirectory() as tmp:  # drawn there, written by our guard
+                res = plot_fim_map(auvs, Path(tmp) / name, criterion=criterion,
+                                   depth_m=100.0)
+                files.append(guard.write_bytes(name, (Path(tmp) / name).read_bytes()))
+            opt = res["optimum_xy"]
+            lines.append({"N": n, "criterion": criterion, "AUVs (m)": str(list(auvs)),
+                          "DE optimum (m)": f"({opt[0]:.2f}, {opt[1]:.2f})",
+                          "grid optimum (m)": "({:.1f}, {:.1f})".format(*res["grid_optimum_xy"]),
+                          "paper's optimum (m)": f"({paper_opt[0]:.2f}, {paper_opt[1]:.2f})"})
+    from usvauv_mj.experiments.report import _csv, _markdown
+
+    head = ("# FIM maps with their optima (Fig. 9)\n\nAUVs at 100 m depth (the task's cruise "
+            "depth), the USV's array at z = 0, DE at nit 24 (seed 0), grid at 1 m; no "
+            "training, so no budget or seeds apply. The paper's optimum is for its own "
+            "-det J criterion on its 2-D kinematic model.\n\n")
+    files.append(guard.write_text("table.md", head + _markdown(lines) + "\n"))
+    files.append(guard.write_text("table.csv", _csv(lines)))
+    return files
+
+
+FIGURE_FILES = {"curves": ("fig4_curves.png",), "bars": ("fig7_team_size.png",),
+                "criterion": ("fig8_criterion.png",), "trajectories": ("fig10_trajectories.png",),
+                "positioning": ("fig11_positioning.png",),
+                "positioning_bars": ("fig12_positioning_nit.png",),
+                "fim_maps": tuple(f"fig9_n{n}_{c}.png" for n in (2, 3, 4)
+                                  for c in ("paper", "aopt")) + ("table.md", "table.csv")}
+"""What each figure kind writes (``sweep``: ``<name>.png``), checked before any work."""
+
+_KINDS = {"curves": _curves, "sweep": _sweep, "bars": _bars, "criterion": _criterion,
+          "trajectories": _trajectories, "positioning": _positioning,
+          "positioning_bars": _positioning_bars, "fim_maps": _fim_maps}
+
+
+def draw(kind, spec, rows, trials, budget, seeds, guard, tag) -> list[Path]:
+    """Draws figure ``kind`` of ``spec`` through ``guard``; returns the files written."""
+    return _KINDS[kind](spec, rows, trials, budget, seeds, guard, tag)

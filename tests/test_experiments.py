@@ -1,0 +1,277 @@
+"""``usvauv-mj experiment``: specs, budgets and seeds, the Ray grid (killed and resumed), the
+aggregation against a hand computation, and the planner options of ``run`` / ``evaluate``."""
+
+from __future__ import annotations
+
+import csv
+import glob
+import hashlib
+import json
+import os
+import signal
+import statistics
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from usvauv_mj import experiments
+from usvauv_mj.experiments import specs as S
+from usvauv_mj.experiments.report import Row, paired
+
+ROOT = Path(__file__).resolve().parents[1]
+
+try:
+    import ray  # noqa: F401
+    import torch  # noqa: F401
+except ImportError:  # pragma: no cover - installed without the experiments extras
+    ray = None
+needs_ray = pytest.mark.skipif(ray is None, reason="experiments extras (ray, torch) not installed")
+
+
+# -- budgets, seeds, specs -------------------------------------------------------------------
+def test_budget_and_seeds_parse_and_refuse_bad_values():
+    assert experiments.parse_budget("paper").episodes == 450
+    assert experiments.parse_budget("paper").steps_per_episode == 1000
+    assert experiments.parse_budget("smoke").cpus_per_trial == 1
+    assert experiments.parse_budget("paper").cpus_per_trial == 2
+    b = experiments.parse_budget("120")
+    assert (b.episodes, b.steps_per_episode, b.name) == (120, 1000, "120-episodes")
+    for bad in ("0", "-3", "lots", "1e9"):
+        with pytest.raises(ValueError, match=f"--budget '{bad}'"):
+            experiments.parse_budget(bad)
+    assert experiments.parse_seeds("3") == (0, 1, 2)
+    assert experiments.parse_seeds("0,4,7") == (0, 4, 7)
+    for bad in ("0", "x", "0,0", "1,-1", "101"):
+        with pytest.raises(ValueError, match=f"--seeds '{bad}'"):
+            experiments.parse_seeds(bad)
+
+
+def test_every_artefact_has_a_spec_and_shared_trials_are_shared():
+    names = experiments.spec_names()
+    for name in ("table3", "fig5", "fig6", "table4", "fig8", "fig9", "fig10", "table5",
+                 "table6", "all"):
+        assert name in names
+    budget, seeds = experiments.parse_budget("paper"), (0, 1, 2)
+    t3 = experiments.get_spec("table3")
+    assert {c.label for c in t3.conditions} == {f"{a} ({s})" for a in ("TD3", "DDPG", "SAC")
+                                                for s in ("ISC", "ESC")}
+    assert len(t3.trials(seeds)) == 18
+
+    def key(spec, label, seed=0):
+        c = next(c for c in experiments.get_spec(spec).conditions if c.label == label)
+        return c.trial.__class__(**{**c.trial.__dict__, "seed": seed}).key(budget)
+
+    # the default configuration (TD3, extreme, N = 2, FIM at nit 24, default reward) is one
+    # trial, whichever artefact asks for it
+    same = {key("table3", "TD3 (ESC)"), key("table4", "N=2"), key("fig5", "energy x 1"),
+            key("fig6", "safety x 1"), key("table6", "nit=24"), key("fig10", "TD3 (ESC)"),
+            key("table5", "TD3 fim (ESC)"), key("fig8", "N=2")}
+    assert len(same) == 1
+    assert key("table6", "nit=6") != key("table6", "nit=24")
+    assert key("table3", "TD3 (ESC)", 0) != key("table3", "TD3 (ESC)", 1)
+    n_all, _ = S.projected_cost_s(experiments.resolve("all"), budget, seeds, 2)
+    n_sum = sum(S.projected_cost_s([s], budget, seeds, 2)[0]
+                for s in experiments.resolve("all"))
+    assert n_all < n_sum  # counted once
+    with pytest.raises(ValueError, match="unknown experiment 'table9'"):
+        experiments.get_spec("table9")
+
+
+def test_trial_command_lines_carry_the_configuration():
+    budget = experiments.parse_budget("smoke")
+    c = next(c for c in experiments.get_spec("table6").conditions if c.label == "nit=6")
+    argv = c.trial.train_argv(budget, "/x/run")
+    assert argv[argv.index("--output-dir") + 1] == "/x/run"
+    assert argv[argv.index("--episodes") + 1] == "2" and "--sync" in argv
+    sets = [argv[i + 1] for i, a in enumerate(argv) if a == "--set"]
+    assert sets == ['env.task={"planner_kwargs": {"nit": 6}}']
+    ev = c.trial.eval_argv(budget, "/x/run/actor.npz", "/x/run/eval")
+    assert ev[ev.index("--nit") + 1] == "6" and ev[ev.index("--episodes") + 1] == "2"
+    c = next(c for c in experiments.get_spec("fig6").conditions if c.label == "safety x 10")
+    sets = [a for a in c.trial.train_argv(budget, "/r") if a.startswith("env.reward=")]
+    assert json.loads(sets[0].partition("=")[2]) == {"border": 1.0, "collision": 60.0}
+
+
+def test_table5_takes_the_rl_usv_planners_when_the_runner_has_them(monkeypatch):
+    from usvauv_mj import runner
+
+    labels = {c.label for c in S._build()["table5"].conditions}
+    assert {"TD3 fim (ESC)", "TD3 fixed_center (ESC)", "TD3 fixed_origin (ESC)"} <= labels
+    monkeypatch.setattr(runner, "RUN_PLANNERS", (*runner.RUN_PLANNERS, "td3_rs", "td3_rd"))
+    t5 = S._build()["table5"]
+    rows = {c.label: c for c in t5.conditions}
+    assert rows["TD3 td3_rs (ESC)"].paper["SSN"] == "39.0±10.35"
+    assert ("TD3 fim (ESC)", "TD3 td3_rd (ESC)") in t5.comparisons
+
+
+def test_paired_comparison_counts_wins_in_the_metric_direction():
+    a = Row("A", None, [0, 1, 2], [{"ARPT": 1.0, "EC (W)": 100.0}, {"ARPT": 0.0, "EC (W)": 90.0},
+                                   {"ARPT": 2.0, "EC (W)": 300.0}], {})
+    b = Row("B", None, [0, 2, 5], [{"ARPT": 0.5, "EC (W)": 150.0}, {"ARPT": 3.0, "EC (W)": 10.0},
+                                   {"ARPT": 9.0, "EC (W)": 1.0}], {})
+    p = paired(a, b, "ARPT")  # common seeds 0 and 2: +0.5 and -1.0
+    assert (p["n"], p["A better on"], p["mean A − B"]) == (2, "1/2", "-0.250")
+    p = paired(a, b, "EC (W)")  # lower is better: 100 < 150 wins, 300 > 10 loses
+    assert p["A better on"] == "1/2"
+
+
+def _cli(*argv, cwd=None, env=None):
+    return subprocess.run([sys.executable, "-m", "usvauv_mj.cli", *argv], capture_output=True,
+                          text=True, cwd=cwd, env=env or _env(), timeout=300)
+
+
+def _env() -> dict:
+    env = {k: v for k, v in os.environ.items() if k != "RAY_ADDRESS"}
+    env["PYTHONPATH"] = os.pathsep.join([str(ROOT), env.get("PYTHONPATH", "")]).rstrip(
+        os.pathsep)
+    env["MUJOCO_GL"] = "disable"
+    return env
+
+
+def test_cli_lists_the_artefacts_and_refuses_bad_options(tmp_path):
+    r = _cli("experiment", "--list", "--budget", "smoke", "--seeds", "2", cwd=tmp_path)
+    assert r.returncode == 0, r.stderr
+    for name in experiments.spec_names():
+        assert f"\n{name} " in r.stdout
+    assert "budget smoke" in r.stdout and "seeds 0, 1" in r.stdout
+    for argv, msg in ((["nope"], "unknown experiment 'nope'"),
+                      (["table3", "--budget", "many"], "--budget 'many'"),
+                      (["table3", "--seeds", "1,1"], "--seeds '1,1'")):
+        r = _cli("experiment", *argv, cwd=tmp_path)
+        assert r.returncode == 2 and msg in r.stderr and "Traceback" not in r.stderr, r.stderr
+    assert not any(tmp_path.iterdir())  # nothing was written
+
+
+# -- planner options of run and evaluate ----------------------------------------------------
+def test_run_and_evaluate_take_the_planner_options():
+    from usvauv_mj.runner import RunConfig, planner_kwargs
+
+    assert planner_kwargs("fim", "paper", 6) == {"criterion": "paper", "nit": 6}
+    assert planner_kwargs("fim") == {}
+    assert planner_kwargs("fixed_center", "dopt") == {"criterion": "dopt"}
+    RunConfig(criterion="paper", nit=6)
+    with pytest.raises(ValueError, match="unknown criterion 'best'"):
+        RunConfig(criterion="best")
+    with pytest.raises(ValueError, match="nit = 0"):
+        RunConfig(nit=0)
+    with pytest.raises(ValueError, match="nit = 6 is an option of the fim planner"):
+        RunConfig(planner="fixed_origin", nit=6)
+    from training import evaluate
+
+    opts = evaluate.planner_options("fim", "paper", 12)
+    env = evaluate._make_env(2, "ideal", "fim", 5, None, 0, opts)
+    assert (env.task.planner.config.criterion, env.task.planner.config.nit) == ("paper", 12)
+    with pytest.raises(ValueError, match="options of the fim planner"):
+        evaluate.planner_options("fixed_origin", None, 6)
+
+
+# -- the smoke grid on local Ray: killed mid-run, re-run to completion --------------------------
+def _sha(path: Path) -> str:
+    return hashlib.sha256(path.read_bytes()).hexdigest()
+
+
+@pytest.fixture(scope="module")
+def smoke_grid(tmp_path_factory):
+    """Runs ``table3 --budget smoke --seeds 2``, SIGKILLs it once some trials have finished,
+    notes what was on disk, then re-runs the same command to completion."""
+    base = tmp_path_factory.mktemp("experiment")
+    trials, out = base / "trials", base / "out"
+    argv = [sys.executable, "-m", "usvauv_mj.cli", "experiment", "table3", "--budget", "smoke",
+            "--seeds", "2", "--out", str(out), "--trials-dir", str(trials), "--cpus", "2"]
+    with open(base / "first.log", "w") as log:
+        proc = subprocess.Popen(argv, cwd=base, env=_env(), stdout=log,
+                                stderr=subprocess.STDOUT, start_new_session=True)
+    try:
+        t0 = time.time()
+        while len(glob.glob(str(trials / "*" / "summary.json"))) < 2:
+            assert proc.poll() is None, (base / "first.log").read_text()
+            assert time.time() - t0 < 240, "no trial finished in 240 s"
+            time.sleep(0.2)
+        os.kill(proc.pid, signal.SIGKILL)  # kill -9 of the command, mid-grid
+        proc.wait(timeout=30)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+    time.sleep(1.0)
+    try:  # what Ray left of the killed command (its session, started by this test)
+        os.killpg(proc.pid, signal.SIGKILL)
+    except ProcessLookupError:
+        pass
+    before = {}
+    for d in sorted(trials.iterdir()):
+        summary, attempts = d / "summary.json", d / "experiment_attempts.jsonl"
+        before[d.name] = dict(
+            done=summary.is_file(), sha=_sha(summary) if summary.is_file() else None,
+            attempts=attempts.read_text() if attempts.is_file() else "",
+            resumable=(d / "checkpoints" / "last.pt").is_file() and not summary.is_file())
+    second = subprocess.run(argv, cwd=base, env=_env(), capture_output=True, text=True,
+                            timeout=600)
+    third = subprocess.run(argv, cwd=base, env=_env(), capture_output=True, text=True,
+                           timeout=300)
+    return dict(trials=trials, out=out, before=before, second=second, third=third)
+
+
+@needs_ray
+def test_killed_grid_completes_without_redoing_finished_trials(smoke_grid):
+    g = smoke_grid
+    assert g["second"].returncode == 0, g["second"].stderr[-3000:]
+    err = g["second"].stderr
+    assert "trials:" in err and "running" in err and "pending" in err and "ETA" in err
+    dirs = sorted(g["trials"].iterdir())
+    assert len(dirs) == 12  # 3 algorithms x 2 seas x 2 seeds
+    finished_before = [n for n, b in g["before"].items() if b["done"]]
+    assert len(finished_before) >= 2
+    for d in dirs:
+        assert (d / "summary.json").is_file() and (d / "eval-2x25" / "episodes.csv").is_file()
+        log = d / "experiment_attempts.jsonl"
+        attempts = [json.loads(line)["action"] for line in
+                    (log.read_text() if log.is_file() else "").splitlines()]
+        b = g["before"].get(d.name, {"done": False, "resumable": False})
+        if b["done"]:  # not redone: no attempt since, its summary untouched
+            assert (log.read_text() if log.is_file() else "") == b["attempts"], d.name
+            assert _sha(d / "summary.json") == b["sha"]
+        elif b["resumable"]:  # killed after a checkpoint: resumed from it
+            assert attempts[-1] == "resumed", (d.name, attempts)
+    assert f"{len(finished_before)} skipped" in g["second"].stdout
+    # a third run has nothing to do: no Ray, the same tables
+    assert g["third"].returncode == 0, g["third"].stderr
+    assert "nothing to run" in g["third"].stderr
+    assert "12 skipped" in g["third"].stdout
+
+
+@needs_ray
+def test_smoke_aggregation_equals_a_hand_computation(smoke_grid):
+    g = smoke_grid
+    out, trials = g["out"], g["trials"]
+    table = {r["policy"]: r for r in csv.DictReader(open(out / "table.csv", encoding="utf-8"))}
+    assert set(table) == {"TD3 (ISC)", "TD3 (ESC)", "DDPG (ISC)", "DDPG (ESC)", "SAC (ISC)",
+                          "SAC (ESC)"}
+    for label, row in table.items():
+        alg, sea = label.split(" (")
+        sea = {"ISC)": "ideal", "ESC)": "extreme"}[sea]
+        per_seed = {}
+        for s in (0, 1):
+            (d,) = glob.glob(str(trials / f"{alg.lower()}-{sea}-n2-fim-s{s}-*"))
+            eps = list(csv.DictReader(open(Path(d) / "eval-2x25" / "episodes.csv",
+                                           encoding="utf-8")))
+            assert len(eps) == 2 and {int(e["seed"]) for e in eps} == {200000, 200001}
+            per_seed[s] = {k: statistics.fmean(float(e[k]) for e in eps)
+                           for k in ("SDR_Mbps", "EC_W", "ARPT", "SSN")}
+        assert row["n"] == "2"
+        for col, key, fmt in (("SDR (Mbps)", "SDR_Mbps", ".2f"), ("EC (W)", "EC_W", ".2f"),
+                              ("ARPT", "ARPT", ".2f"), ("SSN", "SSN", ".1f")):
+            vals = [per_seed[0][key], per_seed[1][key]]
+            mean, std = statistics.fmean(vals), statistics.stdev(vals)
+            assert row[col] == f"{mean:{fmt}}±{std:{fmt}}", (label, col, row[col], vals)
+    text = (out / "table.md").read_text()
+    assert "budget smoke" in text and "less than the paper's 450 episodes" in text
+    assert "seeds 0, 1" in text and "11.20±1.93" in text  # the paper's TD3 (ISC) SDR
+    paired_rows = list(csv.DictReader(open(out / "paired.csv", encoding="utf-8")))
+    assert {(r["A"], r["B"]) for r in paired_rows} >= {("TD3 (ESC)", "DDPG (ESC)"),
+                                                       ("TD3 (ISC)", "SAC (ISC)")}
+    png = (out / "fig4_curves.png").read_bytes()
+    assert png[:8] == b"\x89PNG\r\n\x1a\n"

@@ -202,7 +202,8 @@ def _positioning(spec, rows, trials, budget, seeds, guard, tag):
         ax.plot(z["t_s"], err, label=f"{cond.label} (mean {err.mean():.3f} m)")
     ax.set(xlabel="t (s)", ylabel="horizontal positioning error (m)", title=spec.title)
     ax.grid(alpha=0.3)
-    ax.legend(fontsize=8)
+    if ax.get_legend_handles_labels()[0]:
+        ax.legend(fontsize=8)
     return [_save(guard, "fig11_positioning.png", fig, tag)]
 
 

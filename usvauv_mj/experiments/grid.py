@@ -236,7 +236,8 @@ def run_grid(name: str, trials: list[Trial], address: str | None = None,
                 try:
                     out = ray.get(ref)
                 except Exception as exc:  # noqa: BLE001 - a task's crash is one failure
-                    out = dict(state="failed", status=f"{type(exc).__name__}: {exc}")
+                    last = (str(exc).strip().splitlines() or [""])[-1]  # the cause, one line
+                    out = dict(state="failed", status=f"{type(exc).__name__}: {last}")
                 if ref in pending_train:
                     t = pending_train.pop(ref)
                     result.actions[t.key] = out.get("action", "failed")

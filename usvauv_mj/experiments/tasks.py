@@ -164,7 +164,8 @@ def trace_episode(actor_path: str, n_auvs: int, sea: str, planner: str, planner_
     arrays = {k: np.asarray(v) for k, v in rows.items()}
     out.parent.mkdir(parents=True, exist_ok=True)
     tmp = out.with_name(out.name + ".tmp.npz")
-    np.savez_compressed(tmp, planner=planner, criterion=str(opts.get("criterion", "aopt")),
+    np.savez_compressed(tmp, planner=planner,
+                        planner_criterion=str(opts.get("criterion", "aopt")),
                         seed=seed, **arrays)
     os.replace(tmp, out)
     return dict(state="done", action="traced", wall_s=time.time() - t0, out_path=out_path)

@@ -167,10 +167,14 @@ def _cmd_experiment(args: argparse.Namespace) -> int:
     done = {}
     for action in result.actions.values():
         done[action] = done.get(action, 0) + 1
-    print(f"experiment {args.name}: {budget.describe()}; seeds "
-          f"{', '.join(map(str, seeds))}; trials "
-          f"{', '.join(f'{v} {k}' for k, v in sorted(done.items()))}; "
-          f"{result.wall_s:.0f} s")
+    if done:
+        print(f"experiment {args.name}: {budget.describe()}; seeds "
+              f"{', '.join(map(str, seeds))}; trials "
+              f"{', '.join(f'{v} {k}' for k, v in sorted(done.items()))}; "
+              f"{result.wall_s:.0f} s")
+    else:
+        print(f"experiment {args.name}: no training (no budget or seeds apply); "
+              f"{result.wall_s:.0f} s")
     for name, files in result.outputs.items():
         print(f"wrote {name}: {', '.join(str(f) for f in files)}")
     for f in result.failures:

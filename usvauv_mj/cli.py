@@ -157,7 +157,13 @@ def _cmd_experiment(args: argparse.Namespace) -> int:
     except ModuleNotFoundError:
         raise _TrainingError("ray is not installed: pip install 'usvauv_mj[experiments]' "
                              "(ray[default] 2.60)") from None
-    _training("evaluate")  # the training extras: a message, not a failure in every trial
+    import importlib.util
+
+    _training("evaluate")  # the training scripts, and torch for the trials (not imported here)
+    if importlib.util.find_spec("torch") is None:
+        from usvauv_mj._training import TRAINING_EXTRAS_HINT
+
+        raise _TrainingError(f"torch is not installed: {TRAINING_EXTRAS_HINT}")
     from usvauv_mj.native_build import ensure_built
 
     ensure_built()

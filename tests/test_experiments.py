@@ -275,3 +275,27 @@ def test_smoke_aggregation_equals_a_hand_computation(smoke_grid):
                                                        ("TD3 (ISC)", "SAC (ISC)")}
     png = (out / "fig4_curves.png").read_bytes()
     assert png[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_a_trial_that_another_experiment_is_training_is_left_alone(tmp_path):
+    import fcntl
+
+    from usvauv_mj.experiments import tasks
+
+    d = tmp_path / "trial"
+    d.mkdir()
+    with open(d / ".lock", "a") as lock:
+        fcntl.flock(lock, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        out = tasks.train_trial("td3", str(d), ["--episodes", "1"], ["--episodes", "1"], {})
+    assert (out["state"], out["action"]) == ("failed", "busy")
+    assert "another experiment is training this trial" in out["status"]
+    assert sorted(p.name for p in d.iterdir()) == [".lock"]  # nothing started
+    assert tasks.trial_state(d) == "new"
+
+
+def test_run_cli_refuses_planner_options_it_cannot_use(tmp_path):
+    r = _cli("run", "--planner", "fixed_origin", "--nit", "6", "--steps", "5", cwd=tmp_path)
+    assert r.returncode == 2 and "nit = 6 is an option of the fim planner" in r.stderr
+    r = _cli("run", "--criterion", "best", cwd=tmp_path)
+    assert r.returncode == 2 and "--criterion" in r.stderr and "Traceback" not in r.stderr
+    assert not (tmp_path / "runs").exists()

@@ -57,8 +57,12 @@ def _curves(spec, rows, trials, budget, seeds, guard, tag):
     from dataclasses import replace
 
     by_key = {t.key: t for t in trials}
-    fig, axes = plt.subplots(1, 3, figsize=(15, 4.2), constrained_layout=True)
+    seas = list(dict.fromkeys(c.trial.sea for c in spec.conditions))
+    grid = plt.subplots(len(seas), 3, figsize=(15, 3.8 * len(seas)), constrained_layout=True,
+                        squeeze=False)
+    fig, all_axes = grid
     for cond in spec.conditions:
+        axes = all_axes[seas.index(cond.trial.sea)]
         curves = []
         for s in seeds:
             t = by_key.get(replace(cond.trial, seed=s).key(budget))
@@ -77,10 +81,12 @@ def _curves(spec, rows, trials, budget, seeds, guard, tag):
             line, = ax.plot(ep, mu, label=f"{cond.label} (n={len(curves)})")
             ax.fill_between(ep, mu - sd, mu + sd, color=line.get_color(), alpha=0.2)
             ax.set(xlabel="episode", ylabel=label)
-    for ax, t in zip(axes, "abc", strict=True):
-        ax.set_title(f"({t})")
-        ax.grid(alpha=0.3)
-    axes[0].legend(fontsize=8)
+    for i, sea in enumerate(seas):
+        for ax, t in zip(all_axes[i], "abc", strict=True):
+            ax.set_title(f"({t}) {sea} sea")
+            ax.grid(alpha=0.3)
+        if all_axes[i, 0].get_legend_handles_labels()[0]:
+            all_axes[i, 0].legend(fontsize=8)
     fig.suptitle("Training curves, 25-episode moving average, mean ± std over seeds")
     return [_save(guard, "fig4_curves.png", fig, tag)]
 

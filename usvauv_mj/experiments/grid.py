@@ -247,9 +247,10 @@ def run_grid(name: str, trials: list[Trial], address: str | None = None,
                         submit_followups(t)
                     else:
                         failed += 1
-                        result.failures.append(
-                            f"training {t.run_dir} failed (exit status {out.get('status')}; "
-                            f"see {t.run_dir / 'experiment.log'})")
+                        why = (out.get("status") if out.get("action") == "busy" else
+                               f"exit status {out.get('status')}; see "
+                               f"{t.run_dir / 'experiment.log'}")
+                        result.failures.append(f"training {t.run_dir} failed ({why})")
                 else:
                     t, kind = follow.pop(ref)
                     if out["state"] == "done":

@@ -75,9 +75,24 @@ def train_trial(algorithm: str, run_dir: str, new_argv: list[str], budget_argv: 
         ``{"state": done|failed, "action": started|resumed|restarted|skipped, "status",
         "wall_s", "run_dir"}``.
     """
+    import fcntl
+
     t0 = time.time()
     d = Path(run_dir)
     d.mkdir(parents=True, exist_ok=True)
+    with open(d / ".lock", "a") as lock:
+        try:  # two experiments sharing a trial: one trains it, the other says so
+            fcntl.flock(lock, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError:
+            return dict(state="failed", action="busy", wall_s=0.0, run_dir=run_dir,
+                        status="another experiment is training this trial now; re-run "
+                               "this command when it has finished")
+        return _train_locked(algorithm, d, new_argv, budget_argv, identity, t0)
+
+
+def _train_locked(algorithm: str, d: Path, new_argv: list[str], budget_argv: list[str],
+                  identity: dict, t0: float) -> dict:
+    run_dir = str(d)
     marker = d / TRIAL_MARKER
     (d / ".started").write_text(json.dumps({"t": t0, "host": socket.gethostname(),
                                             "pid": os.getpid()}))

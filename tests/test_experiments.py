@@ -4,6 +4,7 @@ aggregation against a hand computation, and the planner options of ``run`` / ``e
 from __future__ import annotations
 
 import csv
+import dataclasses
 import glob
 import hashlib
 import json
@@ -93,6 +94,22 @@ def test_trial_command_lines_carry_the_configuration():
     c = next(c for c in experiments.get_spec("fig6").conditions if c.label == "safety x 10")
     sets = [a for a in c.trial.train_argv(budget, "/r") if a.startswith("env.reward=")]
     assert json.loads(sets[0].partition("=")[2]) == {"border": 1.0, "collision": 60.0}
+
+
+def test_trial_specs_refuse_bad_fields_and_match_the_library_defaults():
+    from usvauv_mj.planning.planner import FimPlannerConfig
+    from usvauv_mj.suite.reward import RewardWeights
+
+    # the defaults the specs drop are the library's own (else a "default" trial would differ)
+    assert S._PLANNER_DEFAULTS == {"criterion": FimPlannerConfig().criterion,
+                                   "nit": FimPlannerConfig().nit}
+    assert S._REWARD_DEFAULTS == dataclasses.asdict(RewardWeights())
+    for kw, msg in ((dict(algorithm="ppo"), "algorithm = 'ppo'"),
+                    (dict(sea="calm"), "sea = 'calm'"), (dict(n_auvs=5), "n_auvs = 5"),
+                    (dict(planner_options={"popsize": 3}), "planner_options"),
+                    (dict(reward={"speed": 1.0}), "reward = "), (dict(seed=-1), "seed = -1")):
+        with pytest.raises(ValueError, match=msg):
+            S.TrialSpec(**kw)
 
 
 def test_table5_takes_the_rl_usv_planners_when_the_runner_has_them(monkeypatch):

@@ -194,9 +194,20 @@ class TrialSpec:
         if isinstance(self.n_auvs, bool) or not isinstance(self.n_auvs, int) or not (
                 1 <= self.n_auvs <= 4):
             raise ValueError(f"n_auvs = {self.n_auvs!r}; expected an integer in 1..4")
-        object.__setattr__(self, "planner_options",
-                           _items(dict(self.planner_options), _PLANNER_DEFAULTS))
-        object.__setattr__(self, "reward", _items(dict(self.reward), _REWARD_DEFAULTS))
+        if not isinstance(self.planner, str) or not self.planner:
+            raise ValueError(f"planner = {self.planner!r}; expected a USV planner's name")
+        opts, reward = dict(self.planner_options), dict(self.reward)
+        if set(opts) - set(_PLANNER_DEFAULTS):
+            raise ValueError(f"planner_options = {opts!r}; expected keys among "
+                             f"{', '.join(_PLANNER_DEFAULTS)}")
+        if set(reward) - set(_REWARD_DEFAULTS):
+            raise ValueError(f"reward = {reward!r}; expected RewardWeights fields among "
+                             f"{', '.join(_REWARD_DEFAULTS)}")
+        if isinstance(self.seed, bool) or not isinstance(self.seed, int) or not (
+                0 <= self.seed < 2**31):
+            raise ValueError(f"seed = {self.seed!r}; expected an integer in 0..{2**31 - 1}")
+        object.__setattr__(self, "planner_options", _items(opts, _PLANNER_DEFAULTS))
+        object.__setattr__(self, "reward", _items(reward, _REWARD_DEFAULTS))
 
     def identity(self, budget: Budget) -> dict:
         return dict(algorithm=self.algorithm, sea=self.sea, n_auvs=self.n_auvs,

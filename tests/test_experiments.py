@@ -316,3 +316,13 @@ def test_run_cli_refuses_planner_options_it_cannot_use(tmp_path):
     r = _cli("run", "--criterion", "best", cwd=tmp_path)
     assert r.returncode == 2 and "--criterion" in r.stderr and "Traceback" not in r.stderr
     assert not (tmp_path / "runs").exists()
+
+
+def test_without_ray_the_command_says_what_to_install(tmp_path):
+    code = ("import sys; sys.modules['ray'] = None; from usvauv_mj.cli import main; "
+            "sys.exit(main(sys.argv[1:]))")
+    r = subprocess.run([sys.executable, "-c", code, "experiment", "table3", "--budget", "smoke"],
+                       capture_output=True, text=True, cwd=tmp_path, env=_env(), timeout=120)
+    assert r.returncode == 2, r.stderr
+    assert "ray is not installed" in r.stderr and "usvauv_mj[experiments]" in r.stderr
+    assert "Traceback" not in r.stderr and not any(tmp_path.iterdir())

@@ -14,7 +14,6 @@ from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 from usvauv_mj.experiments.specs import (
-    SPECS,
     Budget,
     ExperimentSpec,
     get_spec,
@@ -26,7 +25,6 @@ from usvauv_mj.experiments.specs import (
 )
 
 __all__ = [
-    "SPECS",
     "Budget",
     "ExperimentSpec",
     "ExperimentResult",

@@ -12,13 +12,13 @@ import csv
 import io
 import json
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
 
 from usvauv_mj.experiments.grid import EVAL_SEED, Trial
-from usvauv_mj.experiments.specs import FIG9_AUVS, Budget, ExperimentSpec
+from usvauv_mj.experiments.specs import Budget, ExperimentSpec
 
 __all__ = ["METRICS", "seed_values", "aggregate", "paired", "write_report", "mean_std"]
 
@@ -97,8 +97,6 @@ def aggregate(spec: ExperimentSpec, trials: list[Trial], seeds: tuple[int, ...])
     for cond in spec.conditions:
         got_seeds, vals = [], []
         for s in seeds:
-            from dataclasses import replace
-
             t = by_key.get(replace(cond.trial, seed=s).key(trials[0].budget)) if trials else None
             v = seed_values(t) if t is not None else None
             if v is not None:
@@ -210,8 +208,3 @@ def write_report(spec: ExperimentSpec, trials: list[Trial], budget: Budget,
 
 def _row(rows: list[Row], label: str) -> Row | None:
     return next((r for r in rows if r.label == label), None)
-
-
-def fig9_points() -> dict:
-    """The paper's Fig. 9 AUV configurations and optima (for the figure module)."""
-    return FIG9_AUVS

@@ -412,6 +412,8 @@ def _build() -> dict[str, ExperimentSpec]:
 
 
 SPECS: dict[str, ExperimentSpec] = {}
+"""Every artefact's spec by name, built on first use (``table5`` asks the runner which USV
+planners exist)."""
 
 
 def _specs() -> dict[str, ExperimentSpec]:

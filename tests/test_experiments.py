@@ -122,6 +122,7 @@ def test_table5_takes_the_rl_usv_planners_when_the_runner_has_them(monkeypatch):
     rows = {c.label: c for c in t5.conditions}
     assert rows["TD3 td3_rs (ESC)"].paper["SSN"] == "39.0±10.35"
     assert ("TD3 fim (ESC)", "TD3 td3_rd (ESC)") in t5.comparisons
+    assert t5.paired_metrics[0] == "positioning error (m)"  # Fig. 11's claim
 
 
 def test_paired_comparison_counts_wins_in_the_metric_direction():
@@ -133,6 +134,10 @@ def test_paired_comparison_counts_wins_in_the_metric_direction():
     assert (p["n"], p["A better on"], p["mean A − B"]) == (2, "1/2", "-0.250")
     p = paired(a, b, "EC (W)")  # lower is better: 100 < 150 wins, 300 > 10 loses
     assert p["A better on"] == "1/2"
+    a.values[0]["positioning error (m)"], a.values[2]["positioning error (m)"] = 0.1, 0.2
+    b.values[0]["positioning error (m)"], b.values[1]["positioning error (m)"] = 0.3, 0.4
+    p = paired(a, b, "positioning error (m)")  # lower is better, on both common seeds
+    assert (p["A better on"], p["mean A − B"]) == ("2/2", "-0.200")
 
 
 def _cli(*argv, cwd=None, env=None):

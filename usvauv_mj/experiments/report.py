@@ -31,7 +31,6 @@ METRICS = (  # (column, episodes.csv field, format, higher is better)
     ("border", "border_violations", ".1f", False),
     ("positioning error (m)", "positioning_error_m", ".3f", False),
 )
-PAIRED_METRICS = ("ARPT", "SDR (Mbps)", "SSN")
 
 
 def _read_csv(path: Path) -> list[dict]:
@@ -130,7 +129,8 @@ def paired(a: Row, b: Row, metric: str) -> dict:
     d = va - vb
     wins = int(np.sum(d > 0) if higher else np.sum(d < 0))
     p = math.nan
-    if len(common) >= 2 and np.any(d != d[0]):
+    # a t-test needs differences that vary (beyond round-off)
+    if len(common) >= 2 and np.ptp(d) > 1e-9 * max(1.0, float(np.abs(d).max())):
         from scipy.stats import ttest_rel
 
         p = float(ttest_rel(va, vb).pvalue)
@@ -184,7 +184,7 @@ def write_report(spec: ExperimentSpec, trials: list[Trial], budget: Budget,
             text += ["", f"The paper's numbers ({spec.paper_ref}; its kinematic 2-D toolkit, "
                      "its reward and budget):", "", _markdown(paper)]
         comps = [paired(_row(rows, a), _row(rows, b), m) for a, b in spec.comparisons
-                 for m in PAIRED_METRICS if _row(rows, a) and _row(rows, b)]
+                 for m in spec.paired_metrics if _row(rows, a) and _row(rows, b)]
         if comps:
             text += ["", "Paired over seeds (where the paper claims A beats B):", "",
                      _markdown(comps)]

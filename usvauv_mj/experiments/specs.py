@@ -280,6 +280,8 @@ class ExperimentSpec:
     """Figure kinds of :mod:`usvauv_mj.experiments.figures`."""
     comparisons: tuple[tuple[str, str], ...] = ()
     """Paired (a, b) row labels where the paper claims a beats b."""
+    paired_metrics: tuple[str, ...] = ("ARPT", "SDR (Mbps)", "SSN")
+    """The metrics of those comparisons (columns of the table)."""
     x_label: str = ""
 
     def trials(self, seeds: tuple[int, ...]) -> list[tuple[Condition, TrialSpec]]:
@@ -400,14 +402,16 @@ def _build() -> dict[str, ExperimentSpec]:
         tuple(Condition(f"TD3 {p} (ESC)", _td3(planner=p), paper=_T5.get(p, {}), trace=True)
               for p in planners),
         figures=("positioning",),
-        comparisons=tuple(("TD3 fim (ESC)", f"TD3 {p} (ESC)") for p in planners if p != "fim"))
+        comparisons=tuple(("TD3 fim (ESC)", f"TD3 {p} (ESC)") for p in planners if p != "fim"),
+        paired_metrics=("positioning error (m)", "ARPT", "SDR (Mbps)", "SSN"))
     specs["table6"] = ExperimentSpec(
         "table6", "FIM optimisation iterations nit = 6 / 12 / 18 / 24, TD3, N = 2, extreme sea "
         "(Table VI, Fig. 12)", "Table VI, Fig. 12",
         tuple(Condition(f"nit={k}", _td3(planner_options={"nit": k}), x=k, paper=_T6[k])
               for k in NITS),
         figures=("positioning_bars",), x_label="nit",
-        comparisons=tuple(("nit=24", f"nit={k}") for k in NITS if k != 24))
+        comparisons=tuple(("nit=24", f"nit={k}") for k in NITS if k != 24),
+        paired_metrics=("positioning error (m)", "ARPT", "SDR (Mbps)", "SSN"))
     return specs
 
 

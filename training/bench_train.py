@@ -24,17 +24,16 @@ from . import td3
 from .cli import make_config
 from .config import Config
 from .envs import hide_no_display_warning, make_env
-from .replay import make_replay_buffer
+from .envs import obs_dim as obs_width
+from .replay import fold_agents, make_replay_buffer
 
 PAPER_FRAMES = 450 * 1000
 
 
 def bench_update(cfg: Config, n: int = 500) -> float:
     """Updates per second of the TD3 learner alone (replay filled with random data)."""
-    from usvauv_mj.suite.usv_auv import state_dim
-
     torch.set_num_threads(cfg.optim.num_threads)
-    obs_dim = state_dim(cfg.env.n_auvs)
+    obs_dim = obs_width(cfg.env)
     learner = td3.TD3(cfg, obs_dim)
     buf = make_replay_buffer(cfg, obs_dim)
     rng = np.random.default_rng(0)
@@ -42,11 +41,15 @@ def bench_update(cfg: Config, n: int = 500) -> float:
     buf.extend(rng.standard_normal((t, cfg.env.n_auvs, obs_dim)),
                rng.uniform(-1, 1, (t, cfg.env.n_auvs, 2)), -100 * rng.random((t, cfg.env.n_auvs)),
                rng.standard_normal((t, cfg.env.n_auvs, obs_dim)), np.zeros(t))
+    def sample():
+        batch = buf.sample(cfg.replay_buffer.batch_size)
+        return fold_agents(batch) if cfg.network.shared else batch
+
     for _ in range(20):
-        learner.update(buf.sample(cfg.replay_buffer.batch_size))
+        learner.update(sample())
     t0 = time.perf_counter()
     for _ in range(n):
-        learner.update(buf.sample(cfg.replay_buffer.batch_size))
+        learner.update(sample())
     return n / (time.perf_counter() - t0)
 
 
@@ -69,6 +72,10 @@ def main(argv=None) -> dict:
     p.add_argument("--n-auvs", type=int, default=2, help="AUVs, 1..4 (default 2)")
     p.add_argument("--sea", default="extreme", help="sea preset (default extreme)")
     p.add_argument("--sync", action="store_true", help="in-process collection")
+    p.add_argument("--config", metavar="FILE", help="a training config file (e.g. "
+                   "training/config/td3_shared_prior.json); default: the paper's settings")
+    p.add_argument("--set", action="append", default=[], metavar="SECTION.KEY=VALUE",
+                   help="any training config key, as in python -m training.td3")
     a = p.parse_args(argv)
     hide_no_display_warning()
     with tempfile.TemporaryDirectory() as out:
@@ -76,6 +83,8 @@ def main(argv=None) -> dict:
                       "--frames", str(1280 + a.frames), "--output-dir", out,
                       "--validate-every", "0", "--checkpoint-every", "1000", "--no-progress",
                       "--set", "logger.tensorboard=false"] + (["--sync"] if a.sync else [])
+        argv_train += (["--config", a.config] if a.config else []) + [
+            x for kv in a.set for x in ("--set", kv)]
         cfg, _ = make_config("td3", argv_train)
         env_rate = bench_env(cfg)
         upd_rate = bench_update(cfg)
@@ -83,6 +92,7 @@ def main(argv=None) -> dict:
     steps_per_s = s["steps_per_s_learning"]
     res = dict(
         algorithm="td3", n_auvs=a.n_auvs, sea=a.sea, async_collection=not a.sync,
+        config=a.config or "paper", shared=cfg.network.shared,
         learning_frames=s["learning_frames"], learning_wall_s=round(s["learning_wall_s"], 2),
         steps_per_s=round(steps_per_s, 1),
         updates_per_s_in_loop=round(s["updates_per_s"], 1),

@@ -157,14 +157,12 @@ def test_bad_meta_is_named():
 
 def test_greedy_initialised_actor_drives_like_greedy_at_96_percent(env3):
     pytest.importorskip("torch")
-    from training.config import Config
+    from training.config import Config, override
     from training.networks import make_actor, numpy_actor
 
-    cfg = Config()
-    cfg.env.n_auvs = 3
-    cfg.env.observation, cfg.env.action_frame = "team", "target"
-    cfg.network.shared, cfg.network.actor_init = True, "greedy"
-    cfg.validate()
+    cfg = override(Config(), {"env": {"n_auvs": 3, "observation": "team",
+                                      "action_frame": "target"},
+                              "network": {"shared": True, "actor_init": "greedy"}})
     actor = ActorPolicy(numpy_actor(make_actor(cfg, team_dim()), cfg))
     assert actor.actor.shared and actor.actor.observation == "team"
     from usvauv_mj.policies import GreedyPolicy
@@ -179,15 +177,13 @@ def test_greedy_initialised_actor_drives_like_greedy_at_96_percent(env3):
 
 def test_greedy_init_needs_the_target_frame():
     pytest.importorskip("torch")
-    from training.config import Config
+    from training.config import Config, override
 
-    cfg = Config()
-    cfg.network.actor_init = "greedy"
     with pytest.raises(ValueError, match="action_frame = 'target'"):
-        cfg.validate()
-    cfg.env.action_frame = "body"
+        override(Config(), {"network": {"actor_init": "greedy"}})
     with pytest.raises(ValueError, match="env.action_frame = 'body'"):
-        cfg.validate()
+        override(Config(), {"network": {"actor_init": "greedy"},
+                            "env": {"action_frame": "body"}})
 
 
 def test_fold_agents_stacks_every_agents_transitions():
@@ -255,16 +251,15 @@ def test_greedy_prior_actor_loss_is_td3_bc_toward_greedy():
     torch = pytest.importorskip("torch")
     import copy
 
-    from training.config import Config
+    from training.config import Config, override
     from training.networks import GREEDY_TARGET_FRAME_ACTION
     from training.td3 import TD3
 
-    cfg = Config()
-    cfg.env.n_auvs = 2
-    cfg.env.observation, cfg.env.action_frame = "team", "target"
-    cfg.network.shared, cfg.optim.prior, cfg.optim.policy_delay = True, "greedy", 1
-    cfg.optim.fused_adam = False
-    cfg.validate()
+    cfg = override(Config(), {"env": {"n_auvs": 2, "observation": "team",
+                                      "action_frame": "target"},
+                              "network": {"shared": True},
+                              "optim": {"prior": "greedy", "policy_delay": 1,
+                                        "fused_adam": False}})
     torch.manual_seed(0)
     d = team_dim()
     learner = TD3(cfg, d)

@@ -1,8 +1,9 @@
 """The main job, ``usvauv-mj run``: episodes of the full system, logged, tabulated and drawn.
 
 By default one episode of the full system: N = 2 AUVs in the ``extreme`` sea, the USV on the
-FIM planner, the AUVs on the shipped TD3 actor (the ``greedy`` scripted policy while no
-actor is shipped). Everything goes to ``runs/<timestamp>/``:
+FIM planner, the AUVs on the shipped actor for N (``--policy auto``: the ``greedy`` scripted
+policy, said on stderr, for an N that no shipped actor serves). Everything goes to
+``runs/<timestamp>/``:
 
 ==========================  ======================================================
 ``episode_000.mcap``        the MCAP log of episode 0 (:mod:`usvauv_mj.logging`)
@@ -46,9 +47,10 @@ __all__ = [
 ]
 
 POLICY_NAMES = ("auto", "td3", "greedy", "random")
-"""Named policies: ``auto`` is the shipped TD3 actor if there is one for the configuration,
-else ``greedy``; ``td3`` is the shipped actor (an error if none); anything else is a path to an
-actor checkpoint."""
+"""Named policies: ``auto`` is the shipped actor for the run's N
+(``usvauv_mj/assets/policies.json``, whatever the planner and the sea), else ``greedy``, and
+says so; ``td3`` is the shipped actor (an error if none); anything else is a path to an actor
+checkpoint."""
 
 RUN_PLANNERS = ("fim", "fixed_origin", "fixed_center", "td3_rs", "td3_rd")
 """USV planners a run can use (``external`` needs a caller that sets the waypoints;
@@ -81,6 +83,11 @@ class RunConfig:
     """Sea preset (``usvauv_mj.hydro.seas.SEA_PRESETS``)."""
     planner: str = "fim"
     """USV planner, one of :data:`RUN_PLANNERS`."""
+    criterion: str | None = None
+    """The FIM planner's criterion (``aopt``, ``dopt`` or ``paper``: the paper's det J; None:
+    the planner's default, aopt); a fixed planner reports it at its position."""
+    nit: int | None = None
+    """The FIM planner's differential-evolution generations (None: its default, 24)."""
     policy: str = "auto"
     """One of :data:`POLICY_NAMES`, or the path of an actor checkpoint."""
     episodes: int = 1
@@ -129,6 +136,15 @@ class RunConfig:
         if self.planner not in RUN_PLANNERS:
             raise ValueError(f"planner = {self.planner!r}; expected one of "
                              f"{', '.join(RUN_PLANNERS)}")
+        if self.criterion is not None:
+            from usvauv_mj.planning.fim import validate_criterion
+
+            validate_criterion(self.criterion)
+        if self.nit is not None:
+            integer("nit", 1, 1000)
+            if self.planner != "fim":
+                raise ValueError(f"nit = {self.nit!r} is an option of the fim planner, not "
+                                 f"of {self.planner!r}")
         if not isinstance(self.policy, str) or not self.policy:
             raise ValueError(f"policy = {self.policy!r}; expected one of "
                              f"{', '.join(POLICY_NAMES)} or a checkpoint path")
@@ -290,48 +306,48 @@ class _ActorPolicy:
         return np.clip(a, -1.0, 1.0)
 
 
-def _shipped_actor() -> str | None:
-    try:
-        from usvauv_mj import td3_policy
-    except ImportError:
-        return None
-    path = getattr(td3_policy, "SHIPPED_TD3_N2_EXTREME_FIM", None)
-    return str(path) if path and Path(path).is_file() else None
-
-
 def make_run_policy(spec: str, n_auvs: int, seed: int, sea: str = "extreme",
-                    planner: str = "fim") -> tuple[Policy, str]:
+                    planner: str = "fim", notify=None) -> tuple[Policy, str]:
     """Resolves ``--policy``.
 
     Args:
         spec: one of :data:`POLICY_NAMES` or a checkpoint path.
-        n_auvs, sea, planner: the run's configuration (``auto`` uses the shipped TD3 actor
-            only for the configuration it was trained for: N = 2, extreme, FIM).
+        n_auvs: the run's number of AUVs: ``auto`` and ``td3`` take the shipped actor that
+            ``usvauv_mj/assets/policies.json`` lists for it (``usvauv_mj.shipped_policies``).
         seed: seed of a random policy.
+        sea, planner: the run's sea and USV planner; the AUV policy does not depend on them
+            (kept for the callers' sake).
+        notify: ``notify(line)`` is called with one line saying why, when ``auto`` falls back
+            to ``greedy`` (the command line prints it on stderr).
 
     Returns:
         (policy, description).
 
     Raises:
         FileNotFoundError: a checkpoint path that does not exist, or ``td3`` without a
-            shipped actor.
-        ValueError: an unreadable checkpoint.
+            shipped actor for ``n_auvs``.
+        ValueError: an unreadable checkpoint or a malformed manifest.
     """
     from usvauv_mj.policies import make_policy
 
+    del sea, planner
     if spec in ("greedy", "random"):
         return make_policy(spec, n_auvs, seed), spec
     if spec in ("auto", "td3"):
-        shipped = _shipped_actor()
+        from usvauv_mj.shipped_policies import MANIFEST, policy_for, served
+
+        shipped = policy_for(n_auvs)
         if shipped is None:
+            ns = served()
+            why = (f"no shipped actor for N = {n_auvs} (usvauv_mj/assets/policies.json serves "
+                   f"N = {', '.join(map(str, ns))})" if ns else
+                   f"no shipped actor in this installation ({MANIFEST})")
             if spec == "td3":
-                raise FileNotFoundError("no shipped TD3 actor (usvauv_mj/assets/"
-                                        "td3_n2_extreme_fim.npz) in this installation")
-            return make_policy("greedy", n_auvs, seed), "greedy (no shipped TD3 actor yet)"
-        if spec == "auto" and (n_auvs, sea, planner) != (2, "extreme", "fim"):
-            return make_policy("greedy", n_auvs, seed), (
-                "greedy (the shipped TD3 actor is for N = 2, extreme, FIM)")
-        return load_policy(shipped, n_auvs), f"td3 ({shipped})"
+                raise FileNotFoundError(f"--policy td3: {why}")
+            if notify is not None:
+                notify(f"--policy auto: {why}; using the greedy policy")
+            return make_policy("greedy", n_auvs, seed), f"greedy ({why})"
+        return load_policy(shipped.path, n_auvs), f"{shipped.algorithm} ({shipped.path})"
     return load_policy(spec, n_auvs), f"checkpoint {spec}"
 
 
@@ -345,14 +361,20 @@ def auv_policy_planner(planner: str) -> str:
 
 
 # -- episodes -----------------------------------------------------------------------------------
-def planner_kwargs(planner: str) -> dict:
-    """Options of the USV planner: a fixed or learned planner also evaluates the FIM planner's
-    criterion at the USV's position, so that the runs' criterion curves (Fig. 8) compare."""
+def planner_kwargs(planner: str, criterion: str | None = None, nit: int | None = None) -> dict:
+    """Options of the USV planner: ``criterion`` and ``nit`` for the FIM planner (None: its
+    defaults); a fixed or learned planner also evaluates the FIM planner's criterion at the
+    USV's position, so that the runs' criterion curves (Fig. 8) compare."""
     if planner.startswith("fixed") or planner.startswith("td3_"):
         from usvauv_mj.planning.planner import FimPlannerConfig
 
-        return {"criterion": FimPlannerConfig().criterion}
-    return {}
+        return {"criterion": criterion or FimPlannerConfig().criterion}
+    opts = {}
+    if criterion is not None:
+        opts["criterion"] = criterion
+    if nit is not None:
+        opts["nit"] = nit
+    return opts
 
 
 def _run_dir(parent: Path) -> Path:
@@ -455,8 +477,9 @@ def run(config: RunConfig, stream=None) -> RunResult:
     stream = stream or sys.stderr
     cfg = config
     # resolve the policy first: a bad checkpoint fails before any simulation or folder
-    policy, description = make_run_policy(cfg.policy, cfg.n_auvs, cfg.seed, cfg.sea,
-                                          auv_policy_planner(cfg.planner))
+    policy, description = make_run_policy(
+        cfg.policy, cfg.n_auvs, cfg.seed, cfg.sea, auv_policy_planner(cfg.planner),
+        notify=lambda line: print(f"usvauv-mj run: {line}", file=stream))
     if cfg.planner.startswith("td3_"):  # a missing USV actor fails before any folder exists
         from usvauv_mj.suite.usv_agent import load_usv_actor
 
@@ -487,7 +510,8 @@ def run(config: RunConfig, stream=None) -> RunResult:
                                                       auv_policy_planner(cfg.planner))
             env = suite.load("usv_auv", "data_collection", task_kwargs=dict(
                 n_auvs=cfg.n_auvs, sea=cfg.sea, usv_planner=cfg.planner, random=seed,
-                episode_steps=cfg.steps, planner_kwargs=planner_kwargs(cfg.planner)))
+                episode_steps=cfg.steps,
+                planner_kwargs=planner_kwargs(cfg.planner, cfg.criterion, cfg.nit)))
             log_path = run_dir / f"episode_{e:03d}.mcap"
             meta = {"seed": cfg.seed, "task_seed": seed, "episode": e,
                     "policy": {"spec": cfg.policy, "name": description.split(" ")[0],

@@ -140,12 +140,61 @@ def _cmd_evaluate(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_experiment(args: argparse.Namespace) -> int:
+    """``usvauv-mj experiment NAME``: one of the paper's artefacts as a Ray grid."""
+    from usvauv_mj import experiments
+
+    budget = experiments.parse_budget(args.budget)
+    seeds = experiments.parse_seeds(args.seeds)
+    if args.list or args.name is None:
+        if args.name is not None:
+            experiments.resolve(args.name)  # an unknown name is still an error
+        print(experiments.list_specs(budget, seeds, args.cpus))
+        return 0
+    experiments.resolve(args.name)
+    try:
+        import ray  # noqa: F401 - fail with what to install before anything is planned
+    except ModuleNotFoundError:
+        raise _TrainingError("ray is not installed: pip install 'usvauv_mj[experiments]' "
+                             "(ray[default] 2.60)") from None
+    import importlib.util
+
+    _training("evaluate")  # the training scripts, and torch for the trials (not imported here)
+    if importlib.util.find_spec("torch") is None:
+        from usvauv_mj._training import TRAINING_EXTRAS_HINT
+
+        raise _TrainingError(f"torch is not installed: {TRAINING_EXTRAS_HINT}")
+    from usvauv_mj.native_build import ensure_built
+
+    ensure_built()
+    result = experiments.run_experiment(args.name, budget, seeds, out=args.out,
+                                        trials_dir=args.trials_dir, address=args.address,
+                                        num_cpus=args.cpus, force=args.force)
+    done = {}
+    for action in result.actions.values():
+        done[action] = done.get(action, 0) + 1
+    if done:
+        print(f"experiment {args.name}: {budget.describe()}; seeds "
+              f"{', '.join(map(str, seeds))}; trials "
+              f"{', '.join(f'{v} {k}' for k, v in sorted(done.items()))}; "
+              f"{result.wall_s:.0f} s")
+    else:
+        print(f"experiment {args.name}: no training (no budget or seeds apply); "
+              f"{result.wall_s:.0f} s")
+    for name, files in result.outputs.items():
+        print(f"wrote {name}: {', '.join(str(f) for f in files)}")
+    for f in result.failures:
+        print(f"usvauv-mj experiment: error: {f}", file=sys.stderr)
+    return 1 if result.failures else 0
+
+
 def _cmd_run(args: argparse.Namespace) -> int:
     """The main job: episodes of the full system, logged to MCAP, with table and figures."""
     from usvauv_mj.native_build import ensure_built
     from usvauv_mj.runner import RunConfig, RunInterrupted, run
 
-    cfg = RunConfig(n_auvs=args.n_auvs, sea=args.sea, planner=args.planner, policy=args.policy,
+    cfg = RunConfig(n_auvs=args.n_auvs, sea=args.sea, planner=args.planner,
+                    criterion=args.criterion, nit=args.nit, policy=args.policy,
                     episodes=args.episodes, seed=args.seed, steps=args.steps, out_dir=args.out,
                     physics_log=args.physics_log, figures=not args.no_figures,
                     progress=not args.no_progress, video=args.video, video_camera=args.camera,
@@ -172,6 +221,18 @@ def _cmd_run(args: argparse.Namespace) -> int:
     print(f"wrote {result.run_dir}/ ({', '.join(f.name for f in result.files)}) "
           f"in {result.wall_s:.1f} s")
     return 0
+
+
+def _cmd_table5(args: argparse.Namespace) -> int:
+    """Paper Table V: the USV planners on the same held-out seeds (``usvauv_mj.table5``)."""
+    from usvauv_mj.native_build import ensure_built
+    from usvauv_mj.table5 import TableConfig, run_from_args
+
+    TableConfig(episodes=args.episodes, seed=args.seed, steps=args.steps, n_auvs=args.n_auvs,
+                sea=args.sea, workers=args.workers,
+                rows=tuple(args.rows) if args.rows else TableConfig().rows)  # fail at once
+    ensure_built()
+    return run_from_args(args)
 
 
 def _size(text: str) -> tuple[int, int]:
@@ -315,6 +376,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--sea", choices=SEA_PRESETS, default="extreme",
                    help="sea preset (default extreme)")
     p.add_argument("--planner", choices=RUN_PLANNERS, default="fim", help="USV planner")
+    p.add_argument("--criterion", choices=("aopt", "dopt", "paper"), default=None,
+                   help="the FIM planner's criterion (default aopt; paper: the paper's det J)")
+    p.add_argument("--nit", type=_int_in(1, 1000), default=None,
+                   help="the FIM planner's differential-evolution generations (default 24)")
     p.add_argument("--policy", default="auto", metavar="POLICY",
                    help=f"{', '.join(POLICY_NAMES)}, or an actor checkpoint file (default auto: "
                         f"the shipped actor for N, usvauv_mj/assets/policies.json, whatever "
@@ -373,6 +438,13 @@ def build_parser() -> argparse.ArgumentParser:
                         "metrics.csv)")
     p.set_defaults(func=_cmd_analyze)
 
+    p = sub.add_parser("table5", help="paper Table V: FIM, fixed and learned USVs on the "
+                                      "same held-out seeds (and Fig. 11's logs)")
+    from usvauv_mj.table5 import add_arguments as add_table5_arguments
+
+    add_table5_arguments(p)
+    p.set_defaults(func=_cmd_table5)
+
     p = sub.add_parser("log", help="log tools: repair")
     log_sub = p.add_subparsers(dest="log_command", required=True)
     q = log_sub.add_parser("repair", help="rewrite a damaged or unfinished log (e.g. from a "
@@ -397,6 +469,32 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("options", nargs=argparse.REMAINDER,
                    help="options of the algorithm's script (--episodes, --n-auvs, --sea, ...)")
     p.set_defaults(func=_cmd_train)
+
+    p = sub.add_parser("experiment", help="the paper's tables and figures as Ray grids "
+                                          "(needs the experiments and training extras)")
+    p.add_argument("name", nargs="?", default=None,
+                   help="table3, fig5, fig6, table4, fig8, fig9, fig10, table5, table6 or "
+                        "all (--list describes them)")
+    p.add_argument("--list", action="store_true",
+                   help="list the artefacts, their grid sizes and projected cost here")
+    p.add_argument("--budget", default="paper",
+                   help="paper (450 x 1000 steps, the default), smoke (seconds, for tests) "
+                        "or a number of training episodes")
+    p.add_argument("--seeds", default="3",
+                   help="a count K (seeds 0..K-1, default 3) or a list, e.g. 0,4,7")
+    p.add_argument("--out", default=None,
+                   help="output folder (default experiments/<name>/; with all, DIR/<name>/)")
+    p.add_argument("--trials-dir", default=None,
+                   help="trial directories: checkpoints, logs, evaluations (default "
+                        "runs/experiments/, outside git; on a cluster a shared folder)")
+    p.add_argument("--address", default=None,
+                   help="a Ray cluster to join (default RAY_ADDRESS, else a local Ray "
+                        "started on this machine's cores)")
+    p.add_argument("--cpus", type=_int_in(1, 4096), default=None,
+                   help="CPUs of the local Ray (default: all of this machine's)")
+    p.add_argument("--force", action="store_true",
+                   help="replace output files that this command did not make")
+    p.set_defaults(func=_cmd_experiment)
 
     p = sub.add_parser("evaluate", help="deterministic evaluation of trained and scripted "
                                         "policies (Table III style)", add_help=False,

@@ -41,6 +41,7 @@ __all__ = [
     "load_policy",
     "make_run_policy",
     "planner_kwargs",
+    "auv_policy_planner",
     "run_episode",
     "run",
 ]
@@ -51,8 +52,9 @@ POLICY_NAMES = ("auto", "td3", "greedy", "random")
 says so; ``td3`` is the shipped actor (an error if none); anything else is a path to an actor
 checkpoint."""
 
-RUN_PLANNERS = ("fim", "fixed_origin", "fixed_center")
-"""USV planners a run can use (``external`` needs a caller that sets the waypoints)."""
+RUN_PLANNERS = ("fim", "fixed_origin", "fixed_center", "td3_rs", "td3_rd")
+"""USV planners a run can use (``external`` needs a caller that sets the waypoints;
+``td3_rs`` / ``td3_rd`` are the shipped learned USVs, ``usvauv_mj.suite.usv_agent``)."""
 
 MAX_STEPS = 1_000_000
 """Longest episode a run accepts (steps of 1 s: 11.6 simulated days, ~1 h here; its log
@@ -81,6 +83,11 @@ class RunConfig:
     """Sea preset (``usvauv_mj.hydro.seas.SEA_PRESETS``)."""
     planner: str = "fim"
     """USV planner, one of :data:`RUN_PLANNERS`."""
+    criterion: str | None = None
+    """The FIM planner's criterion (``aopt``, ``dopt`` or ``paper``: the paper's det J; None:
+    the planner's default, aopt); a fixed planner reports it at its position."""
+    nit: int | None = None
+    """The FIM planner's differential-evolution generations (None: its default, 24)."""
     policy: str = "auto"
     """One of :data:`POLICY_NAMES`, or the path of an actor checkpoint."""
     episodes: int = 1
@@ -129,6 +136,15 @@ class RunConfig:
         if self.planner not in RUN_PLANNERS:
             raise ValueError(f"planner = {self.planner!r}; expected one of "
                              f"{', '.join(RUN_PLANNERS)}")
+        if self.criterion is not None:
+            from usvauv_mj.planning.fim import validate_criterion
+
+            validate_criterion(self.criterion)
+        if self.nit is not None:
+            integer("nit", 1, 1000)
+            if self.planner != "fim":
+                raise ValueError(f"nit = {self.nit!r} is an option of the fim planner, not "
+                                 f"of {self.planner!r}")
         if not isinstance(self.policy, str) or not self.policy:
             raise ValueError(f"policy = {self.policy!r}; expected one of "
                              f"{', '.join(POLICY_NAMES)} or a checkpoint path")
@@ -335,15 +351,30 @@ def make_run_policy(spec: str, n_auvs: int, seed: int, sea: str = "extreme",
     return load_policy(spec, n_auvs), f"checkpoint {spec}"
 
 
+def auv_policy_planner(planner: str) -> str:
+    """The planner under which ``--policy auto`` resolves the AUVs' policy: a learned USV
+    (``td3_rs``, ``td3_rd``) was trained with the AUVs on the shipped FIM-planner AUV policy,
+    frozen, so its AUVs run that policy (``fim``); every other planner is itself."""
+    from usvauv_mj.planning.planner import LEARNED_USV_PLANNERS
+
+    return "fim" if planner in LEARNED_USV_PLANNERS else planner
+
+
 # -- episodes -----------------------------------------------------------------------------------
-def planner_kwargs(planner: str) -> dict:
-    """Options of the USV planner: a fixed planner also evaluates the FIM planner's criterion
-    at the USV's position, so that the runs' criterion curves (Fig. 8) compare."""
-    if planner.startswith("fixed"):
+def planner_kwargs(planner: str, criterion: str | None = None, nit: int | None = None) -> dict:
+    """Options of the USV planner: ``criterion`` and ``nit`` for the FIM planner (None: its
+    defaults); a fixed or learned planner also evaluates the FIM planner's criterion at the
+    USV's position, so that the runs' criterion curves (Fig. 8) compare."""
+    if planner.startswith("fixed") or planner.startswith("td3_"):
         from usvauv_mj.planning.planner import FimPlannerConfig
 
-        return {"criterion": FimPlannerConfig().criterion}
-    return {}
+        return {"criterion": criterion or FimPlannerConfig().criterion}
+    opts = {}
+    if criterion is not None:
+        opts["criterion"] = criterion
+    if nit is not None:
+        opts["nit"] = nit
+    return opts
 
 
 def _run_dir(parent: Path) -> Path:
@@ -447,8 +478,12 @@ def run(config: RunConfig, stream=None) -> RunResult:
     cfg = config
     # resolve the policy first: a bad checkpoint fails before any simulation or folder
     policy, description = make_run_policy(
-        cfg.policy, cfg.n_auvs, cfg.seed, cfg.sea, cfg.planner,
+        cfg.policy, cfg.n_auvs, cfg.seed, cfg.sea, auv_policy_planner(cfg.planner),
         notify=lambda line: print(f"usvauv-mj run: {line}", file=stream))
+    if cfg.planner.startswith("td3_"):  # a missing USV actor fails before any folder exists
+        from usvauv_mj.suite.usv_agent import load_usv_actor
+
+        load_usv_actor(None, cfg.planner)
     if cfg.video is not None:
         from usvauv_mj.rendering.video import gl_backend_problem
 
@@ -472,10 +507,11 @@ def run(config: RunConfig, stream=None) -> RunResult:
             seed = cfg.seed + e
             if e:
                 policy, description = make_run_policy(cfg.policy, cfg.n_auvs, seed, cfg.sea,
-                                                      cfg.planner)
+                                                      auv_policy_planner(cfg.planner))
             env = suite.load("usv_auv", "data_collection", task_kwargs=dict(
                 n_auvs=cfg.n_auvs, sea=cfg.sea, usv_planner=cfg.planner, random=seed,
-                episode_steps=cfg.steps, planner_kwargs=planner_kwargs(cfg.planner)))
+                episode_steps=cfg.steps,
+                planner_kwargs=planner_kwargs(cfg.planner, cfg.criterion, cfg.nit)))
             log_path = run_dir / f"episode_{e:03d}.mcap"
             meta = {"seed": cfg.seed, "task_seed": seed, "episode": e,
                     "policy": {"spec": cfg.policy, "name": description.split(" ")[0],

@@ -21,10 +21,13 @@ def test_the_manifest_lists_the_shipped_actor_for_n2():
     assert load_actor(entry.path).n_agents == 2
     assert shipped_policies.policy_for(2) == entry
     assert shipped_policies.policy_for(3) is None and shipped_policies.served() == [2]
-    # every actor in assets/ is in the manifest (none shipped and forgotten)
+    # every AUV actor in assets/ is in the manifest (none shipped and forgotten); the USV's
+    # actors (meta agent = usv, issue 16) are not AUV policies
     listed = {os.path.basename(p.path) for p in shipped_policies.shipped_policies()}
     assets = os.path.dirname(shipped_policies.MANIFEST)
-    assert {f for f in os.listdir(assets) if f.endswith(".npz")} == listed
+    auv = {f for f in os.listdir(assets) if f.endswith(".npz")
+           and load_actor(os.path.join(assets, f)).meta.get("agent", "auv") == "auv"}
+    assert auv == listed
 
 
 @pytest.mark.parametrize("planner", ["fim", "fixed_origin", "fixed_center"])

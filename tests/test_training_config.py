@@ -41,7 +41,8 @@ def test_the_dataclasses_hold_the_defaults_and_the_algorithms_differences():
     same = [dataclasses.replace(c, algorithm="td3", optim=td3.optim, logger=td3.logger)
             for c in (ddpg, sac)]
     assert same == [td3, td3]
-    assert not os.path.exists(os.path.join(ROOT, "training", "config"))
+    # a config file is only ever an input: the parser reads none by default
+    assert cli.make_parser("td3").get_default("config") is None
     with pytest.raises(ValueError, match="algorithm = 'ppo'; expected one of td3, ddpg, sac"):
         config.Config.defaults("ppo")
     with pytest.raises(dataclasses.FrozenInstanceError):

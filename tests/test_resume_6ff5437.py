@@ -32,7 +32,7 @@ def test_a_6ff5437_checkpoint_resumes_bit_identically(tmp_path):
     rc = cli.cli_main("td3", TD3, ["--resume", str(run), "--frames", "200", "--no-progress"])
     assert rc == 0
     with open(run / "train.csv") as f:
-        got = list(csv.DictReader(f))
+        got = list(csv.DictReader(f))  # a row longer than the header: values under None
     with open(GOLDEN / "expected" / "train.csv") as f:
         want = list(csv.DictReader(f))
     assert len(got) == len(want) == 4

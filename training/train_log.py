@@ -23,17 +23,22 @@ CSV_FIELDS = ["episode", "frames", "updates", "wall_s", "return", "ARPT", "SDR_M
 
 class Logger:
     """Appends one CSV row per episode and mirrors the numbers to TensorBoard. On resume the
-    CSV is cut back to the checkpoint's episode count, so no row is duplicated."""
+    CSV is cut back to the checkpoint's episode count, so no row is duplicated, and keeps its
+    own columns (a run started before a column was added goes on without it, rather than
+    writing rows longer than its header)."""
 
     def __init__(self, cfg: Config, resume_episodes: int | None) -> None:
         d = cfg.logger.output_dir
         os.makedirs(d, exist_ok=True)
         self.path = os.path.join(d, "train.csv")
+        self.fields = list(CSV_FIELDS)
         if resume_episodes is not None and os.path.exists(self.path):
             from usvauv_mj.safeio import atomic_write_text
 
             with open(self.path) as f:
                 lines = f.readlines()
+            if lines and lines[0].strip():
+                self.fields = lines[0].strip().split(",")
             atomic_write_text(self.path, "".join(lines[: 1 + resume_episodes]))
         elif resume_episodes is None or not os.path.exists(self.path):
             with open(self.path, "w") as f:
@@ -77,7 +82,7 @@ class Logger:
             return str(v)
 
         with open(self.path, "a") as f:
-            f.write(",".join(fmt(row.get(k)) for k in CSV_FIELDS) + "\n")
+            f.write(",".join(fmt(row.get(k)) for k in self.fields) + "\n")
         if self.tb is not None:
             step = int(row["episode"])
             for k, v in row.items():

@@ -13,34 +13,54 @@ import pytest
 from usvauv_mj import cli, runner, shipped_policies
 from usvauv_mj.td3_policy import NumpyActor, load_actor, save_actor
 
+#: The paper's independent-learner actor (N = 2): kept in assets/ for reference and
+#: ``--policy PATH``, not listed (the shared actor serves N = 2).
+REFERENCE_ACTORS = {"td3_n2_extreme_fim.npz"}
 
-def test_the_manifest_lists_the_shipped_actor_for_n2():
+
+def test_the_manifest_lists_the_shared_actor_for_every_n():
     (entry,) = shipped_policies.shipped_policies()
-    assert entry.n_auvs == (2,) and entry.algorithm == "td3" and entry.label
+    assert entry.n_auvs == (1, 2, 3, 4) and entry.algorithm == "td3" and entry.label
     assert os.path.dirname(entry.path) == os.path.dirname(shipped_policies.MANIFEST)
-    assert load_actor(entry.path).n_agents == 2
-    assert shipped_policies.policy_for(2) == entry
-    assert shipped_policies.policy_for(3) is None and shipped_policies.served() == [2]
-    # every AUV actor in assets/ is in the manifest (none shipped and forgotten); the USV's
-    # actors (meta agent = usv, issue 16) are not AUV policies
+    actor = load_actor(entry.path)
+    assert actor.shared and actor.observation == "team" and actor.action_frame == "target"
+    assert all(shipped_policies.policy_for(n) == entry for n in (1, 2, 3, 4))
+    assert shipped_policies.served() == [1, 2, 3, 4]
+    # every AUV actor in assets/ is in the manifest or a named reference (none shipped and
+    # forgotten); the USV's actors (meta agent = usv, issue 16) are not AUV policies
     listed = {os.path.basename(p.path) for p in shipped_policies.shipped_policies()}
     assets = os.path.dirname(shipped_policies.MANIFEST)
     auv = {f for f in os.listdir(assets) if f.endswith(".npz")
            and load_actor(os.path.join(assets, f)).meta.get("agent", "auv") == "auv"}
-    assert auv == listed
+    assert auv == listed | REFERENCE_ACTORS
+
+
+@pytest.fixture
+def only_n2(monkeypatch, tmp_path):
+    """A manifest that serves N = 2 only (the reference actor), in place of the package's."""
+    import shutil
+
+    assets = os.path.dirname(shipped_policies.MANIFEST)
+    shutil.copy(os.path.join(assets, "td3_n2_extreme_fim.npz"), tmp_path / "two.npz")
+    m = _manifest(tmp_path, [{"file": "two.npz", "n_auvs": [2], "label": "independent"}])
+    policy_for, served = shipped_policies.policy_for, shipped_policies.served
+    monkeypatch.setattr(shipped_policies, "policy_for", lambda n, manifest=m: policy_for(n, m))
+    monkeypatch.setattr(shipped_policies, "served", lambda manifest=m: served(m))
+    return m
 
 
 @pytest.mark.parametrize("planner", ["fim", "fixed_origin", "fixed_center"])
 @pytest.mark.parametrize("sea", ["extreme", "ideal"])
-def test_auto_picks_the_entry_for_n_whatever_the_planner(planner, sea):
+@pytest.mark.parametrize("n", [1, 2, 3, 4])
+def test_auto_picks_the_entry_for_n_whatever_the_planner(planner, sea, n):
     lines = []
-    policy, desc = runner.make_run_policy("auto", 2, 0, sea, planner, notify=lines.append)
-    assert desc == f"td3 ({shipped_policies.policy_for(2).path})" and lines == []
-    assert policy.actor.n_agents == 2
+    policy, desc = runner.make_run_policy("auto", n, 0, sea, planner, notify=lines.append)
+    assert desc == f"td3 ({shipped_policies.policy_for(n).path})" and lines == []
+    assert policy.actor.shared
 
 
 @pytest.mark.parametrize("n", [1, 3, 4])
-def test_auto_without_an_entry_falls_back_to_greedy_and_says_why(n):
+def test_auto_without_an_entry_falls_back_to_greedy_and_says_why(n, only_n2):
     lines = []
     policy, desc = runner.make_run_policy("auto", n, 0, notify=lines.append)
     assert desc.startswith("greedy (no shipped actor for N = ")
@@ -56,7 +76,7 @@ def _run(capsys, *args):
     return (rc, *capsys.readouterr())
 
 
-def test_run_says_on_stderr_when_auto_falls_back(tmp_path, capsys):
+def test_run_says_on_stderr_when_auto_falls_back(tmp_path, capsys, only_n2):
     rc, out, err = _run(capsys, "--n-auvs", 3, "--steps", 3, "--planner", "fixed_center",
                         "--out", tmp_path / "a")
     assert rc == 0, err
@@ -122,7 +142,7 @@ def test_one_n_served_twice_is_refused(tmp_path):
         shipped_policies.shipped_policies(m)
 
 
-def test_evaluate_policy_auto_rows(capsys):
+def test_evaluate_policy_auto_rows(capsys, only_n2):
     from training import evaluate
 
     jobs = evaluate.auto_jobs([2, 3], ["extreme"], 200_000)

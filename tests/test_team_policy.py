@@ -274,3 +274,33 @@ def test_greedy_prior_actor_loss_is_td3_bc_toward_greedy():
         lam = cfg.optim.prior_alpha / q1.abs().mean()
         want = -lam * q1.mean() + ((pi - torch.tensor(GREEDY_TARGET_FRAME_ACTION)) ** 2).mean()
     assert float(out["actor_loss"]) == pytest.approx(float(want), rel=1e-5)
+
+
+def test_paired_counts_wins_per_team_size_by_hand(tmp_path, capsys):
+    import csv
+
+    from training.paired import main, paired
+
+    rows = []
+    for n in (1, 2):
+        for seed in range(4):
+            rows.append(dict(policy="A", sea="extreme", N=str(n), seed=str(seed),
+                             ARPT=str(seed * n), SSN="1", SDR_Mbps="0"))
+            rows.append(dict(policy="B", sea="extreme", N=str(n), seed=str(seed),
+                             ARPT=str(1.5 * n), SSN="2", SDR_Mbps="0"))
+    # N = 2: A - B = 2*seed - 3 = -3, -1, 1, 3 -> 2 wins, mean 0, sample std sqrt(20/3)
+    w, k, mu, sd = paired(rows, "A", "B", "extreme", "ARPT", 2)
+    assert (w, k, mu) == (2, 4, 0.0) and sd == pytest.approx(math.sqrt(20 / 3))
+    # all pairs: N = 1 adds seed - 1.5 -> wins at seeds 2, 3
+    w, k, mu, _ = paired(rows, "A", "B", "extreme", "ARPT")
+    assert (w, k, mu) == (4, 8, 0.0)
+    path = tmp_path / "episodes.csv"
+    with open(path, "w", newline="") as f:
+        wr = csv.DictWriter(f, fieldnames=list(rows[0]))
+        wr.writeheader()
+        wr.writerows(rows)
+    assert main([str(path), "--a", "A", "--b", "B", "--sea", "extreme", "--n-auvs", "1",
+                 "2"]) == 0
+    out = capsys.readouterr().out
+    assert "| B | extreme | 2 | ARPT | 2 | 4 | +0.00 ± 2.58 |" in out
+    assert "| B | extreme | 1 | SSN | 0 | 4 | -1.00 ± 0.00 |" in out

@@ -1,4 +1,5 @@
-"""The TD3 actor shipped in ``usvauv_mj/assets`` (trained with ``python -m training.td3``).
+"""The paper-configuration TD3 actor in ``usvauv_mj/assets`` (independent learners, N = 2;
+trained with ``python -m training.td3``), kept as a reference.
 
 These tests need neither torch nor the training extras: the actor is plain NumPy.
 """
@@ -27,8 +28,10 @@ def test_the_shipped_actor_matches_the_default_task(actor):
         "td3", 2, "extreme", "fim")
     assert meta["reward"] == dataclasses.asdict(RewardWeights())  # trained on today's reward
     assert meta["obs_dim"] == state_dim(2)
-    policy, desc = runner.make_run_policy("auto", 2, 0)
-    assert desc.startswith("td3")
+    # the paper's independent learners: a reference since issue 15 (auto runs the shared
+    # actor), still usable by path
+    policy, desc = runner.make_run_policy(SHIPPED_TD3_N2_EXTREME_FIM, 2, 0)
+    assert desc == f"checkpoint {SHIPPED_TD3_N2_EXTREME_FIM}"
 
 
 def _play(policy, seed, steps=300):

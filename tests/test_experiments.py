@@ -195,6 +195,28 @@ def _sha(path: Path) -> str:
     return hashlib.sha256(path.read_bytes()).hexdigest()
 
 
+def _wait_until_no_trial_is_held(trials, timeout_s: float = 120.0) -> None:
+    """A Ray worker of the killed command can outlive it (outside its process group) and
+    finish the trial it was training; wait until no trial's lock (``tasks.py``: an flock on
+    ``<trial>/.lock``) is held, so the snapshot below is what the re-run will find."""
+    import fcntl
+
+    t0 = time.time()
+    while True:
+        held = []
+        for lock_path in glob.glob(str(trials / "*" / ".lock")):
+            with open(lock_path, "a") as f:
+                try:
+                    fcntl.flock(f, fcntl.LOCK_EX | fcntl.LOCK_NB)
+                    fcntl.flock(f, fcntl.LOCK_UN)
+                except OSError:
+                    held.append(lock_path)
+        if not held:
+            return
+        assert time.time() - t0 < timeout_s, f"trials still held after {timeout_s} s: {held}"
+        time.sleep(0.2)
+
+
 @pytest.fixture(scope="module")
 def smoke_grid(tmp_path_factory):
     """Runs ``table3 --budget smoke --seeds 2``, SIGKILLs it once some trials have finished,
@@ -223,6 +245,7 @@ def smoke_grid(tmp_path_factory):
         os.killpg(proc.pid, signal.SIGKILL)
     except ProcessLookupError:
         pass
+    _wait_until_no_trial_is_held(trials)
     before = {}
     for d in sorted(trials.iterdir()):
         summary, attempts = d / "summary.json", d / "experiment_attempts.jsonl"

@@ -120,7 +120,7 @@ def test_named_policies_resolve():
     pol, desc = runner.make_run_policy("greedy", 2, 0)
     assert desc == "greedy"
     pol, desc = runner.make_run_policy("auto", 3, 0)
-    assert desc.startswith("greedy")  # no shipped actor for N = 3
+    assert desc.startswith("td3")  # the shared actor serves N = 1..4
     pol, desc = runner.make_run_policy("random", 2, 0)
     assert desc == "random"
 

@@ -17,9 +17,26 @@ from usvauv_mj.suite.observations import OBSERVATIONS, team_dim
 from usvauv_mj.suite.usv_auv import state_dim
 from usvauv_mj.wrappers.common import close_dm_env, make_dm_env, reseed
 
-__all__ = ["UsvAuvEnv", "DONE_KEYS"]
+__all__ = ["UsvAuvEnv", "DONE_KEYS", "team_done_spec", "fill_done"]
 
 DONE_KEYS = ("done", "terminated", "truncated")
+
+
+def team_done_spec(n: int) -> Composite:
+    """The done keys at the root (1,) and per agent under ``agents`` (n, 1)."""
+    return Composite(
+        **{k: Categorical(2, shape=(1,), dtype=torch.bool) for k in DONE_KEYS},
+        agents=Composite(
+            **{k: Categorical(2, shape=(n, 1), dtype=torch.bool) for k in DONE_KEYS},
+            shape=(n,)))
+
+
+def fill_done(out: dict, agents: TensorDict, n: int, last: bool, term: bool) -> None:
+    """Writes done / terminated / truncated (a time limit: truncated) at the root and for
+    each of the ``n`` agents."""
+    for key, value in zip(DONE_KEYS, (last, term, last and not term), strict=True):
+        out[key] = torch.tensor([value])
+        agents[key] = torch.full((n, 1), value)
 
 
 class UsvAuvEnv(EnvBase):
@@ -83,11 +100,7 @@ class UsvAuvEnv(EnvBase):
             action=Bounded(-1.0, 1.0, shape=(n, 2), dtype=torch.float32), shape=(n,)))
         self.reward_spec = Composite(agents=Composite(
             reward=Unbounded(shape=(n, 1), dtype=torch.float32), shape=(n,)))
-        self.done_spec = Composite(
-            **{k: Categorical(2, shape=(1,), dtype=torch.bool) for k in DONE_KEYS},
-            agents=Composite(
-                **{k: Categorical(2, shape=(n, 1), dtype=torch.bool) for k in DONE_KEYS},
-                shape=(n,)))
+        self.done_spec = team_done_spec(n)
         self._seed = seed
 
     @property
@@ -103,10 +116,7 @@ class UsvAuvEnv(EnvBase):
         }, batch_size=[self.n_agents])
 
     def _done(self, out: dict, agents: TensorDict, last: bool, term: bool) -> None:
-        n = self.n_agents
-        for key, value in zip(DONE_KEYS, (last, term, last and not term), strict=True):
-            out[key] = torch.tensor([value])
-            agents[key] = torch.full((n, 1), value)
+        fill_done(out, agents, self.n_agents, last, term)
 
     def _reset(self, tensordict=None, **kwargs) -> TensorDict:
         ts = self.dm_env.reset()

@@ -15,7 +15,7 @@ from __future__ import annotations
 import numpy as np
 import torch
 from tensordict import TensorDict
-from torchrl.data import Bounded, Categorical, Composite, Unbounded
+from torchrl.data import Bounded, Composite, Unbounded
 from torchrl.envs import EnvBase
 
 from usvauv_mj.suite.usv_agent import (
@@ -27,10 +27,9 @@ from usvauv_mj.suite.usv_agent import (
     usv_reward,
 )
 from usvauv_mj.wrappers.common import close_dm_env, make_dm_env, reseed
+from usvauv_mj.wrappers.torchrl_api import fill_done, team_done_spec
 
 __all__ = ["UsvAgentEnv", "frozen_auv_policy"]
-
-DONE_KEYS = ("done", "terminated", "truncated")
 
 
 class UsvAgentEnv(EnvBase):
@@ -92,11 +91,7 @@ class UsvAgentEnv(EnvBase):
             action=Bounded(-1.0, 1.0, shape=(1, 2), dtype=torch.float32), shape=(1,)))
         self.reward_spec = Composite(agents=Composite(
             reward=Unbounded(shape=(1, 1), dtype=torch.float32), shape=(1,)))
-        self.done_spec = Composite(
-            **{k: Categorical(2, shape=(1,), dtype=torch.bool) for k in DONE_KEYS},
-            agents=Composite(
-                **{k: Categorical(2, shape=(1, 1), dtype=torch.bool) for k in DONE_KEYS},
-                shape=(1,)))
+        self.done_spec = team_done_spec(1)
         self._ts = None
         self.last_waypoint: np.ndarray | None = None
         """The waypoint of the last decision (m)."""
@@ -117,9 +112,7 @@ class UsvAgentEnv(EnvBase):
 
     @staticmethod
     def _done(out: dict, agents: TensorDict, last: bool, term: bool) -> None:
-        for key, value in zip(DONE_KEYS, (last, term, last and not term), strict=True):
-            out[key] = torch.tensor([value])
-            agents[key] = torch.full((1, 1), value)
+        fill_done(out, agents, 1, last, term)
 
     def _reset(self, tensordict=None, **kwargs) -> TensorDict:
         if hasattr(self.auv_policy, "reset"):

@@ -220,6 +220,12 @@ def test_a_tiny_shared_run_exports_a_policy_for_every_team_size(tmp_path):
     assert actor.meta["n_auvs"] == 3 and actor.action_frame == "target"
     for n in (1, 2, 4):
         assert actor(np.zeros((n, team_dim()))).shape == (n, 2)
+    # a .pt checkpoint evaluates as the same kind of actor (meta from the run's config)
+    from training.evaluate import actor_from_path
+
+    ck = actor_from_path(str(out / "checkpoints" / "last.pt"))
+    assert (ck.shared, ck.observation, ck.action_frame, ck.meta["n_auvs"]) == (
+        True, "team", "target", 3)
 
 
 def test_compare_runs_blocks_by_hand(tmp_path, capsys):

@@ -56,15 +56,17 @@ def actor_from_path(path: str) -> NumpyActor:
         return load_actor(path)
     import torch
 
+    from .config import Config, override
+    from .envs import obs_dim
+    from .networks import make_actor, numpy_actor
+
     ck = torch.load(path, weights_only=False)
-    cfg, sd = ck["config"], ck["learner"]["actor"]
-    n_layers = len({k.split(".")[1] for k in sd if k.startswith("layers.")})
-    weights = [(sd[f"layers.{i}.weight"].numpy(), sd[f"layers.{i}.bias"].numpy()[:, 0, :])
-               for i in range(n_layers)]
-    head = "tanh_gaussian" if cfg["algorithm"] == "sac" else "tanh"
-    meta = dict(algorithm=cfg["algorithm"], n_agents=cfg["env"]["n_auvs"],
-                sea=cfg["env"]["sea"], usv_planner=cfg["env"]["usv_planner"])
-    return NumpyActor(weights, head=head, meta=meta)
+    data = dict(ck["config"])
+    cfg = override(Config.defaults(data.pop("algorithm", "td3")), data,
+                   f"the checkpoint {path!r}")
+    actor = make_actor(cfg, obs_dim(cfg.env))
+    actor.load_state_dict(ck["learner"]["actor"])
+    return numpy_actor(actor, cfg)  # the same meta as the run's exported actor.npz
 
 
 def auto_jobs(n_auvs: list[int], seas: list[str], seed: int) -> list[tuple]:

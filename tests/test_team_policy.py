@@ -4,6 +4,7 @@ observation, the target-frame action, shared actors, and the greedy-initialised 
 from __future__ import annotations
 
 import math
+import os
 
 import numpy as np
 import pytest
@@ -310,3 +311,32 @@ def test_paired_counts_wins_per_team_size_by_hand(tmp_path, capsys):
     out = capsys.readouterr().out
     assert "| B | extreme | 2 | ARPT | 2 | 4 | +0.00 ± 2.58 |" in out
     assert "| B | extreme | 1 | SSN | 0 | 4 | -1.00 ± 0.00 |" in out
+
+
+def test_actor_init_from_a_file_starts_from_its_weights_and_refuses_a_misfit(tmp_path):
+    pytest.importorskip("torch")
+    from training.config import Config, override
+    from training.networks import make_actor, numpy_actor
+    from usvauv_mj.td3_policy import SHIPPED_TD3_N2_EXTREME_FIM, load_actor
+
+    path = os.path.join(os.path.dirname(SHIPPED_TD3_N2_EXTREME_FIM), "td3_shared_extreme_fim.npz")
+    base = {"env": {"n_auvs": 1, "observation": "team", "action_frame": "target"},
+            "network": {"shared": True, "actor_init": path}}
+    cfg = override(Config(), base)
+    got = numpy_actor(make_actor(cfg, team_dim()), cfg)
+    x = np.random.default_rng(0).standard_normal((4, team_dim()))
+    np.testing.assert_allclose(got(x), load_actor(path)(x), atol=1e-6)
+    # independent learners at N = 2 have two members: the shared file does not fit
+    misfit = override(Config(), {**base, "env": {**base["env"], "n_auvs": 2},
+                                 "network": {"shared": False, "actor_init": path}})
+    with pytest.raises(ValueError, match=r"network.actor_init = .*layers"):
+        make_actor(misfit, team_dim())
+    other = override(Config(), {**base, "env": {"n_auvs": 1}})  # the state observation
+    with pytest.raises(ValueError, match="its observation is 'team'; this run expects 'state'"):
+        make_actor(other, 14)
+    gone = override(Config(), {**base, "network": {"shared": True,
+                                                   "actor_init": str(tmp_path / "x.npz")}})
+    with pytest.raises(ValueError, match="no such file"):
+        make_actor(gone, team_dim())
+    with pytest.raises(ValueError, match="expected default, greedy or the path"):
+        override(Config(), {"network": {"actor_init": "warm"}})

@@ -101,7 +101,9 @@ class NetworkConfig:
     actor_init: str = "default"
     """``default`` (nn.Linear's) or ``greedy``: the actor's last layer starts at zero weights
     and a bias of [atanh(0.96), 0], so with ``env.action_frame = target`` the untrained actor
-    is the greedy policy at 98 % speed (a residual on the greedy script)."""
+    is the greedy policy at 98 % speed (a residual on the greedy script); or the path of an
+    exported actor (``.npz``, e.g. a shipped one) to start from (a warm start: a curriculum
+    over N fine-tunes an actor trained at another team size; its layers must match)."""
 
 
 @dataclass(frozen=True)
@@ -299,10 +301,13 @@ class Config:
 
         for name, v, allowed in (("env.observation", e.observation, OBSERVATIONS),
                                  ("env.action_frame", e.action_frame, ACTION_FRAMES),
-                                 ("network.actor_init", n.actor_init, ("default", "greedy")),
                                  ("optim.prior", o.prior, ("none", "greedy"))):
             if v not in allowed:
                 raise ValueError(f"{name} = {v!r}; expected one of {', '.join(allowed)}")
+        if n.actor_init not in ("default", "greedy"):
+            if not isinstance(n.actor_init, str) or not n.actor_init.endswith(".npz"):
+                raise ValueError(f"network.actor_init = {n.actor_init!r}; expected default, "
+                                 "greedy or the path of an exported actor (.npz)")
         from usvauv_mj.suite.usv_agent import USV_REWARDS
 
         for name, v, allowed in (("env.agent", e.agent, ("auvs", "usv")),

@@ -9,7 +9,7 @@ import math
 import torch
 from torch import nn
 
-from usvauv_mj.td3_policy import NumpyActor, save_actor
+from usvauv_mj.td3_policy import NumpyActor, load_actor, save_actor
 
 from .config import Config, n_members
 
@@ -19,7 +19,7 @@ GREEDY_TARGET_FRAME_ACTION = (0.96, 0.0)
 the prior of ``optim.prior = greedy``."""
 
 __all__ = ["EnsembleLinear", "EnsembleMLP", "make_actor", "make_critic", "make_optimizer",
-           "soft_update", "numpy_actor", "export_actor"]
+           "soft_update", "numpy_actor", "export_actor", "load_actor_weights"]
 
 
 class EnsembleLinear(nn.Module):
@@ -67,7 +67,41 @@ def make_actor(cfg: Config, obs_dim: int) -> EnsembleMLP:
             last.weight.zero_()
             last.bias.zero_()
             last.bias[..., 0] = math.atanh(GREEDY_TARGET_FRAME_ACTION[0])
+    elif cfg.network.actor_init != "default":
+        load_actor_weights(actor, cfg, cfg.network.actor_init)
     return actor
+
+
+def load_actor_weights(actor: EnsembleMLP, cfg: Config, path: str) -> None:
+    """Starts ``actor`` from an exported actor (``network.actor_init = PATH.npz``): a warm
+    start, e.g. a curriculum over N that fine-tunes an actor trained at another team size.
+
+    Raises:
+        ValueError: the file is not an exported actor, or it does not fit this run (algorithm,
+            members, observation, action frame or layer sizes); the message names both.
+    """
+    try:
+        na = load_actor(path)
+    except FileNotFoundError:
+        raise ValueError(f"network.actor_init = {path!r}: no such file") from None
+    m = na.meta
+    want = dict(algorithm=cfg.algorithm, observation=cfg.env.observation,
+                action_frame=cfg.env.action_frame)
+    for key, v in want.items():
+        got = m.get(key, {"observation": "state", "action_frame": "absolute"}.get(key))
+        if got != v:
+            raise ValueError(f"network.actor_init = {path!r}: its {key} is {got!r}; this run "
+                             f"expects {v!r}")
+    shapes = [tuple(layer.weight.shape) for layer in actor.layers]
+    got = [w.shape for w, _ in na.weights]
+    if got != shapes:
+        raise ValueError(f"network.actor_init = {path!r}: its layers (members, in, out) are "
+                         f"{got}; this run's actor has {shapes} (network.shared, "
+                         "env.n_auvs, env.observation and network.actor_hidden must match)")
+    with torch.no_grad():
+        for layer, (w, b) in zip(actor.layers, na.weights, strict=True):
+            layer.weight.copy_(torch.as_tensor(w, dtype=layer.weight.dtype))
+            layer.bias.copy_(torch.as_tensor(b, dtype=layer.bias.dtype)[:, None, :])
 
 
 def make_critic(cfg: Config, obs_dim: int) -> EnsembleMLP:

@@ -14,6 +14,9 @@ from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 from usvauv_mj.experiments.specs import (
+    EVAL_STEPS_PER_S,
+    STARTUP_S,
+    STEPS_PER_S_LEARNING,
     Budget,
     ExperimentSpec,
     get_spec,
@@ -70,9 +73,11 @@ def list_specs(budget: Budget, seeds: tuple[int, ...], cpus: int | None = None) 
         title = "every artefact (shared trials counted once)" if name == "all" else \
             specs[0].title
         lines.append(f"{name:<8} {n:>6} {_fmt_s(cost):>10}  {title}")
-    lines += ["", "cost: training at 261 env steps/s while learning (usvauv-mj bench train, "
-              "N = 2), evaluation at 330 steps/s, 30 s start-up per trial; trials that "
-              "another artefact already needs are free"]
+    lines += ["", f"cost: training at {STEPS_PER_S_LEARNING:.0f} env steps/s while learning "
+              "(usvauv-mj bench train, N = 2, as last measured here), evaluation at "
+              f"{EVAL_STEPS_PER_S:.0f} steps/s, {STARTUP_S:.0f} s start-up per trial, every "
+              "episode at its full length (an upper bound: early episodes often end sooner); "
+              "trials that another artefact already needs are free"]
     return "\n".join(lines)
 
 

@@ -34,10 +34,13 @@ __all__ = [
 ALGORITHMS = ("td3", "ddpg", "sac")
 SEA_LABEL = {"ideal": "ISC", "extreme": "ESC"}
 
-STEPS_PER_S_LEARNING = 261.0
+STEPS_PER_S_LEARNING = 76.0
 """Env steps per second while learning, TD3 with the paper's settings, N = 2, on this 2-core
-machine (``usvauv-mj bench train``: 261 steps/s, 28.8 min for 450 x 1000 steps; README,
-"Training"). The basis of ``--list``'s projected cost; a trial then holds both cores."""
+machine as last measured (``usvauv-mj bench train`` on 2026-12-16: 76 steps/s, 99 min for
+450 x 1000 steps; ``training/results/shared/bench_train.txt``; earlier the same command gave
+261 steps/s, 28.8 min). The basis of ``--list``'s projected cost; a trial then holds both
+cores. Early in training many episodes end before 1000 steps, so the projection is an upper
+bound."""
 EVAL_STEPS_PER_S = 330.0
 """Env steps per second of a deterministic evaluation episode, N = 2, on this machine
 (``usvauv-mj bench env``: 2.99 ms per step, 334 x real time; README, "The data-collection

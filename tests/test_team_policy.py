@@ -340,3 +340,24 @@ def test_actor_init_from_a_file_starts_from_its_weights_and_refuses_a_misfit(tmp
         make_actor(gone, team_dim())
     with pytest.raises(ValueError, match="expected default, greedy or the path"):
         override(Config(), {"network": {"actor_init": "warm"}})
+
+
+def test_action_profile_of_a_constant_actor_is_that_constant(tmp_path):
+    """An actor whose output ignores its input (zero weights, bias = [atanh 0.8, atanh 0.1])
+    profiles as v 0.8, θ 0.1 π = +18° in every band; at N = 1 no mate is ever near."""
+    from training.action_profile import profile
+    from usvauv_mj.td3_policy import save_actor
+
+    w = [(np.zeros((1, team_dim(), 2)), np.array([[math.atanh(0.8), math.atanh(0.1)]]))]
+    path = str(tmp_path / "const.npz")
+    save_actor(path, NumpyActor(w, meta={"shared": True, "observation": "team",
+                                         "action_frame": "target"}))
+    rows = profile(path, n_auvs=1, sea="ideal", episodes=1, seed=100_000, steps=40)
+    assert rows and sum(r["steps"] for r in rows) == 40
+    for r in rows:
+        assert not r["mate_near"]
+        assert r["v"] == pytest.approx(0.8, abs=1e-6)
+        assert r["theta"] == pytest.approx(0.1, abs=1e-6) == r["abs_theta"]
+    with pytest.raises(ValueError, match="action_frame is 'absolute'"):
+        save_actor(path, NumpyActor(w, meta={"shared": True, "observation": "team"}))
+        profile(path, n_auvs=1, sea="ideal", episodes=1, seed=0, steps=5)

@@ -33,7 +33,7 @@ def profile(actor_path: str, n_auvs: int, sea: str, episodes: int, seed: int,
         ValueError: the actor does not act in the target frame.
     """
     from training.evaluate import _make_env
-    from usvauv_mj.suite.observations import MATE_RANGE_M
+    from usvauv_mj.suite.observations import MATE_DIM, OWN_DIM
     from usvauv_mj.td3_policy import ActorPolicy, load_actor
     from usvauv_mj.wrappers.common import reseed
 
@@ -51,9 +51,7 @@ def profile(actor_path: str, n_auvs: int, sea: str, episodes: int, seed: int,
             a = np.clip(policy.actor_action(obs), -1.0, 1.0)
             pos = np.asarray(obs["position_estimate"])[:, :2]
             d = np.linalg.norm(np.asarray(obs["target_position"]) - pos, axis=1)
-            gap = np.linalg.norm(pos[:, None, :] - pos[None, :, :], axis=2)
-            np.fill_diagonal(gap, np.inf)
-            near = gap.min(axis=1) < MATE_RANGE_M
+            near = obs["team"][:, OWN_DIM + MATE_DIM - 1] > 0.5  # the nearest mate slot's mask
             samples.extend(zip(d, near, a[:, 0], a[:, 1], strict=True))
             ts = env.step(policy(ts))
     s = np.array(samples, dtype=float)

@@ -84,12 +84,12 @@ def load_actor_weights(actor: EnsembleMLP, cfg: Config, path: str) -> None:
         na = load_actor(path)
     except FileNotFoundError:
         raise ValueError(f"network.actor_init = {path!r}: no such file") from None
-    m = na.meta
+    have = dict(algorithm=na.meta.get("algorithm"), observation=na.observation,
+                action_frame=na.action_frame)
     want = dict(algorithm=cfg.algorithm, observation=cfg.env.observation,
                 action_frame=cfg.env.action_frame)
     for key, v in want.items():
-        got = m.get(key, {"observation": "state", "action_frame": "absolute"}.get(key))
-        if got != v:
+        if (got := have[key]) != v:
             raise ValueError(f"network.actor_init = {path!r}: its {key} is {got!r}; this run "
                              f"expects {v!r}")
     shapes = [tuple(layer.weight.shape) for layer in actor.layers]

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import csv
 import tempfile
+import textwrap
 from pathlib import Path
 
 import numpy as np
@@ -30,7 +31,8 @@ def moving_average(x: np.ndarray, window: int) -> np.ndarray:
 
 
 def _save(guard, name: str, fig, tag: str) -> Path:
-    fig.text(0.99, 0.005, tag, ha="right", va="bottom", fontsize=7, color="0.3")
+    # a footer that the layout engine makes room for (fig.text would overlap the x labels)
+    fig.supxlabel(tag, x=0.99, ha="right", fontsize=7, color="0.3")
     plt = _plt()
     try:
         return guard.save_figure(name, fig, dpi=110)
@@ -121,6 +123,9 @@ def _sweep(spec, rows, trials, budget, seeds, guard, tag):
         if x.size:
             ax.errorbar(x, mu, yerr=sd, marker="o", capsize=4)
         ax.set(xscale="log", xlabel=spec.x_label, ylabel=col, title=f"({letter}) {col}")
+        ax.minorticks_off()  # a log axis under a decade labels its minor ticks, overlapping
+        if x.size:
+            ax.set_xticks(x, [f"{v:g}" for v in x])
         ax.grid(alpha=0.3)
     fig.suptitle(spec.title)
     return [_save(guard, f"{spec.name}.png", fig, tag)]
@@ -220,7 +225,8 @@ def _positioning_bars(spec, rows, trials, budget, seeds, guard, tag):
     x, mu, sd = _series(rows, "positioning error (m)")
     if x.size:
         ax.bar([str(int(v)) for v in x], mu, yerr=sd, capsize=5, alpha=0.8)
-    ax.set(xlabel="nit", ylabel="horizontal positioning error (m)", title=spec.title)
+    ax.set(xlabel="nit", ylabel="horizontal positioning error (m)")
+    ax.set_title(textwrap.fill(spec.title, 60), fontsize=10)
     ax.grid(alpha=0.3, axis="y")
     return [_save(guard, "fig12_positioning_nit.png", fig, tag)]
 

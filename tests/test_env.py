@@ -445,3 +445,30 @@ def test_speed_range_starts_at_the_papers_ratio():
     np.testing.assert_allclose(env.task.commanded[:, 0], [V_MAX_M_S * 1.2 / 2.2, V_MAX_M_S])
     with pytest.raises(ValueError, match="min_speed_m_s"):
         _env(min_speed_m_s=0.9)
+
+
+def test_reward_vs_speed_command_writes_its_table_and_keeps_foreign_files(tmp_path, capsys):
+    """``python -m usvauv_mj.bench.reward``: the README's reward-vs-speed table; holding
+    station beats moving under eq. 24 literally, and not under the default reward."""
+    from usvauv_mj.bench import reward
+
+    out = tmp_path / "reward_vs_speed.md"
+    argv = ["--speeds", "0", "0.6", "--seeds", "1", "--steps", "40", "--out", str(out)]
+    assert reward.main(argv) == 0
+    text = out.read_text()
+    assert text == capsys.readouterr().out
+    rows = [ln for ln in text.splitlines() if ln.startswith("| 0")]
+    assert len(rows) == 2
+    still, go = ([c.strip(" *") for c in r.split("|")[1:-1]] for r in rows)
+    assert float(still[1]) == 0 and float(go[1]) > 0  # SSN: only the moving AUVs collect
+    assert float(still[3]) > float(go[3])  # eq. 24 literally: holding station wins
+    assert float(go[4]) > float(still[4])  # the default: collecting wins
+    assert reward.main(argv) == 0  # its own file: replaced
+    foreign = tmp_path / "notes.md"
+    foreign.write_text("mine")
+    with pytest.raises(SystemExit, match="notes.md"):
+        reward.main(argv[:-1] + [str(foreign)])
+    assert foreign.read_text() == "mine"
+    with pytest.raises(SystemExit):
+        reward.main(["--speeds", "1.5"])
+    assert "expected a finite number in [0, 1] m/s, got '1.5'" in capsys.readouterr().err

@@ -209,3 +209,8 @@ def test_bench_train_prints_a_projection():
     out = run_script("bench_train.py", "--frames", "200")
     res = json.loads(out.stdout.strip().splitlines()[-1])
     assert res["steps_per_s"] > 0 and res["projected_minutes_paper_protocol"] > 0
+    # the baseline bound: the loop cannot beat the slower of its two parts alone
+    floor = min(res["env_steps_per_s_alone"], res["updates_per_s_alone"])
+    assert res["floor_minutes_paper_protocol"] == pytest.approx(450_000 / floor / 60, abs=0.06)
+    assert res["projected_minutes_paper_protocol"] >= res["floor_minutes_paper_protocol"] * 0.5
+    assert "baseline: the slower part alone" in out.stdout

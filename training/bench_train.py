@@ -6,7 +6,10 @@ Runs the real ``td3.py`` loop for 1280 warm-up transitions plus ``--frames`` lea
 (one update per step), and times in isolation the environment step and the update. Prints a
 summary and, as its last line, JSON with ``steps_per_s`` (environment steps per second with
 learning, the rate that sets the wall time) and ``projected_minutes_paper_protocol`` (450
-episodes x 1000 steps at that rate, validation excluded).
+episodes x 1000 steps at that rate, validation excluded). The baseline in the same run is
+the slower of the two parts alone: one update per step, the loop can go no faster than
+``min(env alone, update alone)``; ``floor_minutes_paper_protocol`` is that bound's wall time
+and ``loop_over_floor`` the loop's share of it (1.0 = the two overlap perfectly).
 """
 
 from __future__ import annotations
@@ -98,11 +101,17 @@ def main(argv=None) -> dict:
         updates_per_s_in_loop=round(s["updates_per_s"], 1),
         env_steps_per_s_alone=round(env_rate, 1), updates_per_s_alone=round(upd_rate, 1),
         projected_minutes_paper_protocol=round(PAPER_FRAMES / steps_per_s / 60.0, 1),
+        floor_minutes_paper_protocol=round(PAPER_FRAMES / min(env_rate, upd_rate) / 60.0, 1),
+        loop_over_floor=round(steps_per_s / min(env_rate, upd_rate), 2),
         cpu_count=os.cpu_count(), load_avg_1min=round(os.getloadavg()[0], 2),
     )
     print(f"env alone {env_rate:.0f} steps/s, update alone {upd_rate:.0f}/s; training loop "
           f"{steps_per_s:.0f} steps/s (+1 update each) -> 450 x 1000 steps in "
           f"{res['projected_minutes_paper_protocol']:.0f} min")
+    slower = "env" if env_rate <= upd_rate else "update"
+    print(f"baseline: the slower part alone ({slower}) bounds the loop at "
+          f"{min(env_rate, upd_rate):.0f} steps/s -> {res['floor_minutes_paper_protocol']:.0f} min "
+          f"at best; the loop reaches {res['loop_over_floor']:.2f} of it")
     print(json.dumps(res))
     return res
 

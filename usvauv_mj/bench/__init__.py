@@ -7,31 +7,41 @@ imports them.
 
 from __future__ import annotations
 
-from usvauv_mj.bench.log import bench_log
-from usvauv_mj.bench.planner import bench_planner
-from usvauv_mj.bench.render import bench_render
-from usvauv_mj.bench.sim import (
-    bench_control,
-    bench_env,
-    bench_physics,
-    bench_run,
-    bench_sea,
-    bench_train,
-)
-from usvauv_mj.bench.timing import emit, timed
+import importlib
+
+#: Where each public name lives. The modules load on first use (PEP 562), so that
+#: ``python -m usvauv_mj.bench.planner`` does not find its own module already imported by
+#: this package (runpy's RuntimeWarning) and importing the package stays cheap.
+_HOMES = {
+    "bench_log": "log", "bench_planner": "planner", "bench_render": "render",
+    "bench_control": "sim", "bench_env": "sim", "bench_physics": "sim", "bench_run": "sim",
+    "bench_sea": "sim", "bench_train": "sim", "emit": "timing", "timed": "timing",
+}
 
 __all__ = ["BENCHES", "bench_physics", "bench_sea", "bench_control", "bench_planner",
            "bench_env", "bench_run", "bench_train", "bench_log", "bench_render", "emit", "timed"]
 
-#: ``usvauv-mj bench <name>`` -> the function it runs.
-BENCHES = {
-    "physics": bench_physics,
-    "sea": bench_sea,
-    "control": bench_control,
-    "planner": bench_planner,
-    "env": bench_env,
-    "run": bench_run,
-    "train": bench_train,
-    "log": bench_log,
-    "render": bench_render,
+#: ``usvauv-mj bench <name>`` -> the name of the function it runs (``BENCHES`` resolves them).
+_BENCH_NAMES = {
+    "physics": "bench_physics",
+    "sea": "bench_sea",
+    "control": "bench_control",
+    "planner": "bench_planner",
+    "env": "bench_env",
+    "run": "bench_run",
+    "train": "bench_train",
+    "log": "bench_log",
+    "render": "bench_render",
 }
+
+
+def __getattr__(name: str):
+    if name == "BENCHES":  # ``usvauv-mj bench <name>`` -> the function it runs
+        return {key: __getattr__(fn) for key, fn in _BENCH_NAMES.items()}
+    if name in _HOMES:
+        return getattr(importlib.import_module(f"{__name__}.{_HOMES[name]}"), name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
+
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(__all__))

@@ -18,13 +18,20 @@ from usvauv_mj.td3_policy import NumpyActor, load_actor, save_actor
 REFERENCE_ACTORS = {"td3_n2_extreme_fim.npz"}
 
 
-def test_the_manifest_lists_the_shared_actor_for_every_n():
-    (entry,) = shipped_policies.shipped_policies()
-    assert entry.n_auvs == (1, 2, 3, 4) and entry.algorithm == "td3" and entry.label
-    assert os.path.dirname(entry.path) == os.path.dirname(shipped_policies.MANIFEST)
-    actor = load_actor(entry.path)
-    assert actor.shared and actor.observation == "team" and actor.action_frame == "target"
-    assert all(shipped_policies.policy_for(n) == entry for n in (1, 2, 3, 4))
+#: The shipped shared actors and the team sizes each was chosen for on validation seeds
+#: (training/results/shared/continued/selection.md).
+SHIPPED = {"td3_shared_extreme_fim.npz": (1, 2), "td3_shared_alpha1_extreme_fim.npz": (3, 4)}
+
+
+def test_the_manifest_lists_a_shared_actor_for_every_n():
+    entries = shipped_policies.shipped_policies()
+    assert {os.path.basename(e.path): e.n_auvs for e in entries} == SHIPPED
+    for entry in entries:
+        assert entry.algorithm == "td3" and entry.label and entry.label.isascii()
+        assert os.path.dirname(entry.path) == os.path.dirname(shipped_policies.MANIFEST)
+        actor = load_actor(entry.path)
+        assert actor.shared and actor.observation == "team" and actor.action_frame == "target"
+        assert all(shipped_policies.policy_for(n) == entry for n in entry.n_auvs)
     assert shipped_policies.served() == [1, 2, 3, 4]
     # every AUV actor in assets/ is in the manifest or a named reference (none shipped and
     # forgotten); the USV's actors (meta agent = usv, issue 16) are not AUV policies

@@ -33,25 +33,29 @@ def fixed_speed_episode(speed_m_s: float, reward, n_auvs: int = 2, seed: int = 1
     """One episode of every AUV heading for its target at ``speed_m_s``.
 
     Returns:
-        ``episode_metrics()`` plus ``collision_per_step`` (the collision term summed over
-        the AUVs, per step) and ``ended_early``.
+        ``episode_metrics()`` plus ``terms_per_step`` (each reward term summed over the AUVs,
+        mean per step), ``collision_per_step`` (that of the collision term) and
+        ``ended_early``.
     """
     from usvauv_mj import suite
     from usvauv_mj.suite.actions import V_MAX_M_S
+    from usvauv_mj.suite.reward import REWARD_TERMS
 
     env = suite.load("usv_auv", "data_collection", task_kwargs=dict(
         n_auvs=n_auvs, random=seed, episode_steps=steps, sea=sea, reward=reward,
         min_speed_m_s=0.0))
     v = np.full(n_auvs, 2.0 * speed_m_s / V_MAX_M_S - 1.0)
     ts = env.reset()
-    collision, n = 0.0, 0
+    sums, n = dict.fromkeys(REWARD_TERMS, 0.0), 0
     while not ts.last():
         d = ts.observation["target_position"] - ts.observation["position_estimate"][:, :2]
         ts = env.step(np.column_stack([v, np.arctan2(d[:, 1], d[:, 0]) / math.pi]))
-        collision += float(np.sum(env.task.last_reward_terms["collision"]))
+        for k in REWARD_TERMS:
+            sums[k] += float(np.sum(env.task.last_reward_terms[k]))
         n += 1
     out = dict(env.task.episode_metrics())
-    out["collision_per_step"] = collision / max(n, 1)
+    out["terms_per_step"] = {k: x / max(n, 1) for k, x in sums.items()}
+    out["collision_per_step"] = out["terms_per_step"]["collision"]
     out["ended_early"] = n < steps
     return out
 
@@ -70,7 +74,9 @@ def reward_vs_speed(speeds: Sequence[float] = SPEEDS_M_S, seeds: Sequence[int] =
         runs = {name: [fixed_speed_episode(speed, w, n_auvs, s, steps, sea) for s in seeds]
                 for name, w in rewards.items()}
         d = runs["default"]
-        rows.append(dict(
+        terms = {f"{name}_{k}": float(np.mean([r["terms_per_step"][k] for r in rs]))
+                 for name, rs in runs.items() for k in rs[0]["terms_per_step"]}
+        rows.append(dict(**terms,
             speed_m_s=float(speed), n_seeds=len(seeds),
             SSN=float(np.mean([r["SSN"] for r in d])),
             EC_W=float(np.mean([r["EC_W"] for r in d])),
@@ -106,6 +112,20 @@ def format_table(rows: list[dict], n_auvs: int, seeds: Sequence[int], steps: int
             f"| {r['speed_m_s']:g} m/s | {r['SSN']:.1f} | {r['EC_W']:.0f} | "
             f"{'**' + p + '**' if i == best_p else p} | {'**' + d + '**' if i == best_d else d} "
             f"| {r['collision_per_step']:.2f} | {r['ended_early']} of {2 * r['n_seeds']} |")
+    lines += [
+        "",
+        "The terms per step, summed over the AUVs (mean over the seeds):",
+        "",
+        "| speed | eq. 24: −0.6 d_target | eq. 24: energy | default: progress | "
+        "default: uploads | default: energy | overflow | collisions |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
+    for r in rows:
+        lines.append(
+            f"| {r['speed_m_s']:g} m/s | {r['paper_target_distance']:.1f} | "
+            f"{r['paper_energy']:.1f} | {r['default_target_distance']:.2f} | "
+            f"{r['default_transmission']:.2f} | {r['default_energy']:.2f} | "
+            f"{r['default_overflow']:.2f} | {r['default_collision']:.2f} |")
     return "\n".join(lines) + "\n"
 
 

@@ -34,17 +34,18 @@ __all__ = [
 ALGORITHMS = ("td3", "ddpg", "sac")
 SEA_LABEL = {"ideal": "ISC", "extreme": "ESC"}
 
-STEPS_PER_S_LEARNING = 76.0
+STEPS_PER_S_LEARNING = 102.0
 """Env steps per second while learning, TD3 with the paper's settings, N = 2, on this 2-core
-machine as last measured (``usvauv-mj bench train`` on 2026-12-16: 76 steps/s, 99 min for
-450 x 1000 steps; ``training/results/shared/bench_train.txt``; earlier the same command gave
-261 steps/s, 28.8 min). The basis of ``--list``'s projected cost; a trial then holds both
-cores. Early in training many episodes end before 1000 steps, so the projection is an upper
-bound."""
-EVAL_STEPS_PER_S = 330.0
-"""Env steps per second of a deterministic evaluation episode, N = 2, on this machine
-(``usvauv-mj bench env``: 2.99 ms per step, 334 x real time; README, "The data-collection
-task")."""
+machine as last measured (``usvauv-mj bench train`` on 2026-12-17, idle: 102 steps/s, 73 min
+for 450 x 1000 steps; the day before 76 steps/s, 99 min; earlier 261 steps/s, 28.8 min: this
+shared machine's speed varies; ``training/results/shared/bench_train.txt``). The basis of
+``--list``'s projected cost; a trial then holds both cores. Early in training many episodes
+end before 1000 steps, so the projection is an upper bound."""
+EVAL_STEPS_PER_S = 117.0
+"""Env steps per second of a deterministic evaluation episode, N = 2, on this machine as last
+measured (``usvauv-mj bench env`` on 2026-12-17, idle: 8.53 ms per step, 117 x real time; the
+same command gave 2.99 ms per step on the faster machine of README, "The data-collection
+task", and 14.8 ms on a busy one)."""
 STARTUP_S = 30.0
 """Seconds a trial spends before its first step (imports, kernels, env) on the loaded 2-core
 machine (measured: a 60-step smoke trial took 31 s of wall time inside the script)."""

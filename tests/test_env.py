@@ -457,8 +457,9 @@ def test_reward_vs_speed_command_writes_its_table_and_keeps_foreign_files(tmp_pa
     assert reward.main(argv) == 0
     text = out.read_text()
     assert text == capsys.readouterr().out
-    rows = [ln for ln in text.splitlines() if ln.startswith("| 0")]
-    assert len(rows) == 2
+    first, terms = text.split("The terms per step")
+    rows = [ln for ln in first.splitlines() if ln.startswith("| 0")]
+    assert len(rows) == 2 and len([ln for ln in terms.splitlines() if ln.startswith("| 0")]) == 2
     still, go = ([c.strip(" *") for c in r.split("|")[1:-1]] for r in rows)
     assert float(still[1]) == 0 and float(go[1]) > 0  # SSN: only the moving AUVs collect
     assert float(still[3]) > float(go[3])  # eq. 24 literally: holding station wins

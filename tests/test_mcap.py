@@ -209,6 +209,44 @@ def test_killed_writer_leaves_a_readable_file(tmp_path):
     assert validate_log(log, max_errors=3) == []
 
 
+@pytest.mark.parametrize("where", ["start", "register_channel", "add_metadata"])
+def test_an_interrupt_while_the_log_opens_leaves_a_readable_file(tmp_path, monkeypatch,
+                                                                  where):
+    """Ctrl-C / SIGTERM can land after the file is created and before its header is written
+    (seen in ``usvauv-mj run``): the file must still be an MCAP file that readers read."""
+    from mcap.reader import make_reader
+    from mcap.writer import Writer
+
+    import usvauv_mj.logging.mcap_log as mcap_log
+
+    real = getattr(Writer, where)
+
+    class Interrupting(Writer):
+        pass
+
+    fired = []
+
+    def interrupt(self, *a, **kw):  # one signal: the first call is interrupted
+        if fired:
+            return real(self, *a, **kw)
+        fired.append(where)
+        raise KeyboardInterrupt
+
+    setattr(Interrupting, where, interrupt)
+    monkeypatch.setattr(mcap_log, "Writer", Interrupting)
+    env = _env(steps=2)
+    env.reset()
+    path = tmp_path / "opening.mcap"
+    with pytest.raises(KeyboardInterrupt):
+        McapLogger(path, env)
+    monkeypatch.undo()
+    with open(path, "rb") as f:
+        assert list(make_reader(f).iter_messages()) == []  # the default reader: no error
+    log = read_log(path)
+    assert log.complete and log.metadata["episode_aborted"]["reason"] == "KeyboardInterrupt"
+    assert any("aborted after 0 steps" in p for p in log.problems)
+
+
 def test_truncated_copy_reads_up_to_the_last_chunk(logged, tmp_path):
     path, _ = logged
     data = path.read_bytes()

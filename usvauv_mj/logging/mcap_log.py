@@ -358,8 +358,9 @@ class McapLogger:
                     topic=topic, message_encoding="json", schema_id=schema_ids[name])
             self._writer.add_metadata("usvauv_mj", self._start_metadata(metadata or {}))
             self._sink.commit()
-        except BaseException:
-            self._sink.close()
+        except BaseException as exc:  # e.g. Ctrl-C while the file was being opened
+            self._abort_opening(f"{type(exc).__name__}: {exc}" if str(exc)
+                                else type(exc).__name__)
             raise
         self._observer = None
         if cfg.physics_rate:
@@ -697,6 +698,30 @@ class McapLogger:
             self._sink.commit(final=True)
         finally:
             self._sink.close()
+
+    def _abort_opening(self, reason: str) -> None:
+        """Leaves a complete MCAP file with no messages and an ``episode_aborted`` record
+        when opening the log failed or was interrupted (the file exists from the first
+        instruction of ``__init__``: an empty file is not one that every reader reads).
+        Never raises; closes the file."""
+        sink = self._sink
+        try:
+            if sink.broken is None:
+                sink._buf.clear()  # whatever the half-opened writer held
+                os.ftruncate(sink._fd, 0)
+                sink._pos = 0
+                w = Writer(sink, compression=CompressionType.NONE)
+                w.start(profile=PROFILE, library=f"usvauv-mj/{usvauv_mj.__version__}")
+                info = {"steps": 0, "t_s": 0.0, "reason": reason, "message_count": 0,
+                        "metrics": None, "failure": None}
+                w.add_metadata("episode_aborted", {k: dumps(v).decode() for k, v in info.items()})
+                w.finish()
+                sink.commit(final=True)
+        except Exception:  # noqa: BLE001 - nothing more can be done for the file
+            pass
+        finally:
+            sink.close()
+            self._closed = True
 
     def abort(self, reason: str | None = None) -> None:
         """Ends the log after a crash or an interrupt: an ``episode_aborted`` metadata record

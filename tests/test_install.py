@@ -150,7 +150,8 @@ def test_training_scripts_are_found_in_a_checkout():
 
 def test_the_wheel_carries_every_file_the_package_needs(tmp_path):
     """Built here without isolation (the venv's setuptools): every tracked module and data
-    file of usvauv_mj/, the top-level models/ and training/ (not its results) is in it."""
+    file of usvauv_mj/, the top-level models/ and training/ (not its results, its figures nor
+    the no-overwrite manifest that records which command made them) is in it."""
     import shutil
     import zipfile
 
@@ -169,7 +170,7 @@ def test_the_wheel_carries_every_file_the_package_needs(tmp_path):
     want = set()
     for path in tracked:
         if path.startswith(("training/results/", "training/curves")) or \
-                path.endswith(".png") or "/__pycache__/" in path:
+                path.endswith((".png", ".usvauv-mj-outputs.json")) or "/__pycache__/" in path:
             continue
         if path.startswith("models/"):
             want.add("usvauv_mj/" + path)

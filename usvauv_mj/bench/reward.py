@@ -34,8 +34,7 @@ def fixed_speed_episode(speed_m_s: float, reward, n_auvs: int = 2, seed: int = 1
 
     Returns:
         ``episode_metrics()`` plus ``terms_per_step`` (each reward term summed over the AUVs,
-        mean per step), ``collision_per_step`` (that of the collision term) and
-        ``ended_early``.
+        mean per step) and ``ended_early``.
     """
     from usvauv_mj import suite
     from usvauv_mj.suite.actions import V_MAX_M_S
@@ -55,7 +54,6 @@ def fixed_speed_episode(speed_m_s: float, reward, n_auvs: int = 2, seed: int = 1
         n += 1
     out = dict(env.task.episode_metrics())
     out["terms_per_step"] = {k: x / max(n, 1) for k, x in sums.items()}
-    out["collision_per_step"] = out["terms_per_step"]["collision"]
     out["ended_early"] = n < steps
     return out
 
@@ -77,12 +75,11 @@ def reward_vs_speed(speeds: Sequence[float] = SPEEDS_M_S, seeds: Sequence[int] =
         terms = {f"{name}_{k}": float(np.mean([r["terms_per_step"][k] for r in rs]))
                  for name, rs in runs.items() for k in rs[0]["terms_per_step"]}
         rows.append(dict(**terms,
-            speed_m_s=float(speed), n_seeds=len(seeds),
+            speed_m_s=float(speed), n_episodes=sum(map(len, runs.values())),
             SSN=float(np.mean([r["SSN"] for r in d])),
             EC_W=float(np.mean([r["EC_W"] for r in d])),
             ARPT_paper=float(np.mean([r["ARPT"] for r in runs["paper"]])),
             ARPT_default=float(np.mean([r["ARPT"] for r in d])),
-            collision_per_step=float(np.mean([r["collision_per_step"] for r in d])),
             ended_early=int(sum(r["ended_early"] for rs in runs.values() for r in rs)),
         ))
         if progress is not None:
@@ -111,7 +108,7 @@ def format_table(rows: list[dict], n_auvs: int, seeds: Sequence[int], steps: int
         lines.append(
             f"| {r['speed_m_s']:g} m/s | {r['SSN']:.1f} | {r['EC_W']:.0f} | "
             f"{'**' + p + '**' if i == best_p else p} | {'**' + d + '**' if i == best_d else d} "
-            f"| {r['collision_per_step']:.2f} | {r['ended_early']} of {2 * r['n_seeds']} |")
+            f"| {r['default_collision']:.2f} | {r['ended_early']} of {r['n_episodes']} |")
     lines += [
         "",
         "The terms per step, summed over the AUVs (mean over the seeds):",

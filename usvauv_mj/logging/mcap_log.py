@@ -225,10 +225,24 @@ class _CrashSafeSink:
         self._pos += len(data)
         self._buf.clear()
 
+    def restart(self) -> None:
+        """Drops everything: held bytes and the file's content (a new file begins)."""
+        self._buf.clear()
+        os.ftruncate(self._fd, 0)
+        self._pos = 0
+
     def close(self) -> None:
         if self._fd >= 0:
             os.close(self._fd)
             self._fd = -1
+
+
+def _aborted_record(steps: int, t_s: float, reason, message_count: int, metrics,
+                    failure) -> dict[str, str]:
+    """The ``episode_aborted`` metadata record (JSON-encoded values)."""
+    info = {"steps": steps, "t_s": t_s, "reason": reason, "message_count": message_count,
+            "metrics": metrics, "failure": failure}
+    return {k: dumps(v).decode() for k, v in info.items()}
 
 
 def _stamp(t_ns: int) -> dict:
@@ -707,14 +721,10 @@ class McapLogger:
         sink = self._sink
         try:
             if sink.broken is None:
-                sink._buf.clear()  # whatever the half-opened writer held
-                os.ftruncate(sink._fd, 0)
-                sink._pos = 0
+                sink.restart()  # whatever the half-opened writer held
                 w = Writer(sink, compression=CompressionType.NONE)
                 w.start(profile=PROFILE, library=f"usvauv-mj/{usvauv_mj.__version__}")
-                info = {"steps": 0, "t_s": 0.0, "reason": reason, "message_count": 0,
-                        "metrics": None, "failure": None}
-                w.add_metadata("episode_aborted", {k: dumps(v).decode() for k, v in info.items()})
+                w.add_metadata("episode_aborted", _aborted_record(0, 0.0, reason, 0, None, None))
                 w.finish()
                 sink.commit(final=True)
         except Exception:  # noqa: BLE001 - nothing more can be done for the file
@@ -738,14 +748,10 @@ class McapLogger:
         self._remove_observer()
         try:
             if self._sink.broken is None:
-                t_ns = self._t_ns()
-                info = {"steps": self._steps, "t_s": t_ns * 1e-9, "reason": reason,
-                        "message_count": self.message_count}
                 rec = getattr(self.task, "last_record", None)  # the last completed step
-                info["metrics"] = None if rec is None else rec.metrics
-                info["failure"] = None if rec is None else rec.failure
-                self._writer.add_metadata("episode_aborted", {k: dumps(v).decode()
-                                                              for k, v in info.items()})
+                self._writer.add_metadata("episode_aborted", _aborted_record(
+                    self._steps, self._t_ns() * 1e-9, reason, self.message_count,
+                    None if rec is None else rec.metrics, None if rec is None else rec.failure))
                 self._writer.finish()
                 self._sink.commit(final=True)
         except Exception:  # noqa: BLE001 - the file stays readable at its last commit

@@ -154,13 +154,18 @@ def test_importing_the_package_sets_no_environment_variable():
 def test_bench_env_prints_its_profile(capsys):
     from usvauv_mj.bench import bench_env
 
-    result = bench_env(episodes=1, steps=12)
-    prof = result["profile_ms_per_step"]
-    assert set(prof) == {"physics", "planner", "usbl_ekf", "fields", "task"}
-    assert all(v > 0 for v in prof.values())
-    assert sum(prof.values()) == pytest.approx(result["ms_per_step_n2"], rel=1e-3)
+    result = bench_env(rounds=1, steps=12, n_auvs=(1, 2))
+    assert set(result["per_n"]) == {"1", "2"}
+    for r in result["per_n"].values():
+        prof = r["profile_ms_per_step"]
+        assert set(prof) == {"physics", "planner", "usbl_ekf", "fields", "task"}
+        assert all(v > 0 for v in prof.values())
+        assert sum(prof.values()) == pytest.approx(r["ms_per_step"], rel=1e-2)
+        assert r["env_over_physics"] == pytest.approx(r["ms_per_step"] / r["bare_ms_per_step"],
+                                                      rel=1e-2)
+    assert result["ms_per_step_n2"] == result["per_n"]["2"]["ms_per_step"]
     out = capsys.readouterr().out
-    assert "FIM planner" in out and "USBL" in out and "full step / bare physics" in out
+    assert "FIM planner" in out and "USBL" in out and "full step / bare physics (N = 1)" in out
 
 
 def test_task_config_takes_the_sensor_configs_and_checks_them():

@@ -183,62 +183,108 @@ def bench_sea(control_steps: int = 200, repeats: int = 5) -> dict:
     return emit(rows, result)
 
 
-def bench_env(episodes: int = 2, steps: int = 1000) -> dict:
-    """Full episodes of N = 2 under ``extreme`` with the FIM planner and the greedy policy;
+def _env_rounds(n_auvs: int, rounds: int, steps: int) -> dict:
+    """``rounds`` alternating rounds at N = ``n_auvs``: one episode of ``steps`` env steps
+    (greedy, extreme, FIM planner) timed with the per-bucket profile, then the bare physics of
+    the same number of control steps on the same model and data (``mj_step`` with the native
+    hydrodynamics installed, without autopilots, sea refresh, sensing, planner or task).
+    Returns per-step medians (ms) and the median of the per-round ratios."""
+    from usvauv_mj import suite
+    from usvauv_mj.policies import make_policy
+
+    env = suite.load("usv_auv", "data_collection", task_kwargs=dict(
+        n_auvs=n_auvs, sea="extreme", usv_planner="fim", random=0, episode_steps=steps))
+    policy = make_policy("greedy", n_auvs)
+    sim, task = env.physics.simulation, env.task
+    m, d = env.physics.model.ptr, env.physics.data.ptr
+    sub = int(round(task.config.control_timestep_s / m.opt.timestep))
+    keys = ("physics", "planner", "usbl_ekf", "fields")
+    env_ms, bare_ms, ratios = [], [], []
+    profile: dict[str, float] = {}
+    n_total = 0
+    for r in range(rounds + 1):  # round 0 warms up (compiled kernels, caches)
+        ts = env.reset()
+        prof: dict[str, float] = {}
+        sim.profile = task.profile = prof
+        n = 0
+        t0 = time.perf_counter()
+        while not ts.last():
+            ts = env.step(policy(ts))
+            n += 1
+        step_s = (time.perf_counter() - t0) / n
+        sim.profile = task.profile = None
+        t0 = time.perf_counter()
+        mujoco.mj_step(m, d, nstep=sub * n)
+        bare_s = (time.perf_counter() - t0) / n
+        if r == 0:
+            continue
+        env_ms.append(step_s * 1e3)
+        bare_ms.append(bare_s * 1e3)
+        ratios.append(step_s / bare_s)
+        for k in keys:
+            profile[k] = profile.get(k, 0.0) + prof.get(k, 0.0)
+        profile["task"] = profile.get("task", 0.0) + step_s * n - sum(prof.get(k, 0.0)
+                                                                         for k in keys)
+        n_total += n
+    env.close()
+    ms = float(np.median(env_ms))
+    parts = {k: profile[k] / n_total * 1e3 for k in (*keys, "task")}
+    # the buckets are rescaled to the median step so that they add up to it
+    scale = ms / sum(parts.values())
+    return {"ms_per_step": ms, "bare_ms_per_step": float(np.median(bare_ms)),
+            "env_over_physics": float(np.median(ratios)),
+            "profile_ms_per_step": {k: v * scale for k, v in parts.items()},
+            "rounds": rounds, "steps": steps}
+
+
+def bench_env(rounds: int = 3, steps: int = 500, n_auvs: tuple[int, ...] = (1, 2, 3, 4)) -> dict:
+    """Full episodes at N = 1..4 under ``extreme`` with the FIM planner and the greedy policy;
     every step includes physics, fields, autopilots, USBL, the amortised planner,
-    observation and reward. Baseline in the same run: the bare physics of those steps.
+    observation and reward. Baseline in the same run: the bare physics of those steps
+    (MuJoCo with the native hydrodynamics, without the rest), alternated with the episodes
+    round by round; the ratio is the median of the per-round ratios.
 
     The profile splits the step into the physics (autopilots, MuJoCo with the native
     hydrodynamics, energy meter), the DE planner, the USBL ping with the navigation sensors
     and the EKF, the sea fields, and the rest of the task (action, uploads, reward, metrics,
     record, observation, dm_control), from the simulation's and the task's ``profile``.
     """
-    from usvauv_mj import suite
-    from usvauv_mj.policies import make_policy
-
-    env = suite.load("usv_auv", "data_collection", task_kwargs=dict(
-        n_auvs=2, sea="extreme", usv_planner="fim", random=0, episode_steps=steps))
-    policy = make_policy("greedy", 2)
-    sim, task = env.physics.simulation, env.task
-    profile: dict[str, float] = {}
-    total, n = 0.0, 0
-    for _ in range(episodes):
-        ts = env.reset()
-        sim.profile = task.profile = profile
-        t0 = time.perf_counter()
-        while not ts.last():
-            ts = env.step(policy(ts))
-            n += 1
-        total += time.perf_counter() - t0
-        sim.profile = task.profile = None
-    ms = total / n * 1e3
-    parts = {k: profile.get(k, 0.0) / n * 1e3 for k in ("physics", "planner", "usbl_ekf",
-                                                         "fields")}
-    parts["task"] = ms - sum(parts.values())
-    m, d = env.physics.model.ptr, env.physics.data.ptr
-    sub = int(round(1.0 / m.opt.timestep))
-    bare_ms = timed(lambda: mujoco.mj_step(m, d, nstep=sub * 20), 3) / 20 * 1e3
-    result = {
-        "ms_per_step_n2": round(ms, 3),
-        "realtime_factor": round(1000.0 / ms, 1),
-        "physics_only_ms_per_step": round(bare_ms, 3),
-        "env_over_physics": round(ms / bare_ms, 2),
-        "profile_ms_per_step": {k: round(v, 3) for k, v in parts.items()},
-        "steps": n,
-    }
     labels = {"physics": "physics (autopilots, MuJoCo + hydro, energy)",
               "planner": "FIM planner (DE, every 10 steps)",
               "usbl_ekf": "USBL, navigation sensors, EKF",
               "fields": "sea fields (FDM, vortices, wind sea)",
               "task": "rest: task (uploads, reward, metrics, record, obs), dm_control, policy"}
-    rows = [
-        ("episodes", f"{episodes} x {steps} steps, N = 2, extreme, FIM planner, greedy"),
-        ("full step", f"{ms:.3f} ms  ({1000.0 / ms:,.0f} x real time)"),
-        *((f"  {labels[k]}", f"{v:.3f} ms  ({v / ms:.0%})") for k, v in parts.items()),
-        ("bare physics (same steps, no hydro)", f"{bare_ms:.3f} ms"),
-        ("full step / bare physics", f"{ms / bare_ms:.2f}"),
-        ("paper's toolkit (2-D kinematic)", "~13 ms"),
-    ]
+    per_n = {n: _env_rounds(n, rounds, steps) for n in n_auvs}
+    rows = [("episodes", f"{rounds} rounds x {steps} steps per N, extreme, FIM planner, "
+                         "greedy; each round: an episode, then its bare physics")]
+    for n, res in per_n.items():
+        ms = res["ms_per_step"]
+        rows += [
+            (f"N = {n}: full step", f"{ms:.3f} ms  ({1000.0 / ms:,.0f} x real time)"),
+            *((f"  {labels[k]}", f"{v:.3f} ms  ({v / ms:.0%})")
+              for k, v in res["profile_ms_per_step"].items()),
+            ("  bare physics (MuJoCo + native hydro only)", f"{res['bare_ms_per_step']:.3f} ms"),
+            (f"  full step / bare physics (N = {n})",
+             f"{res['env_over_physics']:.2f}  (median of {rounds} rounds)"),
+        ]
+    rows.append(("paper's toolkit (2-D kinematic)", "~13 ms"))
+    result = {
+        "per_n": {str(n): {"ms_per_step": round(r["ms_per_step"], 3),
+                           "bare_ms_per_step": round(r["bare_ms_per_step"], 3),
+                           "env_over_physics": round(r["env_over_physics"], 2),
+                           "profile_ms_per_step": {k: round(v, 3) for k, v in
+                                                   r["profile_ms_per_step"].items()}}
+                  for n, r in per_n.items()},
+        "rounds": rounds,
+        "steps": steps,
+    }
+    if 2 in per_n:  # the headline figures (N = 2, the paper's default)
+        r2 = per_n[2]
+        result.update(ms_per_step_n2=round(r2["ms_per_step"], 3),
+                      realtime_factor=round(1000.0 / r2["ms_per_step"], 1),
+                      physics_only_ms_per_step=round(r2["bare_ms_per_step"], 3),
+                      env_over_physics=round(r2["env_over_physics"], 2),
+                      profile_ms_per_step=result["per_n"]["2"]["profile_ms_per_step"])
     return emit(rows, result)
 
 

@@ -72,17 +72,22 @@ class _COcean(ctypes.Structure):
     ]
 
 
+_DOUBLE_P = ctypes.POINTER(ctypes.c_double)
+
+
 def _as_c(a: np.ndarray | None):
     if a is None:
-        return ctypes.POINTER(ctypes.c_double)()
-    return a.ctypes.data_as(ctypes.POINTER(ctypes.c_double))
+        return _DOUBLE_P()
+    return ctypes.cast(a.ctypes.data, _DOUBLE_P)
 
 
 def _contig(a, name: str, shape: tuple[int, ...] | None = None) -> np.ndarray:
     arr = np.ascontiguousarray(a, dtype=np.float64)
     if shape is not None and arr.shape != shape:
         raise ValueError(f"{name} must have shape {shape}, got {arr.shape}")
-    if not np.all(np.isfinite(arr)):
+    # a NaN or an inf anywhere makes the sum non-finite, so a finite sum proves every entry
+    # finite without a boolean temporary; a non-finite sum (or an overflow) is checked exactly
+    if not math.isfinite(arr.sum()) and not np.all(np.isfinite(arr)):
         raise ValueError(f"{name} contains NaN or inf")
     return arr
 

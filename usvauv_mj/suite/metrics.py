@@ -14,7 +14,7 @@ import numpy as np
 
 from usvauv_mj.domain import DOMAIN, Domain
 
-__all__ = ["EpisodeMetrics", "METRIC_KEYS"]
+__all__ = ["EpisodeMetrics", "MetricsSnapshot", "METRIC_KEYS"]
 
 #: The keys of :meth:`EpisodeMetrics.as_dict`, in order.
 METRIC_KEYS = ("SDR_Mbps", "EC_W", "ARPT", "SSN", "trajectory_length_m", "collisions",
@@ -77,20 +77,49 @@ class EpisodeMetrics:
         self.position_error_sum_m[ok] += err[ok]
         self.position_error_count[ok] += 1
 
+    def snapshot(self) -> MetricsSnapshot:
+        """The accumulators as they are now, copied (a few small arrays): the metrics of the
+        steps so far, computed only when :meth:`MetricsSnapshot.as_dict` is first called."""
+        return MetricsSnapshot(tuple(self.service_rates_bps), self.service_events,
+                               self.energy_j.copy(), self.reward_sum, self.steps,
+                               self.path_m.copy(), self.collisions, self.border_violations,
+                               self.position_error_sum_m.copy(),
+                               self.position_error_count.copy(), self.control_timestep_s)
+
     def as_dict(self) -> dict:
         """The metrics over the steps so far (keys :data:`METRIC_KEYS`; a positioning error
         without any estimate is NaN)."""
-        t = max(self.steps, 1) * self.control_timestep_s
-        with np.errstate(invalid="ignore", divide="ignore"):
-            err = self.position_error_sum_m / self.position_error_count
-        return {
-            "SDR_Mbps": float(np.sum(self.service_rates_bps) / 1e6),
-            "EC_W": float(self.energy_j.mean() / t),
-            "ARPT": self.reward_sum / max(self.steps, 1),
-            "SSN": self.service_events,
-            "trajectory_length_m": self.path_m.tolist(),
-            "collisions": self.collisions,
-            "border_violations": self.border_violations,
-            "positioning_error_m": err.tolist(),
-            "steps": self.steps,
-        }
+        return self.snapshot().as_dict()
+
+
+class MetricsSnapshot:
+    """The accumulators of :class:`EpisodeMetrics` at one step; :meth:`as_dict` computes the
+    metrics from them once, when first asked (a step record that nobody reads costs the
+    copies only)."""
+
+    __slots__ = ("_state", "_dict")
+
+    def __init__(self, *state) -> None:
+        self._state = state
+        self._dict: dict | None = None
+
+    def as_dict(self) -> dict:
+        """The metrics (keys :data:`METRIC_KEYS`); the same dict on every call."""
+        if self._dict is None:
+            (rates, events, energy_j, reward_sum, steps, path_m, collisions, border,
+             err_sum, err_count, dt) = self._state
+            t = max(steps, 1) * dt
+            with np.errstate(invalid="ignore", divide="ignore"):
+                err = err_sum / err_count
+            self._dict = {
+                "SDR_Mbps": float(np.sum(rates) / 1e6),
+                "EC_W": float(energy_j.mean() / t),
+                "ARPT": reward_sum / max(steps, 1),
+                "SSN": events,
+                "trajectory_length_m": path_m.tolist(),
+                "collisions": collisions,
+                "border_violations": border,
+                "positioning_error_m": err.tolist(),
+                "steps": steps,
+            }
+        return self._dict

@@ -12,10 +12,13 @@ headings): what the AUV could know.
 
 from __future__ import annotations
 
+import math
+
+import numba
 import numpy as np
 
 __all__ = ["OBSERVATIONS", "OWN_DIM", "MATE_DIM", "K_NEAREST", "MATE_RANGE_M", "team_dim",
-           "own_features", "team_features", "target_bearing"]
+           "own_features", "team_features", "target_bearing", "observe"]
 
 #: Observation layouts a learner can read (``TaskConfig``-independent keys of the task).
 OBSERVATIONS = ("state", "team")
@@ -98,3 +101,101 @@ def team_features(own: np.ndarray, position_m: np.ndarray, velocity_m_s: np.ndar
             out[k, s + 3:s + 5] = dv[m]
             out[k, s + 5] = 1.0
     return out
+
+
+@numba.njit(cache=True, nogil=True)
+def _observe_kernel(est, vel, heading, tgt_xy, rho, border, b_norm, v_max, k_nearest,
+                    mate_range, state, team):  # pragma: no cover - compiled
+    n = est.shape[0]
+    own = np.empty((n, OWN_DIM))
+    p = np.empty((n, 2))
+    for k in range(n):
+        p[k, 0] = est[k, 0] / b_norm
+        p[k, 1] = est[k, 1] / b_norm
+    for k in range(n):
+        rx = tgt_xy[k, 0] / b_norm - p[k, 0]
+        ry = tgt_xy[k, 1] / b_norm - p[k, 1]
+        beta = math.atan2(ry, rx)
+        h = heading[k]
+        o = own[k]
+        o[0], o[1], o[2], o[3] = rx, ry, p[k, 0], p[k, 1]
+        o[4], o[5] = rho, border[k]
+        o[6], o[7] = vel[k, 0] / v_max, vel[k, 1] / v_max
+        o[8], o[9] = math.cos(h), math.sin(h)
+        o[10], o[11] = math.cos(beta), math.sin(beta)
+        o[12], o[13] = math.cos(beta - h), math.sin(beta - h)
+        # state: the others' relative normalised positions (index order), then own
+        c = 0
+        for j in range(n):
+            if j != k:
+                state[k, c] = p[j, 0] - p[k, 0]
+                state[k, c + 1] = p[j, 1] - p[k, 1]
+                c += 2
+        for i in range(OWN_DIM):
+            state[k, c + i] = o[i]
+        # team: own, then the nearest mates in range (stable by distance, ties by index)
+        team[k, :] = 0.0
+        for i in range(OWN_DIM):
+            team[k, i] = o[i]
+        mates = np.empty(n, np.int64)
+        dist = np.empty(n)
+        m = 0
+        for j in range(n):
+            if j == k:
+                continue
+            d = math.hypot(est[j, 0] - est[k, 0], est[j, 1] - est[k, 1])
+            if d < mate_range:  # NaN never is
+                i = m
+                while i > 0 and dist[i - 1] > d:  # insertion: equal distances keep index order
+                    dist[i] = dist[i - 1]
+                    mates[i] = mates[i - 1]
+                    i -= 1
+                dist[i] = d
+                mates[i] = j
+                m += 1
+        for slot in range(min(m, k_nearest)):
+            j, d = mates[slot], dist[slot]
+            s0 = OWN_DIM + MATE_DIM * slot
+            if d > 0:
+                team[k, s0] = (est[j, 0] - est[k, 0]) / d
+                team[k, s0 + 1] = (est[j, 1] - est[k, 1]) / d
+            team[k, s0 + 2] = 1.0 - d / mate_range
+            team[k, s0 + 3] = (vel[j, 0] - vel[k, 0]) / v_max
+            team[k, s0 + 4] = (vel[j, 1] - vel[k, 1]) / v_max
+            team[k, s0 + 5] = 1.0
+
+
+def observe(position_m: np.ndarray, velocity_m_s: np.ndarray, heading_rad: np.ndarray,
+            target_xy_m: np.ndarray, rho: float, border: np.ndarray, b_norm_m: float,
+            v_max_m_s: float, k_nearest: int = K_NEAREST,
+            mate_range_m: float = MATE_RANGE_M) -> tuple[np.ndarray, np.ndarray]:
+    """The ``state`` and ``team`` observations in one compiled pass: the same quantities as
+    :func:`own_features` and :func:`team_features` (the NumPy oracle of the tests) and the
+    ``state`` layout of :mod:`usvauv_mj.suite.usv_auv` (the others' normalised positions
+    relative to the AUV, in index order, then :func:`own_features`).
+
+    Args:
+        position_m: estimated positions (N, >= 2) (m, world).
+        velocity_m_s: estimated velocities (N, >= 2) (m/s, world).
+        heading_rad: estimated headings (N,) (rad).
+        target_xy_m: each AUV's target (N, 2) (m, world).
+        rho: the fraction of nodes with a full buffer.
+        border: I_border (N,).
+        b_norm_m: ||b||, the area's diagonal (m) (eq. 21).
+        v_max_m_s: the velocity scale (m/s).
+        k_nearest: team-mate slots of ``team``.
+        mate_range_m: distance at which a mate's closeness reaches 0 (m).
+
+    Returns:
+        ``(state, team)``: (N, 2(N-1) + OWN_DIM) and (N, :func:`team_dim`).
+    """
+    est = np.ascontiguousarray(position_m, dtype=np.float64)
+    vel = np.ascontiguousarray(velocity_m_s, dtype=np.float64)
+    n = len(est)
+    state = np.empty((n, 2 * (n - 1) + OWN_DIM))
+    team = np.empty((n, team_dim(k_nearest)))
+    _observe_kernel(est, vel, np.ascontiguousarray(heading_rad, dtype=np.float64),
+                    np.ascontiguousarray(target_xy_m, dtype=np.float64), float(rho),
+                    np.ascontiguousarray(border, dtype=np.float64), float(b_norm_m),
+                    float(v_max_m_s), int(k_nearest), float(mate_range_m), state, team)
+    return state, team

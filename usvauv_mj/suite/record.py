@@ -8,6 +8,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from usvauv_mj.sensing.usbl import UsblMeasurement
+from usvauv_mj.suite.metrics import MetricsSnapshot
 
 __all__ = ["StepRecord"]
 
@@ -64,5 +65,11 @@ class StepRecord:
     """Every reward term (N,) by name (``usvauv_mj.suite.reward.REWARD_TERMS``)."""
     failure: str | None
     """Why the episode ended (None: it goes on)."""
-    metrics: dict
-    """The episode metrics so far (``usvauv_mj.suite.metrics.METRIC_KEYS``)."""
+    metrics_snapshot: MetricsSnapshot
+    """The episode's metric accumulators at this step (read :attr:`metrics`)."""
+
+    @property
+    def metrics(self) -> dict:
+        """The episode metrics so far (``usvauv_mj.suite.metrics.METRIC_KEYS``), computed
+        when first read."""
+        return self.metrics_snapshot.as_dict()

@@ -70,7 +70,7 @@ from usvauv_mj.sim import Simulation, place_on_surface
 from usvauv_mj.suite.actions import V_MAX_M_S, V_MIN_M_S, action_to_command, check_action
 from usvauv_mj.suite.iout import NetworkConfig, SensorNetwork, UplinkConfig, Uploads
 from usvauv_mj.suite.metrics import EpisodeMetrics
-from usvauv_mj.suite.observations import own_features, team_dim, team_features
+from usvauv_mj.suite.observations import observe, own_features, team_dim, team_features
 from usvauv_mj.suite.record import StepRecord
 from usvauv_mj.suite.reward import (
     REWARD_TERMS,
@@ -374,7 +374,7 @@ class DataCollection(base.Task):
         self.sea = None  # built on first reset (needs the seas module)
         self.failure: str | None = None
         self.last_reward_terms: dict[str, np.ndarray] = {}
-        self.metrics: dict | None = None
+        self._metrics: EpisodeMetrics | None = None
         self.last_record: StepRecord | None = None
         """The record of the last step (or of the reset)."""
         self.profile: dict[str, float] | None = None
@@ -446,7 +446,6 @@ class DataCollection(base.Task):
         self.network.assign(self.estimate[:, :2], np.arange(n))
         self._prev_true = physics.auv_positions()
         self._metrics = EpisodeMetrics(n, cfg.control_timestep_s, cfg.collision_distance_m)
-        self.metrics = None
         self.last_reward_terms = {}
         self.reward = np.zeros(n)
         self.usv_waypoint = None
@@ -609,7 +608,6 @@ class DataCollection(base.Task):
         self._metrics.add_step(positions_m=true, prev_positions_m=self._prev_true,
                                energy_j=energy, reward=self.reward, estimate_m=self.estimate)
         self._prev_true = true
-        self.metrics = self.episode_metrics()
         self._emit(physics, true)
 
     def _terminations(self, physics: Physics, true: np.ndarray) -> np.ndarray:
@@ -635,6 +633,15 @@ class DataCollection(base.Task):
         v, th = self.commanded[:, 0], self.commanded[:, 1]
         nxt = est[:, :2] + (v * dt)[:, None] * np.column_stack([np.cos(th), np.sin(th)])
         return DOMAIN.outside(nxt).astype(float)
+
+    @property
+    def metrics(self) -> dict | None:
+        """The episode metrics after the last step (None before the first step of an
+        episode): :meth:`episode_metrics`, computed when read."""
+        rec = self.last_record
+        if rec is None or rec.step == 0 or getattr(self, "_metrics", None) is None:
+            return None
+        return rec.metrics
 
     def episode_metrics(self) -> dict:
         """SDR (Mbps), EC (W), ARPT, SSN, trajectory lengths, collisions, border violations
@@ -666,10 +673,30 @@ class DataCollection(base.Task):
             buffers_units=net.buffers.copy(), n_full=net.n_full, target=net.target.copy(),
             servicing=self.servicing.copy(), service_rate_bps=self.service_rate.copy(),
             reward=self.reward, reward_terms=dict(terms), failure=self.failure,
-            metrics=self.metrics if self.metrics is not None else self.episode_metrics())
+            metrics_snapshot=self._metrics.snapshot())
 
     # -- outputs -----------------------------------------------------------------------------
     def get_observation(self, physics: Physics) -> dict:
+        net = self.network
+        est = self.estimate
+        tgt_xy = net.xy[np.maximum(net.target, 0)]
+        state, team = observe(est, self.velocity_estimate, self.heading_estimate, tgt_xy,
+                              net.n_full / net.config.n_nodes, self._border, _B_NORM,
+                              V_MAX_M_S)
+        return {
+            "state": state,
+            "team": team,
+            "position_estimate": est.copy(),
+            "target_position": tgt_xy,
+            "servicing": self.servicing.astype(np.float64),
+            "usv_position": np.asarray(self.gps, float).copy(),
+        }
+
+    def observation_reference(self) -> dict:
+        """``state`` and ``team`` computed with the NumPy functions
+        (:func:`~usvauv_mj.suite.observations.own_features`,
+        :func:`~usvauv_mj.suite.observations.team_features`): the oracle of the compiled
+        :func:`~usvauv_mj.suite.observations.observe` that :meth:`get_observation` uses."""
         n, net = self.n, self.network
         est = self.estimate
         p = est[:, :2] / _B_NORM
@@ -683,14 +710,7 @@ class DataCollection(base.Task):
         state = np.concatenate([
             np.stack([o.reshape(-1) for o in others]) if n > 1 else np.zeros((1, 0)),
             own], axis=1)
-        return {
-            "state": state,
-            "team": team_features(own, est, vel, V_MAX_M_S),
-            "position_estimate": est.copy(),
-            "target_position": tgt_xy.copy(),
-            "servicing": self.servicing.astype(np.float64),
-            "usv_position": np.asarray(self.gps, float).copy(),
-        }
+        return {"state": state, "team": team_features(own, est, vel, V_MAX_M_S)}
 
     def get_reward(self, physics: Physics) -> np.ndarray:
         del physics

@@ -20,7 +20,8 @@ __all__ = ["ensure_built", "build_marker"]
 
 # the modules that hold numba kernels (numba's own cache is keyed by each file's stamp)
 _NUMBA_MODULES = ("control/autopilot.py", "control/thrusters.py", "hydro/fdm.py",
-                  "hydro/water.py", "suite/observations.py")
+                  "hydro/water.py", "suite/observations.py",
+                  "suite/step_kernel.py")
 
 
 def _c_libraries() -> list[Path]:

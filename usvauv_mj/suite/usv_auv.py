@@ -72,13 +72,8 @@ from usvauv_mj.suite.iout import NetworkConfig, SensorNetwork, UplinkConfig, Upl
 from usvauv_mj.suite.metrics import EpisodeMetrics
 from usvauv_mj.suite.observations import observe, own_features, team_dim, team_features
 from usvauv_mj.suite.record import StepRecord
-from usvauv_mj.suite.reward import (
-    REWARD_TERMS,
-    RewardWeights,
-    approach_term,
-    collision_penalty,
-    reward_terms,
-)
+from usvauv_mj.suite.reward import REWARD_TERMS, RewardWeights
+from usvauv_mj.suite.step_kernel import step_bookkeeping
 
 __all__ = [
     "Physics",
@@ -592,39 +587,24 @@ class DataCollection(base.Task):
             moving = np.array([k for k in ev.reassigned if not self.servicing[k]], dtype=int)
             physics.autopilot.track(self.commanded[moving, 0], self.commanded[moving, 1],
                                     cfg.cruise_depth_m, which=moving)
-        # reward terms (true geometry)
-        has = net.target >= 0
-        tgt = np.where(has[:, None], net.xy[np.maximum(net.target, 0)], true[:, :2])
-        w = cfg.reward
-        approach = approach_term(w, true[:, :2], self._prev_true[:, :2], tgt, has)
-        collide, _ = collision_penalty(w, true)
-        border = self._border = self._border_flags(self.estimate)
-        failed = self._terminations(physics, true)
-        terms = reward_terms(w, approach=approach, collision=collide, n_full=net.n_full,
-                             transmitted=ev.transmitted, energy_j=energy, border=border,
-                             failed=failed)
-        self.last_reward_terms = terms
-        self.reward = sum(terms.values())
-        self._metrics.add_step(positions_m=true, prev_positions_m=self._prev_true,
-                               energy_j=energy, reward=self.reward, estimate_m=self.estimate)
+        # reward terms (true geometry), I_border, terminations and the metrics' accumulators
+        # in one compiled pass (step_kernel; bit for bit the NumPy functions of reward.py,
+        # metrics.py and the task's border prediction and terminations, its oracle)
+        out = step_bookkeeping(
+            cfg.reward, self._metrics, true_m=true, prev_true_m=self._prev_true,
+            estimate_m=self.estimate, target=net.target, node_xy_m=net.xy,
+            commanded=self.commanded, energy_j=energy, transmitted=ev.transmitted,
+            n_full=net.n_full, diverged=bool(physics.failure),
+            control_timestep_s=cfg.control_timestep_s)
+        self._border = out.border
+        if out.surfaced.size:
+            self.failure = self.failure or f"AUV(s) {out.surfaced.tolist()} left the water"
+        if out.far.size:
+            self.failure = self.failure or f"AUV(s) {out.far.tolist()} left the area by > 50 m"
+        self.last_reward_terms = out.terms
+        self.reward = out.reward
         self._prev_true = true
         self._emit(physics, true)
-
-    def _terminations(self, physics: Physics, true: np.ndarray) -> np.ndarray:
-        """The AUVs that end the episode pay for it (a divergence: all of them); sets
-        :attr:`failure` to the first reason."""
-        failed = np.zeros(self.n, dtype=bool)
-        if physics.failure:
-            failed[:] = True
-        surfaced = np.flatnonzero(true[:, 2] > -0.5)
-        if surfaced.size:
-            self.failure = self.failure or f"AUV(s) {surfaced.tolist()} left the water"
-        half = np.array([DOMAIN.x_m, DOMAIN.y_m]) / 2
-        far = np.flatnonzero((np.abs(true[:, :2] - half) > half + 50.0).any(axis=1))
-        if far.size:
-            self.failure = self.failure or f"AUV(s) {far.tolist()} left the area by > 50 m"
-        failed[surfaced] = failed[far] = True
-        return failed
 
     def _border_flags(self, est: np.ndarray) -> np.ndarray:
         """I_border: the next position predicted from the commanded speed and heading lies

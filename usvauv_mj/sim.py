@@ -18,6 +18,7 @@ import numpy as np
 
 from usvauv_mj.control.actuator_dynamics import NativeActuators
 from usvauv_mj.control.autopilot import Autopilot, AutopilotConfig
+from usvauv_mj.control.native_step import NativeStepUnavailable, control_step, unavailable
 from usvauv_mj.control.thrusters import AuvPowerConfig, accumulate_auv_energy_j
 from usvauv_mj.hydro.native import Hydrodynamics
 from usvauv_mj.hydro.ocean import OceanProvider, StillWater
@@ -254,7 +255,8 @@ class Simulation:
                 mujoco.mj_step(m, d, nstep=k)
         check_state(m, d)
 
-    def step_control(self, nstep: int, refresh_ocean: bool = True) -> str | None:
+    def step_control(self, nstep: int, refresh_ocean: bool = True,
+                     native: bool | None = None) -> str | None:
         """One control interval of ``nstep`` physics steps with the attached autopilots.
 
         Refreshes the ocean over the interval (once, outside the callback), then per tick:
@@ -263,11 +265,25 @@ class Simulation:
         diverges is rolled back to the start of the interval (so that observations stay
         finite) and the reason is returned and kept in :attr:`failure`.
 
+        The ticks run in one native call (:func:`~usvauv_mj.control.native_step.
+        control_step`: the same kernels, bit for bit the same result) unless an observer
+        is registered or a Python MuJoCo callback is set; then, or with ``native=False``,
+        they run in the per-tick Python loop, which is the native call's test oracle.
+
         Without autopilots this is ``mj_step`` (no ocean refresh, no meter).
 
+        Args:
+            nstep: physics steps, a whole number of autopilot ticks.
+            refresh_ocean: advance the sea over the interval first.
+            native: ``None`` (default): native where it can run; ``False``: the per-tick
+                Python loop; ``True``: native, or an error saying why it cannot run.
+
         Raises:
-            ValueError: ``nstep`` is not a whole number of autopilot ticks.
+            ValueError: ``nstep`` is not a whole number of autopilot ticks, or
+                ``native=True`` while an observer is registered.
             CallbackLost: ``mjcb_passive`` is no longer the hydrodynamics callback.
+            NativeStepUnavailable: ``native=True`` and the native step cannot run here.
+            mujoco.FatalError: MuJoCo raised an error in a physics step.
         """
         m, d = self.model, self.data
         self.hydro.check_callback()  # never step without the hydrodynamics
@@ -278,6 +294,16 @@ class Simulation:
         k = int(round(ap.config.dt_s / m.opt.timestep))
         if k < 1 or nstep % k:
             raise ValueError(f"{nstep} physics steps are not a whole number of {k}-step ticks")
+        if native and self._observers:
+            raise ValueError("native=True with observers registered: observers are Python "
+                             "and run per tick; remove them or pass native=None/False")
+        use_native = native is not False and not self._observers
+        if use_native:
+            why = unavailable()
+            if why is not None:
+                if native:
+                    raise NativeStepUnavailable(why)
+                use_native = False
         prof = self.profile
         if refresh_ocean:
             t0 = time.perf_counter() if prof is not None else 0.0
@@ -290,12 +316,15 @@ class Simulation:
         dt_tick = k * m.opt.timestep
         observers, power, act_ids, energy = self._observers, self.power, ap.auv_act, self.energy_j
         try:
-            for _ in range(nstep // k):
-                ap.tick(d)
-                for obs in observers:
-                    obs(self)
-                mujoco.mj_step(m, d, k)
-                accumulate_auv_energy_j(d.actuator_force, act_ids, power, dt_tick, energy)
+            if use_native:
+                control_step(m, d, ap, power, nstep // k, k, dt_tick, energy, check=False)
+            else:
+                for _ in range(nstep // k):
+                    ap.tick(d)
+                    for obs in observers:
+                        obs(self)
+                    mujoco.mj_step(m, d, k)
+                    accumulate_auv_energy_j(d.actuator_force, act_ids, power, dt_tick, energy)
             check_state(m, d)
         except SimulationDiverged as exc:
             self.failure = f"simulation diverged: {exc}"

@@ -1,11 +1,11 @@
 """First-run build of the native kernels (the C libraries and the numba kernels).
 
-The C hydrodynamics and actuator-dynamics libraries are compiled into ``~/.cache/usvauv_mj``
-and the numba kernels into their ``__pycache__`` (``cache=True``) the first time they run:
-8.5 s to 47 s on this machine, depending on its load. :func:`ensure_built` does that up
-front, says so on ``stream`` once, and reports how long it took, so that a command's
-progress bar does not start with a "step" of that length. A marker in the
-cache folder, keyed by the versions and the kernels' sources, records that it was done.
+The C hydrodynamics, actuator-dynamics and stepping libraries are compiled into
+``~/.cache/usvauv_mj`` and the numba kernels into their ``__pycache__`` (``cache=True``) the
+first time they run: 8.5 s to 47 s on this machine, depending on its load.
+:func:`ensure_built` does that up front, says so on ``stream`` once, and reports how long it
+took, so that a command's progress bar does not start with a "step" of that length. A marker
+in the cache folder, keyed by the versions and the kernels' sources, records that it was done.
 """
 
 from __future__ import annotations
@@ -19,16 +19,19 @@ from pathlib import Path
 __all__ = ["ensure_built", "build_marker"]
 
 # the modules that hold numba kernels (numba's own cache is keyed by each file's stamp)
-_NUMBA_MODULES = ("control/autopilot.py", "control/thrusters.py", "hydro/fdm.py",
-                  "hydro/water.py")
+_NUMBA_MODULES = ("control/autopilot.py", "control/thrusters.py", "control/native_step.py",
+                  "hydro/fdm.py", "hydro/water.py")
 
 
 def _c_libraries() -> list[Path]:
-    """Where the compiled C libraries (hydrodynamics, actuator dynamics) are cached."""
+    """Where the compiled C libraries (hydrodynamics, actuator dynamics, the native control
+    step's physics shim) are cached."""
     from usvauv_mj.control.actuator_dynamics import _SRC as actuators_src
+    from usvauv_mj.control.native_step import _SRC as stepper_src
     from usvauv_mj.hydro.native import kernel_path, library_path
 
-    return [kernel_path(), library_path(actuators_src, "libusvauv_actuators")]
+    return [kernel_path(), library_path(actuators_src, "libusvauv_actuators"),
+            library_path(stepper_src, "libusvauv_stepper")]
 
 
 def build_marker() -> Path:
@@ -58,11 +61,13 @@ def _build() -> None:
 
     from usvauv_mj import suite
     from usvauv_mj.control.actuator_dynamics import actuator_library
+    from usvauv_mj.control.native_step import stepper_library
     from usvauv_mj.hydro.native import kernel_library
     from usvauv_mj.hydro.water import water_at
 
     kernel_library()
     actuator_library()
+    stepper_library()
 
     env = suite.load("usv_auv", "data_collection", task_kwargs=dict(
         n_auvs=1, sea="extreme", usv_planner="fixed_center", random=np.random.RandomState(0),
@@ -101,8 +106,8 @@ def ensure_built(stream=None, prog: str = "usvauv-mj") -> float | None:
     if not all(p.exists() for p in _c_libraries()):
         find_compiler()  # no compiler: its message alone, before any note
     print(f"{prog}: first run: compiling the native kernels (C hydrodynamics and thruster "
-          "dynamics, numba autopilot, sea and energy kernels); they are cached for later "
-          "runs ...",
+          "dynamics, numba autopilot, control-step, sea and energy kernels); they are cached "
+          "for later runs ...",
           file=stream, flush=True)
     t0 = time.perf_counter()
     _build()

@@ -155,7 +155,9 @@ def unavailable() -> str | None:
     cb = mujoco.get_mjcb_passive()
     ours = ctypes.c_void_p.in_dll(mujoco_library(), "mjcb_passive").value
     theirs = ctypes.cast(cb, ctypes.c_void_p).value if cb is not None else None
-    if not ours or ours != theirs:
+    if theirs is None:
+        return "mjcb_passive is not set (no hydrodynamics installed)"
+    if ours != theirs:
         return ("the loaded libmujoco's mjcb_passive is not the callback the mujoco package "
                 f"reports ({ours} vs {theirs}): a second copy of the library?")
     bad = python_callbacks()

@@ -1,0 +1,159 @@
+"""The native control step (all autopilot ticks of a step in one call) against its oracle, the
+per-tick Python loop of :meth:`Simulation.step_control`: bit for bit."""
+
+from __future__ import annotations
+
+import ctypes
+
+import mujoco
+import numpy as np
+import pytest
+
+from usvauv_mj.control import native_step
+from usvauv_mj.control.native_step import NativeStepUnavailable
+from usvauv_mj.hydro.seas import make_sea
+from usvauv_mj.scene import SceneConfig
+from usvauv_mj.sim import Simulation
+
+STEPS = 14
+
+
+def _sim(n: int) -> Simulation:
+    sim = Simulation(SceneConfig(n_auvs=n), sea=make_sea("extreme"))
+    sim.reset(np.random.RandomState(3))
+    sim.attach_autopilot()
+    return sim
+
+
+def _command(sim: Simulation, step: int) -> None:
+    """Track, hold and USV-waypoint commands that change during the run (mode switches,
+    a speed step that the slew limits, a heading turn, the USV's arrival)."""
+    ap, n = sim.autopilot, sim.n_auvs
+    if step == 0:
+        ap.track(np.linspace(0.3, 0.8, n), np.linspace(-2.5, 2.5, n), np.linspace(-30, -40, n))
+        ap.set_usv_waypoint([60.0, 40.0])
+    elif step == 4:
+        ap.hold([[5.0, 8.0]], -33.0, which=[0], heading_rad=1.0)
+        if n > 1:
+            ap.track(0.8, 3.1, -35.0, which=np.arange(1, n))
+        ap.set_usv_waypoint(None)
+    elif step == 8:
+        ap.track(np.full(n, 0.5), np.full(n, -3.1), np.full(n, -31.0))
+        x, y = sim.data.xpos[ap.usv_body, :2]
+        ap.set_usv_waypoint([x + 0.5, y])  # inside the arrival radius
+    elif step == 11:
+        ap.set_usv_waypoint([-50.0, 70.0])
+
+
+def _state(sim: Simulation) -> bytes:
+    d, ap = sim.data, sim.autopilot
+    parts = [d.qpos, d.qvel, d.act, d.ctrl, d.actuator_force, np.array([d.time]), sim.energy_j,
+             ap.speed_cmd, ap.state.integral, ap.scale, ap.auv_thrust, ap._usv_integral,
+             ap.usv_scale, ap.usv_thrust]
+    return b"".join(np.ascontiguousarray(p).tobytes() for p in parts)
+
+
+@pytest.mark.parametrize("n", [1, 2, 3, 4])
+def test_native_control_steps_are_bit_identical_to_the_python_loop(n):
+    native, python = _sim(n), _sim(n)
+    try:
+        assert _state(native) == _state(python)
+        for step in range(STEPS):
+            _command(native, step)
+            _command(python, step)
+            assert native.step_control(100, native=True) is None
+            assert python.step_control(100, native=False) is None
+            assert _state(native) == _state(python), f"step {step} differs"
+        assert np.all(native.energy_j > 0)  # the meter ran
+        assert native.data.time == pytest.approx(STEPS * 1.0)
+    finally:
+        native.close()
+        python.close()
+
+
+def test_a_diverged_step_is_rolled_back_as_in_the_python_loop():
+    native, python = _sim(2), _sim(2)
+    try:
+        for sim in (native, python):
+            _command(sim, 0)
+            sim.step_control(100)
+            sim.data.qvel[8] = np.nan
+        r_native = native.step_control(100, native=True)
+        r_python = python.step_control(100, native=False)
+        assert r_native is not None and "diverged" in r_native
+        assert r_native == r_python == native.failure == python.failure
+        assert _state(native) == _state(python)
+        assert np.all(np.isfinite(native.data.qpos))
+    finally:
+        native.close()
+        python.close()
+
+
+def test_a_mujoco_error_in_the_native_step_raises_like_mj_step():
+    sim = _sim(1)
+    try:
+        sim.step_control(100)
+        sim.model.opt.integrator = 99  # mj_step calls mju_error("invalid integrator")
+        with pytest.raises(mujoco.FatalError, match="invalid integrator"):
+            sim.step_control(100, native=True)
+        # the bindings' own error handling is intact afterwards (our handler was removed)
+        with pytest.raises(mujoco.FatalError, match="invalid integrator"):
+            mujoco.mj_step(sim.model, sim.data)
+        sim.model.opt.integrator = mujoco.mjtIntegrator.mjINT_IMPLICITFAST
+        # the sea went on over the failed interval; the physics (not rolled back) goes on
+        assert sim.step_control(100, refresh_ocean=False, native=True) is None
+    finally:
+        sim.close()
+
+
+def test_observers_run_in_the_python_loop():
+    sim = _sim(1)
+    try:
+        seen = []
+        obs = sim.add_observer(lambda s: seen.append(float(s.data.time)))
+        sim.step_control(100)  # native=None: falls back to the per-tick loop
+        assert len(seen) == 10
+        with pytest.raises(ValueError, match="observers"):
+            sim.step_control(100, native=True)
+        sim.remove_observer(obs)
+        sim.step_control(100, native=True)
+        assert len(seen) == 10
+    finally:
+        sim.close()
+
+
+def test_a_python_mujoco_callback_makes_the_step_fall_back():
+    sim = _sim(1)
+    calls = []
+    assert native_step.unavailable() is None
+    mujoco.set_mjcb_control(lambda m, d: calls.append(1))
+    try:
+        assert "mjcb_control" in native_step.unavailable()
+        with pytest.raises(NativeStepUnavailable, match="mjcb_control"):
+            sim.step_control(100, native=True)
+        assert sim.step_control(100) is None  # the Python loop, which runs the callback
+        assert len(calls) == 100
+        mujoco.set_mjcb_control(None)
+        assert native_step.unavailable() is None
+    finally:
+        mujoco.set_mjcb_control(None)
+        sim.close()
+
+
+def test_the_native_step_uses_the_loaded_libmujoco():
+    """The mjcb_passive global of the library it steps with is the hydrodynamics callback
+    the mujoco package installed (a second copy of libmujoco would have none)."""
+    sim = _sim(1)
+    try:
+        lib = native_step.mujoco_library()
+        ours = ctypes.c_void_p.in_dll(lib, "mjcb_passive").value
+        assert ours and ours == ctypes.cast(mujoco.get_mjcb_passive(), ctypes.c_void_p).value
+    finally:
+        sim.close()
+
+
+def test_the_kernel_cache_is_keyed_on_the_kernels_it_inlines():
+    """numba's cache only tracks the cached function's own file; the key of the sources of
+    autopilot.py and thrusters.py is in the kernel's closure, which the cache index hashes."""
+    cells = [c.cell_contents for c in native_step._kernel.py_func.__closure__]
+    assert native_step._dependency_key() in cells

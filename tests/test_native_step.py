@@ -157,3 +157,42 @@ def test_the_kernel_cache_is_keyed_on_the_kernels_it_inlines():
     autopilot.py and thrusters.py is in the kernel's closure, which the cache index hashes."""
     cells = [c.cell_contents for c in native_step._kernel.py_func.__closure__]
     assert native_step._dependency_key() in cells
+
+
+_CHECK_CASES = {
+    "healthy": lambda d: None,
+    "nan qpos": lambda d: d.qpos.__setitem__(3, np.nan),
+    "inf qvel": lambda d: d.qvel.__setitem__(0, np.inf),
+    "-inf qpos": lambda d: d.qpos.__setitem__(-1, -np.inf),
+    "too fast": lambda d: d.qvel.__setitem__(2, 60.0),
+    "too fast backwards": lambda d: d.qvel.__setitem__(-1, -50.5),
+    "at the bound": lambda d: d.qvel.__setitem__(1, 50.0),
+    "bad qacc warning": lambda d: setattr(d.warning[mujoco.mjtWarning.mjWARN_BADQACC],
+                                          "number", 1),
+    "bad ctrl warning": lambda d: setattr(d.warning[mujoco.mjtWarning.mjWARN_BADCTRL],
+                                          "number", 2),
+    "harmless warning": lambda d: setattr(d.warning[mujoco.mjtWarning.mjWARN_CONTACTFULL],
+                                          "number", 1),
+}
+
+
+@pytest.mark.parametrize("case", list(_CHECK_CASES))
+def test_the_native_state_check_agrees_with_check_state(case):
+    from usvauv_mj.sim import MAX_SPEED_M_S, SimulationDiverged, check_state
+
+    sim = _sim(2)
+    try:
+        sim.step_control(100)
+        _CHECK_CASES[case](sim.data)
+        lib = native_step.stepper_library()
+        lib.stepper_check.argtypes = [ctypes.c_void_p, ctypes.c_void_p, ctypes.c_double]
+        native_fails = lib.stepper_check(sim.model._address, sim.data._address, MAX_SPEED_M_S)
+        try:
+            check_state(sim.model, sim.data)
+            python_fails = 0
+        except SimulationDiverged:
+            python_fails = 1
+        assert native_fails == python_fails
+        assert python_fails == (case not in ("healthy", "at the bound", "harmless warning"))
+    finally:
+        sim.close()

@@ -1,7 +1,9 @@
 """The stepping core: one MuJoCo simulation of the USV and its AUVs in a sea.
 
 :class:`Simulation` owns the model and its data, the native hydrodynamics, the ocean refresh,
-the autopilots' tick loop, the AUVs' energy meter and the rollback of a diverged step. Every
+the autopilots' tick loop (one native call per control step:
+:mod:`usvauv_mj.control.native_step`), the AUVs' energy meter and the rollback of a diverged
+step. Every
 caller that steps the vehicles goes through it: the suite's ``Physics.step`` delegates to
 :meth:`Simulation.step_control`, the demos and benchmarks call :meth:`Simulation.advance`.
 Physics-rate consumers (a logger) register an observer (:meth:`Simulation.add_observer`)
@@ -18,7 +20,7 @@ import numpy as np
 
 from usvauv_mj.control.actuator_dynamics import NativeActuators
 from usvauv_mj.control.autopilot import Autopilot, AutopilotConfig
-from usvauv_mj.control.native_step import NativeStepUnavailable, control_step, unavailable
+from usvauv_mj.control.native_step import NativeControlStep, NativeStepUnavailable, unavailable
 from usvauv_mj.control.thrusters import AuvPowerConfig, accumulate_auv_energy_j
 from usvauv_mj.hydro.native import Hydrodynamics
 from usvauv_mj.hydro.ocean import OceanProvider, StillWater
@@ -29,6 +31,7 @@ __all__ = [
     "Simulation",
     "Observer",
     "SimulationDiverged",
+    "MAX_SPEED_M_S",
     "check_state",
     "default_vehicle_params",
     "place_on_surface",
@@ -47,9 +50,17 @@ class SimulationDiverged(RuntimeError):
     """The physics produced NaN/inf or MuJoCo flagged an instability."""
 
 
-def check_state(model: mujoco.MjModel, data: mujoco.MjData, max_speed_m_s: float = 50.0) -> None:
+#: The generalised speed above which :func:`check_state` declares a divergence (no vehicle
+#: here comes near it: the USV cruises at 2 m/s, the AUVs at 0.8 m/s).
+MAX_SPEED_M_S = 50.0
+
+
+def check_state(model: mujoco.MjModel, data: mujoco.MjData,
+                max_speed_m_s: float = MAX_SPEED_M_S) -> None:
     """Raises :class:`SimulationDiverged` if the state is not finite, MuJoCo warned, or a
-    free body moves faster than ``max_speed_m_s`` (no vehicle here can)."""
+    free body moves faster than ``max_speed_m_s`` (no vehicle here can). The native control
+    step runs the same test natively (``stepper_check`` in ``control/_stepper.c``) and calls
+    this for the message only when it fails."""
     for w in _FATAL_WARNINGS:
         n = data.warning[w].number
         if n:
@@ -152,6 +163,7 @@ class Simulation:
         self.failure: str | None = None
         """Why the last :meth:`step_control` was rolled back (None: it was not)."""
         self._observers: list[Observer] = []
+        self._native: NativeControlStep | None = None
         self.profile: dict[str, float] | None = None
         """If a dict, :meth:`step_control` adds the seconds it spends refreshing the ocean
         (``fields``) and stepping the vehicles (``physics``: autopilots, MuJoCo with the
@@ -265,10 +277,11 @@ class Simulation:
         diverges is rolled back to the start of the interval (so that observations stay
         finite) and the reason is returned and kept in :attr:`failure`.
 
-        The ticks run in one native call (:func:`~usvauv_mj.control.native_step.
-        control_step`: the same kernels, bit for bit the same result) unless an observer
-        is registered or a Python MuJoCo callback is set; then, or with ``native=False``,
-        they run in the per-tick Python loop, which is the native call's test oracle.
+        The ticks and the state check run in one native call
+        (:class:`~usvauv_mj.control.native_step.NativeControlStep`: the same kernels, bit for
+        bit the same result) unless an observer is registered or a Python MuJoCo callback is
+        set; then, or with ``native=False``, they run in the per-tick Python loop, which is
+        the native call's test oracle.
 
         Without autopilots this is ``mj_step`` (no ocean refresh, no meter).
 
@@ -317,7 +330,11 @@ class Simulation:
         observers, power, act_ids, energy = self._observers, self.power, ap.auv_act, self.energy_j
         try:
             if use_native:
-                control_step(m, d, ap, power, nstep // k, k, dt_tick, energy, check=False)
+                step = self._native
+                if step is None or not step.bound_to(m, d, ap, power):
+                    step = self._native = NativeControlStep(m, d, ap, power, MAX_SPEED_M_S)
+                if not step.run(nstep // k, k, dt_tick, energy):
+                    check_state(m, d)  # fails: raises with the message
             else:
                 for _ in range(nstep // k):
                     ap.tick(d)
@@ -325,7 +342,7 @@ class Simulation:
                         obs(self)
                     mujoco.mj_step(m, d, k)
                     accumulate_auv_energy_j(d.actuator_force, act_ids, power, dt_tick, energy)
-            check_state(m, d)
+                check_state(m, d)
         except SimulationDiverged as exc:
             self.failure = f"simulation diverged: {exc}"
             d.qpos[:], d.qvel[:], d.act[:], d.time = qpos, qvel, act, t

@@ -8,11 +8,16 @@
  * prints and ends the process. Warnings and other messages are forwarded, as the bindings
  * do, to the previous thread-local handler or else to the global one.
  *
+ * stepper_check(m, d, max_speed) is the test of usvauv_mj.sim.check_state without its message:
+ * 0 where check_state passes, 1 where it raises (a fatal warning was counted, qpos or qvel is
+ * not finite, or some |qvel| exceeds max_speed); Python calls check_state for the message.
+ *
  * Nothing is linked: the addresses of mj_step and of MuJoCo's two (exported, private)
  * log-handler accessors are handed in by stepper_init, read by ctypes from the libmujoco
  * that the mujoco Python package loaded. It must be that very library: mjcb_passive and
  * mjcb_act_dyn, which carry the hydrodynamics and the thruster dynamics, are its globals.
  */
+#include <math.h>
 #include <setjmp.h>
 #include <stdio.h>
 #include <string.h>
@@ -76,4 +81,22 @@ int stepper_step(const mjModel* m, mjData* d, int k, char* msg, int msg_len) {
     msg[msg_len - 1] = '\0';
   }
   return 1;
+}
+
+/* 0: the state passes usvauv_mj.sim.check_state(m, d, max_speed); 1: it does not. */
+int stepper_check(const mjModel* m, const mjData* d, double max_speed) {
+  static const int fatal[] = {mjWARN_BADQPOS, mjWARN_BADQVEL, mjWARN_BADQACC, mjWARN_BADCTRL};
+  for (int i = 0; i < 4; i++) {
+    if (d->warning[fatal[i]].number) return 1;
+  }
+  for (int i = 0; i < m->nq; i++) {
+    if (!isfinite(d->qpos[i])) return 1;
+  }
+  for (int i = 0; i < m->nv; i++) {
+    if (!isfinite(d->qvel[i])) return 1;
+  }
+  for (int i = 0; i < m->nv; i++) {
+    if (fabs(d->qvel[i]) > max_speed) return 1;
+  }
+  return 0;
 }

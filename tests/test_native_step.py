@@ -196,3 +196,16 @@ def test_the_native_state_check_agrees_with_check_state(case):
         assert python_fails == (case not in ("healthy", "at the bound", "harmless warning"))
     finally:
         sim.close()
+
+
+def test_bench_control_reports_the_native_and_the_per_tick_step(capsys):
+    from usvauv_mj.bench.sim import bench_control
+
+    res = bench_control(seconds=2, repeats=1)
+    out = capsys.readouterr().out
+    assert "step_control, native" in out and "per-tick loop" in out
+    for key in ("autopilot_us_per_tick", "step_control_native_us_per_tick",
+                "step_control_python_us_per_tick"):
+        assert np.isfinite(res[key])
+    assert res["step_control_native_s_per_sim_minute"] > 0
+    assert res["step_control_native_over_python"] > 0

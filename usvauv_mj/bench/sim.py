@@ -105,21 +105,27 @@ def bench_physics(steps: int = 20000, numpy_steps: int = 1000, repeats: int = 5)
 
 def bench_control(seconds: int = 60, repeats: int = 3) -> dict:
     """One simulated minute of 1 USV + 2 AUVs with hydrodynamics, with the autopilots in the
-    loop (10 Hz) and with fixed thrusts; the ratio of throughputs."""
-    from usvauv_mj.control.autopilot import Autopilot
+    loop (10 Hz) and with fixed thrusts; the ratio of throughputs. Then the control step as
+    the environment runs it (``Simulation.step_control``: autopilots, physics, energy meter),
+    in one native call per step and in the per-tick Python loop, alternated in rounds, each
+    against the fixed-thrust physics of the same round: the cost per tick of each."""
     from usvauv_mj.scene import SceneConfig
     from usvauv_mj.sim import Simulation
 
     sim = Simulation(SceneConfig(n_auvs=2))
-    ap = Autopilot(sim.model, 2)
+    ap = sim.attach_autopilot()
     fixed = np.zeros(sim.model.nu)
     fixed[ap.auv_act[:, :4]] = 10.0
+    n = sim.substeps(1.0)
 
-    def with_autopilot():
+    def commands():
         sim.reset()
         ap.reset()
         ap.track([0.6, 0.4], [0.5, -2.0], [-30.0, -40.0])
         ap.set_usv_waypoint([150.0, 120.0])
+
+    def with_autopilot():
+        commands()
         for _ in range(seconds):
             sim.advance(1.0, controller=ap)
 
@@ -128,15 +134,41 @@ def bench_control(seconds: int = 60, repeats: int = 3) -> dict:
         for _ in range(seconds):
             sim.advance(1.0, ctrl=fixed)
 
+    def step_control(native):
+        def go():
+            commands()
+            for _ in range(seconds):
+                sim.step_control(n, native=native)
+        return go
+
     t_ap = timed(with_autopilot, repeats)
     t_fixed = timed(with_fixed_thrust, repeats)
     ratio = t_fixed / t_ap
     ticks = seconds * ap.config.rate_hz
+    # native vs the per-tick loop: alternating rounds, each with its own fixed-thrust baseline
+    runs = {"native": step_control(True), "python": step_control(False),
+            "fixed": with_fixed_thrust}
+    for go in runs.values():
+        go()  # warm-up: loads (or compiles) the kernels
+    samples: dict[str, list[float]] = {k: [] for k in runs}
+    for r in range(max(5, 2 * repeats + 1)):
+        for name in (("native", "python", "fixed") if r % 2 else ("fixed", "python", "native")):
+            t0 = time.perf_counter()
+            runs[name]()
+            samples[name].append(time.perf_counter() - t0)
+    med = {k: float(np.median(v)) for k, v in samples.items()}
+    per_tick = {k: float(np.median(np.subtract(samples[k], samples["fixed"]))) / ticks * 1e6
+                for k in ("native", "python")}
     result = {
         "autopilot_s_per_sim_minute": round(t_ap * 60 / seconds, 4),
         "fixed_thrust_s_per_sim_minute": round(t_fixed * 60 / seconds, 4),
         "autopilot_us_per_tick": round((t_ap - t_fixed) / ticks * 1e6, 1),
         "autopilot_over_fixed_thrust": round(ratio, 3),
+        "step_control_native_s_per_sim_minute": round(med["native"] * 60 / seconds, 4),
+        "step_control_python_s_per_sim_minute": round(med["python"] * 60 / seconds, 4),
+        "step_control_native_us_per_tick": round(per_tick["native"], 1),
+        "step_control_python_us_per_tick": round(per_tick["python"], 1),
+        "step_control_native_over_python": round(med["native"] / med["python"], 3),
     }
     rows = [
         ("scene", f"1 USV + 2 AUVs, {seconds} s simulated, dt {sim.timestep_s} s"),
@@ -145,6 +177,12 @@ def bench_control(seconds: int = 60, repeats: int = 3) -> dict:
         ("fixed thrusts", f"{t_fixed * 1e3:.1f} ms  ({seconds / t_fixed:,.0f} x real time)"),
         ("cost per tick", f"{(t_ap - t_fixed) / ticks * 1e6:.1f} us (all vehicles)"),
         ("throughput ratio", f"{ratio:.3f}"),
+        ("step_control, native", f"{med['native'] * 1e3:.1f} ms, "
+                                 f"{per_tick['native']:.1f} us per tick over fixed thrusts"),
+        ("step_control, per-tick loop", f"{med['python'] * 1e3:.1f} ms, "
+                                        f"{per_tick['python']:.1f} us per tick over fixed thrusts"),
+        ("native / per-tick loop", f"{med['native'] / med['python']:.3f} (time; medians of "
+                                   f"{len(samples['native'])} alternating rounds)"),
     ]
     return emit(rows, result)
 

@@ -4,8 +4,10 @@ per-tick Python loop of :meth:`Simulation.step_control`: bit for bit."""
 from __future__ import annotations
 
 import ctypes
+import inspect
 
 import mujoco
+import numba
 import numpy as np
 import pytest
 
@@ -90,20 +92,24 @@ def test_a_diverged_step_is_rolled_back_as_in_the_python_loop():
 
 
 def test_a_mujoco_error_in_the_native_step_raises_like_mj_step():
-    sim = _sim(1)
+    native, python = _sim(1), _sim(1)
     try:
-        sim.step_control(100)
-        sim.model.opt.integrator = 99  # mj_step calls mju_error("invalid integrator")
-        with pytest.raises(mujoco.FatalError, match="invalid integrator"):
-            sim.step_control(100, native=True)
+        for sim, flag in ((native, True), (python, False)):
+            _command(sim, 0)
+            sim.step_control(100)
+            sim.model.opt.integrator = 99  # mj_step calls mju_error("invalid integrator")
+            with pytest.raises(mujoco.FatalError, match="mj_step: invalid integrator"):
+                sim.step_control(100, native=flag)
+        assert _state(native) == _state(python)  # the same partial tick, no rollback
         # the bindings' own error handling is intact afterwards (our handler was removed)
         with pytest.raises(mujoco.FatalError, match="invalid integrator"):
-            mujoco.mj_step(sim.model, sim.data)
-        sim.model.opt.integrator = mujoco.mjtIntegrator.mjINT_IMPLICITFAST
+            mujoco.mj_step(native.model, native.data)
+        native.model.opt.integrator = mujoco.mjtIntegrator.mjINT_IMPLICITFAST
         # the sea went on over the failed interval; the physics (not rolled back) goes on
-        assert sim.step_control(100, refresh_ocean=False, native=True) is None
+        assert native.step_control(100, refresh_ocean=False, native=True) is None
     finally:
-        sim.close()
+        native.close()
+        python.close()
 
 
 def test_observers_run_in_the_python_loop():
@@ -152,11 +158,28 @@ def test_the_native_step_uses_the_loaded_libmujoco():
         sim.close()
 
 
+def _reachable_kernels(fn, seen):
+    """The numba dispatchers ``fn`` calls, transitively (by the global names it loads)."""
+    for name in fn.__code__.co_names:
+        obj = fn.__globals__.get(name)
+        if isinstance(obj, numba.core.registry.CPUDispatcher) and obj not in seen:
+            seen.add(obj)
+            _reachable_kernels(obj.py_func, seen)
+    return seen
+
+
 def test_the_kernel_cache_is_keyed_on_the_kernels_it_inlines():
     """numba's cache only tracks the cached function's own file; the key of the sources of
-    autopilot.py and thrusters.py is in the kernel's closure, which the cache index hashes."""
+    every other module whose kernels it inlines is in the kernel's closure, which the cache
+    index hashes (so an edit of autopilot.py recompiles it)."""
     cells = [c.cell_contents for c in native_step._kernel.py_func.__closure__]
     assert native_step._dependency_key() in cells
+    inlined = _reachable_kernels(native_step._kernel.py_func, set())
+    files = {inspect.getfile(k.py_func) for k in inlined}
+    assert {inspect.getfile(native_step._auv_tick_kernel.py_func),
+            inspect.getfile(native_step._accumulate_energy.py_func)} <= files
+    keyed = {m.__file__ for m in native_step._DEPENDENCIES} | {native_step.__file__}
+    assert files <= keyed, f"kernels inlined from modules outside the cache key: {files - keyed}"
 
 
 _CHECK_CASES = {

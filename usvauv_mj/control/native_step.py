@@ -237,9 +237,13 @@ _I_STEP, _I_CHECK, _I_MODEL, _I_DATA, _I_MSG, _I_MSG_LEN, _I_USV_BODY, _I_USV_DO
  _F_MAX_SPEED) = range(19)
 
 
+#: The modules whose numba kernels the control-step kernel inlines (a test checks the list).
+_DEPENDENCIES = (_autopilot_module, _thrusters_module)
+
+
 def _dependency_key() -> str:
     h = hashlib.sha256()
-    for mod in (_autopilot_module, _thrusters_module):
+    for mod in _DEPENDENCIES:
         h.update(Path(mod.__file__).read_bytes())
     return h.hexdigest()
 

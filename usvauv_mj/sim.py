@@ -363,5 +363,6 @@ class Simulation:
     def close(self) -> None:
         """Releases the hydrodynamics and the actuator callbacks (the previous callbacks are
         restored when the last owner closes)."""
+        self._native = None
         self.hydro.close()
         self.actuators.close()

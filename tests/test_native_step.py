@@ -121,6 +121,8 @@ def test_observers_run_in_the_python_loop():
         assert len(seen) == 10
         with pytest.raises(ValueError, match="observers"):
             sim.step_control(100, native=True)
+        with pytest.raises(ValueError, match="native = 'yes'"):
+            sim.step_control(100, native="yes")
         sim.remove_observer(obs)
         sim.step_control(100, native=True)
         assert len(seen) == 10

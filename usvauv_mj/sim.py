@@ -3,9 +3,9 @@
 :class:`Simulation` owns the model and its data, the native hydrodynamics, the ocean refresh,
 the autopilots' tick loop (one native call per control step:
 :mod:`usvauv_mj.control.native_step`), the AUVs' energy meter and the rollback of a diverged
-step. Every
-caller that steps the vehicles goes through it: the suite's ``Physics.step`` delegates to
-:meth:`Simulation.step_control`, the demos and benchmarks call :meth:`Simulation.advance`.
+step. Every caller that steps the vehicles goes through it: the suite's ``Physics.step``
+delegates to :meth:`Simulation.step_control`, the demos and benchmarks call
+:meth:`Simulation.advance`.
 Physics-rate consumers (a logger) register an observer (:meth:`Simulation.add_observer`)
 that runs after every autopilot tick; nothing patches a method at run time.
 """
@@ -292,8 +292,8 @@ class Simulation:
                 Python loop; ``True``: native, or an error saying why it cannot run.
 
         Raises:
-            ValueError: ``nstep`` is not a whole number of autopilot ticks, or
-                ``native=True`` while an observer is registered.
+            ValueError: ``nstep`` is not a whole number of autopilot ticks, ``native`` is
+                not None/True/False, or ``native=True`` while an observer is registered.
             CallbackLost: ``mjcb_passive`` is no longer the hydrodynamics callback.
             NativeStepUnavailable: ``native=True`` and the native step cannot run here.
             mujoco.FatalError: MuJoCo raised an error in a physics step.
@@ -307,6 +307,8 @@ class Simulation:
         k = int(round(ap.config.dt_s / m.opt.timestep))
         if k < 1 or nstep % k:
             raise ValueError(f"{nstep} physics steps are not a whole number of {k}-step ticks")
+        if not (native is None or isinstance(native, bool)):
+            raise ValueError(f"native = {native!r}; expected None, True or False")
         if native and self._observers:
             raise ValueError("native=True with observers registered: observers are Python "
                              "and run per tick; remove them or pass native=None/False")

@@ -1,1 +1,2 @@
-"""Low-level control: T200 thrusters, thrust allocation, PID autopilots and USV guidance."""
+"""Low-level control: T200 thrusters, thrust allocation, PID autopilots, USV guidance, and the
+autopilots' whole control step in one native call (:mod:`usvauv_mj.control.native_step`)."""

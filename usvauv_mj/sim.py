@@ -1,9 +1,11 @@
 """The stepping core: one MuJoCo simulation of the USV and its AUVs in a sea.
 
 :class:`Simulation` owns the model and its data, the native hydrodynamics, the ocean refresh,
-the autopilots' tick loop, the AUVs' energy meter and the rollback of a diverged step. Every
-caller that steps the vehicles goes through it: the suite's ``Physics.step`` delegates to
-:meth:`Simulation.step_control`, the demos and benchmarks call :meth:`Simulation.advance`.
+the autopilots' tick loop (one native call per control step:
+:mod:`usvauv_mj.control.native_step`), the AUVs' energy meter and the rollback of a diverged
+step. Every caller that steps the vehicles goes through it: the suite's ``Physics.step``
+delegates to :meth:`Simulation.step_control`, the demos and benchmarks call
+:meth:`Simulation.advance`.
 Physics-rate consumers (a logger) register an observer (:meth:`Simulation.add_observer`)
 that runs after every autopilot tick; nothing patches a method at run time.
 """
@@ -18,6 +20,7 @@ import numpy as np
 
 from usvauv_mj.control.actuator_dynamics import NativeActuators
 from usvauv_mj.control.autopilot import Autopilot, AutopilotConfig
+from usvauv_mj.control.native_step import NativeControlStep, NativeStepUnavailable, unavailable
 from usvauv_mj.control.thrusters import AuvPowerConfig, accumulate_auv_energy_j
 from usvauv_mj.hydro.native import Hydrodynamics
 from usvauv_mj.hydro.ocean import OceanProvider, StillWater
@@ -28,6 +31,7 @@ __all__ = [
     "Simulation",
     "Observer",
     "SimulationDiverged",
+    "MAX_SPEED_M_S",
     "check_state",
     "default_vehicle_params",
     "place_on_surface",
@@ -46,9 +50,17 @@ class SimulationDiverged(RuntimeError):
     """The physics produced NaN/inf or MuJoCo flagged an instability."""
 
 
-def check_state(model: mujoco.MjModel, data: mujoco.MjData, max_speed_m_s: float = 50.0) -> None:
+#: The generalised speed above which :func:`check_state` declares a divergence (no vehicle
+#: here comes near it: the USV cruises at 2 m/s, the AUVs at 0.8 m/s).
+MAX_SPEED_M_S = 50.0
+
+
+def check_state(model: mujoco.MjModel, data: mujoco.MjData,
+                max_speed_m_s: float = MAX_SPEED_M_S) -> None:
     """Raises :class:`SimulationDiverged` if the state is not finite, MuJoCo warned, or a
-    free body moves faster than ``max_speed_m_s`` (no vehicle here can)."""
+    free body moves faster than ``max_speed_m_s`` (no vehicle here can). The native control
+    step runs the same test natively (``stepper_check`` in ``control/_stepper.c``) and calls
+    this for the message only when it fails."""
     for w in _FATAL_WARNINGS:
         n = data.warning[w].number
         if n:
@@ -151,6 +163,7 @@ class Simulation:
         self.failure: str | None = None
         """Why the last :meth:`step_control` was rolled back (None: it was not)."""
         self._observers: list[Observer] = []
+        self._native: NativeControlStep | None = None
         self.profile: dict[str, float] | None = None
         """If a dict, :meth:`step_control` adds the seconds it spends refreshing the ocean
         (``fields``) and stepping the vehicles (``physics``: autopilots, MuJoCo with the
@@ -254,7 +267,8 @@ class Simulation:
                 mujoco.mj_step(m, d, nstep=k)
         check_state(m, d)
 
-    def step_control(self, nstep: int, refresh_ocean: bool = True) -> str | None:
+    def step_control(self, nstep: int, refresh_ocean: bool = True,
+                     native: bool | None = None) -> str | None:
         """One control interval of ``nstep`` physics steps with the attached autopilots.
 
         Refreshes the ocean over the interval (once, outside the callback), then per tick:
@@ -263,11 +277,26 @@ class Simulation:
         diverges is rolled back to the start of the interval (so that observations stay
         finite) and the reason is returned and kept in :attr:`failure`.
 
+        The ticks and the state check run in one native call
+        (:class:`~usvauv_mj.control.native_step.NativeControlStep`: the same kernels, bit for
+        bit the same result) unless an observer is registered or a Python MuJoCo callback is
+        set; then, or with ``native=False``, they run in the per-tick Python loop, which is
+        the native call's test oracle.
+
         Without autopilots this is ``mj_step`` (no ocean refresh, no meter).
 
+        Args:
+            nstep: physics steps, a whole number of autopilot ticks.
+            refresh_ocean: advance the sea over the interval first.
+            native: ``None`` (default): native where it can run; ``False``: the per-tick
+                Python loop; ``True``: native, or an error saying why it cannot run.
+
         Raises:
-            ValueError: ``nstep`` is not a whole number of autopilot ticks.
+            ValueError: ``nstep`` is not a whole number of autopilot ticks, ``native`` is
+                not None/True/False, or ``native=True`` while an observer is registered.
             CallbackLost: ``mjcb_passive`` is no longer the hydrodynamics callback.
+            NativeStepUnavailable: ``native=True`` and the native step cannot run here.
+            mujoco.FatalError: MuJoCo raised an error in a physics step.
         """
         m, d = self.model, self.data
         self.hydro.check_callback()  # never step without the hydrodynamics
@@ -278,6 +307,18 @@ class Simulation:
         k = int(round(ap.config.dt_s / m.opt.timestep))
         if k < 1 or nstep % k:
             raise ValueError(f"{nstep} physics steps are not a whole number of {k}-step ticks")
+        if not (native is None or isinstance(native, bool)):
+            raise ValueError(f"native = {native!r}; expected None, True or False")
+        if native and self._observers:
+            raise ValueError("native=True with observers registered: observers are Python "
+                             "and run per tick; remove them or pass native=None/False")
+        use_native = native is not False and not self._observers
+        if use_native:
+            why = unavailable()
+            if why is not None:
+                if native:
+                    raise NativeStepUnavailable(why)
+                use_native = False
         prof = self.profile
         if refresh_ocean:
             t0 = time.perf_counter() if prof is not None else 0.0
@@ -290,13 +331,20 @@ class Simulation:
         dt_tick = k * m.opt.timestep
         observers, power, act_ids, energy = self._observers, self.power, ap.auv_act, self.energy_j
         try:
-            for _ in range(nstep // k):
-                ap.tick(d)
-                for obs in observers:
-                    obs(self)
-                mujoco.mj_step(m, d, k)
-                accumulate_auv_energy_j(d.actuator_force, act_ids, power, dt_tick, energy)
-            check_state(m, d)
+            if use_native:
+                step = self._native
+                if step is None or not step.bound_to(m, d, ap, power):
+                    step = self._native = NativeControlStep(m, d, ap, power, MAX_SPEED_M_S)
+                if not step.run(nstep // k, k, dt_tick, energy):
+                    check_state(m, d)  # fails: raises with the message
+            else:
+                for _ in range(nstep // k):
+                    ap.tick(d)
+                    for obs in observers:
+                        obs(self)
+                    mujoco.mj_step(m, d, k)
+                    accumulate_auv_energy_j(d.actuator_force, act_ids, power, dt_tick, energy)
+                check_state(m, d)
         except SimulationDiverged as exc:
             self.failure = f"simulation diverged: {exc}"
             d.qpos[:], d.qvel[:], d.act[:], d.time = qpos, qvel, act, t
@@ -317,5 +365,6 @@ class Simulation:
     def close(self) -> None:
         """Releases the hydrodynamics and the actuator callbacks (the previous callbacks are
         restored when the last owner closes)."""
+        self._native = None
         self.hydro.close()
         self.actuators.close()

@@ -12,10 +12,13 @@ headings): what the AUV could know.
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 
 __all__ = ["OBSERVATIONS", "OWN_DIM", "MATE_DIM", "K_NEAREST", "MATE_RANGE_M", "team_dim",
-           "own_features", "team_features", "target_bearing"]
+           "own_features", "team_features", "target_bearing", "Feature", "OWN_FEATURES",
+           "MATE_FEATURES", "observation_layout"]
 
 #: Observation layouts a learner can read (``TaskConfig``-independent keys of the task).
 OBSERVATIONS = ("state", "team")
@@ -27,10 +30,92 @@ OWN_DIM = 14
 MATE_DIM = 6
 #: Team-mate slots of ``team``: 3 = every mate of the largest team (N = 4).
 K_NEAREST = 3
-#: Distance at which a mate's closeness reaches 0 (m): 5 x the 12 m collision range of the
-#: reward (SPEC §4.6), so the closeness resolves the range where the penalty lives, which a
-#: position normalised by the area's 1.4 km diagonal does not (12 m is 0.008 of it).
+#: Distance at which a mate's closeness reaches 0 (m): 5 x the 12 m range of the reward's
+#: collision term (paper eq. 24), so the closeness resolves the range where the penalty lives,
+#: which a position normalised by the area's 283 m diagonal hardly does (12 m is 0.042 of it).
 MATE_RANGE_M = 60.0
+
+
+@dataclass(frozen=True)
+class Feature:
+    """One entry of an observation vector.
+
+    Attributes:
+        name: a short identifier (``own_x``, ``mate1_dx`` ...).
+        unit: how it is scaled (``m / ||b||``: metres over the area's diagonal
+            ``||b||`` = 282.8 m; ``m/s / V_max``: over 0.8 m/s; ``-``: dimensionless).
+        meaning: what it is, in words.
+    """
+
+    name: str
+    unit: str
+    meaning: str
+
+
+#: The own-AUV part (:data:`OWN_DIM` entries), in order: the same in ``state`` and ``team``.
+OWN_FEATURES: tuple[Feature, ...] = (
+    Feature("target_dx", "m / ||b||", "x of the target node minus the AUV's estimated x"),
+    Feature("target_dy", "m / ||b||", "y of the target node minus the AUV's estimated y"),
+    Feature("own_x", "m / ||b||", "the AUV's USBL/EKF-estimated x"),
+    Feature("own_y", "m / ||b||", "the AUV's USBL/EKF-estimated y"),
+    Feature("rho_overflow", "-", "fraction of the sensor nodes whose buffer is full"),
+    Feature("border", "-", "I_border: 1 if the position predicted one step ahead from the "
+            "commanded speed and heading lies outside the area, else 0"),
+    Feature("vx", "m/s / V_max", "the AUV's estimated velocity over ground, x (DVL/EKF)"),
+    Feature("vy", "m/s / V_max", "the AUV's estimated velocity over ground, y (DVL/EKF)"),
+    Feature("cos_heading", "-", "cos psi, psi the AHRS heading (rad, from +x counter-clockwise)"),
+    Feature("sin_heading", "-", "sin psi"),
+    Feature("cos_bearing", "-", "cos beta, beta the bearing from the AUV to its target"),
+    Feature("sin_bearing", "-", "sin beta"),
+    Feature("cos_rel_bearing", "-", "cos(beta - psi): the target's bearing off the heading"),
+    Feature("sin_rel_bearing", "-", "sin(beta - psi)"),
+)
+
+#: One team-mate slot of ``team`` (:data:`MATE_DIM` entries), in order.
+MATE_FEATURES: tuple[Feature, ...] = (
+    Feature("ux", "-", "x of the unit vector from the AUV to the mate"),
+    Feature("uy", "-", "y of the unit vector from the AUV to the mate"),
+    Feature("closeness", "-", "1 - d / 60 m, d the estimated horizontal distance"),
+    Feature("dvx", "m/s / V_max", "the mate's estimated velocity minus the AUV's, x"),
+    Feature("dvy", "m/s / V_max", "the mate's estimated velocity minus the AUV's, y"),
+    Feature("mask", "-", "1 if the slot holds a mate within 60 m, else 0 (and the slot is 0)"),
+)
+
+
+def observation_layout(kind: str = "state", n_auvs: int = 2,
+                       k_nearest: int = K_NEAREST) -> tuple[Feature, ...]:
+    """The entries of one AUV's observation vector, index by index.
+
+    ``state`` (paper eq. 21 + navigation) starts with the other AUVs' positions relative to
+    this one (in index order, this AUV left out) and then has the own part
+    (:data:`OWN_FEATURES`); ``team`` has the own part and then ``k_nearest`` mate slots
+    (:data:`MATE_FEATURES`, nearest first).
+
+    Args:
+        kind: ``state`` or ``team``.
+        n_auvs: team size N, 1..4 (``state`` only; ``team`` does not depend on it).
+        k_nearest: mate slots of ``team``.
+
+    Raises:
+        ValueError: an unknown ``kind`` or an ``n_auvs`` outside 1..4.
+    """
+    if kind not in OBSERVATIONS:
+        raise ValueError(f"kind = {kind!r}; expected one of {', '.join(OBSERVATIONS)}")
+    if isinstance(n_auvs, bool) or not isinstance(n_auvs, int) or not 1 <= n_auvs <= 4:
+        raise ValueError(f"n_auvs = {n_auvs!r}; expected an integer in 1..4")
+    if kind == "team":
+        return OWN_FEATURES + tuple(
+            Feature(f"mate{j + 1}_{f.name}", f.unit, f"slot {j + 1} (nearest first): {f.meaning}")
+            for j in range(k_nearest) for f in MATE_FEATURES)
+    others = tuple(
+        Feature(f"other{j + 1}_{axis}", "m / ||b||",
+                f"{axis[1]} of the {_ORDINAL[j]} other AUV (index order, self left out) minus "
+                f"the AUV's, both estimated")
+        for j in range(n_auvs - 1) for axis in ("dx", "dy"))
+    return others + OWN_FEATURES
+
+
+_ORDINAL = ("first", "second", "third")
 
 
 def team_dim(k_nearest: int = K_NEAREST) -> int:

@@ -47,6 +47,7 @@ autosummary_generate = False
 napoleon_google_docstring = True
 napoleon_numpy_docstring = False
 napoleon_use_rtype = False
+napoleon_use_ivar = True  # an "Attributes:" section must not document a field twice
 
 html_theme = "furo"
 html_title = f"usvauv-mj {release}"

@@ -26,7 +26,7 @@ DISTANCE_BANDS_M = (0.0, 5.0, 15.0, 40.0, math.inf)
 
 def profile(actor_path: str, n_auvs: int, sea: str, episodes: int, seed: int,
             steps: int = 1000, planner: str = "fim") -> list[dict]:
-    """Rows (band, mate near, steps, mean v, mean θ, mean |θ|) over every AUV-step of
+    """Rows (band, mate near, steps, mean v, mean θ, mean ``|θ|``) over every AUV-step of
     ``episodes`` deterministic episodes on seeds ``seed ..``; θ in units of π (target frame).
 
     Raises:

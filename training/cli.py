@@ -27,7 +27,7 @@ def _parse_set(item: str) -> tuple[str, object]:
 def make_parser(algorithm: str) -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(
         description=f"{algorithm.upper()} on usv_auv/data_collection. Defaults: the config "
-                    "dataclasses of training/config.py (paper Table II, SPEC §2); "
+                    "dataclasses of training/config.py (paper Table II); "
                     "--print-config shows them as JSON.")
     p.add_argument("--config", metavar="FILE",
                    help="optional JSON file of config values to change (any subset of the "

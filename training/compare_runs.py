@@ -1,6 +1,6 @@
 """Training runs side by side, from their ``train.csv`` logs: per block of episodes the mean
 ARPT, SSN and collisions and the early ends, plus every validation round (held-out seeds
-100000+). This is what the "what each change did" table of training/README.md is made of.
+100000+). This is what the "what each change did" table of docs/training.md is made of.
 
     python -m training.compare_runs \
         "no prior, N=4=training/results/variants/noprior_n4_train.csv" \

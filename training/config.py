@@ -1,5 +1,5 @@
 """The typed training config, grouped by concern (TorchRL sota layout): the only defaults
-(paper Table II and SPEC §2; the per-algorithm differences in :meth:`Config.defaults`).
+(paper Table II; the per-algorithm differences in :meth:`Config.defaults`).
 
 Converted once at the edge (``cli.make_config``) from an optional JSON file (``--config``),
 a run's saved ``config.json`` and the command line; the rest of the stack reads only these
@@ -31,7 +31,7 @@ class EnvConfig:
     usv_planner: str = "fim"
     """USV planner: ``fim``, ``fixed_origin``, ``fixed_center``."""
     episode_steps: int = 1000
-    """Steps (1 s each) per episode (SPEC §2)."""
+    """Steps (1 s each) per episode (paper Table II)."""
     reward_scale: float = 1.0
     """Rewards are multiplied by this in the learner only (logs show the raw reward). The raw
     per-step reward is O(1) (progress <= 0.48, energy 0.02..0.3 per AUV, overflow 0..-1.5),
@@ -70,7 +70,7 @@ class CollectorConfig:
     total_frames: int = 0
     """If > 0, stop after this many environment steps instead (tiny budgets)."""
     init_random_frames: int = 1280
-    """Transitions collected before learning starts (SPEC §2)."""
+    """Transitions collected before learning starts (paper Table II)."""
     frames_per_batch: int = 50
     """Steps collected per round trip with the collector (never across an episode end)."""
     async_collection: bool = True
@@ -138,19 +138,19 @@ class OptimConfig:
     utd_ratio: float = 1.0
     """Gradient updates per environment step once learning has started."""
     fused_adam: bool = True
-    """``Adam(fused=True)`` (+35 % here, SPEC §6)."""
+    """``Adam(fused=True)`` (+35 % updates/s in measurements)."""
     num_threads: int = 1
-    """torch threads of the learner (a second one gains nothing here, SPEC §6)."""
+    """torch threads of the learner (a second one gained nothing in measurements)."""
 
 
 @dataclass(frozen=True)
 class ExplorationConfig:
     sigma_init: float = 0.8
-    """Gaussian exploration std at the start (SPEC §2)."""
+    """Gaussian exploration std at the start (paper Table II)."""
     sigma_decay: float = 0.99998
-    """Multiplied into sigma at every update (SPEC §2)."""
+    """Multiplied into sigma at every update (paper Table II)."""
     sigma_min: float = 0.1
-    """Floor of sigma (SPEC §2)."""
+    """Floor of sigma (paper Table II)."""
 
 
 @dataclass(frozen=True)
@@ -170,17 +170,17 @@ class LoggerConfig:
     convergence_window: int = 25
     """Moving-average window of the convergence test (paper §IV.D)."""
     convergence_slope_sdr_mbps: float = 0.011
-    """|slope| of SDR's moving average (Mbps per episode) below which it counts as flat.
+    """``|slope|`` of SDR's moving average (Mbps per episode) below which it counts as flat.
     Paper §IV.D's single 0.2 mixes units (it is why EC, in W, never let the rule fire); each
     metric's threshold here is twice the slope that episode-to-episode noise alone gives a
     flat series: 2 × 0.0124 σ for a 25-episode window (``convergence.noise_slope_std``),
     with σ the spread of the shipped TD3 over 10 evaluation episodes
     (training/results/table.md, N = 2, ESC: SDR ±0.45 Mbps, EC ±55 W, ARPT ±1.01)."""
     convergence_slope_ec_w: float = 1.4
-    """|slope| of EC's moving average (W per episode) that counts as flat (2 × 0.0124 × 55 W;
+    """``|slope|`` of EC's moving average (W per episode) that counts as flat (2 × 0.0124 × 55 W;
     see ``convergence_slope_sdr_mbps``)."""
     convergence_slope_arpt: float = 0.025
-    """|slope| of ARPT's moving average (reward per step, per episode) that counts as flat
+    """``|slope|`` of ARPT's moving average (reward per step, per episode) that counts as flat
     (2 × 0.0124 × 1.01; see ``convergence_slope_sdr_mbps``)."""
     convergence_patience: int = 50
     """Consecutive flat episodes that declare convergence (paper §IV.D)."""
@@ -209,7 +209,7 @@ class Config:
 
     @classmethod
     def defaults(cls, algorithm: str) -> Config:
-        """The defaults of ``algorithm``: the sections' own (paper Table II, SPEC §2) with the
+        """The defaults of ``algorithm``: the sections' own (paper Table II) with the
         algorithm's differences, ``optim.policy_delay`` 1 for DDPG and SAC (DDPG updates its
         actor and targets at every step; SAC's update has no delay) and
         ``logger.output_dir`` ``runs/<algorithm>``.

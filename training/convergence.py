@@ -43,12 +43,12 @@ def noise_slope_std(window: int) -> float:
 
 class ConvergenceMonitor:
     """Tracks SDR (Mbps), EC (W) and ARPT per episode. At episode t each metric's slope is
-    :func:`ma_slope` of its history; the episode is flat when every |slope| is below that
+    :func:`ma_slope` of its history; the episode is flat when every ``|slope|`` is below that
     metric's threshold, and the run has converged after ``patience`` flat episodes in a row.
 
     Args:
         window: the moving-average window (paper §IV.D: 25).
-        slopes: per metric (``SDR_Mbps``, ``EC_W``, ``ARPT``) the |slope| per episode, in
+        slopes: per metric (``SDR_Mbps``, ``EC_W``, ``ARPT``) the ``|slope|`` per episode, in
             the metric's units, below which it counts as flat.
         patience: consecutive flat episodes (paper §IV.D: 50).
     """

@@ -1,4 +1,4 @@
-"""What a training log says, in the units the README quotes: 10-episode blocks of a
+"""What a training log says, in the units the docs quote: 10-episode blocks of a
 ``train.csv`` (mean SSN, early ends) and the §IV.D convergence slopes of each metric.
 
     python -m training.train_blocks training/results/td3_train.csv
@@ -31,7 +31,7 @@ def blocks(rows: list[dict], size: int = 10) -> list[tuple[int, int, float, int]
 
 
 def convergence_slopes(rows: list[dict], name: str) -> np.ndarray:
-    """|least-squares slope| per episode of the 25-episode moving average over its last 25
+    """``|least-squares slope|`` per episode of the 25-episode moving average over its last 25
     values, for every episode where it is defined (§IV.D; units of the metric per episode)."""
     x = _column(rows, name)
     ma = np.convolve(x, np.ones(WINDOW) / WINDOW, "valid")

@@ -17,7 +17,7 @@ from types import ModuleType
 __all__ = ["training_dir", "load", "command", "TRAINING_EXTRAS_HINT"]
 
 TRAINING_EXTRAS_HINT = ("install the training extras: pip install 'usvauv_mj[training]' "
-                        "(torch==2.13.0, the CPU wheel: README, 'Installing')")
+                        "(torch==2.13.0, the CPU wheel: docs/getting-started.md)")
 
 
 def _package_dir() -> Path:

@@ -327,7 +327,7 @@ def _fmt(key: str, v) -> str:
 
 
 def format_metrics_table(rows: list[dict]) -> str:
-    """A Markdown table of :func:`metrics_rows` (per-AUV values joined by `` / ``)."""
+    """A Markdown table of :func:`metrics_rows` (per-AUV values joined by a slash)."""
     cols = [(k, h) for k, h in _COLUMNS if any(str(r.get(k, "")) != "" for r in rows)]
     lines = ["| " + " | ".join(h for _, h in cols) + " |",
              "|" + "|".join("---" if k in ("log", "planner", "policy", "sea", "status")

@@ -1,6 +1,7 @@
 """A reference-counted installation of process-global MuJoCo callbacks.
 
-MuJoCo's ``mjcb_*`` callbacks are process-global (SPEC §5). Every live object that needs one
+MuJoCo's ``mjcb_*`` callbacks are process-global (one per process, MuJoCo's documentation).
+Every live object that needs one
 (each :class:`~usvauv_mj.hydro.native.Hydrodynamics`, each set of native actuators) acquires
 the shared installation; the first installs the callback through a context manager that
 restores what was there before, the last release restores it.

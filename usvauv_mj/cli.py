@@ -488,7 +488,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help="table3, fig5, fig6, table4, fig8, fig9, fig10, table5, table6 or "
                         "all (--list describes them)")
     p.add_argument("--list", action="store_true",
-                   help="list the artefacts, their grid sizes and projected cost here")
+                   help="list the artefacts, their grid sizes and projected cost")
     p.add_argument("--budget", default="paper",
                    help="paper (450 x 1000 steps, the default), smoke (seconds, for tests) "
                         "or a number of training episodes")
@@ -502,9 +502,9 @@ def build_parser() -> argparse.ArgumentParser:
                         "runs/experiments/, outside git; on a cluster a shared folder)")
     p.add_argument("--address", default=None,
                    help="a Ray cluster to join (default RAY_ADDRESS, else a local Ray "
-                        "started on this machine's cores)")
+                        "started on the local machine's cores)")
     p.add_argument("--cpus", type=_int_in(1, 4096), default=None,
-                   help="CPUs of the local Ray (default: all of this machine's)")
+                   help="CPUs of the local Ray (default: all of the local machine's)")
     p.add_argument("--force", action="store_true",
                    help="replace output files that this command did not make")
     p.add_argument("--report", action="store_true",

@@ -2,7 +2,7 @@
 
 The C hydrodynamics and actuator-dynamics libraries are compiled into ``~/.cache/usvauv_mj``
 and the numba kernels into their ``__pycache__`` (``cache=True``) the first time they run:
-8.5 s to 47 s on this machine, depending on its load. :func:`ensure_built` does that up
+seconds to tens of seconds, depending on the machine and its load. :func:`ensure_built` does that up
 front, says so on ``stream`` once, and reports how long it took, so that a command's
 progress bar does not start with a "step" of that length. A marker in the
 cache folder, keyed by the versions and the kernels' sources, records that it was done.

@@ -57,8 +57,8 @@ RUN_PLANNERS = ("fim", "fixed_origin", "fixed_center", "td3_rs", "td3_rd")
 ``td3_rs`` / ``td3_rd`` are the shipped learned USVs, ``usvauv_mj.suite.usv_agent``)."""
 
 MAX_STEPS = 1_000_000
-"""Longest episode a run accepts (steps of 1 s: 11.6 simulated days, ~1 h here; its log
-~2 GB). Larger numbers are typing errors, and beyond 2**64 they cannot even be logged."""
+"""Longest episode a run accepts (steps of 1 s: 11.6 simulated days, hours of compute; its
+log ~2 GB). Larger numbers are typing errors, and beyond 2**64 they cannot even be logged."""
 MAX_EPISODES = 10_000
 """Most episodes one run accepts (each has its own log)."""
 

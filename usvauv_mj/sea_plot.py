@@ -19,7 +19,7 @@ MAX_TIME_S = 86_400.0
 """Latest instant ``sea`` draws (s): one day of simulated sea takes ~10 s to advance here
 (the fields are stepped from t = 0); later instants would run for hours."""
 WATER_DEPTH_M = 120.0
-"""Water depth (SPEC §2): the deepest current there is to draw (m)."""
+"""Water depth (paper Table II): the deepest current there is to draw (m)."""
 
 
 def _still_sample(x, y, z):

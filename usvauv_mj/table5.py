@@ -84,7 +84,7 @@ class TableConfig:
     seed: int = 200_000
     """First held-out seed (training uses 0.., validation 100 000..)."""
     steps: int = 1000
-    """Control steps per episode (SPEC §2)."""
+    """Control steps per episode (paper Table II)."""
     n_auvs: int = 2
     """AUVs, 1..4."""
     sea: str = "extreme"

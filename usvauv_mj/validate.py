@@ -1,5 +1,5 @@
 """The validators every config and public function uses: each raises a ``ValueError`` that
-names the value, what it was and what was expected (STYLE 7-8)."""
+names the value, what it was and what was expected."""
 
 from __future__ import annotations
 

@@ -21,7 +21,7 @@
         <geom type="box" group="3" density="0" contype="1" conaffinity="1" friction="0.5 0.005 0.0001"/>
       </default>
       <default class="bluerov2_thruster">
-        <!-- T200 at 16 V: 51.5 N forward, 40.2 N reverse (Blue Robotics T200 data, SPEC §3).
+        <!-- T200 at 16 V: 51.5 N forward, 40.2 N reverse (Blue Robotics T200 data).
              ctrl is commanded thrust in newtons; the produced thrust follows von Benzon et al.
              2022 eq. 19, K(s) = (6136 s + 108700) / (s^3 + 89 s^2 + 9258 s + 108700), its
              zero-order hold at dt = 0.01 s in dynprm = [b1 b2 b3 a1 a2 a3 dt 0 0 tag]

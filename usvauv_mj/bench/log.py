@@ -84,7 +84,7 @@ def bench_log(steps: int = 300, repeats: int = 2, seed: int = 0) -> dict:
     over ``repeats``: end to end, ``t_logged / t_plain - 1`` (``logging_overhead_end_to_end``),
     and the time spent inside the logger's calls over ``t_plain``
     (``logging_overhead_in_logger``); ``logging_overhead`` is the larger of the two (the
-    issue's requirement: <= 0.15). One more run with physics-rate logging (every autopilot
+    target: <= 0.15). One more run with physics-rate logging (every autopilot
     tick) gives ``physics_log_overhead`` (end to end).
 
     Args:

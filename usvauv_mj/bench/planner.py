@@ -1,6 +1,6 @@
 """Planner benchmarks: DE timing (vectorised vs scalar) and a kinematic positioning Monte Carlo.
 
-Benchmarks are commands, not timed tests (STYLE 10)::
+Benchmarks are commands, not timed tests::
 
     python -m usvauv_mj.bench.planner timing          # bench_planner()
     python -m usvauv_mj.bench.planner positioning     # compare_planners()
@@ -54,7 +54,7 @@ class ScenarioConfig:
     duration_s: float = 300.0
     """Simulated time (s)."""
     dt_s: float = 1.0
-    """Step and USBL ping interval (s) (the control interval, SPEC section 2)."""
+    """Step and USBL ping interval (s) (the control interval, paper Table II)."""
     auv_speed_range_m_s: tuple[float, float] = (0.5, 1.0)
     """Each leg's speed is uniform in this range (m/s)."""
     auv_depth_range_m: tuple[float, float] = (30.0, 100.0)

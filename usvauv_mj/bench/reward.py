@@ -1,6 +1,7 @@
-"""Reward of a fixed-speed policy, the paper's eq. 24 literally vs the default (README, "Reward").
+"""Reward of a fixed-speed policy, the paper's eq. 24 literally vs the default (docs/task.md,
+"Reward").
 
-Not a timing: the Monte Carlo behind the README's reward-vs-speed table. Every AUV heads
+Not a timing: the Monte Carlo behind the docs' reward-vs-speed table. Every AUV heads
 straight for its current target at one fixed speed (the action range opened down to 0 m/s,
 so that holding station is a speed too); each (speed, seed) episode is played once per
 reward, on the same seed, so the two rewards see the same trajectories::
@@ -89,7 +90,7 @@ def reward_vs_speed(speeds: Sequence[float] = SPEEDS_M_S, seeds: Sequence[int] =
 
 def format_table(rows: list[dict], n_auvs: int, seeds: Sequence[int], steps: int,
                  sea: str) -> str:
-    """The rows as the README's Markdown table, with a title that states the set-up."""
+    """The rows as the docs' Markdown table, with a title that states the set-up."""
     best_p = max(range(len(rows)), key=lambda i: rows[i]["ARPT_paper"])
     best_d = max(range(len(rows)), key=lambda i: rows[i]["ARPT_default"])
     lines = [

@@ -256,7 +256,7 @@ BLUEROV2_HEAVY_THRUSTERS = ThrusterLayout(
 #: z = 0 (the CO's height) follows otter.py, whose thrust has no pitch moment. A hub 0.15 m
 #: under the waterline would trim the hull 1.15 deg bow up at full thrust and, through the
 #: submerged volume that scales the hull damping, turn the full-thrust circle 13 % faster than
-#: Otter's (measured; README "Vehicles and hydrodynamics"). Body origin: Otter's CO (midship,
+#: Otter's (measured; docs/vehicles.md). Body origin: Otter's CO (midship,
 #: centre line, still waterline).
 USV_PROP_K_N_S2 = (0.02216 / 2, 0.01289 / 2)
 USV_THRUSTERS = ThrusterLayout(

@@ -56,7 +56,7 @@ __all__ = [
 ]
 
 #: Fastest surge speed the BlueROV2 model holds at cruise depth with pitch held level, measured
-#: on the MuJoCo model (README "Low-level control", ``tests/test_control.py``): with pitch and
+#: on the MuJoCo model (docs/control.md, ``tests/test_control.py``): with pitch and
 #: depth held, the four vectored T200s give at most ~114 N of steady surge force, whose
 #: terminal speed is 0.85 m/s; 0.8 m/s leaves margin for the heading and depth loops.
 CRUISE_SPEED_MAX_M_S = 0.8

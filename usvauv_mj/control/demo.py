@@ -108,7 +108,7 @@ def usv_step_responses(duration_s: float = 40.0) -> dict[str, np.ndarray]:
 
 def step_metrics(duration_s: float = 40.0) -> list[tuple[str, float, float]]:
     """(step, overshoot %, 2 % settling time s) of the AUV and USV step responses: the table of
-    the README's "Low-level control"."""
+    the docs' "Low-level control" (docs/control.md)."""
     r = step_responses(duration_s)
     t = r["t_s"]
     rows = [

@@ -21,8 +21,8 @@ Control law for error ``e = r - y`` (wrapped to (-pi, pi] on the channels that
   is how the direction-preserving allocator's scale factor reaches the loops. In addition,
   ``|ki I|`` is clipped to ``integral_limit``.
 
-Cost: ~10-15 us per call for a (n_vehicles, 6) bank on this machine, nearly independent of
-the number of channels, so stack all vehicles' channels into one bank.
+Cost: ~10-15 us per call for a (n_vehicles, 6) bank on a 2-core development machine,
+nearly independent of the number of channels, so stack all vehicles' channels into one bank.
 """
 
 from __future__ import annotations

@@ -152,7 +152,7 @@ class T200Config:
         max_forward_thrust_n: full-throttle forward thrust (N). 51.5 N = 5.25 kgf (T200
             product page and 16 V sheet at 1900 us).
         max_reverse_thrust_n: full-throttle reverse thrust magnitude (N), > 0. 40.2 N =
-            4.1 kgf (T200 product page, SPEC §3); the 16 V sheet reads 4.07 kgf = 39.9 N.
+            4.1 kgf (T200 product page); the 16 V sheet reads 4.07 kgf = 39.9 N.
         dead_band_us: half-width of the zero-thrust band around 1500 us (us). The 16 V sheet
             is zero at 1500 +- 28 us and non-zero at +- 32 us; 30 us is the midpoint.
         pwm_neutral_us: PWM pulse of zero throttle (us).

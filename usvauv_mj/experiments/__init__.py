@@ -81,7 +81,8 @@ def list_specs(budget: Budget, seeds: tuple[int, ...], cpus: int | None = None) 
             *(k for other, k in keys.items() if other != name)))
         lines.append(f"{name:<8} {n:>6} {shared:>6} {_fmt_s(cost):>10}  {title}")
     lines += ["", f"cost: training at {STEPS_PER_S_LEARNING:.0f} env steps/s while learning "
-              "(usvauv-mj bench train, N = 2, as last measured here), evaluation at "
+              "(usvauv-mj bench train, N = 2, as last measured on the 2-core development "
+              "machine), evaluation at "
               f"{EVAL_STEPS_PER_S:.0f} steps/s, {STARTUP_S:.0f} s start-up per trial, every "
               "episode at its full length (an upper bound: early episodes often end sooner). "
               "A row counts all of its trials; 'shared' of them are trials of another "

@@ -1,6 +1,6 @@
 """Runs an experiment's grid on Ray: training trials, then their evaluations and traces.
 
-Ray is started inside the command on this machine's cores (``address="local"``), or joins a
+Ray is started inside the command on the local machine's cores (``address="local"``), or joins a
 cluster (``--address`` / ``RAY_ADDRESS``; the trials directory must then be shared by the
 nodes). Every training run is a Ray task that declares its CPUs (2: learner + collector
 process; 1 with the smoke budget's in-process collection); evaluations and traces are
@@ -175,8 +175,8 @@ def run_grid(name: str, trials: list[Trial], address: str | None = None,
     Args:
         name: the experiment's name, for the progress lines.
         trials: from :func:`plan_trials`.
-        address: a Ray cluster (None: ``RAY_ADDRESS``, else a local Ray on this machine).
-        num_cpus: CPUs of the local Ray (default: all of this machine's).
+        address: a Ray cluster (None: ``RAY_ADDRESS``, else a local Ray on the local machine).
+        num_cpus: CPUs of the local Ray (default: all of the local machine's).
         write: where progress lines go (default stderr).
         traced: keys of the trials that also need traced episodes, each with the USV
             criteria to trace (None: the trial's own USV); a set: their own USV only.

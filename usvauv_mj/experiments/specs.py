@@ -35,17 +35,18 @@ ALGORITHMS = ("td3", "ddpg", "sac")
 SEA_LABEL = {"ideal": "ISC", "extreme": "ESC"}
 
 STEPS_PER_S_LEARNING = 102.0
-"""Env steps per second while learning, TD3 with the paper's settings, N = 2, on this 2-core
-machine as last measured (``usvauv-mj bench train`` on 2026-12-17, idle: 102 steps/s, 73 min
-for 450 x 1000 steps; the day before 76 steps/s, 99 min; earlier 261 steps/s, 28.8 min: this
-shared machine's speed varies; ``training/results/shared/bench_train.txt``). The basis of
+"""Env steps per second while learning, TD3 with the paper's settings, N = 2, on the 2-core
+development machine as last measured (``usvauv-mj bench train`` on 2026-12-17, idle:
+102 steps/s, 73 min for 450 x 1000 steps; the day before 76 steps/s, 99 min; earlier
+261 steps/s, 28.8 min: that shared machine's speed varies;
+``training/results/shared/bench_train.txt``). The basis of
 ``--list``'s projected cost; a trial then holds both cores. Early in training many episodes
 end before 1000 steps, so the projection is an upper bound."""
 EVAL_STEPS_PER_S = 117.0
-"""Env steps per second of a deterministic evaluation episode, N = 2, on this machine as last
-measured (``usvauv-mj bench env`` on 2026-12-17, idle: 8.53 ms per step, 117 x real time; the
-same command gave 2.99 ms per step on the faster machine of README, "The data-collection
-task", and 14.8 ms on a busy one)."""
+"""Env steps per second of a deterministic evaluation episode, N = 2, on the development
+machine as last measured (``usvauv-mj bench env`` on 2026-12-17, idle: 8.53 ms per step,
+117 x real time; the same command gave 2.99 ms per step on a faster machine
+(docs/measurements.md), and 14.8 ms on a busy one)."""
 STARTUP_S = 30.0
 """Seconds a trial spends before its first step (imports, kernels, env) on the loaded 2-core
 machine (measured: a 60-step smoke trial took 31 s of wall time inside the script)."""
@@ -358,7 +359,7 @@ def _td3(**kw) -> TrialSpec:
 
 def _planners() -> tuple[str, ...]:
     """Table V's USV planners: FIM, the two fixed USVs, and the RL USVs where the runner has
-    them (``td3_rs``, ``td3_rd``: issue 16)."""
+    them (``td3_rs``, ``td3_rd``)."""
     from usvauv_mj.runner import RUN_PLANNERS
 
     order = ("fim", "td3_rs", "td3_rd", "fixed_center", "fixed_origin")

@@ -1,7 +1,7 @@
 """Linearised 2-D shallow-water (tidal/long-wave) model on an Arakawa C grid (paper eq. 23).
 
 The paper writes eq. (23) with forward Euler in both equations; that scheme is unconditionally
-unstable for waves, and its literal time step (10 s) is 120x the explicit limit (SPEC §4.1).
+unstable for waves, and its literal time step (10 s) is 120x the explicit limit.
 This module integrates the same equations,
 
     u_t + g eta_x = 0,    v_t + g eta_y = 0,    eta_t + (h u)_x + (h v)_y = 0,
@@ -139,7 +139,7 @@ class ShallowWaterConfig:
     dy_m: float = 4.0
     """Grid spacing in y (m)."""
     depth_m: float = DOMAIN.depth_m
-    """Uniform still-water depth h (m) (SPEC §2: 120 m)."""
+    """Uniform still-water depth h (m) (paper Table II: 120 m)."""
     gravity_m_s2: float = 9.81
     """Gravitational acceleration g (m/s^2)."""
     boundary_west: str = "open"

@@ -239,7 +239,7 @@ class HullHydro:
 
 # BlueROV2 Heavy: von Benzon, Sorensen, Uth, Ouerghi, Thomsen & Bjerrum (2022), "An open-source
 # benchmark simulator: control of a BlueROV2 underwater robot", J. Mar. Sci. Eng. 10(12):1898,
-# Table 1 (SPEC §3): V = 0.0134 m^3, r_B 0.01 m above r_G, added mass and damping as below.
+# Table 1: V = 0.0134 m^3, r_B 0.01 m above r_G, added mass and damping as below.
 # Height 0.254 m: Blue Robotics BlueROV2 Heavy technical details (254 mm).
 BLUEROV2_HEAVY = RigidBodyHydro(
     volume_m3=0.0134,
@@ -255,7 +255,7 @@ BLUEROV2_HEAVY = RigidBodyHydro(
 # Every number below is transcribed from T. I. Fossen's PythonVehicleSimulator,
 # src/python_vehicle_simulator/vehicles/otter.py (last changed in commit 61a8f41, 2024-03-11;
 # repository state c717e07, 2025-05-13) and lib/gnc.py (crossFlowDrag, Hoerner; commit
-# 445c588, 2022-05-09), without payload (the issue's comparison: mp = 0). Fossen's frame is
+# 445c588, 2022-05-09), without payload (the peer comparison's: mp = 0). Fossen's frame is
 # NED/FRD with the CO midships on the still waterline; ours is FLU with the same CO.
 OTTER_G_M_S2 = 9.81  # otter.py: g
 OTTER_MASS_KG = 55.0  # otter.py: m

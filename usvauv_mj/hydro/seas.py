@@ -1,6 +1,7 @@
 """Sea states: FDM tide/long waves plus Lamb-Oseen vortices as an OceanProvider, and presets.
 
-The parameters of the presets and the reasoning behind them are in ``hydro/SEAS.md``.
+The parameters of the presets and the reasoning behind them are in the documentation
+(``docs/seas.md``).
 """
 
 from __future__ import annotations
@@ -250,7 +251,7 @@ class Sea:
 #: walls elsewhere. Nearly uniform rise; currents ~1 mm/s.
 TIDE_SEA = SeaConfig(shallow_water=ShallowWaterConfig(), vortex=None)
 
-#: Extreme sea (SEAS.md): the paper's tide + two crossing infragravity long waves through four
+#: Extreme sea (docs/seas.md): the paper's tide + two crossing infragravity long waves through four
 #: open sides + four strong Lamb-Oseen vortices decaying slowly with depth.
 EXTREME_SEA = SeaConfig(
     shallow_water=ShallowWaterConfig(
@@ -363,11 +364,11 @@ class SeaStatistics:
     eta_spatial_range_m: float
     """Largest max - min of eta across the domain at one instant (m)."""
     max_slope_rad: float
-    """Largest surface slope angle atan(|grad eta|) (rad)."""
+    """Largest surface slope angle ``atan(|grad eta|)`` (rad)."""
     mean_slope_rad: float
     """Mean surface slope angle (rad)."""
     max_eta_rate_m_s: float
-    """Largest |d eta / dt| (m/s): the heave velocity of a floating body."""
+    """Largest ``|d eta / dt|`` (m/s): the heave velocity of a floating body."""
 
 
 def sea_statistics(

@@ -103,9 +103,9 @@ class VortexConfig:
     count: int = 4
     """Number of vortices, >= 0."""
     gamma_min_m2_s: float = 150.0
-    """Smallest circulation magnitude |Gamma| (m^2/s), drawn uniformly up to gamma_max_m2_s."""
+    """Smallest circulation magnitude ``|Gamma|`` (m^2/s), drawn uniformly up to gamma_max_m2_s."""
     gamma_max_m2_s: float = 250.0
-    """Largest circulation magnitude |Gamma| (m^2/s)."""
+    """Largest circulation magnitude ``|Gamma|`` (m^2/s)."""
     signs: str = "random"
     """Sense of rotation: "random" (+/- with equal odds), "positive" (counter-clockwise),
     "alternating" (+, -, +, ...)."""

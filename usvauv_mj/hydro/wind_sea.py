@@ -1,7 +1,7 @@
 """Wind sea: linear (Airy) waves from a Pierson-Moskowitz spectrum, for the USV's motions.
 
 The shallow-water equations of the paper (eq. 23) describe long waves only; the short,
-dispersive waves that roll and pitch a 2 m USV in a storm are outside them (``SEAS.md``). This
+dispersive waves that roll and pitch a 2 m USV in a storm are outside them (``docs/seas.md``). This
 module adds them as a superposition of linear finite-depth wave components (Airy theory;
 Dean & Dalrymple 1991, ch. 3-4):
 
@@ -29,7 +29,7 @@ import numpy as np
 __all__ = ["WindSeaConfig", "wave_number", "draw_components", "WAVE_COLUMNS"]
 
 #: Columns of the component array handed to the kernel: amplitude a (m), kx, ky (rad/m),
-#: omega (rad/s), phase (rad), |k| (rad/m), exp(-2 k h) (-).
+#: omega (rad/s), phase (rad), ``|k|`` (rad/m), exp(-2 k h) (-).
 WAVE_COLUMNS = ("a_m", "kx", "ky", "omega", "phase", "k", "exp_m2kh")
 
 

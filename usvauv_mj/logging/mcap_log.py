@@ -1,7 +1,7 @@
 """MCAP log of an episode: every control step of the vehicles, water, localisation, planning
 and task, as JSON channels with embedded JSON Schemas, Foxglove-ready.
 
-Design (SPEC §1 "MCAP log of every step"):
+Design (an MCAP log of every step):
 
 * **Time** is simulated time: every message's ``log_time`` and ``publish_time`` are
   ``round(physics time * 1e9)`` ns, and the Foxglove ``timestamp`` is the same instant.

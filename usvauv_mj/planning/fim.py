@@ -12,8 +12,8 @@ cancels in ``J``). With ``u_k ~ N(0, sigma^2 I)`` the per-AUV FIM is
 ``J_k = G_k^T G_k / sigma^2`` (eqs. 4-5). Its closed form,
 ``J_k = a_k^2 / (sigma^2 S^2) P^2`` with ``P = I - [dx, dy]^T [dx, dy] / S^2``, gives
 ``det J_k = a_k^4 dz^4 / (sigma^4 S^8)`` and ``trace J_k^-1 = sigma^2 S^2 (1 + S^4/dz^4) / a_k^2``,
-which the tests use as oracles. The paper's eqs. (6)-(7) are not this determinant (SPEC 4.3);
-its toolkit measured ``p_k`` from the origin and used one frequency for all AUVs (SPEC 4.4):
+which the tests use as oracles. The paper's eqs. (6)-(7) are not this determinant;
+its toolkit measured ``p_k`` from the origin and used one frequency for all AUVs:
 here offsets are from the USV and every AUV uses its own channel.
 
 Criteria (``CRITERIA``), each with a cost to minimise:

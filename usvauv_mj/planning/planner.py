@@ -43,7 +43,7 @@ __all__ = [
     "make_objective",
 ]
 
-#: Operating area ((x_min, x_max), (y_min, y_max)) in metres (SPEC section 2).
+#: Operating area ((x_min, x_max), (y_min, y_max)) in metres (paper Table II).
 DEFAULT_AREA = DOMAIN.area
 #: Names accepted by :func:`make_planner`.
 PLANNERS = ("fim", "fixed_origin", "fixed_center", "external", "td3_rs", "td3_rd")

@@ -265,7 +265,7 @@ class VideoRecorder:
 def video_to_gif(video: str | Path, gif: str | Path, every: int = 10, colors: int = 128,
                  frame_ms: int = 150) -> Path:
     """A small animated GIF of every ``every``-th frame of a video (adaptive palettes of
-    ``colors`` colours, no dithering: what the README shows).
+    ``colors`` colours, no dithering: what the docs show).
 
     Raises:
         OutputExistsError: ``gif`` exists and was not made by this function.

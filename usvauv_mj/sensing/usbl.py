@@ -10,7 +10,8 @@ with ``u_k = (p_k - p_array) / S_k`` the direction cosines of the AUV **in the a
 (the array is bolted under the USV hull, so the USV's roll, pitch and yaw rotate it) and
 ``S_k`` the slant range, which the USBL measures from the two-way travel time of an
 interrogation/reply exchange. (The paper writes the same expressions in the world frame, i.e.
-for a level, north-aligned array; eqs. (6)-(7) of the paper are not used, see SPEC section 4.)
+for a level, north-aligned array; eqs. (6)-(7) of the paper are not used: they are not
+the determinant of this FIM.)
 
 Noise comes from a sonar equation evaluated per AUV and per ping:
 
@@ -36,7 +37,7 @@ transponder-turnaround errors.
 The defaults (wind 8 m/s, moderate shipping, ``T = 0.1`` s, ``B = 2`` kHz, ``DI = 3`` dB)
 compensate the paper's low 135 dB source level (commercial USBL transponders radiate about
 180-190 dB) so that the horizontal error at 150 m slant range is about 1 % of the range, the
-accuracy class of real units (0.2-2 %); SPEC section 4 item 7.
+accuracy class of real units (0.2-2 %; the paper's toolkit had centimetres at 100 m).
 """
 
 from __future__ import annotations

@@ -28,7 +28,7 @@ V_MAX_M_S = CRUISE_SPEED_MAX_M_S
 #: text gives no [V_min, V_max]; 0.436 m/s = 0.8 x 1.2/2.2 keeps the ratio of the 1.2-2.2 m/s
 #: kinematic range this project's first README attributed to it (unverified against the paper).
 #: What matters is V_min > 0: with V_min = 0 a learner can stop, and a stopped AUV's heading
-#: earns nothing, so the heading gradient vanishes (measured; README, "Reward").
+#: earns nothing, so the heading gradient vanishes (measured; docs/task.md, "Reward").
 V_MIN_M_S = V_MAX_M_S * 1.2 / 2.2
 
 

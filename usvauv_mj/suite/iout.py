@@ -1,12 +1,12 @@
 """The Internet of Underwater Things: seabed sensor nodes, their buffers and acoustic uplink.
 
-Numbers follow SPEC §2 (the paper's toolkit): 30 nodes uniform on the seabed in
+Numbers follow the paper's Table II and its toolkit: 30 nodes uniform on the seabed in
 [10, 190]^2 m, Poisson data generation with per-node rates lambda in {3, 5, 8, 12} units per
 step, buffers of 5000 units with an initial fill U[0, 1000), a full buffer being 2 Mbit
 (400 bit per unit). Everything random is drawn from the task's ``RandomState``.
 
 The node -> AUV uplink rate is Shannon's ``B log2(1 + SNR)`` with the SNR in *linear* units,
-``10^(SNR_dB / 10)`` (the toolkit's ``10^SNR_dB`` made every rate 10x too high, SPEC §4.5), and
+``10^(SNR_dB / 10)`` (the toolkit's ``10^SNR_dB`` made every rate 10x too high), and
 ``SNR_dB = SL - TL(d, f) - (NL(f) + 10 log10 B)`` from Thorp absorption, spherical spreading and
 the Wenz/Stojanovic ambient noise (turbulence, shipping, wind, thermal) of
 :mod:`usvauv_mj.sensing.acoustics` (Stojanovic 2007; Urick 1983).
@@ -71,18 +71,19 @@ def uplink_rate_bps(distance_m, cfg: UplinkConfig = UplinkConfig()) -> np.ndarra
 
 @dataclass(frozen=True)
 class NetworkConfig:
-    """The sensor field (SPEC §2)."""
+    """The sensor field (paper Table II)."""
 
     n_nodes: int = 30
     area_min_m: float = 10.0
-    """Nodes lie in [area_min_m, area_max_m]^2 (m): 10 m inside the area's edges (SPEC §2)."""
+    """Nodes lie in [area_min_m, area_max_m]^2 (m): 10 m inside the area's edges
+    (paper Table II)."""
     area_max_m: float = DOMAIN.x_m - 10.0
     seabed_z_m: float = DOMAIN.seabed_z_m
     rates_per_step: tuple[float, ...] = (3.0, 5.0, 8.0, 12.0)
     capacity_units: float = 5000.0
     initial_fill_max_units: float = 1000.0
     bits_per_unit: float = 2e6 / 5000.0
-    """A full buffer is 2 Mbit (SPEC §2)."""
+    """A full buffer is 2 Mbit (paper Table II)."""
     min_service_units: float = 250.0
     """A node is worth a visit only with at least this much data (5 % of a buffer): without
     a floor, an AUV would be handed back the node it just emptied and 'serve' it again every

@@ -1,4 +1,4 @@
-"""The episode metrics (SPEC §2), in one place: the task accumulates them step by step and
+"""The episode metrics (paper §IV.C), in one place: the task accumulates them step by step and
 :func:`usvauv_mj.analysis.recompute_metrics` recomputes them from a log with the same code.
 
 SDR: sum data rate of the service events (Mbps); EC: mean electrical power of an AUV over

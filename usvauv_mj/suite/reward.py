@@ -23,10 +23,10 @@ REWARD_TERMS = ("target_distance", "overflow", "transmission", "energy", "collis
 
 @dataclass(frozen=True)
 class RewardWeights:
-    """Weights and form of the reward terms (paper eq. 24, SPEC §2); distances in m, energy in J.
+    """Weights and form of the reward terms (paper eq. 24, Table II); distances in m, energy in J.
 
     ``RewardWeights.paper()`` is eq. 24 to the letter: ``-0.6 d_target`` and ``-0.085 E_k``.
-    On this task that reward is maximised by *not* collecting (README, "Reward"): a finished
+    On this task that reward is maximised by *not* collecting (docs/task.md, "Reward"): a finished
     upload hands the AUV a new, farther target, so the absolute-distance term punishes every
     service, and the physical energy of eight T200s (~1 kJ per 1 s step at full speed, against
     the paper's ~150 W) outweighs everything else. The defaults therefore keep the paper's
@@ -37,7 +37,7 @@ class RewardWeights:
       without the penalty on a target hand-over; and
     - weigh the physical energy with ``energy = 2.5e-4`` per J, so that it stays a real part of
       the balance (about half of what moving earns at full speed) without outweighing the
-      task (README, "Reward");
+      task (docs/task.md, "Reward");
 
     and add a one-off ``failure`` penalty for the AUV that ends the episode (this environment
     terminates; the paper's did not).
@@ -89,7 +89,7 @@ class RewardWeights:
 
     @classmethod
     def paper(cls) -> RewardWeights:
-        """Eq. 24 with SPEC §2's weights, literally (absolute distance, 0.085 per J, no
+        """Eq. 24 with the paper's Table II weights, literally (absolute distance, 0.085 per J, no
         termination penalty)."""
         return cls(energy=0.085, approach="distance", failure=0.0)
 
@@ -109,8 +109,8 @@ def approach_term(w: RewardWeights, true_xy: np.ndarray, prev_xy: np.ndarray,
 
 
 def collision_penalty(w: RewardWeights, positions_m: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """``sum_{j != k} w_c (R - d_kj)^+`` per AUV (N,), over *all* j != k (SPEC §4.6), and the
-    distance matrix ``d_kj`` (m) with ``inf`` on the diagonal."""
+    """``sum_{j != k} w_c (R - d_kj)^+`` per AUV (N,), over *all* j != k (the paper's toolkit
+    summed j > i only), and the distance matrix ``d_kj`` (m) with ``inf`` on the diagonal."""
     diff = positions_m[:, None, :] - positions_m[None, :, :]
     d_kj = np.linalg.norm(diff, axis=-1)
     np.fill_diagonal(d_kj, np.inf)

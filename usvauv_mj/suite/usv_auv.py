@@ -22,7 +22,7 @@ Action: (N, 2) in [-1, 1]: ``[v_norm, theta_norm]`` per AUV, mapped to a speed o
 [V_min, V_max] and a heading in [-pi, pi] (eq. 22) and handed to the autopilots. Actions
 outside [-1, 1] are refused (the spec is enforced: clip exploration noise in the agent).
 
-Reward: (N,), eq. 24 with SPEC §2's weights, except for the documented changes of
+Reward: (N,), eq. 24 with the paper's Table II weights, except for the documented changes of
 ``RewardWeights``: ``0.6 (d_prev - d_target) - 0.05 N_DO + 12 I_TL - 2.5e-4 E_k -
 sum_{j != k} 6 (12 - d_kj)^+ - 0.1 I_border - 100 I_failure``, with d in m (true positions)
 and E_k the electrical energy of AUV k over the step in J (its T200s plus hotel load);
@@ -140,6 +140,8 @@ class Physics(dm_mujoco.Physics):
         raise TypeError(self._NO_COPY)
 
     def step(self, nstep: int = 1) -> None:
+        """Advances ``nstep`` control intervals of the simulation core (plain ``mj_step``
+        physics steps before :meth:`attach`)."""
         if self.simulation is None:
             mujoco.mj_step(self.model.ptr, self.data.ptr, nstep)
             return
@@ -265,9 +267,9 @@ class TaskConfig:
     replan_interval_steps: int = 10
     """Control steps between two USV replans."""
     control_timestep_s: float = 1.0
-    """One RL step (s) (SPEC §2)."""
+    """One RL step (s) (paper Table II)."""
     episode_steps: int = 1000
-    """Steps per episode (SPEC §2)."""
+    """Steps per episode (paper Table II)."""
     physics_timestep_s: float = 0.01
     min_speed_m_s: float = V_MIN_M_S
     """Speed of ``v_norm = -1`` (eq. 22; the top is ``V_MAX_M_S``) (m/s)."""

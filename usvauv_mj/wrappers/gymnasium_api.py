@@ -1,17 +1,19 @@
 """A single-AUV Gymnasium environment: ``gymnasium.make("usvauv_mj/DataCollection-v0")``.
 
-=================  ===========================  ==============================================
-                   space                        meaning
-=================  ===========================  ==============================================
-observation        ``Box(-inf, inf, (14,))``    the task's ``state`` of the one AUV (eq. 21 +
-                   float32                      navigation, see ``usvauv_mj.suite.usv_auv``)
-action             ``Box(-1, 1, (2,))`` float32 ``[v_norm, theta_norm]`` (eq. 22)
-reward             float                        the AUV's reward (eq. 24 as changed in the
-                                                README's "Reward"; terms in ``info``)
-terminated         bool                         a failure: left the water or the area by
-                                                > 50 m, or a diverged simulation
-truncated          bool                         the time limit (``episode_steps``, 1000)
-=================  ===========================  ==============================================
+=============  =================================  ============================================
+what           space                              meaning
+=============  =================================  ============================================
+observation    ``Box(-inf, inf, (14,))`` float32  the task's ``state`` of the one AUV (eq. 21 +
+                                                  navigation; index by index:
+                                                  ``usvauv_mj.suite.observations``)
+action         ``Box(-1, 1, (2,))`` float32       ``[v_norm, theta_norm]`` (eq. 22)
+reward         float                              the AUV's reward (eq. 24 with the default
+                                                  changes of ``RewardWeights``; terms in
+                                                  ``info``)
+terminated     bool                               a failure: left the water or the area by
+                                                  > 50 m, or a diverged simulation
+truncated      bool                               the time limit (``episode_steps``, 1000)
+=============  =================================  ============================================
 
 ``info`` carries ``reward_terms`` (they sum to the reward), ``servicing`` (1.0 while the AUV
 hovers uploading: its action is unused) and, on the last step, ``metrics``

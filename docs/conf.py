@@ -49,6 +49,12 @@ napoleon_numpy_docstring = False
 napoleon_use_rtype = False
 napoleon_use_ivar = True  # an "Attributes:" section must not document a field twice
 
+# Dataclass fields named alike in several configs (``steps``, ``planner``, ``policy``) make
+# Sphinx's implicit links from type fields ambiguous; an ambiguous implicit link is not an
+# error in the docs, so only that warning class is silenced (bad markup, a missing page,
+# anchor or included file still fail the -W build).
+suppress_warnings = ["ref.python"]
+
 html_theme = "furo"
 html_title = f"usvauv-mj {release}"
 html_static_path: list[str] = []

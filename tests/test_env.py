@@ -420,7 +420,7 @@ def _arpt(reward, speed_m_s, steps=400, seed=5):
 
 
 def test_default_reward_pays_for_collecting_and_the_papers_does_not():
-    """The reason for the changes to eq. 24 (README, "Reward"): with the paper's reward,
+    """The reason for the changes to eq. 24 (docs/task.md, "Reward"): with the paper's reward,
     holding station beats collecting; with the default one, collecting beats holding station
     while the energy it costs stays a real part of the balance."""
     from usvauv_mj.suite.usv_auv import RewardWeights
@@ -448,7 +448,7 @@ def test_speed_range_starts_at_the_papers_ratio():
 
 
 def test_reward_vs_speed_command_writes_its_table_and_keeps_foreign_files(tmp_path, capsys):
-    """``python -m usvauv_mj.bench.reward``: the README's reward-vs-speed table; holding
+    """``python -m usvauv_mj.bench.reward``: the docs' reward-vs-speed table; holding
     station beats moving under eq. 24 literally, and not under the default reward."""
     from usvauv_mj.bench import reward
 

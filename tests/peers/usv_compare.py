@@ -2,8 +2,8 @@
 
 Every quantity is measured by one procedure applied to both models' time series (no
 quantity is read off a parameter, except Otter's draft, which its model never moves from).
-``python -m tests.peers.usv_compare`` prints the table of the README ("Vehicles and
-hydrodynamics"); its output is committed as ``docs/peer_comparison.md``.
+``python -m tests.peers.usv_compare`` prints the table of docs/vehicles.md; its output is
+committed as ``docs/peer_comparison.md``.
 """
 
 from __future__ import annotations

@@ -160,8 +160,9 @@ def _snippets(page: Path) -> list[str]:
 
 @pytest.mark.parametrize("page, needs", [
     ("interfaces/dm_control.md", None), ("interfaces/gymnasium.md", "gymnasium"),
-    ("interfaces/pettingzoo.md", "pettingzoo"), ("interfaces/torchrl.md", "torchrl")])
-def test_every_interface_snippet_runs(page, needs, capsys):
+    ("interfaces/pettingzoo.md", "pettingzoo"), ("interfaces/torchrl.md", "torchrl"),
+    ("logs.md", None), ("getting-started.md", None)])
+def test_every_snippet_runs(page, needs, capsys):
     if needs:
         pytest.importorskip(needs)
     code = _snippets(DOCS / page)
@@ -173,6 +174,10 @@ def test_every_interface_snippet_runs(page, needs, capsys):
     namespace["env"].close()
     if page.endswith("torchrl.md"):
         assert "torch.Size([10, 2, 1]) torch.Size([10, 2, 1])" in out
+    if page == "getting-started.md":
+        assert "'SSN'" in out
+    if page == "logs.md":
+        assert out.startswith("31 True")  # the reset and 30 steps, a closed log
 
 
 def test_the_readme_is_short_and_keeps_the_test_command():

@@ -22,13 +22,11 @@ def _missing(*modules: str) -> list[str]:
     return [m for m in modules if importlib.util.find_spec(m) is None]
 
 
-@pytest.fixture(scope="module")
-def html(tmp_path_factory) -> Path:
-    """``sphinx-build -W`` of docs/ into a temporary folder (nothing written into docs/)."""
+def _build(out: Path) -> Path:
+    """``sphinx-build -W`` of docs/ into ``out`` (nothing is written into docs/)."""
     missing = _missing("sphinx", "furo", "myst_parser")
     if missing:
         pytest.skip(f"the docs need {', '.join(missing)}: pip install -e '.[docs]'")
-    out = tmp_path_factory.mktemp("docs")
     env = dict(os.environ, MUJOCO_GL="disable", PYTHONPATH=str(ROOT))
     proc = subprocess.run(
         [sys.executable, "-m", "sphinx", "-W", "--keep-going", "-q", "-b", "html",
@@ -38,7 +36,10 @@ def html(tmp_path_factory) -> Path:
     return out / "html"
 
 
-def test_the_docs_build_with_warnings_as_errors(html):
+def test_the_docs_build_with_warnings_as_errors(tmp_path):
+    """One build (under pytest-xdist a fixture would build once per worker), then what the
+    generated pages must hold."""
+    html = _build(tmp_path)
     pages = {p.relative_to(html).as_posix() for p in html.rglob("*.html")}
     for page in ("index.html", "getting-started.html", "vehicles.html", "seas.html",
                  "control.html", "usbl-fim.html", "task.html", "interfaces/dm_control.html",
@@ -52,9 +53,11 @@ def test_the_docs_build_with_warnings_as_errors(html):
     api = (html / "api" / "suite.html").read_text()
     assert "usvauv_mj.suite.observations.observation_layout" in api
     assert "RewardWeights" in api
+    _the_log_page_lists_every_topic_and_field(html)
+    _the_task_page_lists_every_observation_entry(html)
 
 
-def test_the_log_page_lists_every_topic_and_field(html):
+def _the_log_page_lists_every_topic_and_field(html: Path) -> None:
     from usvauv_mj.logging.schemas import ALL_SCHEMAS, TOPICS
 
     text = (html / "logs.html").read_text()
@@ -67,7 +70,7 @@ def test_the_log_page_lists_every_topic_and_field(html):
             assert f"<span class=\"pre\">{field}" in text, (name, field)
 
 
-def test_the_task_page_lists_every_observation_entry(html):
+def _the_task_page_lists_every_observation_entry(html: Path) -> None:
     from usvauv_mj.suite.observations import observation_layout
 
     text = (html / "task.html").read_text()

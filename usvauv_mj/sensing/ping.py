@@ -282,21 +282,27 @@ def _solve3_many(lu, piv, b, out):
 
 @numba.njit(cache=True)
 def _solve3_one(lu, piv, b, out):
-    """``out = S^-1 b`` for one right-hand side (3 x 1) as getrs through trsv: plain column
-    updates, divisions by the diagonal."""
-    y0, y1, y2 = _permuted(lu, piv, b, 0)
+    """``out = S^-1 b`` for one right-hand side (a 3-vector) as getrs through trsv: plain
+    column updates, divisions by the diagonal."""
+    y0, y1, y2 = b[0], b[1], b[2]
+    if piv[0] == 1:
+        y0, y1 = y1, y0
+    elif piv[0] == 2:
+        y0, y2 = y2, y0
+    if piv[1] == 2:
+        y1, y2 = y2, y1
     y1 = y1 - lu[1, 0] * y0
     y2 = (y2 - lu[2, 0] * y0) - lu[2, 1] * y1
     x2 = y2 / lu[2, 2]
     x1 = (y1 - lu[1, 2] * x2) / lu[1, 1]
     x0 = ((y0 - lu[0, 2] * x2) - lu[0, 1] * x1) / lu[0, 0]
-    out[0, 0], out[1, 0], out[2, 0] = x0, x1, x2
+    out[0], out[1], out[2] = x0, x1, x2
 
 
 @numba.njit(cache=True)
-def _gain(p, h, r, hp, k):
-    """Kalman gain ``k = (S^-1 H P)^T`` (6 x m) of ``S = H P H^T + R`` and ``hp = H P``;
-    returns ``(ok, S, LU, pivots)``, ``ok`` False when S is singular."""
+def _gain(p, h, r, hp, k, lu, piv):
+    """Kalman gain ``k = (S^-1 H P)^T`` (6 x m) of ``S = H P H^T + R``, with ``hp = H P`` and
+    (m = 3) the LU of S and its pivots; False when S is singular."""
     m = h.shape[0]
     _mm(h, p, hp)
     s = np.empty((m, m))
@@ -304,28 +310,27 @@ def _gain(p, h, r, hp, k):
     for i in range(m):
         for j in range(m):
             s[i, j] = s[i, j] + r[i, j]
-    lu = np.empty((3, 3))
-    piv = np.zeros(3, np.int64)
     x = np.empty((m, 6))
     if m == 1:  # 1 x 1: getrs's trsm multiplies by the reciprocal pivot
         if s[0, 0] == 0.0:
-            return False, s, lu, piv
+            return False
         inv = 1.0 / s[0, 0]
         for j in range(6):
             x[0, j] = hp[0, j] * inv
     else:
         if not _lu3(s, lu, piv):
-            return False, s, lu, piv
+            return False
         _solve3_many(lu, piv, hp, x)
     for i in range(6):
         for j in range(m):
             k[i, j] = x[j, i]
-    return True, s, lu, piv
+    return True
 
 
 @numba.njit(cache=True)
 def _apply(x, p, k, h, r, innov, x_out, p_out):
-    """``x + K innov`` and the Joseph form ``(I-KH) P (I-KH)^T + K R K^T``, symmetrised."""
+    """``x + K innov`` and the Joseph form ``(I-KH) P (I-KH)^T + K R K^T``, symmetrised, into
+    ``x_out, p_out`` (which may be ``x, p``: each is read before it is written)."""
     m = h.shape[0]
     for i in range(6):
         corr = 0.0  # einsum("nij,nj->ni") on the transposed solve: in order of j
@@ -365,20 +370,16 @@ def _linear_update(x, p, z, h, r):
         innov[i] = z[i] - acc
     hp = np.empty((m, 6))
     k = np.empty((6, m))
-    ok, _, _, _ = _gain(p, h, r, hp, k)
-    if not ok:
+    if not _gain(p, h, r, hp, k, np.empty((3, 3)), np.zeros(3, np.int64)):
         return False
-    x_new = np.empty(6)
-    p_new = np.empty((6, 6))
-    _apply(x, p, k, h, r, innov, x_new, p_new)
-    x[:] = x_new
-    p[:, :] = p_new
+    _apply(x, p, k, h, r, innov, x, p)
     return True
 
 
 @numba.njit(cache=True)
 def _ping_kernel(usv_pos, usv_rpy, auv_pos, auv_vel, auv_yaw, z, prev_est, prev_gps, chan, par,
-                 f, q, first, use_ekf, x, p, init, rej):
+                 f, q, first, use_ekf, x, p, init, rej, phase, slant_meas, snr, proc, sig, rsig,
+                 det, gps, rpy_m, fix, dvl, heading, est, vel_est, usv_vel):
     """One ping of all N AUVs; the EKF state ``x, p, init, rej`` is updated in place.
 
     Args:
@@ -392,30 +393,22 @@ def _ping_kernel(usv_pos, usv_rpy, auv_pos, auv_vel, auv_yaw, z, prev_est, prev_
         first, use_ekf: The episode's first ping (no DVL, no predict); whether the EKF runs.
         x, p, init, rej: EKF state (N, 6), covariance (N, 6, 6), initialised (N,) and
             consecutive rejections (N,).
+        phase ... usv_vel: The outputs, filled in: the phase differences (N, 2), measured
+            slant ranges, SNR, processed SNR, phase and range sigma (N,), whether each reply
+            was detected (N,) bool, the GNSS fix and measured attitude (3,), the fixes and DVL
+            velocities (N, 3), the headings (N,), the position and velocity estimates
+            (N, 3) and the USV's velocity (2,). (Filled in rather than returned: boxing 15
+            arrays would cost more than the ping.)
 
     Returns:
-        ``(phase (N, 2), slant (N,), snr_db, processed_snr_db, sigma_rad, range_sigma_m,
-        detected (N,) bool, gps (3,), rpy (3,), fix (N, 3), dvl (N, 3), heading (N,),
-        estimate (N, 3), velocity_estimate (N, 3), usv_velocity (2,), status)``; status 0,
-        or which input is not finite (1 USV position, 2 USV attitude, 3 AUV positions, before
-        any change) or 4 (a singular innovation covariance, numpy's LinAlgError).
+        0, or which input is not finite (1 USV position, 2 USV attitude, 3 AUV positions;
+        nothing changed) or 4 (a singular innovation covariance, numpy's LinAlgError).
     """
     n = auv_pos.shape[0]
-    phase = np.empty((n, 2))
-    slant_meas = np.empty(n)
-    snr = np.empty(n)
-    proc = np.empty(n)
-    sig = np.empty(n)
-    rsig = np.empty(n)
-    det = np.zeros(n, np.bool_)
-    gps = np.empty(3)
-    rpy_m = np.empty(3)
-    fix = np.empty((n, 3))
-    dvl = np.zeros((n, 3))
-    heading = np.empty(n)
-    est = np.empty((n, 3))
-    vel_est = np.empty((n, 3))
-    usv_vel = np.zeros(2)
+    for k in range(n):
+        for i in range(3):
+            dvl[k, i] = 0.0
+    usv_vel[0] = usv_vel[1] = 0.0
     status = _OK
     for i in range(3):
         if not math.isfinite(usv_pos[i]):
@@ -430,8 +423,7 @@ def _ping_kernel(usv_pos, usv_rpy, auv_pos, auv_vel, auv_yaw, z, prev_est, prev_
                 if not math.isfinite(auv_pos[k, i]):
                     status = _BAD_AUV_POS
     if status != _OK:
-        return (phase, slant_meas, snr, proc, sig, rsig, det, gps, rpy_m, fix, dvl, heading,
-                est, vel_est, usv_vel, status)
+        return status
 
     lever = par[_LEVER:_LEVER + 3]
     r_true = np.empty((3, 3))
@@ -503,8 +495,7 @@ def _ping_kernel(usv_pos, usv_rpy, auv_pos, auv_vel, auv_yaw, z, prev_est, prev_
                 prev = auv_pos[k, i] if first else prev_est[k, i]
                 est[k, i] = prev if math.isnan(fix[k, i]) else fix[k, i]
                 vel_est[k, i] = dvl[k, i]
-        return (phase, slant_meas, snr, proc, sig, rsig, det, gps, rpy_m, fix, dvl, heading,
-                est, vel_est, usv_vel, status)
+        return status
 
     # --- AuvEkf.predict, .update_velocity, .update_depth ---
     if not first:
@@ -515,7 +506,8 @@ def _ping_kernel(usv_pos, usv_rpy, auv_pos, auv_vel, auv_yaw, z, prev_est, prev_
             r_v[i, i] = par[_DVL_VAR]
         h_d = np.zeros((1, 6))
         h_d[0, 2] = 1.0
-        r_d = np.full((1, 1), par[_DEPTH_VAR])
+        r_d = np.empty((1, 1))
+        r_d[0, 0] = par[_DEPTH_VAR]
         z_d = np.empty(1)
         fp = np.empty((6, 6))
         x_k = np.empty(6)
@@ -528,7 +520,8 @@ def _ping_kernel(usv_pos, usv_rpy, auv_pos, auv_vel, auv_yaw, z, prev_est, prev_
                     else:
                         acc = acc + x[k, jj] * f[i, jj]
                 x_k[i] = acc
-            x[k, :] = x_k
+            for i in range(6):
+                x[k, i] = x_k[i]
             _mm(f, p[k], fp)
             _mm(fp, f.T, p[k])
             for i in range(6):
@@ -559,9 +552,9 @@ def _ping_kernel(usv_pos, usv_rpy, auv_pos, auv_vel, auv_yaw, z, prev_est, prev_
     innov = np.empty(3)
     hp = np.empty((3, 6))
     gain = np.empty((6, 3))
-    sol = np.empty((3, 1))
-    x_new = np.empty(6)
-    p_new = np.empty((6, 6))
+    sol = np.empty(3)
+    lu = np.empty((3, 3))
+    piv = np.zeros(3, np.int64)
     for k in range(n):
         a = chan[k, _A]
         if new[k]:  # (re-)initialise from the fix
@@ -607,16 +600,13 @@ def _ping_kernel(usv_pos, usv_rpy, auv_pos, auv_vel, auv_yaw, z, prev_est, prev_
         r_u[0, 0] = var_phi
         r_u[1, 1] = var_phi
         r_u[2, 2] = rsig[k] * rsig[k] + par[_GPS_VAR]
-        ok, _, lu, piv = _gain(p[k], hf, r_u, hp, gain)
-        if not ok:
+        if not _gain(p[k], hf, r_u, hp, gain, lu, piv):
             status = _SINGULAR
             continue
-        _solve3_one(lu, piv, innov.reshape((3, 1)), sol)
-        d2 = 0.0 + _sum3(innov[0], sol[0, 0], innov[1], sol[1, 0], innov[2], sol[2, 0])
+        _solve3_one(lu, piv, innov, sol)
+        d2 = 0.0 + _sum3(innov[0], sol[0], innov[1], sol[1], innov[2], sol[2])
         if d2 <= par[_GATE2]:
-            _apply(x[k], p[k], gain, hf, r_u, innov, x_new, p_new)
-            x[k, :] = x_new
-            p[k, :, :] = p_new
+            _apply(x[k], p[k], gain, hf, r_u, innov, x[k], p[k])
             rej[k] = 0
         else:
             rej[k] += 1
@@ -626,8 +616,7 @@ def _ping_kernel(usv_pos, usv_rpy, auv_pos, auv_vel, auv_yaw, z, prev_est, prev_
             e = x[k, i] if init[k] else np.nan
             est[k, i] = prev if math.isnan(e) else e
             vel_est[k, i] = dvl[k, i] if first else x[k, 3 + i]
-    return (phase, slant_meas, snr, proc, sig, rsig, det, gps, rpy_m, fix, dvl, heading, est,
-            vel_est, usv_vel, status)
+    return status
 
 
 # --- the wrapper -----------------------------------------------------------------------------
@@ -772,10 +761,15 @@ class UsblPing:
             s = ekf._s
             x, p, init, rej = s.x, s.p, s.initialized, s.rejections
         z = random.standard_normal(ping_draw_count(n, first, ekf is not None))
-        (phase, slant, snr, proc, sig, rsig, det, gps, rpy_m, fix, dvl, heading, est, vel_est,
-         usv_vel, status) = _ping_kernel(usv, rpy, auv, vel, yaw, z, prev_est, prev_g,
-                                         self._chan, self._par, self._f, self._q, bool(first),
-                                         ekf is not None, x, p, init, rej)
+        phase, slant, snr, proc, sig, rsig = (np.empty((n, 2)), np.empty(n), np.empty(n),
+                                              np.empty(n), np.empty(n), np.empty(n))
+        det, gps, rpy_m = np.empty(n, dtype=bool), np.empty(3), np.empty(3)
+        fix, dvl, heading = np.empty((n, 3)), np.empty((n, 3)), np.empty(n)
+        est, vel_est, usv_vel = np.empty((n, 3)), np.empty((n, 3)), np.empty(2)
+        status = _ping_kernel(usv, rpy, auv, vel, yaw, z, prev_est, prev_g, self._chan,
+                              self._par, self._f, self._q, bool(first), ekf is not None, x, p,
+                              init, rej, phase, slant, snr, proc, sig, rsig, det, gps, rpy_m,
+                              fix, dvl, heading, est, vel_est, usv_vel)
         if status != _OK:
             if status == _BAD_USV_POS:
                 raise ValueError(f"usv_pos_world = {usv.tolist()} contains NaN or inf")

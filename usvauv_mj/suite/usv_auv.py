@@ -66,6 +66,7 @@ from usvauv_mj.sensing import (
     UsvNavConfig,
     UsvNavSensors,
 )
+from usvauv_mj.sensing.ping import UsblPing, ping_reference
 from usvauv_mj.sim import Simulation, place_on_surface
 from usvauv_mj.suite.actions import V_MAX_M_S, V_MIN_M_S, action_to_command, check_action
 from usvauv_mj.suite.iout import NetworkConfig, SensorNetwork, UplinkConfig, Uploads
@@ -455,42 +456,34 @@ class DataCollection(base.Task):
         self._border = self._border_flags(self.estimate)
         self._emit(physics, self._prev_true)
 
-    def _ping(self, physics: Physics, first: bool = False) -> None:
+    def _ping(self, physics: Physics, first: bool = False, reference: bool = False) -> None:
         """One USBL ping of every AUV from the USV, the AUVs' own navigation sensors, and the
-        position estimate."""
-        rnd = self.random
-        true = physics.auv_positions()
-        meas = self.usbl.measure(physics.usv_position(), physics.usv_rpy(), true, rnd)
-        gps, rpy = self.nav.measure(physics.usv_position(), physics.usv_rpy(), rnd)
-        fix = self.usbl.estimate(meas, gps, rpy)
+        position estimate: one compiled call (:class:`usvauv_mj.sensing.ping.UsblPing`), or
+        with ``reference`` the NumPy code it reproduces (:func:`~usvauv_mj.sensing.ping.
+        ping_reference`, the same draws and, on x86-64 with FMA, the same bits)."""
+        usv, rpy, true = physics.usv_position(), physics.usv_rpy(), physics.auv_positions()
+        args = (usv, rpy, true, None if first else physics.auv_velocities(),
+                physics.auv_yaws(), self.random)
+        prev = (None, None) if first else (self.estimate, self.gps)
+        if reference:
+            r = ping_reference(self.usbl, self.nav, self.auv_nav, self.ekf,
+                               self.config.control_timestep_s, *args, first, *prev)
+        else:
+            if first or getattr(self, "_pinger", None) is None:
+                self._pinger = UsblPing(self.usbl, self.nav, self.auv_nav, self.n,
+                                        self.config.control_timestep_s)
+            r = self._pinger.ping(*args, self.ekf, first, *prev)
         # the USV's own navigation (what an RL-driven USV observes, usv_agent.UsvView):
         # velocity over ground from the GPS fixes, heading from the attitude sensor
-        self.usv_velocity_estimate = (np.zeros(2) if first else
-                                      (np.asarray(gps, float)[:2] - self.gps[:2])
-                                      / self.config.control_timestep_s)
-        self.usv_rpy_estimate = np.asarray(rpy, float)
-        self.usv_true_xy = physics.usv_position()[:2]
-        self.last_measurement, self.gps, self.fix = meas, gps, fix
-        # deployment: the launch positions are known (surveyed at the surface), the AUVs at rest
-        prev = true if first else self.estimate
-        vel = (np.zeros((self.n, 3)) if first
-               else self.auv_nav.velocity(physics.auv_velocities(), rnd))
-        self.heading_estimate = self.auv_nav.heading(physics.auv_yaws(), rnd)
-        if self.ekf is None:
-            est = np.where(np.isnan(fix), prev, fix)
-            self.velocity_estimate = vel
-        else:
-            nav = self.auv_nav.config
-            if not first:
-                self.ekf.predict(self.config.control_timestep_s)
-                self.ekf.update_velocity(vel, std_m_s=nav.dvl_std_m_s)
-                depth = self.auv_nav.depth(true[:, 2], rnd)
-                self.ekf.update_depth(depth, std_m=nav.depth_std_m)
-            self.ekf.update_usbl(meas, gps, rpy)
-            est = self.ekf.position
-            est = np.where(np.isnan(est), prev, est)
-            self.velocity_estimate = vel if first else self.ekf.velocity
-        self.estimate = est
+        self.usv_velocity_estimate, self.usv_rpy_estimate = r.usv_velocity, r.rpy
+        self.usv_true_xy = usv[:2]
+        self.last_measurement, self.gps, self.fix = r.measurement, r.gps, r.fix
+        self.heading_estimate = r.heading
+        self.velocity_estimate, self.estimate = r.velocity_estimate, r.estimate
+
+    def _ping_reference(self, physics: Physics, first: bool = False) -> None:
+        """:meth:`_ping` through the NumPy oracle (tests swap it in for ``_ping``)."""
+        self._ping(physics, first, reference=True)
 
     def _timed(self, part: str, fn, *args) -> None:
         prof = self.profile

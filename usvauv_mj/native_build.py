@@ -20,7 +20,7 @@ __all__ = ["ensure_built", "build_marker"]
 
 # the modules that hold numba kernels (numba's own cache is keyed by each file's stamp)
 _NUMBA_MODULES = ("control/autopilot.py", "control/thrusters.py", "hydro/fdm.py",
-                  "hydro/water.py")
+                  "hydro/water.py", "sensing/ping.py")
 
 
 def _c_libraries() -> list[Path]:
@@ -60,9 +60,20 @@ def _build() -> None:
     from usvauv_mj.control.actuator_dynamics import actuator_library
     from usvauv_mj.hydro.native import kernel_library
     from usvauv_mj.hydro.water import water_at
+    from usvauv_mj.sensing import AuvEkf, AuvNavSensors, Usbl, UsvNavSensors
+    from usvauv_mj.sensing.ping import UsblPing
 
     kernel_library()
     actuator_library()
+    # the USBL/EKF ping, with and without the filter (one compiled signature)
+    usbl = Usbl()
+    ping = UsblPing(usbl, UsvNavSensors(), AuvNavSensors(), 1, 1.0)
+    rnd, auv = np.random.RandomState(0), np.array([[250.0, 250.0, -50.0]])
+    for ekf in (AuvEkf(usbl, 1), None):
+        r = ping.ping(np.array([250.0, 260.0, 0.0]), np.zeros(3), auv, None, np.zeros(1), rnd,
+                      ekf, True)
+        ping.ping(np.array([250.0, 260.0, 0.0]), np.zeros(3), auv, np.zeros((1, 3)),
+                  np.zeros(1), rnd, ekf, False, r.estimate, r.gps)
 
     env = suite.load("usv_auv", "data_collection", task_kwargs=dict(
         n_auvs=1, sea="extreme", usv_planner="fixed_center", random=np.random.RandomState(0),
@@ -101,8 +112,8 @@ def ensure_built(stream=None, prog: str = "usvauv-mj") -> float | None:
     if not all(p.exists() for p in _c_libraries()):
         find_compiler()  # no compiler: its message alone, before any note
     print(f"{prog}: first run: compiling the native kernels (C hydrodynamics and thruster "
-          "dynamics, numba autopilot, sea and energy kernels); they are cached for later "
-          "runs ...",
+          "dynamics, numba autopilot, sea, energy and USBL/EKF kernels); they are cached for "
+          "later runs ...",
           file=stream, flush=True)
     t0 = time.perf_counter()
     _build()

@@ -456,11 +456,18 @@ class DataCollection(base.Task):
         self._border = self._border_flags(self.estimate)
         self._emit(physics, self._prev_true)
 
-    def _ping(self, physics: Physics, first: bool = False, reference: bool = False) -> None:
+    def _ping(self, physics: Physics, first: bool = False) -> None:
         """One USBL ping of every AUV from the USV, the AUVs' own navigation sensors, and the
-        position estimate: one compiled call (:class:`usvauv_mj.sensing.ping.UsblPing`), or
-        with ``reference`` the NumPy code it reproduces (:func:`~usvauv_mj.sensing.ping.
-        ping_reference`, the same draws and, on x86-64 with FMA, the same bits)."""
+        position estimate: one compiled call (:class:`usvauv_mj.sensing.ping.UsblPing`)."""
+        self._run_ping(physics, first, reference=False)
+
+    def _ping_reference(self, physics: Physics, first: bool = False) -> None:
+        """:meth:`_ping` through the NumPy code the kernel reproduces
+        (:func:`usvauv_mj.sensing.ping.ping_reference`: the same draws and, on x86-64 with
+        FMA, the same bits); tests swap it in for ``_ping``."""
+        self._run_ping(physics, first, reference=True)
+
+    def _run_ping(self, physics: Physics, first: bool, reference: bool) -> None:
         usv, rpy, true = physics.usv_position(), physics.usv_rpy(), physics.auv_positions()
         args = (usv, rpy, true, None if first else physics.auv_velocities(),
                 physics.auv_yaws(), self.random)
@@ -480,10 +487,6 @@ class DataCollection(base.Task):
         self.last_measurement, self.gps, self.fix = r.measurement, r.gps, r.fix
         self.heading_estimate = r.heading
         self.velocity_estimate, self.estimate = r.velocity_estimate, r.estimate
-
-    def _ping_reference(self, physics: Physics, first: bool = False) -> None:
-        """:meth:`_ping` through the NumPy oracle (tests swap it in for ``_ping``)."""
-        self._ping(physics, first, reference=True)
 
     def _timed(self, part: str, fn, *args) -> None:
         prof = self.profile

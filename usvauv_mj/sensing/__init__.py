@@ -5,7 +5,9 @@
 * :mod:`~usvauv_mj.sensing.usbl` — the array-frame USBL measurement and its estimator;
 * :mod:`~usvauv_mj.sensing.ekf` — the per-AUV EKF (USBL + DVL + depth);
 * :mod:`~usvauv_mj.sensing.navigation` — GNSS and attitude of the USV; DVL, depth and AHRS
-  of the AUVs.
+  of the AUVs;
+* :mod:`~usvauv_mj.sensing.ping` — all of the above for one ping of every AUV in one compiled
+  call (the task's), with the NumPy code it reproduces as its oracle.
 """
 
 from usvauv_mj.sensing.acoustics import (

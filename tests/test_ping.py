@@ -203,6 +203,31 @@ def test_non_finite_inputs_raise_and_leave_the_filter_alone():
         UsblPing(usbl, UsvNavSensors(), AuvNavSensors(), 2, 0.0)
 
 
+def test_a_singular_innovation_covariance_raises_like_the_oracle():
+    # a velocity covariance of -Q becomes exactly 0 in the prediction; with a noiseless DVL the
+    # innovation covariance of the velocity update is the zero matrix
+    usbl, usv_nav = Usbl(), UsvNavSensors()
+    auv_nav = AuvNavSensors(AuvNavConfig(dvl_std_m_s=0.0))
+    usv, rpy = np.array([250.0, 250.0, 0.0]), np.zeros(3)
+    auv, yaw = np.array([[200.0, 200.0, -50.0], [300.0, 300.0, -50.0]]), np.zeros(2)
+    errors = []
+    for native in (True, False):
+        ekf = AuvEkf(usbl, 2)
+        ping = UsblPing(usbl, usv_nav, auv_nav, 2, 1.0)
+        r = ping.ping(usv, rpy, auv, None, yaw, np.random.RandomState(0), ekf, True)
+        q22 = ekf.config.accel_noise_std_m_s2**2 * 1.0**2
+        ekf._s.p[1, 3:, 3:] = -q22 * np.eye(3)
+        args = (usv, rpy, auv, np.zeros((2, 3)), yaw, np.random.RandomState(1))
+        with pytest.raises(np.linalg.LinAlgError, match="Singular matrix") as info:
+            if native:
+                ping.ping(*args, ekf, False, r.estimate, r.gps)
+            else:
+                ping_reference(usbl, usv_nav, auv_nav, ekf, 1.0, *args, False, r.estimate,
+                               r.gps)
+        errors.append(str(info.value))
+    assert errors[0] == errors[1]
+
+
 @pytest.mark.parametrize("n, use_ekf", [(1, True), (3, False)])
 def test_an_episode_with_the_kernel_is_the_episode_with_the_oracle(n, use_ekf):
     envs = [suite.load("usv_auv", "data_collection", task_kwargs=dict(

@@ -75,6 +75,7 @@ BENCHES = {  # the keys of usvauv_mj.bench.BENCHES, with what each measures
     "sea": "advancing the sea fields vs the physics of one control step",
     "control": "autopilots in the loop vs fixed thrusts",
     "planner": "one FIM optimisation, vectorised vs scalar objective",
+    "ping": "one USBL ping with navigation sensors and EKF, compiled vs its NumPy oracle",
     "env": "a full environment step vs its bare physics",
     "run": "usvauv-mj run's default episode with its log and figures vs the same stepped bare",
     "train": "TD3 training throughput and the paper protocol's projected wall time",

@@ -13,13 +13,14 @@ import importlib
 #: ``python -m usvauv_mj.bench.planner`` does not find its own module already imported by
 #: this package (runpy's RuntimeWarning) and importing the package stays cheap.
 _HOMES = {
-    "bench_log": "log", "bench_planner": "planner", "bench_render": "render",
+    "bench_log": "log", "bench_ping": "ping", "bench_planner": "planner", "bench_render": "render",
     "bench_control": "sim", "bench_env": "sim", "bench_physics": "sim", "bench_run": "sim",
     "bench_sea": "sim", "bench_train": "sim", "emit": "timing", "timed": "timing",
 }
 
 __all__ = ["BENCHES", "bench_physics", "bench_sea", "bench_control", "bench_planner",
-           "bench_env", "bench_run", "bench_train", "bench_log", "bench_render", "emit", "timed"]
+           "bench_ping", "bench_env", "bench_run", "bench_train", "bench_log", "bench_render",
+           "emit", "timed"]
 
 #: ``usvauv-mj bench <name>`` -> the name of the function it runs (``BENCHES`` resolves them).
 _BENCH_NAMES = {
@@ -27,6 +28,7 @@ _BENCH_NAMES = {
     "sea": "bench_sea",
     "control": "bench_control",
     "planner": "bench_planner",
+    "ping": "bench_ping",
     "env": "bench_env",
     "run": "bench_run",
     "train": "bench_train",

@@ -20,7 +20,7 @@ __all__ = ["ensure_built", "build_marker"]
 
 # the modules that hold numba kernels (numba's own cache is keyed by each file's stamp)
 _NUMBA_MODULES = ("control/autopilot.py", "control/thrusters.py", "hydro/fdm.py",
-                  "hydro/water.py")
+                  "hydro/water.py", "planning/de.py")
 
 
 def _c_libraries() -> list[Path]:
@@ -60,9 +60,12 @@ def _build() -> None:
     from usvauv_mj.control.actuator_dynamics import actuator_library
     from usvauv_mj.hydro.native import kernel_library
     from usvauv_mj.hydro.water import water_at
+    from usvauv_mj.planning.planner import FimPlanner
 
     kernel_library()
     actuator_library()
+    # the planner's DE kernel, with the argument types of every later solve
+    FimPlanner().optimise(np.array([100.0, 100.0, 0.0]), np.array([[50.0, 50.0, -30.0]]), 0)
 
     env = suite.load("usv_auv", "data_collection", task_kwargs=dict(
         n_auvs=1, sea="extreme", usv_planner="fixed_center", random=np.random.RandomState(0),
@@ -101,8 +104,8 @@ def ensure_built(stream=None, prog: str = "usvauv-mj") -> float | None:
     if not all(p.exists() for p in _c_libraries()):
         find_compiler()  # no compiler: its message alone, before any note
     print(f"{prog}: first run: compiling the native kernels (C hydrodynamics and thruster "
-          "dynamics, numba autopilot, sea and energy kernels); they are cached for later "
-          "runs ...",
+          "dynamics, numba autopilot, sea, energy and planner kernels); they are cached for "
+          "later runs ...",
           file=stream, flush=True)
     t0 = time.perf_counter()
     _build()

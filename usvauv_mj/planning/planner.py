@@ -1,4 +1,4 @@
-"""USV waypoint planners: the FIM planner (scipy differential evolution) and fixed baselines.
+"""USV waypoint planners: the FIM planner (differential evolution) and fixed baselines.
 
 Every planner implements :class:`Planner`: ``reset(random)`` at the start of an episode,
 ``plan(usv_xyz, auv_xyz_estimates, t_s)`` at every control step (it returns the current
@@ -15,10 +15,10 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
-from scipy.optimize import differential_evolution
 
 from usvauv_mj.control.allocation import USV_CRUISE_SPEED_M_S
 from usvauv_mj.domain import DOMAIN
+from usvauv_mj.planning import de
 from usvauv_mj.planning.fim import (
     CRITERION_SENSE,
     _fim_entries,
@@ -41,10 +41,13 @@ __all__ = [
     "LEARNED_USV_PLANNERS",
     "make_planner",
     "make_objective",
+    "OPTIMISERS",
 ]
 
 #: Operating area ((x_min, x_max), (y_min, y_max)) in metres (SPEC section 2).
 DEFAULT_AREA = DOMAIN.area
+#: The FIM planner's optimisers: the compiled DE (:mod:`usvauv_mj.planning.de`) and scipy's.
+OPTIMISERS = ("native", "scipy")
 #: Names accepted by :func:`make_planner`.
 PLANNERS = ("fim", "fixed_origin", "fixed_center", "external", "td3_rs", "td3_rd")
 #: The learned USV planners and the reward each was trained on (``usv_agent.USV_REWARDS``).
@@ -120,9 +123,14 @@ class FimPlannerConfig:
     sigma_rad: float = 0.02
     """Constant phase noise std (rad) of the FIM; it does not move the optimum."""
     polish: bool = False
-    """Finish with L-BFGS-B (scipy ``polish``); off: DE alone meets the 1 m test, faster."""
+    """Finish with L-BFGS-B (scipy ``polish``, both optimisers); off: DE alone meets the 1 m
+    test, faster."""
     init: str = "latinhypercube"
-    """scipy DE ``init`` strategy."""
+    """scipy DE ``init`` strategy (``latinhypercube``, ``sobol``, ``halton``, ``random``)."""
+    optimiser: str = "native"
+    """``native``: the DE as one compiled kernel (:func:`usvauv_mj.planning.de.solve`, about
+    100 x faster); ``scipy``: ``scipy.optimize.differential_evolution``. The same algorithm
+    and options; their random streams differ, so a seed gives each its own optimum."""
 
     @property
     def frequencies_hz(self) -> tuple[float, ...]:
@@ -153,6 +161,10 @@ class FimPlannerConfig:
             raise ValueError(
                 f"init = {self.init!r} must be latinhypercube, sobol, halton or random"
             )
+        if self.optimiser not in OPTIMISERS:
+            raise ValueError(
+                f"optimiser = {self.optimiser!r}; expected one of {', '.join(OPTIMISERS)}"
+            )
 
 
 def make_objective(
@@ -166,6 +178,9 @@ def make_objective(
     vectorized: bool = True,
 ) -> Callable[[np.ndarray], np.ndarray | float]:
     """Objective for ``scipy.optimize.differential_evolution`` (inputs not re-validated).
+
+    The native optimiser evaluates the same cost inside its kernel
+    (:func:`usvauv_mj.planning.de.fim_cost`).
 
     Args:
         auv_xyz: AUV positions (m), (N, 3), finite.
@@ -207,12 +222,14 @@ def make_objective(
 class FimPlanner(Planner):
     """Moves the USV to the reachable point that optimises a FIM criterion (paper sec. III-B).
 
-    Every ``replan_interval_s`` it runs ``scipy.optimize.differential_evolution`` (``maxiter =
-    nit``, ``tol = atol = 0`` so that all ``nit`` generations run, a vectorised objective with
-    ``updating='deferred'``, seeded by an integer drawn from the episode's random state) over
-    the area intersected with the square of half-width ``max_speed_m_s * replan_interval_s``
-    around the USV (its position clipped into the area). Between replans it returns the held
-    waypoint.
+    Every ``replan_interval_s`` it runs differential evolution (best1bin, dithered mutation
+    (0.5, 1), recombination 0.7, ``maxiter = nit``, ``tol = atol = 0`` so that all ``nit``
+    generations run, ``updating='deferred'``, seeded by an integer drawn from the episode's
+    random state) over the area intersected with the square of half-width ``max_speed_m_s *
+    replan_interval_s`` around the USV (its position clipped into the area): by default the
+    compiled kernel :func:`usvauv_mj.planning.de.solve`, with ``optimiser="scipy"``
+    ``scipy.optimize.differential_evolution`` with a vectorised objective. Between replans it
+    returns the held waypoint.
     """
 
     name = "fim"
@@ -235,7 +252,10 @@ class FimPlanner(Planner):
         self._waypoint: np.ndarray | None = None
         self._t_last: float = -math.inf
         self.last_result = None
-        """The last ``scipy.optimize.OptimizeResult`` (None before the first replan)."""
+        """The last optimisation's ``scipy.optimize.OptimizeResult`` (``x``, ``fun``, ``nit``,
+        ``nfev``, ``population``, ...; both optimisers; None before the first replan or when
+        no AUV had an estimate). ``nfev`` counts objective calls: for scipy's vectorised
+        objective one per generation (plus one), for the kernel one per candidate."""
 
     def reset(self, random: np.random.RandomState) -> None:
         """Starts an episode: forgets the waypoint, stores the random state."""
@@ -257,7 +277,8 @@ class FimPlanner(Planner):
     def optimise(
         self, usv_xyz: np.ndarray, auv_xyz: np.ndarray, seed: int
     ) -> tuple[np.ndarray, float]:
-        """One DE optimisation; returns (waypoint (2,), criterion value at it)."""
+        """One DE optimisation (``config.optimiser``) seeded by ``seed``; returns (waypoint
+        (2,), criterion value at it)."""
         cfg = self.config
         usv = check_vec3("usv_xyz", usv_xyz)
         auv = np.asarray(auv_xyz, dtype=float)
@@ -271,6 +292,15 @@ class FimPlanner(Planner):
         if not np.any(ok):
             self.last_result = None
             return usv[:2].copy(), float("nan")
+        if cfg.optimiser == "native":
+            scale2 = (2.0 * np.pi * freq * cfg.usbl.spacing_m
+                      / (cfg.usbl.sound_speed_m_s * cfg.sigma_rad)) ** 2
+            res = de.solve(self.bounds(usv), auv[ok], scale2, cfg.criterion, float(usv[2]),
+                           nit=cfg.nit, popsize=cfg.popsize, init=cfg.init, seed=int(seed),
+                           polish=cfg.polish)
+            return self._finish(res)
+        from scipy.optimize import differential_evolution
+
         objective = make_objective(
             auv[ok],
             freq,
@@ -293,8 +323,11 @@ class FimPlanner(Planner):
             updating="deferred",
             rng=int(seed),
         )
+        return self._finish(res)
+
+    def _finish(self, res) -> tuple[np.ndarray, float]:
         self.last_result = res
-        sense = -1.0 if CRITERION_SENSE[cfg.criterion] > 0 else 1.0
+        sense = -1.0 if CRITERION_SENSE[self.config.criterion] > 0 else 1.0
         return np.asarray(res.x, dtype=float), float(res.fun) * sense
 
     def plan(self, usv_xyz: np.ndarray, auv_xyz_estimates: np.ndarray, t_s: float) -> np.ndarray:

@@ -1,6 +1,7 @@
 """USV planners: DE finds the criterion's optimum, reproducibility, baselines, Monte Carlo."""
 
 import argparse
+import functools
 
 import numpy as np
 import pytest
@@ -32,7 +33,16 @@ def _auvs(n, depth=60.0):
     return np.array([[x, y, -depth] for x, y in GEOMETRIES[n]], dtype=float)
 
 
+@functools.cache
+def _reference_optimum_of(layout, criterion):
+    return _reference_optimum_uncached(np.array(layout), criterion)
+
+
 def _reference_optimum(auv, criterion):
+    return _reference_optimum_of(tuple(map(tuple, np.asarray(auv, float))), criterion).copy()
+
+
+def _reference_optimum_uncached(auv, criterion):
     """Dense 0.25 m grid search over the area, refined by Nelder-Mead from the best node."""
     f = np.asarray(USBL_FREQUENCIES_HZ[: auv.shape[0]])
     xs = np.linspace(0.0, 200.0, 801)
@@ -53,13 +63,14 @@ def _global_planner(criterion, **kw):
     return FimPlanner(criterion=criterion, max_speed_m_s=30.0, replan_interval_s=10.0, **kw)
 
 
+@pytest.mark.parametrize("optimiser", ["native", "scipy"])
 @pytest.mark.parametrize("criterion", CRITERIA)
 @pytest.mark.parametrize("n", [2, 3, 4])
-def test_de_nit24_finds_global_optimum_within_1m(n, criterion):
+def test_de_nit24_finds_global_optimum_within_1m(n, criterion, optimiser):
     """At depth 60 m every criterion has a unique global optimum on these layouts."""
     auv = _auvs(n)
     ref = _reference_optimum(auv, criterion)
-    planner = _global_planner(criterion)
+    planner = _global_planner(criterion, optimiser=optimiser)
     assert planner.bounds(np.array([100.0, 100.0, 0.0])) == [(0.0, 200.0), (0.0, 200.0)]
     for seed in range(5):
         wp, _ = planner.optimise(np.array([100.0, 100.0, 0.0]), auv, seed)
@@ -186,16 +197,19 @@ def test_monte_carlo_criteria_comparison(n_auvs):
     assert min(means, key=means.get) == FimPlannerConfig().criterion
 
 
-def test_bench_planner_runs_and_agrees():
-    out = bench_planner(nits=(6,), n_auvs=(2,), repeats=1, verbose=False)
-    assert set(out) == {
-        "ms_nit6_n2",
-        "ms_scalar_nit6_n2",
-        "ms_lean_scalar_nit6_n2",
-        "speedup_vs_scalar_nit6_n2",
-        "speedup_vs_lean_scalar_nit6_n2",
-    }
-    assert all(v > 0 for v in out.values())
+def test_bench_planner_runs_and_agrees(capsys):
+    out = bench_planner(nits=(24,), n_auvs=(2,), rounds=2)
+    key = "nit24_n2"
+    assert set(out) == {f"{k}_{key}" for k in ("ms_native", "ms_scipy", "speedup",
+                                               "gap_native_pct", "gap_scipy_pct",
+                                               "distance_m")}
+    assert out[f"ms_native_{key}"] > 0 and out[f"ms_scipy_{key}"] > 0
+    assert out[f"speedup_{key}"] > 0
+    # both reach the grid's minimum (the DE's optimum may lie below it: negative)
+    assert abs(out[f"gap_native_pct_{key}"]) < 0.1 and abs(out[f"gap_scipy_pct_{key}"]) < 0.1
+    assert out[f"distance_m_{key}"] < 0.5
+    printed = capsys.readouterr().out
+    assert "speed-up over scipy" in printed and "required: >= 20x" in printed
 
 
 def test_fim_map_picture_and_cli(tmp_path, capsys):

@@ -74,7 +74,7 @@ BENCHES = {  # the keys of usvauv_mj.bench.BENCHES, with what each measures
     "physics": "native hydro vs bare MuJoCo vs the NumPy reference (steps/s)",
     "sea": "advancing the sea fields vs the physics of one control step",
     "control": "autopilots in the loop vs fixed thrusts",
-    "planner": "one FIM optimisation, vectorised vs scalar objective",
+    "planner": "one FIM optimisation, the native DE kernel vs scipy's differential_evolution",
     "env": "a full environment step vs its bare physics",
     "run": "usvauv-mj run's default episode with its log and figures vs the same stepped bare",
     "train": "TD3 training throughput and the paper protocol's projected wall time",

@@ -1,4 +1,4 @@
-"""Planner benchmarks: DE timing (vectorised vs scalar) and a kinematic positioning Monte Carlo.
+"""Planner benchmarks: DE timing (native kernel vs scipy) and a kinematic positioning Monte Carlo.
 
 Benchmarks are commands, not timed tests (STYLE 10)::
 
@@ -11,19 +11,18 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import time
 from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.optimize import differential_evolution
 
-from usvauv_mj.bench.timing import timed
 from usvauv_mj.planning.fim import CRITERIA
 from usvauv_mj.planning.planner import (
     DEFAULT_AREA,
     FimPlanner,
+    FimPlannerConfig,
     Planner,
-    make_objective,
     make_planner,
 )
 from usvauv_mj.sensing import (
@@ -288,89 +287,118 @@ def compare_planners(
     return out
 
 
-def _time(fn, repeats: int) -> float:
-    """Median wall time (s) of ``repeats`` runs, no warm-up (scipy's first call is timed)."""
-    return timed(fn, repeats, warmup=False)
+_GEOMETRIES = {  # the paper's Fig. 9 layouts (sec. V); N = 1: the first AUV of N = 2
+    1: [(25, 93)],
+    2: [(25, 93), (95, 40)],
+    3: [(20, 90), (95, 45), (30, 14)],
+    4: [(36, 93), (65, 54), (15, 19), (92, 26)],
+}
+
+
+def _gap(cost: float, best: float) -> float:
+    """How far a cost is above the grid's minimum, relative to its size (%)."""
+    return 100.0 * (cost - best) / abs(best)
 
 
 def bench_planner(
     nits: Sequence[int] = (6, 12, 18, 24),
-    n_auvs: Sequence[int] = (2, 4),
-    repeats: int = 20,
+    n_auvs: Sequence[int] = (1, 2, 3, 4),
+    rounds: int = 20,
     criterion: str = "aopt",
     popsize: int = 15,
+    depth_m: float = 60.0,
+    grid_m: float = 0.5,
     verbose: bool = True,
 ) -> dict[str, float]:
-    """Times one DE optimisation, vectorised vs scalar objective, side by side.
+    """One FIM optimisation: the compiled DE kernel vs ``scipy.optimize.differential_evolution``.
 
-    All run the same DE (``updating='deferred'``, ``tol=0``, ``polish=False``, same seed) over
-    the full 200 m x 200 m area, so they return the same optimum (checked); only the objective
-    differs: one numpy pass over the population per generation (vectorised), one Python call
-    per candidate through :func:`fim.fisher_information` and the 2x2 matrices (scalar, the
-    plain way to write it), or one call per candidate of the vectorised closed form with a
-    single point (lean scalar, the fastest per-candidate variant).
+    Both are :meth:`FimPlanner.optimise` (validation, objective and DE: what a replan costs),
+    ``optimiser="native"`` and ``optimiser="scipy"``, the same options (``nit``, ``popsize``,
+    ``polish=False``) over the whole 200 m x 200 m area, on the paper's Fig. 9 layouts at
+    ``depth_m``. They run side by side in ``rounds`` rounds, the order alternating, each
+    round with its own seed (the same for both): the time of each is the median over the
+    rounds, the speed-up the median of the per-round ratios, so that a shared machine's
+    load hits both alike. Agreement: each optimum's cost above the minimum of a ``grid_m``
+    grid of the same objective over the same box, in % of it (negative: below the grid's
+    minimum), its median and worst over the rounds, and the median distance between the two
+    optimisers' waypoints.
 
     Returns:
-        ``ms_nit{nit}_n{N}``, ``ms_scalar_nit{nit}_n{N}``, ``ms_lean_scalar_nit{nit}_n{N}``
-        (median ms), ``speedup_vs_scalar_nit{nit}_n{N}`` and
-        ``speedup_vs_lean_scalar_nit{nit}_n{N}`` for every combination.
+        for every ``N`` and ``nit``: ``ms_native_nit{nit}_n{N}``, ``ms_scipy_nit{nit}_n{N}``
+        (median ms), ``speedup_nit{nit}_n{N}``, ``gap_native_pct_nit{nit}_n{N}``,
+        ``gap_scipy_pct_nit{nit}_n{N}`` (worst over the rounds, %) and
+        ``distance_m_nit{nit}_n{N}`` (median).
     """
+    from usvauv_mj.planning.fim import criterion_cost_grid
+
     out: dict[str, float] = {}
-    geoms = {
-        2: [(25, 93), (95, 40)],
-        3: [(20, 90), (95, 45), (30, 14)],
-        4: [(36, 93), (65, 54), (15, 19), (92, 26)],
-    }
+    rows = []
+    usv = np.array([100.0, 100.0, 0.0])
+    reach = 300.0  # max_speed * interval >= the area's span: the box is the whole area
     for n in n_auvs:
-        auv = np.array([[x, y, -60.0] for x, y in geoms[n]])
+        auv = np.array([[x, y, -depth_m] for x, y in _GEOMETRIES[n]])
         freq = np.asarray(USBL_FREQUENCIES_HZ[:n])
-        f_vec = make_objective(auv, freq, criterion, vectorized=True)
-        f_sca = make_objective(auv, freq, criterion, vectorized=False)
-
-        def f_lean(x: np.ndarray, f=f_vec) -> float:
-            return float(f(x)[0])
-
         for nit in nits:
-            kw = dict(
-                bounds=list(DEFAULT_AREA),
-                maxiter=nit,
-                popsize=popsize,
-                tol=0.0,
-                atol=0.0,
-                polish=False,
-                init="latinhypercube",
-                updating="deferred",
-                rng=1234,
-            )
-            r_v = differential_evolution(f_vec, vectorized=True, **kw)
-            for f_one in (f_sca, f_lean):
-                r_s = differential_evolution(f_one, **kw)
-                if not np.allclose(r_v.x, r_s.x, rtol=0, atol=1e-9):
-                    raise RuntimeError(f"vectorised and scalar DE disagree: {r_v.x} vs {r_s.x}")
-            t_v = _time(
-                lambda f=f_vec, kw=kw: differential_evolution(f, vectorized=True, **kw), repeats
-            )
-            t_s = _time(lambda f=f_sca, kw=kw: differential_evolution(f, **kw), repeats)
-            t_l = _time(lambda f=f_lean, kw=kw: differential_evolution(f, **kw), repeats)
-            out[f"ms_nit{nit}_n{n}"] = 1e3 * t_v
-            out[f"ms_scalar_nit{nit}_n{n}"] = 1e3 * t_s
-            out[f"ms_lean_scalar_nit{nit}_n{n}"] = 1e3 * t_l
-            out[f"speedup_vs_scalar_nit{nit}_n{n}"] = t_s / t_v
-            out[f"speedup_vs_lean_scalar_nit{nit}_n{n}"] = t_l / t_v
+            planners = {
+                name: FimPlanner(criterion=criterion, nit=nit, popsize=popsize,
+                                 max_speed_m_s=reach / 10.0, replan_interval_s=10.0,
+                                 optimiser=name)
+                for name in ("native", "scipy")
+            }
+            cfg = planners["native"].config
+            (x0, x1), (y0, y1) = planners["native"].bounds(usv)
+            xs = np.arange(x0, x1 + 0.5 * grid_m, grid_m)
+            ys = np.arange(y0, y1 + 0.5 * grid_m, grid_m)
+            best = float(criterion_cost_grid(
+                xs, ys, auv, freq, criterion, cfg.sigma_rad, usv[2],
+                sound_speed_m_s=cfg.usbl.sound_speed_m_s, spacing_m=cfg.usbl.spacing_m).min())
+            times = {k: [] for k in planners}
+            gaps = {k: [] for k in planners}
+            dist = []
+            for p in planners.values():
+                p.optimise(usv, auv, 0)  # warm-up (the kernel is compiled already)
+            for r in range(rounds):
+                order = ("native", "scipy") if r % 2 == 0 else ("scipy", "native")
+                wp = {}
+                for k in order:
+                    t0 = time.perf_counter()
+                    wp[k], _ = planners[k].optimise(usv, auv, 1000 + r)
+                    times[k].append(time.perf_counter() - t0)
+                    gaps[k].append(_gap(float(planners[k].last_result.fun), best))
+                dist.append(float(np.linalg.norm(wp["native"] - wp["scipy"])))
+            key = f"nit{nit}_n{n}"
+            t_n, t_s = np.array(times["native"]), np.array(times["scipy"])
+            out[f"ms_native_{key}"] = 1e3 * float(np.median(t_n))
+            out[f"ms_scipy_{key}"] = 1e3 * float(np.median(t_s))
+            out[f"speedup_{key}"] = float(np.median(t_s / t_n))
+            out[f"gap_native_pct_{key}"] = float(np.max(gaps["native"]))
+            out[f"gap_scipy_pct_{key}"] = float(np.max(gaps["scipy"]))
+            out[f"distance_m_{key}"] = float(np.median(dist))
+            rows.append((n, nit, float(np.median(gaps["native"])),
+                         float(np.median(gaps["scipy"]))))
     if verbose:
-        print(f"DE timing, criterion {criterion}, popsize {popsize}, median of {repeats} (ms)")
-        print(
-            f"{'N':>3s}{'nit':>5s}{'vectorised':>12s}{'scalar':>10s}{'speedup':>9s}"
-            f"{'lean scalar':>13s}{'speedup':>9s}"
-        )
-        for n in n_auvs:
-            for nit in nits:
-                key = f"nit{nit}_n{n}"
-                print(
-                    f"{n:3d}{nit:5d}{out[f'ms_{key}']:12.2f}{out[f'ms_scalar_{key}']:10.2f}"
-                    f"{out[f'speedup_vs_scalar_{key}']:8.1f}x"
-                    f"{out[f'ms_lean_scalar_{key}']:13.2f}{out[f'speedup_vs_lean_scalar_{key}']:8.1f}x"
-                )
+        print(f"FIM planner DE, criterion {criterion}, popsize {popsize}, 200 m x 200 m box, "
+              f"depth {depth_m:g} m; {rounds} alternating rounds (median); gap: cost above the "
+              f"{grid_m:g} m grid's minimum (%), median / worst over the rounds")
+        print(f"{'N':>3s}{'nit':>5s}{'native ms':>11s}{'scipy ms':>10s}{'speed-up':>10s}"
+              f"{'gap native':>20s}{'gap scipy':>20s}{'|native-scipy| m':>18s}")
+        for n, nit, g_n, g_s in rows:
+            key = f"nit{nit}_n{n}"
+            print(f"{n:3d}{nit:5d}{out[f'ms_native_{key}']:11.3f}{out[f'ms_scipy_{key}']:10.2f}"
+                  f"{out[f'speedup_{key}']:9.1f}x"
+                  f"{g_n:10.4f} /{out[f'gap_native_pct_{key}']:8.4f}"
+                  f"{g_s:10.4f} /{out[f'gap_scipy_pct_{key}']:8.4f}"
+                  f"{out[f'distance_m_{key}']:18.3f}")
+        nit0 = FimPlannerConfig().nit
+        at = [v for k, v in out.items() if k.startswith(f"speedup_nit{nit0}_")]
+        if at:
+            def worst(name):
+                return max(v for k, v in out.items()
+                           if k.startswith(f"gap_{name}_pct_nit{nit0}_"))
+
+            print(f"at the planner's nit = {nit0}: speed-up over scipy {min(at):.1f}x or more "
+                  f"(required: >= 20x); worst gap to the grid: native {worst('native'):.4f} %, "
+                  f"scipy {worst('scipy'):.4f} %")
     print(json.dumps(out))
     return out
 
@@ -379,8 +407,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     """Command line: ``timing`` or ``positioning``."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     sub = parser.add_subparsers(dest="what", required=True)
-    p_t = sub.add_parser("timing", help="DE timing, vectorised vs scalar")
-    p_t.add_argument("--repeats", type=int, default=20)
+    p_t = sub.add_parser("timing", help="DE timing, native kernel vs scipy")
+    p_t.add_argument("--rounds", type=int, default=20)
     p_t.add_argument("--criterion", default="aopt", choices=CRITERIA)
     p_p = sub.add_parser("positioning", help="positioning Monte Carlo of the planners")
     p_p.add_argument("--seeds", type=int, default=20)
@@ -388,7 +416,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     p_p.add_argument("--duration-s", type=float, default=300.0)
     args = parser.parse_args(argv)
     if args.what == "timing":
-        bench_planner(repeats=args.repeats, criterion=args.criterion)
+        bench_planner(rounds=args.rounds, criterion=args.criterion)
     else:
         compare_planners(
             seeds=range(args.seeds),

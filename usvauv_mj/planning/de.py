@@ -12,8 +12,9 @@ evaluated inside the kernel, so one solve is one call. :func:`solve_reference` i
 algorithm as plain Python loops over NumPy arrays with the NumPy objective: the kernel's test
 oracle.
 
-The algorithm, on the population ``P`` (S x D, D = 2, held in the unit square and scaled to
-the box ``[lo, hi]`` as scipy does: ``x = (lo + hi) / 2 + (p - 0.5) |hi - lo|``):
+The algorithm, on the population ``P`` (S x D, D = 2, S from :func:`population_size`, in the unit
+square and scaled to the box ``[lo, hi]`` as scipy does: ``x = (lo + hi) / 2 + (p - 0.5)
+|hi - lo|``):
 
 1. Initial population (see the draws below), its energies ``E``; the lowest energy is
    swapped into row 0 (``np.argmin``: the first minimum, a NaN counts as the minimum).
@@ -58,6 +59,8 @@ import math
 
 import numba
 import numpy as np
+from scipy.optimize import OptimizeResult
+from scipy.optimize._optimize import _status_message
 
 from usvauv_mj.planning.fim import CRITERIA, REGULARISER, _fim_entries, cost_from_fim
 
@@ -87,8 +90,9 @@ RECOMBINATION = 0.7
 _D = 2  # the FIM planner searches the horizontal position
 
 
-def population_size(popsize: int, init: str, dims: int = _D) -> int:
-    """Members of the population: scipy's ``max(5, popsize * D)``, Sobol: the next power of 2.
+def population_size(popsize: int, init: str, varying: int = _D) -> int:
+    """Members of the population: scipy's ``max(5, popsize * max(1, varying))`` (``varying``:
+    the dimensions whose bounds differ), for Sobol rounded up to a power of 2.
 
     Raises:
         ValueError: an unknown ``init`` or ``popsize < 1``.
@@ -97,7 +101,7 @@ def population_size(popsize: int, init: str, dims: int = _D) -> int:
         raise ValueError(f"init = {init!r}; expected one of {', '.join(INITS)}")
     if not (isinstance(popsize, (int, np.integer)) and popsize >= 1):
         raise ValueError(f"popsize = {popsize!r}; expected an integer >= 1")
-    s = max(5, int(popsize) * dims)
+    s = max(5, int(popsize) * max(1, int(varying)))
     if init == "sobol":
         s = int(2 ** math.ceil(math.log2(s)))
     return s
@@ -310,26 +314,33 @@ def _de_kernel(lo, hi, auv, usv_z, scale2, crit, nit, init_code, pop, u, cr, f_l
 
 # -- the Python side -------------------------------------------------------------------------
 def _check(bounds, auv_xyz, scale2, criterion, nit, init):
+    """Validated (lo (2,), hi (2,), auv (N, 3), scale2 (N,)) float64 arrays (few numpy calls:
+    this runs at every replan)."""
     if criterion not in CRITERION_CODES:
         raise ValueError(f"criterion = {criterion!r}; expected one of {', '.join(CRITERIA)}")
     if init not in INITS:
         raise ValueError(f"init = {init!r}; expected one of {', '.join(INITS)}")
     if not (isinstance(nit, (int, np.integer)) and nit >= 1):
         raise ValueError(f"nit = {nit!r}; expected an integer >= 1")
-    b = np.asarray(bounds, dtype=np.float64)
-    if b.shape != (_D, 2) or not np.all(np.isfinite(b)):
-        raise ValueError(f"bounds = {bounds!r}; expected 2 finite (min, max) pairs")
+    try:
+        (x0, x1), (y0, y1) = bounds
+        x0, x1, y0, y1 = float(x0), float(x1), float(y0), float(y1)
+    except (TypeError, ValueError):
+        x0 = x1 = y0 = y1 = math.nan
+    if not (math.isfinite(x0 + x1 + y0 + y1) and x0 <= x1 and y0 <= y1):
+        raise ValueError(f"bounds = {bounds!r}; expected 2 finite (min, max) pairs, "
+                         "min <= max")
     auv = np.ascontiguousarray(auv_xyz, dtype=np.float64)
     s2 = np.ascontiguousarray(scale2, dtype=np.float64)
     if auv.ndim != 2 or auv.shape[1] != 3 or auv.shape[0] < 1 or s2.shape != (auv.shape[0],):
         raise ValueError(f"auv_xyz {auv.shape} and scale2 {s2.shape} must be (N, 3) and (N,)")
-    return np.ascontiguousarray(b[:, 0]), np.ascontiguousarray(b[:, 1]), auv, s2
+    if not math.isfinite(float(auv.sum()) + float(s2.sum())):
+        raise ValueError(f"auv_xyz = {auv.tolist()} and scale2 = {s2.tolist()} must be finite")
+    return np.array((x0, y0)), np.array((x1, y1)), auv, s2
 
 
 def _result(lo, hi, pop, energies, nit_run, nit, polish, auv, usv_z, scale2, criterion):
     """scipy's ``OptimizeResult`` of the final population (and its polish)."""
-    from scipy.optimize import OptimizeResult
-    from scipy.optimize._optimize import _status_message
 
     c = 0.5 * (lo + hi)
     r = np.abs(lo - hi)
@@ -369,7 +380,8 @@ def solve(bounds, auv_xyz, scale2, criterion: str, usv_z: float = 0.0, *, nit: i
         criterion: one of ``fim.CRITERIA``.
         usv_z: array height (m).
         nit: generations (scipy ``maxiter``).
-        popsize: population multiplier (``popsize * 2`` members).
+        popsize: population multiplier (``popsize * 2`` members; as in scipy, a dimension
+            with equal bounds does not count).
         init: initial population, one of :data:`INITS`.
         seed: seed of ``np.random.default_rng`` (all draws, module docstring).
         polish: finish with scipy's L-BFGS-B as scipy's ``polish`` does.
@@ -385,13 +397,14 @@ def solve(bounds, auv_xyz, scale2, criterion: str, usv_z: float = 0.0, *, nit: i
         ValueError: bad bounds, shapes, criterion, ``nit`` or ``init``.
     """
     lo, hi, auv, s2 = _check(bounds, auv_xyz, scale2, criterion, nit, init)
-    members = population_size(popsize, init)
+    members = population_size(popsize, init, int(np.count_nonzero(lo != hi)))
     pop0, u = draw_uniforms(seed, members, int(nit), init)
     pop = pop0 if pop0 is not None else np.empty((members, _D))
     energies, done = _de_kernel(lo, hi, auv, float(usv_z), s2, CRITERION_CODES[criterion],
                                 int(nit), INITS[init], pop, u, RECOMBINATION, MUTATION[0],
                                 MUTATION[1])
-    return _result(lo, hi, pop, energies, int(done), int(nit), polish, auv, float(usv_z), s2, criterion)
+    return _result(lo, hi, pop, energies, int(done), int(nit), polish, auv, float(usv_z), s2,
+                   criterion)
 
 
 def solve_reference(bounds, auv_xyz, scale2, criterion: str, usv_z: float = 0.0, *,
@@ -403,7 +416,7 @@ def solve_reference(bounds, auv_xyz, scale2, criterion: str, usv_z: float = 0.0,
     Same arguments, draws and result as :func:`solve`.
     """
     lo, hi, auv, s2 = _check(bounds, auv_xyz, scale2, criterion, nit, init)
-    s = population_size(popsize, init)
+    s = population_size(popsize, init, int(np.count_nonzero(lo != hi)))
     d = _D
     pop0, u = draw_uniforms(seed, s, int(nit), init)
     c = 0.5 * (lo + hi)

@@ -38,9 +38,10 @@ in this order (``K = 3 + 2 D`` per member):
 
 * initial block: ``latinhypercube``: ``S * D`` offsets within the strata, row-major (member
   ``i``, dimension ``j``: ``sample[i, j] = (u + i) / S`` as ``u / S + i / S``), then per
-  dimension ``j`` the ``S - 1`` draws of a Fisher-Yates shuffle of the strata (``k = i, i - 1,
-  ..., 1``: swap ``perm[k]`` with ``perm[floor(u (k + 1))]``), and ``P[m, j] = sample[perm[m],
-  j]``; ``random``: ``S * D`` uniforms, row-major; ``sobol`` / ``halton``: none.
+  dimension ``j`` the ``S - 1`` draws of a Fisher-Yates shuffle of the strata (``k = S - 1,
+  S - 2, ..., 1``: swap ``perm[k]`` with ``perm[floor(u (k + 1))]``, ``perm`` starting as
+  ``0..S-1``), and ``P[m, j] = sample[perm[m], j]``; ``random``: ``S * D`` uniforms,
+  row-major; ``sobol`` / ``halton``: none.
 * then per generation one block of ``1 + S * K``: the dither ``u`` of ``F``, then per member
   ``i``: ``r0`` (``floor(u (S - 1))``-th of the members other than ``i``), ``r1``
   (``floor(u (S - 2))``-th of those other than ``i`` and ``r0``), the forced index

@@ -25,6 +25,7 @@ _NUMBA_MODULES = (
     "control/thrusters.py",
     "hydro/fdm.py",
     "hydro/water.py",
+    "planning/de.py",
     "sensing/ping.py",
     "suite/observations.py",
     "suite/step_kernel.py",
@@ -72,12 +73,15 @@ def _build() -> None:
     from usvauv_mj.control.native_step import stepper_library
     from usvauv_mj.hydro.native import kernel_library
     from usvauv_mj.hydro.water import water_at
+    from usvauv_mj.planning.planner import FimPlanner
     from usvauv_mj.sensing import AuvEkf, AuvNavSensors, Usbl, UsvNavSensors
     from usvauv_mj.sensing.ping import UsblPing
 
     kernel_library()
     actuator_library()
     stepper_library()
+    # the planner's DE kernel, with the argument types of every later solve
+    FimPlanner().optimise(np.array([100.0, 100.0, 0.0]), np.array([[50.0, 50.0, -30.0]]), 0)
     # the USBL/EKF ping, with and without the filter (one compiled signature)
     usbl = Usbl()
     ping = UsblPing(usbl, UsvNavSensors(), AuvNavSensors(), 1, 1.0)
@@ -125,8 +129,8 @@ def ensure_built(stream=None, prog: str = "usvauv-mj") -> float | None:
     if not all(p.exists() for p in _c_libraries()):
         find_compiler()  # no compiler: its message alone, before any note
     print(f"{prog}: first run: compiling the native kernels (C hydrodynamics and thruster "
-          "dynamics, numba autopilot, control-step, sea, energy, USBL/EKF and task kernels); "
-          "they are cached for later runs ...",
+          "dynamics, numba autopilot, control-step, sea, energy, USBL/EKF, task and planner "
+          "kernels); they are cached for later runs ...",
           file=stream, flush=True)
     t0 = time.perf_counter()
     _build()

@@ -223,10 +223,12 @@ def bench_sea(control_steps: int = 200, repeats: int = 5) -> dict:
 
 def _env_rounds(n_auvs: int, rounds: int, steps: int) -> dict:
     """``rounds`` alternating rounds at N = ``n_auvs``: one episode of ``steps`` env steps
-    (greedy, extreme, FIM planner) timed with the per-bucket profile, then the bare physics of
-    the same number of control steps on the same model and data (``mj_step`` with the native
-    hydrodynamics installed, without autopilots, sea refresh, sensing, planner or task).
-    Returns per-step medians (ms) and the median of the per-round ratios."""
+    (greedy, extreme, FIM planner) timed with the per-bucket profile, then the same episode
+    again (same seed), untimed, in which the bare physics of every control step is timed from
+    that step's exact state (``mj_step`` over the step's substeps with the native
+    hydrodynamics and thruster dynamics installed, without autopilots, sea refresh, sensing,
+    planner or task; the state is restored before the environment steps on). Returns
+    per-step medians (ms) and the median of the per-round ratios."""
     from usvauv_mj import suite
     from usvauv_mj.policies import make_policy
 
@@ -236,11 +238,14 @@ def _env_rounds(n_auvs: int, rounds: int, steps: int) -> dict:
     sim, task = env.physics.simulation, env.task
     m, d = env.physics.model.ptr, env.physics.data.ptr
     sub = int(round(task.config.control_timestep_s / m.opt.timestep))
+    spec = int(mujoco.mjtState.mjSTATE_INTEGRATION)
+    state = np.empty(mujoco.mj_stateSize(m, spec))
     keys = ("physics", "planner", "usbl_ekf", "fields")
     env_ms, bare_ms, ratios = [], [], []
     profile: dict[str, float] = {}
     n_total = 0
     for r in range(rounds + 1):  # round 0 warms up (compiled kernels, caches)
+        task.reseed(1000 + r)
         ts = env.reset()
         prof: dict[str, float] = {}
         sim.profile = task.profile = prof
@@ -251,11 +256,20 @@ def _env_rounds(n_auvs: int, rounds: int, steps: int) -> dict:
             n += 1
         step_s = (time.perf_counter() - t0) / n
         sim.profile = task.profile = None
-        t0 = time.perf_counter()
-        mujoco.mj_step(m, d, nstep=sub * n)
-        bare_s = (time.perf_counter() - t0) / n
         if r == 0:
             continue
+        task.reseed(1000 + r)  # the same episode again: the bare physics of its states
+        ts = env.reset()
+        bare_s = 0.0
+        while not ts.last():
+            action = policy(ts)
+            mujoco.mj_getState(m, d, state, spec)
+            t0 = time.perf_counter()
+            mujoco.mj_step(m, d, nstep=sub)
+            bare_s += time.perf_counter() - t0
+            mujoco.mj_setState(m, d, state, spec)
+            ts = env.step(action)
+        bare_s /= n
         env_ms.append(step_s * 1e3)
         bare_ms.append(bare_s * 1e3)
         ratios.append(step_s / bare_s)
@@ -264,7 +278,6 @@ def _env_rounds(n_auvs: int, rounds: int, steps: int) -> dict:
         profile["task"] = profile.get("task", 0.0) + step_s * n - sum(prof.get(k, 0.0)
                                                                          for k in keys)
         n_total += n
-    env.close()
     ms = float(np.median(env_ms))
     parts = {k: profile[k] / n_total * 1e3 for k in (*keys, "task")}
     # the buckets are rescaled to the median step so that they add up to it
@@ -278,9 +291,10 @@ def _env_rounds(n_auvs: int, rounds: int, steps: int) -> dict:
 def bench_env(rounds: int = 3, steps: int = 500, n_auvs: tuple[int, ...] = (1, 2, 3, 4)) -> dict:
     """Full episodes at N = 1..4 under ``extreme`` with the FIM planner and the greedy policy;
     every step includes physics, fields, autopilots, USBL, the amortised planner,
-    observation and reward. Baseline in the same run: the bare physics of those steps
-    (MuJoCo with the native hydrodynamics, without the rest), alternated with the episodes
-    round by round; the ratio is the median of the per-round ratios.
+    observation and reward. Baseline in the same run: the bare physics of those steps, timed
+    from each step's own state (MuJoCo with the native hydrodynamics and thruster dynamics,
+    without the rest), alternated with the episodes round by round; the ratio is the median
+    of the per-round ratios.
 
     The profile splits the step into the physics (autopilots, MuJoCo with the native
     hydrodynamics, energy meter), the DE planner, the USBL ping with the navigation sensors
@@ -294,7 +308,7 @@ def bench_env(rounds: int = 3, steps: int = 500, n_auvs: tuple[int, ...] = (1, 2
               "task": "rest: task (uploads, reward, metrics, record, obs), dm_control, policy"}
     per_n = {n: _env_rounds(n, rounds, steps) for n in n_auvs}
     rows = [("episodes", f"{rounds} rounds x {steps} steps per N, extreme, FIM planner, "
-                         "greedy; each round: an episode, then its bare physics")]
+                         "greedy; each round: an episode, then the bare physics of its states")]
     for n, res in per_n.items():
         ms = res["ms_per_step"]
         rows += [

@@ -149,13 +149,14 @@ def _cmd_experiment(args: argparse.Namespace) -> int:
     if args.list or args.name is None:
         if args.name is not None:
             experiments.resolve(args.name)  # an unknown name is still an error
-        print(experiments.list_specs(budget, seeds, args.cpus))
+        print(experiments.list_specs(budget, seeds, args.cpus, args.episodes))
         return 0
-    experiments.resolve(args.name)
+    specs = experiments.resolve(args.name)
+    common = dict(out=args.out, trials_dir=args.trials_dir, force=args.force,
+                  records_dir=args.records, policy=args.policy, eval_episodes=args.episodes)
     if args.report:  # nothing runs: neither Ray nor the training stack is needed
         return _experiment_summary(args, budget, seeds, experiments.run_experiment(
-            args.name, budget, seeds, out=args.out, trials_dir=args.trials_dir,
-            force=args.force, report_only=True))
+            args.name, budget, seeds, report_only=True, **common))
     if args.cpus is not None and (args.address or os.environ.get("RAY_ADDRESS")):
         raise ValueError(f"--cpus {args.cpus} sizes the local Ray; with --address (or "
                          "RAY_ADDRESS) the cluster's own CPUs are used: expected one of the two")
@@ -166,17 +167,17 @@ def _cmd_experiment(args: argparse.Namespace) -> int:
                              "(ray[default] 2.60)") from None
     import importlib.util
 
-    _training("evaluate")  # the training scripts, and torch for the trials (not imported here)
-    if importlib.util.find_spec("torch") is None:
-        from usvauv_mj._training import TRAINING_EXTRAS_HINT
+    if any(s.kind == "training" for s in specs):
+        _training("evaluate")  # the training scripts, and torch (not imported here)
+        if importlib.util.find_spec("torch") is None:
+            from usvauv_mj._training import TRAINING_EXTRAS_HINT
 
-        raise _TrainingError(f"torch is not installed: {TRAINING_EXTRAS_HINT}")
+            raise _TrainingError(f"torch is not installed: {TRAINING_EXTRAS_HINT}")
     from usvauv_mj.native_build import ensure_built
 
     ensure_built()
-    result = experiments.run_experiment(args.name, budget, seeds, out=args.out,
-                                        trials_dir=args.trials_dir, address=args.address,
-                                        num_cpus=args.cpus, force=args.force)
+    result = experiments.run_experiment(args.name, budget, seeds, address=args.address,
+                                        num_cpus=args.cpus, **common)
     return _experiment_summary(args, budget, seeds, result)
 
 
@@ -186,8 +187,12 @@ def _experiment_summary(args: argparse.Namespace, budget, seeds, result) -> int:
     for action in result.actions.values():
         done[action] = done.get(action, 0) + 1
     if done:
-        print(f"experiment {args.name}: {budget.describe()}; seeds "
-              f"{', '.join(map(str, seeds))}; trials "
+        from usvauv_mj import experiments
+
+        kinds = {s.kind for s in experiments.resolve(args.name)}
+        what = (f"{budget.describe()}; seeds {', '.join(map(str, seeds))}"
+                if "training" in kinds else "evaluation only (--seeds does not apply)")
+        print(f"experiment {args.name}: {what}; trials and rows "
               f"{', '.join(f'{v} {k}' for k, v in sorted(done.items()))}; "
               f"{result.wall_s:.0f} s")
     else:
@@ -485,8 +490,8 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("experiment", help="the paper's tables and figures as Ray grids "
                                           "(needs the experiments and training extras)")
     p.add_argument("name", nargs="?", default=None,
-                   help="table3, fig5, fig6, table4, fig8, fig9, fig10, table5, table6 or "
-                        "all (--list describes them)")
+                   help="table3, fig5, fig6, table4, shared, fig8, fig9, fig10, table5, "
+                        "table6 or all (--list describes them)")
     p.add_argument("--list", action="store_true",
                    help="list the artefacts, their grid sizes and projected cost here")
     p.add_argument("--budget", default="paper",
@@ -508,8 +513,18 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--force", action="store_true",
                    help="replace output files that this command did not make")
     p.add_argument("--report", action="store_true",
-                   help="run nothing: write the tables and figures from the trials "
-                        "evaluated so far (interim results of a grid still running)")
+                   help="run nothing: write the tables and figures from the records so far "
+                        "(interim results of a grid still running; from a clone, the "
+                        "committed tables and figures, byte for byte)")
+    p.add_argument("--records", default=None,
+                   help="the records tree that tables and figures are built from (default "
+                        "experiments/records/, in git)")
+    p.add_argument("--policy", default="auto",
+                   help="evaluation-only artefacts (table5, table6, fig8, fig10): the trained "
+                        "actor (.npz) of every row; default auto, the shipped one for each N")
+    p.add_argument("--episodes", type=_int_in(1, 10_000), default=None,
+                   help="evaluation-only artefacts: paired held-out episodes per row "
+                        "(default 20; 2 with --budget smoke)")
     p.set_defaults(func=_cmd_experiment)
 
     p = sub.add_parser("evaluate", help="deterministic evaluation of trained and scripted "

@@ -1,8 +1,10 @@
 """The paper's experiments as code: ``usvauv-mj experiment NAME`` (specs, a Ray grid, reports).
 
-:mod:`~usvauv_mj.experiments.specs` declares one spec per table or figure,
-:mod:`~usvauv_mj.experiments.grid` runs its trials and evaluations on Ray,
-:mod:`~usvauv_mj.experiments.report` aggregates them over seeds into tables and
+:mod:`~usvauv_mj.experiments.specs` declares one spec per table or figure;
+:mod:`~usvauv_mj.experiments.grid` trains a training grid's trials and evaluates them on Ray,
+:mod:`~usvauv_mj.experiments.evaluation` plays an evaluation-only artefact's rows on Ray;
+:mod:`~usvauv_mj.experiments.records` keeps what each finished trial or row left (in git);
+:mod:`~usvauv_mj.experiments.report` aggregates the records into tables and
 :mod:`~usvauv_mj.experiments.figures` draws them. The training stack is reached only through
 its command lines (``usvauv-mj train`` / ``evaluate``).
 """
@@ -11,19 +13,23 @@ from __future__ import annotations
 
 import os
 import sys
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 from pathlib import Path
 
+from usvauv_mj.experiments.records import DEFAULT_RECORDS_DIR
 from usvauv_mj.experiments.specs import (
     EVAL_STEPS_PER_S,
     STARTUP_S,
     STEPS_PER_S_LEARNING,
     Budget,
+    EvalBudget,
     ExperimentSpec,
+    eval_budget,
     get_spec,
     parse_budget,
     parse_seeds,
     projected_cost_s,
+    projected_eval_cost_s,
     resolve,
     spec_names,
 )
@@ -40,8 +46,9 @@ __all__ = [
     "resolve",
     "run_experiment",
     "spec_names",
-    "traced_trials",
+    "eval_budget",
     "DEFAULT_TRIALS_DIR",
+    "DEFAULT_RECORDS_DIR",
 ]
 
 DEFAULT_TRIALS_DIR = os.path.join("runs", "experiments")
@@ -56,132 +63,199 @@ class ExperimentResult:
     outputs: dict[str, list[Path]] = field(default_factory=dict)
     """Spec name -> files written."""
     actions: dict[str, str] = field(default_factory=dict)
-    """Trial directory -> skipped / started / resumed / restarted (reported: ``--report``)."""
+    """Trial directory (or evaluation row's record) -> recorded / skipped / started / resumed
+    / restarted / evaluated / failed (reported: ``--report``)."""
     failures: list[str] = field(default_factory=list)
     notes: list[str] = field(default_factory=list)
     wall_s: float = 0.0
 
 
-def list_specs(budget: Budget, seeds: tuple[int, ...], cpus: int | None = None) -> str:
+def list_specs(budget: Budget, seeds: tuple[int, ...], cpus: int | None = None,
+               eval_episodes: int | None = None) -> str:
     """The ``--list`` table: every artefact, its grid size and projected cost here."""
     from usvauv_mj.experiments.grid import _fmt_s
 
     cpus = cpus or os.cpu_count() or 1
-    lines = [f"{budget.describe()}; seeds {', '.join(map(str, seeds))}; {cpus} CPUs, "
-             f"{max(1, cpus // budget.cpus_per_trial)} trial(s) at a time",
-             "", f"{'name':<8} {'trials':>6} {'shared':>6} {'cost here':>10}  artefact"]
-    keys = {name: {t.key(budget) for s in resolve(name) for _, t in s.trials(seeds)}
-            for name in spec_names() if name != "all"}
+    ebudget = eval_budget(budget, eval_episodes)
+    lines = [f"training grids: {budget.describe()}; seeds {', '.join(map(str, seeds))}; "
+             f"{cpus} CPUs, {max(1, cpus // budget.cpus_per_trial)} trial(s) at a time",
+             f"evaluation-only artefacts: {ebudget.describe()}, one trained actor (the shipped "
+             "one for each N, or --policy)",
+             "", f"{'name':<8} {'kind':<10} {'trials':>6} {'shared':>6} {'rows':>4} "
+             f"{'episodes':>8} {'cost here':>10}  artefact"]
+    specs_all = [s for s in resolve("all")]
+    keys = {s.name: {t.key(budget) for _, t in s.trials(seeds)} for s in specs_all}
+    rkeys = {s.name: {(r.n_auvs, r.sea, r.planner, r.planner_options) for r in s.evaluations}
+             for s in specs_all}
     for name in spec_names():
         specs = resolve(name)
         n, cost = projected_cost_s(specs, budget, seeds, cpus)
-        title = "every artefact (shared trials counted once)" if name == "all" else \
-            specs[0].title
-        shared = "" if name == "all" else len(keys[name] & set().union(
-            *(k for other, k in keys.items() if other != name)))
-        lines.append(f"{name:<8} {n:>6} {shared:>6} {_fmt_s(cost):>10}  {title}")
+        rows, ecost = projected_eval_cost_s(specs, ebudget, cpus)
+        cost += ecost
+        if name == "all":
+            title, kind, shared = "every artefact (shared trials and rows counted once)", \
+                "", ""
+        else:
+            title, kind = specs[0].title, specs[0].kind
+            mine = keys[name] or rkeys[name]
+            others = set().union(*((keys if keys[name] else rkeys)[o] for o in keys
+                                   if o != name))
+            shared = len(mine & others) if mine else ""
+        lines.append(f"{name:<8} {kind:<10} {n:>6} {shared!s:>6} {rows:>4} "
+                     f"{rows * ebudget.episodes:>8} {_fmt_s(cost):>10}  {title}")
     lines += ["", f"cost: training at {STEPS_PER_S_LEARNING:.0f} env steps/s while learning "
               "(usvauv-mj bench train, N = 2, as last measured here), evaluation at "
-              f"{EVAL_STEPS_PER_S:.0f} steps/s, {STARTUP_S:.0f} s start-up per trial, every "
-              "episode at its full length (an upper bound: early episodes often end sooner). "
-              "A row counts all of its trials; 'shared' of them are trials of another "
-              "artefact too, trained once for both and free for the second (all counts each "
-              "trial once)"]
+              f"{EVAL_STEPS_PER_S:.0f} steps/s (every N at the N = 2 rate), "
+              f"{STARTUP_S:.0f} s start-up per trial, every episode at its full length (an "
+              "upper bound: early episodes often end sooner); a trial's evaluation plays its "
+              "actor and the greedy and random baselines. A row counts all of its trials (or "
+              "evaluation rows); 'shared' of them are another artefact's too, run once for "
+              "both and free for the second (all counts each once); 'episodes': evaluation "
+              "episodes of an evaluation-only artefact"]
     return "\n".join(lines)
 
 
-def traced_trials(specs: list[ExperimentSpec], trials, seeds: tuple[int, ...]
-                  ) -> dict[str, tuple[str | None, ...]]:
-    """The trials that get a traced episode (each traced row's first seed), each with the USV
-    criteria to trace it under: None (the trial's own USV) first, then the rows'
-    ``trace_criteria``."""
-    traced: dict[str, tuple[str | None, ...]] = {}
-    for t in trials:
-        if t.spec.seed != seeds[0]:
-            continue
-        for c in (c for s in specs for c in s.conditions):
-            if c.trace and replace(c.trial, seed=t.spec.seed) == t.spec:
-                traced[t.key] = tuple(dict.fromkeys((*traced.get(t.key, (None,)),
-                                                     *c.trace_criteria)))
-    return traced
-
-
 def out_dir(spec: ExperimentSpec, budget: Budget, out: str | None = None,
-            several: bool = False) -> Path:
-    """Where an artefact's tables and figures go: ``experiments/<name>/`` at the paper's
-    budget (or for an artefact with no training), ``experiments/<name>/budget-<K>/`` at
-    another, so that a grid at one budget never replaces the tables of another; ``out``
-    (``--out``): that folder instead (with several artefacts, ``out/<name>/``)."""
+            several: bool = False, ebudget: EvalBudget | None = None,
+            policy: str = "auto") -> Path:
+    """Where an artefact's tables and figures go.
+
+    A training grid: ``experiments/<name>/`` at the paper's budget, ``experiments/<name>/
+    budget-<K>/`` at another, so that a grid at one budget never replaces the tables of
+    another. An evaluation-only artefact: ``experiments/<name>/`` for 20 episodes x 1000 steps
+    of the shipped actor, else ``experiments/<name>/eval-<E>x<S>[-actor-<sha>]/``. Fig. 9:
+    ``experiments/fig9/``. ``out`` (``--out``): that folder instead (with several artefacts,
+    ``out/<name>/``)."""
     if out is not None:
         return Path(out) / spec.name if several else Path(out)
     base = Path("experiments") / spec.name
+    if spec.kind == "evaluation":
+        ebudget = ebudget or EvalBudget()
+        if ebudget == EvalBudget() and policy == "auto":
+            return base
+        tail = ""
+        if policy != "auto":
+            from usvauv_mj.safeio import file_sha256
+
+            tail = f"-actor-{file_sha256(policy)[:8]}" if os.path.isfile(policy) else ""
+        return base / f"eval-{ebudget.tag}{tail}"
     if budget.name == "paper" or not spec.conditions:
         return base
     return base / f"budget-{budget.episodes if budget.name.endswith('-episodes') else budget.name}"
 
 
+EVAL_TABLE_FILES = ("table.md", "table.csv", "paired.csv", "episodes.csv")
+TRAIN_TABLE_FILES = ("table.md", "table.csv", "seeds.csv", "paired.csv")
+
+
 def run_experiment(name: str, budget: Budget, seeds: tuple[int, ...], out: str | None = None,
                    trials_dir: str | None = None, address: str | None = None,
                    num_cpus: int | None = None, force: bool = False,
-                   write=None, report_only: bool = False) -> ExperimentResult:
-    """Runs artefact ``name`` (or ``all``): its trials and evaluations on Ray, then its
-    tables and figures under ``experiments/<name>/`` (``out``: elsewhere).
+                   write=None, report_only: bool = False, records_dir: str | None = None,
+                   policy: str = "auto", eval_episodes: int | None = None
+                   ) -> ExperimentResult:
+    """Runs artefact ``name`` (or ``all``): a training grid's trials and evaluations, or an
+    evaluation-only artefact's rows, on Ray; records each finished one; then writes its
+    tables and figures from the records under ``experiments/<name>/`` (``out``: elsewhere).
 
     With ``report_only`` nothing runs (no Ray): the tables and figures are written from the
-    trials evaluated so far, each row with its n, and a note names the rows still missing
-    seeds, so a grid that takes several sessions shows its interim results.
+    records so far, each row with its n, and a note names the rows still missing, so a grid
+    that takes several sessions shows its interim results; from a fresh clone it rebuilds the
+    committed tables and figures byte for byte.
+
+    Args:
+        records_dir: the records tree (default ``experiments/records``).
+        policy: the actor of the evaluation-only artefacts (``auto``: the shipped one for
+            each N; or an ``.npz`` file).
+        eval_episodes: their paired episodes per row (default 20; smoke budget 2).
 
     Raises:
-        ValueError: an unknown name; with ``report_only``, no trial evaluated yet.
+        ValueError: an unknown name, a policy that cannot serve a row; with ``report_only``,
+            nothing recorded yet.
         OutputExistsError: an output file that this command did not make (without ``force``),
             refused before anything runs.
     """
     import time
 
-    from usvauv_mj.experiments import figures, grid, report
+    from usvauv_mj.experiments import evaluation, figures, grid, report
     from usvauv_mj.safeio import OutputGuard
 
     t0 = time.time()
+    write = write or (lambda s: print(s, file=sys.stderr, flush=True))
     specs = resolve(name)
+    train_specs = [s for s in specs if s.kind == "training"]
+    eval_specs = [s for s in specs if s.kind == "evaluation"]
+    if eval_episodes is not None and not eval_specs:
+        raise ValueError(f"--episodes {eval_episodes}: {name} is not an evaluation-only "
+                         "artefact (its trials' evaluation is the budget's)")
+    rdir = Path(records_dir or DEFAULT_RECORDS_DIR)
     # absolute: Ray tasks (on a cluster, on other nodes) do not share the driver's folder
     tdir = Path(trials_dir or DEFAULT_TRIALS_DIR).absolute()
-    trials = grid.plan_trials(specs, budget, seeds, tdir)
-    evaluated = sum(1 for t in trials if (t.eval_dir / "episodes.csv").is_file())
-    if report_only and trials and not evaluated:  # a wrong --trials-dir, budget or seeds
-        raise ValueError(f"--report: none of {name}'s {len(trials)} trials at budget "
-                         f"{budget.name}, seeds {', '.join(map(str, seeds))} is evaluated in "
-                         f"{tdir}; expected the --trials-dir, --budget and --seeds of the "
-                         "grid's own command")
+    trials = grid.plan_trials(train_specs, budget, seeds, tdir, rdir.absolute())
+    ebudget = eval_budget(budget, eval_episodes)
+    plans = evaluation.plan_evaluations(eval_specs, ebudget, policy, rdir.absolute())
+    unique_plans = list({p.key: p for ps in plans.values() for p in ps}.values())
+    recorded = sum(1 for t in trials if t.recorded) + sum(1 for p in unique_plans
+                                                          if p.recorded)
+    if report_only and (trials or unique_plans) and not recorded:
+        what = (f"{len(trials)} trials at budget {budget.name}, seeds "
+                f"{', '.join(map(str, seeds))}" if trials else "") + (
+            "; " if trials and unique_plans else "") + (
+            f"{len(unique_plans)} evaluation rows ({ebudget.describe()})" if unique_plans
+            else "")
+        raise ValueError(f"--report: none of {name}'s {what} has a record in {rdir}; "
+                         "expected the --records, --budget, --seeds (and --policy, --episodes) "
+                         "of the grid's own command")
     guards = {}
     for spec in specs:  # refuse before hours of training, not after
-        g = OutputGuard(out_dir(spec, budget, out, len(specs) > 1), "experiment", force)
-        names = ["table.md", "table.csv", "seeds.csv", "paired.csv"] if spec.table else []
+        g = OutputGuard(out_dir(spec, budget, out, len(specs) > 1, ebudget, policy),
+                        "experiment", force)
+        names = []
+        if spec.table and spec.kind != "none":
+            names = list(EVAL_TABLE_FILES if spec.kind == "evaluation" else TRAIN_TABLE_FILES)
         for kind in spec.figures:
             names += list(figures.FIGURE_FILES.get(kind, (f"{spec.name}.png",)))
         g.check(names)
         guards[spec.name] = g
-    traced = traced_trials(specs, trials, seeds)
+    result = ExperimentResult()
     if report_only:
-        res = grid.GridResult(trials)
-        res.actions = {t.key: "reported" for t in trials}
-        (write or (lambda s: print(s, file=sys.stderr, flush=True)))(
-            f"[{name}] report only: {evaluated} of {len(trials)} trials evaluated; nothing run")
+        what = ("trials and rows" if trials and unique_plans else "rows" if unique_plans
+                else "trials")
+        write(f"[{name}] report only: {recorded} of {len(trials) + len(unique_plans)} {what} "
+              "recorded; nothing run")
+        result.actions = {str(t.record_dir): "reported" for t in trials}
+        result.actions.update({str(p.record_dir): "reported" for p in unique_plans})
     else:
-        res = grid.run_grid(name, trials, address=address, num_cpus=num_cpus, write=write,
-                            traced=traced)
-    result = ExperimentResult(failures=list(res.failures))
-    result.actions = {str(t.run_dir): res.actions.get(t.key, "?") for t in trials}
+        if trials:
+            res = grid.run_grid(name, trials, address=address, num_cpus=num_cpus, write=write)
+            result.failures += res.failures
+            result.actions.update({str(t.run_dir): res.actions.get(t.key, "?")
+                                   for t in trials})
+        if unique_plans:
+            eres = evaluation.run_evaluations(name, unique_plans, address=address,
+                                              num_cpus=num_cpus, write=write)
+            result.failures += eres.failures
+            result.actions.update({str(p.record_dir): eres.actions.get(p.key, "?")
+                                   for p in unique_plans})
     for spec in specs:
-        keys = {k.key(budget) for _, k in spec.trials(seeds)}
-        own = [t for t in trials if t.key in keys]
-        notes = [f for f in res.failures if any(str(t.run_dir) in f for t in own)]
-        if report_only:
-            k = sum(1 for t in own if (t.eval_dir / "episodes.csv").is_file())
+        notes: list[str] = []
+        if spec.kind == "evaluation":
+            mine = plans[spec.name]
+            k = sum(1 for p in mine if p.recorded)
+            if k < len(mine):
+                notes.append(f"interim: {k} of {len(mine)} rows evaluated and recorded; "
+                             "re-running the command without --report finishes them")
+            result.outputs[spec.name] = report.write_eval_report(spec, mine, ebudget,
+                                                                 guards[spec.name], notes)
+        else:
+            keys = {k.key(budget) for _, k in spec.trials(seeds)}
+            own = [t for t in trials if t.key in keys]
+            k = sum(1 for t in own if t.recorded)
             if k < len(own):
-                notes.append(f"interim report (--report): {k} of {len(own)} trials evaluated; "
+                notes.append(f"interim: {k} of {len(own)} trials evaluated and recorded; "
                              "re-running the command without --report finishes the grid")
-        result.outputs[spec.name] = report.write_report(spec, own, budget, seeds,
-                                                        guards[spec.name], notes)
+            result.outputs[spec.name] = report.write_report(spec, own, budget, seeds,
+                                                            guards[spec.name], notes)
         result.notes += notes
     result.wall_s = time.time() - t0
     return result

@@ -1,4 +1,9 @@
-"""The experiments' figures (PNG), in the layout of the paper's; each states budget and seeds."""
+"""The experiments' figures (PNG), in the layout of the paper's; each states budget and seeds.
+
+Every figure is drawn from the records only and saved without a timestamp or version in its
+metadata (``metadata={"Software": None}``), so the same records give the same bytes. Error
+bars and bands are drawn only where their n > 1; a footer names the seeds the data come from.
+"""
 
 from __future__ import annotations
 
@@ -8,7 +13,10 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["draw", "moving_average", "FIGURE_FILES"]
+__all__ = ["draw", "draw_eval", "moving_average", "FIGURE_FILES", "SAVE_KW"]
+
+SAVE_KW = {"dpi": 110, "metadata": {"Software": None}}
+"""``savefig`` options of every figure: no version string, so the bytes depend on the data."""
 
 
 def _plt():
@@ -34,7 +42,7 @@ def _save(guard, name: str, fig, tag: str) -> Path:
     fig.supxlabel(tag, x=0.99, ha="right", fontsize=7, color="0.3")
     plt = _plt()
     try:
-        return guard.save_figure(name, fig, dpi=110)
+        return guard.save_figure(name, fig, **SAVE_KW)
     finally:
         plt.close(fig)
 
@@ -48,7 +56,9 @@ def _write_table(guard, stem: str, head: str, rows: list[dict]) -> list[Path]:
 
 
 def _train_curves(trial) -> dict | None:
-    path = trial.run_dir / "train.csv"
+    if trial.record_dir is None or not trial.recorded:
+        return None
+    path = trial.record_dir / "train.csv"
     if not path.is_file():
         return None
     with open(path, newline="", encoding="utf-8") as f:
@@ -86,9 +96,11 @@ def _curves(spec, rows, trials, budget, seeds, guard, tag):
                                   ("sum data rate (Mbps)", "energy consumption (W)",
                                    "average reward per timestep"), strict=True):
             m = np.stack([moving_average(c[key][:n], 25) for c in curves])
-            mu, sd = m.mean(0), m.std(0, ddof=1) if len(curves) > 1 else np.zeros(n)
+            mu = m.mean(0)
             line, = ax.plot(ep, mu, label=f"{cond.label} (n={len(curves)})")
-            ax.fill_between(ep, mu - sd, mu + sd, color=line.get_color(), alpha=0.2)
+            if len(curves) > 1:  # a band only where there is a spread
+                sd = m.std(0, ddof=1)
+                ax.fill_between(ep, mu - sd, mu + sd, color=line.get_color(), alpha=0.2)
             ax.set(xlabel="episode", ylabel=label)
     for i, sea in enumerate(seas):
         for ax, t in zip(all_axes[i], "abc", strict=True):
@@ -96,22 +108,35 @@ def _curves(spec, rows, trials, budget, seeds, guard, tag):
             ax.grid(alpha=0.3)
         if all_axes[i, 0].get_legend_handles_labels()[0]:
             all_axes[i, 0].legend(fontsize=8)
-    fig.suptitle("Training curves, 25-episode moving average, mean ± std over seeds")
+    fig.suptitle("Training curves, 25-episode moving average, mean over seeds (band: ± std "
+                 "where n > 1)")
     return [_save(guard, "fig4_curves.png", fig, tag)]
 
 
 def _series(rows, col):
-    xs, mu, sd = [], [], []
+    """x, mean, std (NaN where n = 1) and n of column ``col`` per row with values."""
+    xs, mu, sd, ns = [], [], [], []
     from usvauv_mj.experiments.report import mean_std
 
     for r in rows:
         if not r.values or col not in r.values[0]:
             continue
-        m, s, _ = mean_std([v[col] for v in r.values])
+        m, s, n = mean_std([v[col] for v in r.values])
+        if n == 0:
+            continue
         xs.append(r.x)
         mu.append(m)
-        sd.append(0.0 if np.isnan(s) else s)
-    return np.asarray(xs, float), np.asarray(mu), np.asarray(sd)
+        sd.append(s)
+        ns.append(n)
+    return np.asarray(xs, float), np.asarray(mu), np.asarray(sd, float), np.asarray(ns, int)
+
+
+def _error_bars(ax, x, mu, sd, n, **kw) -> None:
+    """Error bars (± std) at the points with n > 1 only."""
+    many = n > 1
+    if np.any(many):
+        ax.errorbar(np.asarray(x)[many], mu[many], yerr=sd[many], fmt="none", ecolor="k",
+                    capsize=5, **kw)
 
 
 def _sweep(spec, rows, trials, budget, seeds, guard, tag):
@@ -126,15 +151,19 @@ def _sweep(spec, rows, trials, budget, seeds, guard, tag):
     fig, axes = plt.subplots(1, len(cols), figsize=(4.2 * len(cols), 3.8),
                              constrained_layout=True)
     for ax, col, letter in zip(axes, cols, "abcd", strict=False):
-        x, mu, sd = _series(rows, col)
+        x, mu, sd, n = _series(rows, col)
         if x.size:
-            ax.errorbar(x, mu, yerr=sd, marker="o", capsize=4)
+            ax.plot(x, mu, marker="o", label="mean over seeds")
+            _error_bars(ax, x, mu, sd, n)
+            for xi, yi, ni in zip(x, mu, n, strict=True):
+                ax.annotate(f"n={ni}", (xi, yi), textcoords="offset points", xytext=(4, 4),
+                            fontsize=7)
         ax.set(xscale="log", xlabel=spec.x_label, ylabel=col, title=f"({letter}) {col}")
         ax.minorticks_off()  # a log axis under a decade labels its minor ticks, overlapping
         if x.size:
             ax.set_xticks(x, [f"{v:g}" for v in x])
         ax.grid(alpha=0.3)
-    fig.suptitle(spec.title)
+    fig.suptitle(f"{spec.title}; error bars ± std over seeds where n > 1")
     return [_save(guard, f"{spec.name}.png", fig, tag)]
 
 
@@ -144,136 +173,28 @@ def _bars(spec, rows, trials, budget, seeds, guard, tag):
     fig, axes = plt.subplots(2, 2, figsize=(10, 7.5), constrained_layout=True)
     for ax, col, letter in zip(axes.flat, ("ARPT", "SDR (Mbps)", "EC (W)", "SSN"), "abcd",
                                strict=True):
-        x, mu, sd = _series(rows, col)
+        x, mu, sd, n = _series(rows, col)
         if x.size:
-            ax.bar(x, mu, yerr=sd, capsize=5, color="tab:blue", alpha=0.8)
+            ax.bar(x, mu, color="tab:blue", alpha=0.8, label="trained (mean over seeds)")
+            _error_bars(ax, x, mu, sd, n)
+            for xi, yi, ni in zip(x, mu, n, strict=True):
+                ax.annotate(f"n={ni}", (xi, yi), ha="center", va="bottom" if yi >= 0 else "top",
+                            textcoords="offset points", xytext=(0, 3 if yi >= 0 else -3),
+                            fontsize=8)
+        for b, marker, color in (("greedy", "_", "k"), ("random", "x", "tab:red")):
+            bx = [r.x for r in rows if b in r.baselines and col in r.baselines[b][0]]
+            by = [r.baselines[b][0][col] for r in rows
+                  if b in r.baselines and col in r.baselines[b][0]]
+            if bx:
+                ax.scatter(bx, by, marker=marker, s=220 if marker == "_" else 50, color=color,
+                           linewidths=2, zorder=3, label=f"{b} (the same episodes)")
+        ax.margins(y=0.12)
+        if ax.get_legend_handles_labels()[0]:
+            ax.legend(fontsize=7)
         ax.set(xlabel=spec.x_label, ylabel=col, title=f"({letter}) {col}", xticks=[1, 2, 3, 4])
         ax.grid(alpha=0.3, axis="y")
-    fig.suptitle(spec.title)
+    fig.suptitle(f"{spec.title}; error bars ± std over seeds where n > 1")
     return [_save(guard, "fig7_team_size.png", fig, tag)]
-
-
-def _traces(spec, trials, budget, criterion: str | None = None):
-    """The traced episode of each condition's first seed that has one (``criterion``: the one
-    replayed with the USV planning on that criterion)."""
-    from dataclasses import replace
-
-    out = []
-    for cond in spec.conditions:
-        mine = [t for t in trials if replace(cond.trial, seed=t.spec.seed) == t.spec]
-        for t in sorted(mine, key=lambda t: t.spec.seed):
-            path = t.trace_file(criterion)
-            if path.is_file():
-                with np.load(path) as z:
-                    out.append((cond, t, {k: z[k] for k in z.files}))
-                break
-    return out
-
-
-def _criterion(spec, rows, trials, budget, seeds, guard, tag):
-    """Fig. 8: the paper's -det J and aopt over an episode, with the USV planning on aopt (the
-    trial's own) and, where traced, on the paper's -det J (the same trained actor)."""
-    plt = _plt()
-    traces = _traces(spec, trials, budget)
-    on_paper = {cond.label: z for cond, _t, z in _traces(spec, trials, budget, "paper")}
-    summary: list[dict] = []
-    fig, axes = plt.subplots(2, max(1, len(traces)), figsize=(5 * max(1, len(traces)), 6.5),
-                             constrained_layout=True, squeeze=False)
-    for j, (cond, t, z) in enumerate(traces):
-        own = str(z["planner_criterion"]) if "planner_criterion" in z else "aopt"
-        runs = [(f"USV on {own}", z, "-")]
-        if cond.label in on_paper:
-            runs.append(("USV on the paper's -det J", on_paper[cond.label], "--"))
-        for label, zz, ls in runs:
-            axes[0, j].plot(zz["t_s"], zz["neg_det_j"], ls, color="tab:red", label=label)
-            axes[1, j].plot(zz["t_s"], zz["aopt"], ls, color="tab:blue", label=label)
-        axes[0, j].set(title=f"({'abc'[j]}) {cond.label}, seed {t.spec.seed}",
-                       ylabel="-det J (paper's criterion)")
-        axes[1, j].set(xlabel="t (s)", ylabel="aopt: sum of position CRBs (m²)", yscale="log")
-        for ax in axes[:, j]:
-            ax.grid(alpha=0.3)
-            ax.legend(fontsize=7)
-        for label, zz, _ in runs:
-            summary.append({"row": cond.label, "USV": label, "seed": t.spec.seed,
-                            "episode seed": int(zz["seed"]),
-                            "length (s)": f"{float(zz['t_s'][-1]):.0f}",
-                            "-det J mean": f"{float(np.mean(zz['neg_det_j'])):.3f}",
-                            "-det J end": f"{float(zz['neg_det_j'][-1]):.3f}",
-                            "aopt mean (m²)": f"{float(np.mean(zz['aopt'])):.1f}",
-                            "aopt end (m²)": f"{float(zz['aopt'][-1]):.1f}",
-                            "positioning error mean (m)":
-                                f"{float(np.mean(zz['error_m'])):.3f}"})
-    fig.suptitle(spec.title)
-    files = [_save(guard, "fig8_criterion.png", fig, tag)]
-    head = (f"# {spec.title}: the traced episodes of the figure\n\n{tag}. One deterministic "
-            "evaluation episode per row (its first seed's actor), with the USV on the trial's "
-            "own criterion and, where traced, the same actor with the USV planning on the "
-            "paper's -det J; the positioning error is the horizontal EKF error, mean over the "
-            "AUVs and the episode.\n\n")
-    return files + _write_table(guard, "fig8_traces", head, summary)
-
-
-def _trajectories(spec, rows, trials, budget, seeds, guard, tag):
-    """Fig. 10: the AUVs' and the USV's tracks in three equal time windows of an episode."""
-    plt = _plt()
-    traces = _traces(spec, trials, budget)
-    fig, axes = plt.subplots(1, 3, figsize=(15, 5), constrained_layout=True)
-    if traces:
-        cond, t, z = traces[0]
-        n = z["t_s"].size
-        edges = np.linspace(0, n, 4).astype(int)
-        for w, ax in enumerate(axes):
-            sl = slice(edges[w], max(edges[w] + 1, edges[w + 1]))
-            for k in range(z["auv_xyz"].shape[1]):
-                ax.plot(z["auv_xyz"][sl, k, 0], z["auv_xyz"][sl, k, 1], label=f"AUV {k}")
-            ax.plot(z["usv_xyz"][sl, 0], z["usv_xyz"][sl, 1], "k--", label="USV")
-            t0, t1 = z["t_s"][sl][0], z["t_s"][sl][-1]
-            ax.set(xlim=(0, 200), ylim=(0, 200), aspect="equal", xlabel="x (m)",
-                   ylabel="y (m)", title=f"({'abc'[w]}) time period {w + 1}: "
-                                         f"{t0:.0f}-{t1:.0f} s")
-            ax.grid(alpha=0.3)
-        axes[0].legend(fontsize=8)
-        fig.suptitle(f"{spec.title}; seed {t.spec.seed}, evaluation episode seed "
-                     f"{int(z['seed'])}")
-    return [_save(guard, "fig10_trajectories.png", fig, tag)]
-
-
-def _positioning(spec, rows, trials, budget, seeds, guard, tag):
-    """Fig. 11: horizontal positioning error (mean over the AUVs) against time per planner."""
-    plt = _plt()
-    fig, ax = plt.subplots(figsize=(8, 4.5), constrained_layout=True)
-    for cond, _t, z in _traces(spec, trials, budget):
-        err = z["error_m"].mean(axis=1)
-        ax.plot(z["t_s"], err, label=f"{cond.label} (mean {err.mean():.3f} m)")
-    ax.set(xlabel="t (s)", ylabel="horizontal positioning error (m)", title=spec.title)
-    ax.grid(alpha=0.3)
-    if ax.get_legend_handles_labels()[0]:
-        ax.legend(fontsize=8)
-    return [_save(guard, "fig11_positioning.png", fig, tag)]
-
-
-def _positioning_bars(spec, rows, trials, budget, seeds, guard, tag):
-    """Fig. 12 (b): (a) positioning error of the evaluation episodes against nit (mean ± std
-    over seeds); (b) along one traced episode per nit, as in the paper's panel."""
-    plt = _plt()
-    fig, (ax, ax_t) = plt.subplots(1, 2, figsize=(13, 4.5), constrained_layout=True,
-                                   gridspec_kw={"width_ratios": (1, 1.6)})
-    x, mu, sd = _series(rows, "positioning error (m)")
-    if x.size:
-        ax.bar([str(int(v)) for v in x], mu, yerr=sd, capsize=5, alpha=0.8)
-    ax.set(xlabel="nit", ylabel="horizontal positioning error (m)",
-           title="(a) evaluation episodes, mean ± std over seeds")
-    ax.grid(alpha=0.3, axis="y")
-    for cond, _t, z in _traces(spec, trials, budget):
-        err = z["error_m"].mean(axis=1)
-        ax_t.plot(z["t_s"], err, label=f"{cond.label} (mean {err.mean():.3f} m)")
-    ax_t.set(xlabel="t (s)", ylabel="horizontal positioning error (m)",
-             title="(b) one traced episode per nit (mean over the AUVs)")
-    ax_t.grid(alpha=0.3)
-    if ax_t.get_legend_handles_labels()[0]:
-        ax_t.legend(fontsize=8)
-    fig.suptitle(textwrap.fill(spec.title, 110), fontsize=10)
-    return [_save(guard, "fig12_positioning_nit.png", fig, tag)]
 
 
 def _fim_maps(spec, rows, trials, budget, seeds, guard, tag):
@@ -321,8 +242,247 @@ def _fim_maps(spec, rows, trials, budget, seeds, guard, tag):
     return files + _write_table(guard, "table", head, lines)
 
 
+# -- evaluation-only artefacts: drawn from the rows' records -----------------------------------
+def _npz(plan, name: str) -> dict | None:
+    """A row's ``curves.npz`` or ``trace.npz`` (None: not recorded)."""
+    path = plan.record_dir / name
+    if not plan.recorded or not path.is_file():
+        return None
+    with np.load(path) as z:
+        return {k: z[k] for k in z.files}
+
+
+def _smooth(x: np.ndarray, window: int) -> np.ndarray:
+    """Trailing ``window``-step mean of a curve, NaN-aware (fewer steps at the start)."""
+    x = np.asarray(x, float)
+    ok = np.isfinite(x)
+    c = np.cumsum(np.insert(np.where(ok, x, 0.0), 0, 0.0))
+    k = np.cumsum(np.insert(ok.astype(float), 0, 0.0))
+    idx = np.arange(1, x.size + 1)
+    lo = np.maximum(0, idx - window)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        out = (c[idx] - c[lo]) / (k[idx] - k[lo])
+    return np.where(ok, out, np.nan)
+
+
+def _curve(ax, t, mean, std, n, label, window: int = 1, **kw):
+    """A mean curve over the episodes with a ± std band where more than one episode is
+    still running; ``window`` > 1 smooths both (a trailing mean)."""
+    m, sd = (_smooth(mean, window), _smooth(std, window)) if window > 1 else (mean, std)
+    line, = ax.plot(t, m, label=label, **kw)
+    band = (n > 1) & np.isfinite(sd)
+    if np.any(band):
+        ax.fill_between(t, np.where(band, m - sd, np.nan), np.where(band, m + sd, np.nan),
+                        color=line.get_color(), alpha=0.15, lw=0)
+    return line
+
+
+def _n_text(n: np.ndarray) -> str:
+    """``20 episodes`` or, where some end early, ``20 episodes (12 at the end)``."""
+    if not n.size:
+        return "0 episodes"
+    first, end = int(n.max()), int(n[-1])
+    return f"{first} episodes" + ("" if end == first else f" ({end} still running at the end)")
+
+
+def _criterion_eval(spec, rows, plans, budget, guard, tag):
+    """Fig. 8: the paper's -det J and aopt at the USV over an episode, mean ± std over the
+    paired episodes, per N, with the USV planning on aopt and on the paper's -det J."""
+    plt = _plt()
+    ns = sorted({p.row.n_auvs for p in plans})
+    fig, axes = plt.subplots(2, len(ns), figsize=(5 * len(ns), 6.8), constrained_layout=True,
+                             squeeze=False)
+    styles = {"aopt": ("tab:blue", "-"), "paper": ("tab:red", "--")}
+    for j, n in enumerate(ns):
+        for p in (p for p in plans if p.row.n_auvs == n):
+            c = _npz(p, "curves.npz")
+            if c is None:
+                continue
+            crit = dict(p.row.planner_options).get("criterion", "aopt")
+            color, ls = styles.get(crit, ("tab:gray", ":"))
+            name = "the paper's -det J" if crit == "paper" else crit
+            lab = f"USV on {name} (mean ± std, {_n_text(c['neg_det_j_n'])})"
+            _curve(axes[0, j], c["t_s"], c["neg_det_j_mean"], c["neg_det_j_std"],
+                   c["neg_det_j_n"], lab, color=color, ls=ls)
+            _curve(axes[1, j], c["t_s"], c["aopt_mean"], c["aopt_std"], c["aopt_n"], lab,
+                   color=color, ls=ls)
+        axes[0, j].set(title=f"({'abc'[j]}) N = {n}", ylabel="-det J at the USV (paper's)")
+        axes[1, j].set(title=f"({'def'[j]}) N = {n}", xlabel="t (s)",
+                       ylabel="aopt at the USV: sum of position CRBs (m²)", yscale="log")
+        for ax in axes[:, j]:
+            ax.grid(alpha=0.3)
+            if ax.get_legend_handles_labels()[0]:
+                ax.legend(fontsize=7)
+    fig.suptitle(textwrap.fill(spec.title, 120), fontsize=10)
+    return [_save(guard, "fig8_criterion.png", fig, tag)]
+
+
+def _trajectories_eval(spec, rows, plans, budget, guard, tag):
+    """Fig. 10: the AUVs' and the USV's tracks in three equal time windows of the first paired
+    episode, with the sensor nodes (those served in the window filled), each track's start
+    (circle) and end (triangle) in the window."""
+    from usvauv_mj.domain import DOMAIN
+
+    plt = _plt()
+    fig, axes = plt.subplots(1, 3, figsize=(16, 5.6), constrained_layout=True)
+    z = _npz(plans[0], "trace.npz") if plans else None
+    if z is not None:
+        t = z["t_s"]
+        n_steps, n_auvs = z["auv_xy"].shape[:2]
+        # every window starts where the previous ended (the first at the reset's positions)
+        auv = np.concatenate([z["auv_start_xy"][None], z["auv_xy"]], axis=0)
+        usv = np.concatenate([z["usv_start_xy"][None], z["usv_xy"]], axis=0)
+        edges = np.linspace(0, n_steps, 4).round().astype(int)
+        (x0, x1), (y0, y1) = DOMAIN.area
+        allx = np.concatenate([auv[..., 0].ravel(), usv[:, 0], z["nodes_xy"][:, 0]])
+        ally = np.concatenate([auv[..., 1].ravel(), usv[:, 1], z["nodes_xy"][:, 1]])
+        lim_x = (min(x0, float(np.nanmin(allx))) - 5, max(x1, float(np.nanmax(allx))) + 5)
+        lim_y = (min(y0, float(np.nanmin(ally))) - 5, max(y1, float(np.nanmax(ally))) + 5)
+        colors = [f"C{k}" for k in range(n_auvs)]
+        for w, ax in enumerate(axes):
+            a, b = edges[w], max(edges[w] + 1, edges[w + 1])  # steps a+1 .. b
+            sl = slice(a, b + 1)  # positions from the window's start to its end
+            served = z["servicing"][a:b] & (z["target"][a:b] >= 0)
+            hit = np.unique(z["target"][a:b][served]) if served.any() else np.array([], int)
+            ax.scatter(*z["nodes_xy"].T, marker="s", s=22, facecolor="none", edgecolor="0.5",
+                       label="sensor node")
+            if hit.size:
+                ax.scatter(*z["nodes_xy"][hit].T, marker="s", s=30, color="tab:green",
+                           label="node served in this window")
+            for k in range(n_auvs):
+                ax.plot(auv[sl, k, 0], auv[sl, k, 1], color=colors[k], label=f"AUV {k}")
+                ax.plot(*auv[a, k], "o", color=colors[k], mec="k", ms=6)
+                ax.plot(*auv[b, k], "^", color=colors[k], mec="k", ms=7)
+            ax.plot(usv[sl, 0], usv[sl, 1], "k--", lw=1.2, label="USV")
+            ax.plot(*usv[a], "o", color="k", ms=6)
+            ax.plot(*usv[b], "^", color="k", ms=7)
+            ax.plot([], [], "o", color="w", mec="k", label="start of the window")
+            ax.plot([], [], "^", color="w", mec="k", label="end of the window")
+            t_a = 0.0 if a == 0 else float(t[a - 1])
+            ax.set(xlim=lim_x, ylim=lim_y, aspect="equal", xlabel="x (m)", ylabel="y (m)",
+                   title=f"({'abc'[w]}) time period {w + 1}: {t_a:.0f}-{float(t[b - 1]):.0f} s"
+                         f", {hit.size} node(s) served")
+            ax.add_patch(plt.Rectangle((x0, y0), x1 - x0, y1 - y0, fill=False, ls=":",
+                                       color="0.4"))
+            ax.grid(alpha=0.3)
+        axes[0].legend(fontsize=7, loc="best")
+        end = "the whole episode" if n_steps == budget.steps else \
+            f"the episode, which ended early after {n_steps} s"
+        fig.suptitle(f"{spec.title}; {end}, held-out seed {int(z['seed'])}; "
+                     f"{plans[0].actor_label}", fontsize=10)
+    else:
+        for ax in axes:
+            ax.text(0.5, 0.5, "not evaluated yet", ha="center", va="center",
+                    transform=ax.transAxes)
+        fig.suptitle(spec.title)
+    return [_save(guard, "fig10_trajectories.png", fig, tag)]
+
+
+def _positioning_eval(spec, rows, plans, budget, guard, tag):
+    """Fig. 11: the horizontal positioning error against time per USV planner, (a) of the raw
+    USBL fix and (b) of the EKF estimate, each the mean over the paired episodes and the AUVs
+    (25-step trailing mean), and (c) the per-episode means with their 95 % CI."""
+    from usvauv_mj.experiments.report import mean_std
+    from usvauv_mj.stats import mean_ci
+
+    plt = _plt()
+    fig = plt.figure(figsize=(15, 8.5), constrained_layout=True)
+    gs = fig.add_gridspec(2, 2, height_ratios=(1, 1))
+    ax_raw, ax_ekf = fig.add_subplot(gs[0, 0]), fig.add_subplot(gs[0, 1])
+    ax_bar = fig.add_subplot(gs[1, :])
+    n_eps = "–"
+    for j, (r, p) in enumerate(zip(rows, plans, strict=True)):
+        c = _npz(p, "curves.npz")
+        if c is None:
+            continue
+        n_eps = _n_text(c["ekf_m_n"])
+        for ax, q in ((ax_raw, "raw_m"), (ax_ekf, "ekf_m")):
+            mean = float(np.nanmean(c[f"{q}_mean"]))
+            _curve(ax, c["t_s"], c[f"{q}_mean"], c[f"{q}_std"], c[f"{q}_n"],
+                   f"{r.label} (mean {mean:.3f} m)", window=25, color=f"C{j}")
+    for ax, what in ((ax_raw, "(a) raw USBL fix"), (ax_ekf, "(b) EKF estimate")):
+        ax.set(xlabel="t (s)", ylabel="horizontal positioning error (m)",
+               title=f"{what}: mean over {n_eps} and the AUVs, 25-step trailing mean; "
+                     "band ± std over the episodes")
+        ax.title.set_fontsize(9)
+        ax.grid(alpha=0.3)
+        if ax.get_legend_handles_labels()[0]:
+            ax.legend(fontsize=7)
+    # (c) per-episode means, each row with its 95 % CI (t over its episodes)
+    labels, width = [r.label for r in rows], 0.38
+    for k, (col, q) in enumerate((("raw USBL error (m)", "raw"), ("positioning error (m)",
+                                                                   "EKF"))):
+        xs = np.arange(len(rows)) + (k - 0.5) * width
+        for i, r in enumerate(rows):
+            vals = [v[col] for v in r.values if col in v]
+            m, _, n = mean_std(vals)
+            if n == 0:
+                continue
+            ax_bar.bar(xs[i], m, width, color="tab:orange" if q == "raw" else "tab:blue",
+                       alpha=0.8, label=f"{q} (per-episode mean, 95 % CI where n > 1)"
+                       if i == 0 else None)
+            if n > 1:
+                _, lo, hi, _ = mean_ci(vals)
+                ax_bar.errorbar(xs[i], m, yerr=[[m - lo], [hi - m]], fmt="none", ecolor="k",
+                                capsize=4)
+    ax_bar.set_xticks(np.arange(len(rows)), labels, fontsize=8)
+    ax_bar.set(ylabel="horizontal positioning error (m)",
+               title="(c) per USV planner: mean of the per-episode errors")
+    ax_bar.grid(alpha=0.3, axis="y")
+    if ax_bar.get_legend_handles_labels()[0]:
+        ax_bar.legend(fontsize=8)
+    fig.suptitle(textwrap.fill(spec.title, 120), fontsize=10)
+    return [_save(guard, "fig11_positioning.png", fig, tag)]
+
+
+def _positioning_bars_eval(spec, rows, plans, budget, guard, tag):
+    """Fig. 12: (a) the EKF positioning error against nit, mean of the per-episode errors with
+    its 95 % CI; (b) against time per nit (mean over the paired episodes and the AUVs)."""
+    from usvauv_mj.experiments.report import mean_std
+    from usvauv_mj.stats import mean_ci
+
+    plt = _plt()
+    fig, (ax, ax_t) = plt.subplots(1, 2, figsize=(14, 4.8), constrained_layout=True,
+                                   gridspec_kw={"width_ratios": (1, 1.6)})
+    col = "positioning error (m)"
+    for i, r in enumerate(rows):
+        vals = np.asarray([v[col] for v in r.values if col in v], float)
+        vals = vals[np.isfinite(vals)]
+        m, _, n = mean_std(vals)
+        if n == 0:
+            continue
+        ax.bar(i, m, 0.6, color="tab:blue", alpha=0.8)
+        ax.annotate(f"n={n}", (i, m), ha="center", va="bottom", textcoords="offset points",
+                    xytext=(0, 3), fontsize=8)
+        if n > 1:
+            _, lo, hi, _ = mean_ci(vals)
+            ax.errorbar(i, m, yerr=[[m - lo], [hi - m]], fmt="none", ecolor="k", capsize=5)
+    ax.set_xticks(range(len(rows)), [r.label for r in rows])
+    ax.set(xlabel="nit", ylabel="EKF horizontal positioning error (m)",
+           title="(a) mean of the per-episode errors, 95 % CI (t) where n > 1")
+    ax.title.set_fontsize(9)
+    ax.grid(alpha=0.3, axis="y")
+    n_eps = "–"
+    for j, (r, p) in enumerate(zip(rows, plans, strict=True)):
+        c = _npz(p, "curves.npz")
+        if c is None:
+            continue
+        n_eps = _n_text(c["ekf_m_n"])
+        _curve(ax_t, c["t_s"], c["ekf_m_mean"], c["ekf_m_std"], c["ekf_m_n"],
+               f"{r.label} (mean {float(np.nanmean(c['ekf_m_mean'])):.3f} m)", window=25,
+               color=f"C{j}")
+    ax_t.set(xlabel="t (s)", ylabel="EKF horizontal positioning error (m)",
+             title=f"(b) mean over {n_eps} and the AUVs, 25-step trailing mean; band ± std")
+    ax_t.title.set_fontsize(9)
+    ax_t.grid(alpha=0.3)
+    if ax_t.get_legend_handles_labels()[0]:
+        ax_t.legend(fontsize=8)
+    fig.suptitle(textwrap.fill(spec.title, 110), fontsize=10)
+    return [_save(guard, "fig12_positioning_nit.png", fig, tag)]
+
+
 FIGURE_FILES = {"curves": ("fig4_curves.png",), "bars": ("fig7_team_size.png",),
-                "criterion": ("fig8_criterion.png", "fig8_traces.md", "fig8_traces.csv"),
+                "criterion": ("fig8_criterion.png",),
                 "trajectories": ("fig10_trajectories.png",),
                 "positioning": ("fig11_positioning.png",),
                 "positioning_bars": ("fig12_positioning_nit.png",),
@@ -331,11 +491,17 @@ FIGURE_FILES = {"curves": ("fig4_curves.png",), "bars": ("fig7_team_size.png",),
                 + ("fig9_fim_maps.png", "table.md", "table.csv")}
 """What each figure kind writes (``sweep``: ``<name>.png``), checked before any work."""
 
-_KINDS = {"curves": _curves, "sweep": _sweep, "bars": _bars, "criterion": _criterion,
-          "trajectories": _trajectories, "positioning": _positioning,
-          "positioning_bars": _positioning_bars, "fim_maps": _fim_maps}
+_KINDS = {"curves": _curves, "sweep": _sweep, "bars": _bars, "fim_maps": _fim_maps}
+_EVAL_KINDS = {"criterion": _criterion_eval, "trajectories": _trajectories_eval,
+               "positioning": _positioning_eval, "positioning_bars": _positioning_bars_eval}
 
 
 def draw(kind, spec, rows, trials, budget, seeds, guard, tag) -> list[Path]:
-    """Draws figure ``kind`` of ``spec`` through ``guard``; returns the files written."""
+    """Draws figure ``kind`` of a training grid (or Fig. 9) through ``guard``; returns the
+    files written."""
     return _KINDS[kind](spec, rows, trials, budget, seeds, guard, tag)
+
+
+def draw_eval(kind, spec, rows, plans, budget, guard, tag) -> list[Path]:
+    """Draws figure ``kind`` of an evaluation-only artefact from its rows' records."""
+    return _EVAL_KINDS[kind](spec, rows, plans, budget, guard, tag)

@@ -1,11 +1,14 @@
-"""Runs an experiment's grid on Ray: training trials, then their evaluations and traces.
+"""Runs an experiment's grid on Ray: training trials, then their evaluations and records.
 
 Ray is started inside the command on this machine's cores (``address="local"``), or joins a
 cluster (``--address`` / ``RAY_ADDRESS``; the trials directory must then be shared by the
-nodes). Every training run is a Ray task that declares its CPUs (2: learner + collector
-process; 1 with the smoke budget's in-process collection); evaluations and traces are
-1-CPU tasks submitted as soon as their trial finishes. Re-running a command skips finished
-trials and evaluations and resumes killed trials from their checkpoints.
+nodes; an address where no Ray answers is refused within seconds). Every training run is a Ray
+task that declares its CPUs (2: learner + collector process; 1 with the smoke budget's
+in-process collection); evaluations are 1-CPU tasks submitted as soon as their trial finishes,
+and an evaluated trial's record (:mod:`~usvauv_mj.experiments.records`) is written at once.
+Re-running a command skips every trial that has a record, records the finished and evaluated
+ones, evaluates the finished ones, resumes killed trials from their checkpoints and restarts
+those killed before their first checkpoint.
 """
 
 from __future__ import annotations
@@ -18,14 +21,19 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from usvauv_mj.experiments.specs import Budget, Condition, ExperimentSpec, TrialSpec
+from usvauv_mj.experiments import records
+from usvauv_mj.experiments.specs import (
+    BASELINES,
+    EVAL_SEED,
+    Budget,
+    Condition,
+    ExperimentSpec,
+    TrialSpec,
+)
 from usvauv_mj.experiments.tasks import trial_state
 
-__all__ = ["Trial", "GridResult", "plan_trials", "run_grid", "Progress"]
-
-EVAL_SEED = 200_000
-"""``training.evaluate``'s first held-out seed (training uses the run's seed, validation
-100 000 + i)."""
+__all__ = ["Trial", "GridResult", "plan_trials", "run_grid", "Progress", "init_ray",
+           "check_address", "EVAL_SEED"]
 
 
 @dataclass
@@ -36,6 +44,8 @@ class Trial:
     spec: TrialSpec
     run_dir: Path
     budget: Budget
+    record_dir: Path | None = None
+    """Its record (:mod:`~usvauv_mj.experiments.records`); None: none is kept."""
 
     @property
     def key(self) -> str:
@@ -51,14 +61,28 @@ class Trial:
         return self.run_dir / f"eval-{self.budget.eval_episodes}x{self.budget.steps_per_episode}"
 
     @property
-    def trace_path(self) -> Path:
-        return self.trace_file(None)
+    def recorded(self) -> bool:
+        """True if its record is written (the trial is done, evaluated and kept)."""
+        return self.record_dir is not None and records.has_record(self.record_dir)
 
-    def trace_file(self, criterion: str | None) -> Path:
-        """The traced episode with the trial's own USV (None), or with the USV planning on
-        ``criterion`` instead."""
-        usv = "" if criterion is None else f"-usv-{criterion}"
-        return self.run_dir / f"trace-seed{EVAL_SEED}-{self.budget.steps_per_episode}{usv}.npz"
+    @property
+    def evaluated(self) -> bool:
+        """True if its evaluation holds at least one episode (an empty ``episodes.csv``, a
+        header only, is not an evaluation)."""
+        return records.data_rows(self.eval_dir / "episodes.csv") > 0
+
+    def evaluation_settings(self) -> dict:
+        """What a record states about its evaluation."""
+        return dict(episodes=self.budget.eval_episodes, steps=self.budget.steps_per_episode,
+                    first_seed=EVAL_SEED, baselines=list(BASELINES), actor="actor.npz")
+
+    def write_record(self) -> Path | None:
+        """Writes its record (once) if it keeps one."""
+        if self.record_dir is None:
+            return None
+        return records.write_trial_record(self.record_dir, self.run_dir, self.eval_dir,
+                                          self.spec.identity(self.budget), self.key,
+                                          self.evaluation_settings())
 
     def state(self) -> str:
         return trial_state(self.run_dir)
@@ -76,14 +100,17 @@ class GridResult:
 
 
 def plan_trials(specs: list[ExperimentSpec], budget: Budget, seeds: tuple[int, ...],
-                trials_dir: Path) -> list[Trial]:
-    """Every trial of ``specs``, each once (artefacts that share a configuration share it)."""
+                trials_dir: Path, records_dir: Path | None = None) -> list[Trial]:
+    """Every trial of ``specs``, each once (artefacts that share a configuration share it);
+    ``records_dir``: the records tree (None: no records)."""
     out: dict[str, Trial] = {}
     for spec in specs:
         for cond, t in spec.trials(seeds):
             k = t.key(budget)
             if k not in out:
-                out[k] = Trial(cond, t, trials_dir / t.dirname(budget), budget)
+                rec = (records.trial_record_dir(records_dir, budget.tag, t.dirname(budget))
+                       if records_dir is not None else None)
+                out[k] = Trial(cond, t, trials_dir / t.dirname(budget), budget, rec)
     return list(out.values())
 
 
@@ -148,13 +175,49 @@ class Progress:
             self.write(line)
 
 
-def _init_ray(address: str | None, num_cpus: int | None):
+def check_address(address: str, timeout_s: float = 10.0) -> None:
+    """Refuses a Ray address where nothing answers, before Ray tries (``ray.init`` would retry
+    for minutes). ``auto`` and ``local`` are Ray's own lookups and pass.
+
+    Raises:
+        ConnectionError: nothing accepts a connection at ``host:port`` within ``timeout_s``.
+        ValueError: not ``[ray://]host:port``.
+    """
+    import socket
+
+    if address in ("auto", "local"):
+        return
+    target = address.removeprefix("ray://")
+    host, sep, port = target.rpartition(":")
+    host = host.strip("[]")
+    if not sep or not host or not port.isdigit() or not 0 < int(port) < 65536:
+        raise ValueError(f"--address {address!r}; expected host:port (or ray://host:port, "
+                         "auto)")
+    try:
+        with socket.create_connection((host, int(port)), timeout=timeout_s):
+            pass
+    except OSError as exc:
+        why = "timed out" if isinstance(exc, TimeoutError) else (exc.strerror or str(exc))
+        raise ConnectionError(f"--address {address}: no Ray cluster answers there ({why}); "
+                              "expected the address of a running Ray head (ray start --head "
+                              "prints it), or no --address for a local Ray") from None
+
+
+def init_ray(address: str | None, num_cpus: int | None):
+    """Ray, started on this machine's cores or joined at ``address`` (else ``RAY_ADDRESS``).
+
+    Raises:
+        ModuleNotFoundError: Ray is not installed.
+        ConnectionError, ValueError: an address where no Ray answers (:func:`check_address`).
+    """
     try:
         import ray
     except ModuleNotFoundError:
         raise ModuleNotFoundError("ray is not installed: pip install 'usvauv_mj[experiments]' "
                                   "(ray[default] 2.60)", name="ray") from None
     address = address or os.environ.get("RAY_ADDRESS") or None
+    if address:
+        check_address(address)
     os.environ.setdefault("RAY_DEDUP_LOGS", "0")
     kw = dict(include_dashboard=False, log_to_driver=False, configure_logging=False)
     if address:
@@ -165,12 +228,15 @@ def _init_ray(address: str | None, num_cpus: int | None):
     return ray
 
 
+_init_ray = init_ray  # the tests' seam
+
+
 def run_grid(name: str, trials: list[Trial], address: str | None = None,
-             num_cpus: int | None = None, write: Callable[[str], None] | None = None,
-             traced: dict[str, tuple[str | None, ...]] | set[str] | None = None
+             num_cpus: int | None = None, write: Callable[[str], None] | None = None
              ) -> GridResult:
-    """Trains every trial not yet done, then evaluates (and traces) every trial not yet
-    evaluated, all on Ray; returns when all have finished or failed.
+    """Trains every trial without a record that is not yet done, evaluates every trial not
+    yet evaluated and records each evaluated one, all on Ray; returns when all have finished
+    or failed.
 
     Args:
         name: the experiment's name, for the progress lines.
@@ -178,31 +244,35 @@ def run_grid(name: str, trials: list[Trial], address: str | None = None,
         address: a Ray cluster (None: ``RAY_ADDRESS``, else a local Ray on this machine).
         num_cpus: CPUs of the local Ray (default: all of this machine's).
         write: where progress lines go (default stderr).
-        traced: keys of the trials that also need traced episodes, each with the USV
-            criteria to trace (None: the trial's own USV); a set: their own USV only.
     """
     from usvauv_mj.experiments import tasks
     from usvauv_mj.experiments.specs import EVAL_STEPS_PER_S, STARTUP_S, STEPS_PER_S_LEARNING
 
-    traced = ({k: (None,) for k in traced} if isinstance(traced, set | frozenset)
-              else dict(traced or {}))
+    write = write or (lambda s: print(s, file=sys.stderr, flush=True))
     t0 = time.time()
     result = GridResult(trials)
     if not trials:
         return result
     budget = trials[0].budget
 
-    def eval_needed(t: Trial) -> bool:
-        return not (t.eval_dir / "episodes.csv").is_file()
+    def record(t: Trial) -> bool:
+        """Writes the record of an evaluated trial; False (and a failure) if it cannot."""
+        try:
+            t.write_record()
+        except OSError as exc:
+            result.failures.append(f"recording {t.run_dir} failed ({exc})")
+            return False
+        return True
 
-    def trace_needed(t: Trial) -> bool:
-        return any(not t.trace_file(c).is_file() for c in traced.get(t.key, ()))
-
-    if all(t.state() == "done" and not eval_needed(t) and not trace_needed(t) for t in trials):
-        for t in trials:
+    # what is done already: recorded, or finished and evaluated (recorded now)
+    for t in trials:
+        if t.recorded:
+            result.actions[t.key] = "recorded"
+        elif t.state() == "done" and t.evaluated:
             result.actions[t.key] = "skipped"
-        (write or (lambda s: print(s, file=sys.stderr)))(
-            f"[{name}] all {len(trials)} trials and their evaluations are done (nothing to run)")
+            record(t)
+    if all(k in result.actions for k in (t.key for t in trials)):
+        write(f"[{name}] all {len(trials)} trials are done and evaluated (nothing to run)")
         return result
 
     ray = _init_ray(address, num_cpus)
@@ -210,52 +280,40 @@ def run_grid(name: str, trials: list[Trial], address: str | None = None,
         cpus = int(ray.cluster_resources().get("CPU", 1))
         slots = max(1, cpus // budget.cpus_per_trial)
         guess = STARTUP_S + budget.episodes * budget.steps_per_episode / STEPS_PER_S_LEARNING
-        eval_guess = STARTUP_S + budget.eval_episodes * budget.steps_per_episode / \
-            EVAL_STEPS_PER_S
+        eval_guess = STARTUP_S + budget.eval_episodes * budget.steps_per_episode * (
+            1 + len(BASELINES)) / EVAL_STEPS_PER_S
         progress = Progress(name, len(trials), slots, guess, write, eval_s=eval_guess,
                             eval_slots=cpus)
         train = ray.remote(tasks.train_trial)
         evaluate = ray.remote(num_cpus=1)(tasks.evaluate_trial)
-        trace = ray.remote(num_cpus=1)(tasks.trace_episode)
         pending_train: dict = {}
         submitted_at: dict[str, float] = {}
-        follow: dict = {}  # eval/trace refs -> (trial, kind)
-        done_keys: set[str] = set()
-        evals_total = len(trials) + sum(len(traced.get(t.key, ())) for t in trials)
-        evals_done = 0
+        follow: dict = {}  # evaluation refs -> trial
+        done_keys: set[str] = {k for k, a in result.actions.items()}
+        evals_total = len(trials)
+        evals_done = len(done_keys)
         share_left: dict[str, float] = {}  # trial key -> share of its training left at submission
 
         cost: dict = {}  # ref in flight -> the CPUs it holds
         to_train: list[Trial] = []  # in plan order, submitted as CPUs free up
 
-        def submit_followups(t: Trial) -> None:
+        def submit_evaluation(t: Trial) -> None:
             nonlocal evals_done
-            if eval_needed(t):
-                ref = evaluate.remote(t.spec.eval_argv(budget, str(t.actor), str(t.eval_dir)),
-                                      str(t.eval_dir))
-                follow[ref] = (t, "evaluation")
-                cost[ref] = 1
-            else:
+            if t.evaluated:
                 evals_done += 1
-            for crit in traced.get(t.key, ()):
-                if t.trace_file(crit).is_file():
-                    evals_done += 1
-                    continue
-                opts = dict(t.spec.planner_options)
-                if crit is not None:
-                    opts["criterion"] = crit
-                ref = trace.remote(str(t.actor), t.spec.n_auvs, t.spec.sea, t.spec.planner,
-                                   opts, budget.steps_per_episode, EVAL_SEED,
-                                   str(t.trace_file(crit)))
-                follow[ref] = (t, "trace")
-                cost[ref] = 1
+                record(t)
+                return
+            ref = evaluate.remote(t.spec.eval_argv(budget, str(t.actor), str(t.eval_dir)),
+                                  str(t.eval_dir))
+            follow[ref] = t
+            cost[ref] = 1
 
         def top_up() -> None:
-            """Submits the next trainings while their CPUs are free. Evaluations and traces go
-            first (they are submitted as soon as a trial finishes and hold their CPU here), so
-            a finished trial is evaluated, and ``--report`` can show it, while the grid goes
-            on, instead of after every training (Ray would give the CPUs to the trainings that
-            were queued before)."""
+            """Submits the next trainings while their CPUs are free. Evaluations go first
+            (they are submitted as soon as a trial finishes and hold their CPU here), so a
+            finished trial is evaluated and recorded, and ``--report`` can show it, while the
+            grid goes on, instead of after every training (Ray would give the CPUs to the
+            trainings that were queued before)."""
             while to_train:
                 held = sum(cost.values())
                 if held and held + budget.cpus_per_trial > cpus:
@@ -269,10 +327,12 @@ def run_grid(name: str, trials: list[Trial], address: str | None = None,
                 submitted_at[t.key] = time.time()
 
         for t in trials:
+            if t.key in result.actions:
+                continue
             if t.state() == "done":
                 result.actions[t.key] = "skipped"
                 done_keys.add(t.key)
-                submit_followups(t)
+                submit_evaluation(t)
                 continue
             to_train.append(t)
             share_left[t.key] = 1.0 - min(episodes_logged(t.run_dir), budget.episodes) / \
@@ -320,7 +380,7 @@ def run_grid(name: str, trials: list[Trial], address: str | None = None,
                         done_keys.add(t.key)
                         if out.get("action") != "skipped":  # trained here, not found done
                             progress.finished(float(out.get("wall_s", 0.0)), share_left[t.key])
-                        submit_followups(t)
+                        submit_evaluation(t)
                     else:
                         failed += 1
                         why = (out.get("status") if out.get("action") == "busy" else
@@ -328,15 +388,16 @@ def run_grid(name: str, trials: list[Trial], address: str | None = None,
                                f"{t.run_dir / 'experiment.log'}")
                         result.failures.append(f"training {t.run_dir} failed ({why})")
                 else:
-                    t, kind = follow.pop(ref)
-                    if out["state"] == "done":
+                    t = follow.pop(ref)
+                    if out["state"] == "done" and t.evaluated:
                         evals_done += 1
+                        record(t)
                     else:
                         failed += 1
-                        where = t.eval_dir / "evaluate.log" if kind == "evaluation" else t.run_dir
                         why = (out.get("status") if out.get("action") == "busy" else
-                               f"exit status {out.get('status')}; see {where}")
-                        result.failures.append(f"{kind} of {t.run_dir} failed ({why})")
+                               f"exit status {out.get('status')}; see "
+                               f"{t.eval_dir / 'evaluate.log'}")
+                        result.failures.append(f"evaluation of {t.run_dir} failed ({why})")
         progress.show(len(done_keys), 0, 0, evals_done, evals_total, failed)
     finally:
         ray.shutdown()

@@ -1,26 +1,45 @@
-"""Aggregation over seeds, paired comparisons, and the tables and figures of an experiment.
+"""The tables of an experiment, from its records only: aggregation, paired comparisons.
 
-Each seed's value of a metric is the mean over its evaluation episodes; a row is the mean ±
-sample standard deviation (ddof = 1) of those seed values, with n the number of seeds. A
-paired comparison matches seeds (the same training seed and the same held-out evaluation
-episodes on both sides): wins, the mean difference and a paired t-test.
+**Training grids.** Each seed's value of a metric is the mean over its evaluation episodes
+(from the trial's record); a row is the mean ± sample standard deviation (ddof = 1) of those
+seed values, with n the number of seeds, and the environment steps its training had (early
+ends shorten episodes). The greedy and random baselines are played on the same evaluation
+episodes as every trial; each trial is paired with them, and with the rows the paper claims it
+beats, seed by seed.
+
+**Evaluation-only artefacts.** Each row is the mean ± sample std over its paired episodes (n
+episodes, the same held-out seeds in every row); each comparison pairs two rows episode by
+episode.
+
+Every paired difference is :func:`usvauv_mj.stats.paired_difference`: the mean difference
+A − B, its 95 % confidence interval (t), the paired t-test's and the Wilcoxon test's p and on
+how many seeds A is better. Everything here reads the records
+(:mod:`~usvauv_mj.experiments.records`), never a trial's folder, so ``--report`` from a clone
+writes the same bytes as the grid.
 """
 
 from __future__ import annotations
 
-import csv
-import io
 import json
 import math
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
 
-from usvauv_mj.experiments.grid import EVAL_SEED, Trial
-from usvauv_mj.experiments.specs import PAPER_BUDGET, Budget, ExperimentSpec
+from usvauv_mj.experiments.records import csv_text, read_csv
+from usvauv_mj.experiments.specs import (
+    BASELINES,
+    EVAL_SEED,
+    PAPER_BUDGET,
+    Budget,
+    EvalBudget,
+    ExperimentSpec,
+)
+from usvauv_mj.stats import format_ci, format_diff, paired_difference
 
-__all__ = ["METRICS", "seed_values", "aggregate", "paired", "write_report", "mean_std"]
+__all__ = ["METRICS", "seed_values", "baseline_values", "aggregate", "paired", "write_report",
+           "write_eval_report", "mean_std", "eval_rows", "Row"]
 
 METRICS = (  # (column, episodes.csv field, format, higher is better)
     ("SDR (Mbps)", "SDR_Mbps", ".2f", True),
@@ -30,43 +49,70 @@ METRICS = (  # (column, episodes.csv field, format, higher is better)
     ("collisions", "collisions", ".1f", False),
     ("border", "border_violations", ".1f", False),
     ("positioning error (m)", "positioning_error_m", ".3f", False),
+    ("raw USBL error (m)", "raw_error_m", ".3f", False),
+    ("USV distance (m)", "usv_distance_m", ".0f", False),
 )
 
 
-def _read_csv(path: Path) -> list[dict]:
-    with open(path, newline="", encoding="utf-8") as f:
-        return list(csv.DictReader(f))
+def _value(v: str) -> float:
+    """A metric cell: a number, or a JSON list (per AUV) whose mean is the value."""
+    return float(np.mean(json.loads(v))) if v.startswith("[") else float(v)
 
 
-def seed_values(trial: Trial) -> dict | None:
-    """One seed: the mean of each metric over its evaluation episodes (None: not evaluated).
-
-    ``Trajectory lengths (m)`` is a list (per AUV); ``failures`` counts failed episodes.
-    """
-    path = trial.eval_dir / "episodes.csv"
-    if not path.is_file():
-        return None
-    rows = _read_csv(path)
-    if not rows:
-        return None
+def _episode_values(rows: list[dict]) -> dict:
+    """The mean of every metric over ``rows`` (episodes), trajectory lengths per AUV and the
+    failed episodes."""
     out: dict = {"episodes": len(rows)}
     for col, key, _, _ in METRICS:
         if key not in rows[0]:
             continue
-        vals = []
-        for r in rows:
-            v = r[key]
-            vals.append(float(np.mean(json.loads(v))) if v.startswith("[") else float(v))
-        out[col] = float(np.mean(vals))
+        vals = np.asarray([_value(r[key]) for r in rows], float)
+        fin = vals[np.isfinite(vals)]
+        out[col] = float(fin.mean()) if fin.size else math.nan
     traj = np.asarray([json.loads(r["trajectory_length_m"]) for r in rows], float)
     out["Trajectory lengths (m)"] = traj.mean(axis=0).tolist()
     out["failures"] = sum(1 for r in rows if r.get("failure"))
     return out
 
 
+def _record_rows(trial) -> list[dict] | None:
+    if trial is None or trial.record_dir is None or not trial.recorded:
+        return None
+    return read_csv(trial.record_dir / "episodes.csv") or None
+
+
+def seed_values(trial) -> dict | None:
+    """One seed: the mean of each metric over its evaluation episodes of its own actor (the
+    baselines' rows left out), and ``env steps`` (its training's); None: no record.
+
+    ``Trajectory lengths (m)`` is a list (per AUV); ``failures`` counts failed episodes.
+    """
+    rows = _record_rows(trial)
+    if rows is None:
+        return None
+    own = [r for r in rows if r.get("policy") not in BASELINES]
+    if not own:
+        return None
+    out = _episode_values(own)
+    meta = json.loads((trial.record_dir / "trial.json").read_text(encoding="utf-8"))
+    out["env steps"] = float(meta["env_steps"]) if meta.get("env_steps") is not None \
+        else math.nan
+    return out
+
+
+def baseline_values(trial, name: str) -> dict | None:
+    """The baseline ``name``'s means over the same evaluation episodes as ``trial``'s actor."""
+    rows = _record_rows(trial)
+    if rows is None:
+        return None
+    mine = [r for r in rows if r.get("policy") == name]
+    return _episode_values(mine) if mine else None
+
+
 def mean_std(values) -> tuple[float, float, int]:
-    """Mean, sample std (ddof 1; NaN for one value) and n."""
+    """Mean, sample std (ddof 1; NaN for one value) and n, of the finite values."""
     v = np.asarray(values, float)
+    v = v[np.isfinite(v)]
     n = int(v.size)
     if n == 0:
         return math.nan, math.nan, 0
@@ -84,30 +130,36 @@ class Row:
     label: str
     x: float | None
     seeds: list[int]
+    """The seeds (training seeds; an evaluation row's: its episode seeds) with a value."""
     values: list[dict]
     """Per seed (in ``seeds`` order)."""
     paper: dict
+    baselines: dict = field(default_factory=dict)
+    """Baseline name -> its values on each seed's evaluation episodes (``seeds`` order)."""
 
 
-def aggregate(spec: ExperimentSpec, trials: list[Trial], seeds: tuple[int, ...]) -> list[Row]:
-    """The spec's rows, each with its evaluated seeds' values."""
+def aggregate(spec: ExperimentSpec, trials: list, seeds: tuple[int, ...]) -> list[Row]:
+    """The spec's rows, each with its recorded seeds' values and baselines."""
     by_key = {t.key: t for t in trials}
     rows = []
     for cond in spec.conditions:
-        got_seeds, vals = [], []
+        got_seeds, vals, base = [], [], {b: [] for b in BASELINES}
         for s in seeds:
             t = by_key.get(replace(cond.trial, seed=s).key(trials[0].budget)) if trials else None
             v = seed_values(t) if t is not None else None
             if v is not None:
                 got_seeds.append(s)
                 vals.append(v)
-        rows.append(Row(cond.label, cond.x, got_seeds, vals, dict(cond.paper)))
+                for b in BASELINES:
+                    base[b].append(baseline_values(t, b))
+        rows.append(Row(cond.label, cond.x, got_seeds, vals, dict(cond.paper),
+                        {b: v for b, v in base.items() if v and all(x is not None for x in v)}))
     return rows
 
 
-def row_cells(row: Row) -> dict:
+def row_cells(row: Row, n_label: str = "n") -> dict:
     """The Markdown/CSV cells of one row."""
-    cells = {"policy": row.label, "n": len(row.values)}
+    cells = {"policy": row.label, n_label: len(row.values)}
     for col, _, fmt, _ in METRICS:
         if row.values and col in row.values[0]:
             cells[col] = _pm(*mean_std([v[col] for v in row.values])[:2], fmt)
@@ -115,35 +167,51 @@ def row_cells(row: Row) -> dict:
         traj = np.asarray([v["Trajectory lengths (m)"] for v in row.values], float)
         cells["Trajectory lengths (m)"] = "(" + ", ".join(
             _pm(*mean_std(traj[:, k])[:2], ".0f") for k in range(traj.shape[1])) + ")"
+        if "env steps" in row.values[0]:
+            cells["training env steps"] = _pm(*mean_std([v["env steps"]
+                                                         for v in row.values])[:2], ".0f")
         cells["failed episodes"] = sum(v["failures"] for v in row.values)
     return cells
 
 
+def _direction(metric: str) -> bool:
+    return next(h for c, _, _, h in METRICS if c == metric)
+
+
+def _paired_cells(a_label: str, b_label: str, metric: str, va, vb) -> dict:
+    p = paired_difference(va, vb, higher_is_better=_direction(metric))
+    return {"A": a_label, "B": b_label, "metric": metric, "n": p.n,
+            "A better on": f"{p.better}/{p.n}",
+            "mean A − B": format_diff(p.mean) if p.n else "–",
+            "95 % CI": format_ci(p),
+            "CI excludes 0": ("yes" if p.excludes_zero else "no") if p.n > 1 else "–",
+            "paired t p": "–" if math.isnan(p.p_t) else f"{p.p_t:.3g}",
+            "Wilcoxon p": "–" if math.isnan(p.p_wilcoxon) else f"{p.p_wilcoxon:.3g}"}
+
+
+def _finite_pairs(va: list[float], vb: list[float]) -> tuple[list[float], list[float]]:
+    ok = [i for i, (x, y) in enumerate(zip(va, vb, strict=True))
+          if math.isfinite(x) and math.isfinite(y)]
+    return [va[i] for i in ok], [vb[i] for i in ok]
+
+
 def paired(a: Row, b: Row, metric: str) -> dict:
-    """A vs B on ``metric`` over their common seeds: wins of A (the better direction of the
-    metric), mean difference A − B, paired t-test p (two-sided; NaN below 2 seeds)."""
-    higher = next(h for c, _, _, h in METRICS if c == metric)
-    common = [s for s in a.seeds if s in b.seeds]
-    va = np.asarray([a.values[a.seeds.index(s)][metric] for s in common], float)
-    vb = np.asarray([b.values[b.seeds.index(s)][metric] for s in common], float)
-    d = va - vb
-    wins = int(np.sum(d > 0) if higher else np.sum(d < 0))
-    p = math.nan
-    # a t-test needs differences that vary (beyond round-off)
-    if len(common) >= 2 and np.ptp(d) > 1e-9 * max(1.0, float(np.abs(d).max())):
-        from scipy.stats import ttest_rel
-
-        p = float(ttest_rel(va, vb).pvalue)
-    return {"A": a.label, "B": b.label, "metric": metric, "n": len(common),
-            "A better on": f"{wins}/{len(common)}",
-            "mean A − B": _diff(float(d.mean())) if len(common) else "–",
-            "paired t p": "–" if math.isnan(p) else f"{p:.3g}"}
+    """A vs B on ``metric`` over their common seeds (the cells of one comparison)."""
+    common = [s for s in a.seeds if s in b.seeds and metric in a.values[a.seeds.index(s)]
+              and metric in b.values[b.seeds.index(s)]]
+    va = [a.values[a.seeds.index(s)][metric] for s in common]
+    vb = [b.values[b.seeds.index(s)][metric] for s in common]
+    return _paired_cells(a.label, b.label, metric, *_finite_pairs(va, vb))
 
 
-def _diff(x: float) -> str:
-    """A paired mean difference: 3 decimals, or 3 significant digits below 0.01 (positioning
-    errors differ by a tenth of a millimetre: not 0.000)."""
-    return f"{x:.3f}" if x == 0.0 or abs(x) >= 0.01 else f"{x:.3g}"
+def paired_baseline(a: Row, name: str, metric: str) -> dict:
+    """Row ``a`` against baseline ``name`` on the same evaluation episodes, seed by seed."""
+    base = a.baselines.get(name, [])
+    va = [v[metric] for v in a.values if metric in v]
+    vb = [v[metric] for v in base if metric in v]
+    if len(va) != len(vb):
+        va, vb = [], []
+    return _paired_cells(a.label, name, metric, *_finite_pairs(va, vb))
 
 
 def _markdown(rows: list[dict]) -> str:
@@ -155,13 +223,7 @@ def _markdown(rows: list[dict]) -> str:
     return "\n".join(out)
 
 
-def _csv(rows: list[dict]) -> str:
-    keys = list(dict.fromkeys(k for r in rows for k in r))
-    buf = io.StringIO(newline="")
-    w = csv.DictWriter(buf, fieldnames=keys)
-    w.writeheader()
-    w.writerows(rows)
-    return buf.getvalue()
+_csv = csv_text
 
 
 def _header(spec: ExperimentSpec, budget: Budget, seeds: tuple[int, ...]) -> str:
@@ -173,35 +235,63 @@ def _header(spec: ExperimentSpec, budget: Budget, seeds: tuple[int, ...]) -> str
             f"\n\n{budget.describe()}; seeds {', '.join(map(str, seeds))}. Each seed's value "
             f"is the mean of its evaluation episodes (held-out seeds {EVAL_SEED}.."
             f"{EVAL_SEED + budget.eval_episodes - 1}, deterministic, the final actor); a row is "
-            "the mean ± sample std (ddof 1) over its n seeds.")
+            "the mean ± sample std (ddof 1) over its n seeds; `training env steps` is the "
+            "environment steps its training had (episodes end early when an AUV fails). "
+            "Greedy and random are played on the same evaluation episodes as every trial.")
 
 
-def write_report(spec: ExperimentSpec, trials: list[Trial], budget: Budget,
+def _seeds_text(rows: list[Row], seeds: tuple[int, ...]) -> str:
+    """The seeds a figure's data come from: ``seeds 0, 1, 2`` or, where rows differ, each
+    row's."""
+    if all(r.seeds == list(seeds) for r in rows if r.values):
+        return f"seeds {', '.join(map(str, seeds))}"
+    parts = [f"{r.label}: {', '.join(map(str, r.seeds)) or 'none'}" for r in rows]
+    return "seeds " + "; ".join(parts)
+
+
+def write_report(spec: ExperimentSpec, trials: list, budget: Budget,
                  seeds: tuple[int, ...], guard, notes: list[str]) -> list[Path]:
-    """Writes the spec's tables (Markdown, CSV) and figures (PNG) through ``guard``."""
+    """Writes a training grid's tables (Markdown, CSV) and figures (PNG) through ``guard``."""
     files: list[Path] = []
     rows = aggregate(spec, trials, seeds)
-    tag = f"budget {budget.name}, seeds {', '.join(map(str, seeds))}"
+    tag = f"budget {budget.name}, {_seeds_text(rows, seeds)}"
     missing = [r.label for r in rows if len(r.values) < len(seeds)]
     if missing:
-        notes.append(f"{spec.name}: rows without every seed evaluated: {', '.join(missing)}")
+        notes.append(f"{spec.name}: rows without every seed recorded: {', '.join(missing)}")
     if spec.table and rows:
         cells = [row_cells(r) for r in rows]
         text = [_header(spec, budget, seeds), "", _markdown(cells)]
+        base_cells = []
+        for r in rows:
+            for b, vals in r.baselines.items():
+                # the same episodes for every seed: its values per seed coincide
+                c = row_cells(Row(f"{b} ({r.label})", r.x, r.seeds[:1], vals[:1], {}),
+                              n_label="seeds")
+                c.pop("seeds", None)
+                base_cells.append({"policy": c.pop("policy"),
+                                   "episodes": vals[0]["episodes"], **c})
+        if base_cells:
+            text += ["", "The scripted baselines on the same evaluation episodes (each row "
+                     "the mean over its episodes; the same for every training seed):", "",
+                     _markdown(base_cells)]
         paper = [dict(policy=r.label, **r.paper) for r in rows if r.paper]
         if paper:
             text += ["", f"The paper's numbers ({spec.paper_ref}; its kinematic 2-D toolkit, "
                      "its reward and budget):", "", _markdown(paper)]
         comps = [paired(_row(rows, a), _row(rows, b), m) for a, b in spec.comparisons
                  for m in spec.paired_metrics if _row(rows, a) and _row(rows, b)]
+        comps += [paired_baseline(r, b, m) for r in rows for b in BASELINES
+                  if b in r.baselines for m in spec.paired_metrics]
         if comps:
-            text += ["", "Paired over seeds (where the paper claims A beats B):", "",
-                     _markdown(comps)]
+            text += ["", "Paired over training seeds (each seed's evaluation episodes on both "
+                     "sides): the paper's claims (A beats B) and every row against the "
+                     "baselines; 95 % CI of the mean difference from t with n − 1 degrees of "
+                     "freedom:", "", _markdown(comps)]
             files.append(guard.write_text("paired.csv", _csv(comps)))
         if notes:
             text += ["", *[f"Note: {n}" for n in notes]]
         files.append(guard.write_text("table.md", "\n".join(text) + "\n"))
-        files.append(guard.write_text("table.csv", _csv(cells)))
+        files.append(guard.write_text("table.csv", _csv(cells + base_cells)))
         per_seed = [dict(policy=r.label, seed=s, **{k: (json.dumps([round(x, 1) for x in v])
                                                        if isinstance(v, list) else v)
                                                     for k, v in val.items()})
@@ -217,3 +307,85 @@ def write_report(spec: ExperimentSpec, trials: list[Trial], budget: Budget,
 
 def _row(rows: list[Row], label: str) -> Row | None:
     return next((r for r in rows if r.label == label), None)
+
+
+# -- evaluation-only artefacts ----------------------------------------------------------------
+def eval_rows(spec: ExperimentSpec, plans: list) -> list[Row]:
+    """The spec's evaluation rows from their records: each episode one "seed" (its episode
+    seed), its metrics as they are (a mean over one episode)."""
+    out = []
+    for row, plan in zip(spec.evaluations, plans, strict=True):
+        seeds, vals = [], []
+        if plan.recorded:
+            for r in read_csv(plan.record_dir / "episodes.csv"):
+                seeds.append(int(r["seed"]))
+                vals.append(_episode_values([r]))
+        out.append(Row(row.label, row.x, seeds, vals, dict(row.paper)))
+    return out
+
+
+def _eval_header(spec: ExperimentSpec, budget: EvalBudget, plans: list) -> str:
+    actors = list(dict.fromkeys((p.actor_label, p.actor_sha256, p.row.n_auvs) for p in plans))
+    by_actor: dict = {}
+    for label, sha, n in actors:
+        by_actor.setdefault((label, sha), []).append(n)
+    who = "; ".join(f"{label} (sha256 {sha[:12]}…, N = {', '.join(map(str, ns))})"
+                    for (label, sha), ns in by_actor.items())
+    return (f"# {spec.title} — evaluation only, {budget.episodes} episodes x {budget.steps} "
+            f"steps per row\n\nNothing trained: one trained actor per N, {who}, played on "
+            f"{budget.describe()}; the USV planner, its options or N are the only thing that "
+            "changes between rows. A row is the mean ± sample std (ddof 1) over its n "
+            "episodes; `positioning error` is the EKF estimate's horizontal error, `raw USBL "
+            "error` the raw fix's (both against the true positions, mean over the steps and "
+            "the AUVs).")
+
+
+def _plan_text(budget: EvalBudget, plans: list) -> str:
+    actors = sorted({p.actor_sha256[:12] for p in plans})
+    return (f"{budget.episodes} episodes x {budget.steps} steps per row, seeds "
+            f"{budget.first_seed}..{budget.first_seed + budget.episodes - 1}, actor "
+            f"{', '.join(actors)}")
+
+
+def write_eval_report(spec: ExperimentSpec, plans: list, budget: EvalBudget, guard,
+                      notes: list[str]) -> list[Path]:
+    """Writes an evaluation-only artefact's tables and figures through ``guard``."""
+    files: list[Path] = []
+    rows = eval_rows(spec, plans)
+    missing = [r.label for r in rows if not r.values]
+    if missing:
+        notes.append(f"{spec.name}: rows not evaluated yet: {', '.join(missing)}")
+    if spec.table:
+        cells = []
+        for r in rows:
+            c = row_cells(r, n_label="episodes")
+            cells.append({"row": c.pop("policy"), **c})
+        text = [_eval_header(spec, budget, plans), "", _markdown(cells)]
+        paper = [dict(row=r.label, **r.paper) for r in rows if r.paper]
+        if paper:
+            text += ["", f"The paper's numbers ({spec.paper_ref}; its kinematic 2-D toolkit, "
+                     "each row a separately trained policy):", "", _markdown(paper)]
+        comps = [paired(_row(rows, a), _row(rows, b), m) for a, b in spec.comparisons
+                 for m in spec.paired_metrics if _row(rows, a) and _row(rows, b)
+                 and _row(rows, a).values and _row(rows, b).values]
+        if comps:
+            text += ["", "Paired episode by episode (the same held-out seeds in both rows; "
+                     "the paper's claim is that A beats B); 95 % CI of the mean difference "
+                     "from t with n − 1 degrees of freedom:", "", _markdown(comps)]
+            files.append(guard.write_text("paired.csv", _csv(comps)))
+        if notes:
+            text += ["", *[f"Note: {n}" for n in notes]]
+        files.append(guard.write_text("table.md", "\n".join(text) + "\n"))
+        files.append(guard.write_text("table.csv", _csv(cells)))
+        per_ep = [dict(row=r.label, **{k: (json.dumps([round(x, 1) for x in v])
+                                           if isinstance(v, list) else v)
+                                       for k, v in val.items() if k != "episodes"}, seed=s)
+                  for r in rows for s, val in zip(r.seeds, r.values, strict=True)]
+        if per_ep:
+            files.append(guard.write_text("episodes.csv", _csv(per_ep)))
+    from usvauv_mj.experiments import figures
+
+    tag = _plan_text(budget, plans)
+    for kind in spec.figures:
+        files += figures.draw_eval(kind, spec, rows, plans, budget, guard, tag)
+    return files

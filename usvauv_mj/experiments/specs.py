@@ -1,11 +1,21 @@
 """Declarative specs of the paper's experiments: one per table or figure (``usvauv-mj experiment``).
 
-An :class:`ExperimentSpec` is a list of :class:`Condition` rows (one training configuration
-each: algorithm x sea x N x reward weights x USV planner x planner options), trained once per
-seed, evaluated on held-out episodes, aggregated over seeds and drawn. A trial is one
-(condition, seed): its identity is a hash of everything that changes its result, so two
-artefacts that need the same training run (``table3``'s TD3 in the extreme sea is also
-``table4``'s N = 2, ``fig5``'s energy x 1 and ``table6``'s nit 24) share one trial directory.
+Two kinds of artefact:
+
+- **Training grids** (Tables III and IV, Figs. 4-7, the project's shared-TD3 recipe): an
+  :class:`ExperimentSpec` lists :class:`Condition` rows (one training configuration each:
+  algorithm x sea x N x reward weights x USV planner x planner options x recipe), trained once
+  per seed, evaluated on held-out episodes beside the greedy and random baselines, aggregated
+  over seeds and drawn. A trial is one (condition, seed): its identity is a hash of everything
+  that changes its result, so two artefacts that need the same training run (``table3``'s TD3
+  in the extreme sea is also ``table4``'s N = 2 and ``fig5``'s energy x 1) share one trial.
+- **Evaluation-only artefacts** (Tables V and VI, Figs. 8 and 10-12): :class:`EvalRow` rows
+  that play one trained actor (the shipped one by default) on the same held-out seeds, the USV
+  planner, its options or N the only thing that changes between rows; nothing is trained.
+
+Seeds: a training run draws its episodes from ``RandomState(seed)`` (seeds 0, 1, 2, ...),
+validation plays seeds 100 000 + i, and every evaluation (of a trial or of an evaluation-only
+row) plays seeds 200 000 + i, i < 10 000: the three ranges are disjoint.
 """
 
 from __future__ import annotations
@@ -17,7 +27,11 @@ from dataclasses import dataclass, field, replace
 
 __all__ = [
     "ALGORITHMS",
+    "EVAL_SEED",
     "Budget",
+    "EvalBudget",
+    "EvalRow",
+    "RECIPES",
     "parse_budget",
     "parse_seeds",
     "TrialSpec",
@@ -28,10 +42,22 @@ __all__ = [
     "get_spec",
     "resolve",
     "projected_cost_s",
+    "projected_eval_cost_s",
+    "eval_budget",
+    "recipe_path",
     "STEPS_PER_S_LEARNING",
 ]
 
+EVAL_SEED = 200_000
+"""The first held-out evaluation seed (``training.evaluate``'s default; training uses the run's
+seed, validation 100 000 + i)."""
+
 ALGORITHMS = ("td3", "ddpg", "sac")
+BASELINES = ("greedy", "random")
+"""The scripted AUV policies evaluated beside every trial's actor on the same episodes."""
+RECIPES = {"shared_prior": "td3_shared_prior.json"}
+"""Training recipes (``training/config/<file>``, the training script's ``--config``): the
+project's shared TD3 with a greedy prior, the recipe of the shipped actors."""
 SEA_LABEL = {"ideal": "ISC", "extreme": "ESC"}
 
 STEPS_PER_S_LEARNING = 102.0
@@ -118,6 +144,11 @@ class Budget:
         return dict(episodes=self.episodes, steps=self.steps_per_episode,
                     learning_starts=self.learning_starts, sync=self.sync)
 
+    @property
+    def tag(self) -> str:
+        """The budget's folder in the records tree: ``smoke``, else ``<episodes>x<steps>``."""
+        return "smoke" if self.name == "smoke" else f"{self.episodes}x{self.steps_per_episode}"
+
 
 PAPER_BUDGET = Budget("paper", episodes=450)
 SMOKE_BUDGET = Budget("smoke", episodes=2, steps_per_episode=25, eval_episodes=2,
@@ -144,7 +175,52 @@ def parse_budget(text: str) -> Budget:
     if not 1 <= k <= MAX_EPISODES:
         raise ValueError(f"--budget {text!r}; expected a number of training episodes in "
                          f"1..{MAX_EPISODES}")
+    if k == PAPER_BUDGET.episodes:  # the paper's budget by its number: the same trials
+        return PAPER_BUDGET
     return Budget(f"{k}-episodes", episodes=k)
+
+
+@dataclass(frozen=True)
+class EvalBudget:
+    """How an evaluation-only artefact plays each row: ``episodes`` episodes of ``steps``
+    steps on the held-out seeds ``first_seed`` .. ``first_seed + episodes - 1``, the same for
+    every row (paired)."""
+
+    episodes: int = 20
+    """Episodes per row (the paired seeds; >= 20 for the paper's artefacts)."""
+    steps: int = 1000
+    """Steps (1 s) per episode."""
+    first_seed: int = EVAL_SEED
+
+    def __post_init__(self) -> None:
+        for name, hi in (("episodes", 10_000), ("steps", 100_000)):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, int) or not 1 <= v <= hi:
+                raise ValueError(f"evaluation {name} = {v!r}; expected an integer in 1..{hi}")
+        if self.first_seed != EVAL_SEED:
+            raise ValueError(f"evaluation first_seed = {self.first_seed!r}; expected "
+                             f"{EVAL_SEED} (the held-out range)")
+
+    @property
+    def tag(self) -> str:
+        """Its folder in the records tree: ``<episodes>x<steps>``."""
+        return f"{self.episodes}x{self.steps}"
+
+    def describe(self) -> str:
+        return (f"{self.episodes} paired episodes x {self.steps} steps per row, held-out "
+                f"seeds {self.first_seed}..{self.first_seed + self.episodes - 1}")
+
+
+def eval_budget(budget: Budget, episodes: int | None = None) -> EvalBudget:
+    """The evaluation of an evaluation-only artefact under ``--budget`` (its steps per
+    episode: 1000, or the smoke budget's 25) and ``--episodes`` (default 20; smoke 2).
+
+    Raises:
+        ValueError: a bad episode count.
+    """
+    default = 2 if budget.name == "smoke" else 20
+    return EvalBudget(episodes=default if episodes is None else episodes,
+                      steps=budget.steps_per_episode)
 
 
 def parse_seeds(text: str) -> tuple[int, ...]:
@@ -170,6 +246,38 @@ def parse_seeds(text: str) -> tuple[int, ...]:
     return tuple(values)
 
 
+def recipe_path(name: str):
+    """The config file of recipe ``name`` (``training/config/``).
+
+    Raises:
+        ValueError: an unknown recipe; FileNotFoundError: its file is missing.
+    """
+    from pathlib import Path
+
+    from usvauv_mj._training import training_dir
+
+    if name not in RECIPES:
+        raise ValueError(f"recipe {name!r}; expected one of {', '.join(RECIPES)}")
+    path = Path(training_dir()[0]) / "config" / RECIPES[name]
+    if not path.is_file():
+        raise FileNotFoundError(f"the recipe {name!r} needs {path}, which is missing")
+    return path
+
+
+_RECIPE_SHA: dict[str, str] = {}
+
+
+def recipe_sha256(name: str) -> str:
+    """12 hex digits of the SHA-256 of recipe ``name``'s settings (its JSON without the
+    ``_comment``, keys sorted): a changed recipe is a new trial, a changed comment is not."""
+    if name not in _RECIPE_SHA:
+        data = json.loads(recipe_path(name).read_text(encoding="utf-8"))
+        data.pop("_comment", None)
+        blob = json.dumps(data, sort_keys=True).encode()
+        _RECIPE_SHA[name] = hashlib.sha256(blob).hexdigest()[:12]
+    return _RECIPE_SHA[name]
+
+
 def _items(d: dict, defaults: dict) -> tuple:
     """Sorted (key, value) pairs of ``d`` without those equal to their default."""
     return tuple(sorted((k, v) for k, v in d.items() if defaults.get(k, object()) != v))
@@ -188,6 +296,9 @@ class TrialSpec:
     reward: tuple = ()
     """(key, value) pairs of ``RewardWeights`` overrides, defaults dropped."""
     seed: int = 0
+    recipe: str = ""
+    """A training recipe of :data:`RECIPES` (``--config`` of the training script), or ``""``
+    for the training defaults: the paper's Table II settings."""
 
     def __post_init__(self) -> None:
         if self.algorithm not in ALGORITHMS:
@@ -210,13 +321,19 @@ class TrialSpec:
         if isinstance(self.seed, bool) or not isinstance(self.seed, int) or not (
                 0 <= self.seed < 2**31):
             raise ValueError(f"seed = {self.seed!r}; expected an integer in 0..{2**31 - 1}")
+        if self.recipe and self.recipe not in RECIPES:
+            raise ValueError(f"recipe = {self.recipe!r}; expected '' (the paper's settings) or "
+                             f"one of {', '.join(RECIPES)}")
         object.__setattr__(self, "planner_options", _items(opts, _PLANNER_DEFAULTS))
         object.__setattr__(self, "reward", _items(reward, _REWARD_DEFAULTS))
 
     def identity(self, budget: Budget) -> dict:
-        return dict(algorithm=self.algorithm, sea=self.sea, n_auvs=self.n_auvs,
-                    planner=self.planner, planner_options=dict(self.planner_options),
-                    reward=dict(self.reward), seed=self.seed, budget=budget.identity())
+        out = dict(algorithm=self.algorithm, sea=self.sea, n_auvs=self.n_auvs,
+                   planner=self.planner, planner_options=dict(self.planner_options),
+                   reward=dict(self.reward), seed=self.seed, budget=budget.identity())
+        if self.recipe:  # absent for the paper's settings: the keys of earlier trials hold
+            out["recipe"] = {"name": self.recipe, "sha256": recipe_sha256(self.recipe)}
+        return out
 
     def key(self, budget: Budget) -> str:
         """12 hex digits of the SHA-256 of :meth:`identity`."""
@@ -224,9 +341,10 @@ class TrialSpec:
         return hashlib.sha256(blob).hexdigest()[:12]
 
     def dirname(self, budget: Budget) -> str:
-        """``td3-extreme-n2-fim-s0-<key>``: readable, and unique by the key."""
-        return (f"{self.algorithm}-{self.sea}-n{self.n_auvs}-{self.planner}-s{self.seed}-"
-                f"{self.key(budget)}")
+        """``td3-extreme-n2-fim-s0-<key>`` (a recipe's name after the algorithm's): readable,
+        and unique by the key."""
+        alg = f"{self.algorithm}_{self.recipe}" if self.recipe else self.algorithm
+        return f"{alg}-{self.sea}-n{self.n_auvs}-{self.planner}-s{self.seed}-{self.key(budget)}"
 
     def train_argv(self, budget: Budget, output_dir: str) -> list[str]:
         """Options of a new run of ``python -m training.<algorithm>``."""
@@ -238,11 +356,15 @@ class TrialSpec:
             argv += ["--set", "env.task=" + json.dumps(task, sort_keys=True)]
         if self.reward:
             argv += ["--set", "env.reward=" + json.dumps(dict(self.reward), sort_keys=True)]
+        if self.recipe:
+            argv = ["--config", str(recipe_path(self.recipe)), *argv]
         return argv
 
     def eval_argv(self, budget: Budget, actor: str, out: str) -> list[str]:
-        """Options of ``python -m training.evaluate`` for this trial's final actor."""
-        argv = ["--policy", actor, "--scripted", "--n-auvs", str(self.n_auvs),
+        """Options of ``python -m training.evaluate`` for this trial's final actor, with the
+        greedy and random baselines on the same held-out episodes (the tables' paired
+        baselines)."""
+        argv = ["--policy", actor, "--scripted", *BASELINES, "--n-auvs", str(self.n_auvs),
                 "--seas", self.sea, "--planner", self.planner,
                 "--episodes", str(budget.eval_episodes),
                 "--steps", str(budget.steps_per_episode), "--no-progress", "--out", out]
@@ -274,15 +396,67 @@ class Condition:
 
 
 @dataclass(frozen=True)
+class EvalRow:
+    """One row of an evaluation-only artefact: a trained actor played under one USV planner
+    (with its options) at one N, on the artefact's paired held-out seeds."""
+
+    label: str
+    n_auvs: int = 2
+    sea: str = "extreme"
+    planner: str = "fim"
+    planner_options: tuple = ()
+    """(key, value) pairs of the FIM planner's options (``criterion``, ``nit``), defaults
+    dropped (so equal rows of two artefacts are one evaluation)."""
+    x: float | None = None
+    """The swept value (nit, N), if any."""
+    paper: dict = field(default_factory=dict)
+    """The paper's numbers for this row, by column."""
+
+    def __post_init__(self) -> None:
+        TrialSpec(sea=self.sea, n_auvs=self.n_auvs, planner=self.planner,
+                  planner_options=self.planner_options)  # the same checks as a trial's
+        opts = dict(self.planner_options)
+        if opts and self.planner != "fim":
+            raise ValueError(f"planner_options = {opts!r}: options of the fim planner, not "
+                             f"{self.planner!r}")
+        object.__setattr__(self, "planner_options", _items(opts, _PLANNER_DEFAULTS))
+
+    def task_options(self) -> dict:
+        """The task's ``planner_kwargs``: the row's options; a USV that does not plan on a
+        criterion (fixed, learned) reports aopt's value at its position."""
+        opts = dict(self.planner_options)
+        if self.planner != "fim":
+            opts.setdefault("criterion", "aopt")
+        return opts
+
+    def identity(self, actor_sha256: str, budget: EvalBudget) -> dict:
+        return dict(actor_sha256=actor_sha256, n_auvs=self.n_auvs, sea=self.sea,
+                    planner=self.planner, planner_options=dict(self.planner_options),
+                    episodes=budget.episodes, steps=budget.steps, first_seed=budget.first_seed)
+
+    def key(self, actor_sha256: str, budget: EvalBudget) -> str:
+        """12 hex digits of the SHA-256 of :meth:`identity`."""
+        blob = json.dumps(self.identity(actor_sha256, budget), sort_keys=True).encode()
+        return hashlib.sha256(blob).hexdigest()[:12]
+
+    def dirname(self, actor_sha256: str, budget: EvalBudget) -> str:
+        """``n2-extreme-fim-nit6-<key>``: readable, and unique by the key."""
+        opts = "".join(f"-{k}{v}" for k, v in self.planner_options)
+        return (f"n{self.n_auvs}-{self.sea}-{self.planner}{opts}-"
+                f"{self.key(actor_sha256, budget)}")
+
+
+@dataclass(frozen=True)
 class ExperimentSpec:
-    """One artefact of the paper: its grid, its evaluation and what it draws."""
+    """One artefact of the paper: its grid (or its evaluation rows) and what it draws."""
 
     name: str
     title: str
     paper_ref: str
     conditions: tuple[Condition, ...] = ()
+    """Training rows (a training grid)."""
     table: bool = True
-    """Write ``table.md`` / ``table.csv`` (mean ± std over seeds, n)."""
+    """Write ``table.md`` / ``table.csv`` (mean ± std, n)."""
     figures: tuple[str, ...] = ()
     """Figure kinds of :mod:`usvauv_mj.experiments.figures`."""
     comparisons: tuple[tuple[str, str], ...] = ()
@@ -290,6 +464,13 @@ class ExperimentSpec:
     paired_metrics: tuple[str, ...] = ("ARPT", "SDR (Mbps)", "SSN")
     """The metrics of those comparisons (columns of the table)."""
     x_label: str = ""
+    evaluations: tuple[EvalRow, ...] = ()
+    """Evaluation rows (an evaluation-only artefact: nothing is trained)."""
+
+    @property
+    def kind(self) -> str:
+        """``training``, ``evaluation`` or ``none`` (Fig. 9: computed, neither)."""
+        return "training" if self.conditions else "evaluation" if self.evaluations else "none"
 
     def trials(self, seeds: tuple[int, ...]) -> list[tuple[Condition, TrialSpec]]:
         return [(c, replace(c.trial, seed=s)) for c in self.conditions for s in seeds]
@@ -356,13 +537,26 @@ def _td3(**kw) -> TrialSpec:
     return TrialSpec(algorithm="td3", sea="extreme", **kw)
 
 
-def _planners() -> tuple[str, ...]:
-    """Table V's USV planners: FIM, the two fixed USVs, and the RL USVs where the runner has
-    them (``td3_rs``, ``td3_rd``: issue 16)."""
+EVAL_METRICS = ("positioning error (m)", "raw USBL error (m)", "SDR (Mbps)", "SSN", "ARPT",
+                "EC (W)")
+"""The paired metrics of the evaluation-only artefacts (the positioning errors first: the claim
+of Figs. 11 and 12)."""
+
+
+def _table5_rows() -> tuple[EvalRow, ...]:
+    """Table V's USV planners: FIM on each criterion, the RL USVs where the runner has them
+    (``td3_rs``, ``td3_rd``), and the two fixed USVs."""
     from usvauv_mj.runner import RUN_PLANNERS
 
-    order = ("fim", "td3_rs", "td3_rd", "fixed_center", "fixed_origin")
-    return tuple(p for p in order if p in RUN_PLANNERS)
+    rows = [EvalRow("FIM (aopt)", paper=_T5["fim"]),
+            EvalRow("FIM (dopt)", planner_options={"criterion": "dopt"}),
+            EvalRow("FIM (paper's -det J)", planner_options={"criterion": "paper"})]
+    for planner, label in (("td3_rs", "TD3-R/S"), ("td3_rd", "TD3-R/D")):
+        if planner in RUN_PLANNERS:
+            rows.append(EvalRow(label, planner=planner, paper=_T5[planner]))
+    rows += [EvalRow("fixed centre", planner="fixed_center"),
+             EvalRow("fixed origin", planner="fixed_origin")]
+    return tuple(rows)
 
 
 def _build() -> dict[str, ExperimentSpec]:
@@ -391,35 +585,44 @@ def _build() -> dict[str, ExperimentSpec]:
         "table4", "Team size N = 1..4, TD3, extreme sea (Table IV, Fig. 7)", "Table IV, Fig. 7",
         tuple(Condition(f"N={n}", _td3(n_auvs=n), x=n, paper=_T4[n]) for n in range(1, 5)),
         figures=("bars",), x_label="N (AUVs)")
+    specs["shared"] = ExperimentSpec(
+        "shared", "The project's recipe: shared TD3 + greedy prior (training/config/"
+        "td3_shared_prior.json, the shipped actors' recipe), N = 2 and 4, extreme sea "
+        "(Table IV's rows)", "Table IV",
+        tuple(Condition(f"shared TD3 N={n}", _td3(n_auvs=n, recipe="shared_prior"), x=n,
+                        paper=_T4[n]) for n in (2, 4)),
+        figures=("bars",), x_label="N (AUVs)")
     specs["fig8"] = ExperimentSpec(
-        "fig8", "The FIM criterion over an episode, N = 2, 3, 4 (Fig. 8; aopt and the paper's "
-        "-det J)", "Fig. 8",
-        tuple(Condition(f"N={n}", _td3(n_auvs=n), x=n, trace=True, trace_criteria=("paper",))
-              for n in (2, 3, 4)),
-        table=False, figures=("criterion",))
+        "fig8", "The FIM criterion over an episode, N = 2, 3, 4, the USV on aopt and on the "
+        "paper's -det J, one trained actor (Fig. 8)", "Fig. 8",
+        evaluations=tuple(EvalRow(f"N={n}, USV on {label}", n_auvs=n, x=n,
+                                  planner_options={"criterion": c})
+                          for n in (2, 3, 4)
+                          for c, label in (("aopt", "aopt"), ("paper", "-det J"))),
+        figures=("criterion",),
+        comparisons=tuple((f"N={n}, USV on aopt", f"N={n}, USV on -det J") for n in (2, 3, 4)),
+        paired_metrics=EVAL_METRICS)
     specs["fig9"] = ExperimentSpec(
         "fig9", "FIM maps with their optima, N = 2, 3, 4 (Fig. 9)", "Fig. 9", (),
         table=False, figures=("fim_maps",))
     specs["fig10"] = ExperimentSpec(
-        "fig10", "Trajectories in three time windows, TD3, N = 2, extreme sea (Fig. 10)",
-        "Fig. 10", (Condition("TD3 (ESC)", _td3(), trace=True),),
-        table=False, figures=("trajectories",))
-    planners = _planners()
+        "fig10", "Trajectories in three time windows, one trained actor, N = 2, extreme sea, "
+        "FIM (aopt) (Fig. 10)", "Fig. 10", evaluations=(EvalRow("FIM (aopt)"),),
+        figures=("trajectories",), paired_metrics=EVAL_METRICS)
+    rows5 = _table5_rows()
     specs["table5"] = ExperimentSpec(
-        "table5", "USV planners, TD3, N = 2, extreme sea (Table V, Fig. 11)", "Table V, Fig. 11",
-        tuple(Condition(f"TD3 {p} (ESC)", _td3(planner=p), paper=_T5.get(p, {}), trace=True)
-              for p in planners),
-        figures=("positioning",),
-        comparisons=tuple(("TD3 fim (ESC)", f"TD3 {p} (ESC)") for p in planners if p != "fim"),
-        paired_metrics=("positioning error (m)", "ARPT", "SDR (Mbps)", "SSN"))
+        "table5", "USV planners, one trained actor, N = 2, extreme sea (Table V, Fig. 11)",
+        "Table V, Fig. 11", evaluations=rows5, figures=("positioning",),
+        comparisons=tuple(("FIM (aopt)", r.label) for r in rows5 if r.label != "FIM (aopt)"),
+        paired_metrics=EVAL_METRICS)
     specs["table6"] = ExperimentSpec(
-        "table6", "FIM optimisation iterations nit = 6 / 12 / 18 / 24, TD3, N = 2, extreme sea "
-        "(Table VI, Fig. 12)", "Table VI, Fig. 12",
-        tuple(Condition(f"nit={k}", _td3(planner_options={"nit": k}), x=k, paper=_T6[k],
-                        trace=True) for k in NITS),
+        "table6", "FIM optimisation iterations nit = 6 / 12 / 18 / 24, one trained actor, "
+        "N = 2, extreme sea (Table VI, Fig. 12)", "Table VI, Fig. 12",
+        evaluations=tuple(EvalRow(f"nit={k}", planner_options={"nit": k}, x=k, paper=_T6[k])
+                          for k in NITS),
         figures=("positioning_bars",), x_label="nit",
         comparisons=tuple(("nit=24", f"nit={k}") for k in NITS if k != 24),
-        paired_metrics=("positioning error (m)", "ARPT", "SDR (Mbps)", "SSN"))
+        paired_metrics=EVAL_METRICS)
     return specs
 
 
@@ -471,3 +674,17 @@ def projected_cost_s(specs: list[ExperimentSpec], budget: Budget, seeds: tuple[i
     slots = max(1, cpus // budget.cpus_per_trial)
     total = math.ceil(len(trials) / slots) * per_trial + len(trials) * per_eval / max(1, cpus)
     return len(trials), total
+
+
+def projected_eval_cost_s(specs: list[ExperimentSpec], budget: EvalBudget,
+                          cpus: int) -> tuple[int, float]:
+    """Distinct evaluation rows of ``specs`` (rows equal in two artefacts counted once) and
+    their projected wall time on ``cpus`` CPUs (s): every episode a 1-CPU task at
+    :data:`EVAL_STEPS_PER_S` (the N = 2 rate, for every N), at its full length."""
+    rows = {(r.n_auvs, r.sea, r.planner, r.planner_options) for s in specs
+            for r in s.evaluations}
+    if not rows:
+        return 0, 0.0
+    episodes = len(rows) * budget.episodes
+    per_episode = budget.steps / EVAL_STEPS_PER_S
+    return len(rows), STARTUP_S + math.ceil(episodes / max(1, cpus)) * per_episode

@@ -1,10 +1,13 @@
-"""What a Ray worker runs: a training trial, an evaluation, a traced episode.
+"""What a Ray worker runs: a training trial, an evaluation of its actor, an evaluation episode.
 
 Training and evaluation go through the training stack's command lines only
 (``usvauv-mj train ALG ...``, ``usvauv-mj evaluate ...``, called in the worker's process so
 that a worker reused for the next trial does not import torch again); nothing here reads the
 training stack's internals. A trial has finished when its run directory holds
-``summary.json``; it is resumable when it holds ``checkpoints/last.pt``.
+``summary.json``; it is resumable when it holds ``checkpoints/last.pt``; a directory of the
+experiment's own (its marker, :data:`TRIAL_MARKER`) that holds anything else of a training run
+was killed before its first checkpoint and is started over. An evaluation-only artefact's
+episodes (:func:`evaluation_episode`) need no training stack: the actor is an ``.npz``.
 """
 
 from __future__ import annotations
@@ -12,17 +15,23 @@ from __future__ import annotations
 import contextlib
 import json
 import os
+import shutil
 import signal
 import socket
 import time
 from pathlib import Path
 
-__all__ = ["trial_state", "run_cli", "train_trial", "evaluate_trial", "trace_episode",
-           "TRIAL_MARKER"]
+__all__ = ["trial_state", "run_cli", "train_trial", "evaluate_trial", "evaluation_episode",
+           "TRIAL_MARKER", "LOCK", "OWN_FILES"]
 
 TRIAL_MARKER = "experiment_trial.json"
 """Written by the experiment into every trial directory it makes: the trial's identity, so
-that it only ever restarts (``--force``) a directory it made itself."""
+that it only ever starts over a directory it made itself."""
+LOCK = ".experiment.lock"
+"""The flock of the process that trains (or evaluates) a trial now."""
+OWN_FILES = frozenset({TRIAL_MARKER, LOCK, ".started", "experiment.log",
+                       "experiment_attempts.jsonl"})
+"""The experiment's own files in a trial directory; anything else is the training run's."""
 
 
 def trial_state(run_dir: str | os.PathLike) -> str:
@@ -78,7 +87,7 @@ def train_trial(algorithm: str, run_dir: str, new_argv: list[str], budget_argv: 
     t0 = time.time()
     d = Path(run_dir)
     d.mkdir(parents=True, exist_ok=True)
-    with _exclusive(d / ".lock") as mine:  # two experiments sharing a trial: one trains it
+    with _exclusive(d / LOCK) as mine:  # two experiments sharing a trial: one trains it
         if not mine:
             return dict(state="failed", action="busy", wall_s=0.0, run_dir=run_dir,
                         status=BUSY.format("training"))
@@ -98,10 +107,17 @@ def _train_locked(algorithm: str, d: Path, new_argv: list[str], budget_argv: lis
         action, argv = "resumed", ["--resume", str(d), *budget_argv]
     else:
         action, argv = "started", list(new_argv)
-        if (d / "config.json").exists():  # made by us (the marker), killed before last.pt
+        leftovers = sorted(p for p in d.iterdir() if p.name not in OWN_FILES)
+        if leftovers:  # killed before its first checkpoint (an empty checkpoints/, a config)
             if not marker.is_file():
-                raise FileExistsError(f"{d} holds a run the experiment did not make")
-            action, argv = "restarted", [*argv, "--force"]
+                raise FileExistsError(f"{d} holds a run the experiment did not make "
+                                      f"({', '.join(p.name for p in leftovers)})")
+            for p in leftovers:  # the experiment's own run, with nothing to resume from
+                if p.is_dir() and not p.is_symlink():
+                    shutil.rmtree(p)
+                else:
+                    p.unlink()
+            action = "restarted"
     if not marker.is_file():
         marker.write_text(json.dumps(identity, indent=2, sort_keys=True))
     status = run_cli(["train", algorithm, *argv], d / "experiment.log")
@@ -136,7 +152,8 @@ def _exclusive(lock_path: Path):
 def evaluate_trial(eval_argv: list[str], out_dir: str) -> dict:
     """``usvauv-mj evaluate`` of one trial's actor into ``out_dir`` (done: ``episodes.csv``)."""
     out = Path(out_dir)
-    with _exclusive(out / ".lock") as mine:
+    out.mkdir(parents=True, exist_ok=True)
+    with _exclusive(out / LOCK) as mine:
         if not mine:
             return dict(state="failed", action="busy", status=BUSY.format("evaluating"),
                         wall_s=0.0, out_dir=out_dir)
@@ -145,74 +162,124 @@ def evaluate_trial(eval_argv: list[str], out_dir: str) -> dict:
 
 def _evaluate_locked(eval_argv: list[str], out: Path) -> dict:
     t0, out_dir = time.time(), str(out)
-    if (out / "episodes.csv").is_file():
+    from usvauv_mj.experiments.records import data_rows
+
+    if data_rows(out / "episodes.csv") > 0:
         return dict(state="done", action="skipped", status=0, wall_s=0.0, out_dir=out_dir)
+    if (out / "episodes.csv").exists():  # empty or a header only: not an evaluation
+        (out / "episodes.csv").unlink()
     status = run_cli(["evaluate", *eval_argv], out / "evaluate.log")
-    ok = status == 0 and (out / "episodes.csv").is_file()
+    ok = status == 0 and data_rows(out / "episodes.csv") > 0
     return dict(state="done" if ok else "failed", action="evaluated", status=status,
                 wall_s=time.time() - t0, out_dir=out_dir)
 
 
-def trace_episode(actor_path: str, n_auvs: int, sea: str, planner: str, planner_options: dict,
-                  steps: int, seed: int, out_path: str) -> dict:
-    """One deterministic episode of a trained actor, recorded step by step to ``out_path``
-    (``.npz``): true AUV and USV positions, the USBL/EKF estimates, the planner's waypoint,
-    the criterion the planner optimises and the paper's -det J at the USV, the positioning
-    error per AUV."""
-    out = Path(out_path)
-    with _exclusive(out.with_name(out.name + ".lock")) as mine:
-        if not mine:
-            return dict(state="failed", action="busy", status=BUSY.format("tracing"),
-                        wall_s=0.0, out_path=out_path)
-        return _trace_locked(actor_path, n_auvs, sea, planner, planner_options, steps, seed,
-                             out)
 
 
-def _trace_locked(actor_path: str, n_auvs: int, sea: str, planner: str, planner_options: dict,
-                  steps: int, seed: int, out: Path) -> dict:
+# -- evaluation-only artefacts: one episode of a trained actor --------------------------------
+_EVAL_ENVS: dict = {}
+_EVAL_POLICIES: dict = {}
+
+
+def _eval_env(n_auvs: int, sea: str, planner: str, options: tuple, steps: int):
+    """The worker's environment for a row (the last two kept: a worker plays many episodes of
+    one row in a row, and an environment holds its native model)."""
+    key = (n_auvs, sea, planner, options, steps)
+    if key not in _EVAL_ENVS:
+        from usvauv_mj import suite
+        from usvauv_mj.wrappers.common import close_dm_env
+
+        while len(_EVAL_ENVS) >= 2:
+            close_dm_env(_EVAL_ENVS.pop(next(iter(_EVAL_ENVS))))
+        _EVAL_ENVS[key] = suite.load("usv_auv", "data_collection", task_kwargs=dict(
+            n_auvs=n_auvs, sea=sea, usv_planner=planner, random=0, episode_steps=steps,
+            planner_kwargs=dict(options)))
+    return _EVAL_ENVS[key]
+
+
+def evaluation_episode(actor_path: str, n_auvs: int, sea: str, planner: str,
+                       planner_options: dict, steps: int, seed: int, trace: bool) -> dict:
+    """One deterministic episode of a trained actor on held-out seed ``seed`` (the task
+    reseeded and reset, as ``usvauv-mj evaluate`` plays it), with the USV on ``planner``.
+
+    Returns:
+        ``{"seed", "metrics"`` (the episode's metrics, positioning errors, the criterion at
+        the USV, the USV's distance), ``"steps"`` (per step: the horizontal error of the raw
+        USBL fix and of the EKF estimate, each the mean over the AUVs, the paper's -det J and
+        aopt at the USV), ``"trace"`` (with ``trace``: true positions, estimates, the USV,
+        the nodes, targets and service flags per step, else None), ``"wall_s"}``.
+    """
     _worker_env()
-    t0, out_path = time.time(), str(out)
-    if out.is_file():
-        return dict(state="done", action="skipped", wall_s=0.0, out_path=out_path)
     import numpy as np
 
-    from usvauv_mj import suite
     from usvauv_mj.planning.fim import criterion_value
     from usvauv_mj.td3_policy import ActorPolicy, load_actor
+    from usvauv_mj.wrappers.common import reseed
 
-    opts = dict(planner_options)
-    if planner.startswith("fixed"):  # a fixed USV still reports the criterion at its position
-        opts.setdefault("criterion", "aopt")
-    env = suite.load("usv_auv", "data_collection", task_kwargs=dict(
-        n_auvs=n_auvs, sea=sea, usv_planner=planner, random=seed, episode_steps=steps,
-        planner_kwargs=opts))
-    policy = ActorPolicy(load_actor(actor_path))
+    t0 = time.perf_counter()
+    env = _eval_env(n_auvs, sea, planner, tuple(sorted(planner_options.items())), steps)
+    if actor_path not in _EVAL_POLICIES:
+        _EVAL_POLICIES[actor_path] = ActorPolicy(load_actor(actor_path))
+    policy = _EVAL_POLICIES[actor_path]
+    reseed(env, int(seed))
+    policy.reset()
     ts = env.reset()
-    task = env.task
+    task, physics = env.task, env.physics
     freq = np.asarray(task.config.usbl.frequencies_hz[:n_auvs], float)
     sigma = 0.02  # FimPlannerConfig.sigma_rad: a constant that does not move the optimum
-    rows = {k: [] for k in ("t_s", "auv_xyz", "estimate_xyz", "usv_xyz", "criterion",
-                            "neg_det_j", "aopt", "error_m")}
-    while not ts.last():
-        ts = env.step(np.clip(policy(ts), -1.0, 1.0))
-        rec = task.last_record
-        usv = np.asarray(env.physics.usv_position(), float).reshape(3)
-        auv = np.asarray(rec.auv_true_m, float)
-        est = np.asarray(rec.estimate_m, float)
-        rows["t_s"].append(rec.t_s)
-        rows["auv_xyz"].append(auv)
-        rows["estimate_xyz"].append(est)
-        rows["usv_xyz"].append(usv)
-        rows["criterion"].append(rec.criterion_value)
-        rows["neg_det_j"].append(float(criterion_value(usv[None], auv, freq, "paper", sigma)[0])
-                                 * -1.0)
-        rows["aopt"].append(float(criterion_value(usv[None], auv, freq, "aopt", sigma)[0]))
-        rows["error_m"].append(np.linalg.norm((est - auv)[:, :2], axis=1))
-    arrays = {k: np.asarray(v) for k, v in rows.items()}
-    out.parent.mkdir(parents=True, exist_ok=True)
-    tmp = out.with_name(out.name + ".tmp.npz")
-    np.savez_compressed(tmp, planner=planner,
-                        planner_criterion=str(opts.get("criterion", "aopt")),
-                        seed=seed, **arrays)
-    os.replace(tmp, out)
-    return dict(state="done", action="traced", wall_s=time.time() - t0, out_path=out_path)
+    usv_prev = np.asarray(physics.usv_position(), float)[:2].copy()
+    start = dict(auv_start_xy=np.asarray(physics.auv_positions(), float)[:, :2].copy(),
+                 usv_start_xy=usv_prev.copy())
+    per_step = {k: [] for k in ("raw_m", "ekf_m", "neg_det_j", "aopt")}
+    tr = {k: [] for k in ("t_s", "auv_xy", "estimate_xy", "usv_xy", "target", "servicing")}
+    usv_distance = 0.0
+    with np.errstate(invalid="ignore"):
+        while not ts.last():
+            ts = env.step(np.clip(policy(ts), -1.0, 1.0))
+            rec = task.last_record
+            auv = np.asarray(rec.auv_true_m, float)
+            usv = np.asarray(physics.usv_position(), float).reshape(3)
+            raw = np.hypot(*(np.asarray(rec.fix_m, float)[:, :2] - auv[:, :2]).T)
+            ekf = np.hypot(*(np.asarray(rec.estimate_m, float)[:, :2] - auv[:, :2]).T)
+            per_step["raw_m"].append(np.nanmean(raw) if np.isfinite(raw).any() else np.nan)
+            per_step["ekf_m"].append(np.nanmean(ekf) if np.isfinite(ekf).any() else np.nan)
+            per_step["neg_det_j"].append(
+                -float(criterion_value(usv[None], auv, freq, "paper", sigma)[0]))
+            per_step["aopt"].append(float(criterion_value(usv[None], auv, freq, "aopt",
+                                                          sigma)[0]))
+            usv_distance += float(np.hypot(*(usv[:2] - usv_prev)))
+            usv_prev = usv[:2].copy()
+            if trace:
+                tr["t_s"].append(rec.t_s)
+                tr["auv_xy"].append(auv[:, :2])
+                tr["estimate_xy"].append(np.asarray(rec.estimate_m, float)[:, :2])
+                tr["usv_xy"].append(usv[:2])
+                tr["target"].append(np.asarray(rec.target))
+                tr["servicing"].append(np.asarray(rec.servicing, bool))
+    m = dict(task.episode_metrics())
+    steps_arr = {k: np.asarray(v, float) for k, v in per_step.items()}
+    raw_all = steps_arr["raw_m"]
+    metrics = {
+        "seed": int(seed), "steps": int(m["steps"]), "failure": task.failure or "",
+        "SDR_Mbps": m["SDR_Mbps"], "EC_W": m["EC_W"], "ARPT": m["ARPT"], "SSN": m["SSN"],
+        "collisions": m["collisions"], "border_violations": m["border_violations"],
+        "trajectory_length_m": json.dumps([round(x, 1) for x in m["trajectory_length_m"]]),
+        "positioning_error_m": float(np.nanmean(m["positioning_error_m"]))
+        if np.isfinite(m["positioning_error_m"]).any() else float("nan"),
+        "raw_error_m": float(np.nanmean(raw_all)) if np.isfinite(raw_all).any()
+        else float("nan"),
+        "usv_distance_m": usv_distance,
+        "neg_det_j_mean": float(np.mean(steps_arr["neg_det_j"])),
+        "aopt_mean": float(np.mean(steps_arr["aopt"])),
+    }
+    out_trace = None
+    if trace:
+        nodes = np.asarray(task.network.positions, float)[:, :2]
+        out_trace = {**{k: np.asarray(v) for k, v in tr.items()}, **start,
+                     "nodes_xy": nodes, "seed": int(seed)}
+        for k in ("auv_xy", "estimate_xy", "usv_xy", "auv_start_xy", "usv_start_xy",
+                  "nodes_xy"):
+            out_trace[k] = out_trace[k].astype(np.float32)
+        out_trace["target"] = out_trace["target"].astype(np.int16)
+    return {"seed": int(seed), "metrics": metrics, "steps": steps_arr, "trace": out_trace,
+            "wall_s": time.perf_counter() - t0}

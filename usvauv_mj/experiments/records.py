@@ -1,0 +1,204 @@
+"""The committed records of the experiments: what every table and figure is rebuilt from.
+
+A training trial's folder (``--trials-dir``, outside git) holds checkpoints, TensorBoard
+events and logs; its **record** (``experiments/records/trials/<budget>/<trial>/``, in git)
+holds what the tables and figures read: ``trial.json`` (its identity, the evaluation's
+settings, the files and their SHA-256), ``config.json``, ``train.csv``, ``summary.json``,
+``episodes.csv`` (the held-out evaluation of its final actor beside the greedy and random
+baselines on the same episodes) and ``actor.npz`` where it is at most
+:data:`ACTOR_MAX_BYTES`. An evaluation-only row's record
+(``experiments/records/evaluations/<episodes>x<steps>/<row>/``) holds ``record.json``,
+``episodes.csv`` (every paired episode), ``curves.npz`` (per-step means over the episodes) and
+``trace.npz`` (the first episode, step by step).
+
+A record is written once, when its trial (or row) has finished, into a temporary folder that
+is then renamed into place (atomic: a reader sees all of it or nothing); it is never
+rewritten. ``usvauv-mj experiment NAME --report`` reads records only, so a fresh clone
+rebuilds every committed table and figure, byte for byte; the grid skips every trial or row
+whose record exists.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import json
+import os
+import shutil
+import tempfile
+from pathlib import Path
+
+__all__ = ["ACTOR_MAX_BYTES", "DEFAULT_RECORDS_DIR", "TRIAL_FILES", "trial_record_dir",
+           "write_trial_record", "has_record", "write_eval_record", "eval_record_dir",
+           "csv_text", "read_csv", "data_rows"]
+
+DEFAULT_RECORDS_DIR = os.path.join("experiments", "records")
+"""The records tree (in git), relative to the folder the command runs in (the repository)."""
+
+ACTOR_MAX_BYTES = 200_000
+"""The largest final actor a trial record keeps (an N = 1 or shared actor, ~140 KB, fits;
+the paper's independent learners at N >= 2, 270 KB and more, are left out and named)."""
+
+TRIAL_FILES = ("config.json", "train.csv", "summary.json")
+"""The training run's files a trial record copies (with the evaluation's ``episodes.csv``)."""
+
+
+def read_csv(path: str | os.PathLike) -> list[dict]:
+    """The rows of a CSV file (empty if it has a header only, or nothing)."""
+    with open(path, newline="", encoding="utf-8") as f:
+        return list(csv.DictReader(f))
+
+
+def data_rows(path: str | os.PathLike) -> int:
+    """Data rows of a CSV file (0 if it is missing, empty or a header only)."""
+    try:
+        return len(read_csv(path))
+    except (OSError, UnicodeDecodeError, csv.Error):
+        return 0
+
+
+def csv_text(rows: list[dict]) -> str:
+    """``rows`` as CSV (the union of their keys, in first-seen order)."""
+    keys = list(dict.fromkeys(k for r in rows for k in r))
+    buf = io.StringIO(newline="")
+    w = csv.DictWriter(buf, fieldnames=keys)
+    w.writeheader()
+    w.writerows(rows)
+    return buf.getvalue()
+
+
+def has_record(record_dir: str | os.PathLike, marker: str = "trial.json") -> bool:
+    """True if ``record_dir`` is a finished record (its ``marker`` is written last)."""
+    return (Path(record_dir) / marker).is_file()
+
+
+def trial_record_dir(root: str | os.PathLike, budget_tag: str, dirname: str) -> Path:
+    """Where the record of trial ``dirname`` at budget ``budget_tag`` lives."""
+    return Path(root) / "trials" / budget_tag / dirname
+
+
+def eval_record_dir(root: str | os.PathLike, budget_tag: str, dirname: str) -> Path:
+    """Where the record of evaluation row ``dirname`` at ``budget_tag`` lives."""
+    return Path(root) / "evaluations" / budget_tag / dirname
+
+
+def _sha(path: Path) -> str:
+    from usvauv_mj.safeio import file_sha256
+
+    return file_sha256(path)
+
+
+def _publish(tmp: Path, final: Path) -> Path:
+    """Renames the finished folder ``tmp`` to ``final``; if another writer got there first,
+    theirs stays and ``tmp`` goes."""
+    try:
+        os.rename(tmp, final)
+    except OSError:
+        if has_record(final) or has_record(final, "record.json"):
+            shutil.rmtree(tmp, ignore_errors=True)
+            return final
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise
+    return final
+
+
+def _tmp_dir(final: Path) -> Path:
+    final.parent.mkdir(parents=True, exist_ok=True)
+    tmp = Path(tempfile.mkdtemp(prefix=f".tmp-{final.name}-", dir=final.parent))
+    umask = os.umask(0)
+    os.umask(umask)
+    os.chmod(tmp, 0o777 & ~umask)  # mkdtemp's 0700 would outlive the rename
+    return tmp
+
+
+def write_trial_record(record_dir: str | os.PathLike, run_dir: str | os.PathLike,
+                       eval_dir: str | os.PathLike, identity: dict, key: str,
+                       evaluation: dict) -> Path:
+    """Writes the record of a finished, evaluated trial (once; an existing record stays).
+
+    Args:
+        record_dir: the record's folder (:func:`trial_record_dir`).
+        run_dir: the trial's run folder (``summary.json`` there: finished).
+        eval_dir: its evaluation's folder (``episodes.csv`` with at least one episode).
+        identity: the trial's identity (``TrialSpec.identity``).
+        key: its key.
+        evaluation: the evaluation's settings (episodes, steps, first seed, baselines).
+
+    Returns:
+        ``record_dir``.
+
+    Raises:
+        FileNotFoundError: the run has not finished, or its evaluation holds no episode.
+    """
+    final, run, ev = Path(record_dir), Path(run_dir), Path(eval_dir)
+    if has_record(final):
+        return final
+    missing = [str(run / n) for n in TRIAL_FILES if not (run / n).is_file()]
+    if missing:
+        raise FileNotFoundError(f"cannot record trial {run}: missing {', '.join(missing)}")
+    if data_rows(ev / "episodes.csv") == 0:
+        raise FileNotFoundError(f"cannot record trial {run}: {ev / 'episodes.csv'} holds no "
+                                "evaluated episode")
+    tmp = _tmp_dir(final)
+    try:
+        files = {}
+        for name in TRIAL_FILES:
+            shutil.copyfile(run / name, tmp / name)
+            files[name] = _sha(tmp / name)
+        shutil.copyfile(ev / "episodes.csv", tmp / "episodes.csv")
+        files["episodes.csv"] = _sha(tmp / "episodes.csv")
+        actor = run / "actor.npz"
+        size = actor.stat().st_size if actor.is_file() else None
+        kept = size is not None and size <= ACTOR_MAX_BYTES
+        if kept:
+            shutil.copyfile(actor, tmp / "actor.npz")
+            files["actor.npz"] = _sha(tmp / "actor.npz")
+        summary = json.loads((run / "summary.json").read_text(encoding="utf-8"))
+        meta = {"record": 1, "key": key, "identity": identity, "evaluation": evaluation,
+                "env_steps": summary.get("frames"), "episodes": summary.get("episodes"),
+                "files": files,
+                "actor": {"file": "actor.npz" if kept else None, "bytes": size,
+                          "sha256": _sha(actor) if size is not None else None,
+                          "note": None if kept or size is None else
+                          f"not kept: {size} bytes > {ACTOR_MAX_BYTES}"}}
+        (tmp / "trial.json").write_text(json.dumps(meta, indent=2, sort_keys=True) + "\n",
+                                        encoding="utf-8")
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise
+    return _publish(tmp, final)
+
+
+def write_eval_record(record_dir: str | os.PathLike, meta: dict, episodes: list[dict],
+                      curves: dict, trace: dict | None) -> Path:
+    """Writes the record of one evaluation row (once; an existing record stays).
+
+    Args:
+        record_dir: its folder (:func:`eval_record_dir`).
+        meta: ``record.json``'s content (identity, key, the actor).
+        episodes: one dict per episode (``episodes.csv``).
+        curves: per-step arrays (``curves.npz``).
+        trace: the first episode's arrays (``trace.npz``), or None.
+
+    Returns:
+        ``record_dir``.
+    """
+    import numpy as np
+
+    final = Path(record_dir)
+    if has_record(final, "record.json"):
+        return final
+    tmp = _tmp_dir(final)
+    try:
+        (tmp / "episodes.csv").write_text(csv_text(episodes), encoding="utf-8")
+        np.savez_compressed(tmp / "curves.npz", **curves)
+        if trace is not None:
+            np.savez_compressed(tmp / "trace.npz", **trace)
+        files = {p.name: _sha(p) for p in sorted(tmp.iterdir())}
+        (tmp / "record.json").write_text(json.dumps({**meta, "record": 1, "files": files},
+                                                    indent=2, sort_keys=True) + "\n",
+                                         encoding="utf-8")
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise
+    return _publish(tmp, final)

@@ -8,6 +8,7 @@ import dataclasses
 import glob
 import hashlib
 import json
+import math
 import os
 import signal
 import statistics
@@ -53,10 +54,11 @@ def test_budget_and_seeds_parse_and_refuse_bad_values():
 
 def test_every_artefact_has_a_spec_and_shared_trials_are_shared():
     names = experiments.spec_names()
-    for name in ("table3", "fig5", "fig6", "table4", "fig8", "fig9", "fig10", "table5",
-                 "table6", "all"):
+    for name in ("table3", "fig5", "fig6", "table4", "shared", "fig8", "fig9", "fig10",
+                 "table5", "table6", "all"):
         assert name in names
     budget, seeds = experiments.parse_budget("paper"), (0, 1, 2)
+    assert experiments.parse_budget("450") is budget  # the paper's budget by its number
     t3 = experiments.get_spec("table3")
     assert {c.label for c in t3.conditions} == {f"{a} ({s})" for a in ("TD3", "DDPG", "SAC")
                                                 for s in ("ISC", "ESC")}
@@ -67,13 +69,12 @@ def test_every_artefact_has_a_spec_and_shared_trials_are_shared():
         return c.trial.__class__(**{**c.trial.__dict__, "seed": seed}).key(budget)
 
     # the default configuration (TD3, extreme, N = 2, FIM at nit 24, default reward) is one
-    # trial, whichever artefact asks for it
+    # trial, whichever training grid asks for it
     same = {key("table3", "TD3 (ESC)"), key("table4", "N=2"), key("fig5", "energy x 1"),
-            key("fig6", "safety x 1"), key("table6", "nit=24"), key("fig10", "TD3 (ESC)"),
-            key("table5", "TD3 fim (ESC)"), key("fig8", "N=2")}
+            key("fig6", "safety x 1")}
     assert len(same) == 1
-    assert key("table6", "nit=6") != key("table6", "nit=24")
     assert key("table3", "TD3 (ESC)", 0) != key("table3", "TD3 (ESC)", 1)
+    assert key("shared", "shared TD3 N=2") != key("table4", "N=2")  # the recipe is identity
     n_all, _ = S.projected_cost_s(experiments.resolve("all"), budget, seeds, 2)
     n_sum = sum(S.projected_cost_s([s], budget, seeds, 2)[0]
                 for s in experiments.resolve("all"))
@@ -82,19 +83,69 @@ def test_every_artefact_has_a_spec_and_shared_trials_are_shared():
         experiments.get_spec("table9")
 
 
+def test_evaluation_only_artefacts_train_nothing_and_share_equal_rows():
+    kinds = {n: experiments.get_spec(n).kind for n in experiments.spec_names() if n != "all"}
+    assert {n for n, k in kinds.items() if k == "evaluation"} == {"table5", "table6", "fig8",
+                                                                  "fig10"}
+    assert {n for n, k in kinds.items() if k == "training"} == {"table3", "table4", "fig5",
+                                                                "fig6", "shared"}
+    for n in ("table5", "table6", "fig8", "fig10"):
+        spec = experiments.get_spec(n)
+        assert not spec.conditions and spec.trials((0, 1, 2)) == []
+        # rows differ only in the USV planner, its options or N: one sea, one actor
+        assert {r.sea for r in spec.evaluations} == {"extreme"}
+    sha, eb = "0" * 64, S.EvalBudget()
+
+    def row_key(name, label):
+        r = next(r for r in experiments.get_spec(name).evaluations if r.label == label)
+        return r.key(sha, eb)
+
+    same = {row_key("table5", "FIM (aopt)"), row_key("table6", "nit=24"),
+            row_key("fig8", "N=2, USV on aopt"), row_key("fig10", "FIM (aopt)")}
+    assert len(same) == 1
+    assert row_key("table5", "FIM (paper's -det J)") == row_key("fig8", "N=2, USV on -det J")
+    assert row_key("table6", "nit=6") != row_key("table6", "nit=24")
+    r = next(iter(experiments.get_spec("table6").evaluations))
+    assert r.key(sha, eb) != r.key("1" * 64, eb) != r.key(sha, S.EvalBudget(episodes=21))
+    rows, cost = S.projected_eval_cost_s(experiments.resolve("all"), eb, 2)
+    assert rows == 14 and cost > 0  # 7 + 3 + 4 + 0 distinct rows
+    assert eb.episodes >= 20 and eb.first_seed == 200_000
+    assert S.eval_budget(experiments.parse_budget("smoke")) == S.EvalBudget(episodes=2,
+                                                                           steps=25)
+    for bad in (dict(episodes=0), dict(steps=0), dict(first_seed=0)):
+        with pytest.raises(ValueError, match="evaluation"):
+            S.EvalBudget(**bad)
+    with pytest.raises(ValueError, match="options of the fim planner"):
+        S.EvalRow("x", planner="fixed_center", planner_options={"nit": 6})
+
+
 def test_trial_command_lines_carry_the_configuration():
     budget = experiments.parse_budget("smoke")
-    c = next(c for c in experiments.get_spec("table6").conditions if c.label == "nit=6")
+    c = next(c for c in experiments.get_spec("fig5").conditions if c.label == "energy x 2")
     argv = c.trial.train_argv(budget, "/x/run")
     assert argv[argv.index("--output-dir") + 1] == "/x/run"
     assert argv[argv.index("--episodes") + 1] == "2" and "--sync" in argv
     sets = [argv[i + 1] for i, a in enumerate(argv) if a == "--set"]
-    assert sets == ['env.task={"planner_kwargs": {"nit": 6}}']
+    assert sets == ['env.reward={"energy": 0.0005}']
     ev = c.trial.eval_argv(budget, "/x/run/actor.npz", "/x/run/eval")
-    assert ev[ev.index("--nit") + 1] == "6" and ev[ev.index("--episodes") + 1] == "2"
+    assert ev[ev.index("--episodes") + 1] == "2"
+    # the greedy and random baselines on the same held-out episodes as the trial's actor
+    assert ev[ev.index("--scripted") + 1:ev.index("--scripted") + 3] == ["greedy", "random"]
+    t = S.TrialSpec(planner_options={"nit": 6})
+    ev = t.eval_argv(budget, "/a.npz", "/e")
+    assert ev[ev.index("--nit") + 1] == "6"
     c = next(c for c in experiments.get_spec("fig6").conditions if c.label == "safety x 10")
     sets = [a for a in c.trial.train_argv(budget, "/r") if a.startswith("env.reward=")]
     assert json.loads(sets[0].partition("=")[2]) == {"border": 1.0, "collision": 60.0}
+    # the shared-TD3 recipe: its config file, hashed into the trial's identity
+    c = next(c for c in experiments.get_spec("shared").conditions if c.trial.n_auvs == 4)
+    argv = c.trial.train_argv(budget, "/r")
+    assert argv[0] == "--config" and argv[1].endswith("training/config/td3_shared_prior.json")
+    assert c.trial.identity(budget)["recipe"]["name"] == "shared_prior"
+    assert c.trial.dirname(budget).startswith("td3_shared_prior-extreme-n4-fim-s0-")
+    assert "recipe" not in S.TrialSpec().identity(budget)  # earlier trials keep their keys
+    with pytest.raises(ValueError, match="recipe = 'nope'"):
+        S.TrialSpec(recipe="nope")
 
 
 def test_trial_specs_refuse_bad_fields_and_match_the_library_defaults():
@@ -116,13 +167,16 @@ def test_trial_specs_refuse_bad_fields_and_match_the_library_defaults():
 def test_table5_takes_the_rl_usv_planners_when_the_runner_has_them(monkeypatch):
     from usvauv_mj import runner
 
-    labels = {c.label for c in S._build()["table5"].conditions}
-    assert {"TD3 fim (ESC)", "TD3 fixed_center (ESC)", "TD3 fixed_origin (ESC)"} <= labels
+    monkeypatch.setattr(runner, "RUN_PLANNERS", ("fim", "fixed_origin", "fixed_center"))
+    labels = [r.label for r in S._build()["table5"].evaluations]
+    assert labels == ["FIM (aopt)", "FIM (dopt)", "FIM (paper's -det J)", "fixed centre",
+                      "fixed origin"]
     monkeypatch.setattr(runner, "RUN_PLANNERS", (*runner.RUN_PLANNERS, "td3_rs", "td3_rd"))
     t5 = S._build()["table5"]
-    rows = {c.label: c for c in t5.conditions}
-    assert rows["TD3 td3_rs (ESC)"].paper["SSN"] == "39.0±10.35"
-    assert ("TD3 fim (ESC)", "TD3 td3_rd (ESC)") in t5.comparisons
+    rows = {r.label: r for r in t5.evaluations}
+    assert rows["TD3-R/S"].paper["SSN"] == "39.0±10.35"
+    assert rows["TD3-R/S"].task_options() == {"criterion": "aopt"}  # reported, not steering
+    assert ("FIM (aopt)", "TD3-R/D") in t5.comparisons
     assert t5.paired_metrics[0] == "positioning error (m)"  # Fig. 11's claim
 
 
@@ -133,15 +187,53 @@ def test_paired_comparison_counts_wins_in_the_metric_direction():
                                    {"ARPT": 9.0, "EC (W)": 1.0}], {})
     p = paired(a, b, "ARPT")  # common seeds 0 and 2: +0.5 and -1.0
     assert (p["n"], p["A better on"], p["mean A − B"]) == (2, "1/2", "-0.250")
+    # t with 1 degree of freedom: mean ± 12.706 * std / sqrt(2), std = 1.5 / sqrt(2)
+    half = 12.7062047 * (1.5 / math.sqrt(2)) / math.sqrt(2)
+    assert p["95 % CI"] == f"[{-0.25 - half:.3f}, {-0.25 + half:.3f}]"
+    assert p["CI excludes 0"] == "no"
     p = paired(a, b, "EC (W)")  # lower is better: 100 < 150 wins, 300 > 10 loses
     assert p["A better on"] == "1/2"
     a.values[0]["positioning error (m)"], a.values[2]["positioning error (m)"] = 0.1, 0.2
     b.values[0]["positioning error (m)"], b.values[1]["positioning error (m)"] = 0.3, 0.4
     p = paired(a, b, "positioning error (m)")  # lower is better, on both common seeds
     assert (p["A better on"], p["mean A − B"]) == ("2/2", "-0.200")
+    assert p["paired t p"] == "–"  # -0.2 both times: no spread, no test; the CI is the mean
+    assert (p["95 % CI"], p["CI excludes 0"]) == ("[-0.200, -0.200]", "yes")
     b.values[0]["positioning error (m)"], b.values[1]["positioning error (m)"] = 0.1003, 0.2001
     p = paired(a, b, "positioning error (m)")  # a tenth of a millimetre: not "-0.000"
     assert (p["A better on"], p["mean A − B"]) == ("2/2", "-0.0002")
+
+
+def test_the_statistics_helper_against_a_hand_computation():
+    from scipy import stats as sps
+
+    from usvauv_mj.stats import mean_ci, paired_difference
+
+    a = [1.0, 2.0, 4.0, 7.0, 7.5]
+    b = [0.5, 2.5, 3.0, 5.0, 6.0]
+    d = np.subtract(a, b)  # 0.5, -0.5, 1, 2, 1.5
+    p = paired_difference(a, b)
+    sd = statistics.stdev(d)
+    half = sps.t.ppf(0.975, 4) * sd / math.sqrt(5)
+    assert (p.n, p.better) == (5, 4)
+    assert p.mean == pytest.approx(0.9) and p.std == pytest.approx(sd)
+    assert (p.ci_low, p.ci_high) == pytest.approx((0.9 - half, 0.9 + half))
+    t = 0.9 / (sd / math.sqrt(5))
+    assert p.p_t == pytest.approx(2 * sps.t.sf(t, 4))
+    assert p.p_wilcoxon == pytest.approx(sps.wilcoxon(d).pvalue)
+    assert paired_difference(a, b, higher_is_better=False).better == 1
+    one = paired_difference([1.0], [3.0])
+    assert (one.n, one.mean, one.better) == (1, -2.0, 0) and math.isnan(one.ci_low)
+    assert paired_difference([], []).n == 0
+    m, lo, hi, n = mean_ci([1.0, 2.0, 3.0, float("nan")])
+    assert (m, n) == (2.0, 3) and (lo, hi) == pytest.approx(
+        (2.0 - sps.t.ppf(0.975, 2) / math.sqrt(3), 2.0 + sps.t.ppf(0.975, 2) / math.sqrt(3)))
+    with pytest.raises(ValueError, match="2 of A against 3 of B"):
+        paired_difference([1, 2], [1, 2, 3])
+    with pytest.raises(ValueError, match="finite"):
+        paired_difference([1, float("nan")], [1, 2])
+    with pytest.raises(ValueError, match="confidence = 1.5"):
+        paired_difference([1, 2], [1, 2], confidence=1.5)
 
 
 def test_fig9_draws_the_paper_layout_and_its_optima_table(tmp_path):
@@ -159,28 +251,6 @@ def test_fig9_draws_the_paper_layout_and_its_optima_table(tmp_path):
             == (ROOT / "experiments" / "fig9" / "table.csv").read_text())
 
 
-def test_traced_rows_and_the_criteria_they_are_traced_under(tmp_path):
-    from usvauv_mj.experiments import grid, traced_trials
-
-    budget = experiments.parse_budget("10")
-    for name, n_traced, criteria in (("fig8", 3, (None, "paper")), ("fig10", 1, (None,)),
-                                     ("table3", 0, ()), ("table6", 4, (None,)),
-                                     ("all", 10, None)):  # all: fig8 3, table5 4, table6 3
-        specs = experiments.resolve(name)
-        trials = grid.plan_trials(specs, budget, (4, 5), tmp_path)
-        traced = traced_trials(specs, trials, (4, 5))
-        assert len(traced) == n_traced, name
-        assert all(t.spec.seed == 4 for t in trials if t.key in traced)  # the first seed only
-        if criteria is not None:
-            assert set(traced.values()) <= {criteria}
-    # in `all`, N = 2 TD3 is fig8's, fig10's and table5's FIM row: traced once, both ways
-    (n2,) = [t for t in trials if t.key in traced and t.spec.n_auvs == 2
-             and t.spec.planner == "fim" and not t.spec.planner_options]
-    assert traced[n2.key] == (None, "paper")
-    assert n2.trace_file("paper").name == "trace-seed200000-1000-usv-paper.npz"
-    assert n2.trace_file(None) == n2.trace_path
-
-
 def test_each_budget_writes_to_its_own_folder():
     table4, fig9 = experiments.get_spec("table4"), experiments.get_spec("fig9")
     parse = experiments.parse_budget
@@ -191,6 +261,14 @@ def test_each_budget_writes_to_its_own_folder():
     assert experiments.out_dir(fig9, parse("10")) == Path("experiments/fig9")  # no training
     assert experiments.out_dir(table4, parse("10"), "x") == Path("x")
     assert experiments.out_dir(table4, parse("10"), "x", several=True) == Path("x/table4")
+    table6 = experiments.get_spec("table6")  # evaluation only: by its episodes and actor
+    assert experiments.out_dir(table6, parse("smoke")) == Path("experiments/table6")
+    assert experiments.out_dir(table6, parse("smoke"), ebudget=S.EvalBudget(2, 25)) == Path(
+        "experiments/table6/eval-2x25")
+    from usvauv_mj.td3_policy import SHIPPED_TD3_N2_EXTREME_FIM as other
+
+    assert experiments.out_dir(table6, parse("paper"), policy=other).name.startswith(
+        "eval-20x1000-actor-")
 
 
 def test_a_title_says_less_than_the_paper_only_when_it_is():
@@ -280,32 +358,193 @@ class _FakeRay:
 def test_evaluations_go_before_the_next_trainings(tmp_path, monkeypatch):
     from usvauv_mj.experiments import grid, tasks
 
-    def train(algorithm, run_dir, new_argv, budget_argv, identity):
-        d = Path(run_dir)
-        d.mkdir(parents=True)
-        (d / ".started").write_text(json.dumps({"t": time.time()}))
-        (d / "summary.json").write_text("{}")
-        return dict(state="done", action="started", wall_s=1.0)
-
-    def evaluate(argv, out_dir):
-        Path(out_dir).mkdir(parents=True)
-        (Path(out_dir) / "episodes.csv").write_text("seed\n200000\n")
-        return dict(state="done", action="evaluated")
-
     fake = _FakeRay(cpus=2)
     monkeypatch.setattr(grid, "_init_ray", lambda address, num_cpus: fake)
-    monkeypatch.setattr(tasks, "train_trial", train)
-    monkeypatch.setattr(tasks, "evaluate_trial", evaluate)
+    monkeypatch.setattr(tasks, "train_trial", _fake_train)
+    monkeypatch.setattr(tasks, "evaluate_trial", _fake_evaluate)
     trials = grid.plan_trials(experiments.resolve("table4"), experiments.parse_budget("10"),
-                              (0,), tmp_path)  # N = 1..4: 2-CPU trainings on 2 CPUs
-    res = grid.run_grid("table4", trials, write=lambda _: None)
+                              (0,), tmp_path / "trials", tmp_path / "records")
+    res = grid.run_grid("table4", trials, write=lambda _: None)  # N = 1..4: 2-CPU trainings
     assert not res.failures
-    order = [(fn, Path(args[1]).name if fn == "train" else Path(args[1]).parent.name)
+    order = [(fn, Path(args[1]).name if fn == "_fake_train" else Path(args[1]).parent.name)
              for fn, args in fake.log]
     names = [t.run_dir.name for t in trials]
     # each trial is evaluated before the next one trains (Ray's queue alone would run every
     # training first: they were all waiting when the first evaluation came)
-    assert order == [x for n in names for x in (("train", n), ("evaluate", n))]
+    assert order == [x for n in names for x in (("_fake_train", n), ("_fake_evaluate", n))]
+    # and each evaluated trial is recorded: its files, and its actor where it is small
+    for t in trials:
+        meta = json.loads((t.record_dir / "trial.json").read_text())
+        assert meta["key"] == t.key and meta["identity"] == t.spec.identity(t.budget)
+        assert meta["env_steps"] == 1234 and meta["evaluation"]["baselines"] == [
+            "greedy", "random"]
+        for name in ("config.json", "train.csv", "summary.json", "episodes.csv"):
+            assert (t.record_dir / name).read_bytes() == (
+                (t.eval_dir if name == "episodes.csv" else t.run_dir) / name).read_bytes()
+        assert (t.record_dir / "actor.npz").is_file() == (t.spec.n_auvs == 1)
+        assert (meta["actor"]["file"] is None) == (t.spec.n_auvs > 1)
+    assert not list((tmp_path / "records").rglob(".tmp-*"))  # every record renamed in place
+    # a re-run with the records alone (no trial folders: a fresh clone) runs nothing
+    import shutil
+
+    shutil.rmtree(tmp_path / "trials")
+    fake.log.clear()
+    lines = []
+    res = grid.run_grid("table4", trials, write=lines.append)
+    assert not fake.log and set(res.actions.values()) == {"recorded"}
+    assert "nothing to run" in lines[-1]
+
+
+def _fake_train(algorithm, run_dir, new_argv, budget_argv, identity):
+    """A training that writes what a finished run leaves (the actor: 150 KB at N = 1, over the
+    record's limit beyond)."""
+    d = Path(run_dir)
+    d.mkdir(parents=True, exist_ok=True)
+    (d / ".started").write_text(json.dumps({"t": time.time()}))
+    (d / "config.json").write_text(json.dumps({"identity": identity}))
+    (d / "train.csv").write_text("episode,frames,ARPT\n1,1234,0.5\n")
+    n = identity["n_auvs"]
+    (d / "actor.npz").write_bytes(b"x" * (150_000 if n == 1 else 250_000))
+    (d / "summary.json").write_text(json.dumps({"frames": 1234, "episodes": 1}))
+    return dict(state="done", action="started", wall_s=1.0)
+
+
+def _fake_evaluate(argv, out_dir):
+    Path(out_dir).mkdir(parents=True, exist_ok=True)
+    (Path(out_dir) / "episodes.csv").write_text(
+        "policy,sea,N,seed,SDR_Mbps\nTD3,extreme,2,200000,1.0\ngreedy,extreme,2,200000,2.0\n")
+    return dict(state="done", action="evaluated")
+
+
+def test_an_empty_evaluation_is_not_an_evaluation(tmp_path, monkeypatch):
+    """A header-only ``episodes.csv`` (a crash, a hostile file) is neither counted by
+    ``--report`` nor recorded; the grid evaluates the trial again."""
+    from usvauv_mj.experiments import grid, records, tasks
+
+    budget = experiments.parse_budget("smoke")
+    (t,) = grid.plan_trials([experiments.get_spec("table4")], budget, (0,), tmp_path / "trials",
+                            tmp_path / "records")[:1]
+    _fake_train("td3", str(t.run_dir), [], [], t.spec.identity(budget))
+    t.eval_dir.mkdir(parents=True)
+    (t.eval_dir / "episodes.csv").write_text("policy,sea,N,seed,SDR_Mbps\n")
+    assert t.state() == "done" and not t.evaluated and not t.recorded
+    with pytest.raises(FileNotFoundError, match="holds no evaluated episode"):
+        t.write_record()
+    with pytest.raises(ValueError, match="none of table4's 4 trials at budget smoke"):
+        experiments.run_experiment("table4", budget, (0,), out=str(tmp_path / "out"),
+                                   trials_dir=str(tmp_path / "trials"),
+                                   records_dir=str(tmp_path / "records"), report_only=True)
+    assert records.data_rows(t.eval_dir / "episodes.csv") == 0
+    fake = _FakeRay(cpus=2)
+    monkeypatch.setattr(grid, "_init_ray", lambda address, num_cpus: fake)
+    monkeypatch.setattr(tasks, "run_cli", lambda argv, log: _fake_evaluate(argv, t.eval_dir)
+                        and 0)
+    res = grid.run_grid("table4", [t], write=lambda _: None)
+    assert [fn for fn, _ in fake.log] == ["evaluate_trial"] and not res.failures
+    assert t.evaluated and t.recorded
+
+
+def test_a_trial_killed_before_its_first_checkpoint_starts_over(tmp_path, monkeypatch):
+    """Ctrl-C in a grid's first seconds leaves a trial with its config and an empty
+    ``checkpoints/``: the re-run starts it over (it used to fail "already holds a run" on every
+    re-run); a folder with a run the experiment did not make is left alone."""
+    from usvauv_mj.experiments import tasks
+
+    calls = []
+
+    def fake_cli(argv, log):
+        d = Path(argv[argv.index("--output-dir") + 1])
+        calls.append((list(argv), sorted(p.name for p in d.iterdir())))
+        (d / "config.json").write_text("{}")
+        (d / "checkpoints").mkdir()
+        (d / "summary.json").write_text("{}")
+        return 0
+
+    monkeypatch.setattr(tasks, "run_cli", fake_cli)
+    d = tmp_path / "trial"
+    d.mkdir()
+    (d / tasks.TRIAL_MARKER).write_text("{}")
+    (d / "config.json").write_text("{}")
+    (d / "checkpoints").mkdir()  # empty: killed before episode 1's checkpoint
+    (d / "tb").mkdir()
+    argv = ["--seed", "0", "--output-dir", str(d)]
+    out = tasks.train_trial("td3", str(d), argv, ["--episodes", "2"], {"seed": 0})
+    assert (out["state"], out["action"]) == ("done", "restarted"), out
+    (cmd, seen), = calls
+    assert "--resume" not in cmd and "--force" not in cmd
+    assert "config.json" not in seen and "checkpoints" not in seen and "tb" not in seen
+    assert tasks.TRIAL_MARKER in seen  # the experiment's own files stay
+    attempts = [json.loads(x)["action"] for x in
+                (d / "experiment_attempts.jsonl").read_text().splitlines()]
+    assert attempts == ["restarted"]
+    # without the marker, the run is someone else's: refused, nothing removed
+    other = tmp_path / "other"
+    other.mkdir()
+    (other / "config.json").write_text("{}")
+    (other / "checkpoints").mkdir()
+    with pytest.raises(FileExistsError, match="the experiment did not make"):
+        tasks.train_trial("td3", str(other), argv, [], {})
+    assert sorted(p.name for p in other.iterdir()) == [tasks.LOCK, ".started", "checkpoints",
+                                                       "config.json"]
+
+
+def test_evaluation_only_artefact_on_paired_seeds_from_records(tmp_path, monkeypatch):
+    """Fig. 10 and Table VI at a tiny size, the episodes played in this process (a Ray that
+    runs each task when it is submitted): every row on the same held-out seeds, one record per
+    distinct row (nit 24 is both artefacts'), and ``--report`` from a copy of the records
+    writes the same bytes."""
+    import shutil
+
+    from usvauv_mj.experiments import grid
+
+    monkeypatch.setattr(grid, "_init_ray", lambda address, num_cpus: _FakeRay(cpus=2))
+    budget = experiments.parse_budget("smoke")
+    rec, kw = tmp_path / "rec", dict(write=lambda _: None, eval_episodes=2)
+    r10 = experiments.run_experiment("fig10", budget, (0,), out=str(tmp_path / "fig10"),
+                                     records_dir=str(rec), **kw)
+    assert not r10.failures and set(r10.actions.values()) == {"evaluated"}
+    r6 = experiments.run_experiment("table6", budget, (0,), out=str(tmp_path / "table6"),
+                                    records_dir=str(rec), **kw)
+    assert sorted(r6.actions.values()) == ["evaluated"] * 3 + ["recorded"]  # nit 24: fig10's
+    rows = sorted((rec / "evaluations" / "2x25").iterdir())
+    assert len(rows) == 4
+    seeds = set()
+    for d in rows:
+        meta = json.loads((d / "record.json").read_text())
+        assert meta["identity"]["first_seed"] == 200_000 and meta["identity"]["steps"] == 25
+        assert meta["actor"]["path"] == "usvauv_mj/assets/td3_shared_extreme_fim.npz"
+        eps = list(csv.DictReader(open(d / "episodes.csv", encoding="utf-8")))
+        seeds.add(tuple(int(e["seed"]) for e in eps))
+        with np.load(d / "curves.npz") as c:
+            assert c["ekf_m_mean"].shape == (25,) and int(c["ekf_m_n"][0]) == 2
+        with np.load(d / "trace.npz") as z:
+            assert int(z["seed"]) == 200_000 and z["nodes_xy"].shape == (30, 2)
+    assert seeds == {(200000, 200001)}  # paired: the same seeds in every row
+    text = (tmp_path / "table6" / "table.md").read_text()
+    assert "evaluation only, 2 episodes x 25 steps per row" in text and "nit=24 | nit=6" in text
+    paired_rows = list(csv.DictReader(open(tmp_path / "table6" / "paired.csv",
+                                           encoding="utf-8")))
+    assert {r["B"] for r in paired_rows} == {"nit=6", "nit=12", "nit=18"}
+    assert all(r["n"] == "2" for r in paired_rows)
+    # from a copy of the records (no Ray, nothing played), the same bytes
+    clone = tmp_path / "clone"
+    shutil.copytree(rec, clone / "rec")
+    for name in ("fig10", "table6"):
+        shutil.copytree(tmp_path / name, clone / name)
+    monkeypatch.setattr(grid, "_init_ray", None)  # nothing may start Ray
+    for name in ("fig10", "table6"):
+        experiments.run_experiment(name, budget, (0,), out=str(clone / name),
+                                   records_dir=str(clone / "rec"), report_only=True, **kw)
+        for f in sorted((tmp_path / name).iterdir()):
+            assert (clone / name / f.name).read_bytes() == f.read_bytes(), (name, f.name)
+    # an actor that cannot serve a row's N is refused before anything runs
+    from usvauv_mj.td3_policy import SHIPPED_TD3_N2_EXTREME_FIM as n2_only
+
+    with pytest.raises(ValueError, match="independent learners for N = 2, but a row needs "
+                                         "N = 3"):
+        experiments.run_experiment("fig8", budget, (0,), out=str(tmp_path / "f8"),
+                                   records_dir=str(rec), policy=n2_only, **kw)
+    assert not (tmp_path / "f8").exists()
 
 
 def test_cli_lists_the_artefacts_and_refuses_bad_options(tmp_path):
@@ -314,6 +553,17 @@ def test_cli_lists_the_artefacts_and_refuses_bad_options(tmp_path):
     for name in experiments.spec_names():
         assert f"\n{name} " in r.stdout
     assert "budget smoke" in r.stdout and "seeds 0, 1" in r.stdout
+    lines = {ln.split()[0]: ln.split() for ln in r.stdout.splitlines()[4:] if ln.strip()
+             and not ln.startswith("cost")}
+    # name kind trials shared rows episodes cost: every artefact with its own projection
+    assert lines["table4"][1:3] == ["training", "8"] and lines["shared"][1:3] == ["training",
+                                                                                  "4"]
+    # FIM on aopt is table6's, fig8's and fig10's row too, FIM on -det J fig8's
+    assert lines["table5"][1:6] == ["evaluation", "0", "2", "7", "14"]
+    assert lines["fig9"][1] == "none"
+    for name in ("table3", "table4", "shared", "table5", "table6", "fig8", "fig10"):
+        h, m, sec = map(int, lines[name][6].split(":"))
+        assert h * 3600 + m * 60 + sec > 0, name
     for argv, msg in ((["nope"], "unknown experiment 'nope'"),
                       (["table3", "--budget", "many"], "--budget 'many'"),
                       (["table3", "--seeds", "1,1"], "--seeds '1,1'"),
@@ -379,9 +629,10 @@ def smoke_grid(tmp_path_factory):
     """Runs ``table3 --budget smoke --seeds 2``, SIGKILLs it once some trials have finished,
     notes what was on disk, then re-runs the same command to completion."""
     base = tmp_path_factory.mktemp("experiment")
-    trials, out = base / "trials", base / "out"
+    trials, out, recs = base / "trials", base / "out", base / "records"
     argv = [sys.executable, "-m", "usvauv_mj.cli", "experiment", "table3", "--budget", "smoke",
-            "--seeds", "2", "--out", str(out), "--trials-dir", str(trials), "--cpus", "2"]
+            "--seeds", "2", "--out", str(out), "--trials-dir", str(trials), "--cpus", "2",
+            "--records", str(recs)]
     with open(base / "first.log", "w") as log:
         proc = subprocess.Popen(argv, cwd=base, env=_env(), stdout=log,
                                 stderr=subprocess.STDOUT, start_new_session=True)
@@ -409,12 +660,13 @@ def smoke_grid(tmp_path_factory):
         before[d.name] = dict(
             done=summary.is_file(), sha=_sha(summary) if summary.is_file() else None,
             attempts=attempts.read_text() if attempts.is_file() else "",
-            resumable=(d / "checkpoints" / "last.pt").is_file() and not summary.is_file())
+            resumable=(d / "checkpoints" / "last.pt").is_file() and not summary.is_file(),
+            recorded=(recs / "trials" / "smoke" / d.name / "trial.json").is_file())
     second = subprocess.run(argv, cwd=base, env=_env(), capture_output=True, text=True,
                             timeout=600)
     third = subprocess.run(argv, cwd=base, env=_env(), capture_output=True, text=True,
                            timeout=300)
-    return dict(trials=trials, out=out, before=before, second=second, third=third)
+    return dict(trials=trials, out=out, before=before, second=second, third=third, recs=recs)
 
 
 @needs_ray
@@ -429,6 +681,7 @@ def test_killed_grid_completes_without_redoing_finished_trials(smoke_grid):
     assert len(finished_before) >= 2
     for d in dirs:
         assert (d / "summary.json").is_file() and (d / "eval-2x25" / "episodes.csv").is_file()
+        assert (g["recs"] / "trials" / "smoke" / d.name / "trial.json").is_file()
         log = d / "experiment_attempts.jsonl"
         attempts = [json.loads(line)["action"] for line in
                     (log.read_text() if log.is_file() else "").splitlines()]
@@ -438,11 +691,15 @@ def test_killed_grid_completes_without_redoing_finished_trials(smoke_grid):
             assert _sha(d / "summary.json") == b["sha"]
         elif b["resumable"]:  # killed after a checkpoint: resumed from it
             assert attempts[-1] == "resumed", (d.name, attempts)
-    assert f"{len(finished_before)} skipped" in g["second"].stdout
+    # finished before the kill: recorded then (evaluated too) or now, never trained again
+    recorded = sum(1 for b in g["before"].values() if b["recorded"])
+    done_only = len(finished_before) - recorded
+    assert (f"{recorded} recorded" in g["second"].stdout) == (recorded > 0)
+    assert (f"{done_only} skipped" in g["second"].stdout) == (done_only > 0)
     # a third run has nothing to do: no Ray, the same tables
     assert g["third"].returncode == 0, g["third"].stderr
     assert "nothing to run" in g["third"].stderr
-    assert "12 skipped" in g["third"].stdout
+    assert "12 recorded" in g["third"].stdout
 
 
 @needs_ray
@@ -450,9 +707,11 @@ def test_smoke_aggregation_equals_a_hand_computation(smoke_grid):
     g = smoke_grid
     out, trials = g["out"], g["trials"]
     table = {r["policy"]: r for r in csv.DictReader(open(out / "table.csv", encoding="utf-8"))}
-    assert set(table) == {"TD3 (ISC)", "TD3 (ESC)", "DDPG (ISC)", "DDPG (ESC)", "SAC (ISC)",
-                          "SAC (ESC)"}
+    learned = {"TD3 (ISC)", "TD3 (ESC)", "DDPG (ISC)", "DDPG (ESC)", "SAC (ISC)", "SAC (ESC)"}
+    assert set(table) == learned | {f"{b} ({x})" for b in ("greedy", "random") for x in learned}
     for label, row in table.items():
+        if label not in learned:
+            continue
         alg, sea = label.split(" (")
         sea = {"ISC)": "ideal", "ESC)": "extreme"}[sea]
         per_seed = {}
@@ -460,6 +719,12 @@ def test_smoke_aggregation_equals_a_hand_computation(smoke_grid):
             (d,) = glob.glob(str(trials / f"{alg.lower()}-{sea}-n2-fim-s{s}-*"))
             eps = list(csv.DictReader(open(Path(d) / "eval-2x25" / "episodes.csv",
                                            encoding="utf-8")))
+            # the trial's actor and the two baselines, on the same two held-out episodes
+            assert sorted(e["policy"] for e in eps)[-4:] == ["greedy", "greedy", "random",
+                                                             "random"]
+            assert {(e["policy"], int(e["seed"])) for e in eps if e["policy"] == "greedy"} \
+                == {("greedy", 200000), ("greedy", 200001)}
+            eps = [e for e in eps if e["policy"] not in ("greedy", "random")]
             assert len(eps) == 2 and {int(e["seed"]) for e in eps} == {200000, 200001}
             per_seed[s] = {k: statistics.fmean(float(e[k]) for e in eps)
                            for k in ("SDR_Mbps", "EC_W", "ARPT", "SSN")}
@@ -474,7 +739,14 @@ def test_smoke_aggregation_equals_a_hand_computation(smoke_grid):
     assert "seeds 0, 1" in text and "11.20±1.93" in text  # the paper's TD3 (ISC) SDR
     paired_rows = list(csv.DictReader(open(out / "paired.csv", encoding="utf-8")))
     assert {(r["A"], r["B"]) for r in paired_rows} >= {("TD3 (ESC)", "DDPG (ESC)"),
-                                                       ("TD3 (ISC)", "SAC (ISC)")}
+                                                       ("TD3 (ISC)", "SAC (ISC)"),
+                                                       ("SAC (ESC)", "greedy"),
+                                                       ("DDPG (ISC)", "random")}
+    # every row reports the environment steps its training had: 2 episodes x <= 25 steps
+    for row in table.values():
+        if row["policy"] in ("TD3 (ISC)", "TD3 (ESC)", "DDPG (ISC)", "DDPG (ESC)",
+                             "SAC (ISC)", "SAC (ESC)"):
+            assert 2 <= float(row["training env steps"].split("±")[0]) <= 50
     png = (out / "fig4_curves.png").read_bytes()
     assert png[:8] == b"\x89PNG\r\n\x1a\n"
 
@@ -482,24 +754,27 @@ def test_smoke_aggregation_equals_a_hand_computation(smoke_grid):
 @needs_ray
 def test_report_writes_interim_tables_from_what_is_evaluated(smoke_grid, tmp_path):
     g = smoke_grid
-    base = ["experiment", "table3", "--budget", "smoke", "--trials-dir", str(g["trials"])]
+    base = ["experiment", "table3", "--budget", "smoke", "--records", str(g["recs"]),
+            "--trials-dir", str(tmp_path / "no-trials")]  # the records alone: a fresh clone
     r = _cli(*base, "--seeds", "2", "--report", "--out", str(tmp_path / "all"), cwd=tmp_path)
     assert r.returncode == 0, r.stderr
-    assert "report only: 12 of 12 trials evaluated; nothing run" in r.stderr
+    assert "report only: 12 of 12 trials recorded; nothing run" in r.stderr
     assert "Ray" not in r.stderr and "trials:" not in r.stderr  # nothing ran
-    assert ((tmp_path / "all" / "table.csv").read_text()
-            == (g["out"] / "table.csv").read_text())  # the grid's own table, as it wrote it
-    # seeds 0..2 while only 0 and 1 are evaluated: every row with n = 2, and a note says so
+    for name in ("table.md", "table.csv", "seeds.csv", "paired.csv", "fig4_curves.png"):
+        # the grid's own files, byte for byte
+        assert (tmp_path / "all" / name).read_bytes() == (g["out"] / name).read_bytes(), name
+    # seeds 0..2 while only 0 and 1 are recorded: every row with n = 2, and a note says so
     r = _cli(*base, "--seeds", "3", "--report", "--out", str(tmp_path / "part"), cwd=tmp_path)
     assert r.returncode == 0, r.stderr
     rows = list(csv.DictReader(open(tmp_path / "part" / "table.csv", encoding="utf-8")))
+    rows = [row for row in rows if not row["policy"].startswith(("greedy", "random"))]
     assert len(rows) == 6 and {row["n"] for row in rows} == {"2"}
     text = (tmp_path / "part" / "table.md").read_text()
-    assert "interim report (--report): 12 of 18 trials evaluated" in text
-    assert len(list(g["trials"].iterdir())) == 12  # it made no trial directory
-    # nothing evaluated there (another budget): an error that names what it looked for
-    r = _cli(*base[:3], "7", "--trials-dir", str(g["trials"]), "--report",
-             "--out", str(tmp_path / "none"), cwd=tmp_path)
+    assert "interim: 12 of 18 trials evaluated and recorded" in text
+    assert not (tmp_path / "no-trials").exists()  # it made no trial directory
+    # nothing recorded there (another budget): an error that names what it looked for
+    r = _cli(*base[:3], "7", *base[4:], "--report", "--out", str(tmp_path / "none"),
+             cwd=tmp_path)
     assert r.returncode == 2 and "none of table3's 18 trials at budget 7-episodes" in r.stderr
     assert "Traceback" not in r.stderr and not (tmp_path / "none").exists()
 
@@ -511,26 +786,22 @@ def test_a_trial_that_another_experiment_is_training_is_left_alone(tmp_path):
 
     d = tmp_path / "trial"
     d.mkdir()
-    with open(d / ".lock", "a") as lock:
+    with open(d / tasks.LOCK, "a") as lock:
         fcntl.flock(lock, fcntl.LOCK_EX | fcntl.LOCK_NB)
         out = tasks.train_trial("td3", str(d), ["--episodes", "1"], ["--episodes", "1"], {})
     assert (out["state"], out["action"]) == ("failed", "busy")
     assert "another experiment is training this trial" in out["status"]
-    assert sorted(p.name for p in d.iterdir()) == [".lock"]  # nothing started
+    assert sorted(p.name for p in d.iterdir()) == [tasks.LOCK]  # nothing started
     assert tasks.trial_state(d) == "new"
-    # its evaluation and its traced episode too: one process writes them, the other says so
-    ev, trace = d / "eval-2x25", d / "trace-seed200000-25.npz"
+    # its evaluation too: one process writes it, the other says so
+    ev = d / "eval-2x25"
     ev.mkdir()
-    with open(ev / ".lock", "a") as l1, open(f"{trace}.lock", "a") as l2:
+    with open(ev / tasks.LOCK, "a") as l1:
         fcntl.flock(l1, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        fcntl.flock(l2, fcntl.LOCK_EX | fcntl.LOCK_NB)
         out = tasks.evaluate_trial(["--policy", "x.npz"], str(ev))
         assert (out["state"], out["action"]) == ("failed", "busy")
         assert "another experiment is evaluating this trial" in out["status"]
-        out = tasks.trace_episode("x.npz", 2, "ideal", "fim", {}, 25, 200000, str(trace))
-        assert (out["state"], out["action"]) == ("failed", "busy")
-        assert "another experiment is tracing this trial" in out["status"]
-    assert sorted(p.name for p in ev.iterdir()) == [".lock"] and not trace.exists()
+    assert sorted(p.name for p in ev.iterdir()) == [tasks.LOCK]
 
 
 @needs_ray
@@ -561,17 +832,14 @@ def test_a_trial_killed_after_a_checkpoint_is_resumed_from_it(tmp_path):
     attempts = [json.loads(x)["action"] for x in
                 (t.run_dir / "experiment_attempts.jsonl").read_text().splitlines()]
     assert attempts == ["started", "resumed"]
-    # its actor, traced with the USV planning on the paper's -det J instead of its own aopt
-    path = t.trace_file("paper")
-    out = tasks.trace_episode(str(t.actor), 2, "ideal", "fim", {"criterion": "paper"},
-                              SMOKE_BUDGET.steps_per_episode, 200000, str(path))
-    assert out["state"] == "done" and path.is_file()
-    with np.load(path) as z:
-        assert str(z["planner_criterion"]) == "paper" and str(z["planner"]) == "fim"
-        n = z["t_s"].size
-        assert 1 <= n <= SMOKE_BUDGET.steps_per_episode
-        assert z["auv_xyz"].shape == (n, 2, 3) and z["neg_det_j"].shape == (n,)
-        assert np.all(z["neg_det_j"] < 0) and np.all(z["aopt"] > 0)
+    # its actor, played as an evaluation-only row, with the USV on the paper's -det J
+    out = tasks.evaluation_episode(str(t.actor), 2, "ideal", "fim", {"criterion": "paper"},
+                                   SMOKE_BUDGET.steps_per_episode, 200000, True)
+    n = out["metrics"]["steps"]
+    assert out["seed"] == 200000 and 1 <= n <= SMOKE_BUDGET.steps_per_episode
+    z = out["trace"]
+    assert z["auv_xy"].shape == (n, 2, 2) and out["steps"]["neg_det_j"].shape == (n,)
+    assert np.all(out["steps"]["neg_det_j"] < 0) and np.all(out["steps"]["aopt"] > 0)
 
 
 def test_run_cli_refuses_planner_options_it_cannot_use(tmp_path):
@@ -612,13 +880,11 @@ def test_the_grid_runs_on_a_ray_cluster_given_by_address(tmp_path):
                 if sock.connect_ex(("127.0.0.1", port)) == 0:
                     break
             time.sleep(0.5)
-        r = _cli("experiment", "fig10", "--budget", "smoke", "--seeds", "1", "--address",
-                 f"127.0.0.1:{port}", "--trials-dir", "trials", "--out", "out", cwd=work,
-                 env=env)
+        r = _cli("experiment", "fig10", "--budget", "smoke", "--address",
+                 f"127.0.0.1:{port}", "--records", "recs", "--out", "out", cwd=work, env=env)
         assert r.returncode == 0, r.stderr[-3000:]
-        (d,) = (work / "trials").iterdir()  # the tasks wrote where the command looks
-        assert (d / "summary.json").is_file() and (d / "eval-2x25" / "episodes.csv").is_file()
-        assert (d / "trace-seed200000-25.npz").is_file()
+        (d,) = (work / "recs" / "evaluations" / "2x25").iterdir()  # where the command looks
+        assert (d / "record.json").is_file() and (d / "trace.npz").is_file()
         assert (work / "out" / "fig10_trajectories.png").is_file()
     finally:
         for sig in (signal.SIGTERM, signal.SIGKILL):
@@ -628,6 +894,28 @@ def test_the_grid_runs_on_a_ray_cluster_given_by_address(tmp_path):
                 break
             time.sleep(2.0)
         head.wait(timeout=30)
+
+
+@needs_ray
+def test_a_ray_address_that_does_not_answer_fails_at_once(tmp_path):
+    """Ray itself retries an address where no head runs for minutes (flooding warnings); the
+    command refuses it before Ray starts, with one line and exit status 2, and writes
+    nothing (RAY_ADDRESS too)."""
+    for argv, env in ((["--address", "127.0.0.1:1"], _env()),
+                      ([], {**_env(), "RAY_ADDRESS": "127.0.0.1:1"})):
+        t0 = time.time()
+        r = _cli("experiment", "table3", "--budget", "smoke", *argv, cwd=tmp_path, env=env)
+        assert time.time() - t0 < 30
+        assert r.returncode == 2, r.stderr
+        assert "--address 127.0.0.1:1: no Ray cluster answers there" in r.stderr
+        assert "Traceback" not in r.stderr and len(r.stderr.strip().splitlines()) == 1
+        assert not any(tmp_path.iterdir())
+    from usvauv_mj.experiments.grid import check_address
+
+    for bad in ("nohost", "host:port", "host:70000"):
+        with pytest.raises(ValueError, match="expected host:port"):
+            check_address(bad)
+    check_address("auto")  # Ray's own lookup: not checked here
 
 
 def test_without_ray_the_command_says_what_to_install(tmp_path):

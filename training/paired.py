@@ -1,6 +1,7 @@
 """Paired comparisons of two policies on the same held-out seeds, from evaluate.py's
 ``episodes.csv``: per metric, on how many seeds policy A beats policy B, and the mean paired
-difference with its standard deviation.
+difference with its standard deviation and 95 % confidence interval
+(:func:`usvauv_mj.stats.paired_difference`, the helper of every table).
 
     python -m training.paired training/results/current/episodes.csv --sea extreme \
         --a "TD3 (ESC-trained) final ep 450" --b greedy random
@@ -12,17 +13,16 @@ import argparse
 import csv
 import sys
 
-import numpy as np
+from usvauv_mj.stats import paired_difference
 
-__all__ = ["paired", "main"]
+__all__ = ["paired", "paired_ci", "main"]
 
 METRICS = ("ARPT", "SSN", "SDR_Mbps")
 
 
-def paired(rows: list[dict], a: str, b: str, sea: str, metric: str,
-           n_auvs: int | None = None) -> tuple[int, int, float, float]:
-    """(wins of ``a``, seeds compared, mean of a − b, std of a − b) for one metric, over the
-    (N, seed) pairs both have (``n_auvs``: that team size only)."""
+def _pairs(rows: list[dict], a: str, b: str, sea: str, metric: str,
+           n_auvs: int | None) -> tuple[list[float], list[float]]:
+    """The values of ``a`` and ``b`` on the (N, seed) pairs both have, in the same order."""
     def by_seed(policy):
         return {(r["N"], r["seed"]): float(r[metric]) for r in rows
                 if r["policy"] == policy and r["sea"] == sea
@@ -31,9 +31,23 @@ def paired(rows: list[dict], a: str, b: str, sea: str, metric: str,
     keys = sorted(set(ra) & set(rb))
     if not keys:
         raise ValueError(f"no common seeds for {a!r} and {b!r} in the {sea} sea")
-    d = np.array([ra[k] - rb[k] for k in keys])
-    return int(np.sum(d > 0)), len(keys), float(d.mean()), float(d.std(ddof=1) if len(d) > 1
-                                                                   else 0.0)
+    return [ra[k] for k in keys], [rb[k] for k in keys]
+
+
+def paired(rows: list[dict], a: str, b: str, sea: str, metric: str,
+           n_auvs: int | None = None) -> tuple[int, int, float, float]:
+    """(wins of ``a``, seeds compared, mean of a − b, std of a − b) for one metric, over the
+    (N, seed) pairs both have (``n_auvs``: that team size only)."""
+    p = paired_difference(*_pairs(rows, a, b, sea, metric, n_auvs))
+    return p.better, p.n, p.mean, p.std if p.n > 1 else 0.0
+
+
+def paired_ci(rows: list[dict], a: str, b: str, sea: str, metric: str,
+              n_auvs: int | None = None) -> str:
+    """The 95 % confidence interval of the mean difference (t), ``[lo, hi]`` (``–`` below 2
+    seeds or where the differences do not vary), over the same pairs as :func:`paired`."""
+    p = paired_difference(*_pairs(rows, a, b, sea, metric, n_auvs))
+    return "–" if p.n < 2 else f"[{p.ci_low:+.2f}, {p.ci_high:+.2f}]"
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -50,16 +64,18 @@ def main(argv: list[str] | None = None) -> int:
         with open(args.episodes, newline="") as f:
             rows = list(csv.DictReader(f))
         print(f"Paired on the same seeds: {args.a} vs each baseline (wins = seeds where it is "
-              "higher; difference = mean ± std of the per-seed differences).\n")
-        print("| baseline | sea | N | metric | wins | n | difference |")
-        print("|---|---|---|---|---|---|---|")
+              "higher; difference = mean ± std of the per-seed differences; 95 % CI of the "
+              "mean from t).\n")
+        print("| baseline | sea | N | metric | wins | n | difference | 95 % CI |")
+        print("|---|---|---|---|---|---|---|---|")
         for b in args.b:
             for sea in args.sea:
                 for n_auvs in args.n_auvs:
                     for m in METRICS:
                         w, n, mu, sd = paired(rows, args.a, b, sea, m, n_auvs)
+                        ci = paired_ci(rows, args.a, b, sea, m, n_auvs)
                         print(f"| {b} | {sea} | {n_auvs or 'all'} | {m} | {w} | {n} | "
-                              f"{mu:+.2f} ± {sd:.2f} |")
+                              f"{mu:+.2f} ± {sd:.2f} | {ci} |")
     except (OSError, KeyError, ValueError) as exc:
         print(f"paired: {exc}", file=sys.stderr)
         return 2

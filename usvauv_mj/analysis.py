@@ -484,8 +484,10 @@ def _moving_average(x: np.ndarray, w: int) -> np.ndarray:
 
 def plot_positioning_error(logs: list[RunLog], summaries: list[LogSummary], path: Path,
                            guard: OutputGuard | None = None) -> tuple[Path | None, list[str]]:
-    """Paper Fig. 11: the horizontal USBL positioning error against time, averaged over the
-    AUVs, one line per log (labelled by its USV planner); a single log shows each AUV."""
+    """Paper Fig. 11: the horizontal positioning error of the EKF estimate (the filtered USBL
+    fixes, the logs' ``/localisation`` ``error_m``) against time, averaged over the AUVs, one
+    line per log, i.e. one episode (labelled by its USV planner); a single log shows each
+    AUV."""
     plt = _plt()
     fig, ax = plt.subplots(figsize=(8, 4.5))
     drawn = 0
@@ -512,8 +514,8 @@ def plot_positioning_error(logs: list[RunLog], summaries: list[LogSummary], path
         return None, ["positioning error: no /localisation messages in any log"]
     ax.set_xlabel("time (s)")
     ax.set_ylabel("horizontal positioning error (m)")
-    ax.set_title("USBL positioning error (thin: per step, thick: 25-step moving average)",
-                 fontsize=10)
+    ax.set_title("EKF estimate's horizontal positioning error, one logged episode per line "
+                 "(thin: per step, thick: 25-step moving average)", fontsize=9)
     ax.set_ylim(bottom=0)
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8)

@@ -264,9 +264,11 @@ def summarise(episodes: list[dict], n_auvs: int) -> list[dict]:
 
 def paired_tests(episodes: list[dict], reference: str = REFERENCE) -> list[dict]:
     """Every other row against ``reference`` on the seeds both ran: per metric, the mean
-    paired difference (row - reference) with its std, the seeds where the row is higher, the
-    paired t-test's and the Wilcoxon signed-rank test's two-sided p-values (scipy)."""
-    from scipy import stats
+    paired difference (row - reference) with its std and 95 % confidence interval, the seeds
+    where the row is higher, the paired t-test's and the Wilcoxon signed-rank test's two-sided
+    p-values (:func:`usvauv_mj.stats.paired_difference`; NaN where the differences do not
+    vary)."""
+    from usvauv_mj.stats import paired_difference
 
     ref = {e["seed"]: e for e in episodes if e["row"] == reference}
     out = []
@@ -280,15 +282,11 @@ def paired_tests(episodes: list[dict], reference: str = REFERENCE) -> list[dict]
         for key, label in PAIRED_METRICS:
             a = np.array([mine[s][key] for s in seeds], float)
             b = np.array([ref[s][key] for s in seeds], float)
-            d = a - b
-            if np.allclose(d, 0.0):
-                p_t = p_w = 1.0
-            else:
-                p_t = float(stats.ttest_rel(a, b).pvalue)
-                p_w = float(stats.wilcoxon(a, b).pvalue)
-            out.append({"row": row.name, "metric": label, "n": len(seeds),
-                        "higher": int(np.sum(d > 0)), "diff_mean": float(d.mean()),
-                        "diff_std": float(d.std(ddof=1)), "p_t": p_t, "p_wilcoxon": p_w})
+            ok = np.isfinite(a) & np.isfinite(b)
+            p = paired_difference(a[ok], b[ok])
+            out.append({"row": row.name, "metric": label, "n": p.n, "higher": p.better,
+                        "diff_mean": p.mean, "diff_std": p.std, "ci_low": p.ci_low,
+                        "ci_high": p.ci_high, "p_t": p.p_t, "p_wilcoxon": p.p_wilcoxon})
     return out
 
 
@@ -311,14 +309,20 @@ def format_table(summary: list[dict], n_auvs: int) -> str:
 
 def format_paired(tests: list[dict]) -> str:
     """The paired tests as Markdown."""
+    def p(v: float) -> str:
+        return "–" if math.isnan(v) else f"{v:.3g}"
+
     lines = [f"Paired on the same seeds: each row minus {REFERENCE} (higher = seeds where the "
-             "row's value is higher; p: two-sided, paired t-test and Wilcoxon signed-rank).",
-             "", "| USV | metric | n | higher | difference (mean ± std) | p (t) | p (Wilcoxon) |",
-             "|---|---|---|---|---|---|---|"]
+             "row's value is higher; 95 % CI of the mean difference from t; p: two-sided, "
+             "paired t-test and Wilcoxon signed-rank; – where the differences do not vary).",
+             "", "| USV | metric | n | higher | difference (mean ± std) | 95 % CI | p (t) | "
+             "p (Wilcoxon) |", "|---|---|---|---|---|---|---|---|"]
     for t in tests:
+        ci = ("–" if math.isnan(t["ci_low"]) else
+              f"[{t['ci_low']:+.4f}, {t['ci_high']:+.4f}]")
         lines.append(f"| {t['row']} | {t['metric']} | {t['n']} | {t['higher']} | "
-                     f"{t['diff_mean']:+.4f} ± {t['diff_std']:.4f} | {t['p_t']:.3g} | "
-                     f"{t['p_wilcoxon']:.3g} |")
+                     f"{t['diff_mean']:+.4f} ± {t['diff_std']:.4f} | {ci} | {p(t['p_t'])} | "
+                     f"{p(t['p_wilcoxon'])} |")
     return "\n".join(lines)
 
 

@@ -144,7 +144,7 @@ def out_dir(spec: ExperimentSpec, budget: Budget, out: str | None = None,
     return base / f"budget-{budget.episodes if budget.name.endswith('-episodes') else budget.name}"
 
 
-EVAL_TABLE_FILES = ("table.md", "table.csv", "paired.csv", "episodes.csv")
+EVAL_TABLE_FILES = ("table.md", "table.csv", "paired.csv", "episodes_by_row.csv")
 TRAIN_TABLE_FILES = ("table.md", "table.csv", "seeds.csv", "paired.csv")
 
 
@@ -188,6 +188,8 @@ def run_experiment(name: str, budget: Budget, seeds: tuple[int, ...], out: str |
     if eval_episodes is not None and not eval_specs:
         raise ValueError(f"--episodes {eval_episodes}: {name} is not an evaluation-only "
                          "artefact (its trials' evaluation is the budget's)")
+    if not report_only and (address or os.environ.get("RAY_ADDRESS")):
+        grid.check_address(address or os.environ["RAY_ADDRESS"])  # before any folder is made
     rdir = Path(records_dir or DEFAULT_RECORDS_DIR)
     # absolute: Ray tasks (on a cluster, on other nodes) do not share the driver's folder
     tdir = Path(trials_dir or DEFAULT_TRIALS_DIR).absolute()

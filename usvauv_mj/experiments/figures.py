@@ -265,12 +265,16 @@ def _smooth(x: np.ndarray, window: int) -> np.ndarray:
     return np.where(ok, out, np.nan)
 
 
-def _curve(ax, t, mean, std, n, label, window: int = 1, **kw):
-    """A mean curve over the episodes with a ± std band where more than one episode is
-    still running; ``window`` > 1 smooths both (a trailing mean)."""
+_LINESTYLES = ("-", "--", "-.", ":", (0, (5, 1, 1, 1)), (0, (3, 1)), (0, (1, 2)))
+"""One per row, so that rows whose curves coincide stay visible under each other."""
+
+
+def _curve(ax, t, mean, std, n, label, window: int = 1, band: bool = True, **kw):
+    """A mean curve over the episodes, with (``band``) a ± std band where more than one
+    episode is still running; ``window`` > 1 smooths both (a trailing mean)."""
     m, sd = (_smooth(mean, window), _smooth(std, window)) if window > 1 else (mean, std)
     line, = ax.plot(t, m, label=label, **kw)
-    band = (n > 1) & np.isfinite(sd)
+    band = band & (n > 1) & np.isfinite(sd)
     if np.any(band):
         ax.fill_between(t, np.where(band, m - sd, np.nan), np.where(band, m + sd, np.nan),
                         color=line.get_color(), alpha=0.15, lw=0)
@@ -399,11 +403,11 @@ def _positioning_eval(spec, rows, plans, budget, guard, tag):
         for ax, q in ((ax_raw, "raw_m"), (ax_ekf, "ekf_m")):
             mean = float(np.nanmean(c[f"{q}_mean"]))
             _curve(ax, c["t_s"], c[f"{q}_mean"], c[f"{q}_std"], c[f"{q}_n"],
-                   f"{r.label} (mean {mean:.3f} m)", window=25, color=f"C{j}")
+                   f"{r.label} (mean {mean:.3f} m)", window=25, band=False, color=f"C{j}",
+                   ls=_LINESTYLES[j % len(_LINESTYLES)])
     for ax, what in ((ax_raw, "(a) raw USBL fix"), (ax_ekf, "(b) EKF estimate")):
         ax.set(xlabel="t (s)", ylabel="horizontal positioning error (m)",
-               title=f"{what}: mean over {n_eps} and the AUVs, 25-step trailing mean; "
-                     "band ± std over the episodes")
+               title=f"{what}: mean over {n_eps} and the AUVs (25-step trailing mean)")
         ax.title.set_fontsize(9)
         ax.grid(alpha=0.3)
         if ax.get_legend_handles_labels()[0]:
@@ -442,8 +446,8 @@ def _positioning_bars_eval(spec, rows, plans, budget, guard, tag):
     from usvauv_mj.stats import mean_ci
 
     plt = _plt()
-    fig, (ax, ax_t) = plt.subplots(1, 2, figsize=(14, 4.8), constrained_layout=True,
-                                   gridspec_kw={"width_ratios": (1, 1.6)})
+    fig, (ax, ax_t, ax_d) = plt.subplots(1, 3, figsize=(18, 4.8), constrained_layout=True,
+                                         gridspec_kw={"width_ratios": (1, 1.4, 1.4)})
     col = "positioning error (m)"
     for i, r in enumerate(rows):
         vals = np.asarray([v[col] for v in r.values if col in v], float)
@@ -463,20 +467,33 @@ def _positioning_bars_eval(spec, rows, plans, budget, guard, tag):
     ax.title.set_fontsize(9)
     ax.grid(alpha=0.3, axis="y")
     n_eps = "–"
-    for j, (r, p) in enumerate(zip(rows, plans, strict=True)):
-        c = _npz(p, "curves.npz")
+    curves = [(r, _npz(p, "curves.npz")) for r, p in zip(rows, plans, strict=True)]
+    ref = next((c for r, c in curves if c is not None and r.x == max(
+        (rr.x for rr, cc in curves if cc is not None), default=None)), None)
+    ref_label = next((r.label for r, c in curves if c is ref), "")
+    for j, (r, c) in enumerate(curves):
         if c is None:
             continue
         n_eps = _n_text(c["ekf_m_n"])
+        ls = _LINESTYLES[j % len(_LINESTYLES)]
         _curve(ax_t, c["t_s"], c["ekf_m_mean"], c["ekf_m_std"], c["ekf_m_n"],
                f"{r.label} (mean {float(np.nanmean(c['ekf_m_mean'])):.3f} m)", window=25,
-               color=f"C{j}")
+               band=False, color=f"C{j}", ls=ls)
+        if c is not ref and ref is not None:
+            same = c["ekf_m_n"] == ref["ekf_m_n"]  # the same episodes still running
+            d = np.where(same, c["ekf_m_mean"] - ref["ekf_m_mean"], np.nan)
+            ax_d.plot(c["t_s"], _smooth(d, 25), color=f"C{j}", ls=ls,
+                      label=f"{r.label} − {ref_label} (mean {float(np.nanmean(d)):.2g} m)")
     ax_t.set(xlabel="t (s)", ylabel="EKF horizontal positioning error (m)",
-             title=f"(b) mean over {n_eps} and the AUVs, 25-step trailing mean; band ± std")
-    ax_t.title.set_fontsize(9)
-    ax_t.grid(alpha=0.3)
-    if ax_t.get_legend_handles_labels()[0]:
-        ax_t.legend(fontsize=8)
+             title=f"(b) mean over {n_eps} and the AUVs (25-step trailing mean)")
+    ax_d.axhline(0.0, color="0.5", lw=0.8)
+    ax_d.set(xlabel="t (s)", ylabel="difference of the EKF error (m)",
+             title=f"(c) against {ref_label} on the same episodes (25-step trailing mean)")
+    for a in (ax_t, ax_d):
+        a.title.set_fontsize(9)
+        a.grid(alpha=0.3)
+        if a.get_legend_handles_labels()[0]:
+            a.legend(fontsize=8)
     fig.suptitle(textwrap.fill(spec.title, 110), fontsize=10)
     return [_save(guard, "fig12_positioning_nit.png", fig, tag)]
 

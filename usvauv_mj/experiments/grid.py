@@ -63,7 +63,8 @@ class Trial:
     @property
     def recorded(self) -> bool:
         """True if its record is written (the trial is done, evaluated and kept)."""
-        return self.record_dir is not None and records.has_record(self.record_dir)
+        return (self.record_dir is not None and records.has_record(self.record_dir)
+                and records.data_rows(self.record_dir / "episodes.csv") > 0)
 
     @property
     def evaluated(self) -> bool:

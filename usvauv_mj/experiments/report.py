@@ -382,7 +382,7 @@ def write_eval_report(spec: ExperimentSpec, plans: list, budget: EvalBudget, gua
                                        for k, v in val.items() if k != "episodes"}, seed=s)
                   for r in rows for s, val in zip(r.seeds, r.values, strict=True)]
         if per_ep:
-            files.append(guard.write_text("episodes.csv", _csv(per_ep)))
+            files.append(guard.write_text("episodes_by_row.csv", _csv(per_ep)))
     from usvauv_mj.experiments import figures
 
     tag = _plan_text(budget, plans)

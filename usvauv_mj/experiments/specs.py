@@ -664,11 +664,12 @@ def resolve(name: str) -> list[ExperimentSpec]:
 def projected_cost_s(specs: list[ExperimentSpec], budget: Budget, seeds: tuple[int, ...],
                      cpus: int) -> tuple[int, float]:
     """Distinct trials of ``specs`` and their projected wall time on ``cpus`` CPUs of this
-    machine (s): training at :data:`STEPS_PER_S_LEARNING`, evaluation at
-    :data:`EVAL_STEPS_PER_S`, trials ``cpus // cpus_per_trial`` at a time."""
+    machine (s): training at :data:`STEPS_PER_S_LEARNING`, evaluation (the actor and the
+    :data:`BASELINES`) at :data:`EVAL_STEPS_PER_S`, trials ``cpus // cpus_per_trial`` at a
+    time."""
     trials = {t.key(budget): t for s in specs for _, t in s.trials(seeds)}
     steps = budget.episodes * budget.steps_per_episode
-    eval_steps = budget.eval_episodes * budget.steps_per_episode
+    eval_steps = budget.eval_episodes * budget.steps_per_episode * (1 + len(BASELINES))
     per_trial = STARTUP_S + steps / STEPS_PER_S_LEARNING
     per_eval = eval_steps / EVAL_STEPS_PER_S
     slots = max(1, cpus // budget.cpus_per_trial)

@@ -251,6 +251,41 @@ def test_fig9_draws_the_paper_layout_and_its_optima_table(tmp_path):
             == (ROOT / "experiments" / "fig9" / "table.csv").read_text())
 
 
+COMMITTED_WITH_MATPLOTLIB = "3.11.2"
+"""The matplotlib that drew the committed figures (a PNG's bytes depend on its version)."""
+
+
+@pytest.mark.parametrize("argv, out", [
+    (["table4", "--budget", "smoke", "--seeds", "1"], "experiments/table4/budget-smoke"),
+    (["fig10", "--budget", "smoke"], "experiments/fig10/eval-2x25")])
+def test_report_from_a_clone_rebuilds_the_committed_tables_byte_for_byte(tmp_path, argv, out):
+    """The committed records (``experiments/records/``) are all ``--report`` needs: in a copy
+    of them and of the committed outputs, as a fresh clone has them (no trial folders, no
+    Ray), it writes every table byte for byte, and every figure too (with the matplotlib that
+    drew them)."""
+    import shutil
+
+    import matplotlib
+
+    shutil.copytree(ROOT / "experiments" / "records", tmp_path / "experiments" / "records")
+    shutil.copytree(ROOT / out, tmp_path / out)
+    committed = {p.name: p.read_bytes() for p in (ROOT / out).iterdir()}
+    for p in (tmp_path / out).iterdir():
+        if p.suffix in (".md", ".csv", ".png"):
+            p.unlink()  # written again from the records alone
+    env = {**_env(), "RAY_ADDRESS": "127.0.0.1:1"}  # nothing may start or join Ray
+    r = _cli("experiment", *argv, "--report", cwd=tmp_path, env=env)
+    assert r.returncode == 0, r.stderr
+    assert "recorded; nothing run" in r.stderr
+    names = [n for n in committed if n.endswith((".md", ".csv", ".png"))]
+    assert any(n.endswith(".md") for n in names) and any(n.endswith(".png") for n in names)
+    for name in names:
+        if name.endswith(".png") and matplotlib.__version__ != COMMITTED_WITH_MATPLOTLIB:
+            continue
+        assert (tmp_path / out / name).read_bytes() == committed[name], name
+    assert not (tmp_path / "runs").exists()
+
+
 def test_each_budget_writes_to_its_own_folder():
     table4, fig9 = experiments.get_spec("table4"), experiments.get_spec("fig9")
     parse = experiments.parse_budget

@@ -21,6 +21,7 @@ import numpy as np
 import pytest
 
 from usvauv_mj import experiments
+from usvauv_mj.experiments import report
 from usvauv_mj.experiments import specs as S
 from usvauv_mj.experiments.report import Row, paired
 
@@ -286,6 +287,39 @@ def test_report_from_a_clone_rebuilds_the_committed_tables_byte_for_byte(tmp_pat
     assert not (tmp_path / "runs").exists()
 
 
+def test_fig7_draws_error_bars_only_where_n_exceeds_one_and_names_its_seeds(monkeypatch):
+    """Table IV with N = 4 on one seed of three: no zero-width bar at N = 4, its n written on
+    its bar, and a footer that names each row's seeds instead of claiming 0, 1, 2 for all."""
+    from matplotlib.container import ErrorbarContainer
+
+    from usvauv_mj.experiments import figures, report
+
+    def vals(k):
+        return {"ARPT": 0.1 * k, "SDR (Mbps)": 1.0 + k, "EC (W)": 100.0 + k, "SSN": 10.0 + k}
+
+    rows = [Row(f"N={n}", n, [0, 1, 2] if n < 4 else [0],
+                [vals(k) for k in ([0, 1, 2] if n < 4 else [0])], {},
+                {"greedy": [vals(5)] * (3 if n < 4 else 1)}) for n in (1, 2, 3, 4)]
+    drawn = []
+    monkeypatch.setattr(figures, "_save", lambda guard, name, fig, tag: drawn.append((fig, tag)))
+    spec = experiments.get_spec("table4")
+    tag = f"budget 100-episodes, {report._seeds_text(rows, (0, 1, 2))}"
+    figures._bars(spec, rows, [], experiments.parse_budget("100"), (0, 1, 2), None, tag)
+    (fig, footer), = drawn
+    assert footer == "budget 100-episodes, seeds N=1: 0, 1, 2; N=2: 0, 1, 2; N=3: 0, 1, 2; " \
+                     "N=4: 0"
+    for ax in fig.axes:
+        (bars,) = [c for c in ax.containers if isinstance(c, ErrorbarContainer)]
+        xs = sorted({round(float(x), 6) for seg in bars.lines[2][0].get_segments()
+                     for x, _ in seg})
+        assert xs == [1.0, 2.0, 3.0], ax.get_title()  # none at N = 4 (n = 1)
+        notes = [t.get_text() for t in ax.texts]
+        assert notes == ["n=3", "n=3", "n=3", "n=1"]
+        labels = ax.get_legend_handles_labels()[1]
+        assert labels == ["greedy (the same episodes)", "trained (mean over seeds)"]
+    assert report._seeds_text(rows[:3], (0, 1, 2)) == "seeds 0, 1, 2"
+
+
 def test_each_budget_writes_to_its_own_folder():
     table4, fig9 = experiments.get_spec("table4"), experiments.get_spec("fig9")
     parse = experiments.parse_budget
@@ -307,8 +341,6 @@ def test_each_budget_writes_to_its_own_folder():
 
 
 def test_a_title_says_less_than_the_paper_only_when_it_is():
-    from usvauv_mj.experiments import report
-
     spec = experiments.get_spec("table4")
     for text, less in (("paper", False), ("450", False), ("1000", False), ("449", True),
                        ("10", True), ("smoke", True)):
@@ -572,6 +604,25 @@ def test_evaluation_only_artefact_on_paired_seeds_from_records(tmp_path, monkeyp
                                    records_dir=str(clone / "rec"), report_only=True, **kw)
         for f in sorted((tmp_path / name).iterdir()):
             assert (clone / name / f.name).read_bytes() == f.read_bytes(), (name, f.name)
+    # Fig. 10: every window (the third too) has the tracks, the nodes and the start markers
+    from usvauv_mj.experiments import evaluation, figures
+
+    eb = S.EvalBudget(2, 25)
+    spec = experiments.get_spec("fig10")
+    plans = evaluation.plan_evaluations([spec], eb, "auto", rec)["fig10"]
+    drawn = []
+    monkeypatch.setattr(figures, "_save", lambda guard, name, fig, tag: drawn.append(fig))
+    figures._trajectories_eval(spec, report.eval_rows(spec, plans), plans, eb, None, "tag")
+    (fig,) = drawn
+    assert len(fig.axes) == 3
+    for ax in fig.axes:
+        tracks = [ln for ln in ax.lines if len(ln.get_xdata()) > 1]
+        assert len(tracks) == 3  # AUV 0, AUV 1, the USV, each moving in this window
+        starts = [ln for ln in ax.lines if ln.get_marker() == "o" and len(ln.get_xdata()) == 1]
+        assert len(starts) == 3
+        assert ax.collections and len(ax.collections[0].get_offsets()) == 30  # the nodes
+    legend = fig.axes[0].get_legend_handles_labels()[1]
+    assert {"AUV 0", "AUV 1", "USV", "sensor node", "start of the window"} <= set(legend)
     # an actor that cannot serve a row's N is refused before anything runs
     from usvauv_mj.td3_policy import SHIPPED_TD3_N2_EXTREME_FIM as n2_only
 

@@ -388,11 +388,6 @@ class Condition:
     """The swept value of a figure (weight factor, N, nit), if any."""
     paper: dict = field(default_factory=dict)
     """The paper's numbers for this row, by column (``SDR (Mbps)``: ``"11.20±1.93"``)."""
-    trace: bool = False
-    """Also record one traced episode (positions, criterion, positioning error per step)."""
-    trace_criteria: tuple[str, ...] = ()
-    """USV criteria under which the traced episode is played again: the same trained actor,
-    the USV planning on that criterion instead of the trial's own (Fig. 8's -det J)."""
 
 
 @dataclass(frozen=True)

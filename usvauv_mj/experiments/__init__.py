@@ -104,7 +104,8 @@ def list_specs(budget: Budget, seeds: tuple[int, ...], cpus: int | None = None,
         lines.append(f"{name:<8} {kind:<10} {n:>6} {shared!s:>6} {rows:>4} "
                      f"{rows * ebudget.episodes:>8} {_fmt_s(cost):>10}  {title}")
     lines += ["", f"cost: training at {STEPS_PER_S_LEARNING:.0f} env steps/s while learning "
-              "(usvauv-mj bench train, N = 2, as last measured on the 2-core development machine), evaluation at "
+              "(usvauv-mj bench train, N = 2, as last measured on the 2-core development "
+              "machine), evaluation at "
               f"{EVAL_STEPS_PER_S:.0f} steps/s (every N at the N = 2 rate), "
               f"{STARTUP_S:.0f} s start-up per trial, every episode at its full length (an "
               "upper bound: early episodes often end sooner); a trial's evaluation plays its "

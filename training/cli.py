@@ -1,5 +1,16 @@
 """A training script's command line: the options, ``--set`` overrides and ``--resume``
-turned into a :class:`~.config.Config`, and the exit statuses (never a traceback)."""
+turned into a :class:`~.config.Config`, the run folder's lock, and the exit statuses (never a
+traceback).
+
+One writer per run folder: a run holds an ``flock`` on ``.usvauv-mj.lock`` in its folder
+(:class:`usvauv_mj.safeio.FolderLock`) from before its first write to its end, so a second
+``train``, ``train --resume`` or ``evaluate --out`` into the same folder is refused with the
+holder's pid, host and command. ``--force`` replaces the whole run (:func:`~.checkpoints.
+clear_run`: every file a run writes, and nothing else). ``--resume`` continues the run with
+its own configuration: an option or ``--set`` that would change it is refused, naming what
+differs, except the budget (``--episodes``, ``--frames``) and the checkpoint interval, which
+are recorded in its ``config.json`` and announced.
+"""
 
 from __future__ import annotations
 
@@ -8,12 +19,20 @@ import json
 import os
 import sys
 
-from .checkpoints import check_new_run_dir, check_resumable
+from usvauv_mj.safeio import FolderLock
+
+from .checkpoints import check_new_run_dir, check_resumable, clear_run
 from .config import Config, override, parse_text, read_json
 from .envs import hide_no_display_warning, quiet_torchrl
 from .loop import train
 
-__all__ = ["make_parser", "make_config", "main", "cli_main", "train_or_print"]
+__all__ = ["make_parser", "make_config", "main", "cli_main", "train_or_print", "start_run",
+           "RESUME_MAY_CHANGE"]
+
+RESUME_MAY_CHANGE = ("collector.total_episodes", "collector.total_frames",
+                     "logger.checkpoint_every_episodes", "logger.progress_bar")
+"""What ``--resume`` may change in a run's config: its budget and how it reports, not what
+it computes (the progress bar is not recorded; the others are, in ``config.json``)."""
 
 
 def _parse_set(item: str) -> tuple[str, object]:
@@ -72,21 +91,38 @@ def make_config(algorithm: str, argv=None) -> tuple[Config, argparse.Namespace]:
             ``--force`` was given.
     """
     args = make_parser(algorithm).parse_args(argv)
-    if args.resume:
-        data = check_resumable(args.resume, algorithm)
-        source = f"the run's config {os.path.join(args.resume, 'config.json')!r}"
-    elif args.config:
-        data = read_json(args.config, "--config")
-        source = f"--config {args.config!r}"
-        theirs = data.get("algorithm", algorithm) if isinstance(data, dict) else algorithm
+    saved = None
+    file_data = {}
+    if args.config:
+        file_data = read_json(args.config, "--config")
+        theirs = (file_data.get("algorithm", algorithm) if isinstance(file_data, dict)
+                  else algorithm)
         if theirs != algorithm:
             raise ValueError(f"--config {args.config!r} is a {theirs!r} config; this is "
                              f"{algorithm}.py (remove its \"algorithm\" or run "
                              f"python -m training.{theirs})")
+        if not isinstance(file_data, dict):
+            raise TypeError(f"--config {args.config!r} = {file_data!r}; expected a JSON "
+                            "object")
+    if args.resume:
+        if args.force:
+            raise ValueError(f"--resume {args.resume} and --force: expected one (--resume "
+                             "continues the run, --force replaces it with a new one)")
+        if args.output_dir is not None and os.path.abspath(args.output_dir) != \
+                os.path.abspath(args.resume):
+            raise ValueError(f"--output-dir {args.output_dir} with --resume {args.resume}: a "
+                             "resumed run writes into its own folder; leave out --output-dir")
+        if os.path.isdir(args.resume):
+            _refuse_if_busy(args.resume)
+        saved = check_resumable(args.resume, algorithm)
+        source = f"the run's config {os.path.join(args.resume, 'config.json')!r}"
+        if not isinstance(saved, dict):
+            raise TypeError(f"{source} = {saved!r}; expected a JSON object")
+        data = _merge(saved, file_data, source)
+    elif args.config:
+        data, source = file_data, f"--config {args.config!r}"
     else:
         data, source = {}, "the defaults"
-    if not isinstance(data, dict):
-        raise TypeError(f"{source} = {data!r}; expected a JSON object")
     data = {k: dict(v) if isinstance(v, dict) else v for k, v in data.items()}
     over = {
         "env.n_auvs": args.n_auvs, "env.sea": args.sea, "env.usv_planner": args.planner,
@@ -97,8 +133,7 @@ def make_config(algorithm: str, argv=None) -> tuple[Config, argparse.Namespace]:
         "logger.checkpoint_every_episodes": args.checkpoint_every,
         "logger.validation_every_episodes": args.validate_every,
     }
-    if args.resume:  # a resumed run keeps its environment and seed; the budget may grow
-        over = {k: v for k, v in over.items() if k.startswith("collector.total")}
+    if args.resume:  # the run's own folder; any other change is checked below
         over["logger.output_dir"] = args.resume
     for item in args.set:
         key, value = _parse_set(item)
@@ -115,9 +150,96 @@ def make_config(algorithm: str, argv=None) -> tuple[Config, argparse.Namespace]:
                                 "object")
             data[section][name] = value
     cfg = override(Config.defaults(algorithm), data, source)
-    if not args.resume and not args.print_config:
+    args.resume_changes = []
+    if args.resume:
+        run = override(Config.defaults(algorithm), saved, source)
+        # the folder it is in now (a run folder may have been moved or copied)
+        changes = [c for c in _differences(run, cfg) if c[0] != "logger.output_dir"]
+        refused = [c for c in changes if c[0] not in RESUME_MAY_CHANGE]
+        if refused:
+            raise ValueError(
+                f"--resume {args.resume}: the run was made with other values: "
+                + "; ".join(f"{k} = {a!r} in the run, {b!r} asked" for k, a, b in refused)
+                + ". A resumed run keeps its configuration (only --episodes, --frames and "
+                "--checkpoint-every may change); start a new run (another --output-dir) "
+                "for other values")
+        args.resume_changes = [c for c in changes if c[0] != "logger.progress_bar"]
+    elif not args.print_config:
+        if os.path.isdir(cfg.logger.output_dir):
+            _refuse_if_busy(cfg.logger.output_dir)
         check_new_run_dir(cfg.logger.output_dir, args.force)
     return cfg, args
+
+
+def _merge(saved: dict, over: dict, source: str) -> dict:
+    """``saved`` with the sections of ``over`` (a ``--config`` file) merged into it."""
+    out = {k: dict(v) if isinstance(v, dict) else v for k, v in saved.items()}
+    for k, v in over.items():
+        if isinstance(v, dict) and isinstance(out.get(k), dict):
+            out[k].update(v)
+        else:
+            out[k] = v
+    return out
+
+
+def _differences(a: Config, b: Config) -> list[tuple[str, object, object]]:
+    """``(section.key, value in a, value in b)`` for every config key that differs."""
+    da, db = a.to_dict(), b.to_dict()
+    out = []
+    for section, va in da.items():
+        vb = db.get(section)
+        if isinstance(va, dict) and isinstance(vb, dict):
+            out += [(f"{section}.{k}", va[k], vb.get(k)) for k in va if va[k] != vb.get(k)]
+        elif va != vb:
+            out.append((section, va, vb))
+    return out
+
+
+def _refuse_if_busy(folder: str) -> None:
+    """Raises :class:`FolderBusyError` (naming the holder) if a process writes ``folder``;
+    otherwise the later checks would describe a run in progress as a finished one."""
+    FolderLock(folder, "a check").acquire().release()
+
+
+def start_run(cfg: Config, args: argparse.Namespace, prog: str) -> FolderLock:
+    """Takes the run folder's lock, then (under it) checks the folder again and prepares
+    it: ``--force`` removes the previous run's files, ``--resume`` records a new budget in
+    ``config.json``. The caller releases the lock when the run ends.
+
+    Raises:
+        FolderBusyError: another process writes the folder (named).
+        FileExistsError, FileNotFoundError, ValueError: as :func:`make_config`'s checks.
+    """
+    from usvauv_mj.safeio import atomic_write_text
+
+    folder = cfg.logger.output_dir
+    if os.path.exists(folder) and not os.path.isdir(folder):
+        raise NotADirectoryError(f"--output-dir {folder!r} is a file, not a folder")
+    lock = FolderLock(folder, f"{prog} ({'--resume' if args.resume else 'a new run'})")
+    lock.acquire()
+    try:
+        if args.resume:
+            saved = check_resumable(args.resume, cfg.algorithm)  # still there, under the lock
+            if args.resume_changes:
+                for key, _, value in args.resume_changes:
+                    section, _, name = key.partition(".")
+                    saved.setdefault(section, {})[name] = value
+                atomic_write_text(os.path.join(folder, "config.json"),
+                                  json.dumps(saved, indent=2))
+                print(f"{prog}: --resume {folder}: " + ", ".join(
+                    f"{k} {a} -> {b}" for k, a, b in args.resume_changes)
+                    + " (recorded in its config.json)", file=sys.stderr)
+        else:
+            check_new_run_dir(folder, args.force)
+            if args.force:
+                removed = clear_run(folder)
+                if removed:
+                    print(f"{prog}: --force: removed the previous run's {len(removed)} "
+                          f"file(s) from {folder}", file=sys.stderr)
+    except BaseException:
+        lock.release()
+        raise
+    return lock
 
 
 def train_or_print(cfg: Config, args: argparse.Namespace, learner_factory) -> dict | None:
@@ -129,47 +251,66 @@ def train_or_print(cfg: Config, args: argparse.Namespace, learner_factory) -> di
 
 
 def main(algorithm: str, learner_factory, argv=None) -> dict | None:
-    """A script's ``main(argv)`` (``usvauv-mj train`` calls it): errors propagate."""
+    """A script's ``main(argv)`` (``usvauv-mj train`` calls it): errors propagate; the run
+    folder is locked while it trains."""
     cfg, args = make_config(algorithm, argv)
-    return train_or_print(cfg, args, learner_factory)
-
-
-def _raise_interrupt(signum, frame) -> None:
-    raise KeyboardInterrupt
+    if args.print_config:
+        return train_or_print(cfg, args, learner_factory)
+    lock = start_run(cfg, args, f"usvauv-mj train {algorithm}")
+    try:
+        return train(cfg, args, learner_factory)
+    finally:
+        lock.release()
 
 
 def cli_main(algorithm: str, learner_factory, argv=None) -> int:
     """A training script's command line: every failure is a one-line message and an exit
-    status (2 bad input, 1 a failure while training, 130 interrupted), never a traceback
-    (``USVAUV_MJ_DEBUG=1`` shows it).
+    status (2 bad input or a checkpoint that cannot be read or written, 1 another failure
+    while training, 130 Ctrl-C, 143 SIGTERM), never a traceback (``USVAUV_MJ_DEBUG=1``
+    shows it). SIGTERM (a scheduler's stop) ends the run like Ctrl-C: the collector is shut
+    down, the log closed, the last checkpoint kept.
 
     Returns:
         The exit status (0: trained; the summary is in ``summary.json``).
     """
-    import signal
+    from usvauv_mj import interrupts
 
     hide_no_display_warning()
     quiet_torchrl()
-    prog = f"{algorithm}.py"
-    try:  # SIGTERM (a scheduler's stop) ends the run like Ctrl-C: the worker is shut down
-        signal.signal(signal.SIGTERM, _raise_interrupt)
-    except ValueError:  # not the main thread
-        pass
+    with interrupts.handled():
+        return _cli_main(algorithm, learner_factory, argv, f"{algorithm}.py", interrupts)
+
+
+def _cli_main(algorithm: str, learner_factory, argv, prog: str, interrupts) -> int:
+    lock = None
     try:
         cfg, args = make_config(algorithm, argv)
+        if not args.print_config:
+            lock = start_run(cfg, args, prog)
+    except KeyboardInterrupt as exc:
+        print(f"{prog}: {interrupts.name(exc)}", file=sys.stderr)
+        return interrupts.status(exc)
     except (ValueError, TypeError, OSError) as exc:
         print(f"{prog}: error: {exc}", file=sys.stderr)
         return 2
     try:
         train_or_print(cfg, args, learner_factory)
-    except KeyboardInterrupt:
-        print(f"{prog}: interrupted; continue with --resume {cfg.logger.output_dir} (from the "
-              "last checkpoint)", file=sys.stderr)
-        return 130
+    except KeyboardInterrupt as exc:
+        print(f"{prog}: {interrupts.name(exc)}; continue with --resume "
+              f"{cfg.logger.output_dir} (from the last checkpoint)", file=sys.stderr)
+        return interrupts.status(exc)
+    except (ValueError, TypeError, OSError) as exc:  # a checkpoint that does not fit, a disk
+        if os.environ.get("USVAUV_MJ_DEBUG"):
+            raise
+        print(f"{prog}: error: {exc}", file=sys.stderr)
+        return 2
     except Exception as exc:  # noqa: BLE001 - the CLI boundary
         if os.environ.get("USVAUV_MJ_DEBUG"):
             raise
-        kind = "" if isinstance(exc, OSError | RuntimeError) else f"{type(exc).__name__}: "
+        kind = "" if isinstance(exc, RuntimeError) else f"{type(exc).__name__}: "
         print(f"{prog}: error: {kind}{exc}", file=sys.stderr)
         return 1
+    finally:
+        if lock is not None:
+            lock.release()
     return 0

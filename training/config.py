@@ -11,15 +11,18 @@ from __future__ import annotations
 import dataclasses
 import json
 import math
+import os
 import typing
 from dataclasses import dataclass, field
 
 __all__ = ["Config", "EnvConfig", "CollectorConfig", "ReplayBufferConfig", "NetworkConfig",
            "OptimConfig", "ExplorationConfig", "LoggerConfig", "ALGORITHMS", "SECTIONS",
-           "override", "parse_text", "read_json", "n_members", "n_agents"]
+           "override", "parse_text", "read_json", "check_depth", "n_members", "n_agents"]
 
 ALGORITHMS = ("td3", "ddpg", "sac")
 """The learners of ``training/`` (``td3.py``, ``ddpg.py``, ``sac.py``)."""
+MAX_JSON_BYTES = 16 * 2**20
+"""Largest ``--config`` or ``config.json`` read (bytes; a config is a few kB)."""
 
 
 @dataclass(frozen=True)
@@ -505,11 +508,34 @@ def parse_text(key: str, text: str):
     else:
         try:
             value = json.loads(t)
-        except json.JSONDecodeError as exc:
-            raise ValueError(f"{key} = {text!r}: not valid JSON ({exc}); expected "
+        except (json.JSONDecodeError, RecursionError) as exc:
+            why = exc if isinstance(exc, json.JSONDecodeError) else "nested too deep"
+            raise ValueError(f"{key} = {text[:80]!r}: not valid JSON ({why}); expected "
                              f"{_WHAT[typ]}") from None
-        return _typed(key, typ, value)
+        return _typed(key, typ, check_depth(value, key))
     raise ValueError(f"{key} = {text!r}; expected {_WHAT[typ]}")
+
+
+MAX_JSON_DEPTH = 32
+"""Deepest nesting of lists and objects a config value may have (a config has 2 levels, a
+``env.task`` value a few more); deeper would exhaust the recursion of the checks."""
+
+
+def check_depth(value, what: str, limit: int = MAX_JSON_DEPTH):
+    """``value`` (parsed JSON) if it is nested at most ``limit`` deep.
+
+    Raises:
+        ValueError: deeper (the message names ``what``).
+    """
+    stack = [(value, 1)]
+    while stack:
+        v, depth = stack.pop()
+        if isinstance(v, dict | list):
+            if depth > limit:
+                raise ValueError(f"{what} is nested more than {limit} levels deep; a config "
+                                 "has two")
+            stack += [(x, depth + 1) for x in (v.values() if isinstance(v, dict) else v)]
+    return value
 
 
 def read_json(path: str, what: str) -> dict:
@@ -518,12 +544,21 @@ def read_json(path: str, what: str) -> dict:
     Raises:
         FileNotFoundError, OSError, ValueError: missing, unreadable or not JSON.
     """
+    if os.path.isdir(path):
+        raise IsADirectoryError(f"{what} {path!r} is a folder, not a JSON file")
     try:
-        with open(path) as f:
-            return json.load(f)
+        size = os.path.getsize(path)
+        if size > MAX_JSON_BYTES:
+            raise ValueError(f"{what} {path!r} is {size} bytes; a config is at most "
+                             f"{MAX_JSON_BYTES} bytes")
+        with open(path, encoding="utf-8") as f:
+            return check_depth(json.load(f), f"{what} {path!r}")
     except FileNotFoundError:
         raise FileNotFoundError(f"{what} {path!r} not found") from None
     except (OSError, UnicodeDecodeError) as exc:
         raise OSError(f"cannot read {what} {path!r}: {exc}") from None
     except json.JSONDecodeError as exc:
         raise ValueError(f"{what} {path!r} is not valid JSON: {exc}") from None
+    except RecursionError:  # [[[[...]]]]: Python's parser recurses per level
+        raise ValueError(f"{what} {path!r} is nested too deep to be a config (a config "
+                         "has two levels)") from None

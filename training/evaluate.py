@@ -54,18 +54,24 @@ def actor_from_path(path: str) -> NumpyActor:
         raise FileNotFoundError(f"{path} has no best_actor.npz or actor.npz")
     if path.endswith(".npz"):
         return load_actor(path)
-    import torch
-
-    from .config import Config, override
+    from .checkpoints import load_checkpoint_file, load_module_state
+    from .config import ALGORITHMS, Config, override
     from .envs import obs_dim
     from .networks import make_actor, numpy_actor
 
-    ck = torch.load(path, weights_only=False)
-    data = dict(ck["config"])
-    cfg = override(Config.defaults(data.pop("algorithm", "td3")), data,
-                   f"the checkpoint {path!r}")
+    ck = load_checkpoint_file(path)  # weights only: a hostile file runs nothing
+    data, learner = ck.get("config"), ck.get("learner")
+    if not isinstance(data, dict) or not isinstance(learner, dict) or "actor" not in learner:
+        raise ValueError(f"the checkpoint {path} is not a training checkpoint (no config and "
+                         "learner.actor)")
+    data = dict(data)
+    algorithm = data.pop("algorithm", "td3")
+    if algorithm not in ALGORITHMS:
+        raise ValueError(f"the checkpoint {path}: algorithm = {algorithm!r}; expected one of "
+                         f"{', '.join(ALGORITHMS)}")
+    cfg = override(Config.defaults(algorithm), data, f"the checkpoint {path!r}")
     actor = make_actor(cfg, obs_dim(cfg.env))
-    actor.load_state_dict(ck["learner"]["actor"])
+    load_module_state(actor, learner["actor"], "learner.actor")
     return numpy_actor(actor, cfg)  # the same meta as the run's exported actor.npz
 
 
@@ -109,8 +115,10 @@ def reward_weights(spec: str | None) -> RewardWeights:
         return RewardWeights.paper()
     try:
         over = json.loads(spec)
-    except json.JSONDecodeError as exc:
-        raise ValueError(f"--reward {spec!r}: expected 'paper' or a JSON object ({exc})") from None
+    except (json.JSONDecodeError, RecursionError) as exc:
+        why = exc if isinstance(exc, json.JSONDecodeError) else "nested too deep"
+        raise ValueError(f"--reward {spec[:80]!r}: expected 'paper' or a JSON object "
+                         f"({why})") from None
     return RewardWeights.with_overrides(over, "--reward")
 
 
@@ -199,6 +207,7 @@ def _hide_no_display_warning() -> None:
 def _init_worker() -> None:
     os.environ["OMP_NUM_THREADS"] = "1"
     _hide_no_display_warning()  # a spawned process starts with the default filters
+    # (usvauv_mj.interrupts.process_pool: Ctrl-C is the parent's, SIGTERM ends it silently)
 
 
 def play_all(jobs: list[tuple], planner: str | tuple, episodes: int, seed: int, steps: int,
@@ -214,16 +223,7 @@ def play_all(jobs: list[tuple], planner: str | tuple, episodes: int, seed: int, 
     t0 = time.perf_counter()
     bar = tqdm(total=len(units), unit="episode", disable=not progress, dynamic_ncols=True,
                file=sys.stderr, desc="evaluate")
-    pool = None
-    try:
-        if workers > 1 and len(units) > 1:
-            import multiprocessing as mp
-
-            pool = mp.get_context("spawn").Pool(min(workers, len(units)),
-                                                initializer=_init_worker)
-            results = pool.imap_unordered(_play_unit, units)
-        else:
-            results = map(_play_unit, units)
+    def take(results) -> None:
         for j, i, m in results:
             out[j][i] = m
             left[j] -= 1
@@ -233,11 +233,18 @@ def play_all(jobs: list[tuple], planner: str | tuple, episodes: int, seed: int, 
                 bar.write(f"  {label:<24} {sea:<8} N={n}: {episodes} episodes "
                           f"({time.perf_counter() - t0:.0f} s into the evaluation)",
                           file=sys.stderr)
+
+    try:
+        if workers > 1 and len(units) > 1:
+            from usvauv_mj.interrupts import process_pool
+
+            # an interrupt terminates the workers (no traceback of theirs, nothing leaked)
+            with process_pool(min(workers, len(units)), _init_worker) as pool:
+                take(pool.imap_unordered(_play_unit, units))
+        else:
+            take(map(_play_unit, units))
     finally:
         bar.close()
-        if pool is not None:
-            pool.terminate()
-            pool.join()
     return out
 
 
@@ -319,6 +326,19 @@ def main(argv=None) -> list[dict]:
     bad = [s for s in args.seas or [] if s not in SEA_PRESETS]
     if bad:
         p.error(f"--seas {' '.join(bad)}: unknown; expected among {', '.join(SEA_PRESETS)}")
+    lock = None
+    if args.out:  # one writer per folder: a second evaluate (or a training run) is refused
+        from usvauv_mj.safeio import FolderLock
+
+        lock = FolderLock(args.out, "usvauv-mj evaluate").acquire()  # FolderBusyError: 2
+    try:
+        return _main(p, args, reward, options)
+    finally:
+        if lock is not None:
+            lock.release()
+
+
+def _main(p: argparse.ArgumentParser, args: argparse.Namespace, reward, options) -> list[dict]:
     guard = None
     if args.out:  # refuse before hours of evaluation, not after
         try:
@@ -328,17 +348,26 @@ def main(argv=None) -> list[dict]:
             p.error(str(exc))
 
     jobs = []  # (label, policy spec, n, sea)
-    paths = [q for pat in args.runs for q in sorted(glob.glob(pat))] + [
-        q for q in args.policy if q != "auto"]
+    paths = []  # (path, named): a file named on the command line must load; a run may wait
+    for pat in args.runs:
+        found = sorted(glob.glob(pat))
+        if not found:
+            raise FileNotFoundError(f"--runs {pat}: no such run folder")
+        paths += [(q, False) for q in found]
+    paths += [(q, True) for q in args.policy if q != "auto"]
     if "auto" in args.policy:
         jobs += auto_jobs(args.n_auvs, args.seas or ["ideal", "extreme"], args.seed)
-    for path in paths:
+    skipped = []
+    for path, named in paths:
         try:
             actor = actor_from_path(path)
-        except Exception as exc:  # noqa: BLE001 - any unreadable policy file is skipped, named
-            exc = f"{type(exc).__name__}: {exc}" if not isinstance(
-                exc, FileNotFoundError | ValueError) else exc
-            print(f"skipping {path}: {exc}", file=sys.stderr)
+        except Exception as exc:  # noqa: BLE001 - any unreadable policy file is named
+            why = exc if isinstance(exc, FileNotFoundError | ValueError) else (
+                f"{type(exc).__name__}: {exc}")
+            if named:  # --policy FILE: bad input, before any episode
+                raise ValueError(f"--policy {path}: {why}") from None
+            print(f"evaluate: skipping {path}: {why}", file=sys.stderr)
+            skipped.append(path)
             continue
         meta = actor.meta
         alg = str(meta.get("algorithm", "policy")).upper()
@@ -360,6 +389,10 @@ def main(argv=None) -> list[dict]:
         for n in args.n_auvs:
             for sea in args.seas or ["ideal", "extreme"]:
                 jobs.append((name, ("scripted", name, n, args.seed), n, sea))
+    if not jobs:  # e.g. --runs whose folders hold no actor yet, and --scripted without names
+        raise ValueError("nothing to evaluate" + (
+            f": every run was skipped ({', '.join(skipped)})" if skipped else
+            ": give --runs, --policy or --scripted"))
 
     played = play_all(jobs, (args.planner, options) if options else args.planner,
                       args.episodes, args.seed, args.steps, reward,
@@ -397,12 +430,16 @@ def main(argv=None) -> list[dict]:
 
 
 def cli(argv=None) -> int:
-    """The script's command line: a failure is a one-line message and an exit status."""
+    """The script's command line: a failure is a one-line message and an exit status (2 bad
+    input, 130 Ctrl-C, 143 SIGTERM, 1 anything else)."""
+    from usvauv_mj import interrupts
+
     try:
-        main(argv)
-    except KeyboardInterrupt:
-        print("evaluate.py: interrupted", file=sys.stderr)
-        return 130
+        with interrupts.handled():
+            main(argv)
+    except KeyboardInterrupt as exc:
+        print(f"evaluate.py: {interrupts.name(exc)}", file=sys.stderr)
+        return interrupts.status(exc)
     except (ValueError, TypeError, OSError) as exc:
         print(f"evaluate.py: error: {exc}", file=sys.stderr)
         return 2

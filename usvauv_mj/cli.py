@@ -7,6 +7,8 @@ import os
 import sys
 import warnings
 
+from usvauv_mj import interrupts
+
 __all__ = ["main"]
 
 CONTROL_DEMO_MAX_S = 3600
@@ -121,7 +123,6 @@ def _cmd_train(args: argparse.Namespace) -> int:
     module = _training(args.algorithm)  # a missing torch fails before any build
     if not _asks_help(args.options):
         ensure_built()
-    _sigterm_as_interrupt()  # a scheduler's stop ends training like Ctrl-C
     summary = _call_script(f"usvauv-mj train {args.algorithm}", module.main, args.options)
     if isinstance(summary, dict):
         print(f"trained {summary.get('episodes')} episode(s), {summary.get('frames')} steps, "
@@ -212,7 +213,6 @@ def _cmd_run(args: argparse.Namespace) -> int:
                     progress=not args.no_progress, video=args.video, video_camera=args.camera,
                     video_fps=args.fps, video_size=args.video_size)
     ensure_built()  # after the options are checked: a bad one fails at once
-    _sigterm_as_interrupt()
     try:
         result = run(cfg)
     except RunInterrupted as exc:
@@ -221,10 +221,10 @@ def _cmd_run(args: argparse.Namespace) -> int:
             print(r.table)
         for note in r.notes:
             print(f"usvauv-mj run: warning: {note}", file=sys.stderr)
-        print(f"usvauv-mj run: interrupted; wrote {r.run_dir}/ "
+        print(f"usvauv-mj run: {interrupts.name(exc)}; wrote {r.run_dir}/ "
               f"({', '.join(f.name for f in r.files) or 'the unfinished log only'})",
               file=sys.stderr)
-        return 130
+        return interrupts.status(exc)
     print(f"policy: {result.policy}; N = {cfg.n_auvs}, sea {cfg.sea}, planner {cfg.planner}, "
           f"{cfg.episodes} episode(s) of {cfg.steps} steps, seed {cfg.seed}")
     print(result.table)
@@ -290,9 +290,9 @@ def _cmd_analyze(args: argparse.Namespace) -> int:
     except BrokenPipeError:  # e.g. `| head`: the reader left; stop quietly
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
         return 0
-    except KeyboardInterrupt:
-        print("usvauv-mj analyze: interrupted", file=sys.stderr)
-        return 130
+    except KeyboardInterrupt as exc:
+        print(f"usvauv-mj analyze: {interrupts.name(exc)}", file=sys.stderr)
+        return interrupts.status(exc)
     except Exception as exc:  # noqa: BLE001 - the CLI boundary: a message, exit 2
         print(f"usvauv-mj analyze: error: {exc}", file=sys.stderr)
         return 2
@@ -313,19 +313,6 @@ def _cmd_log_repair(args: argparse.Namespace) -> int:
           f"records to {dst}" + (f"; the copy ended at: {res['problem']}" if res["problem"]
                                  else ""))
     return 0
-
-
-def _sigterm_as_interrupt() -> None:
-    """SIGTERM ends ``run`` like Ctrl-C does: logs closed with a summary, the table written."""
-    import signal
-
-    def handler(signum, frame):
-        raise KeyboardInterrupt
-
-    try:
-        signal.signal(signal.SIGTERM, handler)
-    except ValueError:  # not the main thread (e.g. called from a test runner's worker)
-        pass
 
 
 def _cmd_control_demo(args: argparse.Namespace) -> int:
@@ -525,8 +512,8 @@ def main(argv: list[str] | None = None) -> int:
     """Runs one command; every failure is a one-line message and a non-zero exit status.
 
     Exit status: 0 success, 2 bad input or an output that cannot or may not be written,
-    130 interrupted (Ctrl-C), 1 any other failure (``USVAUV_MJ_DEBUG=1`` shows its
-    traceback).
+    130 interrupted (Ctrl-C), 143 terminated (SIGTERM), 1 any other failure
+    (``USVAUV_MJ_DEBUG=1`` shows its traceback).
     """
     from usvauv_mj.hydro.native import NativeBuildError
 
@@ -537,17 +524,20 @@ def main(argv: list[str] | None = None) -> int:
     else:
         args = parser.parse_args(argv)
     try:
-        if args.command in _NEEDS_KERNELS:
-            from usvauv_mj.native_build import ensure_built
+        # SIGTERM ends every command like Ctrl-C does (logs closed, temporary files removed,
+        # workers stopped), with its own status: 143, 130 for Ctrl-C
+        with interrupts.handled():
+            if args.command in _NEEDS_KERNELS:
+                from usvauv_mj.native_build import ensure_built
 
-            ensure_built()
-        return int(args.func(args) or 0)
+                ensure_built()
+            return int(args.func(args) or 0)
     except (NativeBuildError, _TrainingError) as exc:  # what to install: a message, exit 2
         print(f"usvauv-mj {args.command}: error: {exc}", file=sys.stderr)
         return 2
-    except KeyboardInterrupt:
-        print(f"usvauv-mj {args.command}: interrupted", file=sys.stderr)
-        return 130
+    except KeyboardInterrupt as exc:
+        print(f"usvauv-mj {args.command}: {interrupts.name(exc)}", file=sys.stderr)
+        return interrupts.status(exc)
     except (ValueError, TypeError, OSError) as exc:
         print(f"usvauv-mj {args.command}: error: {exc}", file=sys.stderr)
         return 2

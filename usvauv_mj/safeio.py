@@ -15,6 +15,10 @@ Every command that writes files goes through :class:`OutputGuard`:
 * **Up-front**: :meth:`OutputGuard.check` refuses before any work is done, so a long
   computation never ends in a refused write; folders that cannot be created or written give
   an ``OutputError`` that names the path.
+* **One writer**: :class:`FolderLock` (an ``flock`` on ``.usvauv-mj.lock`` in the folder,
+  released by the kernel when its process ends, however it ends) lets one command at a time
+  write a run folder (``train``, ``train --resume``, ``evaluate --out``); a second is refused
+  with :class:`FolderBusyError`, which names the holder (pid, host, command).
 
 Also :func:`finite_number` / :func:`bounded_int`: the range checks used where numbers enter
 (CLI options, configuration fields).
@@ -36,6 +40,9 @@ import orjson
 __all__ = [
     "MANIFEST",
     "FieldTypeError",
+    "FolderBusyError",
+    "FolderLock",
+    "LOCK_FILE",
     "OutputError",
     "OutputExistsError",
     "OutputGuard",
@@ -54,6 +61,11 @@ __all__ = [
 
 MANIFEST = ".usvauv-mj-outputs.json"
 """Name of the per-folder manifest of the files the project wrote there."""
+MAX_MANIFEST_BYTES = 4 * 2**20
+"""A larger manifest is not read (it counts as none: every file in the folder is then of
+unknown origin); one entry is ~120 bytes."""
+LOCK_FILE = ".usvauv-mj.lock"
+"""Name of the lock file of :class:`FolderLock` (removed by the holder when it is done)."""
 
 
 def _file_mode() -> int:
@@ -76,6 +88,113 @@ class OutputError(OSError):
 
 class OutputExistsError(OutputError, FileExistsError):
     """An output would replace a file the command did not make (``--force`` to allow)."""
+
+
+class FolderBusyError(OutputError):
+    """Another process writes into the folder now (:class:`FolderLock`); names it."""
+
+
+class FolderLock:
+    """One writer per folder: an exclusive ``flock`` on :data:`LOCK_FILE` in ``folder``.
+
+    The lock is the kernel's: it is released when the holder's process ends, however it
+    ends (a crash, SIGKILL), so a stale lock file never blocks anyone; the file only says
+    who holds it (pid, host, command, since), for the message of the one refused. A clean
+    :meth:`release` removes the file.
+
+    Args:
+        folder: the folder (created if missing).
+        command: what holds it, e.g. ``usvauv-mj train td3``, for the message.
+
+    Example::
+
+        lock = FolderLock("runs/td3", "usvauv-mj train td3").acquire()
+        try:
+            ...  # write into runs/td3
+        finally:
+            lock.release()
+    """
+
+    def __init__(self, folder: str | os.PathLike, command: str) -> None:
+        self.folder = Path(folder)
+        self.command = command
+        self.path = self.folder / LOCK_FILE
+        self._fd: int | None = None
+
+    def acquire(self) -> FolderLock:
+        """Takes the lock (at once or never: it does not wait).
+
+        Raises:
+            FolderBusyError: another process holds it.
+            OutputError: the folder cannot be created or written.
+        """
+        import fcntl
+        import json
+        import socket
+        import sys
+        import time
+
+        if self._fd is not None:
+            return self
+        try:
+            self.folder.mkdir(parents=True, exist_ok=True)
+        except OSError as exc:
+            raise OutputError(f"cannot create the folder {self.folder}: "
+                              f"{_describe_os_error(exc)}") from None
+        while True:
+            try:
+                fd = os.open(self.path, os.O_RDWR | os.O_CREAT, _FILE_MODE)
+            except OSError as exc:
+                raise OutputError(f"cannot write into {self.folder} (its lock file "
+                                  f"{LOCK_FILE}): {_describe_os_error(exc)}") from None
+            try:
+                fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            except OSError:
+                holder = os.pread(fd, 4096, 0).decode("utf-8", "replace")
+                os.close(fd)
+                raise FolderBusyError(f"{self.folder} is in use by {_describe_holder(holder)};"
+                                      " one writer at a time: wait for it to end (or stop "
+                                      "it), or choose another folder") from None
+            try:  # the file we locked must still be the folder's (a releaser unlinks it)
+                same = os.stat(self.path).st_ino == os.fstat(fd).st_ino
+            except FileNotFoundError:
+                same = False
+            if same:
+                break
+            os.close(fd)
+        info = {"pid": os.getpid(), "host": socket.gethostname(), "command": self.command,
+                "argv": " ".join(sys.argv)[:500],
+                "since": time.strftime("%Y-%m-%d %H:%M:%S")}
+        os.ftruncate(fd, 0)
+        os.pwrite(fd, json.dumps(info).encode(), 0)
+        self._fd = fd
+        return self
+
+    def release(self) -> None:
+        """Releases the lock and removes its file (idempotent)."""
+        if self._fd is None:
+            return
+        with contextlib.suppress(OSError):
+            os.unlink(self.path)
+        os.close(self._fd)  # closing the descriptor releases the flock
+        self._fd = None
+
+    def __enter__(self) -> FolderLock:
+        return self.acquire()
+
+    def __exit__(self, *exc) -> None:
+        self.release()
+
+
+def _describe_holder(text: str) -> str:
+    import json
+
+    try:
+        h = json.loads(text)
+        return (f"{h.get('command', 'a usvauv-mj command')} (pid {h.get('pid')} on "
+                f"{h.get('host')}, since {h.get('since')})")
+    except (ValueError, TypeError, AttributeError):
+        return "another process (it has not said which yet)"
 
 
 def file_sha256(path: str | os.PathLike) -> str:
@@ -168,7 +287,11 @@ class OutputGuard:
 
     def _manifest(self) -> dict:
         try:
-            data = orjson.loads(self.manifest_path.read_bytes())
+            with open(self.manifest_path, "rb") as f:
+                raw = f.read(MAX_MANIFEST_BYTES + 1)
+            if len(raw) > MAX_MANIFEST_BYTES:  # not ours: ours stays far smaller
+                return {}
+            data = orjson.loads(raw)
         except (OSError, orjson.JSONDecodeError):
             return {}
         files = data.get("files") if isinstance(data, dict) else None

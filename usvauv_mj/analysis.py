@@ -29,7 +29,7 @@ from pathlib import Path
 
 import numpy as np
 
-from usvauv_mj.domain import DOMAIN
+from usvauv_mj.domain import DOMAIN, MAX_AUVS
 from usvauv_mj.logging.reader import LogError, RunLog, read_log
 from usvauv_mj.logging.schemas import METRIC_KEYS
 from usvauv_mj.safeio import OutputGuard, atomic_write
@@ -124,7 +124,55 @@ def _arr(x) -> np.ndarray:
 
 
 def _by_step(log: RunLog, topic: str) -> dict[int, dict]:
-    return {int(m["step"]): m for m in log.topic(topic) if "step" in m}
+    """The messages of ``topic`` by their ``step`` (messages without an integer step, or
+    not objects, are left out: :func:`recompute_metrics` then reports the step missing)."""
+    out = {}
+    for m in log.topic(topic):
+        step = m.get("step") if isinstance(m, dict) else None
+        if isinstance(step, int) and not isinstance(step, bool):
+            out[step] = m
+    return out
+
+
+def _field(log: RunLog, topic: str, step: int, msg: dict, path: str,
+           shape: tuple | None = None) -> np.ndarray:
+    """The numbers at ``path`` (``auv.position_m``) of a message, as a float array.
+
+    Raises:
+        AnalysisError: missing, not numbers, or not of ``shape``; names the file, the topic,
+            the step and the field.
+    """
+    v = msg
+    try:
+        for key in path.split("."):
+            v = v[key]
+        a = _arr(v)
+    except (KeyError, TypeError, ValueError, IndexError):
+        raise AnalysisError(f"{log.path}: {topic} step {step}: field {path} is missing or "
+                            f"not numbers ({str(v)[:60]})") from None
+    if shape is not None and a.shape != shape:
+        raise AnalysisError(f"{log.path}: {topic} step {step}: field {path} has shape "
+                            f"{a.shape}; expected {shape}")
+    return a
+
+
+def _config_number(log: RunLog, cfg: dict, key: str, default: float, lo: float,
+                   hi: float) -> float:
+    """``task_config[key]`` of the log's start record as a number in [lo, hi]."""
+    v = cfg.get(key, default)
+    if isinstance(v, bool) or not isinstance(v, int | float) or not (
+            math.isfinite(v) and lo <= v <= hi):
+        raise AnalysisError(f"{log.path}: usvauv_mj.task_config.{key} = {v!r}; expected a "
+                            f"number in {lo:g}..{hi:g}")
+    return float(v)
+
+
+def _task_config(log: RunLog) -> dict:
+    cfg = log.start.get("task_config", {})
+    if not isinstance(cfg, dict):
+        raise AnalysisError(f"{log.path}: usvauv_mj.task_config = {str(cfg)[:60]}; expected "
+                            "an object")
+    return cfg
 
 
 def _common_steps(log: RunLog, topics: Sequence[str]) -> list[int]:
@@ -161,22 +209,28 @@ def recompute_metrics(log: RunLog) -> tuple[dict, int, list[str]]:
     if not steps:
         raise AnalysisError(f"{log.path}: the reset state (step 0) is missing")
     veh, loc, task = (_by_step(log, t) for t in need)
-    cfg = log.start.get("task_config", {})
-    dt = float(cfg.get("control_timestep_s", log.start.get("control_timestep_s", 1.0)))
-    collision_m = float(cfg.get("collision_distance_m", 5.0))
-    pos0 = _arr(veh[0]["auv"]["position_m"])
-    acc = EpisodeMetrics(len(pos0), dt, collision_m)  # the task's own accumulator
-    prev_pos, prev_e = pos0, _arr(veh[0]["auv"]["energy_j"])
+    cfg = _task_config(log)
+    dt = _config_number(log, cfg, "control_timestep_s",
+                        log.start.get("control_timestep_s", 1.0), 1e-6, 1e6)
+    collision_m = _config_number(log, cfg, "collision_distance_m", 5.0, 0.0, 1e6)
+    pos0 = _field(log, "/vehicles", 0, veh[0], "auv.position_m")
+    n = len(pos0) if pos0.ndim == 2 else 0
+    if not (1 <= n <= MAX_AUVS) or pos0.shape != (n, 3):
+        raise AnalysisError(f"{log.path}: /vehicles step 0: field auv.position_m has shape "
+                            f"{pos0.shape}; expected (N, 3), N = 1..4")
+    acc = EpisodeMetrics(n, dt, collision_m)  # the task's own accumulator
+    prev_pos, prev_e = pos0, _field(log, "/vehicles", 0, veh[0], "auv.energy_j", (n,))
     for s in steps[1:]:
-        pos = _arr(veh[s]["auv"]["position_m"])
-        e = _arr(veh[s]["auv"]["energy_j"])
+        pos = _field(log, "/vehicles", s, veh[s], "auv.position_m", (n, 3))
+        e = _field(log, "/vehicles", s, veh[s], "auv.energy_j", (n,))
         t = task[s]
-        sent = _arr(t["reward_terms"]["transmission"]) > 0
-        rate = _arr(t["service_rate_bps"])
+        sent = _field(log, "/task", s, t, "reward_terms.transmission", (n,)) > 0
+        rate = _field(log, "/task", s, t, "service_rate_bps", (n,))
         for k in np.flatnonzero(sent):
             acc.add_service(float(rate[k]))
         acc.add_step(positions_m=pos, prev_positions_m=prev_pos, energy_j=e - prev_e,
-                     reward=_arr(t["reward"]), estimate_m=_arr(loc[s]["estimate_m"]))
+                     reward=_field(log, "/task", s, t, "reward", (n,)),
+                     estimate_m=_field(log, "/localisation", s, loc[s], "estimate_m", (n, 3)))
         prev_pos, prev_e = pos, e
     m = len(steps) - 1
     metrics = acc.as_dict()
@@ -207,7 +261,11 @@ def summarize(log: RunLog) -> LogSummary:
         AnalysisError: the log lacks what the metrics need.
     """
     start = log.start
-    cfg = start.get("task_config", {})
+    cfg = _task_config(log)
+    n_auvs = cfg.get("n_auvs", 0)
+    if isinstance(n_auvs, bool) or not isinstance(n_auvs, int) or not 0 <= n_auvs <= MAX_AUVS:
+        raise AnalysisError(f"{log.path}: usvauv_mj.task_config.n_auvs = {n_auvs!r}; "
+                            "expected an integer 1..4")
     policy = start.get("policy", "?")
     if isinstance(policy, dict):
         policy = policy.get("name", "?")
@@ -218,7 +276,7 @@ def summarize(log: RunLog) -> LogSummary:
     s = LogSummary(path=log.path, planner=planner,
                    policy=str(policy), sea=str(cfg.get("sea", "?")),
                    seed=start.get("task_seed", start.get("seed")),
-                   n_auvs=int(cfg.get("n_auvs", 0)), expected_steps=cfg.get("episode_steps"),
+                   n_auvs=n_auvs, expected_steps=cfg.get("episode_steps"),
                    complete=log.complete)
     s.notes.extend(log.problems)
     s.metrics, s.steps, notes = recompute_metrics(log)
@@ -657,11 +715,19 @@ def analyze(paths: Sequence[str | os.PathLike], out_dir: str | os.PathLike,
     guard.check(METRICS_FILES + (FIGURE_FILES if figures else ()))
     logs, summaries, notes = [], [], []
     for p in paths:
+        lg = None
         try:
             lg = read_log(p)
             s = summarize(lg)
         except (LogError, AnalysisError) as exc:
-            notes.append(f"skipped {p}: {exc}")
+            why = f" (read: {'; '.join(lg.problems[:1])})" if lg is not None and lg.problems \
+                else ""
+            notes.append(f"skipped {p}: {exc}{why}")
+            continue
+        except (ValueError, TypeError, KeyError, IndexError, AttributeError) as exc:
+            # content the checks above did not foresee: this file is skipped, not the command
+            notes.append(f"skipped {p}: malformed content ({type(exc).__name__}: "
+                         f"{str(exc)[:200]})")
             continue
         logs.append(lg)
         summaries.append(s)

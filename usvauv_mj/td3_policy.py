@@ -22,17 +22,24 @@ Example::
 from __future__ import annotations
 
 import json
+import math
 import os
 import zipfile
 
 import numpy as np
 
-__all__ = ["NumpyActor", "ActorPolicy", "load_actor", "save_actor",
-           "SHIPPED_TD3_N2_EXTREME_FIM"]
+__all__ = ["NumpyActor", "ActorPolicy", "load_actor", "save_actor", "check_actor_headers",
+           "SHIPPED_TD3_N2_EXTREME_FIM", "MAX_ACTOR_PARAMETERS", "MAX_META_CHARS"]
 
 SHIPPED_TD3_N2_EXTREME_FIM = os.path.join(os.path.dirname(__file__), "assets",
                                           "td3_n2_extreme_fim.npz")
 """The TD3 actor shipped with the package (N = 2, ``extreme`` sea, FIM planner)."""
+MAX_ACTOR_PARAMETERS = 2**25
+"""Most numbers (weights and biases, all layers) an actor file may declare: 33.5 M, 268 MB
+as float64 (the shipped actors hold ~40 k). Checked from the arrays' headers before any is
+read, so a small file declaring a huge layer (a "zip bomb") is refused, not allocated."""
+MAX_META_CHARS = 2**20
+"""Longest ``meta`` JSON string of an actor file (characters; the shipped ones are < 1 k)."""
 
 
 class NumpyActor:
@@ -150,6 +157,59 @@ def save_actor(path: str, actor: NumpyActor) -> None:
         np.savez_compressed(f, **arrays)
 
 
+def _npy_header(f) -> tuple[tuple, np.dtype]:
+    """(shape, dtype) of the ``.npy`` stream ``f`` from its header (the array is not read)."""
+    fmt = np.lib.format
+    version = fmt.read_magic(f)
+    if version == (1, 0):
+        shape, _, dtype = fmt.read_array_header_1_0(f)
+    elif version == (2, 0):
+        shape, _, dtype = fmt.read_array_header_2_0(f)
+    else:
+        raise ValueError(f"npy format version {version}; expected 1.0 or 2.0")
+    return tuple(shape), dtype
+
+
+def check_actor_headers(path: str) -> dict[str, tuple]:
+    """Reads the header of every array of an actor ``.npz`` without reading the arrays, and
+    refuses absurd declarations before anything is allocated.
+
+    Returns:
+        ``{name: shape}`` of the arrays (``W0``, ``b0``, ..., ``meta``).
+
+    Raises:
+        ValueError: an array that is not float (weights) or a string (``meta``), more than
+            :data:`MAX_ACTOR_PARAMETERS` numbers in all, a ``meta`` longer than
+            :data:`MAX_META_CHARS`, or not a zip of ``.npy`` arrays.
+    """
+    shapes, total = {}, 0
+    with zipfile.ZipFile(path) as z:
+        for info in z.infolist():
+            if not info.filename.endswith(".npy"):
+                continue
+            name = info.filename[:-4]
+            with z.open(info) as f:
+                shape, dtype = _npy_header(f)
+            if any((not isinstance(d, int)) or d < 0 for d in shape):
+                raise ValueError(f"array {name!r} declares the shape {shape}")
+            count = math.prod(shape)
+            if name == "meta":
+                if dtype.kind != "U" or shape != () or dtype.itemsize > 4 * MAX_META_CHARS:
+                    raise ValueError(f"'meta' is {dtype} {shape}; expected one JSON string of "
+                                     f"at most {MAX_META_CHARS} characters")
+            elif dtype.kind != "f" or dtype.itemsize > 8:
+                raise ValueError(f"array {name!r} has dtype {dtype}; expected float32 or "
+                                 "float64 weights")
+            else:
+                total += count
+                if total > MAX_ACTOR_PARAMETERS:
+                    raise ValueError(f"array {name!r} {shape} brings the actor to {total:.3g} "
+                                     f"numbers; an actor holds at most "
+                                     f"{MAX_ACTOR_PARAMETERS:.3g} (refused before reading)")
+            shapes[name] = shape
+    return shapes
+
+
 def load_actor(path: str = SHIPPED_TD3_N2_EXTREME_FIM) -> NumpyActor:
     """Loads an exported actor: ``load_actor(path)(state (N, D)) -> actions (N, 2)``.
 
@@ -158,8 +218,11 @@ def load_actor(path: str = SHIPPED_TD3_N2_EXTREME_FIM) -> NumpyActor:
         ValueError: the file is not an exported actor, or its weights are unusable (the
             message names the file).
     """
+    if os.path.isdir(path):
+        raise IsADirectoryError(f"{path} is a folder, not an actor file (.npz)")
     try:
-        with np.load(path, allow_pickle=False) as z:
+        shapes = check_actor_headers(path)  # sizes and types first, from the headers
+        with np.load(path, allow_pickle=False) as z:  # no pickle: the file cannot run code
             if "meta" not in z:
                 raise ValueError("no 'meta' entry")
             meta = json.loads(str(z["meta"]))
@@ -169,9 +232,19 @@ def load_actor(path: str = SHIPPED_TD3_N2_EXTREME_FIM) -> NumpyActor:
             if isinstance(n_layers, bool) or not isinstance(n_layers, int) or not (
                     1 <= n_layers <= 64):
                 raise ValueError(f"meta n_layers = {n_layers!r}; expected 1..64")
+            for i in range(n_layers):
+                w, b = shapes.get(f"W{i}"), shapes.get(f"b{i}")
+                if w is None or b is None:
+                    raise ValueError(f"no W{i} / b{i} (meta n_layers = {n_layers})")
+                if len(w) != 3 or len(b) != 2:
+                    raise ValueError(f"layer {i}: W {w}, b {b}; expected W (n_agents, in, "
+                                     "out) and b (n_agents, out)")
             weights = [(z[f"W{i}"], z[f"b{i}"]) for i in range(n_layers)]
         return NumpyActor(weights, head=meta.get("head", "tanh"), meta=meta)
     except FileNotFoundError:
         raise
+    except RecursionError:
+        raise ValueError(f"{path} is not a usable exported actor: its meta is nested too "
+                         "deep") from None
     except (ValueError, KeyError, OSError, EOFError, zipfile.BadZipFile) as exc:
         raise ValueError(f"{path} is not a usable exported actor: {exc}") from None

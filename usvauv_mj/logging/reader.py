@@ -4,10 +4,21 @@ The reader walks the file's records in order (``mcap.stream_reader.StreamReader`
 needs neither the summary nor the footer: a file whose writer was killed reads up to its last
 complete chunk, and :attr:`RunLog.complete` / :attr:`RunLog.problems` say what was missing.
 
-It is also safe on hostile files: chunks are decompressed by this module with a bound on the
-output (:data:`MAX_CHUNK_BYTES` per chunk and :data:`MAX_EXPANSION` times the file's size in
-all, at least :data:`MIN_TOTAL_BYTES`), so a small crafted file cannot expand into gigabytes
-(a "decompression bomb"); a record longer than the file is damage, not an allocation.
+It is also safe on hostile files, in time and in memory:
+
+* **bytes**: chunks are decompressed by this module with a bound on the output
+  (:data:`MAX_CHUNK_BYTES` per chunk and :data:`MAX_EXPANSION` times the file's size in all,
+  at least :data:`MIN_TOTAL_BYTES`), so a small crafted file cannot expand into gigabytes (a
+  "decompression bomb"); a record longer than the file is damage, not an allocation; a
+  chunk's records are decoded one at a time, not listed;
+* **objects**: JSON is decoded into Python objects only within a budget of
+  :data:`MAX_OBJECTS_PER_BYTE` objects per byte of file (at least :data:`MIN_OBJECTS`),
+  counted from the bytes of each message *before* it is parsed (every value needs a ``,``,
+  ``[``, ``{`` or ``:`` before it, so their count bounds the objects) and each message
+  counts for its own record; ``[{},{},...]`` packed into lz4 chunks (three bytes a dict of
+  64) therefore ends the reading at the budget, like damage, instead of building a
+  hundred million dicts. A real log uses ~0.15 objects per byte of file.
+
 :func:`repair_log` rewrites whatever is readable into a complete file.
 """
 
@@ -15,17 +26,21 @@ from __future__ import annotations
 
 import io
 import os
+import zlib
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 import orjson
+from mcap.data_stream import ReadDataStream
 from mcap.exceptions import InvalidMagic, McapError
+from mcap.opcode import Opcode
 from mcap.records import Channel, Chunk, Footer, Message, Metadata, Schema
-from mcap.stream_reader import StreamReader, breakup_chunk
+from mcap.stream_reader import StreamReader
 
-__all__ = ["LogError", "MAX_CHUNK_BYTES", "MAX_EXPANSION", "MIN_TOTAL_BYTES", "RunLog",
-           "iter_records", "read_log", "repair_log", "validate_log"]
+__all__ = ["LogError", "MAX_CHUNK_BYTES", "MAX_EXPANSION", "MIN_TOTAL_BYTES",
+           "MAX_OBJECTS_PER_BYTE", "MIN_OBJECTS", "ObjectBudget", "RunLog", "iter_records",
+           "read_log", "repair_log", "validate_log"]
 
 MAX_CHUNK_BYTES = 64 * 2**20
 """Largest uncompressed chunk read (bytes); the logger writes ~0.5 MiB chunks
@@ -34,6 +49,11 @@ MAX_EXPANSION = 100
 """Most uncompressed bytes per byte of file (the logger's lz4 chunks expand ~4-8 x)."""
 MIN_TOTAL_BYTES = 256 * 2**20
 """Uncompressed bytes any file may expand to, whatever its size."""
+MAX_OBJECTS_PER_BYTE = 1
+"""Python objects (JSON values and keys, and 3 per message: the message, its tuple and its
+time) the reader may build per byte of file; a real log needs ~0.15."""
+MIN_OBJECTS = 2**21
+"""Objects any file may build, whatever its size (2 M: ~150 MB of empty dicts at worst)."""
 
 
 class LogError(ValueError):
@@ -81,11 +101,42 @@ class RunLog:
         return self.metadata.get("episode_end")
 
 
-def _decode_metadata(record: Metadata) -> dict:
+class ObjectBudget:
+    """How many Python objects decoding a file may still build (see the module docstring).
+
+    Args:
+        file_size: the file's size in bytes.
+    """
+
+    def __init__(self, file_size: int) -> None:
+        self.limit = max(MIN_OBJECTS, MAX_OBJECTS_PER_BYTE * int(file_size))
+        self.left = self.limit
+
+    def take(self, n: int) -> None:
+        """Spends ``n`` objects.
+
+        Raises:
+            McapError: the budget is spent (the reading ends there, like damage).
+        """
+        self.left -= n
+        if self.left < 0:
+            raise McapError(f"the file's JSON would build more than {self.limit} Python "
+                            f"objects ({MAX_OBJECTS_PER_BYTE} per byte of file, at least "
+                            f"{MIN_OBJECTS}); the rest is not decoded")
+
+    def loads(self, data):
+        """``orjson.loads(data)`` once its worst-case object count is paid for."""
+        b = data.encode() if isinstance(data, str) else bytes(data)
+        self.take(1 + b.count(b",") + b.count(b"[") + b.count(b"{") + b.count(b":"))
+        return orjson.loads(b)
+
+
+def _decode_metadata(record: Metadata, budget: ObjectBudget) -> dict:
     out = {}
     for k, v in record.metadata.items():
+        budget.take(2)
         try:
-            out[k] = orjson.loads(v)
+            out[k] = budget.loads(v)
         except orjson.JSONDecodeError:
             out[k] = v
     return out
@@ -137,14 +188,40 @@ def iter_records(f, file_size: int):
         if isinstance(record, Chunk):
             data = _decompress(record, min(MAX_CHUNK_BYTES, budget))
             budget -= len(data)
-            plain = Chunk(compression="", data=data,
-                          message_start_time=record.message_start_time,
-                          message_end_time=record.message_end_time,
-                          uncompressed_crc=record.uncompressed_crc,
-                          uncompressed_size=record.uncompressed_size)
-            yield from breakup_chunk(plain, validate_crc=True)
+            if record.uncompressed_crc != 0 and zlib.crc32(data) != record.uncompressed_crc:
+                raise McapError("a chunk's CRC does not match its content")
+            yield from _chunk_records(data)
         else:
             yield record
+
+
+def _chunk_records(data: bytes):
+    """The records of a decompressed chunk, one at a time (``mcap.stream_reader.
+    breakup_chunk`` lists them all first: millions of tiny records in one chunk)."""
+    stream = ReadDataStream(io.BytesIO(data))
+    end = len(data)
+    while stream.count < end:
+        if end - stream.count < 9:
+            raise McapError("a chunk ends inside a record header")
+        opcode = stream.read1()
+        length = stream.read8()
+        if length > end - stream.count:
+            raise McapError(f"a chunk record declares {length} bytes, more than the chunk "
+                            "holds")
+        start = stream.count
+        if opcode == Opcode.CHANNEL:
+            yield Channel.read(stream)
+        elif opcode == Opcode.MESSAGE:
+            if length < 22:
+                raise McapError(f"a message record of {length} bytes (at least 22)")
+            yield Message.read(stream, length)
+        elif opcode == Opcode.SCHEMA:
+            yield Schema.read(stream)
+        else:  # unknown chunk record type
+            stream.read(length)
+        if stream.count != start + length:
+            raise McapError(f"a chunk record (opcode {opcode}) is not the {length} bytes it "
+                            "declares")
 
 
 def read_log(path: str | os.PathLike, topics: set[str] | None = None) -> RunLog:
@@ -175,18 +252,21 @@ def read_log(path: str | os.PathLike, topics: set[str] | None = None) -> RunLog:
         f = open(p, "rb")  # noqa: SIM115 - closed below
     except OSError as exc:
         raise LogError(f"{p}: cannot be read ({exc.strerror or exc})") from None
+    budget = ObjectBudget(p.stat().st_size)
     with f:
         try:
             for record in iter_records(f, p.stat().st_size):
                 n_records += 1
                 if isinstance(record, Schema):
+                    budget.take(8)
                     schemas[record.id] = record
                 elif isinstance(record, Channel):
+                    budget.take(8)
                     channels[record.id] = record
                     schema = schemas.get(record.schema_id)
                     if schema is not None:
                         try:
-                            body = orjson.loads(schema.data) if schema.data else {}
+                            body = budget.loads(schema.data) if schema.data else {}
                         except orjson.JSONDecodeError:
                             body = {}
                         log.schemas[record.topic] = (schema.name, body)
@@ -196,14 +276,15 @@ def read_log(path: str | os.PathLike, topics: set[str] | None = None) -> RunLog:
                         raise McapError(f"message on unknown channel {record.channel_id}")
                     if topics is not None and ch.topic not in topics:
                         continue
+                    budget.take(3)  # the tuple, its time and the list's slot
                     try:
-                        msg = orjson.loads(record.data)
+                        msg = budget.loads(record.data)
                     except orjson.JSONDecodeError:
                         bad_json += 1
                         continue
                     log.messages.setdefault(ch.topic, []).append((record.log_time, msg))
                 elif isinstance(record, Metadata):
-                    log.metadata[record.name] = _decode_metadata(record)
+                    log.metadata[record.name] = _decode_metadata(record, budget)
                 elif isinstance(record, Footer):
                     # the logger's commit trailer has no summary: only close() writes one
                     log.complete = record.summary_start != 0
@@ -251,7 +332,8 @@ def repair_log(src: str | os.PathLike, dst: str | os.PathLike) -> dict:
         what was copied, whether ``src`` was complete, and the damage that ended the copy.
 
     Raises:
-        LogError: ``src`` is missing or holds no readable record.
+        LogError: ``src`` is missing, a folder, or holds no readable record or no readable
+            message (then nothing is written: a copy without messages repairs nothing).
         FileExistsError: ``dst`` exists.
     """
     from mcap.writer import CompressionType, Writer
@@ -259,9 +341,11 @@ def repair_log(src: str | os.PathLike, dst: str | os.PathLike) -> dict:
     from usvauv_mj.safeio import atomic_write
 
     p, out = Path(src), Path(dst)
+    if p.is_dir():
+        raise LogError(f"{p}: a folder, not a log file")
     if not p.is_file():
         raise LogError(f"{p}: no such file")
-    if out.exists():
+    if out.exists() or out.is_symlink():
         raise FileExistsError(f"{out} exists; choose another output")
     counts = {"messages": 0, "metadata": 0, "complete": False, "problem": None}
     n_records = 0
@@ -295,6 +379,10 @@ def repair_log(src: str | os.PathLike, dst: str | os.PathLike) -> dict:
                                f"{exc})") from None
             counts["problem"] = f"{type(exc).__name__}: {exc}" if str(exc) else type(
                 exc).__name__
+        if counts["messages"] == 0:  # raised inside the atomic write: nothing is left behind
+            raise LogError(f"{p}: no readable message to copy" + (
+                f" (the file is damaged from its start: {counts['problem']})"
+                if counts["problem"] else "") + f"; {out} not written")
         w.finish()
     return counts
 

@@ -4,7 +4,19 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["make_dm_env", "reseed", "close_dm_env", "render_rgb", "RENDER_MODES"]
+__all__ = ["make_dm_env", "reseed", "close_dm_env", "render_rgb", "RENDER_MODES",
+           "NO_EPISODE", "check_episode_running"]
+
+NO_EPISODE = ("step() with no episode running (the last one ended, or reset() was never "
+              "called); call reset() first")
+"""What every wrapper's ``step`` says when there is no episode to step (a ``ValueError``):
+the dm_control environment underneath would start a new episode silently instead."""
+
+
+def check_episode_running(running: bool) -> None:
+    """Raises ``ValueError(NO_EPISODE)`` unless an episode is running."""
+    if not running:
+        raise ValueError(NO_EPISODE)
 
 RENDER_MODES: tuple[str, ...] = ("rgb_array",)
 """Render modes the wrappers accept: ``rgb_array`` returns

@@ -27,6 +27,7 @@ from gymnasium import spaces
 from usvauv_mj.suite.usv_auv import state_dim
 from usvauv_mj.wrappers.common import (
     RENDER_MODES,
+    check_episode_running,
     check_render_mode,
     close_dm_env,
     make_dm_env,
@@ -66,6 +67,7 @@ class DataCollectionEnv(gymnasium.Env):
                              "AUVs use usvauv_mj.wrappers.parallel_env or torchrl_env)")
         self.render_mode = render_mode
         self.dm_env = make_dm_env(1, sea, usv_planner, seed, **task_kwargs)
+        self._running = False  # an episode to step: set by reset, cleared at its end
         self.observation_space = spaces.Box(-np.inf, np.inf, (state_dim(1),), np.float32)
         self.action_space = spaces.Box(-1.0, 1.0, (2,), np.float32)
 
@@ -91,19 +93,23 @@ class DataCollectionEnv(gymnasium.Env):
         if seed is not None:
             reseed(self.dm_env, seed)
         ts = self.dm_env.reset()
+        self._running = True
         return self._obs(ts), self._info(ts)
 
     def step(self, action):
         """One 1 s control step.
 
         Raises:
-            ValueError: the action is not 2 finite numbers in [-1, 1].
+            ValueError: no episode is running (it ended: call ``reset``), or the action is
+                not 2 finite numbers in [-1, 1].
         """
+        check_episode_running(self._running)
         a = np.asarray(action, dtype=np.float64)
         if a.shape != (2,):
             raise ValueError(f"action shape {a.shape}; expected (2,) = [v_norm, theta_norm]")
         ts = self.dm_env.step(a[None, :])
         last = bool(ts.last())
+        self._running = not last
         terminated = last and float(ts.discount) == 0.0
         info = self._info(ts)
         if last:

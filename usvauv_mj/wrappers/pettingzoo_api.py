@@ -18,6 +18,7 @@ from pettingzoo import ParallelEnv
 from usvauv_mj.suite.usv_auv import state_dim
 from usvauv_mj.wrappers.common import (
     RENDER_MODES,
+    check_episode_running,
     check_render_mode,
     close_dm_env,
     make_dm_env,
@@ -102,8 +103,7 @@ class DataCollectionParallelEnv(ParallelEnv):
             ValueError: the episode is over (call ``reset``), an agent's action is missing or
                 unknown, or an action is not 2 finite numbers in [-1, 1].
         """
-        if not self.agents:
-            raise ValueError("step() after the episode ended; call reset() first")
+        check_episode_running(bool(self.agents))
         unknown = set(actions) - set(self.agents)
         missing = set(self.agents) - set(actions)
         if unknown or missing:

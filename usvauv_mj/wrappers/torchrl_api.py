@@ -12,10 +12,10 @@ from tensordict import TensorDict
 from torchrl.data import Bounded, Categorical, Composite, Unbounded
 from torchrl.envs import EnvBase
 
-from usvauv_mj.suite.actions import ACTION_FRAMES, from_target_frame
+from usvauv_mj.suite.actions import ACTION_FRAMES, check_action, from_target_frame
 from usvauv_mj.suite.observations import OBSERVATIONS, team_dim
 from usvauv_mj.suite.usv_auv import state_dim
-from usvauv_mj.wrappers.common import close_dm_env, make_dm_env, reseed
+from usvauv_mj.wrappers.common import check_episode_running, close_dm_env, make_dm_env, reseed
 
 __all__ = ["UsvAuvEnv", "DONE_KEYS", "team_done_spec", "fill_done"]
 
@@ -89,6 +89,7 @@ class UsvAuvEnv(EnvBase):
         n = self.dm_env.task.config.n_auvs
         self.observation_key, self.action_frame = observation, action_frame
         self._last_obs = None
+        self._running = False  # an episode to step: set by _reset, cleared at its end
         d = team_dim() if observation == "team" else state_dim(n)
         self.n_agents, self.obs_dim = n, d
         self.observation_spec = Composite(
@@ -120,14 +121,22 @@ class UsvAuvEnv(EnvBase):
 
     def _reset(self, tensordict=None, **kwargs) -> TensorDict:
         ts = self.dm_env.reset()
+        self._running = True
         agents = self._obs(ts)
         out = {"agents": agents}
         self._done(out, agents, False, False)
         return TensorDict(out, batch_size=[])
 
     def _step(self, tensordict) -> TensorDict:
-        a = np.clip(tensordict["agents", "action"].detach().cpu().numpy().astype(np.float64),
-                    -1.0, 1.0)
+        """One step of the team.
+
+        Raises:
+            ValueError: no episode is running (call ``reset``), or an action that is not
+                finite or outside [-1, 1] (refused, as every interface does: clip
+                exploration noise in the agent).
+        """
+        check_episode_running(self._running)
+        a = check_action(tensordict["agents", "action"].detach().cpu().numpy(), self.n_agents)
         if self.action_frame == "target":
             o = self._last_obs
             a = from_target_frame(a, o["position_estimate"], o["target_position"])
@@ -135,6 +144,7 @@ class UsvAuvEnv(EnvBase):
         agents = self._obs(ts)
         agents["reward"] = torch.as_tensor(np.asarray(ts.reward), dtype=torch.float32)[:, None]
         last = bool(ts.last())
+        self._running = not last
         out = {"agents": agents}
         self._done(out, agents, last, last and float(ts.discount) == 0.0)
         return TensorDict(out, batch_size=[])

@@ -18,6 +18,7 @@ from tensordict import TensorDict
 from torchrl.data import Bounded, Composite, Unbounded
 from torchrl.envs import EnvBase
 
+from usvauv_mj.suite.actions import check_action
 from usvauv_mj.suite.usv_agent import (
     OBS_DIM,
     UsvAgentConfig,
@@ -26,7 +27,7 @@ from usvauv_mj.suite.usv_agent import (
     usv_observation,
     usv_reward,
 )
-from usvauv_mj.wrappers.common import close_dm_env, make_dm_env, reseed
+from usvauv_mj.wrappers.common import check_episode_running, close_dm_env, make_dm_env, reseed
 from usvauv_mj.wrappers.torchrl_api import fill_done, team_done_spec
 
 __all__ = ["UsvAgentEnv", "frozen_auv_policy"]
@@ -93,6 +94,7 @@ class UsvAgentEnv(EnvBase):
             reward=Unbounded(shape=(1, 1), dtype=torch.float32), shape=(1,)))
         self.done_spec = team_done_spec(1)
         self._ts = None
+        self._running = False  # an episode to step: set by _reset, cleared at its end
         self.last_waypoint: np.ndarray | None = None
         """The waypoint of the last decision (m)."""
         self.last_rewards: np.ndarray | None = None
@@ -118,14 +120,21 @@ class UsvAgentEnv(EnvBase):
         if hasattr(self.auv_policy, "reset"):
             self.auv_policy.reset()
         self._ts = self.dm_env.reset()
+        self._running = True
         agents = self._obs()
         out = {"agents": agents}
         self._done(out, agents, False, False)
         return TensorDict(out, batch_size=[])
 
     def _step(self, tensordict) -> TensorDict:
-        a = tensordict["agents", "action"].detach().cpu().numpy().astype(np.float64)
-        a = np.clip(a.reshape(-1), -1.0, 1.0)
+        """One USV decision (``decision_steps`` control steps).
+
+        Raises:
+            ValueError: no episode is running (call ``reset``), or an action that is not
+                finite or outside [-1, 1] (refused, as every interface does).
+        """
+        check_episode_running(self._running)
+        a = check_action(tensordict["agents", "action"].detach().cpu().numpy(), 1).reshape(-1)
         task = self.task
         wp = action_to_waypoint(a, task.usv_view().gps_xy, self.agent)
         task.set_usv_waypoint(self.dm_env.physics, wp)
@@ -138,6 +147,7 @@ class UsvAgentEnv(EnvBase):
             if ts.last():
                 break
         self._ts = ts
+        self._running = not ts.last()
         self.last_rewards = np.asarray(rewards)
         agents = self._obs()
         agents["reward"] = torch.tensor([[float(np.mean(rewards))]], dtype=torch.float32)

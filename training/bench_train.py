@@ -14,6 +14,16 @@ and ``loop_over_floor`` the loop's share of it (1.0 = the two overlap perfectly)
 
 from __future__ import annotations
 
+import sys
+
+if __name__ == "__main__" and not __package__:  # python training/bench_train.py: run as -m
+    import os
+    import runpy
+
+    sys.path[0] = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+    runpy.run_module("training.bench_train", run_name="__main__", alter_sys=True)
+    sys.exit(0)
+
 import argparse
 import json
 import os

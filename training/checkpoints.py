@@ -186,8 +186,8 @@ def load_checkpoint_file(path: str) -> dict:
         with zipfile.ZipFile(path) as z:
             packed = [i.filename for i in z.infolist() if i.compress_type != zipfile.ZIP_STORED]
     except (zipfile.BadZipFile, OSError) as exc:
-        raise ValueError(f"the checkpoint {path} is not a torch checkpoint (not a zip archive: "
-                         f"{exc})") from None
+        raise ValueError(f"the checkpoint {path} cannot be read (not a zip archive as "
+                         f"torch.save writes: {exc})") from None
     if packed:  # torch.save stores its entries: nothing can expand beyond the file's size
         raise ValueError(f"the checkpoint {path} has compressed entries ({packed[0]}, ...); "
                          "torch.save writes none: refused")

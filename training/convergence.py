@@ -3,6 +3,16 @@ stay flat for ``patience`` consecutive episodes, each against a threshold in its
 
 from __future__ import annotations
 
+import sys
+
+if __name__ == "__main__" and not __package__:  # python training/convergence.py: run as -m
+    import os
+    import runpy
+
+    sys.path[0] = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+    runpy.run_module("training.convergence", run_name="__main__", alter_sys=True)
+    sys.exit(0)
+
 import math
 
 import numpy as np

@@ -8,6 +8,14 @@ from __future__ import annotations
 
 import sys
 
+if __name__ == "__main__" and not __package__:  # python training/ddpg.py: run as -m
+    import os
+    import runpy
+
+    sys.path[0] = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+    runpy.run_module("training.ddpg", run_name="__main__", alter_sys=True)
+    sys.exit(0)
+
 from . import cli
 from .td3 import TD3
 

@@ -24,6 +24,14 @@ import io
 import json
 import os
 import sys
+
+if __name__ == "__main__" and not __package__:  # python training/evaluate.py: run as -m
+    import os
+    import runpy
+
+    sys.path[0] = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+    runpy.run_module("training.evaluate", run_name="__main__", alter_sys=True)
+    sys.exit(0)
 import time
 import warnings
 from typing import TYPE_CHECKING

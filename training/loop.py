@@ -20,7 +20,7 @@ from .convergence import make_convergence_monitor
 from .envs import obs_dim
 from .networks import export_actor, numpy_actor
 from .replay import fold_agents, make_replay_buffer
-from .train_log import make_logger
+from .train_log import json_safe, make_logger
 from .validation import make_validator
 
 __all__ = ["train"]
@@ -190,8 +190,8 @@ def train(cfg: Config, args: argparse.Namespace, learner_factory) -> dict:
                                          if c["learning_wall_s"] else None))
     from usvauv_mj.safeio import atomic_write_text
 
-    atomic_write_text(os.path.join(cfg.logger.output_dir, "summary.json"),
-                      json.dumps(summary, indent=2, default=float))
+    atomic_write_text(os.path.join(cfg.logger.output_dir, "summary.json"),  # JSON: no ±inf
+                      json.dumps(json_safe(summary), indent=2, allow_nan=False))
     return summary
 
 

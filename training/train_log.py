@@ -10,7 +10,7 @@ import os
 
 from .config import Config
 
-__all__ = ["CSV_FIELDS", "Logger", "make_logger"]
+__all__ = ["CSV_FIELDS", "Logger", "make_logger", "json_safe"]
 
 
 CSV_FIELDS = ["episode", "frames", "updates", "wall_s", "return", "ARPT", "SDR_Mbps", "EC_W",
@@ -25,24 +25,28 @@ class Logger:
     """Appends one CSV row per episode and mirrors the numbers to TensorBoard. On resume the
     CSV is cut back to the checkpoint's episode count, so no row is duplicated, and keeps its
     own columns (a run started before a column was added goes on without it, rather than
-    writing rows longer than its header)."""
+    writing rows longer than its header).
+
+    ``train.csv`` is append-safe: the header is written atomically (temporary file, fsync,
+    rename), each row is one ``write`` of a whole line to a file opened ``O_APPEND``, then
+    fsync-ed, so a reader sees whole rows and a crash can leave at most one torn last line,
+    which a resume drops (it keeps only whole lines, up to the checkpoint's episode)."""
 
     def __init__(self, cfg: Config, resume_episodes: int | None) -> None:
+        from usvauv_mj.safeio import atomic_write_text
+
         d = cfg.logger.output_dir
         os.makedirs(d, exist_ok=True)
         self.path = os.path.join(d, "train.csv")
         self.fields = list(CSV_FIELDS)
         if resume_episodes is not None and os.path.exists(self.path):
-            from usvauv_mj.safeio import atomic_write_text
-
             with open(self.path) as f:
-                lines = f.readlines()
+                lines = [ln for ln in f.readlines() if ln.endswith("\n")]  # no torn line
             if lines and lines[0].strip():
                 self.fields = lines[0].strip().split(",")
             atomic_write_text(self.path, "".join(lines[: 1 + resume_episodes]))
         elif resume_episodes is None or not os.path.exists(self.path):
-            with open(self.path, "w") as f:
-                f.write(",".join(CSV_FIELDS) + "\n")
+            atomic_write_text(self.path, ",".join(CSV_FIELDS) + "\n")
         self.tb = None
         if cfg.logger.tensorboard:
             try:
@@ -81,8 +85,15 @@ class Logger:
                 return f"{v:.6g}"
             return str(v)
 
-        with open(self.path, "a") as f:
-            f.write(",".join(fmt(row.get(k)) for k in self.fields) + "\n")
+        line = (",".join(fmt(row.get(k)) for k in self.fields) + "\n").encode("utf-8")
+        fd = os.open(self.path, os.O_WRONLY | os.O_APPEND)
+        try:  # one write of the whole row (a short write is retried from where it stopped)
+            view = memoryview(line)
+            while view:
+                view = view[os.write(fd, view):]
+            os.fsync(fd)
+        finally:
+            os.close(fd)
         if self.tb is not None:
             step = int(row["episode"])
             for k, v in row.items():
@@ -93,6 +104,23 @@ class Logger:
     def close(self) -> None:
         if self.tb is not None:
             self.tb.close()
+
+
+def json_safe(value):
+    """``value`` with every non-finite float (no validation yet: a best score of -inf; a NaN
+    loss) as ``None`` and tensors / NumPy scalars as floats, so that ``json.dumps`` writes
+    valid JSON (which has no ``Infinity`` or ``NaN``)."""
+    if isinstance(value, dict):
+        return {k: json_safe(v) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [json_safe(v) for v in value]
+    if value is None or isinstance(value, bool | int | str):
+        return value
+    try:
+        f = float(value)
+    except (TypeError, ValueError):
+        return str(value)
+    return f if math.isfinite(f) else None
 
 
 def _flatten(d: dict, prefix: str = "") -> dict:

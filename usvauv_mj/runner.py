@@ -61,6 +61,9 @@ MAX_STEPS = 1_000_000
 ~2 GB). Larger numbers are typing errors, and beyond 2**64 they cannot even be logged."""
 MAX_EPISODES = 10_000
 """Most episodes one run accepts (each has its own log)."""
+RUN_ADVICE = ("choose another --video path (run never replaces a file it did not make: it "
+              "has no --force; delete or move the file to replace it)")
+"""What a refused output of ``run`` tells the user (``run`` has no ``--force``)."""
 
 
 class RunInterrupted(KeyboardInterrupt):
@@ -175,7 +178,7 @@ class RunConfig:
             from usvauv_mj.safeio import check_output_file
 
             for path in self.video_paths(None):  # refused before anything is simulated
-                check_output_file(path, "run")
+                check_output_file(path, "run", advice=RUN_ADVICE)
 
     def video_paths(self, run_dir: Path | None) -> list[Path]:
         """The video file of each episode (empty without a video; with the default name,
@@ -493,7 +496,7 @@ def run(config: RunConfig, stream=None) -> RunResult:
     from usvauv_mj.safeio import OutputGuard
 
     run_dir = _run_dir(Path(cfg.out_dir))
-    guard = OutputGuard(run_dir, "run")
+    guard = OutputGuard(run_dir, "run", advice=RUN_ADVICE)
     result = RunResult(run_dir=run_dir, config=cfg, policy=description)
     bar = None
     if cfg.progress:

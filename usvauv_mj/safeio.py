@@ -257,15 +257,19 @@ class OutputGuard:
         folder: where the files go (created if missing).
         command: the command's name (``run``, ``analyze``, ``sea``, ...), recorded per file.
         force: replace any existing file (the CLI's ``--force``).
+        advice: what a refusal tells the user to do (default: another ``--out`` or
+            ``--force``; a command without ``--force`` says what it has instead).
 
     Raises:
         OutputError: the folder cannot be created or is not writable.
     """
 
-    def __init__(self, folder: str | os.PathLike, command: str, force: bool = False) -> None:
+    def __init__(self, folder: str | os.PathLike, command: str, force: bool = False,
+                 advice: str | None = None) -> None:
         self.folder = Path(folder)
         self.command = command
         self.force = bool(force)
+        self.advice = advice or "choose another output (--out) or pass --force to replace"
         for parent in (self.folder, *self.folder.parents):
             if parent.exists():
                 if not parent.is_dir():
@@ -337,8 +341,7 @@ class OutputGuard:
             bad.append(f"{path} ({who})")
         if bad:
             raise OutputExistsError(
-                f"usvauv-mj {self.command} would overwrite {', '.join(bad)}; choose another "
-                "output (--out) or pass --force to replace")
+                f"usvauv-mj {self.command} would overwrite {', '.join(bad)}; {self.advice}")
 
     def _record(self, name: str, path: Path) -> None:
         files = self._manifest()
@@ -426,12 +429,13 @@ def save_figure(fig, path: str | os.PathLike, command: str, force: bool = False,
     return OutputGuard(path.parent, command, force).save_figure(path.name, fig, **savefig_kw)
 
 
-def check_output_file(path: str | os.PathLike, command: str, force: bool = False) -> Path:
+def check_output_file(path: str | os.PathLike, command: str, force: bool = False,
+                      advice: str | None = None) -> Path:
     """Refuses ``path`` before any work (see :meth:`OutputGuard.check`); returns it."""
     path = Path(path)
     if path.is_dir():
         raise OutputError(f"{path} is a folder; expected a file name")
-    OutputGuard(path.parent, command, force).check([path.name])
+    OutputGuard(path.parent, command, force, advice).check([path.name])
     return path
 
 

@@ -27,6 +27,7 @@ data from which the shaft power could be computed.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import csv
 import io
 import math
@@ -396,21 +397,27 @@ def run_table(cfg: TableConfig, out_dir: str, log_dir: str | None = None, force:
           f"policy {_shown(description)}, {cfg.workers} worker(s)", file=stream)
     episodes = list(kept)
     t0 = time.perf_counter()
-    if not jobs:
-        pass
-    elif cfg.workers == 1:
-        for i, job in enumerate(jobs):
-            episodes.append(_job(job))
-            print(f"  [{i + 1}/{len(jobs)}] {job[0]} seed {job[1]}: SDR "
-                  f"{episodes[-1]['SDR_Mbps']:.3f} Mbps, EKF "
-                  f"{episodes[-1]['ekf_mean_m']:.3f} m ({time.perf_counter() - t0:.0f} s)",
-                  file=stream, flush=True)
-    else:
-        import multiprocessing as mp
-        from concurrent.futures import ProcessPoolExecutor
+    try:
+        if not jobs:
+            pass
+        elif cfg.workers == 1:
+            for i, job in enumerate(jobs):
+                episodes.append(_job(job))
+                print(f"  [{i + 1}/{len(jobs)}] {job[0]} seed {job[1]}: SDR "
+                      f"{episodes[-1]['SDR_Mbps']:.3f} Mbps, EKF "
+                      f"{episodes[-1]['ekf_mean_m']:.3f} m ({time.perf_counter() - t0:.0f} s)",
+                      file=stream, flush=True)
+        else:
+            from usvauv_mj.interrupts import process_pool
 
-        with ProcessPoolExecutor(cfg.workers, mp_context=mp.get_context("spawn")) as ex:
-            episodes += list(ex.map(_job, jobs))
+            # an interrupt terminates the workers: no traceback of theirs, nothing leaked
+            with process_pool(cfg.workers) as pool:
+                episodes += list(pool.imap(_job, jobs))
+    except BaseException:  # interrupted or failed: no unfinished log is left behind
+        for tmp in logs.values():
+            with contextlib.suppress(OSError):
+                os.unlink(tmp)
+        raise
     rank = {r.name: k for k, r in enumerate(ROWS)}
     episodes.sort(key=lambda e: (e["seed"], rank[e["row"]]))
     rows_run = sorted({e["row"] for e in episodes}, key=rank.get)

@@ -14,12 +14,16 @@ from usvauv_mj.planning.planner import DEFAULT_AREA, FimPlanner, FimPlannerConfi
 from usvauv_mj.safeio import arg_float, arg_int, check_output_file, save_figure
 from usvauv_mj.sensing import USBL_FREQUENCIES_HZ, UsblConfig
 
-__all__ = ["MAX_GRID_POINTS", "MAX_NIT", "plot_fim_map", "fim_map", "draw_fim_map",
+__all__ = ["MAX_GRID_POINTS", "MAX_NIT", "AUV_MARGIN_M", "plot_fim_map", "fim_map", "draw_fim_map",
            "add_fim_map_arguments", "run_fim_map", "parse_xy"]
 
-MAX_GRID_POINTS = 1_000_000
-"""Largest map (grid points): the criterion grid needs ~1 kB per point and AUV, so 1e6 points
-stay under ~4 GB for 4 AUVs (0.2 m over the 200 m area)."""
+MAX_GRID_POINTS = 1001 * 1001
+"""Largest map (grid points): 0.2 m over the 200 m area, the finest ``--resolution-m``
+(1001 x 1001 points, both ends included); the criterion grid needs ~1 kB per point and AUV,
+so ~4 GB for 4 AUVs."""
+AUV_MARGIN_M = 50.0
+"""How far outside the area an AUV may be placed (m): the task ends an episode whose AUV
+leaves the area by more (``usv_auv``: "left the area by > 50 m")."""
 MAX_NIT = 1000
 """Most DE generations ``fim-map`` runs (24 is the paper's; 1000 take ~0.3 s)."""
 
@@ -128,11 +132,17 @@ def fim_map(
         raise ValueError(f"resolution_m = {resolution_m!r} must be > 0")
     if not np.all(np.isfinite(xy)):
         raise ValueError(f"auv_xy = {xy.tolist()!r} must be finite")
+    (x0, x1), (y0, y1) = area
+    lo, hi = np.array([x0, y0]) - AUV_MARGIN_M, np.array([x1, y1]) + AUV_MARGIN_M
+    if np.any(xy < lo) or np.any(xy > hi):
+        raise ValueError(f"auv_xy = {xy.tolist()!r}: expected positions within "
+                         f"{AUV_MARGIN_M:g} m of the area, x {lo[0]:g}..{hi[0]:g} m and y "
+                         f"{lo[1]:g}..{hi[1]:g} m")
     auv = np.column_stack([xy, -depth])
     freq = np.asarray(frequencies_hz[:n], dtype=float)
-    (x0, x1), (y0, y1) = area
-    points = (math.floor((x1 - x0) / resolution_m) + 1) * (math.floor((y1 - y0) / resolution_m)
-                                                          + 1)
+    # the lengths np.arange gives below (both ends included)
+    points = (math.ceil((x1 - x0) / resolution_m + 0.5)
+              * math.ceil((y1 - y0) / resolution_m + 0.5))
     if points > MAX_GRID_POINTS:
         raise ValueError(f"resolution_m = {resolution_m!r} gives a {points:.3g}-point map; "
                          f"expected at most {MAX_GRID_POINTS:.0e} points (a coarser resolution)")
@@ -224,6 +234,12 @@ def parse_xy(text: str) -> tuple[float, float]:
         raise argparse.ArgumentTypeError(f"expected x,y in metres, got {text!r}") from None
     if not (math.isfinite(x) and math.isfinite(y)):
         raise argparse.ArgumentTypeError(f"expected finite x,y, got {text!r}")
+    (x0, x1), (y0, y1) = DEFAULT_AREA
+    m = AUV_MARGIN_M
+    if not (x0 - m <= x <= x1 + m and y0 - m <= y <= y1 + m):
+        raise argparse.ArgumentTypeError(
+            f"{text!r}: expected x in {x0 - m:g}..{x1 + m:g} m and y in {y0 - m:g}..{y1 + m:g} "
+            f"m (the area and {m:g} m around it)")
     return (x, y)
 
 
@@ -235,7 +251,8 @@ def add_fim_map_arguments(parser: argparse.ArgumentParser) -> argparse.ArgumentP
         nargs="+",
         required=True,
         metavar="X,Y",
-        help="horizontal AUV positions in metres (AUV k uses channel k)",
+        help="horizontal AUV positions in metres, each within 50 m of the 200 m x 200 m area "
+        "(AUV k uses channel k)",
     )
     parser.add_argument("--out", default="fim.png", help="output image (default fim.png)")
     parser.add_argument(

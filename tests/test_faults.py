@@ -609,8 +609,9 @@ def test_13_ctrl_c_on_run_writes_the_finished_episodes(tmp_path, sig):
         if proc.poll() is None:
             proc.kill()
             proc.wait()
-    assert proc.returncode == 130, stderr
-    assert "Traceback" not in stderr and "interrupted" in stderr
+    assert proc.returncode == 128 + sig, stderr  # 130 Ctrl-C, 143 SIGTERM
+    word = "interrupted" if sig == signal.SIGINT else "terminated (SIGTERM)"
+    assert "Traceback" not in stderr and f"usvauv-mj run: {word}; wrote" in stderr
     (run_dir,) = list(out.iterdir())
     rows = (run_dir / "metrics.csv").read_text().splitlines()
     assert len(rows) >= 2 and "episode_000.mcap" in rows[1]  # the finished episode(s)

@@ -108,7 +108,18 @@ def process_pool(workers: int, init=None):
     leaked semaphore is left."""
     import multiprocessing as mp
 
-    pool = mp.get_context("spawn").Pool(workers, initializer=quiet_worker, initargs=(init,))
+    # a spawned worker runs its bootstrap (imports, unpickling) before the initializer: it
+    # inherits an ignored SIGINT from here, so a Ctrl-C then gives no traceback either
+    try:
+        old = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    except ValueError:  # not the main thread
+        old = None
+    try:
+        pool = mp.get_context("spawn").Pool(workers, initializer=quiet_worker,
+                                            initargs=(init,))
+    finally:
+        if old is not None:
+            signal.signal(signal.SIGINT, old)
     try:
         yield pool
     except BaseException:

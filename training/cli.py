@@ -105,6 +105,8 @@ def make_config(algorithm: str, argv=None) -> tuple[Config, argparse.Namespace]:
             raise TypeError(f"--config {args.config!r} = {file_data!r}; expected a JSON "
                             "object")
     if args.resume:
+        if not os.path.isdir(args.resume):
+            raise FileNotFoundError(f"--resume {args.resume!r}: no such run folder")
         if args.force:
             raise ValueError(f"--resume {args.resume} and --force: expected one (--resume "
                              "continues the run, --force replaces it with a new one)")
@@ -112,8 +114,7 @@ def make_config(algorithm: str, argv=None) -> tuple[Config, argparse.Namespace]:
                 os.path.abspath(args.resume):
             raise ValueError(f"--output-dir {args.output_dir} with --resume {args.resume}: a "
                              "resumed run writes into its own folder; leave out --output-dir")
-        if os.path.isdir(args.resume):
-            _refuse_if_busy(args.resume)
+        _refuse_if_busy(args.resume)
         saved = check_resumable(args.resume, algorithm)
         source = f"the run's config {os.path.join(args.resume, 'config.json')!r}"
         if not isinstance(saved, dict):

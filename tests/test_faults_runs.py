@@ -210,6 +210,25 @@ def test_resume_records_and_announces_a_new_budget(tmp_path, capsys):
     assert saved["logger"]["progress_bar"] is True  # how it reports is not recorded
 
 
+def test_allow_changes_branches_a_run_recording_what_changed(tmp_path, capsys):
+    """The documented branch of a run (``--resume DIR --set optim.prior_alpha=1.0``) needs
+    ``--allow-changes`` now; the new value is in config.json, and so is the history."""
+    run = _fake_run(tmp_path / "run")
+    cfg, args = train_cli.make_config("td3", ["--resume", str(run), "--episodes", "240",
+                                              "--set", "optim.prior_alpha=1.0",
+                                              "--allow-changes"])
+    assert cfg.optim.prior_alpha == 1.0
+    train_cli.start_run(cfg, args, "td3.py").release()
+    err = capsys.readouterr().err
+    assert "optim.prior_alpha 2.5 -> 1.0" in err and "total_episodes 450 -> 240" in err, err
+    saved = json.loads((run / "config.json").read_text())
+    assert saved["optim"]["prior_alpha"] == 1.0
+    assert saved["_changed_on_resume"] == ["optim.prior_alpha: 2.5 -> 1.0"]
+    assert config.override(config.Config.defaults("td3"), saved).optim.prior_alpha == 1.0
+    rc = train_cli.cli_main("td3", TD3, ["--allow-changes", "--output-dir", str(tmp_path / "n")])
+    assert rc == 2 and "--allow-changes is an option of --resume" in capsys.readouterr().err
+
+
 def test_a_checkpoint_that_does_not_fit_is_one_line_naming_the_field(tmp_path, capsys):
     small = config.override(config.Config.defaults("td3"),
                             {"network": {"actor_hidden": [64, 64, 64]}})

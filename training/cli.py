@@ -9,7 +9,8 @@ holder's pid, host and command. ``--force`` replaces the whole run (:func:`~.che
 clear_run`: every file a run writes, and nothing else). ``--resume`` continues the run with
 its own configuration: an option or ``--set`` that would change it is refused, naming what
 differs, except the budget (``--episodes``, ``--frames``) and the checkpoint interval, which
-are recorded in its ``config.json`` and announced.
+are recorded in its ``config.json`` and announced; ``--allow-changes`` branches the run with
+other values (recorded and announced the same way, and listed under ``_changed_on_resume``).
 """
 
 from __future__ import annotations
@@ -65,7 +66,13 @@ def make_parser(algorithm: str) -> argparse.ArgumentParser:
     p.add_argument("--output-dir", help="logger.output_dir")
     p.add_argument("--resume", metavar="DIR", help="resume the run in DIR from its last.pt")
     p.add_argument("--force", action="store_true",
-                   help="start a new run even if --output-dir holds one (replaces its files)")
+                   help="start a new run even if --output-dir holds one (removes every file "
+                        "of that run, and nothing else)")
+    p.add_argument("--allow-changes", action="store_true",
+                   help="with --resume: continue the run with the values of the options, "
+                        "--set and --config that differ from its own (a branch of the run; "
+                        "the new values are written into its config.json and announced); "
+                        "without it a resume refuses any change but the budget")
     p.add_argument("--sync", action="store_true", help="collect in-process (no second process)")
     p.add_argument("--checkpoint-every", type=int, help="logger.checkpoint_every_episodes")
     p.add_argument("--validate-every", type=int, help="logger.validation_every_episodes")
@@ -157,14 +164,17 @@ def make_config(algorithm: str, argv=None) -> tuple[Config, argparse.Namespace]:
         # the folder it is in now (a run folder may have been moved or copied)
         changes = [c for c in _differences(run, cfg) if c[0] != "logger.output_dir"]
         refused = [c for c in changes if c[0] not in RESUME_MAY_CHANGE]
-        if refused:
+        if refused and not args.allow_changes:
             raise ValueError(
                 f"--resume {args.resume}: the run was made with other values: "
                 + "; ".join(f"{k} = {a!r} in the run, {b!r} asked" for k, a, b in refused)
                 + ". A resumed run keeps its configuration (only --episodes, --frames and "
-                "--checkpoint-every may change); start a new run (another --output-dir) "
-                "for other values")
+                "--checkpoint-every may change): start a new run (another --output-dir), "
+                "or branch this one with --allow-changes")
         args.resume_changes = [c for c in changes if c[0] != "logger.progress_bar"]
+    elif args.allow_changes:
+        raise ValueError("--allow-changes is an option of --resume (a new run takes any "
+                         "value)")
     elif not args.print_config:
         if os.path.isdir(cfg.logger.output_dir):
             _refuse_if_busy(cfg.logger.output_dir)
@@ -225,6 +235,12 @@ def start_run(cfg: Config, args: argparse.Namespace, prog: str) -> FolderLock:
                 for key, _, value in args.resume_changes:
                     section, _, name = key.partition(".")
                     saved.setdefault(section, {})[name] = value
+                branched = [c for c in args.resume_changes if c[0] not in RESUME_MAY_CHANGE]
+                if branched:  # the history of a branched run, as a comment key
+                    history = saved.get("_changed_on_resume")
+                    saved["_changed_on_resume"] = (
+                        history if isinstance(history, list) else []) + [
+                        f"{k}: {a!r} -> {b!r}" for k, a, b in branched]
                 atomic_write_text(os.path.join(folder, "config.json"),
                                   json.dumps(saved, indent=2))
                 print(f"{prog}: --resume {folder}: " + ", ".join(

@@ -149,12 +149,16 @@ class FolderLock:
                                   f"{LOCK_FILE}): {_describe_os_error(exc)}") from None
             try:
                 fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
-            except OSError:
+            except BlockingIOError:  # held by another open file: another writer
                 holder = os.pread(fd, 4096, 0).decode("utf-8", "replace")
                 os.close(fd)
                 raise FolderBusyError(f"{self.folder} is in use by {_describe_holder(holder)};"
                                       " one writer at a time: wait for it to end (or stop "
                                       "it), or choose another folder") from None
+            except OSError as exc:  # a file system without locks (ENOLCK, EINVAL)
+                os.close(fd)
+                raise OutputError(f"cannot lock {self.path} ({_describe_os_error(exc)}): "
+                                  "this file system does not support flock") from None
             try:  # the file we locked must still be the folder's (a releaser unlinks it)
                 same = os.stat(self.path).st_ino == os.fstat(fd).st_ino
             except FileNotFoundError:

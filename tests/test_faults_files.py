@@ -286,3 +286,16 @@ def test_a_huge_manifest_counts_as_none(tmp_path):
     (tmp_path / MANIFEST).write_bytes(b"[" + b"{}," * (MAX_MANIFEST_BYTES // 3) + b"{}]")
     with pytest.raises(OutputExistsError, match="not made by usvauv-mj"):
         OutputGuard(tmp_path, "sea").check(["x.txt"])
+
+
+def test_plot_curves_refuses_a_summary_nested_too_deep(tmp_path, capsys):
+    from training import plot_curves
+
+    run = tmp_path / "run"
+    run.mkdir()
+    (run / "train.csv").write_text("episode,SDR_Mbps,EC_W,ARPT,SSN\n1,1,1,1,1\n")
+    (run / "summary.json").write_text("[" * 100_000 + "]" * 100_000)
+    assert plot_curves.cli([str(run), "--out", str(tmp_path / "c.png")]) == 2
+    err = capsys.readouterr().err
+    assert "summary.json is not a readable summary" in err and "Traceback" not in err
+    assert not (tmp_path / "c.png").exists()

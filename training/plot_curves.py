@@ -44,7 +44,13 @@ def main(argv=None) -> str:
         conv = None
         summ = os.path.join(run, "summary.json")
         if os.path.exists(summ):
-            conv = json.load(open(summ)).get("converged_at")
+            try:
+                with open(summ, encoding="utf-8") as f:
+                    data = json.load(f)
+            except (ValueError, RecursionError) as exc:  # not JSON, or nested too deep
+                raise ValueError(f"{summ} is not a readable summary ({type(exc).__name__})"
+                                 ) from None
+            conv = data.get("converged_at") if isinstance(data, dict) else None
         else:
             c = [r["converged"] for r in rows if r.get("converged")]
             conv = int(c[-1]) if c else None
@@ -72,5 +78,20 @@ def main(argv=None) -> str:
     return a.out
 
 
+def cli(argv=None) -> int:
+    """The script's command line: a failure is one line and exit status 2."""
+    import sys
+
+    try:
+        main(argv)
+    except KeyboardInterrupt:
+        print("plot_curves.py: interrupted", file=sys.stderr)
+        return 130
+    except (ValueError, TypeError, KeyError, OSError) as exc:
+        print(f"plot_curves.py: error: {exc}", file=sys.stderr)
+        return 2
+    return 0
+
+
 if __name__ == "__main__":
-    main()
+    raise SystemExit(cli())

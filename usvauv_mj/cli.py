@@ -82,6 +82,7 @@ BENCHES = {  # the keys of usvauv_mj.bench.BENCHES, with what each measures
     "run": "usvauv-mj run's default episode with its log and figures vs the same stepped bare",
     "train": "TD3 training throughput and the paper protocol's projected wall time",
     "log": "an episode with vs without MCAP logging",
+    "render": "frames rendered from the render twin vs the physics they show (needs MUJOCO_GL)",
 }
 
 ALGORITHMS = ("td3", "ddpg", "sac")

@@ -355,8 +355,10 @@ def test_reward_weights_scale_their_terms():
         np.testing.assert_allclose(tb["energy"], 0.5 * ta["energy"], rtol=1e-12)
         np.testing.assert_allclose(tb["target_distance"], 0.5 * ta["target_distance"], rtol=1e-12)
         np.testing.assert_array_equal(tb["collision"], ta["collision"])
+    with pytest.raises(ValueError, match="collision_range_m"):
+        RewardWeights(collision_range_m=-1.0)
     with pytest.raises(ValueError, match="energy"):
-        RewardWeights(energy=-1.0)
+        RewardWeights(energy=float("inf"))
     with pytest.raises(ValueError, match="approach"):
         RewardWeights(approach="closeness")
     with pytest.raises(ValueError, match="border"):

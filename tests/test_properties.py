@@ -26,6 +26,7 @@ from usvauv_mj.hydro.params import (
     RigidBodyHydro,
     WaterParams,
 )
+from usvauv_mj.hydro.sea_params import SeaParameters, SeaRandomization
 from usvauv_mj.hydro.seas import SeaConfig
 from usvauv_mj.hydro.vortex import VortexConfig
 from usvauv_mj.hydro.wind_sea import WindSeaConfig
@@ -107,7 +108,8 @@ def assert_works_or_names_the_field(cls, kwargs):
 CONFIGS = [TaskConfig, RewardWeights, RunConfig, LogConfig, SceneConfig, FimPlannerConfig,
            NetworkConfig, UplinkConfig, AutopilotConfig, T200Config, AuvPowerConfig,
            BoundaryWave, ShallowWaterConfig, WaterParams, RigidBodyHydro, HullHydro, SeaConfig,
-           VortexConfig, WindSeaConfig, AuvEkfConfig, AuvNavConfig, UsvNavConfig, UsblConfig]
+           VortexConfig, WindSeaConfig, AuvEkfConfig, AuvNavConfig, UsvNavConfig, UsblConfig,
+           SeaParameters, SeaRandomization]
 BASES.update({RigidBodyHydro: BLUEROV2_HEAVY, HullHydro: OTTER_USV,
               BoundaryWave: BoundaryWave(amplitude_m=0.5, period_s=60.0)})
 

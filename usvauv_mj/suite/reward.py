@@ -41,15 +41,27 @@ class RewardWeights:
 
     and add a one-off ``failure`` penalty for the AUV that ends the episode (this environment
     terminates; the paper's did not).
+
+    Every weight may have any finite sign: each term is ``sign * weight * quantity`` with the
+    sign of eq. 24 (:func:`reward_terms`), so a negative weight turns a penalty into a bonus
+    (e.g. ``border=-0.1`` rewards leaving the area) and 0 removes the term.
+    ``collision_range_m`` is a distance (>= 0).
     """
 
     target_distance: float = 0.6
+    """Approach term: ``+w (d_prev - d)`` or the paper's ``-w d`` (per m)."""
     overflow: float = 0.05
+    """``-w N_DO``, N_DO the nodes with a full buffer (per node)."""
     transmission: float = 12.0
+    """``+w I_TL`` when the AUV finishes an upload (per upload)."""
     energy: float = 2.5e-4
+    """``-w E_k``, the AUV's electrical energy over the step (per J)."""
     collision: float = 6.0
+    """``-w sum_{j != k} (R - d_kj)^+`` (per m inside the range)."""
     collision_range_m: float = 12.0
+    """R, the distance below which the collision term counts (m), >= 0."""
     border: float = 0.1
+    """``-w I_border`` when the next commanded position lies outside the area."""
     failure: float = 100.0
     """Paid once by each AUV that ends the episode (leaves the water or the area by > 50 m;
     a divergence: all). Not in eq. 24, whose toolkit never terminated; without it ending
@@ -70,9 +82,12 @@ class RewardWeights:
                     raise ValueError(f"reward approach = {v!r}; expected one of "
                                      f"{', '.join(self.APPROACH_FORMS)}")
                 continue
-            if isinstance(v, bool) or not isinstance(v, int | float) or not (
-                    math.isfinite(v) and v >= 0):
-                raise ValueError(f"reward weight {f.name} = {v!r}; expected a finite value >= 0")
+            if isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v):
+                raise ValueError(f"reward weight {f.name} = {v!r}; expected a finite number "
+                                 "(any sign)")
+            if f.name == "collision_range_m" and v < 0:
+                raise ValueError(f"reward collision_range_m = {v!r}; expected a finite distance "
+                                 ">= 0 (m)")
 
     @classmethod
     def with_overrides(cls, overrides: dict, name: str = "reward") -> RewardWeights:

@@ -55,6 +55,8 @@ from usvauv_mj.control.autopilot import Autopilot, AutopilotConfig
 from usvauv_mj.control.thrusters import AuvPowerConfig
 from usvauv_mj.domain import DOMAIN, MAX_AUVS
 from usvauv_mj.hydro.native import Hydrodynamics
+from usvauv_mj.hydro.sea_params import SeaParameters, SeaRandomization
+from usvauv_mj.hydro.seas import SeaConfig
 from usvauv_mj.planning.planner import PLANNERS, Planner, make_planner
 from usvauv_mj.scene import SceneConfig, SceneIndex, build_scene_xml
 from usvauv_mj.sensing import (
@@ -255,8 +257,18 @@ class TaskConfig:
 
     n_auvs: int = 2
     """Number of AUVs, 1..4."""
-    sea: str = "extreme"
-    """Sea preset (``usvauv_mj.hydro.seas.SEA_PRESETS``)."""
+    sea: str | SeaConfig = "extreme"
+    """Sea preset (``usvauv_mj.hydro.seas.SEA_PRESETS``), or a full
+    :class:`~usvauv_mj.hydro.seas.SeaConfig`."""
+    sea_overrides: SeaParameters | dict = field(default_factory=SeaParameters)
+    """Sea parameters set over the preset, e.g. ``{"hs_m": 5.0, "vortex_count": 2}``
+    (:class:`~usvauv_mj.hydro.sea_params.SeaParameters`; a dict is converted; names and
+    ranges: ``SEA_PARAMETER_RANGES``)."""
+    sea_ranges: SeaRandomization | dict = field(default_factory=SeaRandomization)
+    """Domain randomisation: ``{parameter: (lo, hi)}`` drawn uniformly at every reset from
+    the task's random state, before any other draw of the episode, in the order of
+    ``SEA_PARAMETERS`` (:class:`~usvauv_mj.hydro.sea_params.SeaRandomization`); empty: the
+    sea is drawn as the preset always was."""
     usv_planner: str = "fim"
     """``fim``, ``fixed_origin``, ``fixed_center``, ``external``, or a learned USV: ``td3_rs``,
     ``td3_rd`` (:class:`~usvauv_mj.planning.planner.LearnedUsvPlanner`)."""
@@ -279,8 +291,11 @@ class TaskConfig:
     """Distance below which two AUVs count as colliding (metric) (m)."""
     use_ekf: bool = True
     """Fuse dead reckoning with the USBL fixes (False: raw fixes)."""
-    reward: RewardWeights = field(default_factory=RewardWeights)
-    """Weights and form of the reward terms (``RewardWeights.paper()``: eq. 24 literally)."""
+    reward: RewardWeights | dict | str = field(default_factory=RewardWeights)
+    """Weights and form of the reward terms: a :class:`RewardWeights`, a dict of its fields
+    over the defaults (e.g. ``{"energy": 0.0, "collision": 2.0}``), ``"default"`` or
+    ``"paper"`` (``RewardWeights.paper()``: eq. 24 literally). Converted to a
+    ``RewardWeights``."""
     network: NetworkConfig = field(default_factory=NetworkConfig)
     """The sensor field."""
     auv_nav: AuvNavConfig = field(default_factory=AuvNavConfig)
@@ -300,10 +315,7 @@ class TaskConfig:
         if (isinstance(self.n_auvs, bool) or not isinstance(self.n_auvs, int | np.integer)
                 or not 1 <= self.n_auvs <= MAX_AUVS):
             raise ValueError(f"n_auvs = {self.n_auvs!r}; expected an integer in 1..{MAX_AUVS}")
-        from usvauv_mj.hydro.seas import SEA_PRESETS
-
-        if not isinstance(self.sea, str) or self.sea not in SEA_PRESETS:
-            raise ValueError(f"unknown sea {self.sea!r}; known presets: {', '.join(SEA_PRESETS)}")
+        self._normalise_sea_and_reward()
         if not isinstance(self.usv_planner, str) or self.usv_planner not in PLANNERS:
             raise ValueError(
                 f"unknown usv_planner {self.usv_planner!r}; known: {', '.join(PLANNERS)}"
@@ -355,6 +367,60 @@ class TaskConfig:
             if not isinstance(getattr(self, name), cls):
                 raise TypeError(f"{name} = {getattr(self, name)!r}; expected a {cls.__name__}")
 
+    def _normalise_sea_and_reward(self) -> None:
+        """Converts ``sea_overrides``, ``sea_ranges`` and ``reward`` given as dicts (or a
+        reward name) to their dataclasses and checks that the sea can take them, at every
+        draw the ranges allow (their corners bound the joint limits)."""
+        from usvauv_mj.hydro.sea_params import preset_config, resolve_sea_config
+        from usvauv_mj.hydro.seas import SEA_PRESETS
+
+        if isinstance(self.sea, str):
+            if self.sea not in SEA_PRESETS:
+                raise ValueError(f"unknown sea {self.sea!r}; known presets: "
+                                 f"{', '.join(SEA_PRESETS)}")
+        elif not isinstance(self.sea, SeaConfig):
+            raise TypeError(f"sea = {self.sea!r}; expected a preset name "
+                            f"({', '.join(SEA_PRESETS)}) or a SeaConfig")
+        if isinstance(self.sea_overrides, dict):
+            object.__setattr__(self, "sea_overrides", SeaParameters.from_dict(self.sea_overrides))
+        elif not isinstance(self.sea_overrides, SeaParameters):
+            raise TypeError(f"sea_overrides = {self.sea_overrides!r}; expected a dict or a "
+                            "SeaParameters")
+        if isinstance(self.sea_ranges, dict):
+            object.__setattr__(self, "sea_ranges", SeaRandomization.from_dict(self.sea_ranges))
+        elif not isinstance(self.sea_ranges, SeaRandomization):
+            raise TypeError(f"sea_ranges = {self.sea_ranges!r}; expected a dict "
+                            "{parameter: (lo, hi)} or a SeaRandomization")
+        both = sorted(set(self.sea_overrides.as_dict()) & set(self.sea_ranges.names))
+        if both:
+            raise ValueError(f"sea parameter(s) {', '.join(both)} both fixed in sea_overrides "
+                             "and randomised in sea_ranges; give each in one of them")
+        base = preset_config(self.sea)
+        draws = self.sea_ranges.corners() if self.sea_ranges else (SeaParameters(),)
+        for corner in draws:
+            try:
+                resolve_sea_config(base, self.sea_overrides.merged(corner))
+            except ValueError as exc:
+                if not self.sea_ranges:
+                    raise
+                raise ValueError(f"sea_ranges allow a draw the sea cannot take "
+                                 f"({corner.as_dict()}): {exc}") from None
+        if isinstance(self.reward, str):
+            forms = {"default": RewardWeights, "paper": RewardWeights.paper}
+            if self.reward not in forms:
+                raise ValueError(f"reward = {self.reward!r}; expected a RewardWeights, a dict "
+                                 "of its fields, 'default' or 'paper'")
+            object.__setattr__(self, "reward", forms[self.reward]())
+        elif isinstance(self.reward, dict):
+            object.__setattr__(self, "reward", RewardWeights.with_overrides(self.reward))
+
+    def episode_sea_parameters(self, random: np.random.RandomState) -> SeaParameters:
+        """The sea parameters of a new episode: ``sea_overrides`` with the ranges' draws
+        from ``random`` on top (no draw without ranges)."""
+        if not self.sea_ranges:
+            return self.sea_overrides
+        return self.sea_overrides.merged(self.sea_ranges.draw(random))
+
 
 class DataCollection(base.Task):
     """Multi-AUV data collection from seabed sensor nodes with a USV positioning the AUVs."""
@@ -371,7 +437,10 @@ class DataCollection(base.Task):
         self.auv_nav = AuvNavSensors(config.auv_nav)
         self.planner: Planner = make_planner(config.usv_planner, usbl=self.usbl.config,
                                              **config.planner_kwargs)
-        self.sea = None  # built on first reset (needs the seas module)
+        self.sea = None  # built on first reset (at every reset with sea_ranges)
+        self.sea_parameters: SeaParameters = config.sea_overrides
+        """The sea parameters of the current episode (``sea_overrides`` and this episode's
+        draws from ``sea_ranges``)."""
         self.failure: str | None = None
         self.last_reward_terms: dict[str, np.ndarray] = {}
         self._metrics: EpisodeMetrics | None = None
@@ -409,13 +478,15 @@ class DataCollection(base.Task):
 
     # -- episode -----------------------------------------------------------------------------
     def initialize_episode(self, physics: Physics) -> None:
-        from usvauv_mj.hydro.seas import make_sea
+        from usvauv_mj.hydro.sea_params import build_sea
 
         cfg, rnd, n = self.config, self.random, self.n
         if physics.simulation is None:
             physics.attach(AutopilotConfig(), n)
-        if self.sea is None:
-            self.sea = make_sea(cfg.sea)
+        if self.sea is None or cfg.sea_ranges:
+            # the ranges' draws come first, before the sea's own (none without ranges)
+            self.sea_parameters = cfg.episode_sea_parameters(rnd)
+            self.sea = build_sea(cfg.sea, self.sea_parameters)
         sim = physics.simulation
         sim.sea = self.sea
         sim.snapshot = None

@@ -2,10 +2,27 @@
 
 With gymnasium installed, importing the package registers ``usvauv_mj/DataCollection-v0``
 (``gymnasium.make("usvauv_mj/DataCollection-v0", sea=..., usv_planner=..., seed=...)``).
+
+Importing it prints nothing: without ``MUJOCO_GL``, dm_control tries GLFW first even when
+nothing is rendered, and GLFW warns on a machine without a display; that one warning is
+hidden here as the ``usvauv-mj`` command does (rendering headless needs ``MUJOCO_GL=egl`` or
+``osmesa``, and the render functions say so). ``MUJOCO_GL`` itself is never set or changed.
 """
 
 __version__ = "0.1.0"
 __all__ = ["__version__"]
+
+
+def _hide_no_display_warning() -> None:
+    """Ignores GLFW's "DISPLAY environment variable is missing" warning when the user chose
+    no GL backend (``MUJOCO_GL`` unset) and there is no display: it says nothing about what
+    they asked for. With ``MUJOCO_GL`` set (``glfw`` included), warnings are left alone."""
+    import os
+    import warnings
+
+    if os.environ.get("MUJOCO_GL") or os.environ.get("DISPLAY"):
+        return
+    warnings.filterwarnings("ignore", message=r".*DISPLAY environment variable is missing")
 
 
 def _register_envs() -> None:
@@ -14,4 +31,5 @@ def _register_envs() -> None:
     _register_gymnasium()
 
 
+_hide_no_display_warning()
 _register_envs()

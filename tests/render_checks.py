@@ -100,22 +100,58 @@ def node_colour(env, policy, ts) -> dict:
 
 
 def no_effect_on_the_episode() -> dict:
-    """The same seed with and without rendering every step: identical states and rewards."""
+    """The same seed without rendering, rendering every step, and rendering inside the steps
+    at every autopilot tick (as a 10 Hz video does): identical states and rewards."""
     runs = []
-    for render in (False, True):
+    for render in ("none", "steps", "ticks"):
         env = _env(seed=5)
         policy = make_policy("greedy", 2, 5)
+        if render == "ticks":
+            env.physics.simulation.add_observer(
+                lambda sim, env=env: env.physics.render(48, 64, camera_id="usv_track"))
         ts = env.reset()
         rewards = []
         for _ in range(10):
             ts = env.step(policy(ts))
             rewards.append(ts.reward.tolist())
-            if render:
+            if render == "steps":
                 env.physics.render(48, 64, camera_id="overview")
                 env.physics.render(48, 64, camera_id="auv0_fpv")
         runs.append((env.physics.data.qpos.copy(), rewards))
-    return {"qpos_equal": bool(np.array_equal(runs[0][0], runs[1][0])),
-            "rewards_equal": runs[0][1] == runs[1][1]}
+    return {"qpos_equal": all(bool(np.array_equal(runs[0][0], r[0])) for r in runs[1:]),
+            "rewards_equal": all(runs[0][1] == r[1] for r in runs[1:])}
+
+
+def fpv_view() -> dict:
+    """What AUV 0's camera sees with AUV 1 8 m ahead at its depth and a node 20 m ahead on
+    the seabed: shares of the frame that are seabed and AUV 1, the seabed's texture, and the
+    pixels the node changes."""
+    env = _env(seed=2)
+    env.reset()
+    task, phys = env.task, env.physics
+    p0 = phys.auv_positions()[0]
+    p0[:2] = (60.0, 100.0)
+    phys.set_auv_positions(np.array([p0, p0 + (8.0, 0.0, 0.0)]))
+    mujoco.mj_forward(phys.model.ptr, phys.data.ptr)
+    net = task.network
+    net.positions = net.positions.copy()
+    net.positions[0, :2] = p0[:2] + (20.0, 0.0)
+    h, w = 120, 160
+    seg = phys.render(h, w, camera_id="auv0_fpv", segmentation=True)
+    m = visuals.render_twin(phys).model.ptr
+    is_geom = seg[..., 1] == int(mujoco.mjtObj.mjOBJ_GEOM)
+    names = np.full(seg.shape[:2], "", dtype=object)
+    names[is_geom] = [mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_GEOM, int(g)) or ""
+                      for g in seg[..., 0][is_geom]]
+    auv1_body = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, "auv1")
+    auv1 = np.zeros(seg.shape[:2], bool)
+    auv1[is_geom] = m.geom_bodyid[seg[..., 0][is_geom]] == auv1_body
+    seabed = names == "seabed_relief"
+    rgb = phys.render(h, w, camera_id="auv0_fpv").astype(float)
+    bare = visuals.render(phys, h, w, "auv0_fpv", source=None).astype(float)
+    node_px = int((np.abs(rgb - bare).max(axis=-1) > 25).sum())
+    return {"seabed_share": float(seabed.mean()), "auv1_pixels": int(auv1.sum()),
+            "seabed_std": float(rgb[seabed].std()), "node_pixels": node_px}
 
 
 def gymnasium_frame() -> dict:
@@ -144,6 +180,7 @@ def main(path: str) -> None:
     res["water"], ts = water_probe(env, policy, ts)
     res["node"], ts = node_colour(env, policy, ts)
     res["episode"] = no_effect_on_the_episode()
+    res["fpv"] = fpv_view()
     res["gymnasium"] = gymnasium_frame()
     with open(path, "w") as f:
         json.dump(res, f, indent=1)

@@ -91,25 +91,36 @@ def test_rendering_does_not_change_the_episode(checks):
     assert checks["episode"] == {"qpos_equal": True, "rewards_equal": True}
 
 
+def test_the_auv_camera_sees_the_seabed_another_auv_and_a_node(checks):
+    f = checks["fpv"]
+    assert f["seabed_share"] > 0.3  # the lower part of the view is seabed, not blue water
+    assert f["seabed_std"] > 6  # with texture and relief, not a flat colour
+    assert f["auv1_pixels"] >= 4  # the AUV 8 m ahead (0.46 m long: ~3 deg at 160 x 120)
+    assert f["node_pixels"] > 3  # the node 20 m ahead on the seabed
+
+
 def test_gymnasium_rgb_array_is_the_render_paths_frame(checks):
     g = checks["gymnasium"]
     assert g["shape"] == [480, 640, 3] and g["dtype"] == "uint8"
     assert g["equal"] and g["std"] > 10
 
 
-def test_run_video_writes_an_mp4_with_one_frame_per_step(gl_backend, tmp_path):
+def test_run_video_writes_an_mp4_at_ten_frames_per_simulated_second(gl_backend, tmp_path):
     import imageio.v3 as iio
 
     video = tmp_path / "ep.mp4"
-    cmd = [sys.executable, "-m", "usvauv_mj.cli", "run", "--steps", "4", "--policy", "greedy",
-           "--video", str(video), "--camera", "grid", "--video-size", "160x120", "--fps", "5",
-           "--no-figures", "--no-progress", "--out", str(tmp_path / "runs")]
+    cmd = [sys.executable, "-m", "usvauv_mj.cli", "run", "--steps", "3", "--policy", "greedy",
+           "--video", str(video), "--camera", "usv_track", "--video-size", "160x120",
+           "--fps", "5", "--no-figures", "--no-progress", "--out", str(tmp_path / "runs")]
     r = subprocess.run(cmd, env=_env(gl_backend), cwd=tmp_path, capture_output=True, text=True,
                        timeout=600)
     assert r.returncode == 0, r.stderr[-3000:]
     frames = iio.imread(video)
-    assert frames.shape == (5, 120, 160, 3)  # the reset state and 4 steps
+    assert frames.shape == (31, 120, 160, 3)  # t = 0, 0.1, ..., 3 s (--frame-rate 10)
     assert float(np.std(frames[-1])) > 10
+    # the sea and the USV move between the frames inside a step, not only from step to step
+    inside = [float(np.abs(frames[k + 1].astype(float) - frames[k]).mean()) for k in (12, 15)]
+    assert min(inside) > 0.5
     meta = iio.immeta(video)
     assert meta["fps"] == pytest.approx(5.0)
     # a file the run did not make is never replaced (checked before anything is simulated)
@@ -162,6 +173,7 @@ def test_rendering_without_a_backend_is_a_clear_error_not_a_traceback(tmp_path):
     (["render", "--out", "x.jpg"], ".png"),
     (["run", "--video", "x.avi"], ".mp4"),
     (["run", "--video", "x.mp4", "--camera", "top"], "top"),
+    (["run", "--video", "x.mp4", "--frame-rate", "3"], "frame_rate_hz = 3.0"),
 ])
 def test_bad_render_options_name_the_value(argv, needle, tmp_path, capsys):
     from usvauv_mj.cli import main

@@ -210,7 +210,8 @@ def _cmd_run(args: argparse.Namespace) -> int:
                     episodes=args.episodes, seed=args.seed, steps=args.steps, out_dir=args.out,
                     physics_log=args.physics_log, figures=not args.no_figures,
                     progress=not args.no_progress, video=args.video, video_camera=args.camera,
-                    video_fps=args.fps, video_size=args.video_size)
+                    video_fps=args.fps, video_frame_rate_hz=args.frame_rate,
+                    video_size=args.video_size)
     ensure_built()  # after the options are checked: a bad one fails at once
     _sigterm_as_interrupt()
     try:
@@ -412,8 +413,12 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--camera", default="overview",
                    help="video camera: overview, usv_track, auv<k>_track, auv<k>_fpv or grid "
                         "(default overview)")
-    p.add_argument("--fps", type=_int_in(1, 240), default=10,
-                   help="video frames per second; one frame per 1 s step (default 10)")
+    p.add_argument("--fps", type=_int_in(1, 120), default=30,
+                   help="video playback frames per second (default 30)")
+    p.add_argument("--frame-rate", type=float, default=10.0, metavar="HZ",
+                   help="video frames per simulated second, taken inside the 1 s steps at the "
+                        "10 Hz autopilot ticks: 1, 2, 5 or 10 (default 10: waves, roll and "
+                        "heave show; 1 = one frame per step)")
     p.add_argument("--video-size", type=_size, default=(640, 480), metavar="WxH",
                    help="video frame size in pixels (default 640x480)")
     p.set_defaults(func=_cmd_run)

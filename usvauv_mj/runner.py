@@ -8,7 +8,7 @@ policy, said on stderr, for an N that no shipped actor serves). Everything goes 
 ==========================  ======================================================
 ``episode_000.mcap``        the MCAP log of episode 0 (:mod:`usvauv_mj.logging`)
 ``metrics.md``, ``.csv``    the task's episode metrics, one row per episode
-``episode_000.mp4``         with ``--video``: the episode filmed, one frame per step
+``episode_000.mp4``         with ``--video``: the episode filmed, 10 frames per second
 ``trajectories.png`` ...    the figures of :mod:`usvauv_mj.analysis`, from the logs
 ==========================  ======================================================
 
@@ -109,8 +109,11 @@ class RunConfig:
     for ``<run folder>/episode_000.mp4``, None for no video. Never overwrites a file."""
     video_camera: str = "overview"
     """Camera of the video (``usvauv_mj.rendering.video.camera_choices``) or ``grid``."""
-    video_fps: int = 10
-    """Frames per second of the video (one frame per 1 s control step)."""
+    video_fps: int = 30
+    """Frames per second of the video file (playback)."""
+    video_frame_rate_hz: float = 10.0
+    """Video frames per simulated second, taken inside the control steps (1, 2, 5 or 10 with
+    the 10 Hz autopilot; 1 = one per step): 10 shows the waves, the USV's roll and heave."""
     video_size: tuple[int, int] = (640, 480)
     """Video frame width, height (pixels, even)."""
 
@@ -167,11 +170,23 @@ class RunConfig:
             if not (isinstance(size, tuple) and len(size) == 2):
                 raise ValueError(f"video_size = {size!r}; expected (width, height) in pixels")
             for name, args in (("video_fps", dict(fps=self.video_fps)),
+                               ("video_frame_rate_hz",
+                                dict(frame_rate_hz=self.video_frame_rate_hz)),
                                ("video_size", dict(width=size[0], height=size[1]))):
                 try:
                     VideoConfig("x.mp4", **args)
                 except ValueError as exc:
                     raise ValueError(f"{name}: {exc}") from None
+            from usvauv_mj.control.autopilot import AutopilotConfig
+
+            tick_hz = AutopilotConfig().rate_hz  # the frames are taken at its ticks
+            ratio = tick_hz / self.video_frame_rate_hz
+            if ratio < 1 - 1e-9 or abs(ratio - round(ratio)) > 1e-9:
+                from usvauv_mj.rendering.video import _divisors
+
+                raise ValueError(f"video_frame_rate_hz = {self.video_frame_rate_hz!r}; "
+                                 f"expected a rate that divides the autopilot's {tick_hz:g} Hz "
+                                 f"({_divisors(tick_hz)})")
             from usvauv_mj.safeio import check_output_file
 
             for path in self.video_paths(None):  # refused before anything is simulated
@@ -454,7 +469,8 @@ def _video_recorder(env, cfg: RunConfig, path: Path):
                          "libgl1-mesa-dri) or MUJOCO_GL=osmesa (apt-get install libosmesa6)"
                          ) from None
     w, h = cfg.video_size
-    return VideoRecorder(env, VideoConfig(str(path), cfg.video_camera, cfg.video_fps, w, h))
+    return VideoRecorder(env, VideoConfig(str(path), cfg.video_camera, cfg.video_fps, w, h,
+                                          frame_rate_hz=cfg.video_frame_rate_hz))
 
 
 def run(config: RunConfig, stream=None) -> RunResult:

@@ -85,10 +85,12 @@
       <geom name="duct5" class="bluerov2_visual" type="mesh" mesh="bluerov2_t200" pos="0.12 0.218 0" quat="0.70710678 0 -0.70710678 0"/>
       <geom name="duct6" class="bluerov2_visual" type="mesh" mesh="bluerov2_t200" pos="-0.12 -0.218 0" quat="0.70710678 0 -0.70710678 0"/>
       <geom name="duct7" class="bluerov2_visual" type="mesh" mesh="bluerov2_t200" pos="-0.12 0.218 0" quat="0.70710678 0 -0.70710678 0"/>
-      <!-- Cameras: the forward camera in the dome, and a chase camera 1.5 m behind, 0.6 m up. -->
-      <camera name="fpv" pos="0.16 0 0.005" xyaxes="0 -1 0 0 0 1" fovy="80"/>
+      <!-- Cameras: the forward camera in the dome, tilted 20 deg down (the BlueROV2's camera
+           tilts +-90 deg on a servo: down, it sees the seabed 20 m below and the vehicles at
+           its depth, and not its own frame), and a chase camera 1.5 m behind, 0.6 m up. -->
+      <camera name="fpv" pos="0.16 0 0.005" xyaxes="0 -1 0 0.342020 0 0.939693" fovy="80"/>
       <camera name="track" pos="-1.5 0 0.6" xyaxes="0 -1 0 0.371391 0 0.928477" fovy="45"/>
-      <light name="lamp" pos="0.22 0 0.03" dir="1 0 0" cutoff="50" exponent="4" diffuse="0.6 0.6 0.55" specular="0.1 0.1 0.1" attenuation="1 0.02 0.002" castshadow="false"/>
+      <light name="lamp" pos="0.22 0 0.03" dir="0.939693 0 -0.342020" cutoff="50" exponent="4" diffuse="0.6 0.6 0.55" specular="0.1 0.1 0.1" attenuation="1 0.02 0.002" castshadow="false"/>
       <geom name="collision_hull" class="bluerov2_collision" size="0.2285 0.2875 0.127"/>
       <!-- Thrusters thr0..thr7 = t1..t8 of von Benzon et al. 2022 (Table A1, FRD -> FLU):
            site +x axis = direction of positive (forward) thrust. Must equal

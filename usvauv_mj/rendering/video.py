@@ -15,6 +15,8 @@ from pathlib import Path
 import numpy as np
 
 __all__ = [
+    "DEFAULT_FRAME_RATE_HZ",
+    "MAX_FRAME_RATE_HZ",
     "GRID",
     "VideoConfig",
     "camera_choices",
@@ -30,6 +32,12 @@ GRID = "grid"
 """Camera name of the 2 x 2 grid: overview, usv_track, auv0_track, auv0_fpv."""
 _GRID_CAMERAS = ("overview", "usv_track", "auv0_track", "auv0_fpv")
 _MAX_SIZE = (1920, 1080)  # the scene's offscreen buffer (usvauv_mj.rendering.world)
+DEFAULT_FRAME_RATE_HZ = 10.0
+"""Video frames per simulated second by default: 10, so an 8 s wave spans 80 frames."""
+MAX_FRAME_RATE_HZ = 100.0
+"""At most one frame per physics step (0.01 s) in principle; in practice the autopilot's
+rate (10 Hz) bounds it, since frames are taken at its ticks."""
+_TIME_TOL_S = 1e-6
 
 
 def camera_choices(n_auvs: int) -> list[str]:
@@ -78,20 +86,31 @@ class VideoConfig:
     """Output file (``.mp4``); it must not exist yet."""
     camera: str = "overview"
     """A camera of the scene, or ``grid`` (overview, usv_track, auv0_track, auv0_fpv)."""
-    fps: int = 10
-    """Frames per second of the file; one frame per control step (1 s): 10 fps plays 10x."""
+    fps: int = 30
+    """Frames per second of the file (playback): with ``frame_rate_hz`` = 10 simulated
+    frames a second, 30 fps plays 3x faster than the simulation."""
     width: int = 640
     """Frame width (pixels, even)."""
     height: int = 480
     """Frame height (pixels, even)."""
     overlay: bool = True
     """Draw time, SSN and each AUV's state on the frames."""
+    frame_rate_hz: float = DEFAULT_FRAME_RATE_HZ
+    """Frames per *simulated* second, rendered inside the control steps (after the autopilot
+    ticks, :meth:`usvauv_mj.sim.Simulation.add_observer`), so that the 8 s waves, the USV's
+    roll and heave are seen; it must divide the autopilot's rate (10 Hz: 1, 2, 5 or 10).
+    1 = one frame per 1 s control step."""
 
     def __post_init__(self) -> None:
         if not isinstance(self.path, str) or not self.path.lower().endswith(".mp4"):
             raise ValueError(f"video path = {self.path!r}; expected a file name ending in .mp4")
         if isinstance(self.fps, bool) or not isinstance(self.fps, int) or not 1 <= self.fps <= 120:
             raise ValueError(f"fps = {self.fps!r}; expected an integer in 1..120")
+        r = self.frame_rate_hz
+        if (isinstance(r, bool) or not isinstance(r, int | float) or not math.isfinite(r)
+                or not 0 < r <= MAX_FRAME_RATE_HZ):
+            raise ValueError(f"frame_rate_hz = {r!r}; expected a number in (0, "
+                             f"{MAX_FRAME_RATE_HZ:g}] frames per simulated second")
         for name, v, hi in (("width", self.width, _MAX_SIZE[0]),
                             ("height", self.height, _MAX_SIZE[1])):
             if (isinstance(v, bool) or not isinstance(v, int) or not 16 <= v <= hi or v % 2):
@@ -103,7 +122,7 @@ def overlay_lines(env) -> tuple[str, str]:
     task, physics = env.task, env.physics
     t = float(physics.data.time)
     metrics = getattr(task, "metrics", None) or {}
-    labels, values = ["time", "SSN"], [f"{t:6.0f} s", str(int(metrics.get("SSN", 0)))]
+    labels, values = ["time", "SSN"], [f"{t:7.1f} s", str(int(metrics.get("SSN", 0)))]
     net = getattr(task, "network", None)
     servicing = getattr(task, "servicing", None)
     uploads = getattr(task, "uploads", None)  # the upload protocol's state, if the task has it
@@ -197,7 +216,14 @@ def render_frame(env, camera: str = "overview", height: int = 480, width: int = 
 
 
 class VideoRecorder:
-    """Writes one frame per call of :meth:`record` into an MP4 (H.264, imageio-ffmpeg).
+    """Writes an episode into an MP4 (H.264, imageio-ffmpeg) at ``config.frame_rate_hz``
+    frames per simulated second.
+
+    :meth:`record` (after the reset and after every step) takes the frame that is due at the
+    current time; the frames that fall inside a control step are taken by an observer of the
+    simulation (:meth:`usvauv_mj.sim.Simulation.add_observer`), called after every autopilot
+    tick, which only reads: the episode is the same filmed or not. Frame k shows the state at
+    simulated time t0 + k / frame_rate_hz (t0 the first :meth:`record`).
 
     The frames go to a temporary file beside the target; :meth:`close` moves the finished
     video into place through :class:`usvauv_mj.safeio.OutputGuard`, which records it as
@@ -211,8 +237,8 @@ class VideoRecorder:
 
     Raises:
         OutputExistsError: the file exists and is not ``command``'s (and no ``force``).
-        ValueError: an unknown camera, or imageio / imageio-ffmpeg missing (the ``video``
-            extra).
+        ValueError: an unknown camera, a frame rate that does not divide the autopilot's, or
+            imageio / imageio-ffmpeg missing (the ``video`` extra).
     """
 
     def __init__(self, env, config: VideoConfig, command: str = "run",
@@ -222,6 +248,22 @@ class VideoRecorder:
         self.config = config
         self.env = env
         check_camera(config.camera, len(env.physics.auv_positions()))
+        self._period_s = 1.0 / float(config.frame_rate_hz)
+        self._sim = getattr(env.physics, "simulation", None)
+        ap = getattr(self._sim, "autopilot", None)
+        if ap is not None:
+            ratio = float(ap.config.rate_hz) / float(config.frame_rate_hz)
+            if ratio < 1 - 1e-9 or abs(ratio - round(ratio)) > 1e-9:
+                raise ValueError(
+                    f"frame_rate_hz = {config.frame_rate_hz!r}; frames are taken at the "
+                    f"autopilot's ticks ({ap.config.rate_hz:g} Hz): expected a rate that "
+                    f"divides it (e.g. {_divisors(ap.config.rate_hz)})")
+        elif config.frame_rate_hz != 1:
+            raise ValueError(f"frame_rate_hz = {config.frame_rate_hz!r} needs the simulation's "
+                             "autopilot ticks (a usv_auv environment); without them a frame "
+                             "is taken per step: use frame_rate_hz = 1")
+        self._next_s: float | None = None
+        self._last_s = -math.inf
         self.path = Path(config.path)
         if self.path.is_dir():
             raise ValueError(f"video path {self.path} is a folder; expected a .mp4 file name")
@@ -239,16 +281,39 @@ class VideoRecorder:
                                           ffmpeg_log_level="error",
                                           output_params=["-pix_fmt", "yuv420p"])
         self.frames = 0
+        self._observer = None
+        if self._sim is not None and config.frame_rate_hz != 1:
+            self._observer = self._sim.add_observer(self._on_tick)
 
-    def record(self) -> None:
-        """Renders the environment's current state and appends it."""
+    def _take(self, t: float) -> None:
         c = self.config
         self._writer.append_data(render_frame(self.env, c.camera, c.height, c.width, c.overlay))
         self.frames += 1
+        self._last_s = t
+        while self._next_s <= t + _TIME_TOL_S:
+            self._next_s += self._period_s
+
+    def _on_tick(self, sim) -> None:
+        if self._next_s is not None and self._writer is not None:
+            t = float(sim.data.time)
+            if t >= self._next_s - _TIME_TOL_S:
+                self._take(t)
+
+    def record(self) -> None:
+        """Takes the frame due now (after a reset: the first frame of the episode; after a
+        step, the step's last; the ones inside the step were taken at the ticks)."""
+        t = float(self.env.physics.data.time)
+        if self._next_s is None or t < self._last_s - _TIME_TOL_S:  # (re)started episode
+            self._next_s = t
+        if t >= self._next_s - _TIME_TOL_S:
+            self._take(t)
 
     def close(self) -> None:
         """Finishes the file and moves it into place (also after an interrupted episode: the
         frames so far make a valid video)."""
+        if self._observer is not None:
+            self._sim.remove_observer(self._observer)
+            self._observer = None
         if self._writer is None:
             return
         import shutil
@@ -260,6 +325,14 @@ class VideoRecorder:
                 self._guard.write_with(self.path.name, lambda f: shutil.copyfileobj(src, f))
         finally:
             self._tmp.unlink(missing_ok=True)
+
+
+def _divisors(rate_hz: float) -> str:
+    """The frame rates that divide an autopilot rate, for an error message."""
+    n = round(rate_hz)
+    if abs(n - rate_hz) > 1e-9:
+        return f"{rate_hz:g}"
+    return ", ".join(str(d) for d in range(1, n + 1) if n % d == 0)
 
 
 def video_to_gif(video: str | Path, gif: str | Path, every: int = 10, colors: int = 128,

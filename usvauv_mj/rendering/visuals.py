@@ -15,7 +15,9 @@ Before each frame :class:`SceneVisuals`
   vehicle, which is a few pixels wide at that distance.
 
 Underwater cameras (``auv{k}_*``) render with fog (:data:`usvauv_mj.rendering.world.
-UNDERWATER_FOG_END_M`) so that depth reads.
+UNDERWATER_FOG_START_M` to ``UNDERWATER_FOG_END_M``) so that depth reads. The seabed drawn is
+the generated relief of :mod:`usvauv_mj.rendering.seabed`; the nodes stand on it
+(:meth:`SceneVisuals.seabed_height`).
 
 The scene's source of task state is duck-typed: anything with ``network`` (a
 :class:`usvauv_mj.suite.iout.SensorNetwork`), ``sea`` (an ocean provider) and optionally
@@ -102,6 +104,9 @@ def _add_line(scn: mujoco.MjvScene, a, b, rgba, width: float) -> bool:
 
 
 _EYE = np.eye(3).ravel()
+_DISC_SAMPLES = np.array([(r * np.cos(a), r * np.sin(a)) for r in (0.0, 0.35, 0.7, 1.0)
+                          for a in np.linspace(0, 2 * np.pi, 12, endpoint=False)])
+"""Unit-disc points at which the drawn seabed is sampled to lift a service disc over it."""
 
 
 class SceneVisuals:
@@ -131,6 +136,16 @@ class SceneVisuals:
             xs = c[0] + np.linspace(-rx, rx, ncol)
             ys = c[1] + np.linspace(-ry, ry, nrow)
             self._grid = np.meshgrid(xs, ys)
+        from usvauv_mj.rendering.seabed import SEABED_GEOM, fill_seabed, seabed_relief_m
+
+        self._seabed_uploaded = False
+        self._relief = None
+        if fill_seabed(model):
+            g = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, SEABED_GEOM)
+            hf = int(model.geom_dataid[g])
+            self._relief = (seabed_relief_m(int(model.hfield_nrow[hf])),
+                            model.geom_pos[g, :2] - model.hfield_size[hf, :2],
+                            2.0 * model.hfield_size[hf, :2])
         self._water_key: tuple | None = None
         self.invalidate()
         self.water_time_s: float | None = None
@@ -157,6 +172,39 @@ class SceneVisuals:
         self.tracks_t.append(t)
         self.tracks.append(d.xpos[bodies].copy())
 
+    def seabed_height(self, xy: np.ndarray) -> np.ndarray:
+        """Height (m) of the drawn seabed above the physics' plane at points (..., 2) (m,
+        world): 0 without the relief field (bilinear on its grid, 0 outside it)."""
+        xy = np.asarray(xy, float)
+        if self._relief is None:
+            return np.zeros(xy.shape[:-1])
+        relief, corner, size = self._relief
+        n = relief.shape[0] - 1
+        u = (xy - corner) / size * n
+        inside = np.all((u >= 0) & (u <= n), axis=-1)
+        u = np.clip(u, 0, n - 1e-9)
+        j, i = np.floor(u[..., 0]).astype(int), np.floor(u[..., 1]).astype(int)
+        fx, fy = u[..., 0] - j, u[..., 1] - i
+        h = (relief[i, j] * (1 - fx) * (1 - fy) + relief[i, j + 1] * fx * (1 - fy)
+             + relief[i + 1, j] * (1 - fx) * fy + relief[i + 1, j + 1] * fx * fy)
+        return np.where(inside, h, 0.0)
+
+    def _upload_seabed(self, physics) -> None:
+        """Uploads the generated seabed once, in case the GL context predates it."""
+        if self._seabed_uploaded or self._relief is None:
+            return
+        from usvauv_mj.rendering.seabed import SEABED_HFIELD, SEABED_MATERIAL
+
+        m = physics.model.ptr
+        hf = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_HFIELD, SEABED_HFIELD)
+        tex = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_TEXTURE, SEABED_MATERIAL)
+        ctx = physics.contexts
+        with ctx.gl.make_current() as gl:
+            gl.call(mujoco.mjr_uploadHField, m, ctx.mujoco.ptr, hf)
+            if tex >= 0:
+                gl.call(mujoco.mjr_uploadTexture, m, ctx.mujoco.ptr, tex)
+        self._seabed_uploaded = True
+
     # -- the sea surface --------------------------------------------------------------------
     @staticmethod
     def elevation(sea, x: np.ndarray, y: np.ndarray, t_s: float) -> np.ndarray:
@@ -179,6 +227,7 @@ class SceneVisuals:
     def update_water(self, physics, sea) -> None:
         """Writes eta(x, y, t) at the physics' time into the height field, moves the water
         geom to follow its mean, and uploads the field if a GL context exists."""
+        self._upload_seabed(physics)
         if self._grid is None:
             return
         m, d = physics.model.ptr, physics.data.ptr
@@ -226,25 +275,30 @@ class SceneVisuals:
             cap = float(net.config.capacity_units)
             radius = float(getattr(getattr(source, "config", None), "service_radius_m", 6.0))
             fill = np.asarray(net.buffers, float) / cap
-            for p, f in zip(np.asarray(net.positions, float), fill, strict=True):
+            nodes = np.asarray(net.positions, float).copy()
+            nodes[:, 2] += self.seabed_height(nodes[:, :2])  # on the drawn seabed
+            for p, f in zip(nodes, fill, strict=True):
                 top = p + (0.0, 0.0, _NODE_BEACON_HALF_HEIGHT_M)
+                # mjv_initGeom's cylinder size is (radius, half-height, -)
                 _add_geom(scn, mujoco.mjtGeom.mjGEOM_CYLINDER,
-                          (_NODE_BEACON_RADIUS_M, _NODE_BEACON_RADIUS_M,
-                           _NODE_BEACON_HALF_HEIGHT_M), top, _EYE, fill_rgba(f))
+                          (_NODE_BEACON_RADIUS_M, _NODE_BEACON_HALF_HEIGHT_M, 0.0), top, _EYE,
+                          fill_rgba(f))
                 _add_geom(scn, mujoco.mjtGeom.mjGEOM_SPHERE, (0.2, 0.2, 0.2),
                           top + (0.0, 0.0, _NODE_BEACON_HALF_HEIGHT_M + 0.1), _EYE,
                           (1.0, 1.0, 0.9, 1.0))
-                if above:  # the service disc: what reads from afar
-                    _add_geom(scn, mujoco.mjtGeom.mjGEOM_CYLINDER, (radius, radius, 0.03),
-                              p + (0.0, 0.0, 0.05), _EYE, fill_rgba(f, 0.45))
+                if above:  # the service disc: what reads from afar, above the sand in it
+                    lift = float(self.seabed_height(p[:2] + radius * _DISC_SAMPLES).max()
+                                 - self.seabed_height(p[:2]))
+                    _add_geom(scn, mujoco.mjtGeom.mjGEOM_CYLINDER, (radius, 0.03, 0.0),
+                              p + (0.0, 0.0, 0.05 + max(lift, 0.0)), _EYE, fill_rgba(f, 0.45))
             servicing = np.asarray(getattr(source, "servicing", np.zeros(len(net.target))))
             for k, node in enumerate(np.asarray(net.target).tolist()):
                 if node < 0 or k >= len(self.auv_bodies):
                     continue
                 rgb = AUV_COLORS[k % len(AUV_COLORS)]
-                p = np.asarray(net.positions[node], float)
+                p = nodes[node]
                 ring = radius + 0.6 if above else 1.2
-                _add_geom(scn, mujoco.mjtGeom.mjGEOM_CYLINDER, (ring, ring, 0.04),
+                _add_geom(scn, mujoco.mjtGeom.mjGEOM_CYLINDER, (ring, 0.04, 0.0),
                           p + (0.0, 0.0, 0.02), _EYE, (*rgb, 0.9))
                 auv = d.xpos[self.auv_bodies[k]]
                 width = 4.0 if servicing[k] else 2.0

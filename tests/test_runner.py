@@ -28,7 +28,7 @@ def test_run_end_to_end_and_analyze_regenerates_its_metrics(tmp_path, capsys):
     assert names == {"episode_000.mcap", "metrics.md", "metrics.csv", "trajectories.png",
                      "positioning_error.png", "fim_criterion.png", "node_buffers.png",
                      ".usvauv-mj-outputs.json"}  # the manifest of what `run` wrote
-    assert "| episode_000.mcap | fim |" in out and "extreme" in out
+    assert "episode_000.mcap" in out and "extreme" in out
     assert f"wrote {run_dir}" in out
     # the table printed by the run is the one analysis rebuilds from the log
     log = read_log(run_dir / "episode_000.mcap")
@@ -41,8 +41,19 @@ def test_run_end_to_end_and_analyze_regenerates_its_metrics(tmp_path, capsys):
                                    np.asarray(printed[k], float), rtol=1e-12, err_msg=k)
     rows = analysis.metrics_rows([analysis.summarize(log)])
     table = analysis.format_metrics_table(rows)
+    md = (run_dir / "metrics.md").read_text()
     assert table.splitlines()[2].split("|")[7:15] == [
-        line for line in out.splitlines() if line.startswith("| episode_000")][0].split("|")[7:15]
+        line for line in md.splitlines() if line.startswith("| episode_000")][0].split("|")[7:15]
+    # the terminal's table (80 columns, the metrics spelled out below it): the same metrics
+    term = analysis.format_terminal_table(rows).splitlines()
+    printed_row = [ln for ln in out.splitlines() if ln.startswith("episode_000")][0]
+    assert printed_row.split()[1:7] == [ln for ln in term
+                                        if ln.startswith("episode_000")][0].split()[1:7]
+    start = out.splitlines().index([ln for ln in out.splitlines()
+                                    if ln.startswith("log ")][0])
+    block = out.splitlines()[start:]
+    block = block[:[i for i, ln in enumerate(block) if ln.startswith("Per-AUV")][0] + 1]
+    assert max(len(ln) for ln in block) <= 80 and "SSN: serviced sensor nodes" in " ".join(block)
 
 
 def test_run_api_episodes_seeds_and_physics_log(tmp_path):

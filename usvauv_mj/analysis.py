@@ -43,6 +43,8 @@ __all__ = [
     "summarize",
     "metrics_rows",
     "format_metrics_table",
+    "format_terminal_table",
+    "TERMINAL_LEGEND",
     "write_metrics",
     "plot_trajectories",
     "plot_positioning_error",
@@ -112,6 +114,9 @@ class AnalysisReport:
     files: list[Path]
     notes: list[str]
     table: str
+    """The Markdown table of ``metrics.md``."""
+    terminal_table: str = ""
+    """The same, at most 80 columns, with the metrics' legend (:func:`format_terminal_table`)."""
 
 
 # -- data extraction --------------------------------------------------------------------------
@@ -338,6 +343,118 @@ def format_metrics_table(rows: list[dict]) -> str:
     return "\n".join(lines)
 
 
+#: The terminal table's metric columns: (key, header, format of the value).
+_TERMINAL_METRICS = (("SDR_Mbps", "SDR", ".3f"), ("EC_W", "EC", ".1f"), ("ARPT", "ARPT", ".2f"),
+                     ("SSN", "SSN", "d"), ("positioning_error_m", "err", ".3f"))
+TERMINAL_LEGEND = (
+    "SDR: sum data rate of the uploads (Mbps); EC: mean electrical power of an AUV (W); "
+    "ARPT: average reward per time step, summed over the AUVs; SSN: serviced sensor nodes "
+    "(uploads); err: USBL/EKF positioning error, mean over the AUVs (m). Per-AUV values and "
+    "every column: metrics.md.")
+"""The legend printed under :func:`format_terminal_table`."""
+
+
+def _cell(key: str, fmt: str, v) -> str:
+    if isinstance(v, list):  # per AUV: their mean
+        vals = [float(x) for x in v if x is not None and math.isfinite(float(x))]
+        v = sum(vals) / len(vals) if vals else None
+    if v is None or (isinstance(v, float) and math.isnan(v)):
+        return "-"
+    return format(int(v), fmt) if fmt == "d" else format(float(v), fmt)
+
+
+def _short_names(logs: list[str]) -> list[str]:
+    """Each log's path cut to its last components, as few as keep the names distinct."""
+    parts = [Path(p).parts or ("",) for p in logs]
+    depth = 1
+    while True:
+        names = ["/".join(p[-depth:]) for p in parts]
+        if len(set(names)) == len(names) or depth >= max(len(p) for p in parts):
+            return names
+        depth += 1
+
+
+def format_terminal_table(rows: list[dict], width: int = 80) -> str:
+    """The metrics table for a terminal: at most ``width`` columns, the metrics spelled out
+    in a legend below (:data:`TERMINAL_LEGEND`), failures in footnotes.
+
+    The first column names the log (the end of its path); planner, policy, sea, N and seed get
+    a column only where the rows differ in them (the same for all: one line above the
+    table); per-AUV values are averaged (``metrics.md`` has them all). Text cells that do not
+    fit are shortened with ``~``.
+
+    Args:
+        rows: :func:`metrics_rows`.
+        width: the terminal's width (characters), >= 40.
+
+    Returns:
+        The table, its legend and footnotes, lines joined by newlines.
+    """
+    import textwrap
+
+    if not rows:
+        return "(no episodes)"
+    width = max(40, int(width))
+    same, vary = [], []
+    for key, head in (("planner", "planner"), ("policy", "policy"), ("sea", "sea"),
+                      ("N", "N"), ("seed", "seed")):
+        values = {str(r.get(key, "")) for r in rows}
+        if values == {""}:
+            continue
+        if len(values) == 1:
+            same.append(f"{head} {values.pop()}")
+        else:
+            vary.append((key, head))
+    notes, body = [], []
+    for r, name in zip(rows, _short_names([str(r.get("log", "")) for r in rows]),
+                       strict=True):
+        status = str(r.get("status", ""))
+        if status.startswith("failed"):
+            notes.append(f"* {name}: {status}")
+            status = "failed*"
+        elif status == "complete":
+            status = "ok"
+        cells = [name] + [str(r.get(k, "")) for k, _ in vary] + [str(r.get("steps", ""))]
+        cells += [_cell(k, f, r.get(k)) for k, _, f in _TERMINAL_METRICS] + [status]
+        body.append(cells)
+    heads = (["log"] + [h for _, h in vary] + ["steps"] + [h for _, h, _ in _TERMINAL_METRICS]
+             + ["status"])
+    text_cols = [0] + [1 + j for j, (k, _) in enumerate(vary) if k in ("planner", "policy",
+                                                                        "sea")]
+    widths = [max(len(h), *(len(c[i]) for c in body)) for i, h in enumerate(heads)]
+
+    def total() -> int:
+        return sum(widths) + 2 * (len(widths) - 1)
+
+    while total() > width:  # shorten the widest text column
+        i = max(text_cols, key=lambda j: (widths[j], j == 0))
+        if widths[i] <= 6:
+            break
+        widths[i] -= 1
+
+    def fit(text: str, w: int, tail: bool = False) -> str:
+        if len(text) <= w:
+            return text
+        return "~" + text[len(text) - w + 1:] if tail else text[: w - 1] + "~"
+
+    def line(cells) -> str:
+        out = []
+        for i, (c, w) in enumerate(zip(cells, widths, strict=True)):
+            c = fit(c, w, tail=i == 0)  # a log's path: its end says which
+            out.append(c.ljust(w) if i in text_cols or i == len(cells) - 1 else c.rjust(w))
+        return "  ".join(out).rstrip()
+
+    lines = []
+    if same:
+        lines += textwrap.wrap(", ".join(same), width)
+    lines += [line(heads), line(["-" * w for w in widths])]
+    lines += [line(c) for c in body]
+    for n in notes:  # a failure's reason in full, wrapped
+        lines += textwrap.wrap(n, width, subsequent_indent="  ")
+    lines += textwrap.wrap(TERMINAL_LEGEND, width)
+    return "\n".join(lines)
+
+
 def write_metrics(rows: list[dict], out_dir: str | os.PathLike,
                   guard: OutputGuard | None = None) -> list[Path]:
     """Writes ``metrics.md`` and ``metrics.csv`` (per-AUV values as ``a;b`` in the CSV),
@@ -414,17 +531,58 @@ def _grid(n: int, w: float = 6.0, h: float = 5.4):
     return fig, axes.ravel()
 
 
-def plot_trajectories(logs: list[RunLog], summaries: list[LogSummary], path: Path,
-                      guard: OutputGuard | None = None) -> tuple[Path | None, list[str]]:
-    """Paper Fig. 10: AUV (true and estimated) and USV tracks, sensor nodes, over the current
-    speed and streamlines at the AUVs' depth (the log's sea-field picture nearest to the
-    middle of the episode)."""
+def _serviced_nodes(lg: RunLog) -> np.ndarray:
+    """Indices of the nodes whose buffer was emptied by a service during the log (buffers only
+    grow between services, so a drop is one)."""
+    msgs = lg.topic("/task")
+    if len(msgs) < 2:
+        return np.zeros(0, dtype=int)
+    buf = np.array([_arr(m["buffers_units"]) for m in msgs])
+    with np.errstate(invalid="ignore"):
+        dropped = (np.diff(buf, axis=0) < 0).any(axis=0)
+    return np.flatnonzero(dropped)
+
+
+def _zoom_window(auv: np.ndarray, est: np.ndarray, lg: RunLog) -> tuple[int, int, float, float,
+                                                                          float]:
+    """Where to zoom on AUV 0: (AUV, centre step, x, y, half-width m): its longest service
+    (the estimates scatter around a held position), else the middle of the episode; the
+    half-width is 25 x the median estimate error there, at least 3 m."""
+    k = 0
+    serv = [bool(_arr(m["servicing"])[k] > 0) if "servicing" in m else False
+            for m in lg.topic("/task")]
+    best, run, end = 0, 0, None
+    for i, s in enumerate(serv):
+        run = run + 1 if s else 0
+        if run > best:
+            best, end = run, i
+    n = len(auv)
+    mid = (end - best // 2) if end is not None and best >= 5 else n // 2
+    mid = min(max(mid, 0), n - 1)
+    lo, hi = max(0, mid - 30), min(n, mid + 31)
+    err = np.hypot(*(est[lo:hi, k, :2] - auv[lo:hi, k, :2]).T) if len(est) >= hi else None
+    med = float(np.nanmedian(err)) if err is not None and np.isfinite(err).any() else 0.1
+    half = max(3.0, 25.0 * med)
+    return k, mid, float(auv[mid, k, 0]), float(auv[mid, k, 1]), half
+
+
+def trajectories_figure(logs: list[RunLog], summaries: list[LogSummary]):
+    """The figure of :func:`plot_trajectories` (not saved) and notes, or (None, notes)."""
+    from matplotlib.lines import Line2D
+    from matplotlib.patches import Rectangle
+
     notes: list[str] = []
     usable = [(lg, s) for lg, s in zip(logs, summaries, strict=True) if lg.topic("/vehicles")]
     if not usable:
         return None, ["trajectories: no /vehicles messages in any log"]
-    fig, axes = _grid(len(usable))
-    for ax, (lg, s) in zip(axes, usable, strict=False):
+    plt = _plt()
+    n = len(usable)
+    fig = plt.figure(figsize=(11.0, 6.4 * n), layout="constrained")
+    grid = fig.add_gridspec(n, 2, width_ratios=(1.7, 1.0))
+    handles: dict[str, object] = {}
+    for row, (lg, s) in enumerate(usable):
+        ax = fig.add_subplot(grid[row, 0])
+        zax = fig.add_subplot(grid[row, 1])
         fields = lg.topic("/water/field")
         if fields:
             mid = s.steps / 2
@@ -435,39 +593,101 @@ def plot_trajectories(logs: list[RunLog], summaries: list[LogSummary], path: Pat
             im = ax.imshow(speed, origin="lower", extent=(x[0], x[-1], y[0], y[-1]),
                            cmap="Blues", interpolation="bilinear", alpha=0.85)
             ax.streamplot(x, y, u, v, color="0.35", density=1.0, linewidth=0.6, arrowsize=0.7)
-            fig.colorbar(im, ax=ax, shrink=0.8,
+            fig.colorbar(im, ax=ax, shrink=0.8, pad=0.02,
                          label=f"current at z = {f['z_m']:.0f} m, t = {f['t_s']:.0f} s (m/s)")
         else:
             notes.append(f"trajectories: {lg.path.name} has no /water/field: drawn without "
                          f"the sea field")
-        nodes = lg.topic("/task/nodes")
-        if nodes:
-            p = _arr(nodes[0]["positions_m"])
-            ax.scatter(p[:, 0], p[:, 1], marker="s", s=28, c="tab:red", edgecolors="k",
-                       linewidths=0.5, label="sensor nodes", zorder=3)
         veh = lg.topic("/vehicles")
         auv = np.array([_arr(m["auv"]["position_m"]) for m in veh])
         usv = np.array([_arr(m["usv"]["position_m"]) for m in veh])
         est = np.array([_arr(m["estimate_m"]) for m in lg.topic("/localisation")])
-        ax.plot(usv[:, 0], usv[:, 1], "k--", lw=1.4, label="USV", zorder=4)
-        ax.plot(usv[-1, 0], usv[-1, 1], "k^", ms=8, zorder=5)
+        nodes = lg.topic("/task/nodes")
+        p = _arr(nodes[0]["positions_m"]) if nodes else np.zeros((0, 3))
+        served = _serviced_nodes(lg) if len(p) else np.zeros(0, dtype=int)
+        for a in (ax, zax):
+            if len(p):
+                a.scatter(p[:, 0], p[:, 1], marker="s", s=28, c="tab:red", edgecolors="k",
+                          linewidths=0.5, zorder=3)
+                if len(served):
+                    a.scatter(p[served, 0], p[served, 1], marker="o", s=150,
+                              facecolors="none", edgecolors="tab:green", linewidths=1.8,
+                              zorder=3)
+            a.plot(usv[:, 0], usv[:, 1], "k--", lw=1.4, zorder=4)
+            a.plot(usv[-1, 0], usv[-1, 1], "k^", ms=9, mec="w", zorder=6)
         for k in range(auv.shape[1]):
             c = _AUV_COLORS[k % 4]
-            ax.plot(auv[:, k, 0], auv[:, k, 1], color=c, lw=1.6, label=f"AUV {k}", zorder=4)
-            if len(est):
-                ax.plot(est[:, k, 0], est[:, k, 1], color=c, lw=0.6, ls=":", zorder=4)
-            ax.plot(auv[0, k, 0], auv[0, k, 1], "o", color=c, mec="k", ms=7, zorder=5)
-            ax.plot(auv[-1, k, 0], auv[-1, k, 1], "X", color=c, mec="k", ms=8, zorder=5)
+            for a in (ax, zax):
+                a.plot(auv[:, k, 0], auv[:, k, 1], color=c, lw=1.6, zorder=4)
+                if len(est):
+                    a.plot(est[:, k, 0], est[:, k, 1], color=c, lw=0.6, ls=":", zorder=4)
+                a.plot(auv[0, k, 0], auv[0, k, 1], "o", color=c, mec="k", ms=7, zorder=5)
+                a.plot(auv[-1, k, 0], auv[-1, k, 1], "X", color=c, mec="k", ms=8, zorder=5)
+            handles.setdefault(f"AUV {k}", Line2D([], [], color=c, lw=1.6))
         ax.set_xlim(0, DOMAIN.x_m)
         ax.set_ylim(0, DOMAIN.y_m)
         ax.set_aspect("equal")
         ax.set_xlabel("x (m)")
         ax.set_ylabel("y (m)")
+        n_nodes = len(p)
         ax.set_title(f"{s.label or s.planner}: {s.sea}, {s.steps} steps" +
-                     (" (partial)" if s.partial else ""), fontsize=10)
-        ax.legend(loc="upper right", fontsize=7, framealpha=0.85)
-    fig.suptitle("Trajectories (o start, X end, dotted: USBL estimates)", fontsize=11)
-    fig.tight_layout()
+                     (" (partial)" if s.partial else "") +
+                     (f"; {len(served)} of {n_nodes} nodes serviced" if n_nodes else ""),
+                     fontsize=10)
+        # the zoom: the estimates around AUV 0 where they can be told from the true track
+        if len(est) == len(auv) and len(est):
+            k, mid, cx, cy, half = _zoom_window(auv, est, lg)
+            c = _AUV_COLORS[k % 4]
+            lo, hi = max(0, mid - 60), min(len(auv), mid + 61)
+            for i in range(lo, hi):  # each estimate joined to the true position it estimates
+                zax.plot([auv[i, k, 0], est[i, k, 0]], [auv[i, k, 1], est[i, k, 1]],
+                         color="0.3", lw=0.5, zorder=4)
+            zax.plot(est[lo:hi, k, 0], est[lo:hi, k, 1], ".", color=c, mec="k", mew=0.3,
+                     ms=6, zorder=6)
+            zax.set_xlim(cx - half, cx + half)
+            zax.set_ylim(cy - half, cy + half)
+            zax.set_aspect("equal")
+            err = np.hypot(*(est[lo:hi, k, :2] - auv[lo:hi, k, :2]).T)
+            t = [m["t_s"] for m in veh]
+            zax.set_title(f"zoom on AUV {k} ({2 * half:.0f} m wide), t = {t[lo]:.0f}-"
+                          f"{t[hi - 1]:.0f} s\ndots: USBL/EKF estimates, each joined\nto "
+                          f"the true position (line); mean error {np.nanmean(err):.2f} m",
+                          fontsize=9)
+            zax.set_xlabel("x (m)")
+            zax.set_ylabel("y (m)")
+            zax.grid(alpha=0.3)
+            ax.add_patch(Rectangle((cx - half, cy - half), 2 * half, 2 * half, fill=False,
+                                   ec="k", lw=1.0, zorder=7))
+            ax.annotate("zoom", (cx + half, cy + half), fontsize=7, zorder=7,
+                        xytext=(2, 2), textcoords="offset points")
+            handles["USBL/EKF estimate"] = Line2D([], [], color="0.3", lw=0.6, ls=":",
+                                                  marker=".", ms=6, mfc="0.5")
+        else:
+            zax.set_visible(False)
+    handles = {"sensor node": Line2D([], [], ls="", marker="s", color="tab:red", mec="k",
+                                     ms=6),
+               "serviced node": Line2D([], [], ls="", marker="o", mfc="none",
+                                       mec="tab:green", mew=1.8, ms=11),
+               "USV": Line2D([], [], color="k", ls="--", lw=1.4),
+               "USV end": Line2D([], [], ls="", marker="^", color="k", ms=8),
+               **handles,
+               "AUV start": Line2D([], [], ls="", marker="o", color="0.7", mec="k", ms=7),
+               "AUV end": Line2D([], [], ls="", marker="X", color="0.7", mec="k", ms=8)}
+    fig.legend(list(handles.values()), list(handles), loc="outside lower center",
+               ncol=min(6, len(handles)), fontsize=8, frameon=False)
+    fig.suptitle("Trajectories over the current at the AUVs' depth", fontsize=11)
+    return fig, notes
+
+
+def plot_trajectories(logs: list[RunLog], summaries: list[LogSummary], path: Path,
+                      guard: OutputGuard | None = None) -> tuple[Path | None, list[str]]:
+    """Paper Fig. 10: AUV (true and estimated) and USV tracks, sensor nodes (ringed where
+    serviced), over the current speed and streamlines at the AUVs' depth (the log's sea-field
+    picture nearest to the middle of the episode), with a zoom on AUV 0 that shows its
+    USBL/EKF estimates against its true track; the legend is outside the axes."""
+    fig, notes = trajectories_figure(logs, summaries)
+    if fig is None:
+        return None, notes
     _savefig(fig, path, guard)
     return path, notes
 
@@ -522,12 +742,33 @@ def plot_positioning_error(logs: list[RunLog], summaries: list[LogSummary], path
     return path, []
 
 
-def plot_criterion(logs: list[RunLog], summaries: list[LogSummary], path: Path,
-                   guard: OutputGuard | None = None) -> tuple[Path | None, list[str]]:
-    """Paper Fig. 8: the FIM criterion value of each USV plan against time."""
+#: What the logged criterion value of each FIM criterion is: (axis label, better).
+CRITERION_AXES = {
+    "aopt": ("Σ_k trace J_k⁻¹ (m²): the AUVs' position CRBs", "lower"),
+    "dopt": ("Σ_k log det J_k (J_k in m⁻²)", "higher"),
+    "paper": ("det Σ_k J_k (m⁻⁴)", "higher"),
+}
+
+
+def _criterion_of(lg: RunLog) -> str | None:
+    """The FIM criterion a log's planner used (its planner_kwargs, else the default), or None
+    for a planner without one."""
+    cfg = lg.start.get("task_config", {})
+    if str(cfg.get("usv_planner", "")) != "fim":
+        return None
+    kw = cfg.get("planner_kwargs")
+    if isinstance(kw, dict) and kw.get("criterion"):
+        return str(kw["criterion"])
+    from usvauv_mj.planning.planner import FimPlannerConfig
+
+    return FimPlannerConfig().criterion
+
+
+def criterion_figure(logs: list[RunLog], summaries: list[LogSummary]):
+    """The figure of :func:`plot_criterion` (not saved) and notes, or (None, notes)."""
     plt = _plt()
-    fig, ax = plt.subplots(figsize=(8, 4.5))
-    notes, drawn = [], 0
+    fig, ax = plt.subplots(figsize=(8, 4.5), layout="constrained")
+    notes, drawn, kinds = [], 0, []
     for lg, s in zip(logs, summaries, strict=True):
         msgs = lg.topic("/planning")
         if not msgs:
@@ -538,8 +779,11 @@ def plot_criterion(logs: list[RunLog], summaries: list[LogSummary], path: Path,
         if not pts:
             notes.append(f"FIM criterion: {lg.path.name} ({s.planner}) has no criterion values")
             continue
+        kind = _criterion_of(lg)
+        kinds.append(kind)
         t, c = np.array(pts).T
-        ax.step(t, c, where="post", lw=1.4, label=s.label or s.planner)
+        ax.step(t, c, where="post", lw=1.4, label=(s.label or s.planner) + (
+            f" ({kind})" if kind and kind not in (s.label or "") else ""))
         new = [(m["t_s"], m["criterion_value"]) for m in msgs if m.get("new_plan")
                and m.get("criterion_value") is not None]
         if new:
@@ -554,53 +798,103 @@ def plot_criterion(logs: list[RunLog], summaries: list[LogSummary], path: Path,
     if len(values) and values.min() > 0 and values.max() / values.min() > 100:
         ax.set_yscale("log")  # planners far apart: keep every curve readable
     ax.set_xlabel("time (s)")
-    ax.set_ylabel("criterion of the plan")
-    ax.set_title("FIM criterion of the USV's plans (dots: new optimisations)", fontsize=10)
+    if len(set(kinds)) == 1 and kinds[0] in CRITERION_AXES:
+        label, better = CRITERION_AXES[kinds[0]]
+        ax.set_ylabel(f"{label}\n({better} is better)")
+        what = f"criterion ({kinds[0]}) of the USV's plans: {better} is better"
+    else:
+        ax.set_ylabel("criterion of the plan\n(aopt: m², lower is better; dopt, paper: "
+                      "higher is better)")
+        what = "criteria of the USV's plans (legend: which)"
+    ax.set_title(f"FIM {what} (dots: new optimisations)", fontsize=10)
     ax.grid(alpha=0.3)
-    ax.legend(fontsize=8)
-    fig.tight_layout()
+    ax.legend(fontsize=8, loc="outside right upper" if drawn > 3 else "best")
+    return fig, notes
+
+
+def plot_criterion(logs: list[RunLog], summaries: list[LogSummary], path: Path,
+                   guard: OutputGuard | None = None) -> tuple[Path | None, list[str]]:
+    """Paper Fig. 8: the FIM criterion value of each USV plan against time, with its unit and
+    which way is better (:data:`CRITERION_AXES`)."""
+    fig, notes = criterion_figure(logs, summaries)
+    if fig is None:
+        return None, notes
     _savefig(fig, path, guard)
     return path, notes
 
 
-def plot_buffers(logs: list[RunLog], summaries: list[LogSummary], path: Path,
-                 guard: OutputGuard | None = None) -> tuple[Path | None, list[str]]:
-    """The sensor nodes' buffers over time (one thin line per node, coloured by its data
-    rate), their mean, the number of full buffers (N_DO) and the service events."""
+def buffers_figure(logs: list[RunLog], summaries: list[LogSummary]):
+    """The figure of :func:`plot_buffers` (not saved) and notes, or (None, notes)."""
+    import matplotlib as mpl
+
     usable = [(lg, s) for lg, s in zip(logs, summaries, strict=True) if lg.topic("/task")]
     if not usable:
         return None, ["node buffers: no /task messages in any log"]
     plt = _plt()
-    fig, axes = _grid(len(usable), w=7.0, h=4.2)
-    for ax, (lg, s) in zip(axes, usable, strict=False):
+    n = len(usable)
+    fig, axes = plt.subplots(n, 1, figsize=(9.0, 4.6 * n), squeeze=False, layout="constrained")
+    for ax, (lg, s) in zip(axes[:, 0], usable, strict=True):
         msgs = lg.topic("/task")
         t = np.array([m["t_s"] for m in msgs])
         buf = np.array([_arr(m["buffers_units"]) for m in msgs])
         nodes = lg.topic("/task/nodes")
         cap = float(nodes[0]["capacity_units"]) if nodes else float(np.nanmax(buf))
         rates = _arr(nodes[0]["rates_per_step"]) if nodes else np.zeros(buf.shape[1])
-        cmap = plt.get_cmap("viridis")
-        r_lo, r_hi = float(np.min(rates)), float(np.max(rates))
+        levels = np.unique(rates)
+        if 1 < len(levels) <= 8:  # a few discrete rates: one colour each
+            cmap = plt.get_cmap("viridis", len(levels))
+            edges = np.concatenate([[levels[0] - 0.5], (levels[1:] + levels[:-1]) / 2,
+                                    [levels[-1] + 0.5]])
+            norm = mpl.colors.BoundaryNorm(edges, len(levels))
+            ticks = levels
+        else:
+            cmap = plt.get_cmap("viridis")
+            lo, hi = float(levels[0]), float(levels[-1])
+            norm = mpl.colors.Normalize(lo, hi if hi > lo else lo + 1.0)
+            ticks = None
         for i in range(buf.shape[1]):
-            ax.plot(t, buf[:, i], lw=0.5, alpha=0.6,
-                    color=cmap(0.0 if r_hi == r_lo else (rates[i] - r_lo) / (r_hi - r_lo)))
-        ax.plot(t, buf.mean(axis=1), "k", lw=1.8, label="mean buffer")
-        ax.axhline(cap, color="tab:red", ls="--", lw=0.8, label="capacity")
+            ax.plot(t, buf[:, i], lw=0.6, alpha=0.7, color=cmap(norm(rates[i])))
+        ax.plot(t, buf.mean(axis=1), "k", lw=2.0, label="mean buffer")
+        ax.axhline(cap, color="0.25", ls=":", lw=1.2, label=f"buffer capacity ({cap:g})")
         ev = [(m["t_s"]) for m in msgs for x in m["reward_terms"]["transmission"] if x > 0]
         if ev:
-            ax.plot(ev, np.full(len(ev), cap * 1.03), "v", color="tab:green", ms=4,
+            ax.plot(ev, np.full(len(ev), cap * 1.06), "v", color="tab:green", ms=5,
                     label=f"service events ({len(ev)})")
-        ax2 = ax.twinx()
-        ax2.plot(t, [m["n_full"] for m in msgs], color="tab:red", lw=1.0)
-        ax2.set_ylabel("full buffers N_DO", color="tab:red")
         ax.set_xlabel("time (s)")
         ax.set_ylabel("buffer (units)")
-        ax.set_ylim(0, cap * 1.08)
-        ax.set_title(f"{s.label or s.planner}: node buffers (colour: data rate)", fontsize=10)
-        ax.legend(loc="upper left", fontsize=7)
-    fig.tight_layout()
+        ax.set_ylim(0, cap * 1.12)
+        ax.set_xlim(t[0], t[-1])
+        ax2 = ax.twinx()
+        nfull = np.array([m["n_full"] for m in msgs], float)
+        ax2.step(t, nfull, where="post", color="tab:red", lw=1.2, label="full buffers N_DO")
+        ax2.set_ylabel("full buffers N_DO (nodes)", color="tab:red")
+        ax2.tick_params(axis="y", colors="tab:red")
+        top = max(1.0, float(nfull.max()))
+        # N_DO in the lower part, the buffers' capacity line and services above it
+        ax2.set_ylim(0, top / 0.7)
+        ax2.yaxis.set_major_locator(mpl.ticker.MaxNLocator(integer=True))
+        sm = mpl.cm.ScalarMappable(norm=norm, cmap=cmap)
+        cb = fig.colorbar(sm, ax=[ax, ax2], pad=0.01, aspect=30, ticks=ticks)
+        cb.set_label("node data rate (units per 1 s step)")
+        ax.set_title(f"{s.label or s.planner}: the sensor nodes' buffers (one line per node, "
+                     "coloured by its data rate)", fontsize=10)
+        h1, l1 = ax.get_legend_handles_labels()
+        h2, l2 = ax2.get_legend_handles_labels()
+        ax.legend(h1 + h2, l1 + l2, loc="upper center", bbox_to_anchor=(0.5, -0.13),
+                  ncol=4, fontsize=8, frameon=False)
+    return fig, []
+
+
+def plot_buffers(logs: list[RunLog], summaries: list[LogSummary], path: Path,
+                 guard: OutputGuard | None = None) -> tuple[Path | None, list[str]]:
+    """The sensor nodes' buffers over time (one thin line per node, coloured by its data
+    rate, with a colour bar), their mean, the capacity, the number of full buffers (N_DO,
+    right axis) and the service events; the legend is below the axes."""
+    fig, notes = buffers_figure(logs, summaries)
+    if fig is None:
+        return None, notes
     _savefig(fig, path, guard)
-    return path, []
+    return path, notes
 
 
 def make_figures(logs: list[RunLog], summaries: list[LogSummary], out_dir: str | os.PathLike,
@@ -676,4 +970,5 @@ def analyze(paths: Sequence[str | os.PathLike], out_dir: str | os.PathLike,
         files += figs
         notes += fig_notes
     return AnalysisReport(summaries=summaries, files=files, notes=notes,
-                          table=format_metrics_table(rows))
+                          table=format_metrics_table(rows),
+                          terminal_table=format_terminal_table(rows))

@@ -219,16 +219,17 @@ def _cmd_run(args: argparse.Namespace) -> int:
     except RunInterrupted as exc:
         r = exc.result
         if r.episodes:
-            print(r.table)
+            print(r.terminal_table)
         for note in r.notes:
             print(f"usvauv-mj run: warning: {note}", file=sys.stderr)
         print(f"usvauv-mj run: interrupted; wrote {r.run_dir}/ "
               f"({', '.join(f.name for f in r.files) or 'the unfinished log only'})",
               file=sys.stderr)
         return 130
-    print(f"policy: {result.policy}; N = {cfg.n_auvs}, sea {cfg.sea}, planner {cfg.planner}, "
-          f"{cfg.episodes} episode(s) of {cfg.steps} steps, seed {cfg.seed}")
-    print(result.table)
+    print(f"policy: {result.policy}")
+    print(f"N = {cfg.n_auvs}, sea {cfg.sea}, planner {cfg.planner}, {cfg.episodes} episode(s) "
+          f"of {cfg.steps} steps, seed {cfg.seed}")
+    print(result.terminal_table)
     for note in result.notes:
         print(f"usvauv-mj run: warning: {note}", file=sys.stderr)
     print(f"wrote {result.run_dir}/ ({', '.join(f.name for f in result.files)}) "
@@ -285,7 +286,7 @@ def _cmd_analyze(args: argparse.Namespace) -> int:
         report = analyze(args.logs, out, figures=not args.no_figures, force=args.force)
         for note in report.notes:
             print(f"usvauv-mj analyze: warning: {note}", file=sys.stderr)
-        print(report.table)
+        print(report.terminal_table)
         print(f"wrote {', '.join(str(f) for f in report.files)}")
         sys.stdout.flush()
     except BrokenPipeError:  # e.g. `| head`: the reader left; stop quietly

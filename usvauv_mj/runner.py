@@ -226,6 +226,9 @@ class RunResult:
     policy: str
     episodes: list[EpisodeResult] = field(default_factory=list)
     table: str = ""
+    """The Markdown table of ``metrics.md``."""
+    terminal_table: str = ""
+    """The table for the terminal: at most 80 columns, with the metrics' legend."""
     files: list[Path] = field(default_factory=list)
     notes: list[str] = field(default_factory=list)
     wall_s: float = 0.0
@@ -574,6 +577,7 @@ def run(config: RunConfig, stream=None) -> RunResult:
          "status": f"failed: {r.failure}" if r.failure else "complete"}
         for r in result.episodes])
     result.table = analysis.format_metrics_table(rows)
+    result.terminal_table = analysis.format_terminal_table(rows)
     if result.episodes:
         result.files += analysis.write_metrics(rows, run_dir, guard)
     if cfg.figures and not interrupted:

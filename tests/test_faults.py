@@ -614,7 +614,7 @@ def test_13_ctrl_c_on_run_writes_the_finished_episodes(tmp_path, sig):
     (run_dir,) = list(out.iterdir())
     rows = (run_dir / "metrics.csv").read_text().splitlines()
     assert len(rows) >= 2 and "episode_000.mcap" in rows[1]  # the finished episode(s)
-    assert "| episode_000.mcap |" in stdout
+    assert any(line.startswith("episode_000.mcap ") for line in stdout.splitlines())
     finished = {line.split(",")[0] for line in rows[1:]}
     for log in sorted(run_dir.glob("*.mcap")):  # every log, finished or not, reads
         messages = _default_reader_messages(log)  # raises if the default reader cannot

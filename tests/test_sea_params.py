@@ -328,3 +328,22 @@ def test_a_negative_weight_flips_its_term():
         np.testing.assert_allclose(b["target_distance"], -a["target_distance"], rtol=1e-12)
         np.testing.assert_array_equal(b["overflow"], 0.0)
         assert np.all(a["energy"] < 0)  # a cost by default, a bonus when flipped
+
+
+def test_the_log_records_the_episodes_sea_parameters(tmp_path):
+    from usvauv_mj import analysis
+    from usvauv_mj.logging import McapLogger, read_log
+
+    env = suite.load("usv_auv", "data_collection", task_kwargs=dict(
+        n_auvs=1, sea="extreme", usv_planner="fixed_center", random=1, episode_steps=2,
+        sea_overrides={"vortex_count": 2}, sea_ranges={"hs_m": (1.0, 4.0)}))
+    ts = env.reset()
+    with McapLogger(tmp_path / "x.mcap", env) as log:
+        log.log_reset()
+        while not ts.last():
+            ts = env.step(np.zeros((1, 2)))
+            log.log_step()
+    lg = read_log(tmp_path / "x.mcap")
+    assert lg.start["sea_parameters"] == env.task.sea_parameters.as_dict()
+    assert set(lg.start["sea_parameters"]) == {"hs_m", "vortex_count"}
+    assert analysis.summarize(lg).sea.startswith("extreme (hs_m ")

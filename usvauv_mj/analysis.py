@@ -220,8 +220,12 @@ def summarize(log: RunLog) -> LogSummary:
     kw = cfg.get("planner_kwargs")
     if planner == "fim" and isinstance(kw, dict) and kw.get("criterion"):
         planner = f"fim ({kw['criterion']})"  # e.g. Table V's rows, one per criterion
+    sea = cfg.get("sea", "?")
+    sea = sea if isinstance(sea, str) else "custom"  # a whole SeaConfig (a dict in the log)
+    if start.get("sea_parameters"):  # set or drawn over the preset
+        sea = f"{sea} ({', '.join(f'{k} {v:.3g}' for k, v in start['sea_parameters'].items())})"
     s = LogSummary(path=log.path, planner=planner,
-                   policy=str(policy), sea=str(cfg.get("sea", "?")),
+                   policy=str(policy), sea=sea,
                    seed=start.get("task_seed", start.get("seed")),
                    n_auvs=int(cfg.get("n_auvs", 0)), expected_steps=cfg.get("episode_steps"),
                    complete=log.complete)
@@ -423,9 +427,13 @@ def format_terminal_table(rows: list[dict], width: int = 80) -> str:
                                                                         "sea")]
     widths = [max(len(h), *(len(c[i]) for c in body)) for i, h in enumerate(heads)]
 
-    def total() -> int:
-        return sum(widths) + 2 * (len(widths) - 1)
+    gap = 2
 
+    def total() -> int:
+        return sum(widths) + gap * (len(widths) - 1)
+
+    if total() > width:  # first closer columns, then shorter text
+        gap = 1
     while total() > width:  # shorten the widest text column
         i = max(text_cols, key=lambda j: (widths[j], j == 0))
         if widths[i] <= 6:
@@ -442,7 +450,7 @@ def format_terminal_table(rows: list[dict], width: int = 80) -> str:
         for i, (c, w) in enumerate(zip(cells, widths, strict=True)):
             c = fit(c, w, tail=i == 0)  # a log's path: its end says which
             out.append(c.ljust(w) if i in text_cols or i == len(cells) - 1 else c.rjust(w))
-        return "  ".join(out).rstrip()
+        return (" " * gap).join(out).rstrip()
 
     lines = []
     if same:

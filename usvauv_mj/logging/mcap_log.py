@@ -391,6 +391,10 @@ class McapLogger:
             "created_utc": datetime.datetime.now(datetime.UTC).isoformat(
                 timespec="seconds"),
             "task_config": dataclasses.asdict(task.config),
+            # the episode's sea parameters: the overrides and this episode's draws from
+            # sea_ranges (empty for a preset as it is)
+            "sea_parameters": (task.sea_parameters.as_dict()
+                               if getattr(task, "sea_parameters", None) is not None else {}),
             "control_timestep_s": task.config.control_timestep_s,
             "physics_timestep_s": float(self.physics.model.opt.timestep),
             "autopilot_rate_hz": float(self._ap.config.rate_hz),

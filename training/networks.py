@@ -8,6 +8,7 @@ import math
 
 import torch
 from torch import nn
+from torch.optim import optimizer as _optimizer
 
 from usvauv_mj.td3_policy import NumpyActor, load_actor, save_actor
 
@@ -18,8 +19,103 @@ GREEDY_TARGET_FRAME_ACTION = (0.96, 0.0)
 1.0 would leave no gradient for the speed), the start of a greedy-initialised actor and
 the prior of ``optim.prior = greedy``."""
 
-__all__ = ["EnsembleLinear", "EnsembleMLP", "make_actor", "make_critic", "make_optimizer",
-           "soft_update", "numpy_actor", "export_actor", "load_actor_weights"]
+__all__ = ["EnsembleLinear", "EnsembleMLP", "FusedAdam", "make_actor", "make_critic",
+           "make_optimizer", "soft_update", "set_grads", "step_on", "td_step", "critic_input",
+           "mlp_forward", "mlp_backward", "numpy_actor", "export_actor", "load_actor_weights"]
+
+
+NARROW = 8
+"""A batched product whose result has fewer columns than this is computed transposed,
+``(b^T a^T)^T``: MKL's batched GEMM on this machine (AMD EPYC, one thread) takes 25-45 µs for
+(E, 64, 128) @ (E, 128, 1) and 4-7 µs for the same product transposed
+(``python -m training.bench_train`` prints the update against the plain-autograd one)."""
+
+
+def _bmm(a: torch.Tensor, b: torch.Tensor) -> torch.Tensor:
+    """``a @ b`` for (E, M, K) @ (E, K, N), narrow results computed transposed (:data:`NARROW`)."""
+    if b.shape[-1] < NARROW <= a.shape[-2]:
+        return torch.bmm(b.mT, a.mT).mT
+    return torch.bmm(a, b)
+
+
+def _linear(x: torch.Tensor, w: torch.Tensor, b: torch.Tensor) -> torch.Tensor:
+    """``x @ w + b`` for x (E, B, in), w (E, in, out), b (E, 1, out), in one baddbmm."""
+    if w.shape[-1] < NARROW <= x.shape[-2]:
+        return torch.baddbmm(b.mT, w.mT, x.mT).mT
+    return torch.baddbmm(b, x, w)
+
+
+def mlp_forward(x: torch.Tensor, params: tuple) -> tuple[torch.Tensor, list]:
+    """The ReLU MLP on ``params`` (w0, b0, w1, b1, ...) without autograd: its output and the
+    input of each layer (what :func:`mlp_backward` needs)."""
+    inputs, last = [], len(params) // 2 - 1
+    for i in range(last + 1):
+        inputs.append(x)
+        x = _linear(x, params[2 * i], params[2 * i + 1])
+        if i < last:
+            x = x.relu_()
+    return x, inputs
+
+
+def mlp_backward(inputs: list, params: tuple, dy: torch.Tensor, weights: bool = True,
+                 input_grad: bool = False, input_cols: slice | None = None):
+    """The gradients of :func:`mlp_forward`, written out: per layer the weight gradient
+    ``h^T dy``, the bias gradient ``Σ_B dy`` and the input gradient ``dy W^T`` (one output
+    column: a broadcast multiply), masked by the previous layer's ReLU; each product in its
+    fast orientation (:data:`NARROW`).
+
+    Args:
+        inputs: the layer inputs returned by :func:`mlp_forward`.
+        params: the same (w0, b0, w1, b1, ...).
+        dy: the gradient of the output (E, B, out).
+        weights: compute the parameter gradients (False: a critic read as a constant).
+        input_grad: compute the gradient of the input.
+        input_cols: only these columns of the input gradient (e.g. the action of a critic's
+            [obs, act]).
+
+    Returns:
+        (list of the gradients of ``params`` or None, the input gradient or None).
+    """
+    n = len(inputs)
+    grads = [None] * (2 * n) if weights else None
+    dx = None
+    for i in range(n - 1, -1, -1):
+        h, w = inputs[i], params[2 * i]
+        if weights:
+            gw = _bmm(h.mT, dy)
+            grads[2 * i] = gw if gw.is_contiguous() else gw.contiguous()
+            grads[2 * i + 1] = dy.sum(1, keepdim=True)
+        if i == 0:
+            if input_grad:
+                wt = w.mT if input_cols is None else w[:, input_cols].mT
+                dx = dy * wt if w.shape[-1] == 1 else _bmm(dy, wt)
+            break
+        # one output column: the input gradient is an outer product, a broadcast multiply;
+        # then through the previous layer's ReLU (its output h > 0 where it was active)
+        dh = dy * w.mT if w.shape[-1] == 1 else _bmm(dy, w.mT)
+        dy = torch.ops.aten.threshold_backward(dh, h, 0.0)
+    return grads, dx
+
+
+class _EnsembleMLPFunction(torch.autograd.Function):
+    """The ensemble MLP as one autograd node (:func:`mlp_forward`, :func:`mlp_backward`),
+    which skips the weight gradients of weights that do not require them (a critic inside
+    the actor's loss) and the input gradient of an input that does not."""
+
+    @staticmethod
+    def forward(ctx, x, *params):
+        y, inputs = mlp_forward(x, params)
+        ctx.save_for_backward(*inputs, *params)
+        return y
+
+    @staticmethod
+    def backward(ctx, dy):
+        saved = ctx.saved_tensors
+        n = len(saved) // 3
+        need = ctx.needs_input_grad
+        grads, dx = mlp_backward(saved[:n], saved[n:], dy, weights=any(need[1:]),
+                                 input_grad=need[0])
+        return (dx, *(grads if grads is not None else [None] * (2 * n)))
 
 
 class EnsembleLinear(nn.Module):
@@ -35,11 +131,17 @@ class EnsembleLinear(nn.Module):
 
     def forward(self, x: torch.Tensor, sl: slice | None = None) -> torch.Tensor:
         w, b = (self.weight, self.bias) if sl is None else (self.weight[sl], self.bias[sl])
-        return torch.baddbmm(b, x, w)
+        return _linear(x, w, b)
 
 
 class EnsembleMLP(nn.Module):
-    """ReLU MLP ensemble; ``forward(x, sl)`` evaluates only the members in slice ``sl``."""
+    """ReLU MLP ensemble: x (E, B, in) -> (E, B, out), one batched product per layer for all
+    members (member e of the input feeds member e of the network).
+
+    ``forward(x, sl)`` evaluates only the members in slice ``sl``; ``frozen=True`` treats the
+    weights as constants (no weight gradients: a critic inside the actor's loss), the input
+    still differentiable. Under ``torch.no_grad`` (targets) nothing is recorded.
+    """
 
     def __init__(self, members: int, in_features: int, hidden: list, out_features: int):
         super().__init__()
@@ -47,14 +149,58 @@ class EnsembleMLP(nn.Module):
         self.members = members
         self.layers = nn.ModuleList(EnsembleLinear(members, a, b)
                                     for a, b in zip(sizes[:-1], sizes[1:], strict=True))
+        self._params: tuple | None = None
+        self._sliced: dict | None = None
 
-    def forward(self, x: torch.Tensor, sl: slice | None = None) -> torch.Tensor:
-        last = len(self.layers) - 1
-        for i, layer in enumerate(self.layers):
-            x = layer(x, sl)
-            if i < last:
-                x = torch.relu(x)
-        return x
+    def flat_parameters(self) -> tuple:
+        """(w0, b0, w1, b1, ...): the same tensors as ``parameters()``, in layer order."""
+        if self._params is None:
+            self._params = tuple(t for layer in self.layers for t in (layer.weight, layer.bias))
+        return self._params
+
+    def forward(self, x: torch.Tensor, sl: slice | None = None,
+                frozen: bool = False) -> torch.Tensor:
+        params = self.flat_parameters() if sl is None else tuple(
+            p[sl] for p in self.flat_parameters())
+        if frozen:
+            params = tuple(p.detach() for p in params)
+        if torch.is_grad_enabled() and (x.requires_grad or not frozen):
+            return _EnsembleMLPFunction.apply(x, *params)
+        with torch.no_grad():
+            return mlp_forward(x, params)[0]
+
+    def members_parameters(self, sl: slice | None = None) -> tuple:
+        """:meth:`flat_parameters` of the members in ``sl`` (views, made once: the optimiser
+        updates the parameters in place)."""
+        if sl is None:
+            return self.flat_parameters()
+        key = (sl.start, sl.stop)
+        if self._sliced is None:
+            self._sliced = {}
+        if key not in self._sliced:
+            with torch.no_grad():
+                self._sliced[key] = tuple(p[sl] for p in self.flat_parameters())
+        return self._sliced[key]
+
+    def forward_cached(self, x: torch.Tensor, sl: slice | None = None) -> tuple:
+        """The output without autograd (call under ``torch.no_grad()``) and what
+        :meth:`backward_cached` needs."""
+        if torch.is_grad_enabled():
+            raise RuntimeError("EnsembleMLP.forward_cached runs under torch.no_grad()")
+        params = self.members_parameters(sl)
+        y, inputs = mlp_forward(x, params)
+        return y, (inputs, params)
+
+    @staticmethod
+    def backward_cached(cache: tuple, dy: torch.Tensor, **kwargs):
+        """:func:`mlp_backward` on the cache of :meth:`forward_cached` (under
+        ``torch.no_grad()``): (the parameter gradients in ``flat_parameters`` order, or None;
+        the input gradient, or None)."""
+        return mlp_backward(*cache, dy, **kwargs)
+
+    def _apply(self, fn, *args, **kwargs):  # .to() / .float() may replace the tensors
+        self._params = self._sliced = None
+        return super()._apply(fn, *args, **kwargs)
 
 
 def make_actor(cfg: Config, obs_dim: int) -> EnsembleMLP:
@@ -112,20 +258,155 @@ def make_critic(cfg: Config, obs_dim: int) -> EnsembleMLP:
                        list(cfg.network.critic_hidden), 1)
 
 
+def _step_hooks(opt: torch.optim.Optimizer) -> bool:
+    """Whether any optimizer step hook (global or ``opt``'s) is registered."""
+    return bool(opt._optimizer_step_pre_hooks or opt._optimizer_step_post_hooks
+                or _optimizer._global_optimizer_pre_hooks
+                or _optimizer._global_optimizer_post_hooks)
+
+
+class FusedAdam(torch.optim.Adam):
+    """``torch.optim.Adam(fused=True)`` without its per-step Python bookkeeping.
+
+    From the second step on, ``step()`` calls the same fused kernel (``torch._fused_adam_``,
+    what ``torch.optim.Adam`` calls) on lists cached at the first step instead of rebuilding
+    them from the state and regrouping them by device, increments all the step counts in one
+    op, and skips torch.optim's step wrapper (hooks, profiler range) while no step hook is
+    registered: ~35 µs per step here. Its state and ``state_dict`` are Adam's, so checkpoints
+    load into either; the result equals ``torch.optim.Adam(fused=True)`` bit for bit (tested).
+    Anything the cached path does not cover (a closure, a step hook, a parameter without a
+    gradient, several groups, amsgrad, AdamW, a tensor lr) takes Adam's own ``step`` with
+    torch.optim's wrapper.
+    """
+
+    def __init__(self, params, lr: float) -> None:
+        super().__init__(params, lr=lr, fused=True)
+        self._cache: tuple | None = None
+
+    def step(self, closure=None):
+        cache = self._cache
+        if closure is None and cache is not None and not _step_hooks(self):
+            params, exp_avgs, exp_avg_sqs, steps, all_steps = cache
+            grads = [p.grad for p in params]
+            if all(g is not None for g in grads):
+                group = self.param_groups[0]
+                beta1, beta2 = group["betas"]
+                with torch.no_grad():
+                    all_steps.add_(1)  # every parameter's step count, in one op
+                    torch._fused_adam_(params, grads, exp_avgs, exp_avg_sqs, [], steps,
+                                       amsgrad=False, lr=group["lr"], beta1=beta1,
+                                       beta2=beta2, weight_decay=group["weight_decay"],
+                                       eps=group["eps"], maximize=group["maximize"],
+                                       grad_scale=None, found_inf=None)
+                return None
+        adam_step = torch.optim.Adam.step  # torch.optim wraps it at an Adam's first __init__
+        if not getattr(adam_step, "hooked", False):
+            adam_step = torch.optim.Optimizer.profile_hook_step(adam_step)
+        loss = adam_step(self, closure)
+        self._cache = self._lists()
+        return loss
+
+    step.hooked = True  # torch.optim must not wrap this step: its slow path is wrapped above
+
+    def _lists(self) -> tuple | None:
+        if len(self.param_groups) != 1 or getattr(self, "grad_scale", None) is not None \
+                or getattr(self, "found_inf", None) is not None:
+            return None
+        group = self.param_groups[0]
+        if (not group["fused"] or group["amsgrad"] or group["capturable"]
+                or group["differentiable"] or group["decoupled_weight_decay"]
+                or torch.is_tensor(group["lr"])):
+            return None
+        params = list(group["params"])
+        states = [self.state.get(p, {}) for p in params]
+        if not all("step" in s and "exp_avg" in s and "exp_avg_sq" in s for s in states):
+            return None
+        # the step counts (0-d tensors) become views of one vector, incremented in one op
+        # (foreach on CPU is a loop of three ops per tensor); each stays its parameter's own
+        all_steps = torch.stack([s["step"] for s in states])
+        for i, s in enumerate(states):
+            s["step"] = all_steps[i]
+        return (params, [s["exp_avg"] for s in states], [s["exp_avg_sq"] for s in states],
+                [s["step"] for s in states], all_steps)
+
+    def load_state_dict(self, state_dict) -> None:
+        super().load_state_dict(state_dict)
+        self._cache = None
+
+    def add_param_group(self, param_group) -> None:
+        super().add_param_group(param_group)
+        self._cache = None
+
+
 def make_optimizer(params, lr: float, cfg: Config) -> torch.optim.Adam:
+    """Adam; with ``optim.fused_adam`` its fused kernel (:class:`FusedAdam`)."""
     params = list(params)
     if cfg.optim.fused_adam:
         try:
-            return torch.optim.Adam(params, lr=lr, fused=True)
+            return FusedAdam(params, lr=lr)
         except (RuntimeError, TypeError):
             pass
     return torch.optim.Adam(params, lr=lr)
 
 
-def soft_update(target: nn.Module, source: nn.Module, tau: float) -> None:
-    """θ' ← τ θ + (1 − τ) θ' for every parameter, in one foreach call."""
+def soft_update(target, source, tau: float) -> None:
+    """θ' ← τ θ + (1 − τ) θ' for every parameter, in one foreach call; ``target`` and
+    ``source`` are modules or lists of tensors (several networks at once)."""
+    if isinstance(target, nn.Module):
+        target, source = list(target.parameters()), list(source.parameters())
     with torch.no_grad():
-        torch._foreach_lerp_(list(target.parameters()), list(source.parameters()), tau)
+        torch._foreach_lerp_(target, source, tau)
+
+
+def set_grads(params, grads) -> None:
+    """``p.grad = g`` for each parameter (what the optimiser's ``step`` reads)."""
+    for p, g in zip(params, grads, strict=True):
+        p.grad = g
+
+
+def step_on(opt: torch.optim.Optimizer, loss: torch.Tensor, params) -> None:
+    """One step of ``opt`` on the gradient of ``loss`` with respect to ``params`` alone (no
+    ``zero_grad``, nothing accumulated into other tensors' ``.grad``)."""
+    set_grads(params, torch.autograd.grad(loss, params))
+    opt.step()
+
+
+def td_step(critic: EnsembleMLP, opt: torch.optim.Optimizer, params, x: torch.Tensor,
+            y: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+    """One step of ``opt`` on the squared TD error of the critics, its gradient written out.
+
+    The loss is Σ over critics and agents of the mean over the batch of (Q(x) − y)², so that
+    dL/dQ = 2 (Q − y) / B (:meth:`EnsembleMLP.backward_cached`).
+
+    Args:
+        critic: the critics, members c·N + k.
+        opt: their optimiser; params: ``critic.flat_parameters()``.
+        x: the critic input (C·N, B, D + 2) (:func:`critic_input`).
+        y: the targets (N, B, 1), shared by the C critics of an agent.
+
+    Returns:
+        (the loss, a 0-d tensor; Q (C, N, B, 1)), neither with a graph.
+    """
+    with torch.no_grad():
+        q, cache = critic.forward_cached(x)
+        diff = q.view(-1, *y.shape) - y
+        flat = diff.view(-1)
+        loss = torch.dot(flat, flat) / y.shape[1]
+        grads, _ = critic.backward_cached(cache, diff.mul_(2.0 / y.shape[1]).view(q.shape))
+    set_grads(params, grads)
+    opt.step()
+    return loss, q.view(-1, *y.shape)
+
+
+def critic_input(obs: torch.Tensor, act: torch.Tensor, copies: int) -> torch.Tensor:
+    """[obs, act] (N, B, D + 2) for ``copies`` critics per agent: (copies·N, B, D + 2), member
+    c·N + k holding agent k's, in one cat of broadcast views (no ``repeat``)."""
+    if copies == 1:
+        return torch.cat([obs, act], dim=-1)
+    shape = (copies, *obs.shape[:-1])
+    x = torch.cat([obs.expand(*shape, obs.shape[-1]), act.expand(*shape, act.shape[-1])],
+                  dim=-1)
+    return x.view(-1, *x.shape[2:])
 
 
 def numpy_actor(actor: EnsembleMLP, cfg: Config) -> NumpyActor:

@@ -13,10 +13,11 @@ import math
 import sys
 
 import torch
+import torch.nn.functional as F
 
 from . import cli
 from .config import Config, n_members
-from .networks import make_actor, make_critic, make_optimizer, soft_update
+from .networks import critic_input, make_actor, make_critic, make_optimizer, soft_update, step_on
 
 LOG_STD_MIN, LOG_STD_MAX = -5.0, 2.0  # the same clamp as usvauv_mj.td3_policy.NumpyActor
 
@@ -40,46 +41,52 @@ class SAC:
         self.critic_opt = make_optimizer(self.critic.parameters(), o.critic_lr, cfg)
         self.alpha_opt = make_optimizer([self.log_alpha], o.alpha_lr, cfg)
         self.n_updates = 0
+        self._params = None  # the parameter lists of the update, cached at its first call
 
     def pi(self, obs):
         """A reparametrised tanh-Gaussian action (N, B, 2) and its log-probability (N, B, 1)."""
         mean, log_std = self.actor(obs).chunk(2, dim=-1)
         std = log_std.clamp(LOG_STD_MIN, LOG_STD_MAX).exp()
-        u = mean + std * torch.randn_like(mean)
+        # a contiguous draw whatever the layout of ``mean``: the same numbers, in the same
+        # places, as torch.randn_like of a contiguous tensor
+        u = mean + std * torch.randn(mean.shape, dtype=mean.dtype)
         a = torch.tanh(u)
         # log N(u; mean, std) − Σ log(1 − tanh²u), the latter in its stable softplus form
         logp = (-0.5 * ((u - mean) / std).pow(2) - std.log() - 0.5 * math.log(2 * math.pi)
                 - 2.0 * (math.log(2.0) - u - torch.nn.functional.softplus(-2.0 * u)))
         return a, logp.sum(-1, keepdim=True)
 
-    def q(self, net, obs, act):
-        q = net(torch.cat([obs, act], -1).repeat(2, 1, 1))
+    def q(self, net, obs, act, frozen: bool = False):
+        """Both critics of every agent, (2, N, B, 1)."""
+        q = net(critic_input(obs, act, 2), frozen=frozen)
         return q.view(2, self.n, *q.shape[1:])
 
     def update(self, batch) -> dict:
+        """One SAC update; the previous implementation (``training.reference.ReferenceSAC``)
+        gives the same losses and parameters to round-off (tested). The actor's loss reads
+        the critics as constants (no critic weight gradients)."""
         obs, act, rew, next_obs, not_done = batch
         o = self.cfg.optim
+        if self._params is None:
+            self._params = (self.critic.flat_parameters(), self.actor.flat_parameters(),
+                            [self.log_alpha])
+        critic_params, actor_params, alpha_params = self._params
         alpha = self.log_alpha.exp().detach()
         with torch.no_grad():
             next_a, next_logp = self.pi(next_obs)
             q_next = self.q(self.critic_target, next_obs, next_a).amin(0) - alpha * next_logp
-            y = rew * self.cfg.env.reward_scale + o.gamma * not_done * q_next
+            r = rew if self.cfg.env.reward_scale == 1.0 else rew * self.cfg.env.reward_scale
+            y = torch.addcmul(r, not_done, q_next, value=o.gamma)
         q = self.q(self.critic, obs, act)
-        critic_loss = (q - y).pow(2).mean(dim=(2, 3)).sum()
-        self.critic_opt.zero_grad(set_to_none=True)
-        critic_loss.backward()
-        self.critic_opt.step()
+        critic_loss = F.mse_loss(q, y.expand_as(q), reduction="sum") / y.shape[1]
+        step_on(self.critic_opt, critic_loss, critic_params)
         a, logp = self.pi(obs)
-        q_pi = self.q(self.critic, obs, a).amin(0)
+        q_pi = self.q(self.critic, obs, a, frozen=True).amin(0)
         actor_loss = (alpha * logp - q_pi).mean(dim=(1, 2)).sum()
-        self.actor_opt.zero_grad(set_to_none=True)
-        actor_loss.backward()
-        self.actor_opt.step()
+        step_on(self.actor_opt, actor_loss, actor_params)
         alpha_loss = -(self.log_alpha * (logp.detach() + self.target_entropy)).mean(
             dim=(1, 2)).sum()
-        self.alpha_opt.zero_grad(set_to_none=True)
-        alpha_loss.backward()
-        self.alpha_opt.step()
+        step_on(self.alpha_opt, alpha_loss, alpha_params)
         soft_update(self.critic_target, self.critic, o.tau)
         self.n_updates += 1
         return {"critic_loss": critic_loss.detach() / self.n, "q_mean": q.detach().mean(),

@@ -17,10 +17,14 @@ from .checkpoints import ModuleCheckpoint
 from .config import Config, n_members
 from .networks import (
     GREEDY_TARGET_FRAME_ACTION,
+    critic_input,
     make_actor,
     make_critic,
     make_optimizer,
+    mlp_forward,
+    set_grads,
     soft_update,
+    td_step,
 )
 
 
@@ -57,51 +61,76 @@ class TD3(ModuleCheckpoint):
         self.n_critic_updates = 0
         self.last_actor_loss = torch.tensor(float("nan"))  # no actor update yet
         self.n_critics = self.critic.members // self.n
+        self._params = None  # the parameter lists of the update, cached at its first call
 
-    def q(self, net, obs, act, sl=None):
-        """Q-values (members, B, 1) of the critics in ``sl`` (all: every critic)."""
-        x = torch.cat([obs, act], dim=-1)
-        reps = (self.n_critics if sl is None else (sl.stop - sl.start) // self.n)
-        return net(x.repeat(reps, 1, 1), sl)
-
+    @torch.no_grad()
     def update(self, batch) -> dict:
+        """One TD3 update, without autograd: the gradients of the squared TD error and of the
+        actor's loss are written out (:func:`training.networks.td_step`,
+        :meth:`~training.networks.EnsembleMLP.backward_cached`). The previous implementation
+        (``training.reference.ReferenceTD3``) and TorchRL's ``TD3Loss`` give the same losses,
+        gradients and parameters to round-off (tested). Per update: one batched forward for
+        the target actor, one for both target critics (their input broadcast, not
+        repeated), one forward and one backward for both critics, fused Adam; every
+        ``policy_delay`` updates: the actor through the first critic read as a constant
+        (no critic weight gradients), and one foreach lerp for all the targets."""
         obs, act, rew, next_obs, not_done = batch
-        o = self.cfg.optim
-        with torch.no_grad():
-            next_act = torch.tanh(self.actor_target(next_obs))
-            if self.target_smoothing:
-                noise = (torch.randn_like(act) * o.target_noise_std).clamp(
-                    -o.target_noise_clip, o.target_noise_clip)
-                next_act = (next_act + noise).clamp(-1.0, 1.0)
-            q_next = self.q(self.critic_target, next_obs, next_act)
-            q_next = q_next.view(self.n_critics, self.n, *q_next.shape[1:]).amin(0)
-            y = rew * self.cfg.env.reward_scale + o.gamma * not_done * q_next
-        q = self.q(self.critic, obs, act).view(self.n_critics, self.n, *y.shape[1:])
-        critic_loss = (q - y).pow(2).mean(dim=(2, 3)).sum()
-        self.critic_opt.zero_grad(set_to_none=True)
-        critic_loss.backward()
-        self.critic_opt.step()
+        o, nc, n = self.cfg.optim, self.n_critics, self.n
+        if self._params is None:
+            self._params = (self.critic.flat_parameters(), self.actor.flat_parameters(),
+                            [*self.actor_target.flat_parameters(),
+                             *self.critic_target.flat_parameters()],
+                            [*self.actor.flat_parameters(), *self.critic.flat_parameters()])
+        critic_params, actor_params, targets, sources = self._params
+        next_act = mlp_forward(next_obs, self.actor_target.flat_parameters())[0].tanh_()
+        if self.target_smoothing:
+            noise = torch.randn_like(act).mul_(o.target_noise_std).clamp_(
+                -o.target_noise_clip, o.target_noise_clip)
+            next_act = next_act.add_(noise).clamp_(-1.0, 1.0)
+        q_next = mlp_forward(critic_input(next_obs, next_act, nc),
+                             self.critic_target.flat_parameters())[0]
+        if nc > 1:
+            q_next = q_next.view(nc, n, *q_next.shape[1:]).amin(0)
+        r = rew if self.cfg.env.reward_scale == 1.0 else rew * self.cfg.env.reward_scale
+        y = torch.addcmul(r, not_done, q_next, value=o.gamma)
+        critic_loss, q = td_step(self.critic, self.critic_opt, critic_params,
+                                 critic_input(obs, act, nc), y)
         self.n_critic_updates += 1
-        out = {"critic_loss": critic_loss.detach() / self.n, "q_mean": q.detach().mean()}
+        out = {"critic_loss": critic_loss / n, "q_mean": q.mean()}
         if (self.n_critic_updates % o.policy_delay == 0
                 and self.n_critic_updates > o.actor_warmup_updates):
-            pi = torch.tanh(self.actor(obs))
-            q1 = self.q(self.critic, obs, pi, slice(0, self.n))
-            if o.prior == "greedy":  # TD3+BC toward the greedy action (optim.prior)
-                lam = o.prior_alpha / q1.detach().abs().mean(dim=(1, 2), keepdim=True)
-                prior = pi.new_tensor(GREEDY_TARGET_FRAME_ACTION)
-                actor_loss = (-(lam * q1).mean(dim=(1, 2))
-                              + (pi - prior).pow(2).mean(dim=(1, 2))).sum()
-            else:
-                actor_loss = -q1.mean(dim=(1, 2)).sum()
-            self.actor_opt.zero_grad(set_to_none=True)
-            actor_loss.backward()
-            self.actor_opt.step()
-            soft_update(self.actor_target, self.actor, o.tau)
-            soft_update(self.critic_target, self.critic, o.tau)
-            self.last_actor_loss = actor_loss.detach() / self.n
+            self.last_actor_loss = self._actor_step(obs, actor_params) / n
+            soft_update(targets, sources, o.tau)
         out["actor_loss"] = self.last_actor_loss
         return out
+
+    def _actor_step(self, obs, actor_params) -> torch.Tensor:
+        """The deterministic policy gradient through the first critic of every agent (a
+        constant here), written out, under ``torch.no_grad()``; returns the actor's loss (a
+        sum over agents)."""
+        o = self.cfg.optim
+        u, cache_a = self.actor.forward_cached(obs)
+        pi = u.tanh()
+        d = obs.shape[-1]
+        q1, cache_q = self.critic.forward_cached(torch.cat([obs, pi], dim=-1), slice(0, self.n))
+        b = q1.shape[1]
+        if o.prior == "greedy":  # TD3+BC toward the greedy action (optim.prior)
+            lam = o.prior_alpha / q1.abs().mean(dim=(1, 2), keepdim=True)
+            dev = pi - pi.new_tensor(GREEDY_TARGET_FRAME_ACTION)
+            loss = (-(lam * q1).mean(dim=(1, 2)) + dev.pow(2).mean(dim=(1, 2))).sum()
+            dq1 = (lam / -b).expand(q1.shape)
+        else:  # -Σ_agents mean_B Q1(s, π(s))
+            loss = q1.sum() / -b
+            dq1 = q1.new_full(q1.shape, -1.0 / b)
+        _, dpi = self.critic.backward_cached(cache_q, dq1, weights=False, input_grad=True,
+                                             input_cols=slice(d, d + pi.shape[-1]))
+        if o.prior == "greedy":
+            dpi = dpi + dev * (2.0 / dev[0].numel())
+        du = torch.ops.aten.tanh_backward(dpi, pi)
+        grads, _ = self.actor.backward_cached(cache_a, du)
+        set_grads(actor_params, grads)
+        self.actor_opt.step()
+        return loss
 
 
 def main(argv=None) -> dict | None:

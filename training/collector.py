@@ -29,7 +29,14 @@ def make_exploration(cfg: Config):
 
 
 class _Collector:
-    """In-process collector; the same object runs inside the worker process."""
+    """In-process collector; the same object runs inside the worker process.
+
+    It steps the environment through its NumPy interface (``reset_arrays`` /
+    ``step_arrays`` of the TorchRL env: the values ``reset()`` / ``step()`` put in their
+    TensorDicts, without building them) and writes each transition into preallocated
+    arrays; a chunk leaves as one dict of arrays (through the pipe in the asynchronous
+    case), so no TensorDict is made anywhere on the collection path.
+    """
 
     def __init__(self, env_cfg: EnvConfig, seed: int, stochastic_actor: bool) -> None:
         torch.set_num_threads(1)
@@ -37,53 +44,66 @@ class _Collector:
         self.env.set_seed(seed)
         self.noise = np.random.default_rng(seed + 7)
         self.stochastic = stochastic_actor
-        self.td = None  # current TensorDict; None: reset at the next step
+        self.obs = None  # current observation (N, D); None: reset at the next step
+        self.servicing = None
         self.episode_step = 0
+        self._buf: dict | None = None
 
-    def collect(self, weights, head, n_steps: int, sigma: float, random_actions: bool):
+    def _buffers(self, n_steps: int) -> dict:
+        """The chunk arrays, made once (and again only for a longer chunk)."""
+        if self._buf is None or len(self._buf["obs"]) < n_steps:
+            n, d = self.env.n_agents, self.env.obs_dim
+            f32 = np.float32
+            self._buf = dict(obs=np.empty((n_steps, n, d), f32), act=np.empty((n_steps, n, 2), f32),
+                             rew=np.empty((n_steps, n), f32),
+                             next_obs=np.empty((n_steps, n, d), f32),
+                             terminated=np.empty(n_steps, bool),
+                             servicing=np.empty((n_steps, n), f32))
+        return self._buf
+
+    def collect(self, weights, head, n_steps: int, sigma: float) -> dict:
+        """Up to ``n_steps`` steps (fewer at an episode end) with the actor ``weights``:
+        Gaussian exploration noise of std ``sigma`` (the paper explores with it from the
+        start), or the actor's own sampling for SAC."""
         actor = NumpyActor(weights, head=head, meta={"shared": len(weights[0][0]) == 1})
         env, n = self.env, self.env.n_agents
-        obs_l, act_l, rew_l, nxt_l, term_l, serv_l = [], [], [], [], [], []
+        buf = self._buffers(n_steps)
+        obs_b, act_b, rew_b = buf["obs"], buf["act"], buf["rew"]
+        next_b, term_b, serv_b = buf["next_obs"], buf["terminated"], buf["servicing"]
         episodes = []
+        t = 0
         t0 = time.perf_counter()
-        for _ in range(n_steps):
-            if self.td is None:
-                self.td = env.reset()
+        while t < n_steps:
+            if self.obs is None:
+                self.obs, self.servicing = env.reset_arrays()
                 self.episode_step = 0
-            s = self.td["agents", "observation"].numpy()
-            if random_actions:
-                a = self.noise.uniform(-1.0, 1.0, size=(n, 2))
-            elif self.stochastic:
+            s = self.obs
+            if self.stochastic:
                 a = actor.sample(s, self.noise)
             else:
                 a = actor(s) + sigma * self.noise.standard_normal((n, 2))
             a = np.clip(a, -1.0, 1.0).astype(np.float32)
-            self.td["agents", "action"] = torch.from_numpy(a)
-            # EnvBase._step directly: the public step() adds ~0.8 ms of key/spec bookkeeping
-            # per call here (~14 % of an env step); the data are the same (check_env_specs)
-            nxt = env._step(self.td)
-            obs_l.append(s)
-            act_l.append(a)
-            rew_l.append(nxt["agents", "reward"].numpy()[:, 0])
-            nxt_l.append(nxt["agents", "observation"].numpy())
-            term_l.append(bool(nxt["terminated"]))
-            serv_l.append(self.td["agents", "servicing"].numpy()[:, 0])
+            obs_b[t], act_b[t], serv_b[t] = s, a, self.servicing
+            nxt, servicing, reward, last, terminated = env.step_arrays(a)
+            rew_b[t], next_b[t], term_b[t] = reward, nxt, terminated
+            t += 1
             self.episode_step += 1
-            if bool(nxt["done"]):
+            if last:
                 m = dict(env.task.episode_metrics())
                 m["failure"] = env.task.failure
-                m["terminated"] = bool(nxt["terminated"])
+                m["terminated"] = terminated
                 episodes.append(m)
-                self.td = None
+                self.obs = self.servicing = None
                 break
-            self.td = nxt
-        return dict(obs=np.asarray(obs_l), act=np.asarray(act_l), rew=np.asarray(rew_l),
-                    next_obs=np.asarray(nxt_l), terminated=np.asarray(term_l),
-                    servicing=np.asarray(serv_l), episodes=episodes,
+            self.obs, self.servicing = nxt, servicing
+        # copies: the arrays are written again by the next chunk
+        return dict(obs=obs_b[:t].copy(), act=act_b[:t].copy(), rew=rew_b[:t].copy(),
+                    next_obs=next_b[:t].copy(), terminated=term_b[:t].copy(),
+                    servicing=serv_b[:t].copy(), episodes=episodes,
                     seconds=time.perf_counter() - t0)
 
     def get_state(self) -> dict:
-        if self.td is not None:
+        if self.obs is not None:
             raise RuntimeError("collector state is only taken between episodes")
         return dict(task_random=self.env.task.random.get_state(),
                     noise=self.noise.bit_generator.state)
@@ -91,7 +111,7 @@ class _Collector:
     def set_state(self, state: dict) -> None:
         self.env.task.random.set_state(state["task_random"])
         self.noise.bit_generator.state = state["noise"]
-        self.td = None
+        self.obs = self.servicing = None
 
 
 def _worker(conn, env_cfg, seed, stochastic):
@@ -145,7 +165,8 @@ def _worker_error(exc: BaseException, doing: str) -> str:
 
 
 class Collector:
-    """``start(actor, n, sigma, random_actions)`` then ``wait()`` -> batch dict.
+    """``start(actor, n, sigma)`` then ``wait()`` -> batch dict of NumPy arrays (obs, act,
+    rew, next_obs, terminated, servicing: (T, N, ...)) and the finished episodes' metrics.
 
     Asynchronous: the environment steps in a spawned worker process while the caller learns
     between ``start`` and ``wait``. Synchronous: ``start`` collects, ``wait`` returns it.
@@ -199,8 +220,8 @@ class Collector:
             return self._recv()
         return getattr(self.local, cmd)(*(() if arg is None else (arg,)))
 
-    def start(self, actor: NumpyActor, n_steps: int, sigma: float, random_actions: bool):
-        arg = (actor.weights, self.head, n_steps, sigma, random_actions)
+    def start(self, actor: NumpyActor, n_steps: int, sigma: float) -> None:
+        arg = (actor.weights, self.head, n_steps, sigma)
         if self.async_:
             self._send(("collect", arg))
         else:

@@ -95,9 +95,7 @@ def train(cfg: Config, args: argparse.Namespace, learner_factory) -> dict:
             n = cfg.collector.frames_per_batch
             if col.total_frames > 0:
                 n = min(n, col.total_frames - c["frames"])
-            random_actions = False  # the paper explores with Gaussian noise from the start
-            collector.start(numpy_actor(learner.actor, cfg), n, sigma_of(c["updates"]),
-                            random_actions)
+            collector.start(numpy_actor(learner.actor, cfg), n, sigma_of(c["updates"]))
             # learn while the worker steps the environment
             t0 = time.perf_counter()
             k = int(c["owed"])
@@ -127,7 +125,7 @@ def train(cfg: Config, args: argparse.Namespace, learner_factory) -> dict:
                 c["episodes"] += 1
                 c["wall_s"] = time.perf_counter() - t_start
                 ep = c["episodes"]
-                slopes = monitor.update(ep, m)
+                monitor.update(ep, m)
                 losses = _mean_losses(ep_losses) or c["last_losses"]
                 c["last_losses"] = losses
                 row = dict(m, episode=ep, frames=c["frames"], updates=c["updates"],
@@ -156,7 +154,6 @@ def train(cfg: Config, args: argparse.Namespace, learner_factory) -> dict:
                                 SSN=m["SSN"], refresh=False)
                 ep_updates, ep_update_s, ep_losses = 0, 0.0, []
                 c["ep_return"], c["ep_env_s"], c["ep_frames"] = 0.0, 0.0, 0
-                del slopes
                 if ep % cfg.logger.checkpoint_every_episodes == 0 or done():
                     checkpoint("last.pt")
                 if cfg.logger.stop_on_convergence and monitor.converged_at is not None:

@@ -13,11 +13,18 @@ import math
 import sys
 
 import torch
-import torch.nn.functional as F
 
 from . import cli
 from .config import Config, n_members
-from .networks import critic_input, make_actor, make_critic, make_optimizer, soft_update, step_on
+from .networks import (
+    critic_input,
+    make_actor,
+    make_critic,
+    make_optimizer,
+    soft_update,
+    step_on,
+    td_step,
+)
 
 LOG_STD_MIN, LOG_STD_MAX = -5.0, 2.0  # the same clamp as usvauv_mj.td3_policy.NumpyActor
 
@@ -63,8 +70,10 @@ class SAC:
 
     def update(self, batch) -> dict:
         """One SAC update; the previous implementation (``training.reference.ReferenceSAC``)
-        gives the same losses and parameters to round-off (tested). The actor's loss reads
-        the critics as constants (no critic weight gradients)."""
+        and TorchRL's ``SACLoss`` give the same losses, gradients and parameters to round-off
+        (tested). The critics' step is TD3's (:func:`training.networks.td_step`, gradient
+        written out); the actor's loss (autograd) reads the critics as constants (no critic
+        weight gradients)."""
         obs, act, rew, next_obs, not_done = batch
         o = self.cfg.optim
         if self._params is None:
@@ -77,9 +86,8 @@ class SAC:
             q_next = self.q(self.critic_target, next_obs, next_a).amin(0) - alpha * next_logp
             r = rew if self.cfg.env.reward_scale == 1.0 else rew * self.cfg.env.reward_scale
             y = torch.addcmul(r, not_done, q_next, value=o.gamma)
-        q = self.q(self.critic, obs, act)
-        critic_loss = F.mse_loss(q, y.expand_as(q), reduction="sum") / y.shape[1]
-        step_on(self.critic_opt, critic_loss, critic_params)
+        critic_loss, q = td_step(self.critic, self.critic_opt, critic_params,
+                                 critic_input(obs, act, 2), y)
         a, logp = self.pi(obs)
         q_pi = self.q(self.critic, obs, a, frozen=True).amin(0)
         actor_loss = (alpha * logp - q_pi).mean(dim=(1, 2)).sum()
@@ -89,7 +97,7 @@ class SAC:
         step_on(self.alpha_opt, alpha_loss, alpha_params)
         soft_update(self.critic_target, self.critic, o.tau)
         self.n_updates += 1
-        return {"critic_loss": critic_loss.detach() / self.n, "q_mean": q.detach().mean(),
+        return {"critic_loss": critic_loss / self.n, "q_mean": q.mean(),
                 "actor_loss": actor_loss.detach() / self.n, "alpha": alpha.mean()}
 
     def state_dict(self) -> dict:

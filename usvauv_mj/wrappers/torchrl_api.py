@@ -108,35 +108,58 @@ class UsvAuvEnv(EnvBase):
         """The dm_control task (metrics, failure reason, reward terms)."""
         return self.dm_env.task
 
-    def _obs(self, ts) -> TensorDict:
+    def _obs_arrays(self, ts) -> tuple[np.ndarray, np.ndarray]:
         o = self._last_obs = ts.observation
-        return TensorDict({
-            "observation": torch.as_tensor(o[self.observation_key], dtype=torch.float32),
-            "servicing": torch.as_tensor(o["servicing"], dtype=torch.float32)[:, None],
-        }, batch_size=[self.n_agents])
+        return (np.asarray(o[self.observation_key], dtype=np.float32),
+                np.asarray(o["servicing"], dtype=np.float32))
+
+    def reset_arrays(self) -> tuple[np.ndarray, np.ndarray]:
+        """``reset`` without TensorDicts: the observation (N, D) and ``servicing`` (N,),
+        float32, the values ``reset()`` puts under ``("agents", ...)``."""
+        return self._obs_arrays(self.dm_env.reset())
+
+    def step_arrays(self, action) -> tuple[np.ndarray, np.ndarray, np.ndarray, bool, bool]:
+        """``step`` without TensorDicts (what a collector that keeps NumPy batches calls).
+
+        Args:
+            action: (N, 2) in [-1, 1] (clipped), as ``("agents", "action")``.
+
+        Returns:
+            (observation (N, D), servicing (N,), reward (N,), done, terminated): the values
+            ``step()`` gives under ``("next", "agents", ...)`` (float32) and ``("next",
+            "done")`` / ``("next", "terminated")``.
+        """
+        a = np.clip(np.asarray(action).astype(np.float64), -1.0, 1.0)
+        if self.action_frame == "target":
+            o = self._last_obs
+            a = from_target_frame(a, o["position_estimate"], o["target_position"])
+        ts = self.dm_env.step(a)
+        obs, servicing = self._obs_arrays(ts)
+        last = bool(ts.last())
+        return (obs, servicing, np.asarray(ts.reward, dtype=np.float32), last,
+                last and float(ts.discount) == 0.0)
+
+    def _agents(self, obs: np.ndarray, servicing: np.ndarray) -> TensorDict:
+        return TensorDict({"observation": torch.from_numpy(obs),
+                           "servicing": torch.from_numpy(servicing)[:, None]},
+                          batch_size=[self.n_agents])
 
     def _done(self, out: dict, agents: TensorDict, last: bool, term: bool) -> None:
         fill_done(out, agents, self.n_agents, last, term)
 
     def _reset(self, tensordict=None, **kwargs) -> TensorDict:
-        ts = self.dm_env.reset()
-        agents = self._obs(ts)
+        agents = self._agents(*self.reset_arrays())
         out = {"agents": agents}
         self._done(out, agents, False, False)
         return TensorDict(out, batch_size=[])
 
     def _step(self, tensordict) -> TensorDict:
-        a = np.clip(tensordict["agents", "action"].detach().cpu().numpy().astype(np.float64),
-                    -1.0, 1.0)
-        if self.action_frame == "target":
-            o = self._last_obs
-            a = from_target_frame(a, o["position_estimate"], o["target_position"])
-        ts = self.dm_env.step(a)
-        agents = self._obs(ts)
-        agents["reward"] = torch.as_tensor(np.asarray(ts.reward), dtype=torch.float32)[:, None]
-        last = bool(ts.last())
+        obs, servicing, reward, last, term = self.step_arrays(
+            tensordict["agents", "action"].detach().cpu().numpy())
+        agents = self._agents(obs, servicing)
+        agents["reward"] = torch.from_numpy(reward)[:, None]
         out = {"agents": agents}
-        self._done(out, agents, last, last and float(ts.discount) == 0.0)
+        self._done(out, agents, last, term)
         return TensorDict(out, batch_size=[])
 
     def _set_seed(self, seed: int | None) -> None:

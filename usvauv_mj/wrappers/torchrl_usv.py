@@ -103,29 +103,22 @@ class UsvAgentEnv(EnvBase):
         """The dm_control task (metrics, failure reason)."""
         return self.dm_env.task
 
-    def _obs(self) -> TensorDict:
+    def _obs_arrays(self) -> tuple[np.ndarray, np.ndarray]:
         o = usv_observation(self.task.usv_view())
-        return TensorDict({
-            "observation": torch.as_tensor(o, dtype=torch.float32)[None],
-            "servicing": torch.zeros(1, 1),
-        }, batch_size=[1])
+        return np.asarray(o, dtype=np.float32)[None], np.zeros(1, dtype=np.float32)
 
-    @staticmethod
-    def _done(out: dict, agents: TensorDict, last: bool, term: bool) -> None:
-        fill_done(out, agents, 1, last, term)
-
-    def _reset(self, tensordict=None, **kwargs) -> TensorDict:
+    def reset_arrays(self) -> tuple[np.ndarray, np.ndarray]:
+        """``reset`` without TensorDicts: the observation (1, D) and ``servicing`` (1,),
+        float32 (as :meth:`usvauv_mj.wrappers.torchrl_api.UsvAuvEnv.reset_arrays`)."""
         if hasattr(self.auv_policy, "reset"):
             self.auv_policy.reset()
         self._ts = self.dm_env.reset()
-        agents = self._obs()
-        out = {"agents": agents}
-        self._done(out, agents, False, False)
-        return TensorDict(out, batch_size=[])
+        return self._obs_arrays()
 
-    def _step(self, tensordict) -> TensorDict:
-        a = tensordict["agents", "action"].detach().cpu().numpy().astype(np.float64)
-        a = np.clip(a.reshape(-1), -1.0, 1.0)
+    def step_arrays(self, action) -> tuple[np.ndarray, np.ndarray, np.ndarray, bool, bool]:
+        """One decision without TensorDicts: (observation (1, D), servicing (1,), reward (1,),
+        done, terminated), as :meth:`usvauv_mj.wrappers.torchrl_api.UsvAuvEnv.step_arrays`."""
+        a = np.clip(np.asarray(action).astype(np.float64).reshape(-1), -1.0, 1.0)
         task = self.task
         wp = action_to_waypoint(a, task.usv_view().gps_xy, self.agent)
         task.set_usv_waypoint(self.dm_env.physics, wp)
@@ -139,11 +132,33 @@ class UsvAgentEnv(EnvBase):
                 break
         self._ts = ts
         self.last_rewards = np.asarray(rewards)
-        agents = self._obs()
-        agents["reward"] = torch.tensor([[float(np.mean(rewards))]], dtype=torch.float32)
+        obs, servicing = self._obs_arrays()
         last = bool(ts.last())
+        return (obs, servicing, np.array([float(np.mean(rewards))], dtype=np.float32), last,
+                last and float(ts.discount) == 0.0)
+
+    @staticmethod
+    def _agents(obs: np.ndarray, servicing: np.ndarray) -> TensorDict:
+        return TensorDict({"observation": torch.from_numpy(obs),
+                           "servicing": torch.from_numpy(servicing)[:, None]}, batch_size=[1])
+
+    @staticmethod
+    def _done(out: dict, agents: TensorDict, last: bool, term: bool) -> None:
+        fill_done(out, agents, 1, last, term)
+
+    def _reset(self, tensordict=None, **kwargs) -> TensorDict:
+        agents = self._agents(*self.reset_arrays())
         out = {"agents": agents}
-        self._done(out, agents, last, last and float(ts.discount) == 0.0)
+        self._done(out, agents, False, False)
+        return TensorDict(out, batch_size=[])
+
+    def _step(self, tensordict) -> TensorDict:
+        obs, servicing, reward, last, term = self.step_arrays(
+            tensordict["agents", "action"].detach().cpu().numpy())
+        agents = self._agents(obs, servicing)
+        agents["reward"] = torch.from_numpy(reward)[:, None]
+        out = {"agents": agents}
+        self._done(out, agents, last, term)
         return TensorDict(out, batch_size=[])
 
     def _set_seed(self, seed: int | None) -> None:

@@ -214,3 +214,11 @@ def test_bench_train_prints_a_projection():
     assert res["floor_minutes_paper_protocol"] == pytest.approx(450_000 / floor / 60, abs=0.06)
     assert res["projected_minutes_paper_protocol"] >= res["floor_minutes_paper_protocol"] * 0.5
     assert "baseline: the slower part alone" in out.stdout
+    # the bare physics and the update's baselines are measured in the same run
+    assert res["loop_over_bare_physics"] == pytest.approx(
+        res["steps_per_s"] / res["bare_physics_steps_per_s"], rel=0.01)
+    assert res["ms_per_update"] == pytest.approx(1e3 / res["updates_per_s_alone"], rel=0.01)
+    assert res["reference_ms_per_update"] > 0 and res["products_ms_per_update"] > 0
+    assert res["products_per_update"] == 22  # TD3, N = 2: see training/bench_train.py
+    assert res["loop_steps_per_s_at_env_target"] > 0
+    assert "for the previous update (ratio" in out.stdout and "bare physics (MuJoCo" in out.stdout

@@ -3,13 +3,23 @@
     python -m training.bench_train [--frames 2000] [--sync]
 
 Runs the real ``td3.py`` loop for 1280 warm-up transitions plus ``--frames`` learning steps
-(one update per step), and times in isolation the environment step and the update. Prints a
-summary and, as its last line, JSON with ``steps_per_s`` (environment steps per second with
-learning, the rate that sets the wall time) and ``projected_minutes_paper_protocol`` (450
-episodes x 1000 steps at that rate, validation excluded). The baseline in the same run is
-the slower of the two parts alone: one update per step, the loop can go no faster than
-``min(env alone, update alone)``; ``floor_minutes_paper_protocol`` is that bound's wall time
-and ``loop_over_floor`` the loop's share of it (1.0 = the two overlap perfectly).
+(one update per step), and times in the same run, in isolation:
+
+- the environment as the collector steps it (``step_arrays``, random actions), and the bare
+  physics of the same scene (``mujoco.mj_step`` over the substeps of a control step, timed
+  as ``usvauv-mj bench env`` does);
+- the update (batch 64, sampling included) against its baselines, in alternating rounds
+  (median of the per-round ratios): the previous update (``training.reference``) and the
+  update's batched products alone (the same ``bmm`` / ``baddbmm`` calls, shapes and layouts,
+  back to back: what the update would cost with no other op).
+
+Prints a summary and, as its last line, JSON with ``steps_per_s`` (environment steps per
+second with learning, the rate that sets the wall time) and
+``projected_minutes_paper_protocol`` (450 episodes x 1000 steps at that rate, validation
+excluded), the loop against the bare-physics rate (``loop_over_bare_physics``; issue 26 asks
+for >= 0.5) and against the slower of its two parts alone (``loop_over_floor``: 1.0 = the
+two processes overlap perfectly), and what the loop would reach with the environment at
+issue 26's target of 2 x bare physics (``loop_steps_per_s_at_env_target``).
 """
 
 from __future__ import annotations
@@ -17,6 +27,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import statistics
 import tempfile
 import time
 
@@ -28,45 +39,123 @@ from .cli import make_config
 from .config import Config
 from .envs import hide_no_display_warning, make_env
 from .envs import obs_dim as obs_width
+from .reference import ReferenceTD3
 from .replay import fold_agents, make_replay_buffer
 
 PAPER_FRAMES = 450 * 1000
+ENV_TARGET_OVER_PHYSICS = 2.0
+"""Issue 26's limit for ``bench env``: a full step in at most 2 x the bare physics (N = 2)."""
 
 
-def bench_update(cfg: Config, n: int = 500) -> float:
-    """Updates per second of the TD3 learner alone (replay filled with random data)."""
-    torch.set_num_threads(cfg.optim.num_threads)
+def _learner_and_sampler(cfg: Config, learner_cls):
+    """A learner and a sampler over a replay buffer of random transitions."""
     obs_dim = obs_width(cfg.env)
-    learner = td3.TD3(cfg, obs_dim)
+    torch.manual_seed(0)
+    learner = learner_cls(cfg, obs_dim)
     buf = make_replay_buffer(cfg, obs_dim)
     rng = np.random.default_rng(0)
-    t = 4000
-    buf.extend(rng.standard_normal((t, cfg.env.n_auvs, obs_dim)),
-               rng.uniform(-1, 1, (t, cfg.env.n_auvs, 2)), -100 * rng.random((t, cfg.env.n_auvs)),
-               rng.standard_normal((t, cfg.env.n_auvs, obs_dim)), np.zeros(t))
+    t, n = 4000, cfg.env.n_auvs
+    buf.extend(rng.standard_normal((t, n, obs_dim)), rng.uniform(-1, 1, (t, n, 2)),
+               -100 * rng.random((t, n)), rng.standard_normal((t, n, obs_dim)),
+               rng.random(t) < 0.01)
+
     def sample():
         batch = buf.sample(cfg.replay_buffer.batch_size)
         return fold_agents(batch) if cfg.network.shared else batch
 
-    for _ in range(20):
-        learner.update(sample())
-    t0 = time.perf_counter()
-    for _ in range(n):
-        learner.update(sample())
-    return n / (time.perf_counter() - t0)
+    return learner, sample
 
 
-def bench_env(cfg: Config, n: int = 300) -> float:
-    """Steps per second of the TorchRL environment alone under random actions."""
+def _recorded_products(learner, sample) -> list:
+    """The batched products (``torch.bmm`` / ``torch.baddbmm``) of two updates (TD3: one
+    critic-only, one with the actor step), with their operands' shapes and strides."""
+    calls = []
+    real = {"bmm": torch.bmm, "baddbmm": torch.baddbmm}
+
+    def recorder(name):
+        def call(*args, **kwargs):
+            calls.append((name, [(a.shape, a.stride()) for a in args]))
+            return real[name](*args, **kwargs)
+        return call
+
+    torch.bmm, torch.baddbmm = recorder("bmm"), recorder("baddbmm")
+    try:
+        for _ in range(2):
+            learner.update(sample())
+    finally:
+        torch.bmm, torch.baddbmm = real["bmm"], real["baddbmm"]
+    ops = []
+    for name, operands in calls:
+        args = [torch.empty_strided(shape, stride).normal_() for shape, stride in operands]
+        ops.append((real[name], args))
+    return ops
+
+
+def bench_update(cfg: Config, rounds: int = 5, n: int = 100) -> dict:
+    """The update alone (sampling included) against the previous update and against its
+    batched products alone, in alternating rounds of ``n`` updates."""
+    torch.set_num_threads(cfg.optim.num_threads)
+    new, sample_new = _learner_and_sampler(cfg, td3.TD3)
+    ref, sample_ref = _learner_and_sampler(cfg, ReferenceTD3)
+    ops = _recorded_products(*_learner_and_sampler(cfg, td3.TD3))
+    per_pair = len(ops) / 2  # products per update, averaged over the policy delay of 2
+
+    def run(learner, sample):
+        t0 = time.perf_counter()
+        for _ in range(n):
+            learner.update(sample())
+        return (time.perf_counter() - t0) / n * 1e3
+
+    def products():
+        t0 = time.perf_counter()
+        for _ in range(n // 2):
+            for f, args in ops:
+                f(*args)
+        return (time.perf_counter() - t0) / (2 * (n // 2)) * 1e3
+
+    for learner, sample in ((new, sample_new), (ref, sample_ref)):
+        run(learner, sample)  # warm-up (the first steps build the optimisers' state)
+    products()
+    ms = {"new": [], "ref": [], "products": []}
+    for _ in range(rounds):
+        ms["new"].append(run(new, sample_new))
+        ms["ref"].append(run(ref, sample_ref))
+        ms["products"].append(products())
+    ratio = statistics.median(a / b for a, b in zip(ms["new"], ms["ref"], strict=True))
+    over_products = statistics.median(a / b for a, b in zip(ms["new"], ms["products"],
+                                                            strict=True))
+    new_ms = statistics.median(ms["new"])
+    return dict(ms_per_update=new_ms, updates_per_s=1e3 / new_ms,
+                reference_ms_per_update=statistics.median(ms["ref"]),
+                update_over_reference=ratio,
+                products_ms_per_update=statistics.median(ms["products"]),
+                update_over_products=over_products, products_per_update=per_pair)
+
+
+def bench_env(cfg: Config, n: int = 300) -> dict:
+    """Steps per second of the environment as the collector steps it (random actions), and
+    the bare physics of the same scene per control step, timed as ``usvauv-mj bench env``
+    does: ``mujoco.mj_step`` over the control step's substeps (median of 3 x 20 steps)."""
+    import mujoco
+
+    from usvauv_mj.bench.timing import timed
+
     env = make_env(cfg.env, seed=0)
-    td = env.reset()
+    env.reset_arrays()
     rng = np.random.default_rng(0)
     t0 = time.perf_counter()
     for _ in range(n):
-        td["agents", "action"] = torch.as_tensor(rng.uniform(-1, 1, (cfg.env.n_auvs, 2)),
-                                                 dtype=torch.float32)
-        td = env._step(td)
-    return n / (time.perf_counter() - t0)
+        _, _, _, last, _ = env.step_arrays(rng.uniform(-1, 1, (env.n_agents, 2)))
+        if last:
+            env.reset_arrays()
+    env_rate = n / (time.perf_counter() - t0)
+    physics = env.dm_env.physics
+    m, d = physics.model.ptr, physics.data.ptr
+    sub = int(round(env.task.config.control_timestep_s / m.opt.timestep))
+    bare_ms = timed(lambda: mujoco.mj_step(m, d, nstep=sub * 20), 3) / 20 * 1e3
+    env.close()
+    return dict(env_steps_per_s=env_rate, bare_physics_ms_per_step=bare_ms,
+                bare_physics_steps_per_s=1e3 / bare_ms)
 
 
 def main(argv=None) -> dict:
@@ -89,10 +178,16 @@ def main(argv=None) -> dict:
         argv_train += (["--config", a.config] if a.config else []) + [
             x for kv in a.set for x in ("--set", kv)]
         cfg, _ = make_config("td3", argv_train)
-        env_rate = bench_env(cfg)
-        upd_rate = bench_update(cfg)
+        env = bench_env(cfg)
+        upd = bench_update(cfg)
         s = td3.main(argv_train)
     steps_per_s = s["steps_per_s_learning"]
+    env_rate, upd_rate = env["env_steps_per_s"], upd["updates_per_s"]
+    bare_rate = env["bare_physics_steps_per_s"]
+    floor = min(env_rate, upd_rate)
+    efficiency = steps_per_s / floor
+    env_target = bare_rate / ENV_TARGET_OVER_PHYSICS
+    at_target = efficiency * min(env_target, upd_rate)
     res = dict(
         algorithm="td3", n_auvs=a.n_auvs, sea=a.sea, async_collection=not a.sync,
         config=a.config or "paper", shared=cfg.network.shared,
@@ -100,18 +195,43 @@ def main(argv=None) -> dict:
         steps_per_s=round(steps_per_s, 1),
         updates_per_s_in_loop=round(s["updates_per_s"], 1),
         env_steps_per_s_alone=round(env_rate, 1), updates_per_s_alone=round(upd_rate, 1),
+        ms_per_update=round(upd["ms_per_update"], 3),
+        reference_ms_per_update=round(upd["reference_ms_per_update"], 3),
+        update_over_reference=round(upd["update_over_reference"], 3),
+        products_ms_per_update=round(upd["products_ms_per_update"], 3),
+        update_over_products=round(upd["update_over_products"], 2),
+        products_per_update=upd["products_per_update"],
+        bare_physics_ms_per_step=round(env["bare_physics_ms_per_step"], 3),
+        bare_physics_steps_per_s=round(bare_rate, 1),
+        loop_over_bare_physics=round(steps_per_s / bare_rate, 3),
+        env_over_bare_physics=round(bare_rate / env_rate, 2),
         projected_minutes_paper_protocol=round(PAPER_FRAMES / steps_per_s / 60.0, 1),
-        floor_minutes_paper_protocol=round(PAPER_FRAMES / min(env_rate, upd_rate) / 60.0, 1),
-        loop_over_floor=round(steps_per_s / min(env_rate, upd_rate), 2),
+        floor_minutes_paper_protocol=round(PAPER_FRAMES / floor / 60.0, 1),
+        loop_over_floor=round(efficiency, 2),
+        loop_steps_per_s_at_env_target=round(at_target, 1),
+        loop_over_bare_physics_at_env_target=round(at_target / bare_rate, 3),
+        projected_minutes_at_env_target=round(PAPER_FRAMES / at_target / 60.0, 1),
         cpu_count=os.cpu_count(), load_avg_1min=round(os.getloadavg()[0], 2),
     )
-    print(f"env alone {env_rate:.0f} steps/s, update alone {upd_rate:.0f}/s; training loop "
-          f"{steps_per_s:.0f} steps/s (+1 update each) -> 450 x 1000 steps in "
+    print(f"env alone {env_rate:.0f} steps/s ({res['env_over_bare_physics']:.2f} x the bare "
+          f"physics), update alone {upd_rate:.0f}/s ({res['ms_per_update']:.2f} ms); training "
+          f"loop {steps_per_s:.0f} steps/s (+1 update each) -> 450 x 1000 steps in "
           f"{res['projected_minutes_paper_protocol']:.0f} min")
+    print(f"update: {res['ms_per_update']:.3f} ms against {res['reference_ms_per_update']:.3f} "
+          f"ms for the previous update (ratio {res['update_over_reference']:.2f}, alternating "
+          f"rounds) and {res['products_ms_per_update']:.3f} ms for its "
+          f"{upd['products_per_update']:.1f} batched products alone (ratio "
+          f"{res['update_over_products']:.2f})")
+    print(f"bare physics (MuJoCo of the same scene, per control step): "
+          f"{res['bare_physics_ms_per_step']:.3f} ms = {bare_rate:.0f} steps/s; the loop runs at "
+          f"{res['loop_over_bare_physics']:.2f} of it (issue 26's limit: 0.5)")
     slower = "env" if env_rate <= upd_rate else "update"
     print(f"baseline: the slower part alone ({slower}) bounds the loop at "
-          f"{min(env_rate, upd_rate):.0f} steps/s -> {res['floor_minutes_paper_protocol']:.0f} min "
+          f"{floor:.0f} steps/s -> {res['floor_minutes_paper_protocol']:.0f} min "
           f"at best; the loop reaches {res['loop_over_floor']:.2f} of it")
+    print(f"with the env at 2 x the bare physics ({env_target:.0f} steps/s) the loop would run "
+          f"at ~{at_target:.0f} steps/s = {res['loop_over_bare_physics_at_env_target']:.2f} of "
+          f"the bare physics -> {res['projected_minutes_at_env_target']:.0f} min")
     print(json.dumps(res))
     return res
 

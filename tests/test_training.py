@@ -219,6 +219,7 @@ def test_bench_train_prints_a_projection():
         res["steps_per_s"] / res["bare_physics_steps_per_s"], rel=0.01)
     assert res["ms_per_update"] == pytest.approx(1e3 / res["updates_per_s_alone"], rel=0.01)
     assert res["reference_ms_per_update"] > 0 and res["products_ms_per_update"] > 0
-    assert res["products_per_update"] == 22  # TD3, N = 2: see training/bench_train.py
+    # TD3: 14 products per critic update, 16 more per actor step (every second update)
+    assert res["products_per_update"] == 22
     assert res["loop_steps_per_s_at_env_target"] > 0
     assert "for the previous update (ratio" in out.stdout and "bare physics (MuJoCo" in out.stdout

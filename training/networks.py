@@ -1,5 +1,7 @@
-"""Networks: ensembles of independent MLPs (one batched matmul per layer for all members),
-the actor and critic factories, Adam, soft target updates and the actor's NumPy export."""
+"""Networks: ensembles of independent MLPs (one batched matmul per layer for all members, the
+forward and backward written out so that an update needs no autograd), the actor and critic
+factories, Adam (:class:`FusedAdam`), the critics' squared-TD step, soft target updates and
+the actor's NumPy export."""
 
 from __future__ import annotations
 
@@ -26,9 +28,10 @@ __all__ = ["EnsembleLinear", "EnsembleMLP", "FusedAdam", "make_actor", "make_cri
 
 NARROW = 8
 """A batched product whose result has fewer columns than this is computed transposed,
-``(b^T a^T)^T``: MKL's batched GEMM on this machine (AMD EPYC, one thread) takes 25-45 µs for
-(E, 64, 128) @ (E, 128, 1) and 4-7 µs for the same product transposed
-(``python -m training.bench_train`` prints the update against the plain-autograd one)."""
+``(b^T a^T)^T``: MKL's batched GEMM on this machine (AMD EPYC, one thread) took 41 µs for
+(4, 64, 128) @ (4, 128, 1) and 5.5 µs for the same product transposed, 24 and 5 µs for
+(2, 64, 128) @ (2, 128, 2); products with >= 16 columns ran as fast either way
+(``python -m training.bench_train`` times the update against the previous one)."""
 
 
 def _bmm(a: torch.Tensor, b: torch.Tensor) -> torch.Tensor:

@@ -8,7 +8,8 @@ Runs the real ``td3.py`` loop for 1280 warm-up transitions plus ``--frames`` lea
 - the environment as the collector steps it (``step_arrays``, random actions), and the bare
   physics of the same scene (``mujoco.mj_step`` over the substeps of a control step, timed
   as ``usvauv-mj bench env`` does);
-- the update (batch 64, sampling included) against its baselines, in alternating rounds
+- the update (batch 64, sampling included; wall and CPU time of the thread, which a loaded
+  machine's time slicing does not inflate) against its baselines, in alternating rounds
   (median of the per-round ratios): the previous update (``training.reference``) and the
   update's batched products alone (the same ``bmm`` / ``baddbmm`` calls, shapes and layouts,
   back to back: what the update would cost with no other op).
@@ -100,10 +101,14 @@ def bench_update(cfg: Config, rounds: int = 5, n: int = 100) -> dict:
     ops = _recorded_products(*_learner_and_sampler(cfg, td3.TD3))
     per_pair = len(ops) / 2  # products per update, averaged over the policy delay of 2
 
+    cpu = []
+
     def run(learner, sample):
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.thread_time()
         for _ in range(n):
             learner.update(sample())
+        if learner is new:
+            cpu.append((time.thread_time() - c0) / n * 1e3)
         return (time.perf_counter() - t0) / n * 1e3
 
     def products():
@@ -126,6 +131,7 @@ def bench_update(cfg: Config, rounds: int = 5, n: int = 100) -> dict:
                                                             strict=True))
     new_ms = statistics.median(ms["new"])
     return dict(ms_per_update=new_ms, updates_per_s=1e3 / new_ms,
+                cpu_ms_per_update=statistics.median(cpu[1:]),
                 reference_ms_per_update=statistics.median(ms["ref"]),
                 update_over_reference=ratio,
                 products_ms_per_update=statistics.median(ms["products"]),
@@ -196,6 +202,7 @@ def main(argv=None) -> dict:
         updates_per_s_in_loop=round(s["updates_per_s"], 1),
         env_steps_per_s_alone=round(env_rate, 1), updates_per_s_alone=round(upd_rate, 1),
         ms_per_update=round(upd["ms_per_update"], 3),
+        cpu_ms_per_update=round(upd["cpu_ms_per_update"], 3),
         reference_ms_per_update=round(upd["reference_ms_per_update"], 3),
         update_over_reference=round(upd["update_over_reference"], 3),
         products_ms_per_update=round(upd["products_ms_per_update"], 3),
@@ -217,9 +224,10 @@ def main(argv=None) -> dict:
           f"physics), update alone {upd_rate:.0f}/s ({res['ms_per_update']:.2f} ms); training "
           f"loop {steps_per_s:.0f} steps/s (+1 update each) -> 450 x 1000 steps in "
           f"{res['projected_minutes_paper_protocol']:.0f} min")
-    print(f"update: {res['ms_per_update']:.3f} ms against {res['reference_ms_per_update']:.3f} "
-          f"ms for the previous update (ratio {res['update_over_reference']:.2f}, alternating "
-          f"rounds) and {res['products_ms_per_update']:.3f} ms for its "
+    print(f"update: {res['ms_per_update']:.3f} ms ({res['cpu_ms_per_update']:.3f} ms of CPU "
+          f"time) against {res['reference_ms_per_update']:.3f} ms for the previous update "
+          f"(ratio {res['update_over_reference']:.2f}, alternating rounds) and "
+          f"{res['products_ms_per_update']:.3f} ms for its "
           f"{upd['products_per_update']:.1f} batched products alone (ratio "
           f"{res['update_over_products']:.2f})")
     print(f"bare physics (MuJoCo of the same scene, per control step): "

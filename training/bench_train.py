@@ -193,7 +193,9 @@ def main(argv=None) -> dict:
     floor = min(env_rate, upd_rate)
     efficiency = steps_per_s / floor
     env_target = bare_rate / ENV_TARGET_OVER_PHYSICS
-    at_target = efficiency * min(env_target, upd_rate)
+    # the loop's measured share of its bound, capped at 1 (above 1 is the noise of timing
+    # the parts and the loop at different moments of a shared machine)
+    at_target = min(efficiency, 1.0) * min(env_target, upd_rate)
     res = dict(
         algorithm="td3", n_auvs=a.n_auvs, sea=a.sea, async_collection=not a.sync,
         config=a.config or "paper", shared=cfg.network.shared,

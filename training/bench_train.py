@@ -7,12 +7,13 @@ Runs the real ``td3.py`` loop for 1280 warm-up transitions plus ``--frames`` lea
 
 - the environment as the collector steps it (``step_arrays``, random actions), and the bare
   physics of the same scene (``mujoco.mj_step`` over the substeps of a control step, timed
-  as ``usvauv-mj bench env`` does);
+  as ``usvauv-mj bench env`` does), before and after the loop (their mean is used);
 - the update (batch 64, sampling included; wall and CPU time of the thread, which a loaded
   machine's time slicing does not inflate) against its baselines, in alternating rounds
   (median of the per-round ratios): the previous update (``training.reference``) and the
   update's batched products alone (the same ``bmm`` / ``baddbmm`` calls, shapes and layouts,
-  back to back: what the update would cost with no other op).
+  back to back: what the update would cost with no other op); 3 rounds before the loop and 3
+  after.
 
 Prints a summary and, as its last line, JSON with ``steps_per_s`` (environment steps per
 second with learning, the rate that sets the wall time) and
@@ -92,56 +93,71 @@ def _recorded_products(learner, sample) -> list:
     return ops
 
 
-def bench_update(cfg: Config, rounds: int = 5, n: int = 100) -> dict:
+class UpdateBench:
     """The update alone (sampling included) against the previous update and against its
-    batched products alone, in alternating rounds of ``n`` updates."""
-    torch.set_num_threads(cfg.optim.num_threads)
-    new, sample_new = _learner_and_sampler(cfg, td3.TD3)
-    ref, sample_ref = _learner_and_sampler(cfg, ReferenceTD3)
-    ops = _recorded_products(*_learner_and_sampler(cfg, td3.TD3))
-    per_pair = len(ops) / 2  # products per update, averaged over the policy delay of 2
+    batched products alone, in alternating rounds of ``n`` updates; :meth:`rounds` may be
+    called before and after the training loop, :meth:`result` takes the medians of all."""
 
-    cpu = []
+    def __init__(self, cfg: Config, n: int = 100) -> None:
+        torch.set_num_threads(cfg.optim.num_threads)
+        self.n = n
+        self.new = _learner_and_sampler(cfg, td3.TD3)
+        self.ref = _learner_and_sampler(cfg, ReferenceTD3)
+        self.ops = _recorded_products(*_learner_and_sampler(cfg, td3.TD3))
+        self.ms: dict[str, list] = {"new": [], "ref": [], "products": [], "cpu": []}
+        for learner, sample in (self.new, self.ref):
+            self._run(learner, sample)  # warm-up (the first steps build the optimisers' state)
+        self._products()
 
-    def run(learner, sample):
+    def _run(self, learner, sample) -> tuple[float, float]:
         t0, c0 = time.perf_counter(), time.thread_time()
-        for _ in range(n):
+        for _ in range(self.n):
             learner.update(sample())
-        if learner is new:
-            cpu.append((time.thread_time() - c0) / n * 1e3)
-        return (time.perf_counter() - t0) / n * 1e3
+        return ((time.perf_counter() - t0) / self.n * 1e3,
+                (time.thread_time() - c0) / self.n * 1e3)
 
-    def products():
+    def _products(self) -> float:
+        pairs = self.n // 2
         t0 = time.perf_counter()
-        for _ in range(n // 2):
-            for f, args in ops:
+        for _ in range(pairs):
+            for f, args in self.ops:
                 f(*args)
-        return (time.perf_counter() - t0) / (2 * (n // 2)) * 1e3
+        return (time.perf_counter() - t0) / (2 * pairs) * 1e3
 
-    for learner, sample in ((new, sample_new), (ref, sample_ref)):
-        run(learner, sample)  # warm-up (the first steps build the optimisers' state)
-    products()
-    ms = {"new": [], "ref": [], "products": []}
-    for _ in range(rounds):
-        ms["new"].append(run(new, sample_new))
-        ms["ref"].append(run(ref, sample_ref))
-        ms["products"].append(products())
-    ratio = statistics.median(a / b for a, b in zip(ms["new"], ms["ref"], strict=True))
-    over_products = statistics.median(a / b for a, b in zip(ms["new"], ms["products"],
-                                                            strict=True))
-    new_ms = statistics.median(ms["new"])
-    return dict(ms_per_update=new_ms, updates_per_s=1e3 / new_ms,
-                cpu_ms_per_update=statistics.median(cpu[1:]),
-                reference_ms_per_update=statistics.median(ms["ref"]),
-                update_over_reference=ratio,
-                products_ms_per_update=statistics.median(ms["products"]),
-                update_over_products=over_products, products_per_update=per_pair)
+    def rounds(self, k: int) -> None:
+        for _ in range(k):
+            wall, cpu = self._run(*self.new)
+            self.ms["new"].append(wall)
+            self.ms["cpu"].append(cpu)
+            self.ms["ref"].append(self._run(*self.ref)[0])
+            self.ms["products"].append(self._products())
+
+    def result(self) -> dict:
+        ms, med = self.ms, statistics.median
+        new_ms = med(ms["new"])
+        return dict(ms_per_update=new_ms, updates_per_s=1e3 / new_ms,
+                    cpu_ms_per_update=med(ms["cpu"]),
+                    reference_ms_per_update=med(ms["ref"]),
+                    update_over_reference=med(a / b for a, b in zip(ms["new"], ms["ref"],
+                                                                    strict=True)),
+                    products_ms_per_update=med(ms["products"]),
+                    update_over_products=med(a / b for a, b in zip(ms["new"], ms["products"],
+                                                                   strict=True)),
+                    products_per_update=len(self.ops) / 2,  # averaged over policy delay 2
+                    rounds=len(ms["new"]))
+
+
+def bench_update(cfg: Config, rounds: int = 6, n: int = 100) -> dict:
+    """:class:`UpdateBench`: ``rounds`` alternating rounds of ``n`` updates."""
+    bench = UpdateBench(cfg, n)
+    bench.rounds(rounds)
+    return bench.result()
 
 
 def bench_env(cfg: Config, n: int = 300) -> dict:
     """Steps per second of the environment as the collector steps it (random actions), and
     the bare physics of the same scene per control step, timed as ``usvauv-mj bench env``
-    does: ``mujoco.mj_step`` over the control step's substeps (median of 3 x 20 steps)."""
+    does: ``mujoco.mj_step`` over the control step's substeps (median of 5 x 20 steps)."""
     import mujoco
 
     from usvauv_mj.bench.timing import timed
@@ -158,7 +174,7 @@ def bench_env(cfg: Config, n: int = 300) -> dict:
     physics = env.dm_env.physics
     m, d = physics.model.ptr, physics.data.ptr
     sub = int(round(env.task.config.control_timestep_s / m.opt.timestep))
-    bare_ms = timed(lambda: mujoco.mj_step(m, d, nstep=sub * 20), 3) / 20 * 1e3
+    bare_ms = timed(lambda: mujoco.mj_step(m, d, nstep=sub * 20), 5) / 20 * 1e3
     env.close()
     return dict(env_steps_per_s=env_rate, bare_physics_ms_per_step=bare_ms,
                 bare_physics_steps_per_s=1e3 / bare_ms)
@@ -184,9 +200,16 @@ def main(argv=None) -> dict:
         argv_train += (["--config", a.config] if a.config else []) + [
             x for kv in a.set for x in ("--set", kv)]
         cfg, _ = make_config("td3", argv_train)
-        env = bench_env(cfg)
-        upd = bench_update(cfg)
+        # the parts alone before and after the loop (a shared machine's load drifts): the
+        # environment and the bare physics as the mean of the two, the update's rounds pooled
+        env_before = bench_env(cfg)
+        upd_bench = UpdateBench(cfg)
+        upd_bench.rounds(3)
         s = td3.main(argv_train)
+        upd_bench.rounds(3)
+        env_after = bench_env(cfg)
+        upd = upd_bench.result()
+    env = {k: (env_before[k] + env_after[k]) / 2 for k in env_before}
     steps_per_s = s["steps_per_s_learning"]
     env_rate, upd_rate = env["env_steps_per_s"], upd["updates_per_s"]
     bare_rate = env["bare_physics_steps_per_s"]
@@ -203,13 +226,17 @@ def main(argv=None) -> dict:
         steps_per_s=round(steps_per_s, 1),
         updates_per_s_in_loop=round(s["updates_per_s"], 1),
         env_steps_per_s_alone=round(env_rate, 1), updates_per_s_alone=round(upd_rate, 1),
+        env_steps_per_s_alone_before_after=[round(env_before["env_steps_per_s"], 1),
+                                            round(env_after["env_steps_per_s"], 1)],
+        bare_physics_ms_before_after=[round(env_before["bare_physics_ms_per_step"], 3),
+                                      round(env_after["bare_physics_ms_per_step"], 3)],
         ms_per_update=round(upd["ms_per_update"], 3),
         cpu_ms_per_update=round(upd["cpu_ms_per_update"], 3),
         reference_ms_per_update=round(upd["reference_ms_per_update"], 3),
         update_over_reference=round(upd["update_over_reference"], 3),
         products_ms_per_update=round(upd["products_ms_per_update"], 3),
         update_over_products=round(upd["update_over_products"], 2),
-        products_per_update=upd["products_per_update"],
+        products_per_update=upd["products_per_update"], update_rounds=upd["rounds"],
         bare_physics_ms_per_step=round(env["bare_physics_ms_per_step"], 3),
         bare_physics_steps_per_s=round(bare_rate, 1),
         loop_over_bare_physics=round(steps_per_s / bare_rate, 3),
@@ -222,9 +249,11 @@ def main(argv=None) -> dict:
         projected_minutes_at_env_target=round(PAPER_FRAMES / at_target / 60.0, 1),
         cpu_count=os.cpu_count(), load_avg_1min=round(os.getloadavg()[0], 2),
     )
-    print(f"env alone {env_rate:.0f} steps/s ({res['env_over_bare_physics']:.2f} x the bare "
-          f"physics), update alone {upd_rate:.0f}/s ({res['ms_per_update']:.2f} ms); training "
-          f"loop {steps_per_s:.0f} steps/s (+1 update each) -> 450 x 1000 steps in "
+    print(f"env alone {env_rate:.0f} steps/s (before / after the loop: "
+          f"{env_before['env_steps_per_s']:.0f} / {env_after['env_steps_per_s']:.0f}; "
+          f"{res['env_over_bare_physics']:.2f} x the bare physics), update alone "
+          f"{upd_rate:.0f}/s ({res['ms_per_update']:.2f} ms); training loop "
+          f"{steps_per_s:.0f} steps/s (+1 update each) -> 450 x 1000 steps in "
           f"{res['projected_minutes_paper_protocol']:.0f} min")
     print(f"update: {res['ms_per_update']:.3f} ms ({res['cpu_ms_per_update']:.3f} ms of CPU "
           f"time) against {res['reference_ms_per_update']:.3f} ms for the previous update "
@@ -232,7 +261,9 @@ def main(argv=None) -> dict:
           f"{res['products_ms_per_update']:.3f} ms for its "
           f"{upd['products_per_update']:.1f} batched products alone (ratio "
           f"{res['update_over_products']:.2f})")
-    print(f"bare physics (MuJoCo of the same scene, per control step): "
+    print(f"bare physics (MuJoCo of the same scene, per control step, before / after the loop: "
+          f"{env_before['bare_physics_ms_per_step']:.3f} / "
+          f"{env_after['bare_physics_ms_per_step']:.3f} ms): "
           f"{res['bare_physics_ms_per_step']:.3f} ms = {bare_rate:.0f} steps/s; the loop runs at "
           f"{res['loop_over_bare_physics']:.2f} of it (issue 26's limit: 0.5)")
     slower = "env" if env_rate <= upd_rate else "update"

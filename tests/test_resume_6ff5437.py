@@ -3,7 +3,7 @@ config reworked; the long shared runs were started with it) resumes: the run of
 ``tests/golden/resume_6ff5437/run`` (100 frames) resumed to 200 frames gives the CSV rows and
 the actor of the same run made in one go by 6ff5437 (``expected/``) -- bit-identically with
 the update of that time (``training.reference.ReferenceTD3``, the same arithmetic), and to
-round-off with today's written-out update (issue 26: the same update, other rounding)."""
+round-off with today's written-out update (the same update, other rounding)."""
 
 from __future__ import annotations
 

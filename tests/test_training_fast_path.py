@@ -1,4 +1,4 @@
-"""The fast training path of issue 26 against its oracles: the written-out updates equal the
+"""The fast training path against its oracles: the written-out updates equal the
 previous autograd updates (``training/reference.py``) in losses and parameters, the ensemble
 MLP's written-out backward equals autograd's, ``FusedAdam`` equals ``torch.optim.Adam`` bit
 for bit, and the NumPy collector gives the transitions of the TensorDict path it replaced.
@@ -175,7 +175,7 @@ def test_fused_adam_equals_torch_adam_bit_for_bit_and_shares_its_checkpoints():
 
 
 def _old_collect(env, actor, noise, td, n_steps, sigma):
-    """The collector's loop before issue 26 (TensorDict per step through ``env._step``)."""
+    """The collector's previous loop (a TensorDict per step through ``env._step``)."""
     n = env.n_agents
     out = dict(obs=[], act=[], rew=[], next_obs=[], terminated=[], servicing=[])
     ended = False

@@ -18,10 +18,10 @@ Runs the real ``td3.py`` loop for 1280 warm-up transitions plus ``--frames`` lea
 Prints a summary and, as its last line, JSON with ``steps_per_s`` (environment steps per
 second with learning, the rate that sets the wall time) and
 ``projected_minutes_paper_protocol`` (450 episodes x 1000 steps at that rate, validation
-excluded), the loop against the bare-physics rate (``loop_over_bare_physics``; issue 26 asks
-for >= 0.5) and against the slower of its two parts alone (``loop_over_floor``: 1.0 = the
+excluded), the loop against the bare-physics rate (``loop_over_bare_physics``; the target is
+>= 0.5) and against the slower of its two parts alone (``loop_over_floor``: 1.0 = the
 two processes overlap perfectly), and what the loop would reach with the environment at
-issue 26's target of 2 x bare physics (``loop_steps_per_s_at_env_target``).
+its target of 2 x the bare physics (``loop_steps_per_s_at_env_target``).
 """
 
 from __future__ import annotations
@@ -46,7 +46,7 @@ from .replay import fold_agents, make_replay_buffer
 
 PAPER_FRAMES = 450 * 1000
 ENV_TARGET_OVER_PHYSICS = 2.0
-"""Issue 26's limit for ``bench env``: a full step in at most 2 x the bare physics (N = 2)."""
+"""The target of ``usvauv-mj bench env``: a full step in at most 2 x the bare physics (N = 2)."""
 
 
 def _learner_and_sampler(cfg: Config, learner_cls):
@@ -265,7 +265,7 @@ def main(argv=None) -> dict:
           f"{env_before['bare_physics_ms_per_step']:.3f} / "
           f"{env_after['bare_physics_ms_per_step']:.3f} ms): "
           f"{res['bare_physics_ms_per_step']:.3f} ms = {bare_rate:.0f} steps/s; the loop runs at "
-          f"{res['loop_over_bare_physics']:.2f} of it (issue 26's limit: 0.5)")
+          f"{res['loop_over_bare_physics']:.2f} of it (target: 0.5)")
     slower = "env" if env_rate <= upd_rate else "update"
     print(f"baseline: the slower part alone ({slower}) bounds the loop at "
           f"{floor:.0f} steps/s -> {res['floor_minutes_paper_protocol']:.0f} min "

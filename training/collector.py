@@ -1,7 +1,7 @@
 """Collection: plays the TorchRL env (through its NumPy interface, ``step_arrays``) with a
 NumPy copy of the actor, in-process or in a second process, into preallocated arrays; chunks
 never cross an episode end, so episode ends are clean checkpoint points. Exploration schedule
-(SPEC §2): sigma = max(floor, sigma0 · decay^updates)."""
+(paper Table II): sigma = max(floor, sigma0 · decay^updates)."""
 
 from __future__ import annotations
 

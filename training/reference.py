@@ -1,4 +1,4 @@
-"""The previous TD3 / DDPG / SAC updates (before issue 26), kept unchanged as the oracle of the
+"""The previous TD3 / DDPG / SAC updates (plain autograd), kept unchanged as the oracle of the
 new ones (``tests/test_update_equivalence.py``: the same losses and parameters to round-off)
 and as the baseline that ``python -m training.bench_train`` times in the same run.
 

@@ -38,7 +38,7 @@ import torch
 
 from . import td3
 from .cli import make_config
-from .config import Config
+from .config import Config, n_members
 from .envs import hide_no_display_warning, make_env
 from .envs import obs_dim as obs_width
 from .reference import ReferenceTD3
@@ -104,7 +104,11 @@ class UpdateBench:
         self.new = _learner_and_sampler(cfg, td3.TD3)
         self.ref = _learner_and_sampler(cfg, ReferenceTD3)
         self.ops = _recorded_products(*_learner_and_sampler(cfg, td3.TD3))
-        self.ms: dict[str, list] = {"new": [], "ref": [], "products": [], "cpu": []}
+        self.ms: dict[str, list] = {"new": [], "ref": [], "products": [], "cpu": [],
+                                    "narrow": [], "narrow_t": []}
+        # a critic's last layer, (2N, B, 128) @ (2N, 128, 1), as one bmm and transposed
+        e, hid = 2 * n_members(cfg), cfg.network.critic_hidden[-1]
+        self.narrow = (torch.randn(e, cfg.replay_buffer.batch_size, hid), torch.randn(e, hid, 1))
         for learner, sample in (self.new, self.ref):
             self._run(learner, sample)  # warm-up (the first steps build the optimisers' state)
         self._products()
@@ -124,8 +128,21 @@ class UpdateBench:
                 f(*args)
         return (time.perf_counter() - t0) / (2 * pairs) * 1e3
 
+    def _narrow(self) -> tuple[float, float]:
+        x, w = self.narrow
+        out = []
+        for f in (lambda: torch.bmm(x, w), lambda: torch.bmm(w.mT, x.mT).mT):
+            t0 = time.perf_counter()
+            for _ in range(200):
+                f()
+            out.append((time.perf_counter() - t0) / 200 * 1e6)
+        return out[0], out[1]
+
     def rounds(self, k: int) -> None:
         for _ in range(k):
+            plain, transposed = self._narrow()
+            self.ms["narrow"].append(plain)
+            self.ms["narrow_t"].append(transposed)
             wall, cpu = self._run(*self.new)
             self.ms["new"].append(wall)
             self.ms["cpu"].append(cpu)
@@ -144,6 +161,8 @@ class UpdateBench:
                     update_over_products=med(a / b for a, b in zip(ms["new"], ms["products"],
                                                                    strict=True)),
                     products_per_update=len(self.ops) / 2,  # averaged over policy delay 2
+                    narrow_product_us=med(ms["narrow"]),
+                    narrow_product_transposed_us=med(ms["narrow_t"]),
                     rounds=len(ms["new"]))
 
 
@@ -154,30 +173,54 @@ def bench_update(cfg: Config, rounds: int = 6, n: int = 100) -> dict:
     return bench.result()
 
 
-def bench_env(cfg: Config, n: int = 300) -> dict:
-    """Steps per second of the environment as the collector steps it (random actions), and
-    the bare physics of the same scene per control step, timed as ``usvauv-mj bench env``
-    does: ``mujoco.mj_step`` over the control step's substeps (median of 5 x 20 steps)."""
+def bench_env(cfg: Config, rounds: int = 3, n: int = 100) -> dict:
+    """Steps per second of the environment as the collector steps it (``step_arrays``, random
+    actions), against its TorchRL ``_step`` with a TensorDict per step (what the collector
+    did before) in alternating rounds of ``n`` steps of the same episode; and the bare
+    physics of the same scene per control step, timed as ``usvauv-mj bench env`` does:
+    ``mujoco.mj_step`` over the control step's substeps (median of 5 x 20 steps)."""
     import mujoco
+    from tensordict import TensorDict
 
     from usvauv_mj.bench.timing import timed
 
     env = make_env(cfg.env, seed=0)
     env.reset_arrays()
     rng = np.random.default_rng(0)
-    t0 = time.perf_counter()
-    for _ in range(n):
-        _, _, _, last, _ = env.step_arrays(rng.uniform(-1, 1, (env.n_agents, 2)))
-        if last:
-            env.reset_arrays()
-    env_rate = n / (time.perf_counter() - t0)
+    k = env.n_agents
+
+    def arrays() -> float:
+        t0 = time.perf_counter()
+        for _ in range(n):
+            if env.step_arrays(rng.uniform(-1, 1, (k, 2)))[3]:
+                env.reset_arrays()
+        return time.perf_counter() - t0
+
+    def tensordicts() -> float:
+        td = TensorDict({"agents": TensorDict({}, batch_size=[k])}, batch_size=[])
+        t0 = time.perf_counter()
+        for _ in range(n):
+            td["agents", "action"] = torch.as_tensor(rng.uniform(-1, 1, (k, 2)),
+                                                     dtype=torch.float32)
+            td = env._step(td)
+            if bool(td["done"]):
+                env.reset_arrays()
+        return time.perf_counter() - t0
+
+    t_arr, t_td = [], []
+    for _ in range(rounds):
+        t_arr.append(arrays())
+        t_td.append(tensordicts())
     physics = env.dm_env.physics
     m, d = physics.model.ptr, physics.data.ptr
     sub = int(round(env.task.config.control_timestep_s / m.opt.timestep))
     bare_ms = timed(lambda: mujoco.mj_step(m, d, nstep=sub * 20), 5) / 20 * 1e3
     env.close()
-    return dict(env_steps_per_s=env_rate, bare_physics_ms_per_step=bare_ms,
-                bare_physics_steps_per_s=1e3 / bare_ms)
+    return dict(env_steps_per_s=rounds * n / sum(t_arr),
+                torchrl_env_steps_per_s=rounds * n / sum(t_td),
+                tensordict_ms_per_step=statistics.median(
+                    (b - a) / n * 1e3 for a, b in zip(t_arr, t_td, strict=True)),
+                bare_physics_ms_per_step=bare_ms, bare_physics_steps_per_s=1e3 / bare_ms)
 
 
 def main(argv=None) -> dict:
@@ -237,6 +280,10 @@ def main(argv=None) -> dict:
         products_ms_per_update=round(upd["products_ms_per_update"], 3),
         update_over_products=round(upd["update_over_products"], 2),
         products_per_update=upd["products_per_update"], update_rounds=upd["rounds"],
+        narrow_product_us=round(upd["narrow_product_us"], 1),
+        narrow_product_transposed_us=round(upd["narrow_product_transposed_us"], 1),
+        torchrl_env_steps_per_s=round(env["torchrl_env_steps_per_s"], 1),
+        tensordict_ms_per_step=round(env["tensordict_ms_per_step"], 3),
         bare_physics_ms_per_step=round(env["bare_physics_ms_per_step"], 3),
         bare_physics_steps_per_s=round(bare_rate, 1),
         loop_over_bare_physics=round(steps_per_s / bare_rate, 3),
@@ -261,6 +308,11 @@ def main(argv=None) -> dict:
           f"{res['products_ms_per_update']:.3f} ms for its "
           f"{upd['products_per_update']:.1f} batched products alone (ratio "
           f"{res['update_over_products']:.2f})")
+    print(f"the collector's NumPy step against the TorchRL step with TensorDicts: "
+          f"{env_rate:.0f} vs {env['torchrl_env_steps_per_s']:.0f} steps/s "
+          f"({res['tensordict_ms_per_step']:.3f} ms of TensorDicts per step, alternating "
+          f"rounds); a critic's last layer as one bmm {res['narrow_product_us']:.1f} µs, "
+          f"transposed {res['narrow_product_transposed_us']:.1f} µs")
     print(f"bare physics (MuJoCo of the same scene, per control step, before / after the loop: "
           f"{env_before['bare_physics_ms_per_step']:.3f} / "
           f"{env_after['bare_physics_ms_per_step']:.3f} ms): "

@@ -28,10 +28,10 @@ __all__ = ["EnsembleLinear", "EnsembleMLP", "FusedAdam", "make_actor", "make_cri
 
 NARROW = 8
 """A batched product whose result has fewer columns than this is computed transposed,
-``(b^T a^T)^T``: MKL's batched GEMM (measured on a 2-core AMD EPYC, one thread) took 41 µs for
-(4, 64, 128) @ (4, 128, 1) and 5.5 µs for the same product transposed, 24 and 5 µs for
-(2, 64, 128) @ (2, 128, 2); products with >= 16 columns ran as fast either way
-(``python -m training.bench_train`` times the update against the previous one)."""
+``(b^T a^T)^T``: MKL's batched GEMM (one thread, a 2-core AMD EPYC) is several times slower
+for a narrow result, e.g. a critic's last layer (4, 64, 128) @ (4, 128, 1), than for the same
+product transposed (``python -m training.bench_train`` times both); products with >= 16
+columns ran as fast either way."""
 
 
 def _bmm(a: torch.Tensor, b: torch.Tensor) -> torch.Tensor:

@@ -3,13 +3,25 @@
     python -m training.bench_train [--frames 2000] [--sync]
 
 Runs the real ``td3.py`` loop for 1280 warm-up transitions plus ``--frames`` learning steps
-(one update per step), and times in isolation the environment step and the update. Prints a
-summary and, as its last line, JSON with ``steps_per_s`` (environment steps per second with
-learning, the rate that sets the wall time) and ``projected_minutes_paper_protocol`` (450
-episodes x 1000 steps at that rate, validation excluded). The baseline in the same run is
-the slower of the two parts alone: one update per step, the loop can go no faster than
-``min(env alone, update alone)``; ``floor_minutes_paper_protocol`` is that bound's wall time
-and ``loop_over_floor`` the loop's share of it (1.0 = the two overlap perfectly).
+(one update per step), and times in the same run, in isolation:
+
+- the environment as the collector steps it (``step_arrays``, random actions), and the bare
+  physics of the same scene (``mujoco.mj_step`` over the substeps of a control step, timed
+  as ``usvauv-mj bench env`` does), before and after the loop (their mean is used);
+- the update (batch 64, sampling included; wall and CPU time of the thread, which a loaded
+  machine's time slicing does not inflate) against its baselines, in alternating rounds
+  (median of the per-round ratios): the previous update (``training.reference``) and the
+  update's batched products alone (the same ``bmm`` / ``baddbmm`` calls, shapes and layouts,
+  back to back: what the update would cost with no other op); 3 rounds before the loop and 3
+  after.
+
+Prints a summary and, as its last line, JSON with ``steps_per_s`` (environment steps per
+second with learning, the rate that sets the wall time) and
+``projected_minutes_paper_protocol`` (450 episodes x 1000 steps at that rate, validation
+excluded), the loop against the bare-physics rate (``loop_over_bare_physics``; the target is
+>= 0.5) and against the slower of its two parts alone (``loop_over_floor``: 1.0 = the
+two processes overlap perfectly), and what the loop would reach with the environment at
+its target of 2 x the bare physics (``loop_steps_per_s_at_env_target``).
 """
 
 from __future__ import annotations
@@ -27,6 +39,7 @@ if __name__ == "__main__" and not __package__:  # python training/bench_train.py
 import argparse
 import json
 import os
+import statistics
 import tempfile
 import time
 
@@ -35,48 +48,189 @@ import torch
 
 from . import td3
 from .cli import make_config
-from .config import Config
+from .config import Config, n_members
 from .envs import hide_no_display_warning, make_env
 from .envs import obs_dim as obs_width
+from .reference import ReferenceTD3
 from .replay import fold_agents, make_replay_buffer
 
 PAPER_FRAMES = 450 * 1000
+ENV_TARGET_OVER_PHYSICS = 2.0
+"""The target of ``usvauv-mj bench env``: a full step in at most 2 x the bare physics (N = 2)."""
 
 
-def bench_update(cfg: Config, n: int = 500) -> float:
-    """Updates per second of the TD3 learner alone (replay filled with random data)."""
-    torch.set_num_threads(cfg.optim.num_threads)
+def _learner_and_sampler(cfg: Config, learner_cls):
+    """A learner and a sampler over a replay buffer of random transitions."""
     obs_dim = obs_width(cfg.env)
-    learner = td3.TD3(cfg, obs_dim)
+    torch.manual_seed(0)
+    learner = learner_cls(cfg, obs_dim)
     buf = make_replay_buffer(cfg, obs_dim)
     rng = np.random.default_rng(0)
-    t = 4000
-    buf.extend(rng.standard_normal((t, cfg.env.n_auvs, obs_dim)),
-               rng.uniform(-1, 1, (t, cfg.env.n_auvs, 2)), -100 * rng.random((t, cfg.env.n_auvs)),
-               rng.standard_normal((t, cfg.env.n_auvs, obs_dim)), np.zeros(t))
+    t, n = 4000, cfg.env.n_auvs
+    buf.extend(rng.standard_normal((t, n, obs_dim)), rng.uniform(-1, 1, (t, n, 2)),
+               -100 * rng.random((t, n)), rng.standard_normal((t, n, obs_dim)),
+               rng.random(t) < 0.01)
+
     def sample():
         batch = buf.sample(cfg.replay_buffer.batch_size)
         return fold_agents(batch) if cfg.network.shared else batch
 
-    for _ in range(20):
-        learner.update(sample())
-    t0 = time.perf_counter()
-    for _ in range(n):
-        learner.update(sample())
-    return n / (time.perf_counter() - t0)
+    return learner, sample
 
 
-def bench_env(cfg: Config, n: int = 300) -> float:
-    """Steps per second of the TorchRL environment alone under random actions."""
+def _recorded_products(learner, sample) -> list:
+    """The batched products (``torch.bmm`` / ``torch.baddbmm``) of two updates (TD3: one
+    critic-only, one with the actor step), with their operands' shapes and strides."""
+    calls = []
+    real = {"bmm": torch.bmm, "baddbmm": torch.baddbmm}
+
+    def recorder(name):
+        def call(*args, **kwargs):
+            calls.append((name, [(a.shape, a.stride()) for a in args]))
+            return real[name](*args, **kwargs)
+        return call
+
+    torch.bmm, torch.baddbmm = recorder("bmm"), recorder("baddbmm")
+    try:
+        for _ in range(2):
+            learner.update(sample())
+    finally:
+        torch.bmm, torch.baddbmm = real["bmm"], real["baddbmm"]
+    ops = []
+    for name, operands in calls:
+        args = [torch.empty_strided(shape, stride).normal_() for shape, stride in operands]
+        ops.append((real[name], args))
+    return ops
+
+
+class UpdateBench:
+    """The update alone (sampling included) against the previous update and against its
+    batched products alone, in alternating rounds of ``n`` updates; :meth:`rounds` may be
+    called before and after the training loop, :meth:`result` takes the medians of all."""
+
+    def __init__(self, cfg: Config, n: int = 100) -> None:
+        torch.set_num_threads(cfg.optim.num_threads)
+        self.n = n
+        self.new = _learner_and_sampler(cfg, td3.TD3)
+        self.ref = _learner_and_sampler(cfg, ReferenceTD3)
+        self.ops = _recorded_products(*_learner_and_sampler(cfg, td3.TD3))
+        self.ms: dict[str, list] = {"new": [], "ref": [], "products": [], "cpu": [],
+                                    "narrow": [], "narrow_t": []}
+        # a critic's last layer, (2N, B, 128) @ (2N, 128, 1), as one bmm and transposed
+        e, hid = 2 * n_members(cfg), cfg.network.critic_hidden[-1]
+        self.narrow = (torch.randn(e, cfg.replay_buffer.batch_size, hid), torch.randn(e, hid, 1))
+        for learner, sample in (self.new, self.ref):
+            self._run(learner, sample)  # warm-up (the first steps build the optimisers' state)
+        self._products()
+
+    def _run(self, learner, sample) -> tuple[float, float]:
+        t0, c0 = time.perf_counter(), time.thread_time()
+        for _ in range(self.n):
+            learner.update(sample())
+        return ((time.perf_counter() - t0) / self.n * 1e3,
+                (time.thread_time() - c0) / self.n * 1e3)
+
+    def _products(self) -> float:
+        pairs = self.n // 2
+        t0 = time.perf_counter()
+        for _ in range(pairs):
+            for f, args in self.ops:
+                f(*args)
+        return (time.perf_counter() - t0) / (2 * pairs) * 1e3
+
+    def _narrow(self) -> tuple[float, float]:
+        x, w = self.narrow
+        out = []
+        for f in (lambda: torch.bmm(x, w), lambda: torch.bmm(w.mT, x.mT).mT):
+            t0 = time.perf_counter()
+            for _ in range(200):
+                f()
+            out.append((time.perf_counter() - t0) / 200 * 1e6)
+        return out[0], out[1]
+
+    def rounds(self, k: int) -> None:
+        for _ in range(k):
+            plain, transposed = self._narrow()
+            self.ms["narrow"].append(plain)
+            self.ms["narrow_t"].append(transposed)
+            wall, cpu = self._run(*self.new)
+            self.ms["new"].append(wall)
+            self.ms["cpu"].append(cpu)
+            self.ms["ref"].append(self._run(*self.ref)[0])
+            self.ms["products"].append(self._products())
+
+    def result(self) -> dict:
+        ms, med = self.ms, statistics.median
+        new_ms = med(ms["new"])
+        return dict(ms_per_update=new_ms, updates_per_s=1e3 / new_ms,
+                    cpu_ms_per_update=med(ms["cpu"]),
+                    reference_ms_per_update=med(ms["ref"]),
+                    update_over_reference=med(a / b for a, b in zip(ms["new"], ms["ref"],
+                                                                    strict=True)),
+                    products_ms_per_update=med(ms["products"]),
+                    update_over_products=med(a / b for a, b in zip(ms["new"], ms["products"],
+                                                                   strict=True)),
+                    products_per_update=len(self.ops) / 2,  # averaged over policy delay 2
+                    narrow_product_us=med(ms["narrow"]),
+                    narrow_product_transposed_us=med(ms["narrow_t"]),
+                    rounds=len(ms["new"]))
+
+
+def bench_update(cfg: Config, rounds: int = 6, n: int = 100) -> dict:
+    """:class:`UpdateBench`: ``rounds`` alternating rounds of ``n`` updates."""
+    bench = UpdateBench(cfg, n)
+    bench.rounds(rounds)
+    return bench.result()
+
+
+def bench_env(cfg: Config, rounds: int = 3, n: int = 100) -> dict:
+    """Steps per second of the environment as the collector steps it (``step_arrays``, random
+    actions), against its TorchRL ``_step`` with a TensorDict per step (what the collector
+    did before) in alternating rounds of ``n`` steps of the same episode; and the bare
+    physics of the same scene per control step, timed as ``usvauv-mj bench env`` does:
+    ``mujoco.mj_step`` over the control step's substeps (median of 5 x 20 steps)."""
+    import mujoco
+    from tensordict import TensorDict
+
+    from usvauv_mj.bench.timing import timed
+
     env = make_env(cfg.env, seed=0)
-    td = env.reset()
+    env.reset_arrays()
     rng = np.random.default_rng(0)
-    t0 = time.perf_counter()
-    for _ in range(n):
-        td["agents", "action"] = torch.as_tensor(rng.uniform(-1, 1, (cfg.env.n_auvs, 2)),
-                                                 dtype=torch.float32)
-        td = env._step(td)
-    return n / (time.perf_counter() - t0)
+    k = env.n_agents
+
+    def arrays() -> float:
+        t0 = time.perf_counter()
+        for _ in range(n):
+            if env.step_arrays(rng.uniform(-1, 1, (k, 2)))[3]:
+                env.reset_arrays()
+        return time.perf_counter() - t0
+
+    def tensordicts() -> float:
+        td = TensorDict({"agents": TensorDict({}, batch_size=[k])}, batch_size=[])
+        t0 = time.perf_counter()
+        for _ in range(n):
+            td["agents", "action"] = torch.as_tensor(rng.uniform(-1, 1, (k, 2)),
+                                                     dtype=torch.float32)
+            td = env._step(td)
+            if bool(td["done"]):
+                env.reset_arrays()
+        return time.perf_counter() - t0
+
+    t_arr, t_td = [], []
+    for _ in range(rounds):
+        t_arr.append(arrays())
+        t_td.append(tensordicts())
+    physics = env.dm_env.physics
+    m, d = physics.model.ptr, physics.data.ptr
+    sub = int(round(env.task.config.control_timestep_s / m.opt.timestep))
+    bare_ms = timed(lambda: mujoco.mj_step(m, d, nstep=sub * 20), 5) / 20 * 1e3
+    env.close()
+    return dict(env_steps_per_s=rounds * n / sum(t_arr),
+                torchrl_env_steps_per_s=rounds * n / sum(t_td),
+                tensordict_ms_per_step=statistics.median(
+                    (b - a) / n * 1e3 for a, b in zip(t_arr, t_td, strict=True)),
+                bare_physics_ms_per_step=bare_ms, bare_physics_steps_per_s=1e3 / bare_ms)
 
 
 def main(argv=None) -> dict:
@@ -99,10 +253,25 @@ def main(argv=None) -> dict:
         argv_train += (["--config", a.config] if a.config else []) + [
             x for kv in a.set for x in ("--set", kv)]
         cfg, _ = make_config("td3", argv_train)
-        env_rate = bench_env(cfg)
-        upd_rate = bench_update(cfg)
+        # the parts alone before and after the loop (a shared machine's load drifts): the
+        # environment and the bare physics as the mean of the two, the update's rounds pooled
+        env_before = bench_env(cfg)
+        upd_bench = UpdateBench(cfg)
+        upd_bench.rounds(3)
         s = td3.main(argv_train)
+        upd_bench.rounds(3)
+        env_after = bench_env(cfg)
+        upd = upd_bench.result()
+    env = {k: (env_before[k] + env_after[k]) / 2 for k in env_before}
     steps_per_s = s["steps_per_s_learning"]
+    env_rate, upd_rate = env["env_steps_per_s"], upd["updates_per_s"]
+    bare_rate = env["bare_physics_steps_per_s"]
+    floor = min(env_rate, upd_rate)
+    efficiency = steps_per_s / floor
+    env_target = bare_rate / ENV_TARGET_OVER_PHYSICS
+    # the loop's measured share of its bound, capped at 1 (above 1 is the noise of timing
+    # the parts and the loop at different moments of a shared machine)
+    at_target = min(efficiency, 1.0) * min(env_target, upd_rate)
     res = dict(
         algorithm="td3", n_auvs=a.n_auvs, sea=a.sea, async_collection=not a.sync,
         config=a.config or "paper", shared=cfg.network.shared,
@@ -110,18 +279,62 @@ def main(argv=None) -> dict:
         steps_per_s=round(steps_per_s, 1),
         updates_per_s_in_loop=round(s["updates_per_s"], 1),
         env_steps_per_s_alone=round(env_rate, 1), updates_per_s_alone=round(upd_rate, 1),
+        env_steps_per_s_alone_before_after=[round(env_before["env_steps_per_s"], 1),
+                                            round(env_after["env_steps_per_s"], 1)],
+        bare_physics_ms_before_after=[round(env_before["bare_physics_ms_per_step"], 3),
+                                      round(env_after["bare_physics_ms_per_step"], 3)],
+        ms_per_update=round(upd["ms_per_update"], 3),
+        cpu_ms_per_update=round(upd["cpu_ms_per_update"], 3),
+        reference_ms_per_update=round(upd["reference_ms_per_update"], 3),
+        update_over_reference=round(upd["update_over_reference"], 3),
+        products_ms_per_update=round(upd["products_ms_per_update"], 3),
+        update_over_products=round(upd["update_over_products"], 2),
+        products_per_update=upd["products_per_update"], update_rounds=upd["rounds"],
+        narrow_product_us=round(upd["narrow_product_us"], 1),
+        narrow_product_transposed_us=round(upd["narrow_product_transposed_us"], 1),
+        torchrl_env_steps_per_s=round(env["torchrl_env_steps_per_s"], 1),
+        tensordict_ms_per_step=round(env["tensordict_ms_per_step"], 3),
+        bare_physics_ms_per_step=round(env["bare_physics_ms_per_step"], 3),
+        bare_physics_steps_per_s=round(bare_rate, 1),
+        loop_over_bare_physics=round(steps_per_s / bare_rate, 3),
+        env_over_bare_physics=round(bare_rate / env_rate, 2),
         projected_minutes_paper_protocol=round(PAPER_FRAMES / steps_per_s / 60.0, 1),
-        floor_minutes_paper_protocol=round(PAPER_FRAMES / min(env_rate, upd_rate) / 60.0, 1),
-        loop_over_floor=round(steps_per_s / min(env_rate, upd_rate), 2),
+        floor_minutes_paper_protocol=round(PAPER_FRAMES / floor / 60.0, 1),
+        loop_over_floor=round(efficiency, 2),
+        loop_steps_per_s_at_env_target=round(at_target, 1),
+        loop_over_bare_physics_at_env_target=round(at_target / bare_rate, 3),
+        projected_minutes_at_env_target=round(PAPER_FRAMES / at_target / 60.0, 1),
         cpu_count=os.cpu_count(), load_avg_1min=round(os.getloadavg()[0], 2),
     )
-    print(f"env alone {env_rate:.0f} steps/s, update alone {upd_rate:.0f}/s; training loop "
+    print(f"env alone {env_rate:.0f} steps/s (before / after the loop: "
+          f"{env_before['env_steps_per_s']:.0f} / {env_after['env_steps_per_s']:.0f}; "
+          f"{res['env_over_bare_physics']:.2f} x the bare physics), update alone "
+          f"{upd_rate:.0f}/s ({res['ms_per_update']:.2f} ms); training loop "
           f"{steps_per_s:.0f} steps/s (+1 update each) -> 450 x 1000 steps in "
           f"{res['projected_minutes_paper_protocol']:.0f} min")
+    print(f"update: {res['ms_per_update']:.3f} ms ({res['cpu_ms_per_update']:.3f} ms of CPU "
+          f"time) against {res['reference_ms_per_update']:.3f} ms for the previous update "
+          f"(ratio {res['update_over_reference']:.2f}, alternating rounds) and "
+          f"{res['products_ms_per_update']:.3f} ms for its "
+          f"{upd['products_per_update']:.1f} batched products alone (ratio "
+          f"{res['update_over_products']:.2f})")
+    print(f"the collector's NumPy step against the TorchRL step with TensorDicts: "
+          f"{env_rate:.0f} vs {env['torchrl_env_steps_per_s']:.0f} steps/s "
+          f"({res['tensordict_ms_per_step']:.3f} ms of TensorDicts per step, alternating "
+          f"rounds); a critic's last layer as one bmm {res['narrow_product_us']:.1f} µs, "
+          f"transposed {res['narrow_product_transposed_us']:.1f} µs")
+    print(f"bare physics (MuJoCo of the same scene, per control step, before / after the loop: "
+          f"{env_before['bare_physics_ms_per_step']:.3f} / "
+          f"{env_after['bare_physics_ms_per_step']:.3f} ms): "
+          f"{res['bare_physics_ms_per_step']:.3f} ms = {bare_rate:.0f} steps/s; the loop runs at "
+          f"{res['loop_over_bare_physics']:.2f} of it (target: 0.5)")
     slower = "env" if env_rate <= upd_rate else "update"
     print(f"baseline: the slower part alone ({slower}) bounds the loop at "
-          f"{min(env_rate, upd_rate):.0f} steps/s -> {res['floor_minutes_paper_protocol']:.0f} min "
+          f"{floor:.0f} steps/s -> {res['floor_minutes_paper_protocol']:.0f} min "
           f"at best; the loop reaches {res['loop_over_floor']:.2f} of it")
+    print(f"with the env at 2 x the bare physics ({env_target:.0f} steps/s) the loop would run "
+          f"at ~{at_target:.0f} steps/s = {res['loop_over_bare_physics_at_env_target']:.2f} of "
+          f"the bare physics -> {res['projected_minutes_at_env_target']:.0f} min")
     print(json.dumps(res))
     return res
 

@@ -88,8 +88,13 @@ def load_curve(path: str) -> Curve:
         for name in ("config.json", "summary.json"):
             p = os.path.join(folder, name)
             if os.path.isfile(p):
-                with open(p) as f:
-                    data = json.load(f)
+                try:
+                    with open(p, encoding="utf-8") as f:
+                        data = json.load(f)
+                except (ValueError, RecursionError) as exc:  # not JSON, or nested too deep
+                    raise ValueError(f"{p} is not a readable "
+                                     f"{name.removesuffix('.json')} ({type(exc).__name__})"
+                                     ) from None
                 if name == "config.json":
                     config = data
                 else:
@@ -297,6 +302,8 @@ def cli(argv=None) -> int:
 
     try:
         main(argv)
+    except SystemExit as exc:  # argparse's own errors (usage and message printed): 2
+        return exc.code if isinstance(exc.code, int) else 2
     except KeyboardInterrupt:
         print("plot_curves.py: interrupted", file=sys.stderr)
         return 130

@@ -94,7 +94,7 @@ class UsvAgentEnv(EnvBase):
             reward=Unbounded(shape=(1, 1), dtype=torch.float32), shape=(1,)))
         self.done_spec = team_done_spec(1)
         self._ts = None
-        self._running = False  # an episode to step: set by _reset, cleared at its end
+        self._running = False  # an episode to step: set by reset, cleared at its end
         self.last_waypoint: np.ndarray | None = None
         """The waypoint of the last decision (m)."""
         self.last_rewards: np.ndarray | None = None
@@ -105,36 +105,29 @@ class UsvAgentEnv(EnvBase):
         """The dm_control task (metrics, failure reason)."""
         return self.dm_env.task
 
-    def _obs(self) -> TensorDict:
+    def _obs_arrays(self) -> tuple[np.ndarray, np.ndarray]:
         o = usv_observation(self.task.usv_view())
-        return TensorDict({
-            "observation": torch.as_tensor(o, dtype=torch.float32)[None],
-            "servicing": torch.zeros(1, 1),
-        }, batch_size=[1])
+        return np.asarray(o, dtype=np.float32)[None], np.zeros(1, dtype=np.float32)
 
-    @staticmethod
-    def _done(out: dict, agents: TensorDict, last: bool, term: bool) -> None:
-        fill_done(out, agents, 1, last, term)
-
-    def _reset(self, tensordict=None, **kwargs) -> TensorDict:
+    def reset_arrays(self) -> tuple[np.ndarray, np.ndarray]:
+        """``reset`` without TensorDicts: the observation (1, D) and ``servicing`` (1,),
+        float32 (as :meth:`usvauv_mj.wrappers.torchrl_api.UsvAuvEnv.reset_arrays`)."""
         if hasattr(self.auv_policy, "reset"):
             self.auv_policy.reset()
         self._ts = self.dm_env.reset()
         self._running = True
-        agents = self._obs()
-        out = {"agents": agents}
-        self._done(out, agents, False, False)
-        return TensorDict(out, batch_size=[])
+        return self._obs_arrays()
 
-    def _step(self, tensordict) -> TensorDict:
-        """One USV decision (``decision_steps`` control steps).
+    def step_arrays(self, action) -> tuple[np.ndarray, np.ndarray, np.ndarray, bool, bool]:
+        """One decision without TensorDicts: (observation (1, D), servicing (1,), reward (1,),
+        done, terminated), as :meth:`usvauv_mj.wrappers.torchrl_api.UsvAuvEnv.step_arrays`.
 
         Raises:
             ValueError: no episode is running (call ``reset``), or an action that is not
                 finite or outside [-1, 1] (refused, as every interface does).
         """
         check_episode_running(self._running)
-        a = check_action(tensordict["agents", "action"].detach().cpu().numpy(), 1).reshape(-1)
+        a = check_action(np.asarray(action, dtype=np.float64).reshape(1, -1), 1).reshape(-1)
         task = self.task
         wp = action_to_waypoint(a, task.usv_view().gps_xy, self.agent)
         task.set_usv_waypoint(self.dm_env.physics, wp)
@@ -147,13 +140,35 @@ class UsvAgentEnv(EnvBase):
             if ts.last():
                 break
         self._ts = ts
-        self._running = not ts.last()
         self.last_rewards = np.asarray(rewards)
-        agents = self._obs()
-        agents["reward"] = torch.tensor([[float(np.mean(rewards))]], dtype=torch.float32)
+        obs, servicing = self._obs_arrays()
         last = bool(ts.last())
+        self._running = not last
+        return (obs, servicing, np.array([float(np.mean(rewards))], dtype=np.float32), last,
+                last and float(ts.discount) == 0.0)
+
+    @staticmethod
+    def _agents(obs: np.ndarray, servicing: np.ndarray) -> TensorDict:
+        return TensorDict({"observation": torch.from_numpy(obs),
+                           "servicing": torch.from_numpy(servicing)[:, None]}, batch_size=[1])
+
+    @staticmethod
+    def _done(out: dict, agents: TensorDict, last: bool, term: bool) -> None:
+        fill_done(out, agents, 1, last, term)
+
+    def _reset(self, tensordict=None, **kwargs) -> TensorDict:
+        agents = self._agents(*self.reset_arrays())
         out = {"agents": agents}
-        self._done(out, agents, last, last and float(ts.discount) == 0.0)
+        self._done(out, agents, False, False)
+        return TensorDict(out, batch_size=[])
+
+    def _step(self, tensordict) -> TensorDict:
+        obs, servicing, reward, last, term = self.step_arrays(
+            tensordict["agents", "action"].detach().cpu().numpy())
+        agents = self._agents(obs, servicing)
+        agents["reward"] = torch.from_numpy(reward)[:, None]
+        out = {"agents": agents}
+        self._done(out, agents, last, term)
         return TensorDict(out, batch_size=[])
 
     def _set_seed(self, seed: int | None) -> None:

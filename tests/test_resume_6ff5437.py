@@ -1,8 +1,8 @@
 """A checkpoint written by commit 6ff5437's training code (before the stack was split and the
 config reworked; the long shared runs were started with it) resumes: the run of
 ``tests/golden/resume_6ff5437/run`` (100 frames) resumed to 200 frames gives the CSV rows and
-the actor of the same run made in one go by 6ff5437 (``expected/``) -- bit-identically with
-the update of that time (``training.reference.ReferenceTD3``, the same arithmetic), and to
+the actor of ``expected/`` (its README says how that was recorded) -- bit-identically with the
+update of that time (``training.reference.ReferenceTD3``, the same arithmetic), and to
 round-off with today's written-out update (the same update, other rounding)."""
 
 from __future__ import annotations

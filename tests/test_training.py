@@ -110,8 +110,10 @@ def test_numpy_actor_matches_torch_ensemble_and_round_trips(tmp_path):
 def test_config_refuses_a_bad_reward_override():
     with pytest.raises(ValueError, match="env.reward"):
         cli.make_config("td3", ["--set", 'env.reward={"speed": 1}'])
-    with pytest.raises(ValueError, match="energy"):
-        cli.make_config("td3", ["--set", 'env.reward={"energy": -1}'])
+    with pytest.raises(ValueError, match="collision_range_m"):
+        cli.make_config("td3", ["--set", 'env.reward={"collision_range_m": -1}'])
+    cfg, _ = cli.make_config("td3", ["--set", 'env.reward={"energy": -1}'])  # any sign
+    assert cfg.env.reward == {"energy": -1}
     cfg, _ = cli.make_config("td3", ["--set", 'env.reward={"approach": "distance"}'])
     assert cfg.env.reward == {"approach": "distance"}
 

@@ -70,3 +70,14 @@ def test_torch_threads_never_imports_torch_and_refuses_a_bad_setting():
     out = _run("from usvauv_mj.threads import configure_torch_threads\n"
                "configure_torch_threads()\n", USVAUV_MJ_TORCH_THREADS="many")
     assert out.returncode != 0 and "USVAUV_MJ_TORCH_THREADS = 'many'" in out.stderr
+
+
+def test_set_torch_threads_refuses_a_bad_count_and_settles_the_count():
+    pytest.importorskip("torch")
+    out = _run("import torch\nfrom usvauv_mj.threads import configure_torch_threads, "
+               "set_torch_threads\n"
+               "print(set_torch_threads(2), configure_torch_threads(once=True), "
+               "torch.get_num_threads())\n"
+               "set_torch_threads(0)\n")
+    assert out.stdout.split() == ["2", "None", "2"], out.stderr
+    assert out.returncode != 0 and "torch threads = 0" in out.stderr

@@ -291,6 +291,65 @@ def test_gymnasium_make_passes_sea_and_reward_options():
     env.close()
 
 
+
+_OPTS = dict(sea_overrides={"hs_m": 1.0}, sea_ranges={"vortex_count": (0, 2)},
+             reward={"energy": 0.0, "border": -0.1})
+
+
+def _check_options_reached_the_task(task) -> None:
+    assert task.config.sea_overrides.as_dict() == {"hs_m": 1.0}
+    assert task.config.sea_ranges.names == ("vortex_count",)
+    assert task.sea.config.wind_sea.hs_m == 1.0 and 0 <= task.sea_parameters.vortex_count <= 2
+    assert len(task.sea.snapshot.vortices) == task.sea_parameters.vortex_count
+    assert task.config.reward.energy == 0.0 and task.config.reward.border == -0.1
+
+
+def test_parallel_env_passes_sea_and_reward_options():
+    pytest.importorskip("pettingzoo")
+    from usvauv_mj.wrappers import parallel_env
+
+    env = parallel_env(n_auvs=2, sea="extreme", seed=0, episode_steps=3, **_OPTS)
+    env.reset(seed=0)
+    env.step({a: np.zeros(2, np.float32) for a in env.agents})
+    _check_options_reached_the_task(env.task)
+    assert np.all(env.task.last_reward_terms["energy"] == 0.0)
+    env.close()
+
+
+def test_torchrl_env_passes_sea_and_reward_options():
+    pytest.importorskip("torchrl")
+    from usvauv_mj.wrappers import torchrl_env
+
+    env = torchrl_env(n_auvs=2, sea="extreme", usv_planner="fixed_center", seed=0,
+                      episode_steps=3, **_OPTS)
+    env.rollout(1)
+    _check_options_reached_the_task(env.task)
+    assert np.all(env.task.last_reward_terms["energy"] == 0.0)
+    env.close()
+
+
+def test_usv_agent_env_passes_sea_and_reward_options():
+    pytest.importorskip("torchrl")
+    from usvauv_mj.wrappers.torchrl_usv import UsvAgentEnv
+
+    env = UsvAgentEnv(n_auvs=1, sea="extreme", seed=0, auv_policy="greedy", episode_steps=12,
+                      **_OPTS)
+    env.rollout(1)
+    _check_options_reached_the_task(env.task)
+    env.close()
+
+
+def test_a_sea_config_passes_through_the_wrappers():
+    pytest.importorskip("pettingzoo")
+    from usvauv_mj.wrappers import parallel_env
+
+    cfg = SeaConfig(shallow_water=None, vortex=None, background_current_m_s=(0.2, 0.0, 0.0))
+    env = parallel_env(n_auvs=1, sea=cfg, usv_planner="fixed_center", seed=0,
+                       episode_steps=3, sea_overrides={"current_speed_m_s": 0.3})
+    env.reset(seed=0)
+    assert env.task.sea.config.background_current_m_s == pytest.approx((0.3, 0.0, 0.0))
+    env.close()
+
 # -- reward ---------------------------------------------------------------------------------------
 def test_reward_weights_take_any_finite_sign():
     w = RewardWeights(energy=-1e-3, overflow=-0.05, failure=-5.0, collision_range_m=0.0)

@@ -296,3 +296,58 @@ def test_torchrl_env_runs_in_a_multi_process_collector():
         assert b.numel() == 8
         assert torch.isfinite(b["next", "agents", "reward"]).all()
         assert (b["agents", "action"].abs() <= 1).all()
+
+
+# -- torch threads -----------------------------------------------------------------------------
+def _fresh_python(code: str, **env_changes):
+    """``code`` in a new interpreter without the thread variables (plus ``env_changes``)."""
+    import os
+    import subprocess
+    import sys
+
+    root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+    env = {k: v for k, v in os.environ.items()
+           if k not in ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "USVAUV_MJ_TORCH_THREADS")}
+    env.update(PYTHONPATH=root, MUJOCO_GL="disable", **env_changes)
+    return subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True,
+                          timeout=300, cwd=root)
+
+
+_BUILD = ("import torch\n"
+          "torch.set_num_threads(2)\n"
+          "from usvauv_mj.wrappers import torchrl_env\n"
+          "{before}"
+          "env = torchrl_env(n_auvs=1, sea='ideal', seed=0, episode_steps=2)\n"
+          "a = torch.get_num_threads()\n"
+          "torch.set_num_threads(3)  # chosen after the first environment: kept\n"
+          "env2 = torchrl_env(n_auvs=1, sea='ideal', seed=1, episode_steps=2)\n"
+          "print(a, torch.get_num_threads())\n")
+
+
+@pytest.mark.parametrize("before, env_changes, expect", [
+    ("", {}, ["1", "3"]),  # no variable: the first environment sets one thread
+    ("", {"USVAUV_MJ_TORCH_THREADS": "keep"}, ["2", "3"]),
+    ("", {"OMP_NUM_THREADS": "2"}, ["2", "3"]),
+    ("from usvauv_mj.threads import set_torch_threads\nset_torch_threads(2)\n", {},
+     ["2", "3"]),  # what training/ does with optim.num_threads
+])
+def test_the_torchrl_env_sets_one_torch_thread_unless_chosen(before, env_changes, expect):
+    pytest.importorskip("torchrl")
+    out = _fresh_python(_BUILD.format(before=before), **env_changes)
+    assert out.returncode == 0, out.stderr[-3000:]
+    assert out.stdout.split() == expect, out.stderr[-3000:]
+
+
+def test_the_gymnasium_env_sets_torch_threads_only_when_torch_is_imported():
+    code = ("import sys\n"
+            "import gymnasium, usvauv_mj\n"
+            "env = gymnasium.make('usvauv_mj/DataCollection-v0', sea='ideal', seed=0)\n"
+            "print('torch' in sys.modules)\n"
+            "import torch\n"
+            "torch.set_num_threads(2)\n"
+            "env2 = gymnasium.make('usvauv_mj/DataCollection-v0', sea='ideal', seed=1)\n"
+            "print(torch.get_num_threads())\n")
+    pytest.importorskip("torch")
+    out = _fresh_python(code)
+    assert out.returncode == 0, out.stderr[-3000:]
+    assert out.stdout.split() == ["False", "1"], out.stderr[-3000:]

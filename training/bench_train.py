@@ -33,6 +33,8 @@ import time
 import numpy as np
 import torch
 
+from usvauv_mj.threads import set_torch_threads
+
 from . import td3
 from .cli import make_config
 from .config import Config
@@ -45,7 +47,7 @@ PAPER_FRAMES = 450 * 1000
 
 def bench_update(cfg: Config, n: int = 500) -> float:
     """Updates per second of the TD3 learner alone (replay filled with random data)."""
-    torch.set_num_threads(cfg.optim.num_threads)
+    set_torch_threads(cfg.optim.num_threads)
     obs_dim = obs_width(cfg.env)
     learner = td3.TD3(cfg, obs_dim)
     buf = make_replay_buffer(cfg, obs_dim)

@@ -12,6 +12,7 @@ import numpy as np
 import torch
 
 from usvauv_mj.td3_policy import NumpyActor
+from usvauv_mj.threads import set_torch_threads
 
 from .config import Config, EnvConfig
 from .envs import hide_no_display_warning, make_env
@@ -32,7 +33,7 @@ class _Collector:
     """In-process collector; the same object runs inside the worker process."""
 
     def __init__(self, env_cfg: EnvConfig, seed: int, stochastic_actor: bool) -> None:
-        torch.set_num_threads(1)
+        set_torch_threads(1)  # settled: the environment keeps it
         self.env = make_env(env_cfg, seed)
         self.env.set_seed(seed)
         self.noise = np.random.default_rng(seed + 7)

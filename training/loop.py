@@ -13,6 +13,8 @@ import time
 import numpy as np
 import torch
 
+from usvauv_mj.threads import set_torch_threads
+
 from .checkpoints import make_checkpointer, rng_state, save_config, set_rng_state
 from .collector import make_collector, make_exploration
 from .config import Config, n_agents
@@ -35,7 +37,7 @@ def train(cfg: Config, args: argparse.Namespace, learner_factory) -> dict:
     """
     from tqdm import tqdm
 
-    torch.set_num_threads(cfg.optim.num_threads)
+    set_torch_threads(cfg.optim.num_threads)  # settled: the environments built later keep it
     resume = bool(args.resume)
     save_ckpt, load_ckpt = make_checkpointer(cfg)
     torch.manual_seed(cfg.collector.seed)

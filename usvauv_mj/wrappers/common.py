@@ -2,7 +2,12 @@
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import numpy as np
+
+if TYPE_CHECKING:
+    from usvauv_mj.hydro.seas import SeaConfig
 
 __all__ = ["make_dm_env", "reseed", "close_dm_env", "render_rgb", "RENDER_MODES",
            "NO_EPISODE", "check_episode_running"]
@@ -24,16 +29,19 @@ RENDER_MODES: tuple[str, ...] = ("rgb_array",)
 ``osmesa``, set before anything imports dm_control)."""
 
 
-def make_dm_env(n_auvs: int = 2, sea: str = "extreme", usv_planner: str = "fim",
+def make_dm_env(n_auvs: int = 2, sea: str | SeaConfig = "extreme", usv_planner: str = "fim",
                 seed: int | None = 0, **task_kwargs):
     """``suite.load("usv_auv", "data_collection", ...)`` with a task seeded by ``seed``.
 
     Args:
         n_auvs: AUVs, 1..4.
-        sea: sea preset.
+        sea: a preset name (``ideal``, ``tide``, ``extreme``) or a
+            :class:`~usvauv_mj.hydro.seas.SeaConfig`; ``sea_overrides`` / ``sea_ranges`` /
+            ``reward`` pass through to ``TaskConfig`` with the other task keywords.
         usv_planner: USV planner.
         seed: seed of the task's ``RandomState`` (``None``: fresh entropy).
-        **task_kwargs: other ``TaskConfig`` fields (``random`` is refused: use ``seed``).
+        **task_kwargs: other ``TaskConfig`` fields, e.g. ``sea_overrides``, ``sea_ranges``,
+            ``reward``, ``episode_steps`` (``random`` is refused: use ``seed``).
 
     Raises:
         ValueError: a bad configuration (the task's own message), or ``random`` given.

@@ -26,7 +26,9 @@ import gymnasium
 import numpy as np
 from gymnasium import spaces
 
+from usvauv_mj.hydro.seas import SeaConfig
 from usvauv_mj.suite.usv_auv import state_dim
+from usvauv_mj.threads import configure_torch_threads
 from usvauv_mj.wrappers.common import (
     RENDER_MODES,
     check_episode_running,
@@ -44,13 +46,20 @@ class DataCollectionEnv(gymnasium.Env):
     """One AUV, the USV and its planner, in a chosen sea (see the module docstring).
 
     Args:
-        sea: sea preset (``ideal``, ``tide``, ``extreme``).
+        sea: a preset name (``ideal``, ``tide``, ``extreme``) or a
+            :class:`~usvauv_mj.hydro.seas.SeaConfig`; ``sea_overrides`` / ``sea_ranges`` /
+            ``reward`` pass through to ``TaskConfig`` with the other task keywords.
         usv_planner: ``fim``, ``fixed_origin``, ``fixed_center`` or ``external``.
         seed: seed of the task's random state until ``reset(seed=...)`` gives another.
         render_mode: ``None`` or ``"rgb_array"`` (``render()`` returns the frame).
         render_kwargs: ``camera`` (default ``overview``), ``height``, ``width``, ``overlay``
             of ``usvauv_mj.rendering.video.render_frame``.
-        **task_kwargs: other ``TaskConfig`` fields (``n_auvs``, if given, must be 1).
+        **task_kwargs: other ``TaskConfig`` fields (``sea_overrides``, ``sea_ranges``,
+            ``reward`` ...; ``n_auvs``, if given, must be 1).
+
+    If torch is already imported (a torch learner such as Stable-Baselines3), the first
+    environment of the process sets it to one thread
+    (:func:`usvauv_mj.threads.configure_torch_threads`).
 
     Raises:
         ValueError: a bad task configuration, ``n_auvs`` != 1 or a render mode.
@@ -58,9 +67,10 @@ class DataCollectionEnv(gymnasium.Env):
 
     metadata = {"render_modes": list(RENDER_MODES), "render_fps": 1}
 
-    def __init__(self, sea: str = "extreme", usv_planner: str = "fim", seed: int | None = None,
-                 render_mode: str | None = None, render_kwargs: dict | None = None,
-                 **task_kwargs) -> None:
+    def __init__(self, sea: str | SeaConfig = "extreme", usv_planner: str = "fim",
+                 seed: int | None = None, render_mode: str | None = None,
+                 render_kwargs: dict | None = None, **task_kwargs) -> None:
+        configure_torch_threads(once=True)  # only if torch is imported; never imports it
         check_render_mode(render_mode)
         self.render_kwargs = dict(render_kwargs or {})
         n = task_kwargs.pop("n_auvs", 1)

@@ -15,7 +15,9 @@ import numpy as np
 from gymnasium import spaces
 from pettingzoo import ParallelEnv
 
+from usvauv_mj.hydro.seas import SeaConfig
 from usvauv_mj.suite.usv_auv import state_dim
+from usvauv_mj.threads import configure_torch_threads
 from usvauv_mj.wrappers.common import (
     RENDER_MODES,
     check_episode_running,
@@ -34,13 +36,19 @@ class DataCollectionParallelEnv(ParallelEnv):
 
     Args:
         n_auvs: AUVs, 1..4.
-        sea: sea preset.
+        sea: a preset name (``ideal``, ``tide``, ``extreme``) or a
+            :class:`~usvauv_mj.hydro.seas.SeaConfig`; ``sea_overrides`` / ``sea_ranges`` /
+            ``reward`` pass through to ``TaskConfig`` with the other task keywords.
         usv_planner: USV planner.
         seed: seed of the task's random state until ``reset(seed=...)`` gives another.
         render_mode: ``None`` or ``"rgb_array"`` (``render()`` returns the frame).
         render_kwargs: ``camera``, ``height``, ``width``, ``overlay`` of
             ``usvauv_mj.rendering.video.render_frame``.
-        **task_kwargs: other ``TaskConfig`` fields.
+        **task_kwargs: other ``TaskConfig`` fields (``sea_overrides``, ``sea_ranges``,
+            ``reward`` ...).
+
+    If torch is already imported, the first environment of the process sets it to one
+    thread (:func:`usvauv_mj.threads.configure_torch_threads`).
 
     Raises:
         ValueError: a bad task configuration or render mode.
@@ -49,9 +57,11 @@ class DataCollectionParallelEnv(ParallelEnv):
     metadata = {"name": "usvauv_mj_data_collection_v0", "render_modes": list(RENDER_MODES),
                 "is_parallelizable": True, "render_fps": 1}
 
-    def __init__(self, n_auvs: int = 2, sea: str = "extreme", usv_planner: str = "fim",
-                 seed: int | None = None, render_mode: str | None = None,
-                 render_kwargs: dict | None = None, **task_kwargs) -> None:
+    def __init__(self, n_auvs: int = 2, sea: str | SeaConfig = "extreme",
+                 usv_planner: str = "fim", seed: int | None = None,
+                 render_mode: str | None = None, render_kwargs: dict | None = None,
+                 **task_kwargs) -> None:
+        configure_torch_threads(once=True)  # only if torch is imported; never imports it
         check_render_mode(render_mode)
         self.render_kwargs = dict(render_kwargs or {})
         self.render_mode = render_mode

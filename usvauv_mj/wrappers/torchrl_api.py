@@ -12,9 +12,11 @@ from tensordict import TensorDict
 from torchrl.data import Bounded, Categorical, Composite, Unbounded
 from torchrl.envs import EnvBase
 
+from usvauv_mj.hydro.seas import SeaConfig
 from usvauv_mj.suite.actions import ACTION_FRAMES, check_action, from_target_frame
 from usvauv_mj.suite.observations import OBSERVATIONS, team_dim
 from usvauv_mj.suite.usv_auv import state_dim
+from usvauv_mj.threads import configure_torch_threads
 from usvauv_mj.wrappers.common import check_episode_running, close_dm_env, make_dm_env, reseed
 
 __all__ = ["UsvAuvEnv", "DONE_KEYS", "team_done_spec", "fill_done"]
@@ -59,14 +61,21 @@ class UsvAuvEnv(EnvBase):
 
     Args:
         n_auvs: AUVs (agents), 1..4.
-        sea: sea preset.
+        sea: a preset name (``ideal``, ``tide``, ``extreme``) or a
+            :class:`~usvauv_mj.hydro.seas.SeaConfig`; ``sea_overrides`` / ``sea_ranges`` /
+            ``reward`` pass through to ``TaskConfig`` with the other task keywords.
         usv_planner: USV planner.
         seed: seed of the task's random state (``set_seed`` reseeds it).
         dm_env: an existing dm_control environment to wrap instead of building one.
         observation: the task observation the agents see: ``state`` or ``team``.
         action_frame: ``absolute`` (eq. 22) or ``target``
             (:func:`usvauv_mj.suite.actions.from_target_frame`).
-        **task_kwargs: other ``TaskConfig`` fields (e.g. ``episode_steps``, ``reward``).
+        **task_kwargs: other ``TaskConfig`` fields (e.g. ``episode_steps``, ``reward``,
+            ``sea_overrides``, ``sea_ranges``).
+
+    The first environment of a process sets torch to one thread unless the user chose
+    (:func:`usvauv_mj.threads.configure_torch_threads`: ``USVAUV_MJ_TORCH_THREADS``,
+    ``OMP_NUM_THREADS`` / ``MKL_NUM_THREADS``, :func:`usvauv_mj.threads.set_torch_threads`).
 
     Raises:
         ValueError: a bad task configuration.
@@ -74,9 +83,11 @@ class UsvAuvEnv(EnvBase):
 
     batch_locked = True
 
-    def __init__(self, n_auvs: int = 2, sea: str = "extreme", usv_planner: str = "fim",
-                 seed: int = 0, dm_env=None, observation: str = "state",
-                 action_frame: str = "absolute", **task_kwargs) -> None:
+    def __init__(self, n_auvs: int = 2, sea: str | SeaConfig = "extreme",
+                 usv_planner: str = "fim", seed: int = 0, dm_env=None,
+                 observation: str = "state", action_frame: str = "absolute",
+                 **task_kwargs) -> None:
+        configure_torch_threads(once=True)
         if observation not in OBSERVATIONS:
             raise ValueError(f"observation = {observation!r}; expected one of "
                              f"{', '.join(OBSERVATIONS)}")

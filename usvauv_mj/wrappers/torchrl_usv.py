@@ -18,6 +18,7 @@ from tensordict import TensorDict
 from torchrl.data import Bounded, Composite, Unbounded
 from torchrl.envs import EnvBase
 
+from usvauv_mj.hydro.seas import SeaConfig
 from usvauv_mj.suite.actions import check_action
 from usvauv_mj.suite.usv_agent import (
     OBS_DIM,
@@ -27,6 +28,7 @@ from usvauv_mj.suite.usv_agent import (
     usv_observation,
     usv_reward,
 )
+from usvauv_mj.threads import configure_torch_threads
 from usvauv_mj.wrappers.common import check_episode_running, close_dm_env, make_dm_env, reseed
 from usvauv_mj.wrappers.torchrl_api import fill_done, team_done_spec
 
@@ -51,15 +53,21 @@ class UsvAgentEnv(EnvBase):
 
     Args:
         n_auvs: AUVs, 1..4.
-        sea: sea preset.
+        sea: a preset name (``ideal``, ``tide``, ``extreme``) or a
+            :class:`~usvauv_mj.hydro.seas.SeaConfig`; ``sea_overrides`` / ``sea_ranges`` /
+            ``reward`` pass through to ``TaskConfig`` with the other task keywords.
         seed: seed of the task's random state (``set_seed`` reseeds it).
         usv_reward: ``rs`` or ``rd``.
         auv_policy: the frozen AUV policy (:func:`frozen_auv_policy`): ``auto``, ``greedy``,
             or an actor path.
         agent: the agent's action bound and reward parameters (its ``reward`` and
             ``decision_interval_s`` are set from ``usv_reward`` and the task).
-        **task_kwargs: other ``TaskConfig`` fields (``usv_planner`` is refused: the
-            environment steers the USV itself).
+        **task_kwargs: other ``TaskConfig`` fields (``sea_overrides``, ``sea_ranges``,
+            ``reward`` ...; ``usv_planner`` is refused: the environment steers the USV
+            itself).
+
+    The first environment of a process sets torch to one thread unless the user chose
+    (:func:`usvauv_mj.threads.configure_torch_threads`).
 
     Raises:
         ValueError: a bad configuration.
@@ -67,9 +75,10 @@ class UsvAgentEnv(EnvBase):
 
     batch_locked = True
 
-    def __init__(self, n_auvs: int = 2, sea: str = "extreme", seed: int = 0,
+    def __init__(self, n_auvs: int = 2, sea: str | SeaConfig = "extreme", seed: int = 0,
                  usv_reward: str = "rs", auv_policy: str = "auto",
                  agent: UsvAgentConfig | None = None, **task_kwargs) -> None:
+        configure_torch_threads(once=True)
         if "usv_planner" in task_kwargs:
             raise ValueError("usv_planner is not an option of the USV environment: the agent "
                              "steers the USV (the task runs the 'external' planner)")

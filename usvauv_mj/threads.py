@@ -1,11 +1,11 @@
 """CPU threads for reinforcement learning on this environment: one torch thread by default.
 
-An RL step here is a few small matrix products (the policy, a 256-unit critic) and one
-control step of native physics in the same process. torch's default, one intra-op thread per
-core, gains nothing on such products and its worker threads compete with the physics for the
-cores, whose OpenMP workers spin while the physics runs (Stable-Baselines3's TD3 on the
-Gymnasium env ran several times slower with torch's default threads than with one on a
-2-core machine). ``training/`` sets its count itself (``optim.num_threads``, default 1; its
+An RL step here is a few small matrix products (the policy and critics, 128-unit layers)
+and one control step of native physics in the same process. torch's default, one intra-op
+thread per core, gains nothing on such products and its worker threads compete with the
+physics for the cores, whose OpenMP workers spin while the physics runs (Stable-Baselines3's
+TD3 on the Gymnasium env ran several times slower with torch's default threads than with one
+on a 2-core machine). ``training/`` sets its count itself (``optim.num_threads``, default 1; its
 collector sets 1) with :func:`set_torch_threads`; :func:`configure_torch_threads` is the same
 default for code that uses the environment from another library, and the torch-based
 wrappers (TorchRL, and Gymnasium / PettingZoo when torch is already imported) call it once

@@ -1,6 +1,8 @@
 """Learning curves (the paper's Fig. 4 layout) over training seeds, from runs' ``train.csv``.
 
-    python -m training.plot_curves runs/td3_n2_extreme_fim --out training/curves.png
+Usage::
+
+    python -m training.plot_curves runs/td3_n2_extreme_fim --out curves.png
     python -m training.plot_curves "TD3, replay 2e5=runs/td3_s0,runs/td3_s1,runs/td3_s2" \\
         "SAC=runs/sac_s0,runs/sac_s1" --out curves.png
 

@@ -188,7 +188,7 @@ class SeaParameters:
     vortex_count: int | None = None
     """Number of Lamb-Oseen vortices (extreme: 4)."""
     vortex_circulation_m2_s: float | None = None
-    """Mean circulation magnitude |Gamma| (m^2/s); each vortex's is drawn from the preset's
+    """Mean circulation magnitude ``|Gamma|`` (m^2/s); each vortex's is drawn from the preset's
     spread scaled to this mean (extreme: U[80, 120], mean 100)."""
     vortex_core_radius_m: float | None = None
     """Mean core radius delta (m), the preset's spread scaled likewise (extreme: U[15, 20])."""

@@ -46,6 +46,8 @@ import time
 import numpy as np
 import torch
 
+from usvauv_mj.threads import set_torch_threads
+
 from . import td3
 from .cli import make_config
 from .config import Config, n_members
@@ -109,7 +111,7 @@ class UpdateBench:
     called before and after the training loop, :meth:`result` takes the medians of all."""
 
     def __init__(self, cfg: Config, n: int = 100) -> None:
-        torch.set_num_threads(cfg.optim.num_threads)
+        set_torch_threads(cfg.optim.num_threads)
         self.n = n
         self.new = _learner_and_sampler(cfg, td3.TD3)
         self.ref = _learner_and_sampler(cfg, ReferenceTD3)

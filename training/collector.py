@@ -10,7 +10,6 @@ import os
 import time
 
 import numpy as np
-import torch
 
 from usvauv_mj.td3_policy import NumpyActor
 from usvauv_mj.threads import set_torch_threads

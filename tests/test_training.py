@@ -208,8 +208,10 @@ def test_ddpg_and_sac_smoke(tmp_path, script):
 @needs_torch
 @pytest.mark.slow
 def test_bench_train_prints_a_projection():
-    out = run_script("bench_train.py", "--frames", "200")
+    out = run_script("bench_train.py", "--frames", "200", "--rounds", "1")
     res = json.loads(out.stdout.strip().splitlines()[-1])
+    assert res["rounds"] == 1 and res["loop_over_bare_physics_per_round"] == [
+        res["loop_over_bare_physics"]]
     assert res["steps_per_s"] > 0 and res["projected_minutes_paper_protocol"] > 0
     # the baseline bound: the loop cannot beat the slower of its two parts alone
     floor = min(res["env_steps_per_s_alone"], res["updates_per_s_alone"])

@@ -1,8 +1,10 @@
 """Training throughput of TD3 with the paper's settings (N = 2, ``extreme``, FIM planner).
 
-    python -m training.bench_train [--frames 2000] [--sync]
+    python -m training.bench_train [--frames 2000] [--rounds 3] [--sync]
 
-Runs the real ``td3.py`` loop for 1280 warm-up transitions plus ``--frames`` learning steps
+In each of ``--rounds`` rounds (every figure is then the median of its per-round values, so
+that a shared machine's drift hits the loop and its baselines alike), runs the real ``td3.py``
+loop for 1280 warm-up transitions plus ``--frames`` learning steps
 (one update per step), and times in the same run, in isolation:
 
 - the environment as the collector steps it (``step_arrays``, random actions), and the bare
@@ -245,8 +247,36 @@ def main(argv=None) -> dict:
                    "training/config/td3_shared_prior.json); default: the paper's settings")
     p.add_argument("--set", action="append", default=[], metavar="SECTION.KEY=VALUE",
                    help="any training config key, as in python -m training.td3")
+    p.add_argument("--rounds", type=int, default=3,
+                   help="rounds of (parts alone, loop, parts alone); every figure is the "
+                        "median of its per-round values (default 3)")
     a = p.parse_args(argv)
+    if a.rounds < 1:
+        p.error(f"--rounds {a.rounds}: expected an integer >= 1")
     hide_no_display_warning()
+    results = [_round(a) for _ in range(a.rounds)]
+    res = {k: (float(np.median([r[k] for r in results]))
+               if isinstance(v, int | float) and not isinstance(v, bool) else v)
+           for k, v in results[0].items()}
+    for k in ("env_steps_per_s_alone_before_after", "bare_physics_ms_before_after"):
+        res[k] = [r[k] for r in results]
+    res["rounds"] = a.rounds
+    res["loop_over_bare_physics_per_round"] = [r["loop_over_bare_physics"] for r in results]
+    res["cpu_count"], res["load_avg_1min"] = os.cpu_count(), round(os.getloadavg()[0], 2)
+    if a.rounds > 1:
+        print(f"median of {a.rounds} rounds: loop {res['steps_per_s']:.0f} steps/s = "
+              f"{res['loop_over_bare_physics']:.2f} of the bare physics (per round: "
+              + ", ".join(f"{x:.2f}" for x in res["loop_over_bare_physics_per_round"])
+              + f"; target 0.5); update {res['ms_per_update']:.2f} ms "
+              f"({res['update_over_reference']:.2f} of the previous update); env alone "
+              f"{res['env_over_bare_physics']:.2f} x the bare physics; the paper protocol "
+              f"projected at {res['projected_minutes_paper_protocol']:.1f} min")
+    print(json.dumps(res))
+    return res
+
+
+def _round(a) -> dict:
+    """One round: the parts alone, the real training loop, the parts alone again."""
     with tempfile.TemporaryDirectory() as out:
         argv_train = ["--n-auvs", str(a.n_auvs), "--sea", str(a.sea), "--planner", "fim",
                       "--frames", str(1280 + a.frames), "--output-dir", out,
@@ -306,7 +336,6 @@ def main(argv=None) -> dict:
         loop_steps_per_s_at_env_target=round(at_target, 1),
         loop_over_bare_physics_at_env_target=round(at_target / bare_rate, 3),
         projected_minutes_at_env_target=round(PAPER_FRAMES / at_target / 60.0, 1),
-        cpu_count=os.cpu_count(), load_avg_1min=round(os.getloadavg()[0], 2),
     )
     print(f"env alone {env_rate:.0f} steps/s (before / after the loop: "
           f"{env_before['env_steps_per_s']:.0f} / {env_after['env_steps_per_s']:.0f}; "
@@ -337,7 +366,6 @@ def main(argv=None) -> dict:
     print(f"with the env at 2 x the bare physics ({env_target:.0f} steps/s) the loop would run "
           f"at ~{at_target:.0f} steps/s = {res['loop_over_bare_physics_at_env_target']:.2f} of "
           f"the bare physics -> {res['projected_minutes_at_env_target']:.0f} min")
-    print(json.dumps(res))
     return res
 
 

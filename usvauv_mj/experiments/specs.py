@@ -60,19 +60,18 @@ RECIPES = {"shared_prior": "td3_shared_prior.json"}
 project's shared TD3 with a greedy prior, the recipe of the shipped actors."""
 SEA_LABEL = {"ideal": "ISC", "extreme": "ESC"}
 
-STEPS_PER_S_LEARNING = 102.0
+STEPS_PER_S_LEARNING = 274.0
 """Env steps per second while learning, TD3 with the paper's settings, N = 2, on the 2-core
-development machine as last measured (``usvauv-mj bench train`` on 2026-12-17, idle:
-102 steps/s, 73 min for 450 x 1000 steps; the day before 76 steps/s, 99 min; earlier
-261 steps/s, 28.8 min: that shared machine's speed varies;
-``training/results/shared/bench_train.txt``). The basis of
-``--list``'s projected cost; a trial then holds both cores. Early in training many episodes
-end before 1000 steps, so the projection is an upper bound."""
-EVAL_STEPS_PER_S = 117.0
+development machine as last measured (``usvauv-mj bench train`` on 2026-12-23, the median of
+3 rounds: 274 steps/s, 27 min for 450 x 1000 steps; ``docs/results/bench_train.txt``; on
+2026-12-17, before the compiled planner, ping and control step, 102 steps/s: that shared
+machine's speed also varies). The basis of ``--list``'s projected cost; a trial then holds
+both cores. Early in training many episodes end before 1000 steps, so the projection is an
+upper bound."""
+EVAL_STEPS_PER_S = 318.0
 """Env steps per second of a deterministic evaluation episode, N = 2, on the development
-machine as last measured (``usvauv-mj bench env`` on 2026-12-17, idle: 8.53 ms per step,
-117 x real time; the same command gave 2.99 ms per step on a faster machine
-(docs/measurements.md), and 14.8 ms on a busy one)."""
+machine as last measured (``usvauv-mj bench env`` on 2026-12-23: 3.15 ms per full step,
+``docs/results/bench_env.txt``; 8.53 ms on 2026-12-17 before the compiled kernels)."""
 STARTUP_S = 30.0
 """Seconds a trial spends before its first step (imports, kernels, env) on the loaded 2-core
 machine (measured: a 60-step smoke trial took 31 s of wall time inside the script)."""

@@ -94,11 +94,12 @@ def test_render_video(tmp_path):
     video = tmp_path / "ep.mp4"
     out = _run("render_video", "--steps", "4", "--out", str(video), "--size", "160x120",
                "--camera", "auv0_track", gl=backend)
-    assert "5 frames from auv0_track" in out
+    # 10 frames per simulated second (the video's default rate) over 4 steps, plus the first
+    assert "41 frames from auv0_track" in out
     import imageio.v2 as imageio
 
     frames = imageio.mimread(str(video))
-    assert len(frames) == 5 and frames[0].shape == (120, 160, 3)
+    assert len(frames) == 41 and frames[0].shape == (120, 160, 3)
 
 
 def test_render_video_without_gl_says_what_to_set(tmp_path):

@@ -7,6 +7,8 @@ as the MuJoCo models and measured by the same procedures (``tests/peers/usv_comp
 
 from __future__ import annotations
 
+import gc
+
 import mujoco
 import numpy as np
 import pytest
@@ -72,6 +74,9 @@ def test_untagged_user_actuators_and_other_models_are_left_alone():
         np.testing.assert_array_equal(d.act, 0.0)
     finally:
         acts.close()
+    # the callbacks stay while any owner lives: an environment of an earlier test in this
+    # process that is only unreachable (a reference cycle) is released by the collector
+    gc.collect()
     assert mujoco.get_mjcb_act_dyn() is None and mujoco.get_mjcb_act_gain() is None
 
 

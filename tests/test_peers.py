@@ -7,6 +7,7 @@ as the MuJoCo models and measured by the same procedures (``tests/peers/usv_comp
 
 from __future__ import annotations
 
+import ctypes
 import gc
 
 import mujoco
@@ -58,6 +59,12 @@ def test_scene_timestep_rewrites_the_t200_coefficients():
     np.testing.assert_allclose(m.actuator_dynprm[tagged], np.tile(t200_dynprm(0.005), (8, 1)))
 
 
+def _callback_addresses() -> tuple:
+    """The installed ``mjcb_act_dyn`` / ``mjcb_act_gain`` as function addresses (None: none)."""
+    return tuple(None if cb is None else ctypes.cast(cb, ctypes.c_void_p).value
+                 for cb in (mujoco.get_mjcb_act_dyn(), mujoco.get_mjcb_act_gain()))
+
+
 def test_untagged_user_actuators_and_other_models_are_left_alone():
     """The callbacks are process-global: a user-dynamics actuator of another model that does
     not carry the tag is not touched (no previous callback: its act_dot stays 0)."""
@@ -65,6 +72,8 @@ def test_untagged_user_actuators_and_other_models_are_left_alone():
       </body></worldbody><actuator><general site="s" dyntype="user" actdim="3"
       dynprm="1 2 3 4 5 6 0.002 0 0 7"/></actuator></mujoco>"""
     other = mujoco.MjModel.from_xml_string(xml)
+    gc.collect()  # environments of earlier tests that are only unreachable release theirs
+    before = _callback_addresses()
     ours = build_scene(SceneConfig(n_auvs=1))
     acts = NativeActuators(ours)
     try:
@@ -74,10 +83,9 @@ def test_untagged_user_actuators_and_other_models_are_left_alone():
         np.testing.assert_array_equal(d.act, 0.0)
     finally:
         acts.close()
-    # the callbacks stay while any owner lives: an environment of an earlier test in this
-    # process that is only unreachable (a reference cycle) is released by the collector
-    gc.collect()
-    assert mujoco.get_mjcb_act_dyn() is None and mujoco.get_mjcb_act_gain() is None
+    # closing ours restores what was there: nothing, or (while another simulation of this
+    # process still lives) the same native callbacks
+    assert _callback_addresses() == before
 
 
 def test_a_t200_model_at_a_foreign_timestep_gives_nan_not_a_wrong_response():

@@ -19,7 +19,7 @@ from usvauv_mj.suite.usv_auv import state_dim
 from usvauv_mj.threads import configure_torch_threads
 from usvauv_mj.wrappers.common import check_episode_running, close_dm_env, make_dm_env, reseed
 
-__all__ = ["UsvAuvEnv", "DONE_KEYS", "team_done_spec", "fill_done"]
+__all__ = ["UsvAuvEnv", "ArrayStepping", "DONE_KEYS", "team_done_spec", "fill_done"]
 
 DONE_KEYS = ("done", "terminated", "truncated")
 
@@ -41,7 +41,35 @@ def fill_done(out: dict, agents: TensorDict, n: int, last: bool, term: bool) -> 
         agents[key] = torch.full((n, 1), value)
 
 
-class UsvAuvEnv(EnvBase):
+class ArrayStepping:
+    """TorchRL's ``_reset`` / ``_step`` built on an environment's NumPy interface
+    (``reset_arrays``, ``step_arrays`` and ``n_agents``): the values go under
+    ``("agents", ...)`` with the team's done keys (:func:`fill_done`)."""
+
+    n_agents: int
+
+    def _agents(self, obs: np.ndarray, servicing: np.ndarray) -> TensorDict:
+        return TensorDict({"observation": torch.from_numpy(obs),
+                           "servicing": torch.from_numpy(servicing)[:, None]},
+                          batch_size=[self.n_agents])
+
+    def _out(self, agents: TensorDict, last: bool, term: bool) -> TensorDict:
+        out = {"agents": agents}
+        fill_done(out, agents, self.n_agents, last, term)
+        return TensorDict(out, batch_size=[])
+
+    def _reset(self, tensordict=None, **kwargs) -> TensorDict:
+        return self._out(self._agents(*self.reset_arrays()), False, False)
+
+    def _step(self, tensordict) -> TensorDict:
+        obs, servicing, reward, last, term = self.step_arrays(
+            tensordict["agents", "action"].detach().cpu().numpy())
+        agents = self._agents(obs, servicing)
+        agents["reward"] = torch.from_numpy(reward)[:, None]
+        return self._out(agents, last, term)
+
+
+class UsvAuvEnv(ArrayStepping, EnvBase):
     """TorchRL view of ``usv_auv/data_collection`` (MARL conventions of TorchRL/BenchMARL).
 
     ==============================  ======  ==================================================
@@ -159,29 +187,6 @@ class UsvAuvEnv(EnvBase):
         self._running = not last
         return (obs, servicing, np.asarray(ts.reward, dtype=np.float32), last,
                 last and float(ts.discount) == 0.0)
-
-    def _agents(self, obs: np.ndarray, servicing: np.ndarray) -> TensorDict:
-        return TensorDict({"observation": torch.from_numpy(obs),
-                           "servicing": torch.from_numpy(servicing)[:, None]},
-                          batch_size=[self.n_agents])
-
-    def _done(self, out: dict, agents: TensorDict, last: bool, term: bool) -> None:
-        fill_done(out, agents, self.n_agents, last, term)
-
-    def _reset(self, tensordict=None, **kwargs) -> TensorDict:
-        agents = self._agents(*self.reset_arrays())
-        out = {"agents": agents}
-        self._done(out, agents, False, False)
-        return TensorDict(out, batch_size=[])
-
-    def _step(self, tensordict) -> TensorDict:
-        obs, servicing, reward, last, term = self.step_arrays(
-            tensordict["agents", "action"].detach().cpu().numpy())
-        agents = self._agents(obs, servicing)
-        agents["reward"] = torch.from_numpy(reward)[:, None]
-        out = {"agents": agents}
-        self._done(out, agents, last, term)
-        return TensorDict(out, batch_size=[])
 
     def _set_seed(self, seed: int | None) -> None:
         reseed(self.dm_env, seed)

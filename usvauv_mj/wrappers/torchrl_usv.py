@@ -14,7 +14,6 @@ from __future__ import annotations
 
 import numpy as np
 import torch
-from tensordict import TensorDict
 from torchrl.data import Bounded, Composite, Unbounded
 from torchrl.envs import EnvBase
 
@@ -30,12 +29,12 @@ from usvauv_mj.suite.usv_agent import (
 )
 from usvauv_mj.threads import configure_torch_threads
 from usvauv_mj.wrappers.common import check_episode_running, close_dm_env, make_dm_env, reseed
-from usvauv_mj.wrappers.torchrl_api import fill_done, team_done_spec
+from usvauv_mj.wrappers.torchrl_api import ArrayStepping, team_done_spec
 
 __all__ = ["UsvAgentEnv", "frozen_auv_policy"]
 
 
-class UsvAgentEnv(EnvBase):
+class UsvAgentEnv(ArrayStepping, EnvBase):
     """TorchRL view of the USV deciding its waypoints in ``usv_auv/data_collection``.
 
     ==============================  ======  ==================================================
@@ -155,30 +154,6 @@ class UsvAgentEnv(EnvBase):
         self._running = not last
         return (obs, servicing, np.array([float(np.mean(rewards))], dtype=np.float32), last,
                 last and float(ts.discount) == 0.0)
-
-    @staticmethod
-    def _agents(obs: np.ndarray, servicing: np.ndarray) -> TensorDict:
-        return TensorDict({"observation": torch.from_numpy(obs),
-                           "servicing": torch.from_numpy(servicing)[:, None]}, batch_size=[1])
-
-    @staticmethod
-    def _done(out: dict, agents: TensorDict, last: bool, term: bool) -> None:
-        fill_done(out, agents, 1, last, term)
-
-    def _reset(self, tensordict=None, **kwargs) -> TensorDict:
-        agents = self._agents(*self.reset_arrays())
-        out = {"agents": agents}
-        self._done(out, agents, False, False)
-        return TensorDict(out, batch_size=[])
-
-    def _step(self, tensordict) -> TensorDict:
-        obs, servicing, reward, last, term = self.step_arrays(
-            tensordict["agents", "action"].detach().cpu().numpy())
-        agents = self._agents(obs, servicing)
-        agents["reward"] = torch.from_numpy(reward)[:, None]
-        out = {"agents": agents}
-        self._done(out, agents, last, term)
-        return TensorDict(out, batch_size=[])
 
     def _set_seed(self, seed: int | None) -> None:
         reseed(self.dm_env, seed)

@@ -1012,3 +1012,25 @@ def test_without_ray_the_command_says_what_to_install(tmp_path):
     assert r.returncode == 2, r.stderr
     assert "ray is not installed" in r.stderr and "usvauv_mj[experiments]" in r.stderr
     assert "Traceback" not in r.stderr and not any(tmp_path.iterdir())
+
+
+def test_row_curves_carry_quantiles_over_the_episodes_still_running():
+    """A row's curves keep the 10/50/90 % percentiles over the episodes running at each step
+    (Fig. 8 draws them on a log axis, where a ± std band of a skewed CRB crosses zero)."""
+    from usvauv_mj.experiments.evaluation import CURVES, summarise_row
+
+    rng = np.random.default_rng(3)
+    steps, eps = 6, 5
+    data = rng.lognormal(0.0, 1.0, size=(eps, steps))
+    results = []
+    for i in range(eps):
+        n = steps if i else 3  # the first episode ends after 3 steps
+        results.append({"seed": i, "metrics": {"seed": i}, "trace": None,
+                        "steps": {q: list(data[i, :n]) for q in CURVES}})
+    _, curves, _ = summarise_row(results, steps)
+    for q in CURVES:
+        lo, mid, hi = (curves[f"{q}_q{p}"] for p in (10, 50, 90))
+        assert np.all(lo <= mid) and np.all(mid <= hi)
+        np.testing.assert_allclose(mid[:3], np.median(data[:, :3], axis=0), rtol=1e-6)
+        np.testing.assert_allclose(mid[3:], np.median(data[1:, 3:], axis=0), rtol=1e-6)
+        assert np.all(lo > 0)  # inside the data: a positive quantity keeps a positive band

@@ -27,10 +27,15 @@ from usvauv_mj.experiments import records
 from usvauv_mj.experiments.specs import EvalBudget, EvalRow, ExperimentSpec
 
 __all__ = ["EvalPlan", "EvalResult", "resolve_actor", "plan_evaluations", "run_evaluations",
-           "summarise_row", "CURVES"]
+           "summarise_row", "CURVES", "CURVE_QUANTILES"]
 
 CURVES = ("raw_m", "ekf_m", "neg_det_j", "aopt")
-"""The per-step quantities of a row's ``curves.npz`` (each with ``_mean``, ``_std``, ``_n``)."""
+"""The per-step quantities of a row's ``curves.npz`` (each with ``_mean``, ``_std``, ``_n``
+and the quantiles of :data:`CURVE_QUANTILES` as ``_q10``, ``_q50``, ``_q90``)."""
+
+CURVE_QUANTILES = (10, 50, 90)
+"""Percentiles over the episodes still running at each step: a band that stays inside the
+data (a ± std band of a skewed, positive quantity such as a CRB crosses zero)."""
 
 
 def _shown(path: str) -> str:
@@ -142,7 +147,8 @@ def summarise_row(results: list[dict], steps: int) -> tuple[list[dict], dict, di
     Returns:
         (episode rows, curves: ``t_s`` and, per :data:`CURVES` quantity, the mean over the
         episodes still running at each step, its sample std (NaN for one) and their count,
-        the first seed's trace or None).
+        the first seed's trace or None). Each quantity also has its
+        :data:`CURVE_QUANTILES` percentiles over the same episodes (NaN where none runs).
     """
     results = sorted(results, key=lambda r: r["seed"])
     episodes = [dict(r["metrics"]) for r in results]
@@ -161,6 +167,13 @@ def summarise_row(results: list[dict], steps: int) -> tuple[list[dict], dict, di
         curves[f"{q}_mean"] = mean.astype(np.float32)
         curves[f"{q}_std"] = std.astype(np.float32)
         curves[f"{q}_n"] = n.astype(np.int16)
+        running = n > 0
+        for pct in CURVE_QUANTILES:
+            qv = np.full(steps, np.nan)
+            if np.any(running):
+                with np.errstate(invalid="ignore"):
+                    qv[running] = np.nanpercentile(m[:, running], pct, axis=0)
+            curves[f"{q}_q{pct}"] = qv.astype(np.float32)
     trace = results[0]["trace"] if results and results[0]["trace"] is not None else None
     return episodes, curves, trace
 

@@ -281,6 +281,22 @@ def _curve(ax, t, mean, std, n, label, window: int = 1, band: bool = True, **kw)
     return line
 
 
+def _quantile_curve(ax, c, q: str, label: str, **kw):
+    """A row's median over the episodes with its 10–90 % band (a band inside the data, for a
+    log axis); records written before the quantiles were kept fall back to mean ± std."""
+    if f"{q}_q50" not in c:
+        return _curve(ax, c["t_s"], c[f"{q}_mean"], c[f"{q}_std"], c[f"{q}_n"],
+                      label.format(stat="mean ± std"), **kw)
+    t, n = c["t_s"], c[f"{q}_n"]
+    line, = ax.plot(t, c[f"{q}_q50"], label=label.format(stat="median, 10–90 % band"), **kw)
+    lo, hi = c[f"{q}_q10"], c[f"{q}_q90"]
+    band = (n > 1) & np.isfinite(lo) & np.isfinite(hi)
+    if np.any(band):
+        ax.fill_between(t, np.where(band, lo, np.nan), np.where(band, hi, np.nan),
+                        color=line.get_color(), alpha=0.15, lw=0)
+    return line
+
+
 def _n_text(n: np.ndarray) -> str:
     """``20 episodes`` or, where some end early, ``20 episodes (12 at the end)``."""
     if not n.size:
@@ -290,8 +306,9 @@ def _n_text(n: np.ndarray) -> str:
 
 
 def _criterion_eval(spec, rows, plans, budget, guard, tag):
-    """Fig. 8: the paper's -det J and aopt at the USV over an episode, mean ± std over the
-    paired episodes, per N, with the USV planning on aopt and on the paper's -det J."""
+    """Fig. 8: the paper's -det J and aopt at the USV over an episode, the median over the
+    paired episodes with its 10–90 % band, per N, with the USV planning on aopt and on the
+    paper's -det J."""
     plt = _plt()
     ns = sorted({p.row.n_auvs for p in plans})
     fig, axes = plt.subplots(2, len(ns), figsize=(5 * len(ns), 6.8), constrained_layout=True,
@@ -305,11 +322,9 @@ def _criterion_eval(spec, rows, plans, budget, guard, tag):
             crit = dict(p.row.planner_options).get("criterion", "aopt")
             color, ls = styles.get(crit, ("tab:gray", ":"))
             name = "the paper's -det J" if crit == "paper" else crit
-            lab = f"USV on {name} (mean ± std, {_n_text(c['neg_det_j_n'])})"
-            _curve(axes[0, j], c["t_s"], c["neg_det_j_mean"], c["neg_det_j_std"],
-                   c["neg_det_j_n"], lab, color=color, ls=ls)
-            _curve(axes[1, j], c["t_s"], c["aopt_mean"], c["aopt_std"], c["aopt_n"], lab,
-                   color=color, ls=ls)
+            lab = f"USV on {name} ({{stat}}, {_n_text(c['neg_det_j_n'])})"
+            _quantile_curve(axes[0, j], c, "neg_det_j", lab, color=color, ls=ls)
+            _quantile_curve(axes[1, j], c, "aopt", lab, color=color, ls=ls)
         axes[0, j].set(title=f"({'abc'[j]}) N = {n}", ylabel="-det J at the USV (paper's)")
         axes[1, j].set(title=f"({'def'[j]}) N = {n}", xlabel="t (s)",
                        ylabel="aopt at the USV: sum of position CRBs (m²)", yscale="log")

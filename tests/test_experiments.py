@@ -10,6 +10,7 @@ import hashlib
 import json
 import math
 import os
+import re
 import signal
 import statistics
 import subprocess
@@ -570,9 +571,12 @@ def test_evaluation_only_artefact_on_paired_seeds_from_records(tmp_path, monkeyp
     r10 = experiments.run_experiment("fig10", budget, (0,), out=str(tmp_path / "fig10"),
                                      records_dir=str(rec), **kw)
     assert not r10.failures and set(r10.actions.values()) == {"evaluated"}
+    lines: list[str] = []
     r6 = experiments.run_experiment("table6", budget, (0,), out=str(tmp_path / "table6"),
-                                    records_dir=str(rec), **kw)
+                                    records_dir=str(rec), **{**kw, "write": lines.append})
     assert sorted(r6.actions.values()) == ["evaluated"] * 3 + ["recorded"]  # nit 24: fig10's
+    counts = [int(m) for m in re.findall(r"episodes (\d+)/6;", "\n".join(lines))]
+    assert counts and counts == sorted(counts)  # a recorded row's episodes still count
     rows = sorted((rec / "evaluations" / "2x25").iterdir())
     assert len(rows) == 4
     seeds = set()

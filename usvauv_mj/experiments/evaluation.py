@@ -235,8 +235,8 @@ def run_evaluations(name: str, plans: list[EvalPlan], address: str | None = None
         total = sum(p.budget.episodes for p in todo)
         walls: list[float] = []
         last = ""
+        done_eps = 0  # episodes back so far (a recorded row's leave ``got``)
         while refs:
-            done_eps = sum(len(v) for v in got.values())
             left = total - done_eps
             per = (float(np.mean(walls)) if walls
                    else todo[0].budget.steps / EVAL_STEPS_PER_S)
@@ -252,6 +252,7 @@ def run_evaluations(name: str, plans: list[EvalPlan], address: str | None = None
             ready, _ = ray.wait(list(refs), num_returns=1, timeout=2.0)
             for ref in ready:
                 p = refs.pop(ref)
+                done_eps += 1
                 try:
                     out = ray.get(ref)
                 except Exception as exc:  # noqa: BLE001 - an episode's crash fails its row

@@ -27,8 +27,10 @@ __all__ = ["RUN_FILES", "check_new_run_dir", "check_resumable", "clear_run", "sa
 
 
 RUN_FILES = ("config.json", "train.csv", "summary.json", "actor.npz", "best_actor.npz",
-             "checkpoints", "tb")
-"""What a training run writes into its ``logger.output_dir``."""
+             "checkpoints", "tb", "eval_video.mp4", "csv", "wandb", "mlflow.db",
+             "mlflow_artifacts")
+"""What a training run writes into its ``logger.output_dir`` (the last five with
+``--eval-video`` and the ``csv``, ``wandb`` and ``mlflow`` loggers)."""
 
 
 def check_new_run_dir(output_dir: str, force: bool) -> None:
@@ -51,9 +53,10 @@ def check_new_run_dir(output_dir: str, force: bool) -> None:
 
 def clear_run(output_dir: str) -> list[str]:
     """Removes the files of the training run in ``output_dir`` (``--force``): the
-    :data:`RUN_FILES`, the checkpoints (``*.pt`` and their temporaries) and the TensorBoard
-    event files, and the ``checkpoints`` / ``tb`` folders once empty; anything else in the
-    folder (files that a run does not write) stays.
+    :data:`RUN_FILES`, the checkpoints (``*.pt`` and their temporaries), the TensorBoard
+    event files, the CSV logger's ``.csv`` / ``.txt`` files, what W&B and MLflow wrote in
+    their folders, and these folders once empty; anything else in the folder (files that a
+    run does not write) stays.
 
     Returns:
         What was removed (paths relative to ``output_dir``).
@@ -65,7 +68,9 @@ def clear_run(output_dir: str) -> list[str]:
             os.unlink(path)
             removed.append(name)
     for sub, ours in (("checkpoints", lambda f: f.endswith((".pt", ".pt.tmp"))),
-                      ("tb", lambda f: f.startswith("events.out.tfevents."))):
+                      ("tb", lambda f: f.startswith("events.out.tfevents.")),
+                      ("csv", lambda f: f.endswith((".csv", ".txt"))),  # torchrl's CSVLogger
+                      ("wandb", lambda f: True), ("mlflow_artifacts", lambda f: True)):
         top = os.path.join(output_dir, sub)
         if not os.path.isdir(top) or os.path.islink(top):
             continue

@@ -25,15 +25,20 @@ from usvauv_mj.safeio import FolderLock
 from .checkpoints import check_new_run_dir, check_resumable, clear_run
 from .config import Config, override, parse_text, read_json
 from .envs import hide_no_display_warning, quiet_torchrl
+from .log_backends import add_logging_options, check_backends_installed, logging_overrides
 from .loop import train
 
 __all__ = ["make_parser", "make_config", "main", "cli_main", "train_or_print", "start_run",
            "RESUME_MAY_CHANGE"]
 
 RESUME_MAY_CHANGE = ("collector.total_episodes", "collector.total_frames",
-                     "logger.checkpoint_every_episodes", "logger.progress_bar")
-"""What ``--resume`` may change in a run's config: its budget and how it reports, not what
-it computes (the progress bar is not recorded; the others are, in ``config.json``)."""
+                     "logger.checkpoint_every_episodes", "logger.progress_bar",
+                     "logger.tensorboard", "logger.backends", "logger.eval_video",
+                     "logger.eval_video_frame_rate_hz", "logger.eval_video_steps",
+                     "logger.eval_video_camera", "logger.eval_video_size")
+"""What ``--resume`` may change in a run's config: its budget and how it reports (the
+loggers, the evaluation video), not what it computes (the progress bar is not recorded; the
+others are, in ``config.json``)."""
 
 
 def _parse_set(item: str) -> tuple[str, object]:
@@ -77,6 +82,7 @@ def make_parser(algorithm: str) -> argparse.ArgumentParser:
     p.add_argument("--checkpoint-every", type=int, help="logger.checkpoint_every_episodes")
     p.add_argument("--validate-every", type=int, help="logger.validation_every_episodes")
     p.add_argument("--no-progress", action="store_true", help="no tqdm bar")
+    add_logging_options(p)
     p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                    help="any config key, converted by the field's type: --set env.sea=ideal, "
                         "--set network.shared=true, --set optim.actor_lr=1e-4; lists and "
@@ -141,6 +147,7 @@ def make_config(algorithm: str, argv=None) -> tuple[Config, argparse.Namespace]:
         "logger.checkpoint_every_episodes": args.checkpoint_every,
         "logger.validation_every_episodes": args.validate_every,
     }
+    over.update(logging_overrides(args))
     if args.resume:  # the run's own folder; any other change is checked below
         over["logger.output_dir"] = args.resume
     for item in args.set:
@@ -179,6 +186,8 @@ def make_config(algorithm: str, argv=None) -> tuple[Config, argparse.Namespace]:
         if os.path.isdir(cfg.logger.output_dir):
             _refuse_if_busy(cfg.logger.output_dir)
         check_new_run_dir(cfg.logger.output_dir, args.force)
+    if not args.print_config:
+        check_backends_installed(cfg)  # before the run folder is touched
     return cfg, args
 
 
@@ -311,7 +320,7 @@ def _cli_main(algorithm: str, learner_factory, argv, prog: str, interrupts) -> i
         print(f"{prog}: error: {exc}", file=sys.stderr)
         return 2
     try:
-        train_or_print(cfg, args, learner_factory)
+        summary = train_or_print(cfg, args, learner_factory)
     except KeyboardInterrupt as exc:
         print(f"{prog}: {interrupts.name(exc)}; continue with --resume "
               f"{cfg.logger.output_dir} (from the last checkpoint)", file=sys.stderr)
@@ -330,4 +339,6 @@ def _cli_main(algorithm: str, learner_factory, argv, prog: str, interrupts) -> i
     finally:
         if lock is not None:
             lock.release()
+    if isinstance(summary, dict) and summary.get("outputs"):
+        print(summary["outputs"])  # the last line: where the outputs went
     return 0

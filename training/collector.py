@@ -93,6 +93,7 @@ class _Collector:
                 m = dict(env.task.episode_metrics())
                 m["failure"] = env.task.failure
                 m["terminated"] = terminated
+                m["reward_terms"] = env.task.episode_reward_terms()  # for the training log
                 episodes.append(m)
                 self.obs = self.servicing = None
                 break

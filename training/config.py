@@ -190,9 +190,28 @@ class LoggerConfig:
     stop_on_convergence: bool = False
     """End training at convergence (False: run the whole budget, as the paper reports)."""
     tensorboard: bool = True
-    """Write TensorBoard scalars beside the CSV."""
+    """Write TensorBoard scalars beside the CSV (``tb/``)."""
+    backends: list = field(default_factory=list)
+    """Other logging backends, from ``torchrl.record.loggers``, that get the same scalars:
+    ``csv`` (``CSVLogger``, ``csv/``), ``wandb`` (``WandbLogger``), ``mlflow``
+    (``MLFlowLogger``); each needs its package, imported only when named
+    (``--logger`` sets this and ``tensorboard``; ``train.csv`` is always written)."""
     progress_bar: bool = True
     """tqdm progress bar."""
+    eval_video: bool = False
+    """At the end of training, film one deterministic episode of the final actor on the
+    first evaluation seed (200 000) into ``eval_video.mp4`` and the loggers that take video
+    (skipped, with a message, without an offscreen GL backend)."""
+    eval_video_frame_rate_hz: float = 10.0
+    """Frames per simulated second of the video (1, 2, 5 or 10: the autopilot's ticks; 10
+    shows the waves, roll and heave)."""
+    eval_video_steps: int = 0
+    """Control steps filmed (0: the whole episode, ``env.episode_steps``)."""
+    eval_video_camera: str = "overview"
+    """Camera of the video (``overview``, ``usv_track``, ``auv<k>_track``, ``auv<k>_fpv`` or
+    ``grid``)."""
+    eval_video_size: list = field(default_factory=lambda: [640, 480])
+    """Width and height of the video's frames (pixels, even)."""
 
 
 @dataclass(frozen=True)
@@ -271,7 +290,8 @@ class Config:
                 ("logger.validation_episodes", lg.validation_episodes, 1, 10**4),
                 ("logger.validation_seed", lg.validation_seed, 0, 2**32 - 1 - 10**4),
                 ("logger.convergence_window", lg.convergence_window, 1, 10**6),
-                ("logger.convergence_patience", lg.convergence_patience, 1, 10**7)):
+                ("logger.convergence_patience", lg.convergence_patience, 1, 10**7),
+                ("logger.eval_video_steps", lg.eval_video_steps, 0, 10**6)):
             bounded_int(name, v, lo, hi)
         for name, v, lo, hi, lo_open in (
                 ("env.reward_scale", e.reward_scale, 0.0, 1e6, True),
@@ -329,11 +349,14 @@ class Config:
                                  "deterministic actor (td3 or ddpg)")
         for name in ("collector.async_collection", "optim.fused_adam", "network.shared",
                      "logger.stop_on_convergence", "logger.tensorboard",
-                     "logger.progress_bar"):
+                     "logger.progress_bar", "logger.eval_video"):
             sec, leaf = name.split(".")
             if not isinstance(getattr(getattr(self, sec), leaf), bool):
                 raise TypeError(f"{name} = {getattr(getattr(self, sec), leaf)!r}; expected "
                                 "true or false")
+        from .log_backends import check_logger_config
+
+        check_logger_config(lg, e.n_auvs)
         metrics = ("ARPT", "SDR_Mbps", "EC_W", "SSN") + (("usv_reward",) if e.agent == "usv"
                                                           else ())
         if lg.validation_metric not in metrics:

@@ -20,9 +20,10 @@ from .collector import make_collector, make_exploration
 from .config import Config, n_agents
 from .convergence import make_convergence_monitor
 from .envs import obs_dim
+from .eval_video import eval_video_wanted, film_eval_video
 from .networks import export_actor, numpy_actor
 from .replay import fold_agents, make_replay_buffer
-from .train_log import json_safe, make_logger
+from .train_log import json_safe, make_logger, outputs_line
 from .validation import make_validator
 
 __all__ = ["train"]
@@ -68,6 +69,7 @@ def train(cfg: Config, args: argparse.Namespace, learner_factory) -> dict:
     else:
         save_config(cfg)
     logger = make_logger(cfg, c["episodes"] if resume else None)
+    video, filmed = eval_video_wanted(cfg), []  # a missing GL backend is said now
     collector = make_collector(cfg)
     if collector_state is not None:
         collector.set_state(collector_state)
@@ -116,6 +118,7 @@ def train(cfg: Config, args: argparse.Namespace, learner_factory) -> dict:
             t = len(batch["obs"])
             buffer.extend(batch["obs"], batch["act"], batch["rew"], batch["next_obs"],
                           batch["terminated"])
+            logger.add_rewards(batch["rew"])
             before = c["frames"]
             c["frames"] += t
             learn_frames = max(0, c["frames"] - max(before, col.init_random_frames))
@@ -174,6 +177,8 @@ def train(cfg: Config, args: argparse.Namespace, learner_factory) -> dict:
         c["wall_s"] = time.perf_counter() - t_start
         export_actor(learner.actor, cfg, os.path.join(cfg.logger.output_dir, "actor.npz"),
                      episodes=c["episodes"], frames=c["frames"])
+        if video:
+            filmed = film_eval_video(cfg, numpy_actor(learner.actor, cfg), c["episodes"], logger)
     finally:
         bar.close()
         collector.close()
@@ -191,6 +196,7 @@ def train(cfg: Config, args: argparse.Namespace, learner_factory) -> dict:
 
     atomic_write_text(os.path.join(cfg.logger.output_dir, "summary.json"),  # JSON: no ±inf
                       json.dumps(json_safe(summary), indent=2, allow_nan=False))
+    summary["outputs"] = outputs_line(cfg, logger, filmed)  # the command's last line
     return summary
 
 

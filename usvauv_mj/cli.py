@@ -129,6 +129,8 @@ def _cmd_train(args: argparse.Namespace) -> int:
     if isinstance(summary, dict):
         print(f"trained {summary.get('episodes')} episode(s), {summary.get('frames')} steps, "
               f"{summary.get('updates')} updates in {float(summary.get('wall_s') or 0):.0f} s")
+        if summary.get("outputs"):
+            print(summary["outputs"])  # the last line: where the outputs went
     return 0
 
 

@@ -27,7 +27,8 @@ Reward: (N,), eq. 24 with the paper's Table II weights, except for the documente
 sum_{j != k} 6 (12 - d_kj)^+ - 0.1 I_border - 100 I_failure``, with d in m (true positions)
 and E_k the electrical energy of AUV k over the step in J (its T200s plus hotel load);
 ``RewardWeights.paper()`` gives eq. 24 literally. The terms are in
-``task.last_reward_terms`` and in the step's record.
+``task.last_reward_terms`` and in the step's record, and summed over the episode so far in
+``task.episode_reward_terms()``.
 
 The task is assembled from parts, each in its own module: the action mapping
 (:mod:`~usvauv_mj.suite.actions`), the reward terms (:mod:`~usvauv_mj.suite.reward`), the
@@ -441,6 +442,7 @@ class DataCollection(base.Task):
         draws from ``sea_ranges``)."""
         self.failure: str | None = None
         self.last_reward_terms: dict[str, np.ndarray] = {}
+        self._reward_term_sums: dict[str, np.ndarray] | None = None
         self._metrics: EpisodeMetrics | None = None
         self.last_record: StepRecord | None = None
         """The record of the last step (or of the reset)."""
@@ -516,6 +518,7 @@ class DataCollection(base.Task):
         self._prev_true = physics.auv_positions()
         self._metrics = EpisodeMetrics(n, cfg.control_timestep_s, cfg.collision_distance_m)
         self.last_reward_terms = {}
+        self._reward_term_sums = {k: np.zeros(n) for k in REWARD_TERMS}
         self.reward = np.zeros(n)
         self.usv_waypoint = None
         self.criterion_value = float("nan")
@@ -671,6 +674,9 @@ class DataCollection(base.Task):
         if out.far.size:
             self.failure = self.failure or f"AUV(s) {out.far.tolist()} left the area by > 50 m"
         self.last_reward_terms = out.terms
+        sums = self._reward_term_sums
+        for k, v in out.terms.items():
+            sums[k] += v
         self.reward = out.reward
         self._prev_true = true
         self._emit(physics, true)
@@ -703,6 +709,19 @@ class DataCollection(base.Task):
         if getattr(self, "_metrics", None) is None:
             raise RuntimeError("episode_metrics() needs an episode: call env.reset() first")
         return self._metrics.as_dict()
+
+    def episode_reward_terms(self) -> dict[str, list[float]]:
+        """Each reward term (:data:`~usvauv_mj.suite.reward.REWARD_TERMS`, signs included)
+        summed over the steps of the episode so far, per AUV: the parts of each AUV's return
+        (summed over the terms, they give it).
+
+        Raises:
+            RuntimeError: no episode yet (call ``env.reset()`` first).
+        """
+        if self._reward_term_sums is None:
+            raise RuntimeError("episode_reward_terms() needs an episode: call env.reset() "
+                               "first")
+        return {k: v.tolist() for k, v in self._reward_term_sums.items()}
 
     def _emit(self, physics: Physics, true: np.ndarray) -> None:
         """Builds :attr:`last_record`. The arrays the task replaces every step (positions,

@@ -434,6 +434,9 @@ def _main(p: argparse.ArgumentParser, args: argparse.Namespace, reward, options)
                 w.writeheader()
                 w.writerows(data)
                 guard.write_text(name, buf.getvalue())
+        written = [n for n, data in (("table.md", True), ("table.csv", table),
+                                     ("episodes.csv", episodes)) if data]
+        print(f"wrote {args.out.rstrip(os.sep)}{os.sep}: {', '.join(written)}")  # the last line
     return table
 
 

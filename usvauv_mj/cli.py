@@ -205,6 +205,9 @@ def _experiment_summary(args: argparse.Namespace, budget, seeds, result) -> int:
               f"{result.wall_s:.0f} s")
     for name, files in result.outputs.items():
         print(f"wrote {name}: {', '.join(str(f) for f in files)}")
+    folders = list(dict.fromkeys(str(f.parent) for fs in result.outputs.values() for f in fs))
+    if folders:  # the last line: where the outputs went
+        print(f"outputs in {', '.join(folders)}")
     for f in result.failures:
         print(f"usvauv-mj experiment: error: {f}", file=sys.stderr)
     return 1 if result.failures else 0
@@ -330,10 +333,10 @@ def _cmd_control_demo(args: argparse.Namespace) -> int:
     from usvauv_mj.control.demo import plot_control_demo, step_metrics
 
     out = plot_control_demo(args.out, duration_s=args.seconds, force=args.force)
-    print(f"wrote {out}")
     print("| step | overshoot | settling (2 %) |\n|---|---|---|")
     for name, over, settle in step_metrics(args.seconds):
         print(f"| {name} | {over:.1f} % | {settle:.1f} s |")
+    print(f"wrote {out}")  # the last line: where the output went
     return 0
 
 

@@ -177,7 +177,7 @@ def add_sea_arguments(parser: argparse.ArgumentParser) -> argparse.ArgumentParse
 
 
 def run_sea(args: argparse.Namespace) -> int:
-    """Runs the ``sea`` sub-command from parsed arguments; prints the path written.
+    """Runs the ``sea`` sub-command from parsed arguments; prints ``wrote PATH``.
 
     Args:
         args: the namespace from a parser built with :func:`add_sea_arguments`.
@@ -187,7 +187,7 @@ def run_sea(args: argparse.Namespace) -> int:
     """
     path = plot_sea(args.preset, args.times, args.out, seed=args.seed, depth_m=args.depth,
                     force=getattr(args, "force", False))
-    print(path)
+    print(f"wrote {path}")
     return 0
 
 

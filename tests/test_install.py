@@ -75,6 +75,9 @@ def test_cli_trains_evaluates_in_parallel_and_logs_hparams(tmp_path):
     assert proc.returncode == 0, proc.stderr[-3000:]
     assert "trained 2 episode(s), 100 steps" in proc.stdout
     assert (run / "actor.npz").is_file()
+    last = proc.stdout.strip().splitlines()[-1]  # the last line names the outputs
+    assert last.startswith(f"wrote {run}/: config.json, train.csv, summary.json, actor.npz")
+    assert last.endswith(f"; TensorBoard {run}/tb/")
 
     from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
     from tensorboard.plugins.hparams import plugin_data_pb2
@@ -101,6 +104,8 @@ def test_cli_trains_evaluates_in_parallel_and_logs_hparams(tmp_path):
                    "--out", str(out))
         assert proc.returncode == 0, proc.stderr[-3000:]
         assert "4/4" in proc.stderr  # the progress bar counted every episode
+        assert proc.stdout.strip().splitlines()[-1] == (
+            f"wrote {out}/: table.md, table.csv, episodes.csv")
         with open(out / "episodes.csv") as f:
             tables.append(list(csv.DictReader(f)))
     assert len(tables[0]) == 4 and tables[0] == tables[1]

@@ -143,6 +143,30 @@ def test_train_logs_reward_terms_and_agent_returns_to_csv_tensorboard_and_the_cs
 
 
 @needs_torch
+def test_a_usv_learner_logs_its_return_and_not_the_auvs_terms(tmp_path):
+    """With ``env.agent = usv`` the learner's reward is the USV's: ``return/usv`` only."""
+    from training.config import Config, override
+    from training.train_log import Logger
+
+    cfg = override(Config.defaults("td3"), {"env": {"agent": "usv"}, "logger": {
+        "output_dir": str(tmp_path), "tensorboard": False, "backends": ["csv"]}})
+    log = Logger(cfg, None)
+    log.add_rewards(np.array([[0.25], [0.5]], dtype=np.float32))
+    log.add_rewards(np.array([[1.0]], dtype=np.float32))
+    log.log({"episode": 1, "return": 1.75,
+             "reward_terms": {t: [1.0, 2.0] for t in REWARD_TERMS}})  # the AUVs' (N = 2)
+    log.add_rewards(np.array([[-1.0]], dtype=np.float32))  # the next episode starts at 0
+    log.log({"episode": 2, "return": -1.0})
+    log.close()
+    rows = _rows(tmp_path / "train.csv")
+    assert [r["agent_returns"] for r in rows] == ["1.75", "-1"]
+    assert all(r[f"reward_{t}"] == "" for r in rows for t in REWARD_TERMS)
+    tags = {str(p.relative_to(tmp_path / "csv" / "scalars")) for p in
+            (tmp_path / "csv" / "scalars").rglob("*.csv")}
+    assert tags == {"train/return.csv", "return/usv.csv"}
+
+
+@needs_torch
 def test_logger_option_sets_tensorboard_and_backends():
     cfg, _ = train_cli.make_config("td3", ["--logger", "csv", "--print-config"])
     assert (cfg.logger.tensorboard, cfg.logger.backends) == (False, ["csv"])
@@ -274,3 +298,14 @@ def test_eval_video_is_filmed_into_the_run_and_tensorboard(tmp_path):
     assert gif.format == "GIF" and gif.n_frames == 21
     summary = json.loads((run / "summary.json").read_text())
     assert summary["episodes"] == 2
+
+
+@pytest.mark.parametrize("command", [["sea", "--preset", "ideal", "--times", "0"],
+                                     ["control-demo", "--seconds", "2"]])
+def test_commands_that_write_a_file_end_with_a_line_naming_it(tmp_path, capsys, command):
+    from usvauv_mj import cli
+
+    out = tmp_path / "x.png"
+    assert cli.main([*command, "--out", str(out)]) == 0
+    assert capsys.readouterr().out.strip().splitlines()[-1] == f"wrote {out}"
+    assert out.is_file()

@@ -229,6 +229,98 @@ def test_a_backend_whose_package_is_missing_is_refused_naming_it(tmp_path, capsy
     assert any(d.startswith(backend) for d in extras[extra])
 
 
+class _FakeWandbRun:
+    def __init__(self, **kw):
+        self.init, self.logged, self.finished = kw, [], False
+        self.url = "https://wandb.example/run"
+        self.config = type("Config", (dict,), {"update": lambda s, d, **k: dict.update(s, d)})()
+
+    def log(self, payload, **kw):
+        self.logged.append(payload)
+
+    def define_metric(self, *args, **kwargs):
+        pass
+
+    def finish(self):
+        self.finished = True
+
+
+def _fake_modules(monkeypatch, calls: list):
+    """Stand-ins for the ``wandb`` and ``mlflow`` packages that record what torchrl's loggers
+    (and ours) call, for a test without either installed."""
+    import types
+
+    import torchrl.record.loggers.mlflow as tl_mlflow
+    import torchrl.record.loggers.wandb as tl_wandb
+
+    wandb = types.ModuleType("wandb")
+    wandb.init = lambda **kw: calls.append(("wandb.init", kw)) or _FakeWandbRun(**kw)
+    wandb.Video = lambda video, fps, format: ("Video", tuple(video.shape), fps, format)
+    mlflow = types.ModuleType("mlflow")
+    for name in ("set_tracking_uri", "set_experiment", "log_metric", "log_metrics",
+                 "log_params", "log_artifact", "end_run"):
+        setattr(mlflow, name, lambda *a, _n=name, **k: calls.append((f"mlflow.{_n}", a, k)))
+    mlflow.get_experiment_by_name = lambda name: None
+    mlflow.create_experiment = lambda **kw: calls.append(("mlflow.create_experiment", kw)) or "7"
+    mlflow.start_run = lambda **kw: calls.append(("mlflow.start_run", kw)) or object()
+    monkeypatch.setitem(sys.modules, "wandb", wandb)
+    monkeypatch.setitem(sys.modules, "mlflow", mlflow)
+    monkeypatch.setattr(tl_wandb, "_has_wandb", True)
+    monkeypatch.setattr(tl_wandb, "_has_moviepy", True)
+    monkeypatch.setattr(tl_mlflow, "_has_mlflow", True)
+
+
+@needs_torch
+def test_wandb_and_mlflow_get_the_scalars_hparams_and_video_through_torchrl(tmp_path,
+                                                                           monkeypatch):
+    """With stand-in packages: both backends get the config, one call of every episode's
+    scalars under TensorBoard's tags at step = episode, and the video; closing ends both runs."""
+    from training.config import Config, override
+    from training.train_log import Logger
+
+    calls = []
+    _fake_modules(monkeypatch, calls)
+    monkeypatch.delenv("MLFLOW_TRACKING_URI", raising=False)
+    monkeypatch.setenv("WANDB_PROJECT", "my-project")
+    cfg = override(Config.defaults("td3"), {"env": {"n_auvs": 1}, "logger": {
+        "output_dir": str(tmp_path / "run"), "tensorboard": False,
+        "backends": ["wandb", "mlflow"]}})
+    log = Logger(cfg, None)
+    wb = log.backends[0].logger.experiment
+    assert wb.init["project"] == "my-project" and wb.init["name"] == "run"
+    assert wb.init["dir"] == str(tmp_path / "run")
+    assert wb.config["optim.tau"] == 0.001 and wb.config["env.n_auvs"] == 1
+    created = next(c for c in calls if c[0] == "mlflow.create_experiment")[1]
+    assert created["name"] == "usvauv-mj"
+    assert created["artifact_location"] == (tmp_path / "run" / "mlflow_artifacts").as_uri()
+    uri = next(c for c in calls if c[0] == "mlflow.set_tracking_uri")[1][0]
+    assert uri == f"sqlite:///{tmp_path / 'run' / 'mlflow.db'}"
+    params = next(c for c in calls if c[0] == "mlflow.log_params")[1][0]
+    assert params["optim.tau"] == 0.001 and params["logger.backends"] == '["wandb", "mlflow"]'
+
+    log.add_rewards(np.array([[1.5], [2.0]], dtype=np.float32))
+    log.log({"episode": 1, "return": 3.5, "SSN": 2,
+             "reward_terms": {t: [0.5] for t in REWARD_TERMS}})
+    tags = {"train/return", "train/SSN", "return/auv0"}
+    tags |= {f"reward/{t}" for t in REWARD_TERMS} | {f"reward_auv0/{t}" for t in REWARD_TERMS}
+    (logged,) = wb.logged
+    assert {k for k in logged if not k.endswith("step")} == tags
+    assert logged["return/auv0"] == 3.5 and logged["return/step"] == 1
+    (metrics,) = [c for c in calls if c[0] == "mlflow.log_metrics"]
+    assert set(metrics[1][0]) == tags and metrics[2] == {"step": 1}
+
+    video = tmp_path / "run" / "eval_video.mp4"
+    video.write_bytes(b"mp4")
+    frames = np.zeros((3, 8, 10, 3), np.uint8)
+    where = log.log_video(frames, str(video), 10.0, 1)
+    assert where == ["eval/video in W&B", "videos/eval_video.mp4 in MLflow"]
+    assert wb.logged[-1]["eval/video"] == ("Video", (1, 3, 3, 8, 10), 10, "mp4")
+    assert ("mlflow.log_artifact", (str(video), "videos"), {}) in calls
+    assert log.outputs() == ["W&B https://wandb.example/run", f"MLflow {uri}"]
+    log.close()
+    assert wb.finished and calls[-1][0] == "mlflow.end_run"
+
+
 @needs_torch
 def test_force_removes_what_the_loggers_and_the_video_wrote_and_nothing_else(tmp_path):
     run = tmp_path / "run"

@@ -181,8 +181,8 @@ class Backend:
             raise ValueError(f"logging backend {name!r}; expected one of {', '.join(BACKENDS)}")
 
     def log_scalars(self, scalars: dict[str, float], step: int) -> None:
-        for tag, value in scalars.items():
-            self.logger.log_scalar(tag, float(value), step=step)
+        """One episode's scalars, in one call (W&B and MLflow: one request)."""
+        self.logger.log_metrics({k: float(v) for k, v in scalars.items()}, step=step)
 
     def log_hparams(self, flat: dict) -> None:
         """The config (flattened keys; lists and dicts as JSON text)."""
@@ -219,7 +219,11 @@ class Backend:
             for f in getattr(self.logger.experiment, "files", {}).values():
                 f.close()
             return
-        self.logger.close()
+        self.logger.close()  # W&B: finishes the run
+        if self.name == "mlflow":  # MLFlowLogger leaves its run active
+            import mlflow
+
+            mlflow.end_run()
 
 
 def open_backends(cfg, resume_episodes: int | None) -> list[Backend]:

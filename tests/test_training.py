@@ -172,7 +172,7 @@ def test_td3_smoke_resume_exact_and_evaluate(tmp_path):
     assert [r["episode"] for r in rows_part] == ["1", "2", "3", "4"]
     for a, b in zip(rows_full, rows_part, strict=True):
         for k in ("frames", "updates", "return", "SSN", "sigma", "critic_loss", "actor_loss",
-                  "val_ARPT"):
+                  "val_ARPT", "agent_returns", "reward_target_distance", "reward_energy"):
             assert a[k] == b[k], (k, a[k], b[k])
     assert all(math.isfinite(float(r["critic_loss"])) for r in rows_full[2:])
     assert all(math.isfinite(float(r["actor_loss"])) for r in rows_full[2:])

@@ -204,7 +204,7 @@ class LoggerConfig:
     (skipped, with a message, without an offscreen GL backend)."""
     eval_video_frame_rate_hz: float = 10.0
     """Frames per simulated second of the video (1, 2, 5 or 10: the autopilot's ticks; 10
-    shows the waves, roll and heave)."""
+    shows the waves, roll and heave; with ``env.agent = usv`` 2, 5 or 10)."""
     eval_video_steps: int = 0
     """Control steps filmed (0: the whole episode, ``env.episode_steps``)."""
     eval_video_camera: str = "overview"
@@ -356,7 +356,7 @@ class Config:
                                 "true or false")
         from .log_backends import check_logger_config
 
-        check_logger_config(lg, e.n_auvs)
+        check_logger_config(lg, e)
         metrics = ("ARPT", "SDR_Mbps", "EC_W", "SSN") + (("usv_reward",) if e.agent == "usv"
                                                           else ())
         if lg.validation_metric not in metrics:

@@ -38,8 +38,9 @@ MLFLOW_ARTIFACTS = "mlflow_artifacts"
 """The MLflow artifacts (the evaluation video) in the run (without ``MLFLOW_TRACKING_URI``)."""
 
 
-def check_logger_config(lg, n_auvs: int) -> None:
-    """Checks the logging fields of a ``LoggerConfig`` (``backends``, ``eval_video_*``).
+def check_logger_config(lg, env) -> None:
+    """Checks the logging fields of a ``LoggerConfig`` (``backends``, ``eval_video_*``) for
+    the ``EnvConfig`` ``env``.
 
     Raises:
         ValueError, TypeError: the message names the field, its value and what was expected.
@@ -77,11 +78,15 @@ def check_logger_config(lg, n_auvs: int) -> None:
         raise ValueError(f"logger.eval_video_frame_rate_hz = {lg.eval_video_frame_rate_hz!r}; "
                          f"frames are taken at the autopilot's ticks ({tick_hz:g} Hz): "
                          f"expected one of {_divisors(tick_hz)}")
+    if env.agent == "usv" and lg.eval_video_frame_rate_hz == 1:
+        # one frame per control step: the USV's steps are its decisions, several seconds each
+        raise ValueError("logger.eval_video_frame_rate_hz = 1 with env.agent = 'usv': one "
+                         "frame per decision; expected 2, 5 or 10 frames per simulated second")
     if not isinstance(lg.eval_video_camera, str):
         raise TypeError(f"logger.eval_video_camera = {lg.eval_video_camera!r}; expected a "
                         "camera name")
     try:
-        check_camera(lg.eval_video_camera, n_auvs)
+        check_camera(lg.eval_video_camera, env.n_auvs)
     except ValueError as exc:
         raise ValueError(f"logger.eval_video_camera: {exc}") from None
 

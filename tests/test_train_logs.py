@@ -193,6 +193,7 @@ def test_logger_option_sets_tensorboard_and_backends():
     (["--eval-video", "3"], "logger.eval_video_frame_rate_hz = 3.0; frames are taken at the "
                             "autopilot's ticks (10 Hz): expected one of 1, 2, 5, 10"),
     (["--eval-video", "200"], "logger.eval_video_frame_rate_hz: frame_rate_hz = 200.0"),
+    (["--eval-video", "0"], "logger.eval_video_frame_rate_hz: frame_rate_hz = 0.0"),
     (["--eval-video", "1", "--set", "env.agent=usv"], "= 1 with env.agent = 'usv'"),
     (["--set", "logger.eval_video_camera=auv3_fpv"], "camera 'auv3_fpv' is not in the scene"),
     (["--set", "logger.eval_video_size=[641, 480]"], "width = 641; expected an even integer"),

@@ -8,8 +8,9 @@ One writer per run folder: a run holds an ``flock`` on ``.usvauv-mj.lock`` in it
 holder's pid, host and command. ``--force`` replaces the whole run (:func:`~.checkpoints.
 clear_run`: every file a run writes, and nothing else). ``--resume`` continues the run with
 its own configuration: an option or ``--set`` that would change it is refused, naming what
-differs, except the budget (``--episodes``, ``--frames``) and the checkpoint interval, which
-are recorded in its ``config.json`` and announced; ``--allow-changes`` branches the run with
+differs, except the budget (``--episodes``, ``--frames``), the checkpoint interval and how
+the run reports (``--logger``, ``--eval-video``), which are recorded in its ``config.json``
+and announced; ``--allow-changes`` branches the run with
 other values (recorded and announced the same way, and listed under ``_changed_on_resume``).
 """
 
@@ -77,7 +78,8 @@ def make_parser(algorithm: str) -> argparse.ArgumentParser:
                    help="with --resume: continue the run with the values of the options, "
                         "--set and --config that differ from its own (a branch of the run; "
                         "the new values are written into its config.json and announced); "
-                        "without it a resume refuses any change but the budget")
+                        "without it a resume refuses any change but the budget and how the "
+                        "run reports (--logger, --eval-video)")
     p.add_argument("--sync", action="store_true", help="collect in-process (no second process)")
     p.add_argument("--checkpoint-every", type=int, help="logger.checkpoint_every_episodes")
     p.add_argument("--validate-every", type=int, help="logger.validation_every_episodes")
@@ -175,8 +177,9 @@ def make_config(algorithm: str, argv=None) -> tuple[Config, argparse.Namespace]:
             raise ValueError(
                 f"--resume {args.resume}: the run was made with other values: "
                 + "; ".join(f"{k} = {a!r} in the run, {b!r} asked" for k, a, b in refused)
-                + ". A resumed run keeps its configuration (only --episodes, --frames and "
-                "--checkpoint-every may change): start a new run (another --output-dir), "
+                + ". A resumed run keeps its configuration (only --episodes, --frames, "
+                "--checkpoint-every, --logger and --eval-video may change): start a new run "
+                "(another --output-dir), "
                 "or branch this one with --allow-changes")
         args.resume_changes = [c for c in changes if c[0] != "logger.progress_bar"]
     elif args.allow_changes:

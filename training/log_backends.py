@@ -104,13 +104,17 @@ def check_backends_installed(cfg) -> None:
                              f"install 'usvauv_mj[{_EXTRA[name]}]' (or pip install {package})")
 
 
+_DEFAULT_RATE = object()
+"""``--eval-video`` without HZ (not a string: argparse would convert it with ``type``)."""
+
+
 def add_logging_options(p) -> None:
     """``--logger`` and ``--eval-video`` on a training script's parser."""
     p.add_argument("--logger", nargs="+", metavar="NAME",
                    help="where the scalars go besides train.csv: tensorboard (the default), "
                         "csv, wandb, mlflow, several (--logger tensorboard csv) or none "
                         "(logger.tensorboard and logger.backends)")
-    p.add_argument("--eval-video", nargs="?", type=float, const=0.0, default=None,
+    p.add_argument("--eval-video", nargs="?", type=float, const=_DEFAULT_RATE, default=None,
                    metavar="HZ",
                    help="at the end, film one evaluation episode of the final actor into "
                         "eval_video.mp4 and the loggers, HZ frames per simulated second (1, "
@@ -138,7 +142,7 @@ def logging_overrides(args) -> dict:
         over["logger.backends"] = list(dict.fromkeys(n for n in names if n in BACKENDS))
     if args.eval_video is not None:
         over["logger.eval_video"] = True
-        if args.eval_video:
+        if args.eval_video is not _DEFAULT_RATE:  # HZ given (checked with the config)
             over["logger.eval_video_frame_rate_hz"] = float(args.eval_video)
     return over
 

@@ -13,17 +13,24 @@ headings): what the AUV could know.
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numba
 import numpy as np
 
-__all__ = ["OBSERVATIONS", "OWN_DIM", "MATE_DIM", "K_NEAREST", "MATE_RANGE_M", "team_dim",
-           "own_features", "team_features", "target_bearing", "observe", "Feature",
-           "OWN_FEATURES", "MATE_FEATURES", "observation_layout"]
+__all__ = ["OBSERVATIONS", "USV_OBSERVATIONS", "OWN_DIM", "MATE_DIM", "K_NEAREST",
+           "MATE_RANGE_M", "team_dim", "own_features", "team_features", "target_bearing",
+           "observe", "Feature", "Layout", "OWN_FEATURES", "MATE_FEATURES", "observation_layout",
+           "check_observation"]
 
-#: Observation layouts a learner can read (``TaskConfig``-independent keys of the task).
+#: The per-AUV observations a learner can read: keys of the task's observation dict, and the
+#: ``observation=`` choices of every AUV interface.
 OBSERVATIONS = ("state", "team")
+#: The observation of the USV as a learning agent
+#: (:func:`usvauv_mj.suite.usv_agent.usv_observation`): the ``observation=`` choice of
+#: :class:`usvauv_mj.wrappers.torchrl_usv.UsvAgentEnv`.
+USV_OBSERVATIONS = ("usv",)
 #: Width of the own-AUV part: relative target (2), position (2), rho (1), I_border (1),
 #: velocity (2), cos/sin of heading, of the target bearing and of their difference (6).
 OWN_DIM = 14
@@ -84,37 +91,161 @@ MATE_FEATURES: tuple[Feature, ...] = (
 )
 
 
+class Layout(Sequence):
+    """An observation (or state) vector's entries in order: what index ``i`` of the vector is.
+
+    A sequence of :class:`Feature` (``layout[i].name``, ``.unit``, ``.meaning``), with the
+    look-ups a program needs::
+
+        layout = env.observation_layout
+        obs[layout.index("vx")]            # one entry by name
+        obs[layout.slice("mate1_")]        # a block: every entry whose name starts so
+        for name, unit, where in layout.rows(): ...
+
+    Attributes:
+        kind: what the vector is (``state``, ``team``, ``usv``, ``global_state``, or an
+            interface's joint vector such as ``joint_state``).
+        features: the entries, in order.
+    """
+
+    def __init__(self, kind: str, features) -> None:
+        self.kind = str(kind)
+        self.features: tuple[Feature, ...] = tuple(features)
+        self._index = {f.name: i for i, f in enumerate(self.features)}
+        if len(self._index) != len(self.features):
+            raise ValueError(f"layout {kind!r} repeats a name")
+
+    def __len__(self) -> int:
+        return len(self.features)
+
+    def __getitem__(self, i):
+        return self.features[i]
+
+    def __iter__(self):
+        return iter(self.features)
+
+    def __eq__(self, other) -> bool:
+        if isinstance(other, Layout):
+            return self.kind == other.kind and self.features == other.features
+        return NotImplemented
+
+    def __hash__(self) -> int:
+        return hash((self.kind, self.features))
+
+    def __repr__(self) -> str:
+        return f"Layout({self.kind!r}, width {len(self)})"
+
+    @property
+    def width(self) -> int:
+        """Number of entries (the vector's length)."""
+        return len(self.features)
+
+    @property
+    def names(self) -> tuple[str, ...]:
+        """The entries' names, in order."""
+        return tuple(f.name for f in self.features)
+
+    def index(self, name: str) -> int:
+        """The index of the entry called ``name``.
+
+        Raises:
+            ValueError: no entry has that name.
+        """
+        if name not in self._index:
+            raise ValueError(f"no entry {name!r} in the {self.kind} layout; its entries: "
+                             f"{', '.join(self.names[:8])}{' ...' if len(self) > 8 else ''}")
+        return self._index[name]
+
+    def slice(self, name: str) -> slice:
+        """Where ``name`` is: the entry of that name (a slice of width 1), or else the block
+        of every entry whose name starts with ``name`` (e.g. ``"mate1_"``, ``"auv0."``).
+
+        Raises:
+            ValueError: no entry matches, or the matching entries are not contiguous.
+        """
+        if name in self._index:
+            i = self._index[name]
+            return slice(i, i + 1)
+        hits = [i for i, f in enumerate(self.features) if f.name.startswith(name)]
+        if not hits:
+            raise ValueError(f"no entry named {name!r} or starting with it in the {self.kind} "
+                             "layout")
+        if hits != list(range(hits[0], hits[-1] + 1)):
+            raise ValueError(f"the entries starting with {name!r} are not contiguous in the "
+                             f"{self.kind} layout")
+        return slice(hits[0], hits[-1] + 1)
+
+    def rows(self) -> list[tuple[str, str, slice]]:
+        """``(name, unit, slice)`` of every entry, in order."""
+        return [(f.name, f.unit, slice(i, i + 1)) for i, f in enumerate(self.features)]
+
+    def as_dicts(self) -> list[dict]:
+        """Every entry as ``{"index", "name", "unit", "meaning"}`` (JSON-ready)."""
+        return [dict(index=i, name=f.name, unit=f.unit, meaning=f.meaning)
+                for i, f in enumerate(self.features)]
+
+    def prefixed(self, prefix: str, kind: str | None = None) -> Layout:
+        """The same entries with ``prefix`` before each name (a block of a joint vector)."""
+        return Layout(kind or self.kind,
+                      (Feature(prefix + f.name, f.unit, f.meaning) for f in self.features))
+
+    @staticmethod
+    def joint(kind: str, parts) -> Layout:
+        """The layout of the concatenation of ``parts`` (layouts), in order."""
+        return Layout(kind, (f for part in parts for f in part))
+
+
+def check_observation(observation, choices: tuple[str, ...] = OBSERVATIONS) -> str:
+    """Returns ``observation`` if it is one of ``choices``.
+
+    Raises:
+        ValueError: anything else, naming the value and the choices.
+    """
+    if not isinstance(observation, str) or observation not in choices:
+        raise ValueError(f"observation = {observation!r}; expected one of "
+                         f"{', '.join(repr(c) for c in choices)}")
+    return observation
+
+
 def observation_layout(kind: str = "state", n_auvs: int = 2,
-                       k_nearest: int = K_NEAREST) -> tuple[Feature, ...]:
-    """The entries of one AUV's observation vector, index by index.
+                       k_nearest: int = K_NEAREST) -> Layout:
+    """The entries of one agent's observation vector, index by index.
 
     ``state`` (paper eq. 21 + navigation) starts with the other AUVs' positions relative to
     this one (in index order, this AUV left out) and then has the own part
     (:data:`OWN_FEATURES`); ``team`` has the own part and then ``k_nearest`` mate slots
-    (:data:`MATE_FEATURES`, nearest first).
+    (:data:`MATE_FEATURES`, nearest first); ``usv`` is the USV agent's observation
+    (:data:`usvauv_mj.suite.usv_agent.USV_FEATURES`). The layout of an interface's vector
+    (a joint one included): :func:`usvauv_mj.wrappers.observation_layout`; of the global
+    state: :func:`usvauv_mj.suite.global_state.state_layout`.
 
     Args:
-        kind: ``state`` or ``team``.
-        n_auvs: team size N, 1..4 (``state`` only; ``team`` does not depend on it).
+        kind: ``state``, ``team`` or ``usv``.
+        n_auvs: team size N, 1..4 (``state`` only; ``team`` and ``usv`` do not depend on it).
         k_nearest: mate slots of ``team``.
 
     Raises:
         ValueError: an unknown ``kind`` or an ``n_auvs`` outside 1..4.
     """
-    if kind not in OBSERVATIONS:
-        raise ValueError(f"kind = {kind!r}; expected one of {', '.join(OBSERVATIONS)}")
-    if isinstance(n_auvs, bool) or not isinstance(n_auvs, int) or not 1 <= n_auvs <= 4:
+    if kind not in OBSERVATIONS + USV_OBSERVATIONS:
+        raise ValueError(f"kind = {kind!r}; expected one of "
+                         f"{', '.join(OBSERVATIONS + USV_OBSERVATIONS)}")
+    if isinstance(n_auvs, bool) or not isinstance(n_auvs, int | np.integer) or not 1 <= n_auvs <= 4:
         raise ValueError(f"n_auvs = {n_auvs!r}; expected an integer in 1..4")
+    if kind == "usv":
+        from usvauv_mj.suite.usv_agent import USV_FEATURES
+
+        return Layout("usv", USV_FEATURES)
     if kind == "team":
-        return OWN_FEATURES + tuple(
+        return Layout("team", OWN_FEATURES + tuple(
             Feature(f"mate{j + 1}_{f.name}", f.unit, f"slot {j + 1} (nearest first): {f.meaning}")
-            for j in range(k_nearest) for f in MATE_FEATURES)
+            for j in range(k_nearest) for f in MATE_FEATURES))
     others = tuple(
         Feature(f"other{j + 1}_{axis}", "m / ||b||",
                 f"{axis[1]} of the {_ORDINAL[j]} other AUV (index order, self left out) minus "
                 f"the AUV's, both estimated")
-        for j in range(n_auvs - 1) for axis in ("dx", "dy"))
-    return others + OWN_FEATURES
+        for j in range(int(n_auvs) - 1) for axis in ("dx", "dy"))
+    return Layout("state", others + OWN_FEATURES)
 
 
 _ORDINAL = ("first", "second", "third")

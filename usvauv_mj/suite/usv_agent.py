@@ -52,6 +52,7 @@ __all__ = [
     "USV_REWARDS",
     "OBS_DIM",
     "USV_DIM",
+    "USV_FEATURES",
     "SLOT_DIM",
     "UsvAgentConfig",
     "UsvView",
@@ -81,6 +82,33 @@ SHIPPED_USV_ACTORS = {"td3_rs": os.path.join(_ASSETS, "usv_td3_rs.npz"),
 
 _HALF = np.array([DOMAIN.x_m, DOMAIN.y_m]) / 2.0  # L/2: the normaliser of positions (m)
 _CENTRE = np.array(DOMAIN.center_xy)
+
+
+def _usv_features():
+    from usvauv_mj.suite.observations import Feature
+
+    own = (
+        Feature("usv_x", "m / (L/2)", "x of the USV's GPS fix minus the area's centre"),
+        Feature("usv_y", "m / (L/2)", "y of the USV's GPS fix minus the area's centre"),
+        Feature("usv_vx", "m/s / 2.5 m/s", "the USV's velocity over ground from its last two "
+                "GPS fixes, x, over its cruise speed"),
+        Feature("usv_vy", "m/s / 2.5 m/s", "the same, y"),
+        Feature("usv_cos_heading", "-", "cos of the USV's heading (attitude sensor)"),
+        Feature("usv_sin_heading", "-", "sin of the USV's heading"),
+    )
+    slot = (("dx", "x of the AUV's USBL/EKF estimate minus the USV's GPS fix"),
+            ("dy", "y of the same"),
+            ("target_dx", "x of the AUV's target node minus the USV's GPS fix"),
+            ("target_dy", "y of the same"),
+            ("mask", "1 if the team has this AUV, else 0 (and the slot is 0)"))
+    return own + tuple(
+        Feature(f"auv{k}_{name}", "-" if name == "mask" else "m / (L/2)", meaning)
+        for k in range(MAX_AUVS) for name, meaning in slot)
+
+
+#: The entries of :func:`usv_observation`, index by index (L/2 = 100 m: half the area's side;
+#: the area's centre is (100, 100) m).
+USV_FEATURES = _usv_features()
 
 
 @dataclass(frozen=True)

@@ -18,6 +18,12 @@ key                    shape            meaning (units)
 ``usv_position``       (3,)             the USV's GPS fix (m, world)
 =====================  ===============  ======================================================
 
+``TaskConfig.observation`` (``None``: both) keeps one of ``state`` / ``team`` in the dict.
+The entries of each vector by name and unit:
+:func:`~usvauv_mj.suite.observations.observation_layout` (``task.observation_layout()``).
+The global state of the whole task, for centralised critics: ``task.global_state(physics)``
+(:mod:`~usvauv_mj.suite.global_state`).
+
 Action: (N, 2) in [-1, 1]: ``[v_norm, theta_norm]`` per AUV, mapped to a speed over ground in
 [V_min, V_max] and a heading in [-pi, pi] (eq. 22) and handed to the autopilots. Actions
 outside [-1, 1] are refused (the spec is enforced: clip exploration noise in the agent).
@@ -73,7 +79,16 @@ from usvauv_mj.sim import Simulation, place_on_surface
 from usvauv_mj.suite.actions import V_MAX_M_S, V_MIN_M_S, action_to_command, check_action
 from usvauv_mj.suite.iout import NetworkConfig, SensorNetwork, UplinkConfig, Uploads
 from usvauv_mj.suite.metrics import EpisodeMetrics
-from usvauv_mj.suite.observations import observe, own_features, team_dim, team_features
+from usvauv_mj.suite.observations import (
+    OBSERVATIONS,
+    Layout,
+    check_observation,
+    observation_layout,
+    observe,
+    own_features,
+    team_dim,
+    team_features,
+)
 from usvauv_mj.suite.record import StepRecord
 from usvauv_mj.suite.reward import REWARD_TERMS, RewardWeights
 from usvauv_mj.suite.step_kernel import step_bookkeeping
@@ -289,6 +304,9 @@ class TaskConfig:
     """Distance below which two AUVs count as colliding (metric) (m)."""
     use_ekf: bool = True
     """Fuse dead reckoning with the USBL fixes (False: raw fixes)."""
+    observation: str | None = None
+    """Which per-AUV observation the observation dict carries: ``state`` or ``team``
+    (``OBSERVATIONS``), or None for both. The wrappers take their own ``observation=``."""
     reward: RewardWeights | dict | str = field(default_factory=RewardWeights)
     """Weights and form of the reward terms: a :class:`RewardWeights`, a dict of its fields
     over the defaults (e.g. ``{"energy": 0.0, "collision": 2.0}``), ``"default"`` or
@@ -360,6 +378,8 @@ class TaskConfig:
                       unit="m")
         if not isinstance(self.use_ekf, bool | np.bool_):
             raise TypeError(f"use_ekf = {self.use_ekf!r}; expected True or False")
+        if self.observation is not None:
+            check_observation(self.observation, OBSERVATIONS)
         for name, cls in (("reward", RewardWeights), ("network", NetworkConfig),
                           ("uplink", UplinkConfig)):
             if not isinstance(getattr(self, name), cls):
@@ -609,14 +629,23 @@ class DataCollection(base.Task):
     def observation_spec(self, physics: Physics) -> dict:
         del physics
         n = self.n
-        return {
+        return self._learner_keys({
             "state": specs.Array((n, state_dim(n)), np.float64, name="state"),
             "team": specs.Array((n, team_dim()), np.float64, name="team"),
             "position_estimate": specs.Array((n, 3), np.float64, name="position_estimate"),
             "target_position": specs.Array((n, 2), np.float64, name="target_position"),
             "servicing": specs.Array((n,), np.float64, name="servicing"),
             "usv_position": specs.Array((3,), np.float64, name="usv_position"),
-        }
+        })
+
+    def _learner_keys(self, obs: dict) -> dict:
+        """``obs`` without the per-AUV observation ``TaskConfig.observation`` leaves out."""
+        keep = self.config.observation
+        if keep is not None:
+            for kind in OBSERVATIONS:
+                if kind != keep:
+                    del obs[kind]
+        return obs
 
     def reward_spec(self) -> specs.Array:
         return specs.Array((self.n,), np.float64, name="reward")
@@ -732,14 +761,44 @@ class DataCollection(base.Task):
         state, team = observe(est, self.velocity_estimate, self.heading_estimate, tgt_xy,
                               net.n_full / net.config.n_nodes, self._border, _B_NORM,
                               V_MAX_M_S)
-        return {
+        return self._learner_keys({
             "state": state,
             "team": team,
             "position_estimate": est.copy(),
             "target_position": tgt_xy,
             "servicing": self.servicing.astype(np.float64),
             "usv_position": np.asarray(self.gps, float).copy(),
-        }
+        })
+
+    def observation_layout(self, kind: str | None = None) -> Layout:
+        """The entries of one AUV's ``kind`` vector (default: ``TaskConfig.observation``, or
+        ``state``) for this task's N: :func:`~usvauv_mj.suite.observations.observation_layout`.
+
+        Raises:
+            ValueError: an unknown kind.
+        """
+        kind = kind or self.config.observation or "state"
+        return observation_layout(check_observation(kind, OBSERVATIONS), self.n)
+
+    def state_layout(self) -> Layout:
+        """The entries of :meth:`global_state`
+        (:func:`~usvauv_mj.suite.global_state.state_layout` for this N and node count)."""
+        from usvauv_mj.suite.global_state import state_layout
+
+        return state_layout(self.n, self.config.network.n_nodes)
+
+    def global_state(self, physics: Physics) -> np.ndarray:
+        """The global state of the task now, for a centralised critic (true positions and
+        velocities of every vehicle, targets, uploads, buffers; layout
+        :meth:`state_layout`): :func:`usvauv_mj.suite.global_state.global_state`. It reads
+        and draws nothing that the episode depends on.
+
+        Raises:
+            RuntimeError: no episode yet (call ``env.reset()`` first).
+        """
+        from usvauv_mj.suite.global_state import global_state
+
+        return global_state(self, physics)
 
     def observation_reference(self) -> dict:
         """``state`` and ``team`` computed with the NumPy functions

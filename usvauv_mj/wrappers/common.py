@@ -10,7 +10,8 @@ if TYPE_CHECKING:
     from usvauv_mj.hydro.seas import SeaConfig
 
 __all__ = ["make_dm_env", "reseed", "close_dm_env", "render_rgb", "RENDER_MODES",
-           "NO_EPISODE", "check_episode_running"]
+           "NO_EPISODE", "check_episode_running", "check_action_frame", "to_task_action",
+           "check_dm_observation", "task_global_state"]
 
 NO_EPISODE = ("step() with no episode running (the last one ended, or reset() was never "
               "called); call reset() first")
@@ -84,3 +85,49 @@ def close_dm_env(dm_env) -> None:
     hydro = getattr(dm_env.physics, "hydro", None)
     if hydro is not None and not hydro.closed:
         hydro.close()
+
+
+def check_action_frame(action_frame) -> str:
+    """Returns ``action_frame`` if it is one of ``usvauv_mj.suite.actions.ACTION_FRAMES``.
+
+    Raises:
+        ValueError: anything else, naming the value and the choices.
+    """
+    from usvauv_mj.suite.actions import ACTION_FRAMES
+
+    if not isinstance(action_frame, str) or action_frame not in ACTION_FRAMES:
+        raise ValueError(f"action_frame = {action_frame!r}; expected one of "
+                         f"{', '.join(repr(f) for f in ACTION_FRAMES)}")
+    return action_frame
+
+
+def to_task_action(action: np.ndarray, action_frame: str, last_observation) -> np.ndarray:
+    """The task's (eq. 22) action of an (N, 2) action given in ``action_frame``: ``target``
+    turns the heading relative to each AUV's target bearing, read from the last observation
+    (:func:`usvauv_mj.suite.actions.from_target_frame`); ``absolute`` is unchanged."""
+    if action_frame != "target":
+        return action
+    from usvauv_mj.suite.actions import from_target_frame
+
+    o = last_observation
+    return from_target_frame(action, o["position_estimate"], o["target_position"])
+
+
+def check_dm_observation(dm_env, observation: str) -> None:
+    """Raises ``ValueError`` if ``dm_env``'s observation dict leaves ``observation`` out
+    (``TaskConfig.observation`` set to the other kind)."""
+    keep = getattr(dm_env.task.config, "observation", None)
+    if keep is not None and keep != observation:
+        raise ValueError(f"observation = {observation!r}, but the task was built with "
+                         f"observation = {keep!r}, which leaves {observation!r} out of its "
+                         "observation dict")
+
+
+def task_global_state(dm_env) -> np.ndarray:
+    """The task's global state (float32) now: ``dm_env.task.global_state(dm_env.physics)``
+    (:func:`usvauv_mj.suite.global_state.global_state`).
+
+    Raises:
+        RuntimeError: no episode yet (call ``reset()`` first).
+    """
+    return dm_env.task.global_state(dm_env.physics).astype(np.float32)

@@ -1,12 +1,16 @@
-"""A PettingZoo ``ParallelEnv`` of the data-collection task: ``usvauv_mj.wrappers.parallel_env``.
+"""A PettingZoo ``ParallelEnv`` of the data-collection task: ``usvauv_mj.wrappers.parallel_env``
+(and its AEC form, ``usvauv_mj.wrappers.aec_env``).
 
-Agents ``auv0`` ... ``auv{N-1}``. Per agent: observation ``Box(-inf, inf, (14 + 2(N-1),))``
-float32 (the task's ``state`` row of that AUV), action ``Box(-1, 1, (2,))`` float32
-(``[v_norm, theta_norm]``), its own reward, termination and truncation. The team ends together
-(one task): a failure terminates every agent, the time limit truncates every agent, and then
-``agents`` is empty until the next ``reset``. ``infos[agent]`` carries ``servicing`` (1.0
-while the AUV hovers uploading: its action is unused) and ``reward_terms``; on the last step
-also ``metrics`` and ``failure``.
+Agents ``auv0`` ... ``auv{N-1}``. Per agent: observation ``Box(-inf, inf, (D,))`` float32,
+the task's ``state`` row of that AUV (D = 14 + 2(N-1)) or its ``team`` row
+(``observation="team"``, D = 32), action ``Box(-1, 1, (2,))`` float32 (``[v_norm,
+theta_norm]``; ``action_frame="target"``: theta relative to the target's bearing), its own
+reward, termination and truncation. The team ends together (one task): a failure terminates
+every agent, the time limit truncates every agent, and then ``agents`` is empty until the
+next ``reset``. ``infos[agent]`` carries ``servicing`` (1.0 while the AUV hovers uploading:
+its action is unused) and ``reward_terms``; on the last step also ``metrics`` and
+``failure``. ``state()`` is the task's global state (``state_space``, ``state_layout``) for
+centralised critics.
 """
 
 from __future__ import annotations
@@ -16,16 +20,19 @@ from gymnasium import spaces
 from pettingzoo import ParallelEnv
 
 from usvauv_mj.hydro.seas import SeaConfig
-from usvauv_mj.suite.usv_auv import state_dim
+from usvauv_mj.suite.observations import OBSERVATIONS, Layout, check_observation
 from usvauv_mj.threads import configure_torch_threads
 from usvauv_mj.wrappers.common import (
     RENDER_MODES,
+    check_action_frame,
     check_episode_running,
     check_render_mode,
     close_dm_env,
     make_dm_env,
     render_rgb,
     reseed,
+    task_global_state,
+    to_task_action,
 )
 
 __all__ = ["DataCollectionParallelEnv"]
@@ -41,6 +48,9 @@ class DataCollectionParallelEnv(ParallelEnv):
             ``reward`` pass through to ``TaskConfig`` with the other task keywords.
         usv_planner: USV planner.
         seed: seed of the task's random state until ``reset(seed=...)`` gives another.
+        observation: what each agent observes: ``state`` or ``team``.
+        action_frame: ``absolute`` (eq. 22) or ``target``
+            (:func:`usvauv_mj.suite.actions.from_target_frame`).
         render_mode: ``None`` or ``"rgb_array"`` (``render()`` returns the frame).
         render_kwargs: ``camera``, ``height``, ``width``, ``overlay`` of
             ``usvauv_mj.rendering.video.render_frame``.
@@ -51,7 +61,7 @@ class DataCollectionParallelEnv(ParallelEnv):
     thread (:func:`usvauv_mj.threads.configure_torch_threads`).
 
     Raises:
-        ValueError: a bad task configuration or render mode.
+        ValueError: a bad task configuration, observation, action frame or render mode.
     """
 
     metadata = {"name": "usvauv_mj_data_collection_v0", "render_modes": list(RENDER_MODES),
@@ -60,16 +70,26 @@ class DataCollectionParallelEnv(ParallelEnv):
     def __init__(self, n_auvs: int = 2, sea: str | SeaConfig = "extreme",
                  usv_planner: str = "fim", seed: int | None = None,
                  render_mode: str | None = None, render_kwargs: dict | None = None,
+                 observation: str = "state", action_frame: str = "absolute",
                  **task_kwargs) -> None:
         configure_torch_threads(once=True)  # only if torch is imported; never imports it
         check_render_mode(render_mode)
+        self.observation_kind = check_observation(observation, OBSERVATIONS)
+        self.action_frame = check_action_frame(action_frame)
         self.render_kwargs = dict(render_kwargs or {})
         self.render_mode = render_mode
         self.dm_env = make_dm_env(n_auvs, sea, usv_planner, seed, **task_kwargs)
-        self.n_auvs = int(n_auvs)
+        self.n_auvs = int(self.dm_env.task.n)
         self.possible_agents = [f"auv{k}" for k in range(self.n_auvs)]
         self.agents: list[str] = []
-        d = state_dim(self.n_auvs)
+        self._last_obs = None
+        self.observation_layout: Layout = self.task.observation_layout(observation)
+        """Each agent's observation entries, index by index (names, units, slices)."""
+        self.state_layout: Layout = self.task.state_layout()
+        """The entries of :meth:`state`."""
+        self.state_space = spaces.Box(-np.inf, np.inf, (len(self.state_layout),), np.float32)
+        """The space of :meth:`state`."""
+        d = len(self.observation_layout)
         self._observation_spaces = {a: spaces.Box(-np.inf, np.inf, (d,), np.float32)
                                     for a in self.possible_agents}
         self._action_spaces = {a: spaces.Box(-1.0, 1.0, (2,), np.float32)
@@ -86,8 +106,20 @@ class DataCollectionParallelEnv(ParallelEnv):
     def action_space(self, agent: str) -> spaces.Box:
         return self._action_spaces[agent]
 
+    def state(self) -> np.ndarray:
+        """The task's global state now (float32, :attr:`state_space`; entries
+        :attr:`state_layout`): true positions and velocities of every vehicle, targets,
+        uploads and buffers (:func:`usvauv_mj.suite.global_state.global_state`), for a
+        centralised critic.
+
+        Raises:
+            RuntimeError: no episode yet (call ``reset()`` first).
+        """
+        return task_global_state(self.dm_env)
+
     def _split(self, ts):
-        state = np.asarray(ts.observation["state"], dtype=np.float32)
+        self._last_obs = ts.observation
+        state = np.asarray(ts.observation[self.observation_kind], dtype=np.float32)
         serv = ts.observation["servicing"]
         obs = {a: state[k] for k, a in enumerate(self.possible_agents)}
         infos = {a: {"servicing": float(serv[k])} for k, a in enumerate(self.possible_agents)}
@@ -127,6 +159,10 @@ class DataCollectionParallelEnv(ParallelEnv):
                                  "[v_norm, theta_norm]")
             rows.append(a_k)
         a = np.stack(rows)
+        if self.action_frame == "target":
+            from usvauv_mj.suite.actions import check_action
+
+            a = to_task_action(check_action(a, self.n_auvs), "target", self._last_obs)
         ts = self.dm_env.step(a)
         obs, infos = self._split(ts)
         reward = np.asarray(ts.reward, float).reshape(-1)

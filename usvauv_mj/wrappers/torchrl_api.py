@@ -13,15 +13,32 @@ from torchrl.data import Bounded, Categorical, Composite, Unbounded
 from torchrl.envs import EnvBase
 
 from usvauv_mj.hydro.seas import SeaConfig
-from usvauv_mj.suite.actions import ACTION_FRAMES, check_action, from_target_frame
-from usvauv_mj.suite.observations import OBSERVATIONS, team_dim
-from usvauv_mj.suite.usv_auv import state_dim
+from usvauv_mj.suite.actions import check_action
+from usvauv_mj.suite.observations import OBSERVATIONS, Layout, check_observation
 from usvauv_mj.threads import configure_torch_threads
-from usvauv_mj.wrappers.common import check_episode_running, close_dm_env, make_dm_env, reseed
+from usvauv_mj.wrappers.common import (
+    check_action_frame,
+    check_dm_observation,
+    check_episode_running,
+    close_dm_env,
+    make_dm_env,
+    reseed,
+    task_global_state,
+    to_task_action,
+)
 
-__all__ = ["UsvAuvEnv", "ArrayStepping", "DONE_KEYS", "team_done_spec", "fill_done"]
+__all__ = ["UsvAuvEnv", "ArrayStepping", "DONE_KEYS", "STATE_KEY", "team_done_spec",
+           "fill_done", "state_spec"]
 
 DONE_KEYS = ("done", "terminated", "truncated")
+#: The root key of the task's global state (what a centralised critic reads; VMAS's and
+#: BenchMARL's name for it).
+STATE_KEY = "state"
+
+
+def state_spec(layout: Layout) -> Unbounded:
+    """The spec of the global state: float32, (len(layout),)."""
+    return Unbounded(shape=(len(layout),), dtype=torch.float32)
 
 
 def team_done_spec(n: int) -> Composite:
@@ -43,10 +60,21 @@ def fill_done(out: dict, agents: TensorDict, n: int, last: bool, term: bool) -> 
 
 class ArrayStepping:
     """TorchRL's ``_reset`` / ``_step`` built on an environment's NumPy interface
-    (``reset_arrays``, ``step_arrays`` and ``n_agents``): the values go under
-    ``("agents", ...)`` with the team's done keys (:func:`fill_done`)."""
+    (``reset_arrays``, ``step_arrays``, ``n_agents`` and ``dm_env``): the values go under
+    ``("agents", ...)`` with the team's done keys (:func:`fill_done`) and the task's global
+    state at the root (:data:`STATE_KEY`)."""
 
     n_agents: int
+
+    def global_state(self) -> np.ndarray:
+        """The task's global state now (float32; entries ``self.state_layout``): what
+        ``reset()`` / ``step()`` put under ``"state"``
+        (:func:`usvauv_mj.suite.global_state.global_state`).
+
+        Raises:
+            RuntimeError: no episode yet (call ``reset()`` first).
+        """
+        return task_global_state(self.dm_env)
 
     def _agents(self, obs: np.ndarray, servicing: np.ndarray) -> TensorDict:
         return TensorDict({"observation": torch.from_numpy(obs),
@@ -54,7 +82,7 @@ class ArrayStepping:
                           batch_size=[self.n_agents])
 
     def _out(self, agents: TensorDict, last: bool, term: bool) -> TensorDict:
-        out = {"agents": agents}
+        out = {"agents": agents, STATE_KEY: torch.from_numpy(self.global_state())}
         fill_done(out, agents, self.n_agents, last, term)
         return TensorDict(out, batch_size=[])
 
@@ -78,6 +106,10 @@ class UsvAuvEnv(ArrayStepping, EnvBase):
     ("agents", "observation")       (N, D)  per-AUV ``state`` (eq. 21 + navigation) or ``team``
                                             (N-independent, :mod:`~usvauv_mj.suite.observations`)
     ("agents", "servicing")         (N, 1)  1 while the AUV hovers uploading (action unused)
+    "state"                         (S,)    the task's global state (true positions and
+                                            velocities, targets, uploads, buffers: a
+                                            centralised critic's input,
+                                            :mod:`~usvauv_mj.suite.global_state`)
     ("agents", "action")            (N, 2)  [v_norm, theta_norm] in [-1, 1] (``target`` frame:
                                             theta relative to the target's bearing)
     ("agents", "reward")            (N, 1)  the task's per-AUV reward, raw
@@ -86,6 +118,9 @@ class UsvAuvEnv(ArrayStepping, EnvBase):
     ("agents", done / terminated /  (N, 1)  the same, per agent (what ``TD3Loss`` & co. and
     truncated)                              BenchMARL read with the ``agents`` group)
     ==============================  ======  ==================================================
+
+    ``env.observation_layout`` and ``env.state_layout`` name every entry of the observation
+    row and of the state (:class:`~usvauv_mj.suite.observations.Layout`).
 
     Args:
         n_auvs: AUVs (agents), 1..4.
@@ -106,7 +141,8 @@ class UsvAuvEnv(ArrayStepping, EnvBase):
     ``OMP_NUM_THREADS`` / ``MKL_NUM_THREADS``, :func:`usvauv_mj.threads.set_torch_threads`).
 
     Raises:
-        ValueError: a bad task configuration.
+        ValueError: a bad task configuration, observation or action frame, or a ``dm_env``
+            whose observation dict leaves ``observation`` out.
     """
 
     batch_locked = True
@@ -116,12 +152,10 @@ class UsvAuvEnv(ArrayStepping, EnvBase):
                  observation: str = "state", action_frame: str = "absolute",
                  **task_kwargs) -> None:
         configure_torch_threads(once=True)
-        if observation not in OBSERVATIONS:
-            raise ValueError(f"observation = {observation!r}; expected one of "
-                             f"{', '.join(OBSERVATIONS)}")
-        if action_frame not in ACTION_FRAMES:
-            raise ValueError(f"action_frame = {action_frame!r}; expected one of "
-                             f"{', '.join(ACTION_FRAMES)}")
+        check_observation(observation, OBSERVATIONS)
+        check_action_frame(action_frame)
+        if dm_env is not None:
+            check_dm_observation(dm_env, observation)
         super().__init__(device="cpu", batch_size=torch.Size([]))
         self.dm_env = (dm_env if dm_env is not None
                        else make_dm_env(n_auvs, sea, usv_planner, seed, **task_kwargs))
@@ -129,13 +163,18 @@ class UsvAuvEnv(ArrayStepping, EnvBase):
         self.observation_key, self.action_frame = observation, action_frame
         self._last_obs = None
         self._running = False  # an episode to step: set by _reset, cleared at its end
-        d = team_dim() if observation == "team" else state_dim(n)
+        self.observation_layout: Layout = self.task.observation_layout(observation)
+        """The entries of one agent's observation row (names, units, slices)."""
+        self.state_layout: Layout = self.task.state_layout()
+        """The entries of the ``"state"`` key."""
+        d = len(self.observation_layout)
         self.n_agents, self.obs_dim = n, d
         self.observation_spec = Composite(
             agents=Composite(
                 observation=Unbounded(shape=(n, d), dtype=torch.float32),
                 servicing=Unbounded(shape=(n, 1), dtype=torch.float32),
-                shape=(n,)))
+                shape=(n,)),
+            **{STATE_KEY: state_spec(self.state_layout)})
         self.action_spec = Composite(agents=Composite(
             action=Bounded(-1.0, 1.0, shape=(n, 2), dtype=torch.float32), shape=(n,)))
         self.reward_spec = Composite(agents=Composite(
@@ -177,10 +216,8 @@ class UsvAuvEnv(ArrayStepping, EnvBase):
                 exploration noise in the agent).
         """
         check_episode_running(self._running)
-        a = check_action(action, self.n_agents)
-        if self.action_frame == "target":
-            o = self._last_obs
-            a = from_target_frame(a, o["position_estimate"], o["target_position"])
+        a = to_task_action(check_action(action, self.n_agents), self.action_frame,
+                           self._last_obs)
         ts = self.dm_env.step(a)
         obs, servicing = self._obs_arrays(ts)
         last = bool(ts.last())

@@ -19,6 +19,12 @@ from torchrl.envs import EnvBase
 
 from usvauv_mj.hydro.seas import SeaConfig
 from usvauv_mj.suite.actions import check_action
+from usvauv_mj.suite.observations import (
+    USV_OBSERVATIONS,
+    Layout,
+    check_observation,
+    observation_layout,
+)
 from usvauv_mj.suite.usv_agent import (
     OBS_DIM,
     UsvAgentConfig,
@@ -29,7 +35,7 @@ from usvauv_mj.suite.usv_agent import (
 )
 from usvauv_mj.threads import configure_torch_threads
 from usvauv_mj.wrappers.common import check_episode_running, close_dm_env, make_dm_env, reseed
-from usvauv_mj.wrappers.torchrl_api import ArrayStepping, team_done_spec
+from usvauv_mj.wrappers.torchrl_api import STATE_KEY, ArrayStepping, state_spec, team_done_spec
 
 __all__ = ["UsvAgentEnv", "frozen_auv_policy"]
 
@@ -43,6 +49,7 @@ class UsvAgentEnv(ArrayStepping, EnvBase):
     ("agents", "observation")       (1, D)  :func:`usvauv_mj.suite.usv_agent.usv_observation`
                                             (D = 26 for every N)
     ("agents", "servicing")         (1, 1)  always 0 (the USV never hovers to upload)
+    "state"                         (S,)    the task's global state, as in ``UsvAuvEnv``
     ("agents", "action")            (1, 2)  waypoint step in [-1, 1]^2 of the reach square
     ("agents", "reward")            (1, 1)  mean R/S or R/D over the decision's steps
     done / terminated / truncated   (1,)    the task's episode end (time limit: truncated;
@@ -61,6 +68,8 @@ class UsvAgentEnv(ArrayStepping, EnvBase):
             or an actor path.
         agent: the agent's action bound and reward parameters (its ``reward`` and
             ``decision_interval_s`` are set from ``usv_reward`` and the task).
+        observation: what the USV observes: ``usv`` (its own view, the only one: the AUVs'
+            ``state`` and ``team`` are what the frozen AUV policy reads).
         **task_kwargs: other ``TaskConfig`` fields (``sea_overrides``, ``sea_ranges``,
             ``reward`` ...; ``usv_planner`` is refused: the environment steers the USV
             itself).
@@ -76,8 +85,10 @@ class UsvAgentEnv(ArrayStepping, EnvBase):
 
     def __init__(self, n_auvs: int = 2, sea: str | SeaConfig = "extreme", seed: int = 0,
                  usv_reward: str = "rs", auv_policy: str = "auto",
-                 agent: UsvAgentConfig | None = None, **task_kwargs) -> None:
+                 agent: UsvAgentConfig | None = None, observation: str = "usv",
+                 **task_kwargs) -> None:
         configure_torch_threads(once=True)
+        check_observation(observation, USV_OBSERVATIONS)
         if "usv_planner" in task_kwargs:
             raise ValueError("usv_planner is not an option of the USV environment: the agent "
                              "steers the USV (the task runs the 'external' planner)")
@@ -93,9 +104,16 @@ class UsvAgentEnv(ArrayStepping, EnvBase):
         self.auv_policy, self.auv_policy_description = frozen_auv_policy(
             auv_policy, cfg.n_auvs, seed, sea)
         self.n_agents, self.obs_dim = 1, OBS_DIM
-        self.observation_spec = Composite(agents=Composite(
-            observation=Unbounded(shape=(1, OBS_DIM), dtype=torch.float32),
-            servicing=Unbounded(shape=(1, 1), dtype=torch.float32), shape=(1,)))
+        self.observation_key = observation
+        self.observation_layout: Layout = observation_layout(observation)
+        """The entries of the observation row (names, units, slices)."""
+        self.state_layout: Layout = self.task.state_layout()
+        """The entries of the ``"state"`` key."""
+        self.observation_spec = Composite(
+            agents=Composite(
+                observation=Unbounded(shape=(1, OBS_DIM), dtype=torch.float32),
+                servicing=Unbounded(shape=(1, 1), dtype=torch.float32), shape=(1,)),
+            **{STATE_KEY: state_spec(self.state_layout)})
         self.action_spec = Composite(agents=Composite(
             action=Bounded(-1.0, 1.0, shape=(1, 2), dtype=torch.float32), shape=(1,)))
         self.reward_spec = Composite(agents=Composite(

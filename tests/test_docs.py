@@ -55,6 +55,7 @@ def test_the_docs_build_with_warnings_as_errors(tmp_path):
     assert "RewardWeights" in api
     _the_log_page_lists_every_topic_and_field(html)
     _the_task_page_lists_every_observation_entry(html)
+    _the_pages_list_the_global_state_the_usv_observation_and_the_interfaces(html)
 
 
 def _the_log_page_lists_every_topic_and_field(html: Path) -> None:
@@ -77,6 +78,35 @@ def _the_task_page_lists_every_observation_entry(html: Path) -> None:
     for kind, n in [("state", 1), ("state", 4), ("team", 2)]:
         for f in observation_layout(kind, n):
             assert f"<span class=\"pre\">{f.name}</span>" in text, f.name
+
+
+def _the_pages_list_the_global_state_the_usv_observation_and_the_interfaces(html: Path) -> None:
+    from usvauv_mj.suite.global_state import (
+        STATE_AUV,
+        STATE_NODE,
+        STATE_USV,
+        state_dim,
+        state_layout,
+    )
+    from usvauv_mj.suite.observations import observation_layout
+    from usvauv_mj.wrappers.layouts import INTERFACES
+
+    task = (html / "task.html").read_text()
+    layout = state_layout(2)
+    names = ([f.name for f in layout[:2]] + [f"auv0_{f.name}" for f in STATE_AUV]
+             + [f"usv_{f.name}" for f in STATE_USV] + [f"node0_{f.name}" for f in STATE_NODE])
+    for name in names:  # each in the row of its index
+        cell = (f"<td><p>{layout.index(name)}</p></td>\n<td><p><code class=\"docutils literal "
+                f"notranslate\"><span class=\"pre\">{name}</span>")
+        assert cell in task, name
+    for n in (1, 2, 3, 4):
+        assert f"N = {n}: {state_dim(n)}" in task
+    usv = (html / "interfaces" / "usv-agent.html").read_text()
+    for f in observation_layout("usv"):
+        assert f"<span class=\"pre\">{f.name}</span>" in usv, f.name
+    index = (html / "interfaces" / "index.html").read_text()
+    for interface in INTERFACES:
+        assert f"<span class=\"pre\">{interface}</span>" in index, interface
 
 
 @pytest.mark.parametrize("n_auvs", [1, 2, 3, 4])

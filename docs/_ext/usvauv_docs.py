@@ -3,7 +3,12 @@
 A page holds a marker comment, which is replaced by Markdown before MyST parses the page:
 
 - ``<!-- generated: observation-layout -->``: the observation vectors index by index
-  (:func:`usvauv_mj.suite.observations.observation_layout`);
+  (:func:`usvauv_mj.suite.observations.observation_layout`), and
+  ``<!-- generated: usv-observation-layout -->`` the USV agent's;
+- ``<!-- generated: global-state-layout -->``: the global state index by index
+  (:func:`usvauv_mj.suite.global_state.state_layout`);
+- ``<!-- generated: interface-layouts -->``: each interface's observation vector for each
+  ``observation=`` choice (:func:`usvauv_mj.wrappers.observation_layout`);
 - ``<!-- generated: mcap-topics -->``: every MCAP topic with its schema, and
   ``<!-- generated: mcap-fields -->`` every field of every schema
   (:mod:`usvauv_mj.logging.schemas`).
@@ -22,26 +27,84 @@ def _cell(text: str) -> str:
     return str(text).replace("|", "\\|")
 
 
+def _layout_table(layout) -> list[str]:
+    """Rows of a layout: index, name, unit, meaning (``layout.rows()`` and its features)."""
+    out = ["| index | name | unit | meaning |", "|---|---|---|---|"]
+    for (name, unit, where), f in zip(layout.rows(), layout, strict=True):
+        out.append(f"| {where.start} | `{name}` | {_cell(unit)} | {_cell(f.meaning)} |")
+    return out + [""]
+
+
 def observation_layout_md() -> str:
     from usvauv_mj.suite.observations import observation_layout
     from usvauv_mj.suite.usv_auv import state_dim
 
     out = []
     for n in (1, 2, 3, 4):
-        feats = observation_layout("state", n)
-        assert len(feats) == state_dim(n)
-        out.append(f"**`state`, N = {n}** (width {len(feats)}):\n")
-        out.append("| index | name | unit | meaning |\n|---|---|---|---|")
-        out += [f"| {i} | `{f.name}` | {_cell(f.unit)} | {_cell(f.meaning)} |"
-                for i, f in enumerate(feats)]
-        out.append("")
-    feats = observation_layout("team")
-    out.append(f"**`team`, any N** (width {len(feats)}):\n")
-    out.append("| index | name | unit | meaning |\n|---|---|---|---|")
-    out += [f"| {i} | `{f.name}` | {_cell(f.unit)} | {_cell(f.meaning)} |"
-            for i, f in enumerate(feats)]
-    out.append("")
+        layout = observation_layout("state", n)
+        assert layout.width == state_dim(n)
+        out.append(f"**`state`, N = {n}** (width {layout.width}):\n")
+        out += _layout_table(layout)
+    layout = observation_layout("team")
+    out.append(f"**`team`, any N** (width {layout.width}):\n")
+    out += _layout_table(layout)
     return "\n".join(out)
+
+
+def usv_observation_layout_md() -> str:
+    from usvauv_mj.suite.observations import observation_layout
+
+    layout = observation_layout("usv")
+    return f"**`usv`, any N** (width {layout.width}):\n\n" + "\n".join(_layout_table(layout))
+
+
+def global_state_layout_md() -> str:
+    """The task's, AUV 0's, the USV's and node 0's entries in full (N = 2, 30 nodes); the
+    other AUVs and nodes as one row each block, and the width for each N."""
+    from usvauv_mj.suite.global_state import STATE_NODE, state_dim, state_layout
+
+    layout = state_layout(2)
+    out = ["| index (N = 2) | name | unit | meaning |", "|---|---|---|---|"]
+    a1, nodes = layout.slice("auv1_"), layout.slice("node")
+    per_node = len(STATE_NODE)
+    for i, f in enumerate(layout):
+        if i == a1.start:
+            out.append(f"| {a1.start}–{a1.stop - 1} | `{layout[a1.start].name}` … "
+                       f"`{layout[a1.stop - 1].name}` | | AUV 1: the same entries as AUV 0 "
+                       "(one block per AUV, in index order) |")
+        elif i == nodes.start + per_node:
+            out.append(f"| {i}–{nodes.stop - 1} | `{f.name}` … `{layout[nodes.stop - 1].name}` "
+                       "| | nodes 1 to 29: the same entries as node 0 (one block per node) |")
+        if a1.start <= i < a1.stop or i >= nodes.start + per_node:
+            continue
+        out.append(f"| {i} | `{f.name}` | {_cell(f.unit)} | {_cell(f.meaning)} |")
+    widths = ", ".join(f"N = {n}: {state_dim(n)}" for n in (1, 2, 3, 4))
+    return "\n".join(out) + f"\n\nWidth with the paper's 30 nodes: {widths}.\n"
+
+
+def interface_layouts_md() -> str:
+    from usvauv_mj.wrappers.layouts import INTERFACES, observation_choices, observation_layout
+
+    what = {"dm_control": "one row of `time_step.observation[kind]`",
+            "gymnasium": "`observation_space` (one AUV)",
+            "gymnasium_multi": "`observation_space`: AUV 0's vector, then AUV 1's …, "
+                               "AUV k's entries named `auv{k}.<name>`",
+            "pettingzoo": "`observation_space(agent)` (parallel and AEC)",
+            "torchrl": "one row of `(\"agents\", \"observation\")`",
+            "torchrl_usv": "one row of `(\"agents\", \"observation\")` (the USV)"}
+    out = ["| interface | vector | `observation=` | N = 1 | N = 2 | N = 3 | N = 4 |",
+           "|---|---|---|---|---|---|---|"]
+    for interface in INTERFACES:
+        for kind in observation_choices(interface):
+            widths = []
+            for n in (1, 2, 3, 4):
+                if interface == "gymnasium" and n > 1:
+                    widths.append("–")
+                else:
+                    widths.append(str(observation_layout(interface, kind, n).width))
+            out.append(f"| `{interface}` | {what[interface]} | `{kind}` | "
+                       + " | ".join(widths) + " |")
+    return "\n".join(out) + "\n"
 
 
 def _type(schema: dict) -> str:
@@ -109,6 +172,9 @@ def mcap_fields_md() -> str:
 
 GENERATORS = {
     "observation-layout": observation_layout_md,
+    "usv-observation-layout": usv_observation_layout_md,
+    "global-state-layout": global_state_layout_md,
+    "interface-layouts": interface_layouts_md,
     "mcap-topics": mcap_topics_md,
     "mcap-fields": mcap_fields_md,
 }

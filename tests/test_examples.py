@@ -50,11 +50,23 @@ def test_gymnasium_sb3_td3_trains_with_one_torch_thread():
     out = _run("gymnasium_sb3_td3", "--steps", "40", "--episode-steps", "20",
                needs=("stable_baselines3", "gymnasium", "torch"))
     assert "trained 40 steps; evaluation episode: return" in out
+    assert "usvauv_mj/DataCollection-v0: observation (14,), action (2,)" in out
+
+
+def test_gymnasium_sb3_td3_trains_the_team_as_one_agent():
+    out = _run("gymnasium_sb3_td3", "--steps", "30", "--episode-steps", "15", "--n-auvs", "3",
+               "--observation", "team", needs=("stable_baselines3", "gymnasium", "torch"))
+    assert "usvauv_mj/MultiAUV-v0: observation (96,), action (6,)" in out
+    assert "trained 30 steps; evaluation episode: return" in out
 
 
 def test_pettingzoo_loop():
     out = _run("pettingzoo_loop", "--steps", "10", needs=("pettingzoo",))
     assert "parallel: 10 steps, SSN" in out and "AEC: 5 steps" in out
+    assert "global state: 201 entries per step (201 named)" in out  # N = 3
+    out = _run("pettingzoo_loop", "--steps", "10", "--observation", "state",
+               needs=("pettingzoo",))
+    assert "parallel: 10 steps, SSN" in out
 
 
 def test_torchrl_multiagent():

@@ -382,6 +382,27 @@ def test_the_global_state_is_the_task_entry_by_entry():
     env.close()
 
 
+def test_the_compiled_global_state_equals_its_numpy_oracle():
+    """Over an episode with uploads (servicing, upload time left, targets handed over)."""
+    from usvauv_mj.policies import make_policy
+    from usvauv_mj.suite.global_state import global_state, global_state_reference
+
+    env = _dm(3, seed=0, steps=300)
+    policy = make_policy("greedy", 3)
+    ts, serviced, handed = env.reset(), 0, 0
+    targets = env.task.network.target.copy()
+    while not ts.last():
+        np.testing.assert_allclose(global_state(env.task, env.physics),
+                                   global_state_reference(env.task, env.physics),
+                                   rtol=0, atol=1e-12)
+        ts = env.step(policy(ts))
+        serviced += int(env.task.servicing.sum())
+        handed += int(np.any(env.task.network.target != targets))
+        targets = env.task.network.target.copy()
+    assert serviced > 0 and handed > 0  # the episode exercised the upload entries
+    env.close()
+
+
 def test_reading_the_global_state_leaves_the_episode_as_it_was():
     acts = _actions(2, 8, seed=2)
 

@@ -461,6 +461,9 @@ def test_pettingzoo_state_passes_the_api_and_state_tests(n_auvs, strict_warnings
         env.dm_env.physics).astype(np.float32))
     aec.reset(seed=0)
     assert aec.state().shape == aec.state_space.shape == (state_dim(n_auvs),)
+    assert aec.observation_layout == interface_layout("pettingzoo", "state", n_auvs)
+    assert aec.observation_space("auv0").shape == (aec.observation_layout.width,)
+    assert aec.state_layout == env.state_layout
     for e in (env, aec):
         e.close()
 

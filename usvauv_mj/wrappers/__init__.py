@@ -71,8 +71,9 @@ def aec_env(n_auvs: int = 2, sea: str | SeaConfig = "extreme", usv_planner: str 
             seed: int | None = None, render_mode: str | None = None,
             observation: str = "state", action_frame: str = "absolute", **task_kwargs):
     """The PettingZoo AEC form of :func:`parallel_env` (PettingZoo's ``parallel_to_aec``):
-    agents act in turn, the task steps once all have; ``state()`` and ``state_space`` are the
-    parallel environment's. Arguments as :func:`parallel_env`.
+    agents act in turn, the task steps once all have; ``state()``, ``state_space``,
+    ``observation_layout`` and ``state_layout`` are the parallel environment's (the rest of
+    it through ``env.unwrapped``). Arguments as :func:`parallel_env`.
 
     Raises:
         ValueError: a bad task configuration, observation, action frame or render mode.
@@ -80,10 +81,16 @@ def aec_env(n_auvs: int = 2, sea: str | SeaConfig = "extreme", usv_planner: str 
     """
     from pettingzoo.utils.conversions import parallel_to_aec
 
-    return parallel_to_aec(parallel_env(n_auvs=n_auvs, sea=sea, usv_planner=usv_planner,
-                                        seed=seed, render_mode=render_mode,
-                                        observation=observation, action_frame=action_frame,
-                                        **task_kwargs))
+    par = parallel_env(n_auvs=n_auvs, sea=sea, usv_planner=usv_planner, seed=seed,
+                       render_mode=render_mode, observation=observation,
+                       action_frame=action_frame, **task_kwargs)
+    aec = parallel_to_aec(par)
+    layer = aec
+    while layer is not par:  # the layouts on every wrapper layer, as state_space is
+        layer.observation_layout = par.observation_layout
+        layer.state_layout = par.state_layout
+        layer = layer.env
+    return aec
 
 
 def torchrl_env(n_auvs: int = 2, sea: str | SeaConfig = "extreme", usv_planner: str = "fim",

@@ -334,7 +334,7 @@ def test_each_budget_writes_to_its_own_folder():
     assert experiments.out_dir(table6, parse("smoke")) == Path("experiments/table6")
     assert experiments.out_dir(table6, parse("smoke"), ebudget=S.EvalBudget(2, 25)) == Path(
         "experiments/table6/eval-2x25")
-    from usvauv_mj.td3_policy import SHIPPED_TD3_N2_EXTREME_FIM as other
+    from usvauv_mj.policies.manifest import SHIPPED_TD3_N2_EXTREME_FIM as other
 
     assert experiments.out_dir(table6, parse("paper"), policy=other).name.startswith(
         "eval-20x1000-actor-")
@@ -624,7 +624,7 @@ def test_evaluation_only_artefact_on_paired_seeds_from_records(tmp_path, monkeyp
     legend = fig.axes[0].get_legend_handles_labels()[1]
     assert {"AUV 0", "AUV 1", "USV", "sensor node", "start of the window"} <= set(legend)
     # an actor that cannot serve a row's N is refused before anything runs
-    from usvauv_mj.td3_policy import SHIPPED_TD3_N2_EXTREME_FIM as n2_only
+    from usvauv_mj.policies.manifest import SHIPPED_TD3_N2_EXTREME_FIM as n2_only
 
     with pytest.raises(ValueError, match="independent learners for N = 2, but a row needs "
                                          "N = 3"):

@@ -502,7 +502,7 @@ def test_11_a_decompression_bomb_is_refused(tmp_path, capsys, declared, expands_
 
 # -- 12. bad actor files ---------------------------------------------------------------------------
 def _actor_file(tmp_path: Path, name: str, weights) -> Path:
-    from usvauv_mj.td3_policy import NumpyActor, save_actor
+    from usvauv_mj.policies.actors import NumpyActor, save_actor
 
     path = tmp_path / name
     if callable(weights):

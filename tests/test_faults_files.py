@@ -160,7 +160,7 @@ def test_an_actor_declaring_a_huge_layer_is_refused_from_its_header(npz_bomb, tm
 
 
 def test_actor_headers_are_read_without_the_arrays(npz_bomb):
-    from usvauv_mj.td3_policy import MAX_ACTOR_PARAMETERS, check_actor_headers
+    from usvauv_mj.policies.actors import MAX_ACTOR_PARAMETERS, check_actor_headers
 
     with pytest.raises(ValueError, match="at most"):
         check_actor_headers(str(npz_bomb))

@@ -10,6 +10,7 @@ import pytest
 from usvauv_mj import analysis, cli, runner
 from usvauv_mj.logging import read_log
 from usvauv_mj.logging.schemas import METRIC_KEYS
+from usvauv_mj.policies import resolve
 
 
 def _run_cli(capsys, *args):
@@ -76,25 +77,25 @@ def test_run_api_episodes_seeds_and_physics_log(tmp_path):
 
 
 def test_run_with_an_actor_checkpoint(tmp_path):
-    td3 = pytest.importorskip("usvauv_mj.td3_policy")
+    td3 = pytest.importorskip("usvauv_mj.policies.actors")
     rng = np.random.RandomState(0)
     dims = [16, 16, 2]  # N = 2: state dim 14 + 2 (N - 1) = 16
     weights = [(rng.normal(0, 0.3, (2, a, b)), np.zeros((2, b))) for a, b in
                zip(dims[:-1], dims[1:], strict=True)]
     path = tmp_path / "actor.npz"
     td3.save_actor(str(path), td3.NumpyActor(weights, meta={"n_agents": 2}))
-    policy = runner.load_policy(path, 2)
+    policy = resolve.load_policy(path, 2)
     res = runner.run(runner.RunConfig(steps=5, policy=str(path), out_dir=str(tmp_path / "o"),
                                       figures=False, progress=False))
     assert res.policy == f"checkpoint {path}" and res.episodes[0].steps == 5
     with pytest.raises(ValueError, match="drives 2 AUVs, the run has 3"):
-        runner.load_policy(path, 3)
+        resolve.load_policy(path, 3)
     assert callable(policy)
     old = tmp_path / "old.npz"  # the eq. 21-only layout of earlier versions
     td3.save_actor(str(old), td3.NumpyActor([(w[:, :8] if i == 0 else w, b) for i, (w, b) in
                                              enumerate(weights)], meta={"n_agents": 2}))
     with pytest.raises(ValueError, match="reads 8-wide .state. observations.*16 wide"):
-        runner.load_policy(old, 2)
+        resolve.load_policy(old, 2)
 
 
 @pytest.mark.parametrize("args,message", [
@@ -128,11 +129,11 @@ def test_unreadable_checkpoint(tmp_path, capsys):
 
 
 def test_named_policies_resolve():
-    pol, desc = runner.make_run_policy("greedy", 2, 0)
+    pol, desc = resolve.resolve_policy("greedy", 2, 0)
     assert desc == "greedy"
-    pol, desc = runner.make_run_policy("auto", 3, 0)
+    pol, desc = resolve.resolve_policy("auto", 3, 0)
     assert desc.startswith("td3")  # the shared actor serves N = 1..4
-    pol, desc = runner.make_run_policy("random", 2, 0)
+    pol, desc = resolve.resolve_policy("random", 2, 0)
     assert desc == "random"
 
 

@@ -10,8 +10,10 @@ import os
 import numpy as np
 import pytest
 
-from usvauv_mj import cli, runner, shipped_policies
-from usvauv_mj.td3_policy import NumpyActor, load_actor, save_actor
+from usvauv_mj import cli
+from usvauv_mj.policies import manifest as shipped_policies
+from usvauv_mj.policies import resolve
+from usvauv_mj.policies.actors import NumpyActor, load_actor, save_actor
 
 #: The paper's independent-learner actor (N = 2): kept in assets/ for reference and
 #: ``--policy PATH``, not listed (the shared actor serves N = 2).
@@ -56,12 +58,10 @@ def only_n2(monkeypatch, tmp_path):
     return m
 
 
-@pytest.mark.parametrize("planner", ["fim", "fixed_origin", "fixed_center"])
-@pytest.mark.parametrize("sea", ["extreme", "ideal"])
 @pytest.mark.parametrize("n", [1, 2, 3, 4])
-def test_auto_picks_the_entry_for_n_whatever_the_planner(planner, sea, n):
+def test_auto_picks_the_entry_for_n(n):
     lines = []
-    policy, desc = runner.make_run_policy("auto", n, 0, sea, planner, notify=lines.append)
+    policy, desc = resolve.resolve_policy("auto", n, 0, notify=lines.append)
     assert desc == f"td3 ({shipped_policies.policy_for(n).path})" and lines == []
     assert policy.actor.shared
 
@@ -69,13 +69,13 @@ def test_auto_picks_the_entry_for_n_whatever_the_planner(planner, sea, n):
 @pytest.mark.parametrize("n", [1, 3, 4])
 def test_auto_without_an_entry_falls_back_to_greedy_and_says_why(n, only_n2):
     lines = []
-    policy, desc = runner.make_run_policy("auto", n, 0, notify=lines.append)
+    policy, desc = resolve.resolve_policy("auto", n, 0, notify=lines.append)
     assert desc.startswith("greedy (no shipped actor for N = ")
     (line,) = lines
     assert f"no shipped actor for N = {n}" in line and "policies.json serves N = 2" in line
     assert line.endswith("using the greedy policy") and "\n" not in line
     with pytest.raises(FileNotFoundError, match=f"--policy td3: no shipped actor for N = {n}"):
-        runner.make_run_policy("td3", n, 0)
+        resolve.resolve_policy("td3", n, 0)
 
 
 def _run(capsys, *args):

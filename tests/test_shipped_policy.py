@@ -11,10 +11,11 @@ import dataclasses
 import numpy as np
 import pytest
 
-from usvauv_mj import runner, suite
-from usvauv_mj.policies import make_policy
+from usvauv_mj import suite
+from usvauv_mj.policies import make_policy, resolve
+from usvauv_mj.policies.actors import load_actor
+from usvauv_mj.policies.manifest import SHIPPED_TD3_N2_EXTREME_FIM
 from usvauv_mj.suite.usv_auv import RewardWeights, state_dim
-from usvauv_mj.td3_policy import SHIPPED_TD3_N2_EXTREME_FIM, load_actor
 
 
 @pytest.fixture(scope="module")
@@ -30,7 +31,7 @@ def test_the_shipped_actor_matches_the_default_task(actor):
     assert meta["obs_dim"] == state_dim(2)
     # the paper's independent learners: a reference since issue 15 (auto runs the shared
     # actor), still usable by path
-    policy, desc = runner.make_run_policy(SHIPPED_TD3_N2_EXTREME_FIM, 2, 0)
+    policy, desc = resolve.resolve_policy(SHIPPED_TD3_N2_EXTREME_FIM, 2, 0)
     assert desc == f"checkpoint {SHIPPED_TD3_N2_EXTREME_FIM}"
 
 

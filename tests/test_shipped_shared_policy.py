@@ -9,12 +9,13 @@ import os
 import numpy as np
 import pytest
 
-from usvauv_mj import runner, suite
-from usvauv_mj.policies import make_policy
-from usvauv_mj.shipped_policies import MANIFEST
+from usvauv_mj import suite
+from usvauv_mj.policies import make_policy, resolve
+from usvauv_mj.policies.actors import load_actor
+from usvauv_mj.policies.manifest import MANIFEST
+from usvauv_mj.policies.resolve import ActorPolicy
 from usvauv_mj.suite.observations import team_dim
 from usvauv_mj.suite.usv_auv import RewardWeights
-from usvauv_mj.td3_policy import ActorPolicy, load_actor
 
 ASSETS = os.path.dirname(MANIFEST)
 PATH = os.path.join(ASSETS, "td3_shared_extreme_fim.npz")
@@ -31,7 +32,7 @@ def test_the_shared_actors_match_the_default_task(path, episode, served):
     assert (a.observation, a.action_frame, a.obs_dim) == ("team", "target", team_dim())
     assert m["reward"] == dataclasses.asdict(RewardWeights())  # trained on today's reward
     for n in served:
-        _, desc = runner.make_run_policy("auto", n, 0)
+        _, desc = resolve.resolve_policy("auto", n, 0)
         assert desc == f"td3 ({path})"
 
 

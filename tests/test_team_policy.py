@@ -9,6 +9,8 @@ import os
 import numpy as np
 import pytest
 
+from usvauv_mj.policies.actors import NumpyActor
+from usvauv_mj.policies.resolve import ActorPolicy
 from usvauv_mj.suite.actions import from_target_frame, to_target_frame
 from usvauv_mj.suite.observations import (
     K_NEAREST,
@@ -18,7 +20,6 @@ from usvauv_mj.suite.observations import (
     team_dim,
     team_features,
 )
-from usvauv_mj.td3_policy import ActorPolicy, NumpyActor
 
 
 def _slots_by_hand(xy, v, k, v_max):
@@ -208,7 +209,7 @@ def test_fold_agents_stacks_every_agents_transitions():
 def test_a_tiny_shared_run_exports_a_policy_for_every_team_size(tmp_path):
     pytest.importorskip("torchrl")
     from training import td3
-    from usvauv_mj.td3_policy import load_actor
+    from usvauv_mj.policies.actors import load_actor
 
     out = tmp_path / "run"
     td3.main(["--frames", "120", "--steps-per-episode", "40", "--learning-starts", "40",
@@ -317,7 +318,8 @@ def test_actor_init_from_a_file_starts_from_its_weights_and_refuses_a_misfit(tmp
     pytest.importorskip("torch")
     from training.config import Config, override
     from training.networks import make_actor, numpy_actor
-    from usvauv_mj.td3_policy import SHIPPED_TD3_N2_EXTREME_FIM, load_actor
+    from usvauv_mj.policies.actors import load_actor
+    from usvauv_mj.policies.manifest import SHIPPED_TD3_N2_EXTREME_FIM
 
     path = os.path.join(os.path.dirname(SHIPPED_TD3_N2_EXTREME_FIM), "td3_shared_extreme_fim.npz")
     base = {"env": {"n_auvs": 1, "observation": "team", "action_frame": "target"},
@@ -346,7 +348,7 @@ def test_action_profile_of_a_constant_actor_is_that_constant(tmp_path):
     """An actor whose output ignores its input (zero weights, bias = [atanh 0.8, atanh 0.1])
     profiles as v 0.8, θ 0.1 π = +18° in every band; at N = 1 no mate is ever near."""
     from training.action_profile import profile
-    from usvauv_mj.td3_policy import save_actor
+    from usvauv_mj.policies.actors import save_actor
 
     w = [(np.zeros((1, team_dim(), 2)), np.array([[math.atanh(0.8), math.atanh(0.1)]]))]
     path = str(tmp_path / "const.npz")

@@ -45,7 +45,7 @@ def read_csv(path: str) -> list[dict]:
 
 
 def test_an_exported_actor_loads_without_torch_and_acts(tmp_path):
-    from usvauv_mj.td3_policy import NumpyActor, save_actor
+    from usvauv_mj.policies.actors import NumpyActor, save_actor
 
     rng = np.random.default_rng(0)
     sizes = [8, 128, 128, 128, 2]
@@ -55,7 +55,7 @@ def test_an_exported_actor_loads_without_torch_and_acts(tmp_path):
     save_actor(str(path), NumpyActor(weights, meta={"algorithm": "td3", "sea": "extreme",
                                                      "usv_planner": "fim"}))
     code = ("import sys, numpy as np; sys.modules['torch'] = None\n"
-            "from usvauv_mj.td3_policy import load_actor\n"
+            "from usvauv_mj.policies.actors import load_actor\n"
             f"a = load_actor({str(path)!r})\n"
             "assert a.meta['algorithm'] == 'td3' and a.meta['sea'] == 'extreme'\n"
             "assert a.meta['usv_planner'] == 'fim' and a.n_agents == 2\n"
@@ -82,7 +82,7 @@ def test_torchrl_env_passes_check_env_specs(n_auvs):
 
 @needs_torch
 def test_numpy_actor_matches_torch_ensemble_and_round_trips(tmp_path):
-    from usvauv_mj.td3_policy import load_actor
+    from usvauv_mj.policies.actors import load_actor
 
     cfg = config.Config()
     actor = networks.make_actor(cfg, 8)

@@ -20,7 +20,7 @@ from training.envs import make_env  # noqa: E402
 from training.reference import REFERENCES, plain_forward  # noqa: E402
 from training.sac import SAC  # noqa: E402
 from training.td3 import TD3  # noqa: E402
-from usvauv_mj.td3_policy import NumpyActor  # noqa: E402
+from usvauv_mj.policies.actors import NumpyActor  # noqa: E402
 
 LEARNERS = {"td3": TD3, "ddpg": DDPG, "sac": SAC}
 D, B = 16, 64  # the paper's N = 2 state width and batch

@@ -12,8 +12,8 @@ import pytest
 
 from usvauv_mj import suite
 from usvauv_mj.domain import DOMAIN
-from usvauv_mj.suite import usv_agent
-from usvauv_mj.suite.usv_agent import (
+from usvauv_mj.planning import usv_agent
+from usvauv_mj.planning.usv_agent import (
     OBS_DIM,
     UsvAgentConfig,
     UsvView,
@@ -21,7 +21,8 @@ from usvauv_mj.suite.usv_agent import (
     usv_observation,
     usv_reward,
 )
-from usvauv_mj.td3_policy import NumpyActor, save_actor
+from usvauv_mj.policies import manifest
+from usvauv_mj.policies.actors import NumpyActor, save_actor
 
 
 def _usv_actor(reward: str, seed: int = 0, hidden: int = 8) -> NumpyActor:
@@ -36,12 +37,12 @@ def _usv_actor(reward: str, seed: int = 0, hidden: int = 8) -> NumpyActor:
 @pytest.fixture
 def usv_actors(tmp_path, monkeypatch):
     """The shipped USV actors if they exist, else random ones put in their place."""
-    paths = dict(usv_agent.SHIPPED_USV_ACTORS)
+    paths = dict(manifest.SHIPPED_USV_ACTORS)
     for name, reward in (("td3_rs", "rs"), ("td3_rd", "rd")):
         if not os.path.isfile(paths[name]):
             paths[name] = str(tmp_path / f"usv_{name}.npz")
             save_actor(paths[name], _usv_actor(reward, seed=len(reward) + ord(reward[1])))
-    monkeypatch.setattr(usv_agent, "SHIPPED_USV_ACTORS", paths)
+    monkeypatch.setattr(manifest, "SHIPPED_USV_ACTORS", paths)
     return paths
 
 
@@ -185,7 +186,7 @@ def test_rd_is_zero_right_above_at_cruise_depth_and_falls_with_range():
     usbl = Usbl()
     f = np.array([12e3, 14e3])
     ref = usbl.noise_model(100.0, f)[0]
-    from usvauv_mj.suite.usv_agent import snr_reward
+    from usvauv_mj.planning.usv_agent import snr_reward
 
     assert snr_reward(usbl.noise_model(100.0, f)[0], ref, 10.0) == pytest.approx(0.0)
     at_200 = snr_reward(usbl.noise_model(200.0, f)[0], ref, 10.0)
@@ -239,7 +240,7 @@ def test_learned_planner_in_the_task_replays_the_training_environment(usv_actors
     pytest.importorskip("torchrl")
     import torch
 
-    from usvauv_mj.td3_policy import load_actor
+    from usvauv_mj.policies.actors import load_actor
     from usvauv_mj.wrappers.torchrl_usv import UsvAgentEnv
 
     actor = load_actor(usv_actors["td3_rs"])
@@ -254,9 +255,9 @@ def test_learned_planner_in_the_task_replays_the_training_environment(usv_actors
     usv_env = env.task.usv_true_xy.copy()
     env.close()
 
-    from usvauv_mj.runner import make_run_policy
+    from usvauv_mj.policies.resolve import resolve_policy
 
-    policy, _ = make_run_policy("auto", 2, 11, "extreme", "fim")
+    policy, _ = resolve_policy("auto", 2, 11)
     dm = _env("td3_rs", steps=40, seed=11)
     ts = dm.reset()
     held = []
@@ -270,7 +271,7 @@ def test_learned_planner_in_the_task_replays_the_training_environment(usv_actors
 
 # -- planners by name -----------------------------------------------------------------------------
 def test_missing_shipped_actor_is_a_clear_error(tmp_path, monkeypatch):
-    monkeypatch.setattr(usv_agent, "SHIPPED_USV_ACTORS",
+    monkeypatch.setattr(manifest, "SHIPPED_USV_ACTORS",
                         {"td3_rs": str(tmp_path / "none.npz"), "td3_rd": str(tmp_path / "x")})
     with pytest.raises(FileNotFoundError, match="USV actor for planner 'td3_rs' not found"):
         _env("td3_rs")
@@ -282,7 +283,7 @@ def test_missing_shipped_actor_is_a_clear_error(tmp_path, monkeypatch):
 
 
 def test_wrong_actors_are_refused(tmp_path):
-    from usvauv_mj.td3_policy import SHIPPED_TD3_N2_EXTREME_FIM
+    from usvauv_mj.policies.manifest import SHIPPED_TD3_N2_EXTREME_FIM
 
     with pytest.raises(ValueError, match="not a USV actor"):
         _env("td3_rs", planner_kwargs={"actor": SHIPPED_TD3_N2_EXTREME_FIM})
@@ -339,9 +340,10 @@ def test_table5_statistics_and_paired_tests(usv_actors, tmp_path):
     # the EKF error statistic is the task's own positioning metric (same estimates, same truth)
     e = run_row_episode("fixed centre", 200000, cfg)
     env = _env("fixed_center", steps=12, seed=200000, planner_kwargs={"criterion": "aopt"})
-    from usvauv_mj.runner import make_run_policy, run_episode
+    from usvauv_mj.policies.resolve import resolve_policy
+    from usvauv_mj.runner import run_episode
 
-    m, _, _ = run_episode(env, make_run_policy("auto", 2, 200000, "extreme", "fim")[0])
+    m, _, _ = run_episode(env, resolve_policy("auto", 2, 200000)[0])
     assert e["ekf_mean_m_0"] == pytest.approx(m["positioning_error_m"][0], rel=1e-9)
     assert e["SDR_Mbps"] == m["SDR_Mbps"]
     text = (tmp_path / "t5" / "paired.md").read_text()

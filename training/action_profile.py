@@ -33,8 +33,9 @@ def profile(actor_path: str, n_auvs: int, sea: str, episodes: int, seed: int,
         ValueError: the actor does not act in the target frame.
     """
     from training.evaluate import _make_env
+    from usvauv_mj.policies.actors import load_actor
+    from usvauv_mj.policies.resolve import ActorPolicy
     from usvauv_mj.suite.observations import MATE_DIM, OWN_DIM
-    from usvauv_mj.td3_policy import ActorPolicy, load_actor
     from usvauv_mj.wrappers.common import reseed
 
     policy = ActorPolicy(load_actor(actor_path))

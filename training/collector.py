@@ -11,7 +11,7 @@ import time
 
 import numpy as np
 
-from usvauv_mj.td3_policy import NumpyActor
+from usvauv_mj.policies.actors import NumpyActor
 from usvauv_mj.threads import set_torch_threads
 
 from .config import Config, EnvConfig

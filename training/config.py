@@ -60,7 +60,7 @@ class EnvConfig:
     and ``action_frame`` are the AUVs' and unused then)."""
     usv_reward: str = "rs"
     """With ``agent = usv``: ``rs`` (sparse: target nodes covered) or ``rd`` (dense: the
-    USBL pings' SNR at the USV), ``usvauv_mj.suite.usv_agent``."""
+    USBL pings' SNR at the USV), ``usvauv_mj.planning.usv_agent``."""
     auv_policy: str = "auto"
     """With ``agent = usv``: the frozen AUV policy, as ``usvauv-mj run --policy`` (``auto``:
     the shipped AUV actor; or an actor file)."""
@@ -311,7 +311,7 @@ class Config:
             if not isinstance(n.actor_init, str) or not n.actor_init.endswith(".npz"):
                 raise ValueError(f"network.actor_init = {n.actor_init!r}; expected default, "
                                  "greedy or the path of an exported actor (.npz)")
-        from usvauv_mj.suite.usv_agent import USV_REWARDS
+        from usvauv_mj.planning.usv_agent import USV_REWARDS
 
         for name, v, allowed in (("env.agent", e.agent, ("auvs", "usv")),
                                  ("env.usv_reward", e.usv_reward, USV_REWARDS)):

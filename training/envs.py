@@ -25,7 +25,7 @@ def obs_dim(env_cfg: EnvConfig) -> int:
     from usvauv_mj.suite.usv_auv import state_dim
 
     if env_cfg.agent == "usv":
-        from usvauv_mj.suite.usv_agent import OBS_DIM
+        from usvauv_mj.planning.usv_agent import OBS_DIM
 
         return OBS_DIM
     return team_dim() if env_cfg.observation == "team" else state_dim(env_cfg.n_auvs)

@@ -40,9 +40,10 @@ import numpy as np
 
 from usvauv_mj.hydro.seas import SEA_PRESETS
 from usvauv_mj.policies import SCRIPTED_POLICIES, make_policy
+from usvauv_mj.policies.actors import NumpyActor, load_actor
+from usvauv_mj.policies.resolve import ActorPolicy
 from usvauv_mj.runner import MAX_STEPS, RUN_PLANNERS
 from usvauv_mj.safeio import OutputGuard, arg_int
-from usvauv_mj.td3_policy import ActorPolicy, NumpyActor, load_actor
 from usvauv_mj.wrappers.common import reseed
 
 if TYPE_CHECKING:
@@ -91,7 +92,7 @@ def auto_jobs(n_auvs: list[int], seas: list[str], seed: int) -> list[tuple]:
     Raises:
         ValueError: a malformed manifest.
     """
-    from usvauv_mj.shipped_policies import policy_for
+    from usvauv_mj.policies.manifest import policy_for
 
     jobs = []
     for n in n_auvs:

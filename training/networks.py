@@ -12,7 +12,7 @@ import torch
 from torch import nn
 from torch.optim import optimizer as _optimizer
 
-from usvauv_mj.td3_policy import NumpyActor, load_actor, save_actor
+from usvauv_mj.policies.actors import NumpyActor, load_actor, save_actor
 
 from .config import Config, n_members
 
@@ -426,14 +426,14 @@ def numpy_actor(actor: EnsembleMLP, cfg: Config) -> NumpyActor:
                 observation=cfg.env.observation, action_frame=cfg.env.action_frame,
                 reward=dataclasses.asdict(RewardWeights(**cfg.env.reward)),
                 agent=cfg.env.agent)
-    if cfg.env.agent == "usv":  # what usvauv_mj.suite.usv_agent.load_usv_actor checks
+    if cfg.env.agent == "usv":  # what usvauv_mj.planning.usv_agent.load_usv_actor checks
         meta.update(usv_reward=cfg.env.usv_reward, auv_policy=cfg.env.auv_policy,
                     usv_planner=f"td3_{cfg.env.usv_reward}")
     return NumpyActor(weights, head=head, meta=meta)
 
 
 def export_actor(actor: EnsembleMLP, cfg: Config, path: str, **meta) -> str:
-    """Writes only the actor's weights (``.npz``, loadable by ``usvauv_mj.td3_policy``)."""
+    """Writes only the actor's weights (``.npz``, loadable by ``usvauv_mj.policies.actors``)."""
     na = numpy_actor(actor, cfg)
     na.meta.update(meta)
     save_actor(path, na)

@@ -34,7 +34,7 @@ from .networks import (
     td_step,
 )
 
-LOG_STD_MIN, LOG_STD_MAX = -5.0, 2.0  # the same clamp as usvauv_mj.td3_policy.NumpyActor
+LOG_STD_MIN, LOG_STD_MAX = -5.0, 2.0  # the same clamp as usvauv_mj.policies.actors.NumpyActor
 
 
 class SAC:

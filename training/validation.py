@@ -6,7 +6,8 @@ from __future__ import annotations
 import numpy as np
 import torch
 
-from usvauv_mj.td3_policy import ActorPolicy, NumpyActor
+from usvauv_mj.policies.actors import NumpyActor
+from usvauv_mj.policies.resolve import ActorPolicy
 from usvauv_mj.wrappers.common import reseed
 
 from .config import Config

@@ -375,7 +375,8 @@ def build_parser() -> argparse.ArgumentParser:
                    help="replace --out even if this command did not make it")
     p.set_defaults(func=_cmd_control_demo)
 
-    from usvauv_mj.runner import MAX_EPISODES, MAX_STEPS, POLICY_NAMES, RUN_PLANNERS
+    from usvauv_mj.policies.resolve import POLICY_NAMES
+    from usvauv_mj.runner import MAX_EPISODES, MAX_STEPS, RUN_PLANNERS
 
     p = sub.add_parser("run", help="the main job: episodes of the full system, MCAP log, "
                                    "metrics table and figures in runs/<timestamp>/")

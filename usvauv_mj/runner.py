@@ -29,6 +29,8 @@ from pathlib import Path
 
 import numpy as np
 
+from usvauv_mj.policies.resolve import POLICY_NAMES, Policy, resolve_policy
+
 __all__ = [
     "MAX_EPISODES",
     "MAX_STEPS",
@@ -36,25 +38,15 @@ __all__ = [
     "RunInterrupted",
     "EpisodeResult",
     "RunResult",
-    "POLICY_NAMES",
     "RUN_PLANNERS",
-    "load_policy",
-    "make_run_policy",
     "planner_kwargs",
-    "auv_policy_planner",
     "run_episode",
     "run",
 ]
 
-POLICY_NAMES = ("auto", "td3", "greedy", "random")
-"""Named policies: ``auto`` is the shipped actor for the run's N
-(``usvauv_mj/assets/policies.json``, whatever the planner and the sea), else ``greedy``, and
-says so; ``td3`` is the shipped actor (an error if none); anything else is a path to an actor
-checkpoint."""
-
 RUN_PLANNERS = ("fim", "fixed_origin", "fixed_center", "td3_rs", "td3_rd")
 """USV planners a run can use (``external`` needs a caller that sets the waypoints;
-``td3_rs`` / ``td3_rd`` are the shipped learned USVs, ``usvauv_mj.suite.usv_agent``)."""
+``td3_rs`` / ``td3_rd`` are the shipped learned USVs, ``usvauv_mj.planning.usv_agent``)."""
 
 MAX_STEPS = 1_000_000
 """Longest episode a run accepts (steps of 1 s: 11.6 simulated days, hours of compute; its
@@ -237,150 +229,6 @@ class RunResult:
     wall_s: float = 0.0
 
 
-Policy = Callable[[object], np.ndarray]
-
-
-# -- policies -----------------------------------------------------------------------------------
-def load_policy(path: str | os.PathLike, n_auvs: int) -> Policy:
-    """A policy ``time_step -> action (N, 2)`` from an actor checkpoint.
-
-    The checkpoint is read by ``usvauv_mj.td3_policy.load_actor(path)``, which returns
-    ``actor(obs_state (N, D)) -> actions (N, 2)``; the policy feeds it the observation's
-    ``state`` and clips its output to [-1, 1].
-
-    Args:
-        path: the checkpoint file.
-        n_auvs: the number of AUVs it must drive.
-
-    Returns:
-        The policy (with a no-op ``reset()``).
-
-    Raises:
-        FileNotFoundError: no such file.
-        ValueError: the file is not a readable actor, ``usvauv_mj.td3_policy`` is not
-            available, or the actor is for another number of AUVs.
-    """
-    p = Path(path)
-    if not p.is_file():
-        raise FileNotFoundError(f"policy checkpoint {str(p)!r} not found (expected a file; "
-                                f"named policies: {', '.join(POLICY_NAMES)})")
-    try:
-        from usvauv_mj import td3_policy
-    except ImportError as exc:
-        raise ValueError(f"cannot load the checkpoint {str(p)!r}: usvauv_mj.td3_policy is not "
-                         f"available ({exc})") from None
-    try:
-        actor = td3_policy.load_actor(str(p))
-    except Exception as exc:  # noqa: BLE001 - any failure to read is the same user error
-        raise ValueError(f"{str(p)!r} is not a readable actor checkpoint "
-                         f"({type(exc).__name__}: {exc})") from None
-    n_agents = getattr(actor, "n_agents", None)
-    shared = bool(getattr(actor, "shared", False))
-    if n_agents is not None and not shared and int(n_agents) != n_auvs:
-        raise ValueError(f"the checkpoint {str(p)!r} drives {n_agents} AUVs, the run has "
-                         f"{n_auvs} (--n-auvs)")
-    from usvauv_mj.suite.observations import team_dim
-    from usvauv_mj.suite.usv_auv import state_dim
-
-    key = getattr(actor, "observation", "state")
-    width = team_dim() if key == "team" else state_dim(n_auvs)
-    obs_dim = getattr(actor, "obs_dim", None)
-    if obs_dim is not None and int(obs_dim) != width:
-        raise ValueError(f"the checkpoint {str(p)!r} reads {obs_dim}-wide {key!r} "
-                         f"observations, this environment's are {width} wide for N = {n_auvs} "
-                         "(an actor trained on another observation layout)")
-    # a dry run on a neutral state: NaN weights, a wrong output width or a crash show here,
-    # before any folder or log exists, with the file's name
-    try:
-        a = np.asarray(actor(np.zeros((n_auvs, width))), dtype=np.float64)
-    except Exception as exc:  # noqa: BLE001 - any failure of the actor is the file's fault
-        raise ValueError(f"the checkpoint {str(p)!r} cannot compute an action "
-                         f"({type(exc).__name__}: {exc})") from None
-    if a.shape != (n_auvs, 2):
-        raise ValueError(f"the checkpoint {str(p)!r} returns actions of shape {a.shape}; "
-                         f"expected ({n_auvs}, 2)")
-    if not np.all(np.isfinite(a)):
-        raise ValueError(f"the checkpoint {str(p)!r} returns non-finite actions (NaN or inf "
-                         "weights?)")
-    return _ActorPolicy(actor, n_auvs)
-
-
-class _ActorPolicy:
-    """``time_step -> action``: the actor on the observation it was trained on (``state`` or
-    ``team``), its heading turned into eq. 22's frame, clipped to [-1, 1]."""
-
-    def __init__(self, actor, n_auvs: int) -> None:
-        from usvauv_mj.td3_policy import ActorPolicy
-
-        self.actor = actor
-        self.n = n_auvs
-        self.policy = ActorPolicy(actor)
-
-    def reset(self) -> None:
-        pass
-
-    def __call__(self, time_step) -> np.ndarray:
-        a = np.asarray(self.policy(time_step), dtype=np.float64)
-        if a.shape != (self.n, 2):
-            raise ValueError(f"the actor returned actions of shape {a.shape}; expected "
-                             f"({self.n}, 2)")
-        return np.clip(a, -1.0, 1.0)
-
-
-def make_run_policy(spec: str, n_auvs: int, seed: int, sea: str = "extreme",
-                    planner: str = "fim", notify=None) -> tuple[Policy, str]:
-    """Resolves ``--policy``.
-
-    Args:
-        spec: one of :data:`POLICY_NAMES` or a checkpoint path.
-        n_auvs: the run's number of AUVs: ``auto`` and ``td3`` take the shipped actor that
-            ``usvauv_mj/assets/policies.json`` lists for it (``usvauv_mj.shipped_policies``).
-        seed: seed of a random policy.
-        sea, planner: the run's sea and USV planner; the AUV policy does not depend on them
-            (kept for the callers' sake).
-        notify: ``notify(line)`` is called with one line saying why, when ``auto`` falls back
-            to ``greedy`` (the command line prints it on stderr).
-
-    Returns:
-        (policy, description).
-
-    Raises:
-        FileNotFoundError: a checkpoint path that does not exist, or ``td3`` without a
-            shipped actor for ``n_auvs``.
-        ValueError: an unreadable checkpoint or a malformed manifest.
-    """
-    from usvauv_mj.policies import make_policy
-
-    del sea, planner
-    if spec in ("greedy", "random"):
-        return make_policy(spec, n_auvs, seed), spec
-    if spec in ("auto", "td3"):
-        from usvauv_mj.shipped_policies import MANIFEST, policy_for, served
-
-        shipped = policy_for(n_auvs)
-        if shipped is None:
-            ns = served()
-            why = (f"no shipped actor for N = {n_auvs} (usvauv_mj/assets/policies.json serves "
-                   f"N = {', '.join(map(str, ns))})" if ns else
-                   f"no shipped actor in this installation ({MANIFEST})")
-            if spec == "td3":
-                raise FileNotFoundError(f"--policy td3: {why}")
-            if notify is not None:
-                notify(f"--policy auto: {why}; using the greedy policy")
-            return make_policy("greedy", n_auvs, seed), f"greedy ({why})"
-        return load_policy(shipped.path, n_auvs), f"{shipped.algorithm} ({shipped.path})"
-    return load_policy(spec, n_auvs), f"checkpoint {spec}"
-
-
-def auv_policy_planner(planner: str) -> str:
-    """The planner under which ``--policy auto`` resolves the AUVs' policy: a learned USV
-    (``td3_rs``, ``td3_rd``) was trained with the AUVs on the shipped FIM-planner AUV policy,
-    frozen, so its AUVs run that policy (``fim``); every other planner is itself."""
-    from usvauv_mj.planning.planner import LEARNED_USV_PLANNERS
-
-    return "fim" if planner in LEARNED_USV_PLANNERS else planner
-
-
 # -- episodes -----------------------------------------------------------------------------------
 def planner_kwargs(planner: str, criterion: str | None = None, nit: int | None = None) -> dict:
     """Options of the USV planner: ``criterion`` and ``nit`` for the FIM planner (None: its
@@ -499,11 +347,11 @@ def run(config: RunConfig, stream=None) -> RunResult:
     stream = stream or sys.stderr
     cfg = config
     # resolve the policy first: a bad checkpoint fails before any simulation or folder
-    policy, description = make_run_policy(
-        cfg.policy, cfg.n_auvs, cfg.seed, cfg.sea, auv_policy_planner(cfg.planner),
+    policy, description = resolve_policy(
+        cfg.policy, cfg.n_auvs, cfg.seed,
         notify=lambda line: print(f"usvauv-mj run: {line}", file=stream))
     if cfg.planner.startswith("td3_"):  # a missing USV actor fails before any folder exists
-        from usvauv_mj.suite.usv_agent import load_usv_actor
+        from usvauv_mj.planning.usv_agent import load_usv_actor
 
         load_usv_actor(None, cfg.planner)
     if cfg.video is not None:
@@ -528,8 +376,7 @@ def run(config: RunConfig, stream=None) -> RunResult:
         for e in range(cfg.episodes):
             seed = cfg.seed + e
             if e:
-                policy, description = make_run_policy(cfg.policy, cfg.n_auvs, seed, cfg.sea,
-                                                      auv_policy_planner(cfg.planner))
+                policy, description = resolve_policy(cfg.policy, cfg.n_auvs, seed)
             env = suite.load("usv_auv", "data_collection", task_kwargs=dict(
                 n_auvs=cfg.n_auvs, sea=cfg.sea, usv_planner=cfg.planner, random=seed,
                 episode_steps=cfg.steps,

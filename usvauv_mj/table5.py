@@ -4,7 +4,7 @@ Every row runs the same held-out seeds (200 000 + e) with the same AUV policy (r
 as ``usvauv-mj run --policy`` resolves it for the FIM planner) and differs only in how the USV
 is steered: the FIM planner with each criterion (``aopt``, ``dopt``, the paper's determinant),
 the USV held at the origin or at the centre, and the two learned USVs (TD3-R/S, TD3-R/D,
-:mod:`usvauv_mj.suite.usv_agent`). Per episode it records the task's metrics (SDR, EC, ARPT,
+:mod:`usvauv_mj.planning.usv_agent`). Per episode it records the task's metrics (SDR, EC, ARPT,
 SSN), the mean and 95th-percentile horizontal positioning error of each AUV for the raw USBL
 fixes and for the EKF estimates (against the true positions, every step), and the USV's
 distance travelled and propulsive energy; per row, mean ± std over the episodes; paired
@@ -135,11 +135,11 @@ def run_row_episode(row_name: str, seed: int, cfg: TableConfig,
         FileNotFoundError, ValueError: a missing USV actor or AUV policy.
     """
     from usvauv_mj import suite
+    from usvauv_mj.policies.resolve import frozen_auv_policy
     from usvauv_mj.runner import run_episode
-    from usvauv_mj.suite.usv_agent import frozen_auv_policy
 
     row = _row(row_name)
-    policy, description = frozen_auv_policy(cfg.policy, cfg.n_auvs, seed, cfg.sea)
+    policy, description = frozen_auv_policy(cfg.policy, cfg.n_auvs, seed)
     env = suite.load("usv_auv", "data_collection", task_kwargs=dict(
         n_auvs=cfg.n_auvs, sea=cfg.sea, usv_planner=row.planner, random=seed,
         episode_steps=cfg.steps, planner_kwargs=row.kwargs()))
@@ -356,13 +356,14 @@ def run_table(cfg: TableConfig, out_dir: str, log_dir: str | None = None, force:
         FileNotFoundError, ValueError: a missing USV actor or AUV policy (before any
             episode); OutputError: an output that is not this command's to replace.
     """
+    from usvauv_mj.planning.usv_agent import load_usv_actor
+    from usvauv_mj.policies.resolve import frozen_auv_policy
     from usvauv_mj.safeio import OutputGuard
-    from usvauv_mj.suite.usv_agent import frozen_auv_policy, load_usv_actor
 
     stream = stream or sys.stderr
     guard = OutputGuard(out_dir, "table5", force)
     guard.check(OUTPUT_FILES + (("fig11_positioning_error.png",) if log_dir else ()))
-    _, description = frozen_auv_policy(cfg.policy, cfg.n_auvs, cfg.seed, cfg.sea)
+    _, description = frozen_auv_policy(cfg.policy, cfg.n_auvs, cfg.seed)
     for name in cfg.rows:  # a missing actor fails here, before hours of episodes
         if _row(name).planner.startswith("td3_"):
             load_usv_actor(None, _row(name).planner)

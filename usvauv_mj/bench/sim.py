@@ -348,11 +348,12 @@ def bench_run(steps: int = 1000) -> dict:
     import tempfile
 
     from usvauv_mj import suite
-    from usvauv_mj.runner import RunConfig, make_run_policy, run
+    from usvauv_mj.policies.resolve import resolve_policy
+    from usvauv_mj.runner import RunConfig, run
 
     env = suite.load("usv_auv", "data_collection", task_kwargs=dict(
         n_auvs=2, sea="extreme", usv_planner="fim", random=0, episode_steps=steps))
-    policy, desc = make_run_policy("auto", 2, 0)
+    policy, desc = resolve_policy("auto", 2, 0)
 
     def bare():
         ts = env.reset()

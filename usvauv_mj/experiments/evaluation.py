@@ -54,11 +54,11 @@ def resolve_actor(policy: str, n_auvs: int) -> tuple[str, str, str]:
         ValueError: no shipped actor for N, an unreadable actor or one for another N.
         FileNotFoundError: no such file.
     """
+    from usvauv_mj.policies.actors import load_actor
     from usvauv_mj.safeio import file_sha256
-    from usvauv_mj.td3_policy import load_actor
 
     if policy == "auto":
-        from usvauv_mj.shipped_policies import policy_for
+        from usvauv_mj.policies.manifest import policy_for
 
         shipped = policy_for(n_auvs)
         if shipped is None:

@@ -213,7 +213,8 @@ def evaluation_episode(actor_path: str, n_auvs: int, sea: str, planner: str,
     import numpy as np
 
     from usvauv_mj.planning.fim import criterion_value
-    from usvauv_mj.td3_policy import ActorPolicy, load_actor
+    from usvauv_mj.policies.actors import load_actor
+    from usvauv_mj.policies.resolve import ActorPolicy
     from usvauv_mj.wrappers.common import reseed
 
     t0 = time.perf_counter()

@@ -26,6 +26,13 @@ from usvauv_mj.planning.fim import (
     criterion_value,
     validate_criterion,
 )
+from usvauv_mj.planning.usv_agent import (
+    LEARNED_USV_PLANNERS,
+    UsvAgentConfig,
+    action_to_waypoint,
+    load_usv_actor,
+    usv_observation,
+)
 from usvauv_mj.sensing import HYDROPHONE_SPACING_M, SOUND_SPEED_M_S, UsblConfig
 from usvauv_mj.validate import check_vec3
 
@@ -50,8 +57,6 @@ DEFAULT_AREA = DOMAIN.area
 OPTIMISERS = ("native", "scipy")
 #: Names accepted by :func:`make_planner`.
 PLANNERS = ("fim", "fixed_origin", "fixed_center", "external", "td3_rs", "td3_rd")
-#: The learned USV planners and the reward each was trained on (``usv_agent.USV_REWARDS``).
-LEARNED_USV_PLANNERS = {"td3_rs": "rs", "td3_rd": "rd"}
 
 Area = tuple[tuple[float, float], tuple[float, float]]
 
@@ -439,11 +444,11 @@ def _criterion_at(criterion: str, usbl: UsblConfig, usv_xyz, auv_xyz_estimates) 
 class LearnedUsvPlanner(Planner):
     """A USV steered by a trained actor (TD3-R/S or TD3-R/D, paper Table V).
 
-    At every replan it builds the observation of :func:`usvauv_mj.suite.usv_agent.
+    At every replan it builds the observation of :func:`usvauv_mj.planning.usv_agent.
     usv_observation` from the task's :meth:`~usvauv_mj.suite.usv_auv.DataCollection.usv_view`
     (the task hands it in through :meth:`observe` before each :meth:`plan`), runs the actor and
     turns its action into a waypoint inside the reachable square
-    (:func:`~usvauv_mj.suite.usv_agent.action_to_waypoint`), exactly as the TorchRL
+    (:func:`~usvauv_mj.planning.usv_agent.action_to_waypoint`), exactly as the TorchRL
     environment it was trained in (:mod:`usvauv_mj.wrappers.torchrl_usv`) does.
     """
 
@@ -453,8 +458,8 @@ class LearnedUsvPlanner(Planner):
         """Args:
         name: ``td3_rs`` or ``td3_rd`` (:data:`LEARNED_USV_PLANNERS`).
         actor: the actor: None for the shipped one of ``name``
-            (:data:`usvauv_mj.suite.usv_agent.SHIPPED_USV_ACTORS`), a path to an exported
-            ``.npz``, or a :class:`usvauv_mj.td3_policy.NumpyActor`.
+            (:data:`usvauv_mj.policies.manifest.SHIPPED_USV_ACTORS`), a path to an exported
+            ``.npz``, or a :class:`usvauv_mj.policies.actors.NumpyActor`.
         criterion: if given, ``last_criterion_value`` reports this FIM criterion at the USV
             (as :class:`FixedPlanner` does), for comparison with the FIM planner.
         usbl: the USBL of ``criterion``.
@@ -467,8 +472,6 @@ class LearnedUsvPlanner(Planner):
             FileNotFoundError: no shipped actor for ``name`` (and none given).
         """
         super().__init__()
-        from usvauv_mj.suite.usv_agent import UsvAgentConfig, load_usv_actor
-
         if name not in LEARNED_USV_PLANNERS:
             raise ValueError(f"name = {name!r}; expected one of "
                              f"{', '.join(LEARNED_USV_PLANNERS)}")
@@ -497,7 +500,7 @@ class LearnedUsvPlanner(Planner):
         self.last_action = None
 
     def observe(self, view) -> None:
-        """The task's :class:`~usvauv_mj.suite.usv_agent.UsvView` for the next :meth:`plan`."""
+        """The task's :class:`~usvauv_mj.planning.usv_agent.UsvView` for the next :meth:`plan`."""
         self._view = view
 
     def plan(self, usv_xyz: np.ndarray, auv_xyz_estimates: np.ndarray, t_s: float) -> np.ndarray:
@@ -506,8 +509,6 @@ class LearnedUsvPlanner(Planner):
         Raises:
             RuntimeError: no :meth:`reset`, or no :meth:`observe` before a replan.
         """
-        from usvauv_mj.suite.usv_agent import action_to_waypoint, usv_observation
-
         if self._random is None:
             raise RuntimeError(f"{type(self).__name__}.plan called before reset(random)")
         t_s = float(t_s)

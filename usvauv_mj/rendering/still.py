@@ -77,18 +77,18 @@ def render_still(cfg: StillConfig) -> Path:
         raise ValueError(f"stills need imageio ({exc}): pip install -e '.[video]'") from None
 
     from usvauv_mj import suite
+    from usvauv_mj.policies.resolve import resolve_policy
     from usvauv_mj.rendering.video import gl_backend_problem, render_frame
     from usvauv_mj.rendering.visuals import record_tracks
-    from usvauv_mj.runner import auv_policy_planner, make_run_policy, planner_kwargs
+    from usvauv_mj.runner import planner_kwargs
 
     problem = gl_backend_problem()
     if problem:
         raise ValueError(f"render: {problem}")
     steps = int(round(cfg.time_s))
-    policy, _ = make_run_policy(cfg.policy, cfg.n_auvs, cfg.seed, cfg.sea,
-                                auv_policy_planner(cfg.planner),
-                                notify=lambda line: print(f"usvauv-mj render: {line}",
-                                                          file=sys.stderr))
+    policy, _ = resolve_policy(cfg.policy, cfg.n_auvs, cfg.seed,
+                               notify=lambda line: print(f"usvauv-mj render: {line}",
+                                                         file=sys.stderr))
     env = suite.load("usv_auv", "data_collection", task_kwargs=dict(
         n_auvs=cfg.n_auvs, sea=cfg.sea, usv_planner=cfg.planner, random=cfg.seed,
         episode_steps=max(steps, 1), planner_kwargs=planner_kwargs(cfg.planner)))

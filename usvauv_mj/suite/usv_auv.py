@@ -565,9 +565,9 @@ class DataCollection(base.Task):
         prof[part] = prof.get(part, 0.0) + (time.perf_counter() - t0)
 
     def usv_view(self):
-        """What the USV knows now (:class:`usvauv_mj.suite.usv_agent.UsvView`): its GPS fix
+        """What the USV knows now (:class:`usvauv_mj.planning.usv_agent.UsvView`): its GPS fix
         and GPS velocity, its measured heading, the AUVs' estimates and their targets."""
-        from usvauv_mj.suite.usv_agent import UsvView
+        from usvauv_mj.planning.usv_agent import UsvView
 
         net, est = self.network, self.estimate
         has = net.target >= 0

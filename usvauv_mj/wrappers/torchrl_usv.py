@@ -3,10 +3,10 @@
 It has the interface of :class:`usvauv_mj.wrappers.torchrl_api.UsvAuvEnv` with one agent, the
 USV, so the training stack trains it with an environment switch only. One step of this
 environment is one USV decision: the action becomes a waypoint
-(:func:`usvauv_mj.suite.usv_agent.action_to_waypoint`), then the data-collection task runs
+(:func:`usvauv_mj.planning.usv_agent.action_to_waypoint`), then the data-collection task runs
 one replan interval (``replan_interval_steps`` control steps, 10 s) with the AUVs driven by a
 frozen AUV policy; the reward is the mean of the USV reward over those steps
-(:func:`usvauv_mj.suite.usv_agent.usv_reward`). Importing this module imports torch and
+(:func:`usvauv_mj.planning.usv_agent.usv_reward`). Importing this module imports torch and
 torchrl.
 """
 
@@ -18,15 +18,15 @@ from torchrl.data import Bounded, Composite, Unbounded
 from torchrl.envs import EnvBase
 
 from usvauv_mj.hydro.seas import SeaConfig
-from usvauv_mj.suite.actions import check_action
-from usvauv_mj.suite.usv_agent import (
+from usvauv_mj.planning.usv_agent import (
     OBS_DIM,
     UsvAgentConfig,
     action_to_waypoint,
-    frozen_auv_policy,
     usv_observation,
     usv_reward,
 )
+from usvauv_mj.policies.resolve import frozen_auv_policy
+from usvauv_mj.suite.actions import check_action
 from usvauv_mj.threads import configure_torch_threads
 from usvauv_mj.wrappers.common import check_episode_running, close_dm_env, make_dm_env, reseed
 from usvauv_mj.wrappers.torchrl_api import ArrayStepping, team_done_spec
@@ -40,7 +40,7 @@ class UsvAgentEnv(ArrayStepping, EnvBase):
     ==============================  ======  ==================================================
     key                             shape   meaning
     ==============================  ======  ==================================================
-    ("agents", "observation")       (1, D)  :func:`usvauv_mj.suite.usv_agent.usv_observation`
+    ("agents", "observation")       (1, D)  :func:`usvauv_mj.planning.usv_agent.usv_observation`
                                             (D = 26 for every N)
     ("agents", "servicing")         (1, 1)  always 0 (the USV never hovers to upload)
     ("agents", "action")            (1, 2)  waypoint step in [-1, 1]^2 of the reach square
@@ -91,7 +91,7 @@ class UsvAgentEnv(ArrayStepping, EnvBase):
                       decision_interval_s=self.decision_steps * cfg.control_timestep_s)
         self.agent = UsvAgentConfig(**fields)
         self.auv_policy, self.auv_policy_description = frozen_auv_policy(
-            auv_policy, cfg.n_auvs, seed, sea)
+            auv_policy, cfg.n_auvs, seed)
         self.n_agents, self.obs_dim = 1, OBS_DIM
         self.observation_spec = Composite(agents=Composite(
             observation=Unbounded(shape=(1, OBS_DIM), dtype=torch.float32),

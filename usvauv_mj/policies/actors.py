@@ -1,4 +1,5 @@
-"""Run a trained actor (TD3, DDPG or SAC from ``training/``) in NumPy, without torch.
+"""The actor format: a trained actor (TD3, DDPG or SAC from ``training/``) run in NumPy,
+without torch, and its ``.npz`` file.
 
 The training scripts export only the actor's weights to a small ``.npz``: one array pair
 ``W{i}`` (n_agents, in, out) and ``b{i}`` (n_agents, out) per layer, ReLU between layers,
@@ -10,12 +11,16 @@ An actor with one member (``n_agents`` = 1 in its file, meta ``shared``) is a *s
 the same weights act for every AUV, for any team size. Its meta also names the observation it
 reads (``observation``: ``state`` or ``team``, :mod:`usvauv_mj.suite.observations`) and the frame
 of its heading (``action_frame``: ``absolute`` = eq. 22, ``target`` = relative to the target's
-bearing, :func:`usvauv_mj.suite.actions.from_target_frame`); :class:`ActorPolicy` applies both.
+bearing, :func:`usvauv_mj.suite.actions.from_target_frame`);
+:class:`usvauv_mj.policies.resolve.ActorPolicy` applies both.
+
+This module knows no task: the learned USV planner (:mod:`usvauv_mj.planning.usv_agent`) and
+the AUV policies (:mod:`usvauv_mj.policies.resolve`) both read their actors with it.
 
 Example::
 
     actor = load_actor("usvauv_mj/assets/td3_n2_extreme_fim.npz")
-    policy = ActorPolicy(actor)
+    policy = ActorPolicy(actor)    # usvauv_mj.policies.resolve
     action = policy(time_step)     # (N, 2) eq. 22 actions in [-1, 1]
 """
 
@@ -28,12 +33,9 @@ import zipfile
 
 import numpy as np
 
-__all__ = ["NumpyActor", "ActorPolicy", "load_actor", "save_actor", "check_actor_headers",
-           "SHIPPED_TD3_N2_EXTREME_FIM", "MAX_ACTOR_PARAMETERS", "MAX_META_CHARS"]
+__all__ = ["NumpyActor", "load_actor", "save_actor", "check_actor_headers",
+           "MAX_ACTOR_PARAMETERS", "MAX_META_CHARS"]
 
-SHIPPED_TD3_N2_EXTREME_FIM = os.path.join(os.path.dirname(__file__), "assets",
-                                          "td3_n2_extreme_fim.npz")
-"""The TD3 actor shipped with the package (N = 2, ``extreme`` sea, FIM planner)."""
 MAX_ACTOR_PARAMETERS = 2**25
 """Most numbers (weights and biases, all layers) an actor file may declare: 33.5 M, 268 MB
 as float64 (the shipped actors hold ~40 k). Checked from the arrays' headers before any is
@@ -119,30 +121,6 @@ class NumpyActor:
         return np.tanh(mean + std * rng.standard_normal(mean.shape))
 
 
-class ActorPolicy:
-    """``policy(time_step) -> (N, 2)`` eq. 22 actions from an actor: reads the observation
-    the actor was trained on and turns a target-frame heading into an absolute one."""
-
-    def __init__(self, actor: NumpyActor) -> None:
-        self.actor = actor
-
-    def reset(self) -> None:
-        pass
-
-    def actor_action(self, observation: dict) -> np.ndarray:
-        """The actor's own action (its frame) for a task observation dict."""
-        return self.actor(np.asarray(observation[self.actor.observation], np.float64))
-
-    def __call__(self, time_step) -> np.ndarray:
-        obs = time_step.observation
-        a = np.clip(self.actor_action(obs), -1.0, 1.0)
-        if self.actor.action_frame == "target":
-            from usvauv_mj.suite.actions import from_target_frame
-
-            a = from_target_frame(a, obs["position_estimate"], obs["target_position"])
-        return a
-
-
 def save_actor(path: str, actor: NumpyActor) -> None:
     """Writes ``actor`` to ``path`` (``.npz``) atomically."""
     arrays = {}
@@ -210,7 +188,7 @@ def check_actor_headers(path: str) -> dict[str, tuple]:
     return shapes
 
 
-def load_actor(path: str = SHIPPED_TD3_N2_EXTREME_FIM) -> NumpyActor:
+def load_actor(path: str) -> NumpyActor:
     """Loads an exported actor: ``load_actor(path)(state (N, D)) -> actions (N, 2)``.
 
     Raises:

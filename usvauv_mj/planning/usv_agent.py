@@ -50,6 +50,7 @@ from usvauv_mj.domain import DOMAIN, MAX_AUVS
 
 __all__ = [
     "USV_REWARDS",
+    "LEARNED_USV_PLANNERS",
     "OBS_DIM",
     "USV_DIM",
     "SLOT_DIM",
@@ -60,24 +61,19 @@ __all__ = [
     "coverage_reward",
     "snr_reward",
     "usv_reward",
-    "SHIPPED_USV_ACTORS",
     "load_usv_actor",
-    "frozen_auv_policy",
 ]
 
 #: The USV rewards: ``rs`` (sparse, target coverage) and ``rd`` (dense, USBL SNR).
 USV_REWARDS = ("rs", "rd")
+#: The learned USV planners (``usv_planner=`` names) and the reward each was trained on.
+LEARNED_USV_PLANNERS = {"td3_rs": "rs", "td3_rd": "rd"}
 #: Width of the USV's own part of the observation.
 USV_DIM = 6
 #: Width of one AUV slot: relative estimate (2), relative target (2), mask (1).
 SLOT_DIM = 5
 #: Width of the observation: the same for every N (slots for :data:`MAX_AUVS` AUVs).
 OBS_DIM = USV_DIM + SLOT_DIM * MAX_AUVS
-
-_ASSETS = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "assets")
-#: The shipped USV actors of the learned planners (``usv_planner=`` names).
-SHIPPED_USV_ACTORS = {"td3_rs": os.path.join(_ASSETS, "usv_td3_rs.npz"),
-                      "td3_rd": os.path.join(_ASSETS, "usv_td3_rd.npz")}
 
 _HALF = np.array([DOMAIN.x_m, DOMAIN.y_m]) / 2.0  # L/2: the normaliser of positions (m)
 _CENTRE = np.array(DOMAIN.center_xy)
@@ -222,25 +218,27 @@ def load_usv_actor(actor, name: str):
     """The USV actor of planner ``name`` (``td3_rs`` / ``td3_rd``), checked.
 
     Args:
-        actor: None (the shipped file of ``name``), a path to an exported ``.npz``, or a
-            :class:`usvauv_mj.td3_policy.NumpyActor`.
+        actor: None (the shipped file of ``name``,
+            :data:`usvauv_mj.policies.manifest.SHIPPED_USV_ACTORS`), a path to an exported
+            ``.npz``, or a :class:`usvauv_mj.policies.actors.NumpyActor`.
         name: the planner, whose reward the actor must have been trained on.
 
     Returns:
-        The :class:`~usvauv_mj.td3_policy.NumpyActor`.
+        The :class:`~usvauv_mj.policies.actors.NumpyActor`.
 
     Raises:
         FileNotFoundError: no such file (for the shipped one: how to make it).
         ValueError: not a USV actor (its meta ``agent``), another reward, another width.
     """
-    from usvauv_mj.td3_policy import NumpyActor, load_actor
+    from usvauv_mj.policies import manifest
+    from usvauv_mj.policies.actors import NumpyActor, load_actor
 
-    want = {"td3_rs": "rs", "td3_rd": "rd"}.get(name)
+    want = LEARNED_USV_PLANNERS.get(name)
     if want is None:
         raise ValueError(f"planner {name!r} has no USV actor; expected td3_rs or td3_rd")
     where = "the given actor"
     if actor is None or isinstance(actor, str | os.PathLike):
-        path = SHIPPED_USV_ACTORS[name] if actor is None else os.fspath(actor)
+        path = manifest.SHIPPED_USV_ACTORS[name] if actor is None else os.fspath(actor)
         where = path
         if not os.path.isfile(path):
             hint = (f"; train one with `python -m training.td3 --config "
@@ -263,17 +261,3 @@ def load_usv_actor(actor, name: str):
                          f"{actor.action_dim} outputs for {actor.n_agents} agent(s); a USV "
                          f"actor reads {OBS_DIM} and gives 2 for 1")
     return actor
-
-
-def frozen_auv_policy(spec: str, n_auvs: int, seed: int, sea: str):
-    """The AUV policy that drives the AUVs under a learned USV (in training and in Table V),
-    resolved as ``usvauv-mj run --policy spec`` resolves it for the FIM planner
-    (:func:`usvauv_mj.runner.make_run_policy`): ``auto`` is the shipped AUV actor of the
-    configuration (so that a new shipped actor is followed), a path is that actor.
-
-    Returns:
-        (policy ``time_step -> (N, 2)``, description).
-    """
-    from usvauv_mj.runner import make_run_policy
-
-    return make_run_policy(spec, n_auvs, seed, sea, "fim")

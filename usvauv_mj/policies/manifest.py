@@ -1,5 +1,10 @@
-"""The shipped AUV actors (``usvauv_mj/assets/policies.json``) and the one that ``--policy
-auto`` picks for a team size.
+"""The shipped actors: where every actor file the package ships lies, and the manifest
+(``usvauv_mj/assets/policies.json``) of the AUV actors that ``--policy auto`` picks from by
+team size.
+
+Every shipped actor path is named here and nowhere else: the AUV actors of the manifest, the
+reference TD3 actor of the paper's configuration (:data:`SHIPPED_TD3_N2_EXTREME_FIM`, not in
+the manifest) and the USV actors of the learned USV planners (:data:`SHIPPED_USV_ACTORS`).
 
 The manifest lists each actor's file, the team sizes N it serves and its label. An actor of
 independent learners (one network per AUV) serves only the N it was trained for; a shared
@@ -14,10 +19,19 @@ import json
 import os
 from dataclasses import dataclass
 
-__all__ = ["MANIFEST", "ShippedPolicy", "shipped_policies", "policy_for", "served"]
+__all__ = ["ASSETS", "MANIFEST", "SHIPPED_TD3_N2_EXTREME_FIM", "SHIPPED_USV_ACTORS",
+           "ShippedPolicy", "shipped_policies", "policy_for", "served"]
 
-MANIFEST = os.path.join(os.path.dirname(os.path.abspath(__file__)), "assets", "policies.json")
-"""The manifest of the shipped actors."""
+ASSETS = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "assets")
+"""The package's folder of shipped actors (``usvauv_mj/assets``)."""
+MANIFEST = os.path.join(ASSETS, "policies.json")
+"""The manifest of the shipped AUV actors."""
+SHIPPED_TD3_N2_EXTREME_FIM = os.path.join(ASSETS, "td3_n2_extreme_fim.npz")
+"""The TD3 actor of the paper's configuration (independent learners, N = 2, ``extreme`` sea,
+FIM planner): shipped for reference and ``--policy PATH``, not listed in the manifest."""
+SHIPPED_USV_ACTORS = {"td3_rs": os.path.join(ASSETS, "usv_td3_rs.npz"),
+                      "td3_rd": os.path.join(ASSETS, "usv_td3_rd.npz")}
+"""The shipped USV actors of the learned USV planners, by ``usv_planner`` name."""
 
 
 @dataclass(frozen=True)
@@ -25,7 +39,7 @@ class ShippedPolicy:
     """One manifest entry (validated against the actor file it names)."""
 
     path: str
-    """The actor file (``.npz``, loadable by ``usvauv_mj.td3_policy.load_actor``)."""
+    """The actor file (``.npz``, loadable by ``usvauv_mj.policies.actors.load_actor``)."""
     n_auvs: tuple[int, ...]
     """The team sizes it serves."""
     label: str
@@ -49,7 +63,7 @@ def shipped_policies(manifest: str = MANIFEST) -> tuple[ShippedPolicy, ...]:
             actor listed for another N than its own, or an N served by two entries.
     """
     from usvauv_mj.domain import MAX_AUVS
-    from usvauv_mj.td3_policy import load_actor
+    from usvauv_mj.policies.actors import load_actor
 
     if not os.path.isfile(manifest):
         return ()

@@ -7,11 +7,12 @@ import csv
 import numpy as np
 import pytest
 
-from usvauv_mj import analysis, cli, suite
+from usvauv_mj import suite
+from usvauv_mj.apps import analysis, cli
+from usvauv_mj.apps.runner import planner_kwargs
 from usvauv_mj.logging import LogConfig, McapLogger, read_log
 from usvauv_mj.logging.schemas import METRIC_KEYS
 from usvauv_mj.policies import make_policy
-from usvauv_mj.runner import planner_kwargs
 
 STEPS = 40
 

@@ -190,7 +190,7 @@ def test_usv_speed_and_heading_steps_settle():
     """Pole-placed loops on the Otter-like hull (default_usv_gains): the speed step to cruise
     settles (2 %) in < 5 s without overshoot, a 90 deg line-of-sight turn at cruise in < 12 s
     with < 10 % overshoot (measured 3.1 s / 0 % and 8.2 s / 4.1 %, docs/control.md)."""
-    from usvauv_mj.control.demo import _overshoot_and_settling, usv_step_responses
+    from usvauv_mj.apps.control_demo import _overshoot_and_settling, usv_step_responses
 
     r = usv_step_responses(30.0)
     over, settle = _overshoot_and_settling(*r["usv_speed"], 0.0, r["usv_speed_ref"])

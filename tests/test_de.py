@@ -8,7 +8,7 @@ import pytest
 from scipy.optimize import OptimizeResult, differential_evolution
 
 import usvauv_mj
-from usvauv_mj.native_build import _NUMBA_MODULES
+from usvauv_mj.apps.native_build import _NUMBA_MODULES
 from usvauv_mj.planning import de
 from usvauv_mj.planning.fim import CRITERIA, _fim_entries, cost_from_fim, criterion_cost_grid
 from usvauv_mj.planning.planner import (

@@ -450,9 +450,9 @@ def test_speed_range_starts_at_the_papers_ratio():
 
 
 def test_reward_vs_speed_command_writes_its_table_and_keeps_foreign_files(tmp_path, capsys):
-    """``python -m usvauv_mj.bench.reward``: the docs' reward-vs-speed table; holding
+    """``python -m usvauv_mj.apps.bench.reward``: the docs' reward-vs-speed table; holding
     station beats moving under eq. 24 literally, and not under the default reward."""
-    from usvauv_mj.bench import reward
+    from usvauv_mj.apps.bench import reward
 
     out = tmp_path / "reward_vs_speed.md"
     argv = ["--speeds", "0", "0.6", "--seeds", "1", "--steps", "40", "--out", str(out)]

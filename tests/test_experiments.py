@@ -20,10 +20,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from usvauv_mj import experiments
-from usvauv_mj.experiments import report
-from usvauv_mj.experiments import specs as S
-from usvauv_mj.experiments.report import Row, paired
+from usvauv_mj.apps import experiments
+from usvauv_mj.apps.experiments import report
+from usvauv_mj.apps.experiments import specs as S
+from usvauv_mj.apps.experiments.report import Row, paired
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -166,7 +166,7 @@ def test_trial_specs_refuse_bad_fields_and_match_the_library_defaults():
 
 
 def test_table5_takes_the_rl_usv_planners_when_the_runner_has_them(monkeypatch):
-    from usvauv_mj import runner
+    from usvauv_mj.apps import runner
 
     monkeypatch.setattr(runner, "RUN_PLANNERS", ("fim", "fixed_origin", "fixed_center"))
     labels = [r.label for r in S._build()["table5"].evaluations]
@@ -238,7 +238,7 @@ def test_the_statistics_helper_against_a_hand_computation():
 
 
 def test_fig9_draws_the_paper_layout_and_its_optima_table(tmp_path):
-    from usvauv_mj.experiments.figures import FIGURE_FILES
+    from usvauv_mj.apps.experiments.figures import FIGURE_FILES
 
     res = experiments.run_experiment("fig9", experiments.parse_budget("paper"), (0,),
                                      out=str(tmp_path / "fig9"), write=lambda _: None)
@@ -292,7 +292,7 @@ def test_fig7_draws_error_bars_only_where_n_exceeds_one_and_names_its_seeds(monk
     its bar, and a footer that names each row's seeds instead of claiming 0, 1, 2 for all."""
     from matplotlib.container import ErrorbarContainer
 
-    from usvauv_mj.experiments import figures, report
+    from usvauv_mj.apps.experiments import figures, report
 
     def vals(k):
         return {"ARPT": 0.1 * k, "SDR (Mbps)": 1.0 + k, "EC (W)": 100.0 + k, "SSN": 10.0 + k}
@@ -349,7 +349,7 @@ def test_a_title_says_less_than_the_paper_only_when_it_is():
 
 
 def test_eta_counts_the_work_left_of_resumed_trials(tmp_path):
-    from usvauv_mj.experiments.grid import Progress, episodes_logged
+    from usvauv_mj.apps.experiments.ray_grid import Progress, episodes_logged
 
     assert episodes_logged(tmp_path) == 0  # no train.csv yet
     (tmp_path / "train.csv").write_text("episode,ARPT\n1,0.1\n2,0.2\n3,0.3\n")
@@ -373,7 +373,7 @@ def test_eta_counts_the_work_left_of_resumed_trials(tmp_path):
 
 
 def _cli(*argv, cwd=None, env=None):
-    return subprocess.run([sys.executable, "-m", "usvauv_mj.cli", *argv], capture_output=True,
+    return subprocess.run([sys.executable, "-m", "usvauv_mj.apps.cli", *argv], capture_output=True,
                           text=True, cwd=cwd, env=env or _env(), timeout=300)
 
 
@@ -423,7 +423,8 @@ class _FakeRay:
 
 
 def test_evaluations_go_before_the_next_trainings(tmp_path, monkeypatch):
-    from usvauv_mj.experiments import grid, tasks
+    from usvauv_mj.apps.experiments import ray_grid as grid
+    from usvauv_mj.apps.experiments import tasks
 
     fake = _FakeRay(cpus=2)
     monkeypatch.setattr(grid, "_init_ray", lambda address, num_cpus: fake)
@@ -486,7 +487,8 @@ def _fake_evaluate(argv, out_dir):
 def test_an_empty_evaluation_is_not_an_evaluation(tmp_path, monkeypatch):
     """A header-only ``episodes.csv`` (a crash, a hostile file) is neither counted by
     ``--report`` nor recorded; the grid evaluates the trial again."""
-    from usvauv_mj.experiments import grid, records, tasks
+    from usvauv_mj.apps.experiments import ray_grid as grid
+    from usvauv_mj.apps.experiments import records, tasks
 
     budget = experiments.parse_budget("smoke")
     (t,) = grid.plan_trials([experiments.get_spec("table4")], budget, (0,), tmp_path / "trials",
@@ -504,8 +506,8 @@ def test_an_empty_evaluation_is_not_an_evaluation(tmp_path, monkeypatch):
     assert records.data_rows(t.eval_dir / "episodes.csv") == 0
     fake = _FakeRay(cpus=2)
     monkeypatch.setattr(grid, "_init_ray", lambda address, num_cpus: fake)
-    monkeypatch.setattr(tasks, "run_cli", lambda argv, log: _fake_evaluate(argv, t.eval_dir)
-                        and 0)
+    monkeypatch.setattr(tasks, "run_training_command",
+                        lambda argv, log: _fake_evaluate(argv, t.eval_dir) and 0)
     res = grid.run_grid("table4", [t], write=lambda _: None)
     assert [fn for fn, _ in fake.log] == ["evaluate_trial"] and not res.failures
     assert t.evaluated and t.recorded
@@ -515,7 +517,7 @@ def test_a_trial_killed_before_its_first_checkpoint_starts_over(tmp_path, monkey
     """Ctrl-C in a grid's first seconds leaves a trial with its config and an empty
     ``checkpoints/``: the re-run starts it over (it used to fail "already holds a run" on every
     re-run); a folder with a run the experiment did not make is left alone."""
-    from usvauv_mj.experiments import tasks
+    from usvauv_mj.apps.experiments import tasks
 
     calls = []
 
@@ -527,7 +529,7 @@ def test_a_trial_killed_before_its_first_checkpoint_starts_over(tmp_path, monkey
         (d / "summary.json").write_text("{}")
         return 0
 
-    monkeypatch.setattr(tasks, "run_cli", fake_cli)
+    monkeypatch.setattr(tasks, "run_training_command", fake_cli)
     d = tmp_path / "trial"
     d.mkdir()
     (d / tasks.TRIAL_MARKER).write_text("{}")
@@ -562,7 +564,7 @@ def test_evaluation_only_artefact_on_paired_seeds_from_records(tmp_path, monkeyp
     writes the same bytes."""
     import shutil
 
-    from usvauv_mj.experiments import grid
+    from usvauv_mj.apps.experiments import ray_grid as grid
 
     monkeypatch.setattr(grid, "_init_ray", lambda address, num_cpus: _FakeRay(cpus=2))
     budget = experiments.parse_budget("smoke")
@@ -605,7 +607,7 @@ def test_evaluation_only_artefact_on_paired_seeds_from_records(tmp_path, monkeyp
         for f in sorted((tmp_path / name).iterdir()):
             assert (clone / name / f.name).read_bytes() == f.read_bytes(), (name, f.name)
     # Fig. 10: every window (the third too) has the tracks, the nodes and the start markers
-    from usvauv_mj.experiments import evaluation, figures
+    from usvauv_mj.apps.experiments import evaluation, figures
 
     eb = S.EvalBudget(2, 25)
     spec = experiments.get_spec("fig10")
@@ -662,7 +664,7 @@ def test_cli_lists_the_artefacts_and_refuses_bad_options(tmp_path):
 
 # -- planner options of run and evaluate ----------------------------------------------------
 def test_run_and_evaluate_take_the_planner_options():
-    from usvauv_mj.runner import RunConfig, planner_kwargs
+    from usvauv_mj.apps.runner import RunConfig, planner_kwargs
 
     assert planner_kwargs("fim", "paper", 6) == {"criterion": "paper", "nit": 6}
     assert planner_kwargs("fim") == {}
@@ -716,7 +718,7 @@ def smoke_grid(tmp_path_factory):
     notes what was on disk, then re-runs the same command to completion."""
     base = tmp_path_factory.mktemp("experiment")
     trials, out, recs = base / "trials", base / "out", base / "records"
-    argv = [sys.executable, "-m", "usvauv_mj.cli", "experiment", "table3", "--budget", "smoke",
+    argv = [sys.executable, "-m", "usvauv_mj.apps.cli", "experiment", "table3", "--budget", "smoke",
             "--seeds", "2", "--out", str(out), "--trials-dir", str(trials), "--cpus", "2",
             "--records", str(recs)]
     with open(base / "first.log", "w") as log:
@@ -868,7 +870,7 @@ def test_report_writes_interim_tables_from_what_is_evaluated(smoke_grid, tmp_pat
 def test_a_trial_that_another_experiment_is_training_is_left_alone(tmp_path):
     import fcntl
 
-    from usvauv_mj.experiments import tasks
+    from usvauv_mj.apps.experiments import tasks
 
     d = tmp_path / "trial"
     d.mkdir()
@@ -895,8 +897,9 @@ def test_a_trial_killed_after_a_checkpoint_is_resumed_from_it(tmp_path):
     """Deterministic, unlike the kill in the smoke grid: a smoke trial trained to its episode-1
     checkpoint, with what the end of the run writes removed (as a kill would leave it), is
     resumed by the grid's task: its first episode is not played again."""
-    from usvauv_mj.experiments import grid, tasks
-    from usvauv_mj.experiments.specs import SMOKE_BUDGET
+    from usvauv_mj.apps.experiments import ray_grid as grid
+    from usvauv_mj.apps.experiments import tasks
+    from usvauv_mj.apps.experiments.specs import SMOKE_BUDGET
 
     (t,) = [x for x in grid.plan_trials(experiments.resolve("table3"), SMOKE_BUDGET, (0,),
                                         tmp_path)
@@ -996,7 +999,7 @@ def test_a_ray_address_that_does_not_answer_fails_at_once(tmp_path):
         assert "--address 127.0.0.1:1: no Ray cluster answers there" in r.stderr
         assert "Traceback" not in r.stderr and len(r.stderr.strip().splitlines()) == 1
         assert not any(tmp_path.iterdir())
-    from usvauv_mj.experiments.grid import check_address
+    from usvauv_mj.apps.experiments.ray_grid import check_address
 
     for bad in ("nohost", "host:port", "host:70000"):
         with pytest.raises(ValueError, match="expected host:port"):
@@ -1005,7 +1008,7 @@ def test_a_ray_address_that_does_not_answer_fails_at_once(tmp_path):
 
 
 def test_without_ray_the_command_says_what_to_install(tmp_path):
-    code = ("import sys; sys.modules['ray'] = None; from usvauv_mj.cli import main; "
+    code = ("import sys; sys.modules['ray'] = None; from usvauv_mj.apps.cli import main; "
             "sys.exit(main(sys.argv[1:]))")
     r = subprocess.run([sys.executable, "-c", code, "experiment", "table3", "--budget", "smoke"],
                        capture_output=True, text=True, cwd=tmp_path, env=_env(), timeout=120)

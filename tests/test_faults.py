@@ -25,7 +25,8 @@ import numpy as np
 import pytest
 
 from tests._proc import sigkill_when_ready
-from usvauv_mj import cli, runner, suite
+from usvauv_mj import suite
+from usvauv_mj.apps import cli, runner
 from usvauv_mj.logging import LogConfig, McapLogger, read_log
 from usvauv_mj.safeio import MANIFEST, OutputExistsError, OutputGuard
 
@@ -308,11 +309,11 @@ def test_5_unbounded_work_is_refused_at_once(tmp_path, capsys, args, message):
 
 
 def test_5_library_entry_points_refuse_the_same_values(tmp_path):
-    from usvauv_mj.control.demo import MAX_DURATION_S, step_responses
+    from usvauv_mj.apps.control_demo import MAX_DURATION_S, step_responses
 
     assert cli.CONTROL_DEMO_MAX_S == MAX_DURATION_S
-    from usvauv_mj.planning.fim_plot import plot_fim_map
-    from usvauv_mj.sea_plot import plot_sea
+    from usvauv_mj.apps.fim_plot import plot_fim_map
+    from usvauv_mj.apps.sea_plot import plot_sea
 
     with pytest.raises(ValueError, match="times_s = inf"):
         plot_sea("ideal", [float("inf")], tmp_path / "a.png")
@@ -594,7 +595,7 @@ def test_13_commands_refuse_to_overwrite_what_they_did_not_make(tmp_path, capsys
 @pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
 def test_13_ctrl_c_on_run_writes_the_finished_episodes(tmp_path, sig):
     out = tmp_path / "runs"
-    proc = subprocess.Popen([sys.executable, "-m", "usvauv_mj.cli", "run", "--episodes", "3",
+    proc = subprocess.Popen([sys.executable, "-m", "usvauv_mj.apps.cli", "run", "--episodes", "3",
                              "--steps", "8", "--sea", "ideal", "--planner", "fixed_center",
                              "--policy", "greedy", "--no-progress", "--no-figures", "--out",
                              str(out)], env=ENV, stdout=subprocess.PIPE, stderr=subprocess.PIPE,

@@ -70,7 +70,7 @@ def _gone(pids: list[int], timeout: float = 10.0) -> bool:
     return False
 
 
-CLI = [sys.executable, "-m", "usvauv_mj.cli"]
+CLI = [sys.executable, "-m", "usvauv_mj.apps.cli"]
 
 
 @pytest.mark.parametrize("command,sig,group", [
@@ -105,7 +105,7 @@ def test_an_interrupted_command_with_workers_stops_them_quietly(tmp_path, comman
 _REPAIR_CHILD = textwrap.dedent("""
     import sys, time
     from mcap.writer import Writer
-    from usvauv_mj import cli
+    from usvauv_mj.apps import cli
 
     add = Writer.add_message
 
@@ -229,7 +229,7 @@ def test_analyze_skips_a_semantically_broken_log_naming_the_file_and_field(tmp_p
 def test_fim_map_refuses_auvs_far_outside_the_area_with_the_range(capsys, tmp_path):
     rc, _, err = run_cli(capsys, "fim-map", "--auvs", "1e9,5", "--out", tmp_path / "f.png")
     assert rc == 2 and "expected x in -50..250 m and y in -50..250 m" in err, err
-    from usvauv_mj.planning.fim_plot import fim_map
+    from usvauv_mj.apps.fim_plot import fim_map
 
     with pytest.raises(ValueError, match="within 50 m of the area"):
         fim_map([(25.0, 93.0), (400.0, 5.0)])
@@ -237,7 +237,7 @@ def test_fim_map_refuses_auvs_far_outside_the_area_with_the_range(capsys, tmp_pa
 
 
 def test_fim_map_accepts_its_advertised_finest_resolution(monkeypatch):
-    from usvauv_mj.planning import fim_plot
+    from usvauv_mj.apps import fim_plot
 
     shapes = []
 

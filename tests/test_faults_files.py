@@ -62,7 +62,7 @@ def _limited(argv: list[str], timeout: float = 120) -> tuple[subprocess.Complete
 
 
 def _cli(*args) -> list[str]:
-    return [sys.executable, "-m", "usvauv_mj.cli", *map(str, args)]
+    return [sys.executable, "-m", "usvauv_mj.apps.cli", *map(str, args)]
 
 
 # -- code execution ------------------------------------------------------------------------------
@@ -258,7 +258,7 @@ def test_a_config_nested_200000_deep_is_a_message(tmp_path, capsys):
                                          str(tmp_path / "r")])  # python -m training.td3
     err = capsys.readouterr().err
     assert rc == 2 and "nested too deep" in err and "Traceback" not in err
-    proc = subprocess.run([sys.executable, "-m", "usvauv_mj.cli", "train", "td3", "--config",
+    proc = subprocess.run([sys.executable, "-m", "usvauv_mj.apps.cli", "train", "td3", "--config",
                            str(deep), "--output-dir", str(tmp_path / "r")],
                           env=ENV, capture_output=True, text=True, timeout=120)
     assert proc.returncode == 2, proc.stderr[-2000:]  # it was 1 through usvauv-mj train

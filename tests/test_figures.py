@@ -11,10 +11,11 @@ import json
 import numpy as np
 import pytest
 
-from usvauv_mj import analysis, suite
+from usvauv_mj import suite
+from usvauv_mj.apps import analysis
+from usvauv_mj.apps.runner import planner_kwargs
 from usvauv_mj.logging import LogConfig, McapLogger, read_log
 from usvauv_mj.policies import make_policy
-from usvauv_mj.runner import planner_kwargs
 
 
 def _episode(path, steps, planner="fim", seed=3, sea="ideal", criterion=None):

@@ -476,7 +476,7 @@ def test_bench_physics_runs_and_restores_every_callback(capsys):
     are what they were before (other live simulations of this process keep theirs)."""
     import gc
 
-    from usvauv_mj.bench.sim import bench_physics
+    from usvauv_mj.apps.bench.throughput import bench_physics
 
     gc.collect()
 

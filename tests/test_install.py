@@ -20,7 +20,7 @@ ENV = dict(os.environ, MUJOCO_GL="disable", RL_LOGGING_LEVEL="WARNING", OMP_NUM_
 
 def cli(*args: str, env: dict | None = None, cwd: Path | None = None,
         timeout: int = 300) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, "-m", "usvauv_mj.cli", *args], env=env or ENV,
+    return subprocess.run([sys.executable, "-m", "usvauv_mj.apps.cli", *args], env=env or ENV,
                           capture_output=True, text=True, timeout=timeout, cwd=cwd or ROOT)
 
 
@@ -34,7 +34,7 @@ def _actions(parser: argparse.ArgumentParser, where: str):
 
 
 def test_every_cli_option_has_help():
-    from usvauv_mj.cli import build_parser
+    from usvauv_mj.apps.cli import build_parser
 
     missing = [f"{where} {a.option_strings or a.dest}" for where, a in
                _actions(build_parser(), "usvauv-mj") if not (a.help or "").strip()]
@@ -43,9 +43,9 @@ def test_every_cli_option_has_help():
 
 def test_every_training_script_option_has_help():
     pytest.importorskip("torch")
-    from usvauv_mj import _training
+    from usvauv_mj.apps import training_scripts
 
-    cli = _training.load("cli")
+    cli = training_scripts.load("cli")
     missing = [f"{a.option_strings or a.dest}" for _, a in
                _actions(cli.make_parser("td3"), "train") if not (a.help or "").strip()]
     assert not missing, missing
@@ -140,11 +140,11 @@ def test_a_missing_c_compiler_gives_one_clear_message(tmp_path):
 
 
 def test_training_scripts_are_found_in_a_checkout():
-    from usvauv_mj import _training
+    from usvauv_mj.apps import training_scripts
 
-    where, installed = _training.training_dir()
+    where, installed = training_scripts.training_dir()
     assert where == ROOT / "training" and not installed
-    argv, cwd = _training.command("bench_train")
+    argv, cwd = training_scripts.command("bench_train")
     assert argv[-2:] == ["-m", "training.bench_train"] and cwd == ROOT
 
 

@@ -224,7 +224,7 @@ def test_the_native_state_check_agrees_with_check_state(case):
 
 
 def test_bench_control_reports_the_native_and_the_per_tick_step(capsys):
-    from usvauv_mj.bench.sim import bench_control
+    from usvauv_mj.apps.bench.throughput import bench_control
 
     res = bench_control(seconds=2, repeats=1)
     out = capsys.readouterr().out

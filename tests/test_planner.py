@@ -8,9 +8,9 @@ import pytest
 from scipy.optimize import minimize
 from scipy.stats import ttest_rel
 
-from usvauv_mj.bench.planner import ScenarioConfig, bench_planner, compare_planners
+from usvauv_mj.apps.bench.planner import ScenarioConfig, bench_planner, compare_planners
+from usvauv_mj.apps.fim_plot import add_fim_map_arguments, plot_fim_map, run_fim_map
 from usvauv_mj.planning.fim import CRITERIA, criterion_cost, criterion_cost_grid
-from usvauv_mj.planning.fim_plot import add_fim_map_arguments, plot_fim_map, run_fim_map
 from usvauv_mj.planning.planner import (
     PLANNERS,
     ExternalPlanner,

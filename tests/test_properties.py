@@ -15,7 +15,9 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from usvauv_mj import cli, suite
+from usvauv_mj import suite
+from usvauv_mj.apps import cli
+from usvauv_mj.apps.runner import RunConfig
 from usvauv_mj.control.autopilot import AutopilotConfig
 from usvauv_mj.control.thrusters import AuvPowerConfig, T200Config
 from usvauv_mj.hydro.fdm import BoundaryWave, ShallowWaterConfig
@@ -32,7 +34,6 @@ from usvauv_mj.hydro.vortex import VortexConfig
 from usvauv_mj.hydro.wind_sea import WindSeaConfig
 from usvauv_mj.logging.mcap_log import LogConfig
 from usvauv_mj.planning.planner import FimPlannerConfig
-from usvauv_mj.runner import RunConfig
 from usvauv_mj.scene import SceneConfig
 from usvauv_mj.sensing.ekf import AuvEkfConfig
 from usvauv_mj.sensing.navigation import AuvNavConfig, UsvNavConfig

@@ -109,7 +109,7 @@ def test_run_video_writes_an_mp4_at_ten_frames_per_simulated_second(gl_backend, 
     import imageio.v3 as iio
 
     video = tmp_path / "ep.mp4"
-    cmd = [sys.executable, "-m", "usvauv_mj.cli", "run", "--steps", "3", "--policy", "greedy",
+    cmd = [sys.executable, "-m", "usvauv_mj.apps.cli", "run", "--steps", "3", "--policy", "greedy",
            "--video", str(video), "--camera", "usv_track", "--video-size", "160x120",
            "--fps", "5", "--no-figures", "--no-progress", "--out", str(tmp_path / "runs")]
     r = subprocess.run(cmd, env=_env(gl_backend), cwd=tmp_path, capture_output=True, text=True,
@@ -138,7 +138,7 @@ def test_render_writes_a_still_at_the_requested_time(gl_backend, tmp_path):
     import imageio.v3 as iio
 
     out = tmp_path / "still.png"
-    cmd = [sys.executable, "-m", "usvauv_mj.cli", "render", "--camera", "auv1_fpv", "--time",
+    cmd = [sys.executable, "-m", "usvauv_mj.apps.cli", "render", "--camera", "auv1_fpv", "--time",
            "3", "--size", "64x48", "--policy", "greedy", "--out", str(out)]
     r = subprocess.run(cmd, env=_env(gl_backend), cwd=tmp_path, capture_output=True, text=True,
                        timeout=600)
@@ -158,7 +158,7 @@ def test_render_writes_a_still_at_the_requested_time(gl_backend, tmp_path):
 
 
 def test_rendering_without_a_backend_is_a_clear_error_not_a_traceback(tmp_path):
-    cmd = [sys.executable, "-m", "usvauv_mj.cli", "render", "--time", "1", "--out",
+    cmd = [sys.executable, "-m", "usvauv_mj.apps.cli", "render", "--time", "1", "--out",
            str(tmp_path / "x.png")]
     r = subprocess.run(cmd, env=_env("disable"), cwd=tmp_path, capture_output=True, text=True,
                        timeout=600)
@@ -176,7 +176,7 @@ def test_rendering_without_a_backend_is_a_clear_error_not_a_traceback(tmp_path):
     (["run", "--video", "x.mp4", "--frame-rate", "3"], "frame_rate_hz = 3.0"),
 ])
 def test_bad_render_options_name_the_value(argv, needle, tmp_path, capsys):
-    from usvauv_mj.cli import main
+    from usvauv_mj.apps.cli import main
 
     cwd = os.getcwd()
     os.chdir(tmp_path)
@@ -188,7 +188,7 @@ def test_bad_render_options_name_the_value(argv, needle, tmp_path, capsys):
 
 
 def test_video_paths_name_each_episode_and_refuse_existing_files(tmp_path):
-    from usvauv_mj.runner import RunConfig
+    from usvauv_mj.apps.runner import RunConfig
 
     cfg = RunConfig(episodes=3, video=str(tmp_path / "ep.mp4"))
     assert [p.name for p in cfg.video_paths(None)] == ["ep.mp4", "ep_e1.mp4", "ep_e2.mp4"]

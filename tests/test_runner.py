@@ -7,7 +7,7 @@ import re
 import numpy as np
 import pytest
 
-from usvauv_mj import analysis, cli, runner
+from usvauv_mj.apps import analysis, cli, runner
 from usvauv_mj.logging import read_log
 from usvauv_mj.logging.schemas import METRIC_KEYS
 from usvauv_mj.policies import resolve

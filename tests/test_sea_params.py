@@ -390,7 +390,7 @@ def test_a_negative_weight_flips_its_term():
 
 
 def test_the_log_records_the_episodes_sea_parameters(tmp_path):
-    from usvauv_mj import analysis
+    from usvauv_mj.apps import analysis
     from usvauv_mj.logging import McapLogger, read_log
 
     env = suite.load("usv_auv", "data_collection", task_kwargs=dict(

@@ -5,6 +5,7 @@ import argparse
 import numpy as np
 import pytest
 
+from usvauv_mj.apps.sea_plot import add_sea_arguments, plot_sea, run_sea
 from usvauv_mj.hydro.fdm import ShallowWaterConfig
 from usvauv_mj.hydro.ocean import OceanProvider, OceanSnapshot, StillWater
 from usvauv_mj.hydro.seas import (
@@ -17,7 +18,6 @@ from usvauv_mj.hydro.seas import (
     make_sea,
     sea_statistics,
 )
-from usvauv_mj.sea_plot import add_sea_arguments, plot_sea, run_sea
 
 
 def _extreme(seed: int = 0) -> Sea:

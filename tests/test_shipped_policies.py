@@ -10,7 +10,7 @@ import os
 import numpy as np
 import pytest
 
-from usvauv_mj import cli
+from usvauv_mj.apps import cli
 from usvauv_mj.policies import manifest as shipped_policies
 from usvauv_mj.policies import resolve
 from usvauv_mj.policies.actors import NumpyActor, load_actor, save_actor

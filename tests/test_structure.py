@@ -142,8 +142,8 @@ def test_the_planner_models_the_tasks_usbl():
 
 
 def test_importing_the_package_sets_no_environment_variable():
-    code = ("import os, usvauv_mj, usvauv_mj.suite, usvauv_mj.cli, usvauv_mj.bench, "
-            "usvauv_mj.logging, usvauv_mj.sensing, usvauv_mj.analysis; "
+    code = ("import os, usvauv_mj, usvauv_mj.suite, usvauv_mj.apps.cli, usvauv_mj.apps.bench, "
+            "usvauv_mj.logging, usvauv_mj.sensing, usvauv_mj.apps.analysis; "
             "print(sorted(set(os.environ) - before))")
     env = {k: v for k, v in os.environ.items() if k != "MUJOCO_GL"}
     out = subprocess.run([sys.executable, "-c", "import os; before = set(os.environ); " + code],
@@ -152,7 +152,7 @@ def test_importing_the_package_sets_no_environment_variable():
 
 
 def test_bench_env_prints_its_profile(capsys):
-    from usvauv_mj.bench import bench_env
+    from usvauv_mj.apps.bench import bench_env
 
     result = bench_env(rounds=1, steps=12, n_auvs=(1, 2))
     assert set(result["per_n"]) == {"1", "2"}

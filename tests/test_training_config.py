@@ -113,7 +113,7 @@ def test_print_config_is_a_template_for_config(tmp_path, capsys):
 
 
 def test_a_bad_set_value_through_usvauv_mj_train_is_one_line(tmp_path):
-    proc = subprocess.run([sys.executable, "-m", "usvauv_mj.cli", "train", "td3", "--set",
+    proc = subprocess.run([sys.executable, "-m", "usvauv_mj.apps.cli", "train", "td3", "--set",
                            "env.sea=typhoon", "--output-dir", str(tmp_path / "r")], env=ENV,
                           cwd=ROOT, capture_output=True, text=True, timeout=600)
     assert proc.returncode == 2, proc.stderr

@@ -275,7 +275,7 @@ def test_missing_shipped_actor_is_a_clear_error(tmp_path, monkeypatch):
                         {"td3_rs": str(tmp_path / "none.npz"), "td3_rd": str(tmp_path / "x")})
     with pytest.raises(FileNotFoundError, match="USV actor for planner 'td3_rs' not found"):
         _env("td3_rs")
-    from usvauv_mj import cli
+    from usvauv_mj.apps import cli
 
     assert cli.main(["run", "--planner", "td3_rd", "--steps", "3", "--out",
                      str(tmp_path / "runs")]) == 2
@@ -294,7 +294,7 @@ def test_wrong_actors_are_refused(tmp_path):
 
 
 def test_run_td3_planners_log_and_analyze_draws_the_comparison(usv_actors, tmp_path, capsys):
-    from usvauv_mj import analysis, cli
+    from usvauv_mj.apps import analysis, cli
     from usvauv_mj.logging import read_log
 
     logs = []
@@ -321,7 +321,7 @@ def test_run_td3_planners_log_and_analyze_draws_the_comparison(usv_actors, tmp_p
 def test_table5_statistics_and_paired_tests(usv_actors, tmp_path):
     import csv
 
-    from usvauv_mj.table5 import TableConfig, run_row_episode, run_table
+    from usvauv_mj.apps.table5 import TableConfig, run_row_episode, run_table
 
     cfg = TableConfig(episodes=2, steps=12, rows=("FIM (aopt)", "fixed centre", "TD3-R/D"))
     files = run_table(cfg, str(tmp_path / "t5"), str(tmp_path / "logs"))
@@ -340,8 +340,8 @@ def test_table5_statistics_and_paired_tests(usv_actors, tmp_path):
     # the EKF error statistic is the task's own positioning metric (same estimates, same truth)
     e = run_row_episode("fixed centre", 200000, cfg)
     env = _env("fixed_center", steps=12, seed=200000, planner_kwargs={"criterion": "aopt"})
+    from usvauv_mj.apps.runner import run_episode
     from usvauv_mj.policies.resolve import resolve_policy
-    from usvauv_mj.runner import run_episode
 
     m, _, _ = run_episode(env, resolve_policy("auto", 2, 200000)[0])
     assert e["ekf_mean_m_0"] == pytest.approx(m["positioning_error_m"][0], rel=1e-9)
@@ -349,7 +349,7 @@ def test_table5_statistics_and_paired_tests(usv_actors, tmp_path):
     text = (tmp_path / "t5" / "paired.md").read_text()
     assert "| fixed centre | EKF error, mean (m) | 2 |" in text
     # `usvauv-mj analyze` on the rows' logs tells the FIM criteria apart (Fig. 11's legend)
-    from usvauv_mj import analysis
+    from usvauv_mj.apps import analysis
 
     rep = analysis.analyze(sorted((tmp_path / "logs").glob("*.mcap")), tmp_path / "fig11")
     assert sorted(s.label for s in rep.summaries) == ["fim (aopt)", "fixed_center", "td3_rd"]
@@ -358,7 +358,7 @@ def test_table5_statistics_and_paired_tests(usv_actors, tmp_path):
 
 
 def test_table5_resume_keeps_earlier_rows_and_refuses_other_settings(tmp_path):
-    from usvauv_mj.table5 import TableConfig, read_episodes, run_table
+    from usvauv_mj.apps.table5 import TableConfig, read_episodes, run_table
 
     out = str(tmp_path / "t5")
     run_table(TableConfig(episodes=1, steps=5, rows=("fixed centre",)), out)

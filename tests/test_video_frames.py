@@ -59,7 +59,7 @@ def test_frame_rates_the_autopilot_cannot_give_are_refused(tmp_path):
     for bad in (0, -1.0, float("nan"), 1000.0, True):
         with pytest.raises(ValueError, match="frame_rate_hz"):
             V.VideoConfig("x.mp4", frame_rate_hz=bad)
-    from usvauv_mj.runner import RunConfig
+    from usvauv_mj.apps.runner import RunConfig
 
     with pytest.raises(ValueError, match=r"video_frame_rate_hz = 4.0.*1, 2, 5, 10"):
         RunConfig(video=str(tmp_path / "d.mp4"), video_frame_rate_hz=4.0)

@@ -196,7 +196,7 @@ def bench_env(cfg: Config, rounds: int = 3, n: int = 100) -> dict:
     import mujoco
     from tensordict import TensorDict
 
-    from usvauv_mj.bench.timing import timed
+    from usvauv_mj.apps.bench.timing import timed
 
     env = make_env(cfg.env, seed=0)
     env.reset_arrays()

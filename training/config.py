@@ -234,8 +234,8 @@ class Config:
             ValueError, TypeError: the message names the field (``section.name``), its value
                 and what was expected.
         """
+        from usvauv_mj.apps.runner import RUN_PLANNERS
         from usvauv_mj.hydro.seas import SEA_PRESETS
-        from usvauv_mj.runner import RUN_PLANNERS
         from usvauv_mj.safeio import bounded_int, finite_number
 
         if self.algorithm not in ALGORITHMS:

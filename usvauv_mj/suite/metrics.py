@@ -1,5 +1,5 @@
 """The episode metrics (paper §IV.C), in one place: the task accumulates them step by step and
-:func:`usvauv_mj.analysis.recompute_metrics` recomputes them from a log with the same code.
+:func:`usvauv_mj.apps.analysis.recompute_metrics` recomputes them from a log with the same code.
 
 SDR: sum data rate of the service events (Mbps); EC: mean electrical power of an AUV over
 the episode (W); ARPT: sum over steps and AUVs of the reward / T; SSN: service events;

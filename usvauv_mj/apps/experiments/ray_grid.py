@@ -5,7 +5,7 @@ cluster (``--address`` / ``RAY_ADDRESS``; the trials directory must then be shar
 nodes; an address where no Ray answers is refused within seconds). Every training run is a Ray
 task that declares its CPUs (2: learner + collector process; 1 with the smoke budget's
 in-process collection); evaluations are 1-CPU tasks submitted as soon as their trial finishes,
-and an evaluated trial's record (:mod:`~usvauv_mj.experiments.records`) is written at once.
+and an evaluated trial's record (:mod:`~usvauv_mj.apps.experiments.records`) is written at once.
 Re-running a command skips every trial that has a record, records the finished and evaluated
 ones, evaluates the finished ones, resumes killed trials from their checkpoints and restarts
 those killed before their first checkpoint.
@@ -21,8 +21,8 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from usvauv_mj.experiments import records
-from usvauv_mj.experiments.specs import (
+from usvauv_mj.apps.experiments import records
+from usvauv_mj.apps.experiments.specs import (
     BASELINES,
     EVAL_SEED,
     Budget,
@@ -30,7 +30,7 @@ from usvauv_mj.experiments.specs import (
     ExperimentSpec,
     TrialSpec,
 )
-from usvauv_mj.experiments.tasks import trial_state
+from usvauv_mj.apps.experiments.tasks import trial_state
 
 __all__ = ["Trial", "GridResult", "plan_trials", "run_grid", "Progress", "init_ray",
            "check_address", "EVAL_SEED"]
@@ -45,7 +45,7 @@ class Trial:
     run_dir: Path
     budget: Budget
     record_dir: Path | None = None
-    """Its record (:mod:`~usvauv_mj.experiments.records`); None: none is kept."""
+    """Its record (:mod:`~usvauv_mj.apps.experiments.records`); None: none is kept."""
 
     @property
     def key(self) -> str:
@@ -246,8 +246,8 @@ def run_grid(name: str, trials: list[Trial], address: str | None = None,
         num_cpus: CPUs of the local Ray (default: all of the local machine's).
         write: where progress lines go (default stderr).
     """
-    from usvauv_mj.experiments import tasks
-    from usvauv_mj.experiments.specs import EVAL_STEPS_PER_S, STARTUP_S, STEPS_PER_S_LEARNING
+    from usvauv_mj.apps.experiments import tasks
+    from usvauv_mj.apps.experiments.specs import EVAL_STEPS_PER_S, STARTUP_S, STEPS_PER_S_LEARNING
 
     write = write or (lambda s: print(s, file=sys.stderr, flush=True))
     t0 = time.time()

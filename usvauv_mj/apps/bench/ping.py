@@ -1,6 +1,6 @@
 """The USBL ping (measurement, navigation sensors, fix, EKF): compiled kernel vs its NumPy oracle.
 
-``python -m usvauv_mj.bench.ping`` times :meth:`DataCollection._ping` (one
+``python -m usvauv_mj.apps.bench.ping`` times :meth:`DataCollection._ping` (one
 :class:`usvauv_mj.sensing.ping.UsblPing` call) against :meth:`DataCollection._ping_reference`
 (the NumPy code it reproduces) in the same task state, for N = 1..4, in alternating rounds
 (median), and prints the ratio.
@@ -13,7 +13,7 @@ import time
 
 import numpy as np
 
-from usvauv_mj.bench.timing import emit
+from usvauv_mj.apps.bench.timing import emit
 
 __all__ = ["bench_ping"]
 

@@ -9,7 +9,7 @@ policy, said on stderr, for an N that no shipped actor serves). Everything goes 
 ``episode_000.mcap``        the MCAP log of episode 0 (:mod:`usvauv_mj.logging`)
 ``metrics.md``, ``.csv``    the task's episode metrics, one row per episode
 ``episode_000.mp4``         with ``--video``: the episode filmed, 10 frames per second
-``trajectories.png`` ...    the figures of :mod:`usvauv_mj.analysis`, from the logs
+``trajectories.png`` ...    the figures of :mod:`usvauv_mj.apps.analysis`, from the logs
 ==========================  ======================================================
 
 Episode ``e`` of a run with seed ``s`` uses seed ``s + e`` for the task (its ``RandomState``)
@@ -341,7 +341,8 @@ def run(config: RunConfig, stream=None) -> RunResult:
     Raises:
         ValueError, FileNotFoundError: a bad policy (before anything is simulated).
     """
-    from usvauv_mj import analysis, suite
+    from usvauv_mj import suite
+    from usvauv_mj.apps import analysis
 
     t_start = time.perf_counter()
     stream = stream or sys.stderr

@@ -6,8 +6,8 @@ straight for its current target at one fixed speed (the action range opened down
 so that holding station is a speed too); each (speed, seed) episode is played once per
 reward, on the same seed, so the two rewards see the same trajectories::
 
-    python -m usvauv_mj.bench.reward                       # N = 2, extreme, seeds 1 2, 1000 steps
-    python -m usvauv_mj.bench.reward --out reward_vs_speed.md
+    python -m usvauv_mj.apps.bench.reward     # N = 2, extreme, seeds 1 2, 1000 steps
+    python -m usvauv_mj.apps.bench.reward --out reward_vs_speed.md
 
 ARPT is summed over the AUVs (``task.episode_metrics()``). "default" is
 :class:`RewardWeights` without its failure term (``failure = 0``), so that an episode that
@@ -97,7 +97,7 @@ def format_table(rows: list[dict], n_auvs: int, seeds: Sequence[int], steps: int
         f"Reward vs speed: N = {n_auvs}, `{sea}`, seeds {', '.join(map(str, seeds))}, "
         f"{steps} steps; every AUV heads for its target at a fixed speed (action range "
         "opened down to 0 m/s); ARPT summed over the AUVs, mean over the seeds; default = "
-        "`RewardWeights(failure=0)`. Regenerate: `python -m usvauv_mj.bench.reward`.",
+        "`RewardWeights(failure=0)`. Regenerate: `python -m usvauv_mj.apps.bench.reward`.",
         "",
         "| speed | SSN | EC (W) | ARPT, eq. 24 literally | ARPT, default | of which collisions "
         "| episodes ended early |",

@@ -5,8 +5,8 @@ Every row of an artefact plays the same held-out seeds (200 000 + i, i < episode
 same actor: the shipped one for the row's N (``--policy auto``, ``usvauv_mj/assets/
 policies.json``) or the ``--policy PATH`` given; the USV planner and its options (or N) are
 the only thing that changes between rows, so rows are compared pairwise, seed by seed. Every
-episode is a 1-CPU Ray task (:func:`~usvauv_mj.experiments.tasks.evaluation_episode`); when a
-row's episodes are all in, its record (:mod:`~usvauv_mj.experiments.records`) is written: its
+episode is a 1-CPU Ray task (:func:`~usvauv_mj.apps.experiments.tasks.evaluation_episode`); when a
+row's episodes are all in, its record (:mod:`~usvauv_mj.apps.experiments.records`) is written: its
 episodes, its per-step curves (means over the episodes) and its first episode step by step.
 Rows equal in two artefacts (FIM on aopt at nit 24, N = 2, is Table V's FIM row, Table VI's
 nit 24, Fig. 8's N = 2 on aopt and Fig. 10's row) are one record.
@@ -23,8 +23,8 @@ from pathlib import Path
 
 import numpy as np
 
-from usvauv_mj.experiments import records
-from usvauv_mj.experiments.specs import EvalBudget, EvalRow, ExperimentSpec
+from usvauv_mj.apps.experiments import records
+from usvauv_mj.apps.experiments.specs import EvalBudget, EvalRow, ExperimentSpec
 
 __all__ = ["EvalPlan", "EvalResult", "resolve_actor", "plan_evaluations", "run_evaluations",
            "summarise_row", "CURVES"]
@@ -136,7 +136,7 @@ def summarise_row(results: list[dict], steps: int) -> tuple[list[dict], dict, di
     """A row's episodes (by seed), its per-step curves and its first episode's trace.
 
     Args:
-        results: :func:`~usvauv_mj.experiments.tasks.evaluation_episode`'s outputs.
+        results: :func:`~usvauv_mj.apps.experiments.tasks.evaluation_episode`'s outputs.
         steps: the episodes' full length (curves are padded with NaN past an early end).
 
     Returns:
@@ -188,9 +188,10 @@ def run_evaluations(name: str, plans: list[EvalPlan], address: str | None = None
         num_cpus: CPUs of the local Ray.
         write: where progress lines go (default stderr).
     """
-    from usvauv_mj.experiments import grid, tasks
-    from usvauv_mj.experiments.grid import _fmt_s
-    from usvauv_mj.experiments.specs import EVAL_STEPS_PER_S
+    from usvauv_mj.apps.experiments import ray_grid as grid
+    from usvauv_mj.apps.experiments import tasks
+    from usvauv_mj.apps.experiments.ray_grid import _fmt_s
+    from usvauv_mj.apps.experiments.specs import EVAL_STEPS_PER_S
 
     write = write or (lambda s: print(s, file=sys.stderr, flush=True))
     t0 = time.time()

@@ -21,8 +21,8 @@ import socket
 import time
 from pathlib import Path
 
-__all__ = ["trial_state", "run_cli", "train_trial", "evaluate_trial", "evaluation_episode",
-           "TRIAL_MARKER", "LOCK", "OWN_FILES"]
+__all__ = ["trial_state", "run_training_command", "train_trial", "evaluate_trial",
+           "evaluation_episode", "TRIAL_MARKER", "LOCK", "OWN_FILES"]
 
 TRIAL_MARKER = "experiment_trial.json"
 """Written by the experiment into every trial directory it makes: the trial's identity, so
@@ -50,18 +50,29 @@ def _worker_env() -> None:
     os.environ["OMP_NUM_THREADS"] = "1"
 
 
-def run_cli(argv: list[str], log_path: str | os.PathLike) -> int:
-    """``usvauv-mj ARGV`` in this process, its output appended to ``log_path``; its status."""
+def run_training_command(argv: list[str], log_path: str | os.PathLike) -> int:
+    """``usvauv-mj train ALGORITHM ...`` or ``usvauv-mj evaluate ...`` in this process, as a
+    function call (:mod:`usvauv_mj.apps.training_scripts` through the commands' boundary,
+    :func:`usvauv_mj.apps.command.run_command`), its output appended to ``log_path``; its
+    status."""
     _worker_env()
-    from usvauv_mj.cli import main
+    from usvauv_mj.apps import training_scripts
+    from usvauv_mj.apps.command import run_command
 
+    command, options = argv[0], list(argv[1:])
+    if command == "train":
+        name, fn = "train", lambda: training_scripts.train(options[0], options[1:])
+    elif command == "evaluate":
+        name, fn = "evaluate", lambda: training_scripts.evaluate(options)
+    else:
+        raise ValueError(f"command {command!r}; expected train or evaluate")
     old_term = signal.getsignal(signal.SIGTERM) if _main_thread() else None
     with open(log_path, "a", encoding="utf-8") as log, contextlib.redirect_stdout(log), \
             contextlib.redirect_stderr(log):
         print(f"$ usvauv-mj {' '.join(argv)}  # {time.strftime('%Y-%m-%d %H:%M:%S')} on "
               f"{socket.gethostname()} pid {os.getpid()}", flush=True)
         try:
-            status = int(main(list(argv)))
+            status = run_command(name, fn)
         finally:
             if old_term is not None:  # `train` makes SIGTERM an interrupt; give it back
                 signal.signal(signal.SIGTERM, old_term)
@@ -120,7 +131,7 @@ def _train_locked(algorithm: str, d: Path, new_argv: list[str], budget_argv: lis
             action = "restarted"
     if not marker.is_file():
         marker.write_text(json.dumps(identity, indent=2, sort_keys=True))
-    status = run_cli(["train", algorithm, *argv], d / "experiment.log")
+    status = run_training_command(["train", algorithm, *argv], d / "experiment.log")
     with open(d / "experiment_attempts.jsonl", "a", encoding="utf-8") as f:
         f.write(json.dumps({"action": action, "status": status, "t_start": t0,
                             "t_end": time.time()}) + "\n")
@@ -162,13 +173,13 @@ def evaluate_trial(eval_argv: list[str], out_dir: str) -> dict:
 
 def _evaluate_locked(eval_argv: list[str], out: Path) -> dict:
     t0, out_dir = time.time(), str(out)
-    from usvauv_mj.experiments.records import data_rows
+    from usvauv_mj.apps.experiments.records import data_rows
 
     if data_rows(out / "episodes.csv") > 0:
         return dict(state="done", action="skipped", status=0, wall_s=0.0, out_dir=out_dir)
     if (out / "episodes.csv").exists():  # empty or a header only: not an evaluation
         (out / "episodes.csv").unlink()
-    status = run_cli(["evaluate", *eval_argv], out / "evaluate.log")
+    status = run_training_command(["evaluate", *eval_argv], out / "evaluate.log")
     ok = status == 0 and data_rows(out / "episodes.csv") > 0
     return dict(state="done" if ok else "failed", action="evaluated", status=status,
                 wall_s=time.time() - t0, out_dir=out_dir)

@@ -9,7 +9,7 @@ from pathlib import Path
 
 import numpy as np
 
-from usvauv_mj.bench.timing import emit
+from usvauv_mj.apps.bench.timing import emit
 
 __all__ = ["bench_log"]
 

@@ -13,7 +13,7 @@ tests of every row against FIM (``aopt``) on the same seeds.
 Outputs (in ``--out``, never over a file another command made): ``table5.md``,
 ``table5.csv`` (means and stds), ``episodes.csv`` (every episode), ``paired.md``; with
 ``--log-dir``, the MCAP log of each row's first episode and ``fig11_positioning_error.png``
-(drawn by :func:`usvauv_mj.analysis.plot_positioning_error` from those logs; ``usvauv-mj
+(drawn by :func:`usvauv_mj.apps.analysis.plot_positioning_error` from those logs; ``usvauv-mj
 analyze LOGS`` draws the same figure).
 
 USV energy: the propulsive work ``sum_i |T_i u|`` of its two propellers (thrust from the
@@ -135,8 +135,8 @@ def run_row_episode(row_name: str, seed: int, cfg: TableConfig,
         FileNotFoundError, ValueError: a missing USV actor or AUV policy.
     """
     from usvauv_mj import suite
+    from usvauv_mj.apps.runner import run_episode
     from usvauv_mj.policies.resolve import frozen_auv_policy
-    from usvauv_mj.runner import run_episode
 
     row = _row(row_name)
     policy, description = frozen_auv_policy(cfg.policy, cfg.n_auvs, seed)
@@ -200,7 +200,9 @@ def run_row_episode(row_name: str, seed: int, cfg: TableConfig,
 
 def _shown(description: str) -> str:
     """A policy description with the package's own folder written as ``usvauv_mj/``."""
-    pkg = str(Path(__file__).resolve().parent)
+    import usvauv_mj
+
+    pkg = str(Path(usvauv_mj.__file__).resolve().parent)
     return description.replace(pkg + os.sep, "usvauv_mj/")
 
 
@@ -448,7 +450,7 @@ def run_table(cfg: TableConfig, out_dir: str, log_dir: str | None = None, force:
     # earlier ones)
     fig_rows = [r for r in rows_run if log_dir and lg.owned(_log_name(r))]
     if fig_rows:
-        from usvauv_mj import analysis
+        from usvauv_mj.apps import analysis
         from usvauv_mj.logging.reader import read_log
 
         lgs = [read_log(Path(log_dir) / _log_name(r)) for r in fig_rows]

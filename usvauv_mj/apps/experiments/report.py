@@ -14,7 +14,7 @@ episode.
 Every paired difference is :func:`usvauv_mj.stats.paired_difference`: the mean difference
 A − B, its 95 % confidence interval (t), the paired t-test's and the Wilcoxon test's p and on
 how many seeds A is better. Everything here reads the records
-(:mod:`~usvauv_mj.experiments.records`), never a trial's folder, so ``--report`` from a clone
+(:mod:`~usvauv_mj.apps.experiments.records`), never a trial's folder, so ``--report`` from a clone
 writes the same bytes as the grid.
 """
 
@@ -27,8 +27,8 @@ from pathlib import Path
 
 import numpy as np
 
-from usvauv_mj.experiments.records import csv_text, read_csv
-from usvauv_mj.experiments.specs import (
+from usvauv_mj.apps.experiments.records import csv_text, read_csv
+from usvauv_mj.apps.experiments.specs import (
     BASELINES,
     EVAL_SEED,
     PAPER_BUDGET,
@@ -298,7 +298,7 @@ def write_report(spec: ExperimentSpec, trials: list, budget: Budget,
                     for r in rows for s, val in zip(r.seeds, r.values, strict=True)]
         if per_seed:
             files.append(guard.write_text("seeds.csv", _csv(per_seed)))
-    from usvauv_mj.experiments import figures
+    from usvauv_mj.apps.experiments import figures
 
     for kind in spec.figures:
         files += figures.draw(kind, spec, rows, trials, budget, seeds, guard, tag)
@@ -383,7 +383,7 @@ def write_eval_report(spec: ExperimentSpec, plans: list, budget: EvalBudget, gua
                   for r in rows for s, val in zip(r.seeds, r.values, strict=True)]
         if per_ep:
             files.append(guard.write_text("episodes_by_row.csv", _csv(per_ep)))
-    from usvauv_mj.experiments import figures
+    from usvauv_mj.apps.experiments import figures
 
     tag = _plan_text(budget, plans)
     for kind in spec.figures:

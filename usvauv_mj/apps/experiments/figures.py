@@ -49,7 +49,7 @@ def _save(guard, name: str, fig, tag: str) -> Path:
 
 def _write_table(guard, stem: str, head: str, rows: list[dict]) -> list[Path]:
     """``<stem>.md`` (``head`` then the rows) and ``<stem>.csv`` through ``guard``."""
-    from usvauv_mj.experiments.report import _csv, _markdown
+    from usvauv_mj.apps.experiments.report import _csv, _markdown
 
     return [guard.write_text(f"{stem}.md", head + _markdown(rows) + "\n"),
             guard.write_text(f"{stem}.csv", _csv(rows))]
@@ -116,7 +116,7 @@ def _curves(spec, rows, trials, budget, seeds, guard, tag):
 def _series(rows, col):
     """x, mean, std (NaN where n = 1) and n of column ``col`` per row with values."""
     xs, mu, sd, ns = [], [], [], []
-    from usvauv_mj.experiments.report import mean_std
+    from usvauv_mj.apps.experiments.report import mean_std
 
     for r in rows:
         if not r.values or col not in r.values[0]:
@@ -200,8 +200,8 @@ def _bars(spec, rows, trials, budget, seeds, guard, tag):
 def _fim_maps(spec, rows, trials, budget, seeds, guard, tag):
     """Fig. 9: the criterion over the area for the paper's AUV configurations, with the DE
     optimum, for the paper's -det J and for aopt; a table of the optima."""
-    from usvauv_mj.experiments.specs import FIG9_AUVS
-    from usvauv_mj.planning.fim_plot import draw_fim_map, fim_map
+    from usvauv_mj.apps.experiments.specs import FIG9_AUVS
+    from usvauv_mj.apps.fim_plot import draw_fim_map, fim_map
 
     plt = _plt()
     files, lines = [], []
@@ -386,7 +386,7 @@ def _positioning_eval(spec, rows, plans, budget, guard, tag):
     """Fig. 11: the horizontal positioning error against time per USV planner, (a) of the raw
     USBL fix and (b) of the EKF estimate, each the mean over the paired episodes and the AUVs
     (25-step trailing mean), and (c) the per-episode means with their 95 % CI."""
-    from usvauv_mj.experiments.report import mean_std
+    from usvauv_mj.apps.experiments.report import mean_std
     from usvauv_mj.stats import mean_ci
 
     plt = _plt()
@@ -442,7 +442,7 @@ def _positioning_eval(spec, rows, plans, budget, guard, tag):
 def _positioning_bars_eval(spec, rows, plans, budget, guard, tag):
     """Fig. 12: (a) the EKF positioning error against nit, mean of the per-episode errors with
     its 95 % CI; (b) against time per nit (mean over the paired episodes and the AUVs)."""
-    from usvauv_mj.experiments.report import mean_std
+    from usvauv_mj.apps.experiments.report import mean_std
     from usvauv_mj.stats import mean_ci
 
     plt = _plt()

@@ -7,7 +7,7 @@ import time
 import mujoco
 import numpy as np
 
-from usvauv_mj.bench.timing import emit, python_callback, timed
+from usvauv_mj.apps.bench.timing import emit, python_callback, timed
 
 __all__ = ["bench_physics", "bench_control", "bench_sea", "bench_env", "bench_run",
            "bench_train"]
@@ -348,8 +348,8 @@ def bench_run(steps: int = 1000) -> dict:
     import tempfile
 
     from usvauv_mj import suite
+    from usvauv_mj.apps.runner import RunConfig, run
     from usvauv_mj.policies.resolve import resolve_policy
-    from usvauv_mj.runner import RunConfig, run
 
     env = suite.load("usv_auv", "data_collection", task_kwargs=dict(
         n_auvs=2, sea="extreme", usv_planner="fim", random=0, episode_steps=steps))
@@ -396,9 +396,9 @@ def bench_train(frames: int = 2000) -> dict:
     import subprocess
     import sys
 
-    from usvauv_mj import _training
+    from usvauv_mj.apps import training_scripts
 
-    argv, cwd = _training.command("bench_train")
+    argv, cwd = training_scripts.command("bench_train")
     proc = subprocess.run([*argv, "--frames", str(frames)], capture_output=True, text=True,
                           cwd=cwd)
     sys.stdout.write(proc.stdout)

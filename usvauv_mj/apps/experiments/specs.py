@@ -254,7 +254,7 @@ def recipe_path(name: str):
     """
     from pathlib import Path
 
-    from usvauv_mj._training import training_dir
+    from usvauv_mj.apps.training_scripts import training_dir
 
     if name not in RECIPES:
         raise ValueError(f"recipe {name!r}; expected one of {', '.join(RECIPES)}")
@@ -453,7 +453,7 @@ class ExperimentSpec:
     table: bool = True
     """Write ``table.md`` / ``table.csv`` (mean ± std, n)."""
     figures: tuple[str, ...] = ()
-    """Figure kinds of :mod:`usvauv_mj.experiments.figures`."""
+    """Figure kinds of :mod:`usvauv_mj.apps.experiments.figures`."""
     comparisons: tuple[tuple[str, str], ...] = ()
     """Paired (a, b) row labels where the paper claims a beats b."""
     paired_metrics: tuple[str, ...] = ("ARPT", "SDR (Mbps)", "SSN")
@@ -541,7 +541,7 @@ of Figs. 11 and 12)."""
 def _table5_rows() -> tuple[EvalRow, ...]:
     """Table V's USV planners: FIM on each criterion, the RL USVs where the runner has them
     (``td3_rs``, ``td3_rd``), and the two fixed USVs."""
-    from usvauv_mj.runner import RUN_PLANNERS
+    from usvauv_mj.apps.runner import RUN_PLANNERS
 
     rows = [EvalRow("FIM (aopt)", paper=_T5["fim"]),
             EvalRow("FIM (dopt)", planner_options={"criterion": "dopt"}),

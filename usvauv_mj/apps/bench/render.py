@@ -21,13 +21,13 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
-from usvauv_mj.bench.timing import timed
+from usvauv_mj.apps.bench.timing import timed
 
 __all__ = ["bench_render"]
 
 
 def _median_ms(fn, repeats: int) -> float:
-    """Median wall time of ``fn()`` in ms (:func:`usvauv_mj.bench.timing.timed`)."""
+    """Median wall time of ``fn()`` in ms (:func:`usvauv_mj.apps.bench.timing.timed`)."""
     return timed(fn, repeats) * 1e3
 
 

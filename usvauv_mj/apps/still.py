@@ -38,8 +38,8 @@ class StillConfig:
     """Replace ``out`` even if another command (or a person) made it."""
 
     def __post_init__(self) -> None:
+        from usvauv_mj.apps.runner import RunConfig
         from usvauv_mj.rendering.video import VideoConfig, check_camera
-        from usvauv_mj.runner import RunConfig
         from usvauv_mj.safeio import check_field_types, check_output_file
 
         check_field_types(self)
@@ -77,10 +77,10 @@ def render_still(cfg: StillConfig) -> Path:
         raise ValueError(f"stills need imageio ({exc}): pip install -e '.[video]'") from None
 
     from usvauv_mj import suite
+    from usvauv_mj.apps.runner import planner_kwargs
     from usvauv_mj.policies.resolve import resolve_policy
     from usvauv_mj.rendering.video import gl_backend_problem, render_frame
     from usvauv_mj.rendering.visuals import record_tracks
-    from usvauv_mj.runner import planner_kwargs
 
     problem = gl_backend_problem()
     if problem:

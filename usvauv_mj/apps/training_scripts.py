@@ -14,7 +14,8 @@ import sys
 from pathlib import Path
 from types import ModuleType
 
-__all__ = ["training_dir", "load", "command", "TRAINING_EXTRAS_HINT"]
+__all__ = ["training_dir", "load", "command", "load_script", "train", "evaluate",
+           "TRAINING_EXTRAS_HINT"]
 
 TRAINING_EXTRAS_HINT = ("install the training extras: pip install 'usvauv_mj[training]' "
                         "(torch==2.13.0, the CPU wheel: docs/getting-started.md)")
@@ -90,3 +91,56 @@ def command(name: str) -> tuple[list[str], Path | None]:
     if installed:
         return [sys.executable, "-m", f"usvauv_mj.training.{name}"], None
     return [sys.executable, "-m", f"training.{name}"], where.parent
+
+
+def load_script(name: str) -> ModuleType:
+    """:func:`load` for a command: no scripts, or no torch, is a
+    :class:`~usvauv_mj.apps.command.CommandUnavailable` (exit status 2, what to install)."""
+    from usvauv_mj.apps.command import CommandUnavailable
+
+    try:
+        return load(name)
+    except (FileNotFoundError, ModuleNotFoundError) as exc:
+        raise CommandUnavailable(str(exc)) from None
+
+
+def _call_script(prog: str, fn, argv: list[str]):
+    """Runs a training script's ``main(argv)`` with ``prog`` as its name in help and errors."""
+    old = sys.argv[0]
+    sys.argv[0] = prog
+    try:
+        return fn(argv)
+    finally:
+        sys.argv[0] = old
+
+
+def _asks_help(options: list[str]) -> bool:
+    return any(a in ("-h", "--help") for a in options)
+
+
+def train(algorithm: str, options: list[str]) -> int:
+    """``usvauv-mj train ALGORITHM [options]``: training script ``algorithm`` (``td3``,
+    ``ddpg``, ``sac``) on ``options``, the native kernels built first; prints one line of
+    what it trained. Errors as :func:`usvauv_mj.apps.command.run_command` reports them."""
+    from usvauv_mj.apps.native_build import ensure_built
+
+    module = load_script(algorithm)  # a missing torch fails before any build
+    if not _asks_help(options):
+        ensure_built()
+    summary = _call_script(f"usvauv-mj train {algorithm}", module.main, list(options))
+    if isinstance(summary, dict):
+        print(f"trained {summary.get('episodes')} episode(s), {summary.get('frames')} steps, "
+              f"{summary.get('updates')} updates in {float(summary.get('wall_s') or 0):.0f} s")
+    return 0
+
+
+def evaluate(options: list[str]) -> int:
+    """``usvauv-mj evaluate [options]``: ``training/evaluate.py`` on ``options`` (every
+    option, ``--help`` included, is its own), the native kernels built first."""
+    from usvauv_mj.apps.native_build import ensure_built
+
+    module = load_script("evaluate")
+    if not _asks_help(options):
+        ensure_built()
+    _call_script("usvauv-mj evaluate", module.main, list(options))
+    return 0

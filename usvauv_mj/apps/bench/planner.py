@@ -2,8 +2,8 @@
 
 Benchmarks are commands, not timed tests::
 
-    python -m usvauv_mj.bench.planner timing          # bench_planner()
-    python -m usvauv_mj.bench.planner positioning     # compare_planners()
+    python -m usvauv_mj.apps.bench.planner timing          # bench_planner()
+    python -m usvauv_mj.apps.bench.planner positioning     # compare_planners()
 """
 
 from __future__ import annotations

@@ -8,11 +8,12 @@ import sys
 import warnings
 
 from usvauv_mj import interrupts
+from usvauv_mj.apps.command import CommandUnavailable, run_command
 
 __all__ = ["main"]
 
 CONTROL_DEMO_MAX_S = 3600
-"""``usvauv_mj.control.demo.MAX_DURATION_S``, here so that building the parser imports no
+"""``usvauv_mj.apps.control_demo.MAX_DURATION_S``, here so that building the parser imports no
 simulation code (tested equal)."""
 
 # Without MUJOCO_GL, dm_control tries GLFW first, which warns on a machine without a display
@@ -63,7 +64,7 @@ def _make_sea(name: str):
 
 
 def _cmd_bench(args: argparse.Namespace) -> int:
-    from usvauv_mj.bench import BENCHES as registry
+    from usvauv_mj.apps.bench import BENCHES as registry
 
     fn = registry.get(args.what)
     if fn is None:
@@ -72,7 +73,7 @@ def _cmd_bench(args: argparse.Namespace) -> int:
     return 0
 
 
-BENCHES = {  # the keys of usvauv_mj.bench.BENCHES, with what each measures
+BENCHES = {  # the keys of usvauv_mj.apps.bench.BENCHES, with what each measures
     "physics": "native hydro vs bare MuJoCo vs the NumPy reference (steps/s)",
     "sea": "advancing the sea fields vs the physics of one control step",
     "control": "autopilots in the loop vs fixed thrusts",
@@ -91,61 +92,29 @@ ALGORITHMS = ("td3", "ddpg", "sac")
 _NEEDS_KERNELS = ("demo", "sea", "control-demo", "bench")  # run: once its options are valid
 
 
-class _TrainingError(Exception):
-    """A training command could not start (message for the user)."""
-
-
 def _training(name: str):
-    from usvauv_mj import _training
+    from usvauv_mj.apps.training_scripts import load_script
 
-    try:
-        return _training.load(name)
-    except (FileNotFoundError, ModuleNotFoundError) as exc:
-        raise _TrainingError(str(exc)) from None
-
-
-def _call_script(prog: str, fn, argv: list[str]):
-    """Runs a training script's ``main(argv)`` with ``prog`` as its name in help and errors."""
-    old = sys.argv[0]
-    sys.argv[0] = prog
-    try:
-        return fn(argv)
-    finally:
-        sys.argv[0] = old
-
-
-def _asks_help(options: list[str]) -> bool:
-    return any(a in ("-h", "--help") for a in options)
+    return load_script(name)
 
 
 def _cmd_train(args: argparse.Namespace) -> int:
     """``usvauv-mj train {td3,ddpg,sac} [options]``: the training scripts of ``training/``."""
-    from usvauv_mj.native_build import ensure_built
+    from usvauv_mj.apps.training_scripts import train
 
-    module = _training(args.algorithm)  # a missing torch fails before any build
-    if not _asks_help(args.options):
-        ensure_built()
-    summary = _call_script(f"usvauv-mj train {args.algorithm}", module.main, args.options)
-    if isinstance(summary, dict):
-        print(f"trained {summary.get('episodes')} episode(s), {summary.get('frames')} steps, "
-              f"{summary.get('updates')} updates in {float(summary.get('wall_s') or 0):.0f} s")
-    return 0
+    return train(args.algorithm, args.options)
 
 
 def _cmd_evaluate(args: argparse.Namespace) -> int:
     """``usvauv-mj evaluate [options]``: ``python -m training.evaluate``."""
-    from usvauv_mj.native_build import ensure_built
+    from usvauv_mj.apps.training_scripts import evaluate
 
-    module = _training("evaluate")
-    if not _asks_help(args.options):
-        ensure_built()
-    _call_script("usvauv-mj evaluate", module.main, args.options)
-    return 0
+    return evaluate(args.options)
 
 
 def _cmd_experiment(args: argparse.Namespace) -> int:
     """``usvauv-mj experiment NAME``: one of the paper's artefacts as a Ray grid."""
-    from usvauv_mj import experiments
+    from usvauv_mj.apps import experiments
 
     budget = experiments.parse_budget(args.budget)
     seeds = experiments.parse_seeds(args.seeds)
@@ -166,17 +135,17 @@ def _cmd_experiment(args: argparse.Namespace) -> int:
     try:
         import ray  # noqa: F401 - fail with what to install before anything is planned
     except ModuleNotFoundError:
-        raise _TrainingError("ray is not installed: pip install 'usvauv_mj[experiments]' "
+        raise CommandUnavailable("ray is not installed: pip install 'usvauv_mj[experiments]' "
                              "(ray[default] 2.60)") from None
     import importlib.util
 
     if any(s.kind == "training" for s in specs):
         _training("evaluate")  # the training scripts, and torch (not imported here)
         if importlib.util.find_spec("torch") is None:
-            from usvauv_mj._training import TRAINING_EXTRAS_HINT
+            from usvauv_mj.apps.training_scripts import TRAINING_EXTRAS_HINT
 
-            raise _TrainingError(f"torch is not installed: {TRAINING_EXTRAS_HINT}")
-    from usvauv_mj.native_build import ensure_built
+            raise CommandUnavailable(f"torch is not installed: {TRAINING_EXTRAS_HINT}")
+    from usvauv_mj.apps.native_build import ensure_built
 
     ensure_built()
     result = experiments.run_experiment(args.name, budget, seeds, address=args.address,
@@ -190,7 +159,7 @@ def _experiment_summary(args: argparse.Namespace, budget, seeds, result) -> int:
     for action in result.actions.values():
         done[action] = done.get(action, 0) + 1
     if done:
-        from usvauv_mj import experiments
+        from usvauv_mj.apps import experiments
 
         kinds = {s.kind for s in experiments.resolve(args.name)}
         what = (f"{budget.describe()}; seeds {', '.join(map(str, seeds))}"
@@ -210,8 +179,8 @@ def _experiment_summary(args: argparse.Namespace, budget, seeds, result) -> int:
 
 def _cmd_run(args: argparse.Namespace) -> int:
     """The main job: episodes of the full system, logged to MCAP, with table and figures."""
-    from usvauv_mj.native_build import ensure_built
-    from usvauv_mj.runner import RunConfig, RunInterrupted, run
+    from usvauv_mj.apps.native_build import ensure_built
+    from usvauv_mj.apps.runner import RunConfig, RunInterrupted, run
 
     cfg = RunConfig(n_auvs=args.n_auvs, sea=args.sea, planner=args.planner,
                     criterion=args.criterion, nit=args.nit, policy=args.policy,
@@ -245,9 +214,9 @@ def _cmd_run(args: argparse.Namespace) -> int:
 
 
 def _cmd_table5(args: argparse.Namespace) -> int:
-    """Paper Table V: the USV planners on the same held-out seeds (``usvauv_mj.table5``)."""
-    from usvauv_mj.native_build import ensure_built
-    from usvauv_mj.table5 import TableConfig, run_from_args
+    """Paper Table V: the USV planners on the same held-out seeds (``usvauv_mj.apps.table5``)."""
+    from usvauv_mj.apps.native_build import ensure_built
+    from usvauv_mj.apps.table5 import TableConfig, run_from_args
 
     TableConfig(episodes=args.episodes, seed=args.seed, steps=args.steps, n_auvs=args.n_auvs,
                 sea=args.sea, workers=args.workers,
@@ -269,8 +238,8 @@ def _size(text: str) -> tuple[int, int]:
 
 def _cmd_render(args: argparse.Namespace) -> int:
     """A still of an episode at simulated time T."""
-    from usvauv_mj.native_build import ensure_built
-    from usvauv_mj.rendering.still import StillConfig, render_still
+    from usvauv_mj.apps.native_build import ensure_built
+    from usvauv_mj.apps.still import StillConfig, render_still
 
     cfg = StillConfig(out=args.out, camera=args.camera, time_s=args.time, size=args.size,
                       n_auvs=args.n_auvs, sea=args.sea, planner=args.planner,
@@ -287,7 +256,7 @@ def _cmd_analyze(args: argparse.Namespace) -> int:
     from pathlib import Path
 
     try:
-        from usvauv_mj.analysis import analyze
+        from usvauv_mj.apps.analysis import analyze
 
         out = Path(args.out) if args.out else Path(args.logs[0]).parent / "analysis"
         report = analyze(args.logs, out, figures=not args.no_figures, force=args.force)
@@ -325,7 +294,7 @@ def _cmd_log_repair(args: argparse.Namespace) -> int:
 
 
 def _cmd_control_demo(args: argparse.Namespace) -> int:
-    from usvauv_mj.control.demo import plot_control_demo, step_metrics
+    from usvauv_mj.apps.control_demo import plot_control_demo, step_metrics
 
     out = plot_control_demo(args.out, duration_s=args.seconds, force=args.force)
     print(f"wrote {out}")
@@ -355,8 +324,8 @@ def build_parser() -> argparse.ArgumentParser:
                    help="seed of the placement and thrusts")
     p.set_defaults(func=_cmd_demo)
 
-    from usvauv_mj.planning.fim_plot import add_fim_map_arguments, run_fim_map
-    from usvauv_mj.sea_plot import add_sea_arguments, run_sea
+    from usvauv_mj.apps.fim_plot import add_fim_map_arguments, run_fim_map
+    from usvauv_mj.apps.sea_plot import add_sea_arguments, run_sea
 
     p = sub.add_parser("sea", help="draw surface elevation and currents at several times")
     add_sea_arguments(p)
@@ -375,8 +344,8 @@ def build_parser() -> argparse.ArgumentParser:
                    help="replace --out even if this command did not make it")
     p.set_defaults(func=_cmd_control_demo)
 
+    from usvauv_mj.apps.runner import MAX_EPISODES, MAX_STEPS, RUN_PLANNERS
     from usvauv_mj.policies.resolve import POLICY_NAMES
-    from usvauv_mj.runner import MAX_EPISODES, MAX_STEPS, RUN_PLANNERS
 
     p = sub.add_parser("run", help="the main job: episodes of the full system, MCAP log, "
                                    "metrics table and figures in runs/<timestamp>/")
@@ -453,7 +422,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("table5", help="paper Table V: FIM, fixed and learned USVs on the "
                                       "same held-out seeds (and Fig. 11's logs)")
-    from usvauv_mj.table5 import add_arguments as add_table5_arguments
+    from usvauv_mj.apps.table5 import add_arguments as add_table5_arguments
 
     add_table5_arguments(p)
     p.set_defaults(func=_cmd_table5)
@@ -539,41 +508,21 @@ def main(argv: list[str] | None = None) -> int:
     130 interrupted (Ctrl-C), 143 terminated (SIGTERM), 1 any other failure
     (``USVAUV_MJ_DEBUG=1`` shows its traceback).
     """
-    from usvauv_mj.hydro.native import NativeBuildError
-
     parser = build_parser()
     argv = sys.argv[1:] if argv is None else list(argv)
     if argv[:1] == ["evaluate"]:  # every option, --help included, is evaluate.py's own
         args = argparse.Namespace(command="evaluate", options=argv[1:], func=_cmd_evaluate)
     else:
         args = parser.parse_args(argv)
-    try:
-        # SIGTERM ends every command like Ctrl-C does (logs closed, temporary files removed,
-        # workers stopped), with its own status: 143, 130 for Ctrl-C
-        with interrupts.handled():
-            if args.command in _NEEDS_KERNELS:
-                from usvauv_mj.native_build import ensure_built
 
-                ensure_built()
-            return int(args.func(args) or 0)
-    except (NativeBuildError, _TrainingError) as exc:  # what to install: a message, exit 2
-        print(f"usvauv-mj {args.command}: error: {exc}", file=sys.stderr)
-        return 2
-    except KeyboardInterrupt as exc:
-        print(f"usvauv-mj {args.command}: {interrupts.name(exc)}", file=sys.stderr)
-        return interrupts.status(exc)
-    except (ValueError, TypeError, OSError) as exc:
-        print(f"usvauv-mj {args.command}: error: {exc}", file=sys.stderr)
-        return 2
-    except MemoryError:
-        print(f"usvauv-mj {args.command}: error: out of memory", file=sys.stderr)
-        return 1
-    except Exception as exc:  # noqa: BLE001 - the CLI boundary: a message, never a traceback
-        if os.environ.get("USVAUV_MJ_DEBUG"):
-            raise
-        print(f"usvauv-mj {args.command}: error: {type(exc).__name__}: {exc}",
-              file=sys.stderr)
-        return 1
+    def command() -> int:
+        if args.command in _NEEDS_KERNELS:
+            from usvauv_mj.apps.native_build import ensure_built
+
+            ensure_built()
+        return int(args.func(args) or 0)
+
+    return run_command(args.command, command)
 
 
 if __name__ == "__main__":  # pragma: no cover

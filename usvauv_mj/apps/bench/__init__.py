@@ -10,12 +10,13 @@ from __future__ import annotations
 import importlib
 
 #: Where each public name lives. The modules load on first use (PEP 562), so that
-#: ``python -m usvauv_mj.bench.planner`` does not find its own module already imported by
+#: ``python -m usvauv_mj.apps.bench.planner`` does not find its own module already imported by
 #: this package (runpy's RuntimeWarning) and importing the package stays cheap.
 _HOMES = {
     "bench_log": "log", "bench_ping": "ping", "bench_planner": "planner", "bench_render": "render",
-    "bench_control": "sim", "bench_env": "sim", "bench_physics": "sim", "bench_run": "sim",
-    "bench_sea": "sim", "bench_train": "sim", "emit": "timing", "timed": "timing",
+    "bench_control": "throughput", "bench_env": "throughput", "bench_physics": "throughput",
+    "bench_run": "throughput",
+    "bench_sea": "throughput", "bench_train": "throughput", "emit": "timing", "timed": "timing",
 }
 
 __all__ = ["BENCHES", "bench_physics", "bench_sea", "bench_control", "bench_planner",

@@ -1,11 +1,12 @@
 """The paper's experiments as code: ``usvauv-mj experiment NAME`` (specs, a Ray grid, reports).
 
-:mod:`~usvauv_mj.experiments.specs` declares one spec per table or figure;
-:mod:`~usvauv_mj.experiments.grid` trains a training grid's trials and evaluates them on Ray,
-:mod:`~usvauv_mj.experiments.evaluation` plays an evaluation-only artefact's rows on Ray;
-:mod:`~usvauv_mj.experiments.records` keeps what each finished trial or row left (in git);
-:mod:`~usvauv_mj.experiments.report` aggregates the records into tables and
-:mod:`~usvauv_mj.experiments.figures` draws them. The training stack is reached only through
+:mod:`~usvauv_mj.apps.experiments.specs` declares one spec per table or figure;
+:mod:`~usvauv_mj.apps.experiments.ray_grid` trains a training grid's trials and evaluates them
+on Ray,
+:mod:`~usvauv_mj.apps.experiments.evaluation` plays an evaluation-only artefact's rows on Ray;
+:mod:`~usvauv_mj.apps.experiments.records` keeps what each finished trial or row left (in git);
+:mod:`~usvauv_mj.apps.experiments.report` aggregates the records into tables and
+:mod:`~usvauv_mj.apps.experiments.figures` draws them. The training stack is reached only through
 its command lines (``usvauv-mj train`` / ``evaluate``).
 """
 
@@ -16,8 +17,8 @@ import sys
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from usvauv_mj.experiments.records import DEFAULT_RECORDS_DIR
-from usvauv_mj.experiments.specs import (
+from usvauv_mj.apps.experiments.records import DEFAULT_RECORDS_DIR
+from usvauv_mj.apps.experiments.specs import (
     EVAL_STEPS_PER_S,
     STARTUP_S,
     STEPS_PER_S_LEARNING,
@@ -73,7 +74,7 @@ class ExperimentResult:
 def list_specs(budget: Budget, seeds: tuple[int, ...], cpus: int | None = None,
                eval_episodes: int | None = None) -> str:
     """The ``--list`` table: every artefact, its grid size and projected cost here."""
-    from usvauv_mj.experiments.grid import _fmt_s
+    from usvauv_mj.apps.experiments.ray_grid import _fmt_s
 
     cpus = cpus or os.cpu_count() or 1
     ebudget = eval_budget(budget, eval_episodes)
@@ -178,7 +179,8 @@ def run_experiment(name: str, budget: Budget, seeds: tuple[int, ...], out: str |
     """
     import time
 
-    from usvauv_mj.experiments import evaluation, figures, grid, report
+    from usvauv_mj.apps.experiments import evaluation, figures, report
+    from usvauv_mj.apps.experiments import ray_grid as grid
     from usvauv_mj.safeio import OutputGuard
 
     t0 = time.time()

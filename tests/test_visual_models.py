@@ -12,8 +12,8 @@ from usvauv_mj.control.allocation import BLUEROV2_HEAVY_THRUSTERS
 from usvauv_mj.hydro.native import Hydrodynamics
 from usvauv_mj.rendering.video import camera_choices, check_camera
 from usvauv_mj.rendering.visuals import SceneVisuals, fill_rgba
-from usvauv_mj.rendering.world import OVERVIEW_CAMERA, WATER_GEOM
 from usvauv_mj.scene import SceneConfig, build_scene_xml, models_dir
+from usvauv_mj.scene.world import OVERVIEW_CAMERA, WATER_GEOM
 from usvauv_mj.sim import default_vehicle_params
 
 

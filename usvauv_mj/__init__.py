@@ -10,7 +10,10 @@ hidden here as the ``usvauv-mj`` command does (rendering headless needs ``MUJOCO
 """
 
 __version__ = "0.1.0"
-__all__ = ["__version__"]
+__all__ = ["__version__", "GYMNASIUM_ID"]
+
+GYMNASIUM_ID = "usvauv_mj/DataCollection-v0"
+"""The Gymnasium id of the single-AUV environment (:func:`usvauv_mj.wrappers.gymnasium_env`)."""
 
 
 def _hide_no_display_warning() -> None:
@@ -26,9 +29,17 @@ def _hide_no_display_warning() -> None:
 
 
 def _register_envs() -> None:
-    from usvauv_mj.wrappers import _register_gymnasium
+    """Registers :data:`GYMNASIUM_ID` with gymnasium when gymnasium is installed (by name:
+    nothing of the package is imported until ``gymnasium.make`` builds one)."""
+    import importlib.util
 
-    _register_gymnasium()
+    if importlib.util.find_spec("gymnasium") is None:
+        return
+    from gymnasium.envs.registration import register, registry
+
+    if GYMNASIUM_ID not in registry:
+        # no max_episode_steps: the task's own time limit truncates (TaskConfig.episode_steps)
+        register(id=GYMNASIUM_ID, entry_point="usvauv_mj.wrappers.gymnasium_api:DataCollectionEnv")
 
 
 _hide_no_display_warning()

@@ -16,7 +16,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["PairedDifference", "paired_difference", "mean_ci", "format_diff", "format_ci"]
+__all__ = ["PairedDifference", "paired_difference", "mean_std", "mean_ci", "format_diff",
+           "format_ci"]
 
 
 @dataclass(frozen=True)
@@ -94,6 +95,17 @@ def paired_difference(a, b, higher_is_better: bool = True,
     p_t = float(stats.ttest_rel(va, vb).pvalue)
     p_w = nan if np.all(d == 0.0) else float(stats.wilcoxon(d).pvalue)
     return PairedDifference(n, mean, std, mean - half, mean + half, p_t, p_w, better)
+
+
+def mean_std(values) -> tuple[float, float, int]:
+    """Mean, sample std (ddof 1; NaN for one value) and n, of the finite values: the mean ±
+    spread of a table's cell."""
+    v = np.asarray(values, float)
+    v = v[np.isfinite(v)]
+    n = int(v.size)
+    if n == 0:
+        return math.nan, math.nan, 0
+    return float(v.mean()), float(v.std(ddof=1)) if n > 1 else math.nan, n
 
 
 def mean_ci(values, confidence: float = 0.95) -> tuple[float, float, float, int]:

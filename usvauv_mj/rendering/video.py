@@ -31,7 +31,7 @@ __all__ = [
 GRID = "grid"
 """Camera name of the 2 x 2 grid: overview, usv_track, auv0_track, auv0_fpv."""
 _GRID_CAMERAS = ("overview", "usv_track", "auv0_track", "auv0_fpv")
-_MAX_SIZE = (1920, 1080)  # the scene's offscreen buffer (usvauv_mj.rendering.world)
+_MAX_SIZE = (1920, 1080)  # the scene's offscreen buffer (usvauv_mj.scene.world)
 DEFAULT_FRAME_RATE_HZ = 10.0
 """Video frames per simulated second by default: 10, so an 8 s wave spans 80 frames."""
 MAX_FRAME_RATE_HZ = 100.0

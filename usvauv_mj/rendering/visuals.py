@@ -14,9 +14,9 @@ Before each frame :class:`SceneVisuals`
   target as a ring and a line in that AUV's colour; in the ``overview`` a halo marks each
   vehicle, which is a few pixels wide at that distance.
 
-Underwater cameras (``auv{k}_*``) render with fog (:data:`usvauv_mj.rendering.world.
+Underwater cameras (``auv{k}_*``) render with fog (:data:`usvauv_mj.scene.world.
 UNDERWATER_FOG_START_M` to ``UNDERWATER_FOG_END_M``) so that depth reads. The seabed drawn is
-the generated relief of :mod:`usvauv_mj.rendering.seabed`; the nodes stand on it
+the generated relief of :mod:`usvauv_mj.scene.seabed`; the nodes stand on it
 (:meth:`SceneVisuals.seabed_height`).
 
 The scene's source of task state is duck-typed: anything with ``network`` (a
@@ -30,7 +30,7 @@ from __future__ import annotations
 import mujoco
 import numpy as np
 
-from usvauv_mj.rendering.world import (
+from usvauv_mj.scene.world import (
     OVERVIEW_CAMERA,
     WATER_ELEVATION_RANGE_M,
     WATER_GEOM,
@@ -136,7 +136,7 @@ class SceneVisuals:
             xs = c[0] + np.linspace(-rx, rx, ncol)
             ys = c[1] + np.linspace(-ry, ry, nrow)
             self._grid = np.meshgrid(xs, ys)
-        from usvauv_mj.rendering.seabed import SEABED_GEOM, fill_seabed, seabed_relief_m
+        from usvauv_mj.scene.seabed import SEABED_GEOM, fill_seabed, seabed_relief_m
 
         self._seabed_uploaded = False
         self._relief = None
@@ -193,7 +193,7 @@ class SceneVisuals:
         """Uploads the generated seabed once, in case the GL context predates it."""
         if self._seabed_uploaded or self._relief is None:
             return
-        from usvauv_mj.rendering.seabed import SEABED_HFIELD, SEABED_MATERIAL
+        from usvauv_mj.scene.seabed import SEABED_HFIELD, SEABED_MATERIAL
 
         m = physics.model.ptr
         hf = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_HFIELD, SEABED_HFIELD)

@@ -14,6 +14,7 @@ from __future__ import annotations
 
 from typing import TYPE_CHECKING
 
+from usvauv_mj import GYMNASIUM_ID
 from usvauv_mj.wrappers.common import make_dm_env, reseed
 
 if TYPE_CHECKING:
@@ -21,8 +22,6 @@ if TYPE_CHECKING:
 
 __all__ = ["gymnasium_env", "make_dm_env", "parallel_env", "reseed", "torchrl_env",
            "GYMNASIUM_ID"]
-
-GYMNASIUM_ID = "usvauv_mj/DataCollection-v0"
 
 
 def parallel_env(n_auvs: int = 2, sea: str | SeaConfig = "extreme", usv_planner: str = "fim",
@@ -79,16 +78,3 @@ def gymnasium_env(sea: str | SeaConfig = "extreme", usv_planner: str = "fim",
 
     return DataCollectionEnv(sea=sea, usv_planner=usv_planner, seed=seed,
                              render_mode=render_mode, **task_kwargs)
-
-
-def _register_gymnasium() -> None:
-    """Registers :data:`GYMNASIUM_ID` with gymnasium when gymnasium is installed."""
-    import importlib.util
-
-    if importlib.util.find_spec("gymnasium") is None:
-        return
-    from gymnasium.envs.registration import register, registry
-
-    if GYMNASIUM_ID not in registry:
-        # no max_episode_steps: the task's own time limit truncates (TaskConfig.episode_steps)
-        register(id=GYMNASIUM_ID, entry_point="usvauv_mj.wrappers.gymnasium_api:DataCollectionEnv")

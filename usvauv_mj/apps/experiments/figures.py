@@ -49,10 +49,10 @@ def _save(guard, name: str, fig, tag: str) -> Path:
 
 def _write_table(guard, stem: str, head: str, rows: list[dict]) -> list[Path]:
     """``<stem>.md`` (``head`` then the rows) and ``<stem>.csv`` through ``guard``."""
-    from usvauv_mj.apps.experiments.report import _csv, _markdown
+    from usvauv_mj.apps.experiments.records import csv_text, markdown_table
 
-    return [guard.write_text(f"{stem}.md", head + _markdown(rows) + "\n"),
-            guard.write_text(f"{stem}.csv", _csv(rows))]
+    return [guard.write_text(f"{stem}.md", head + markdown_table(rows) + "\n"),
+            guard.write_text(f"{stem}.csv", csv_text(rows))]
 
 
 def _train_curves(trial) -> dict | None:
@@ -116,7 +116,7 @@ def _curves(spec, rows, trials, budget, seeds, guard, tag):
 def _series(rows, col):
     """x, mean, std (NaN where n = 1) and n of column ``col`` per row with values."""
     xs, mu, sd, ns = [], [], [], []
-    from usvauv_mj.apps.experiments.report import mean_std
+    from usvauv_mj.stats import mean_std
 
     for r in rows:
         if not r.values or col not in r.values[0]:
@@ -386,8 +386,7 @@ def _positioning_eval(spec, rows, plans, budget, guard, tag):
     """Fig. 11: the horizontal positioning error against time per USV planner, (a) of the raw
     USBL fix and (b) of the EKF estimate, each the mean over the paired episodes and the AUVs
     (25-step trailing mean), and (c) the per-episode means with their 95 % CI."""
-    from usvauv_mj.apps.experiments.report import mean_std
-    from usvauv_mj.stats import mean_ci
+    from usvauv_mj.stats import mean_ci, mean_std
 
     plt = _plt()
     fig = plt.figure(figsize=(15, 8.5), constrained_layout=True)
@@ -442,8 +441,7 @@ def _positioning_eval(spec, rows, plans, budget, guard, tag):
 def _positioning_bars_eval(spec, rows, plans, budget, guard, tag):
     """Fig. 12: (a) the EKF positioning error against nit, mean of the per-episode errors with
     its 95 % CI; (b) against time per nit (mean over the paired episodes and the AUVs)."""
-    from usvauv_mj.apps.experiments.report import mean_std
-    from usvauv_mj.stats import mean_ci
+    from usvauv_mj.stats import mean_ci, mean_std
 
     plt = _plt()
     fig, (ax, ax_t, ax_d) = plt.subplots(1, 3, figsize=(18, 4.8), constrained_layout=True,

@@ -30,7 +30,7 @@ from pathlib import Path
 
 __all__ = ["ACTOR_MAX_BYTES", "DEFAULT_RECORDS_DIR", "TRIAL_FILES", "trial_record_dir",
            "write_trial_record", "has_record", "write_eval_record", "eval_record_dir",
-           "csv_text", "read_csv", "data_rows"]
+           "csv_text", "markdown_table", "read_csv", "data_rows"]
 
 DEFAULT_RECORDS_DIR = os.path.join("experiments", "records")
 """The records tree (in git), relative to the folder the command runs in (the repository)."""
@@ -55,6 +55,16 @@ def data_rows(path: str | os.PathLike) -> int:
         return len(read_csv(path))
     except (OSError, UnicodeDecodeError, csv.Error):
         return 0
+
+
+def markdown_table(rows: list[dict]) -> str:
+    """``rows`` as a Markdown table (the columns of every row, in their first order)."""
+    if not rows:
+        return ""
+    keys = list(dict.fromkeys(k for r in rows for k in r))
+    out = ["| " + " | ".join(keys) + " |", "|" + "---|" * len(keys)]
+    out += ["| " + " | ".join(str(r.get(k, "")) for k in keys) + " |" for r in rows]
+    return "\n".join(out)
 
 
 def csv_text(rows: list[dict]) -> str:

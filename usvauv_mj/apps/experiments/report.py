@@ -27,7 +27,7 @@ from pathlib import Path
 
 import numpy as np
 
-from usvauv_mj.apps.experiments.records import csv_text, read_csv
+from usvauv_mj.apps.experiments.records import csv_text, markdown_table, read_csv
 from usvauv_mj.apps.experiments.specs import (
     BASELINES,
     EVAL_SEED,
@@ -36,10 +36,10 @@ from usvauv_mj.apps.experiments.specs import (
     EvalBudget,
     ExperimentSpec,
 )
-from usvauv_mj.stats import format_ci, format_diff, paired_difference
+from usvauv_mj.stats import format_ci, format_diff, mean_std, paired_difference
 
 __all__ = ["METRICS", "seed_values", "baseline_values", "aggregate", "paired", "write_report",
-           "write_eval_report", "mean_std", "eval_rows", "Row"]
+           "write_eval_report", "eval_rows", "Row"]
 
 METRICS = (  # (column, episodes.csv field, format, higher is better)
     ("SDR (Mbps)", "SDR_Mbps", ".2f", True),
@@ -107,16 +107,6 @@ def baseline_values(trial, name: str) -> dict | None:
         return None
     mine = [r for r in rows if r.get("policy") == name]
     return _episode_values(mine) if mine else None
-
-
-def mean_std(values) -> tuple[float, float, int]:
-    """Mean, sample std (ddof 1; NaN for one value) and n, of the finite values."""
-    v = np.asarray(values, float)
-    v = v[np.isfinite(v)]
-    n = int(v.size)
-    if n == 0:
-        return math.nan, math.nan, 0
-    return float(v.mean()), float(v.std(ddof=1)) if n > 1 else math.nan, n
 
 
 def _pm(mean: float, std: float, fmt: str) -> str:
@@ -214,18 +204,6 @@ def paired_baseline(a: Row, name: str, metric: str) -> dict:
     return _paired_cells(a.label, name, metric, *_finite_pairs(va, vb))
 
 
-def _markdown(rows: list[dict]) -> str:
-    if not rows:
-        return ""
-    keys = list(dict.fromkeys(k for r in rows for k in r))
-    out = ["| " + " | ".join(keys) + " |", "|" + "---|" * len(keys)]
-    out += ["| " + " | ".join(str(r.get(k, "")) for k in keys) + " |" for r in rows]
-    return "\n".join(out)
-
-
-_csv = csv_text
-
-
 def _header(spec: ExperimentSpec, budget: Budget, seeds: tuple[int, ...]) -> str:
     pb = PAPER_BUDGET
     less = (f" — less than the paper's {pb.episodes} episodes" if budget.episodes < pb.episodes
@@ -260,7 +238,7 @@ def write_report(spec: ExperimentSpec, trials: list, budget: Budget,
         notes.append(f"{spec.name}: rows without every seed recorded: {', '.join(missing)}")
     if spec.table and rows:
         cells = [row_cells(r) for r in rows]
-        text = [_header(spec, budget, seeds), "", _markdown(cells)]
+        text = [_header(spec, budget, seeds), "", markdown_table(cells)]
         base_cells = []
         for r in rows:
             for b, vals in r.baselines.items():
@@ -273,11 +251,11 @@ def write_report(spec: ExperimentSpec, trials: list, budget: Budget,
         if base_cells:
             text += ["", "The scripted baselines on the same evaluation episodes (each row "
                      "the mean over its episodes; the same for every training seed):", "",
-                     _markdown(base_cells)]
+                     markdown_table(base_cells)]
         paper = [dict(policy=r.label, **r.paper) for r in rows if r.paper]
         if paper:
             text += ["", f"The paper's numbers ({spec.paper_ref}; its kinematic 2-D toolkit, "
-                     "its reward and budget):", "", _markdown(paper)]
+                     "its reward and budget):", "", markdown_table(paper)]
         comps = [paired(_row(rows, a), _row(rows, b), m) for a, b in spec.comparisons
                  for m in spec.paired_metrics if _row(rows, a) and _row(rows, b)]
         comps += [paired_baseline(r, b, m) for r in rows for b in BASELINES
@@ -286,18 +264,18 @@ def write_report(spec: ExperimentSpec, trials: list, budget: Budget,
             text += ["", "Paired over training seeds (each seed's evaluation episodes on both "
                      "sides): the paper's claims (A beats B) and every row against the "
                      "baselines; 95 % CI of the mean difference from t with n − 1 degrees of "
-                     "freedom:", "", _markdown(comps)]
-            files.append(guard.write_text("paired.csv", _csv(comps)))
+                     "freedom:", "", markdown_table(comps)]
+            files.append(guard.write_text("paired.csv", csv_text(comps)))
         if notes:
             text += ["", *[f"Note: {n}" for n in notes]]
         files.append(guard.write_text("table.md", "\n".join(text) + "\n"))
-        files.append(guard.write_text("table.csv", _csv(cells + base_cells)))
+        files.append(guard.write_text("table.csv", csv_text(cells + base_cells)))
         per_seed = [dict(policy=r.label, seed=s, **{k: (json.dumps([round(x, 1) for x in v])
                                                        if isinstance(v, list) else v)
                                                     for k, v in val.items()})
                     for r in rows for s, val in zip(r.seeds, r.values, strict=True)]
         if per_seed:
-            files.append(guard.write_text("seeds.csv", _csv(per_seed)))
+            files.append(guard.write_text("seeds.csv", csv_text(per_seed)))
     from usvauv_mj.apps.experiments import figures
 
     for kind in spec.figures:
@@ -360,29 +338,29 @@ def write_eval_report(spec: ExperimentSpec, plans: list, budget: EvalBudget, gua
         for r in rows:
             c = row_cells(r, n_label="episodes")
             cells.append({"row": c.pop("policy"), **c})
-        text = [_eval_header(spec, budget, plans), "", _markdown(cells)]
+        text = [_eval_header(spec, budget, plans), "", markdown_table(cells)]
         paper = [dict(row=r.label, **r.paper) for r in rows if r.paper]
         if paper:
             text += ["", f"The paper's numbers ({spec.paper_ref}; its kinematic 2-D toolkit, "
-                     "each row a separately trained policy):", "", _markdown(paper)]
+                     "each row a separately trained policy):", "", markdown_table(paper)]
         comps = [paired(_row(rows, a), _row(rows, b), m) for a, b in spec.comparisons
                  for m in spec.paired_metrics if _row(rows, a) and _row(rows, b)
                  and _row(rows, a).values and _row(rows, b).values]
         if comps:
             text += ["", "Paired episode by episode (the same held-out seeds in both rows; "
                      "the paper's claim is that A beats B); 95 % CI of the mean difference "
-                     "from t with n − 1 degrees of freedom:", "", _markdown(comps)]
-            files.append(guard.write_text("paired.csv", _csv(comps)))
+                     "from t with n − 1 degrees of freedom:", "", markdown_table(comps)]
+            files.append(guard.write_text("paired.csv", csv_text(comps)))
         if notes:
             text += ["", *[f"Note: {n}" for n in notes]]
         files.append(guard.write_text("table.md", "\n".join(text) + "\n"))
-        files.append(guard.write_text("table.csv", _csv(cells)))
+        files.append(guard.write_text("table.csv", csv_text(cells)))
         per_ep = [dict(row=r.label, **{k: (json.dumps([round(x, 1) for x in v])
                                            if isinstance(v, list) else v)
                                        for k, v in val.items() if k != "episodes"}, seed=s)
                   for r in rows for s, val in zip(r.seeds, r.values, strict=True)]
         if per_ep:
-            files.append(guard.write_text("episodes_by_row.csv", _csv(per_ep)))
+            files.append(guard.write_text("episodes_by_row.csv", csv_text(per_ep)))
     from usvauv_mj.apps.experiments import figures
 
     tag = _plan_text(budget, plans)

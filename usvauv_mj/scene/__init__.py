@@ -18,7 +18,7 @@ import mujoco
 import numpy as np
 
 from usvauv_mj.domain import DOMAIN, MAX_AUVS, Domain
-from usvauv_mj.rendering.world import add_world
+from usvauv_mj.scene.world import add_world
 
 __all__ = [
     "SceneConfig",
@@ -47,7 +47,7 @@ def models_dir() -> Path:
     if env:
         path = Path(env)
     else:
-        package = Path(__file__).resolve().parent
+        package = Path(__file__).resolve().parent.parent  # the usvauv_mj folder
         path = package / "models"  # the wheel (pyproject: package-dir usvauv_mj.models)
         if not path.is_dir():
             path = package.parent / "models"  # a checkout

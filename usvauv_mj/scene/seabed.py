@@ -188,7 +188,7 @@ def _bilinear(grid_vals: np.ndarray, grid_x: np.ndarray, pts: np.ndarray) -> np.
 
 def fill_seabed(model) -> bool:
     """Writes the relief and the texture into a scene model that has the seabed field
-    (:func:`usvauv_mj.rendering.world.add_world` with visuals); a GL context made afterwards
+    (:func:`usvauv_mj.scene.world.add_world` with visuals); a GL context made afterwards
     uploads them (one made before needs ``mjr_uploadHField`` / ``mjr_uploadTexture``).
 
     Returns:
@@ -204,7 +204,7 @@ def fill_seabed(model) -> bool:
     if nrow != ncol or not math.isclose(2.0 * float(model.hfield_size[hf, 0]), hi - lo):
         raise ValueError(f"seabed height field {nrow} x {ncol} over "
                          f"{2 * model.hfield_size[hf, :2]} m: expected a square over "
-                         f"{hi - lo:g} m (rendering.world.add_world)")
+                         f"{hi - lo:g} m (scene.world.add_world)")
     relief = seabed_relief_m(nrow)
     adr = int(model.hfield_adr[hf])
     data = (relief + SEABED_BASE_M) / SEABED_ELEVATION_RANGE_M

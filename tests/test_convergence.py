@@ -15,7 +15,7 @@ except ImportError:  # pragma: no cover - installed without the training extras
 
 pytestmark = pytest.mark.skipif(cli is None, reason="training extras not installed")
 
-# the spread of the shipped TD3 over 10 evaluation episodes (training/results/table.md, N = 2,
+# the spread of the shipped TD3 over 10 evaluation episodes (results/training-runs/table.md, N = 2,
 # ESC): the scale the default thresholds are derived from
 SIGMA = dict(SDR_Mbps=0.45, EC_W=55.23, ARPT=1.01)
 LEVEL = dict(SDR_Mbps=1.8, EC_W=585.0, ARPT=-0.67)

@@ -249,7 +249,7 @@ def test_fig9_draws_the_paper_layout_and_its_optima_table(tmp_path):
             assert (tmp_path / "fig9" / name).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     # the optima are the committed table's (the DE is seeded)
     assert ((tmp_path / "fig9" / "table.csv").read_text()
-            == (ROOT / "experiments" / "fig9" / "table.csv").read_text())
+            == (ROOT / "results" / "fig9" / "table.csv").read_text())
 
 
 COMMITTED_WITH_MATPLOTLIB = "3.11.2"
@@ -257,10 +257,10 @@ COMMITTED_WITH_MATPLOTLIB = "3.11.2"
 
 
 @pytest.mark.parametrize("argv, out", [
-    (["table4", "--budget", "smoke", "--seeds", "1"], "experiments/table4/budget-smoke"),
-    (["fig10", "--budget", "smoke"], "experiments/fig10/eval-2x25")])
+    (["table4", "--budget", "smoke", "--seeds", "1"], "results/table4/budget-smoke"),
+    (["fig10", "--budget", "smoke"], "results/fig10/eval-2x25")])
 def test_report_from_a_clone_rebuilds_the_committed_tables_byte_for_byte(tmp_path, argv, out):
-    """The committed records (``experiments/records/``) are all ``--report`` needs: in a copy
+    """The committed records (``results/records/``) are all ``--report`` needs: in a copy
     of them and of the committed outputs, as a fresh clone has them (no trial folders, no
     Ray), it writes every table byte for byte, and every figure too (with the matplotlib that
     drew them)."""
@@ -268,7 +268,7 @@ def test_report_from_a_clone_rebuilds_the_committed_tables_byte_for_byte(tmp_pat
 
     import matplotlib
 
-    shutil.copytree(ROOT / "experiments" / "records", tmp_path / "experiments" / "records")
+    shutil.copytree(ROOT / "results" / "records", tmp_path / "results" / "records")
     shutil.copytree(ROOT / out, tmp_path / out)
     committed = {p.name: p.read_bytes() for p in (ROOT / out).iterdir()}
     for p in (tmp_path / out).iterdir():
@@ -323,17 +323,17 @@ def test_fig7_draws_error_bars_only_where_n_exceeds_one_and_names_its_seeds(monk
 def test_each_budget_writes_to_its_own_folder():
     table4, fig9 = experiments.get_spec("table4"), experiments.get_spec("fig9")
     parse = experiments.parse_budget
-    assert experiments.out_dir(table4, parse("paper")) == Path("experiments/table4")
-    assert experiments.out_dir(table4, parse("100")) == Path("experiments/table4/budget-100")
+    assert experiments.out_dir(table4, parse("paper")) == Path("results/table4")
+    assert experiments.out_dir(table4, parse("100")) == Path("results/table4/budget-100")
     assert experiments.out_dir(table4, parse("smoke")) == Path(
-        "experiments/table4/budget-smoke")
-    assert experiments.out_dir(fig9, parse("10")) == Path("experiments/fig9")  # no training
+        "results/table4/budget-smoke")
+    assert experiments.out_dir(fig9, parse("10")) == Path("results/fig9")  # no training
     assert experiments.out_dir(table4, parse("10"), "x") == Path("x")
     assert experiments.out_dir(table4, parse("10"), "x", several=True) == Path("x/table4")
     table6 = experiments.get_spec("table6")  # evaluation only: by its episodes and actor
-    assert experiments.out_dir(table6, parse("smoke")) == Path("experiments/table6")
+    assert experiments.out_dir(table6, parse("smoke")) == Path("results/table6")
     assert experiments.out_dir(table6, parse("smoke"), ebudget=S.EvalBudget(2, 25)) == Path(
-        "experiments/table6/eval-2x25")
+        "results/table6/eval-2x25")
     from usvauv_mj.policies.manifest import SHIPPED_TD3_N2_EXTREME_FIM as other
 
     assert experiments.out_dir(table6, parse("paper"), policy=other).name.startswith(

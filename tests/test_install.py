@@ -169,8 +169,7 @@ def test_the_wheel_carries_every_file_the_package_needs(tmp_path):
                              capture_output=True, text=True, check=True).stdout.split()
     want = set()
     for path in tracked:
-        if path.startswith(("training/results/", "training/curves")) or \
-                path.endswith((".png", ".usvauv-mj-outputs.json")) or "/__pycache__/" in path:
+        if path.endswith((".png", ".usvauv-mj-outputs.json")) or "/__pycache__/" in path:
             continue
         if path.startswith("models/"):
             want.add("usvauv_mj/" + path)
@@ -179,7 +178,7 @@ def test_the_wheel_carries_every_file_the_package_needs(tmp_path):
         else:
             want.add(path)
     assert not want - names, sorted(want - names)
-    assert not any(n.startswith("usvauv_mj/training/results") for n in names)
+    assert not any("/results/" in n for n in names)  # results stay in the repository
     meta = zipfile.ZipFile(wheel).read(
         next(n for n in names if n.endswith(".dist-info/METADATA"))).decode()
     assert "Requires-Python: <3.13,>=3.11" in meta and "License-Expression: Apache-2.0" in meta

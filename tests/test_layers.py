@@ -91,3 +91,28 @@ def test_the_task_loads_without_any_application():
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                          env=env, cwd=ROOT, check=True)
     assert out.stdout.strip() == "[]", out.stdout + out.stderr
+
+
+#: What a code folder may hold besides Python: the C kernels, the shipped actors and their
+#: manifest, the Foxglove layout, the training recipes and the training scripts' README.
+CODE_FOLDER_DATA = ("usvauv_mj/hydro/*.c", "usvauv_mj/control/*.c", "usvauv_mj/assets/*",
+                    "usvauv_mj/rendering/foxglove_layout.json", "training/config/*.json",
+                    "training/README.md")
+
+
+def test_results_stay_out_of_the_code_folders():
+    """Generated tables, CSVs and figures live under ``results/`` (by artefact), not in
+    ``usvauv_mj/`` or ``training/``; no results folder is named like a code package."""
+    import fnmatch
+
+    tracked = subprocess.run(["git", "ls-files", "usvauv_mj", "training"], cwd=ROOT,
+                             capture_output=True, text=True, check=True).stdout.split()
+    if not tracked:
+        pytest.skip("not a git checkout")
+    strays = [p for p in tracked if not p.endswith(".py")
+              and not any(fnmatch.fnmatch(p, g) for g in CODE_FOLDER_DATA)]
+    assert strays == []
+    packages = {p.name for p in (ROOT / "usvauv_mj").iterdir() if (p / "__init__.py").is_file()}
+    packages |= {"training", "usvauv_mj"}
+    results = {p.name for p in (ROOT / "results").iterdir() if p.is_dir()}
+    assert not results & packages, results & packages

@@ -21,7 +21,7 @@ REFERENCE_ACTORS = {"td3_n2_extreme_fim.npz"}
 
 
 #: The shipped shared actors and the team sizes each was chosen for on validation seeds
-#: (training/results/shared/continued/selection.md).
+#: (results/training-runs/shared/continued/selection.md).
 SHIPPED = {"td3_shared_extreme_fim.npz": (1, 2), "td3_shared_alpha1_extreme_fim.npz": (3, 4)}
 
 

@@ -3,7 +3,7 @@ ARPT, SSN and collisions and the early ends, plus every validation round (held-o
 100000+). This is what the "what each change did" table of docs/training.md is made of.
 
     python -m training.compare_runs \
-        "no prior, N=4=training/results/variants/noprior_n4_train.csv" \
+        "no prior, N=4=results/training-runs/variants/noprior_n4_train.csv" \
         "greedy prior, N=4=runs/prior_n4/train.csv" --block 20
 """
 

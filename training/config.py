@@ -178,7 +178,7 @@ class LoggerConfig:
     metric's threshold here is twice the slope that episode-to-episode noise alone gives a
     flat series: 2 × 0.0124 σ for a 25-episode window (``convergence.noise_slope_std``),
     with σ the spread of the shipped TD3 over 10 evaluation episodes
-    (training/results/table.md, N = 2, ESC: SDR ±0.45 Mbps, EC ±55 W, ARPT ±1.01)."""
+    (results/training-runs/table.md, N = 2, ESC: SDR ±0.45 Mbps, EC ±55 W, ARPT ±1.01)."""
     convergence_slope_ec_w: float = 1.4
     """``|slope|`` of EC's moving average (W per episode) that counts as flat (2 × 0.0124 × 55 W;
     see ``convergence_slope_sdr_mbps``)."""

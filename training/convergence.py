@@ -129,5 +129,5 @@ if __name__ == "__main__":
 
     hide_no_display_warning()
 
-    for p in sys.argv[1:] or ["training/results/td3_train.csv"]:
+    for p in sys.argv[1:] or ["results/training-runs/td3_train.csv"]:
         print(p, json.dumps(replay_log(p)))

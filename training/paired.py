@@ -3,7 +3,7 @@
 difference with its standard deviation and 95 % confidence interval
 (:func:`usvauv_mj.stats.paired_difference`, the helper of every table).
 
-    python -m training.paired training/results/current/episodes.csv --sea extreme \
+    python -m training.paired results/training-runs/current/episodes.csv --sea extreme \
         --a "TD3 (ESC-trained) final ep 450" --b greedy random
 """
 

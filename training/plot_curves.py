@@ -273,7 +273,7 @@ def main(argv=None) -> str:
     p.add_argument("runs", nargs="+", metavar="[LABEL=]PATH[,PATH...]",
                    help="one configuration per argument: its runs (folders with train.csv, "
                         "or train.csv files) are its seeds; LABEL= names it")
-    p.add_argument("--out", default="training/curves.png", help="image path")
+    p.add_argument("--out", default="results/training-runs/curves.png", help="image path")
     p.add_argument("--window", type=int, default=25,
                    help="moving-average window (episodes, default 25)")
     p.add_argument("--title", help="what the runs have in common (e.g. 'N = 2, extreme sea')")

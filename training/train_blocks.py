@@ -1,7 +1,7 @@
 """What a training log says, in the units the docs quote: 10-episode blocks of a
 ``train.csv`` (mean SSN, early ends) and the §IV.D convergence slopes of each metric.
 
-    python -m training.train_blocks training/results/td3_train.csv
+    python -m training.train_blocks results/training-runs/td3_train.csv
 """
 
 from __future__ import annotations

@@ -465,8 +465,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--seeds", default="3",
                    help="a count K (seeds 0..K-1, default 3) or a list, e.g. 0,4,7")
     p.add_argument("--out", default=None,
-                   help="output folder (default experiments/<name>/, at a budget other than "
-                        "the paper's experiments/<name>/budget-<K>/; with all, DIR/<name>/)")
+                   help="output folder (default results/<name>/, at a budget other than "
+                        "the paper's results/<name>/budget-<K>/; with all, DIR/<name>/)")
     p.add_argument("--trials-dir", default=None,
                    help="trial directories: checkpoints, logs, evaluations (default "
                         "runs/experiments/, outside git; on a cluster a shared folder)")
@@ -483,7 +483,7 @@ def build_parser() -> argparse.ArgumentParser:
                         "committed tables and figures, byte for byte)")
     p.add_argument("--records", default=None,
                    help="the records tree that tables and figures are built from (default "
-                        "experiments/records/, in git)")
+                        "results/records/, in git)")
     p.add_argument("--policy", default="auto",
                    help="evaluation-only artefacts (table5, table6, fig8, fig10): the trained "
                         "actor (.npz) of every row; default auto, the shipped one for each N")

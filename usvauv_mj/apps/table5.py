@@ -485,7 +485,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--rows", nargs="+", default=None, metavar="ROW",
                    help=f"rows to run (default all: {'; '.join(r.name for r in ROWS)})")
     p.add_argument("--workers", type=int, default=1, help="parallel episodes (default 1)")
-    p.add_argument("--out", default="experiments/table5", help="output folder")
+    p.add_argument("--out", default="results/table5", help="output folder")
     p.add_argument("--log-dir", default=None,
                    help="write each row's first episode as MCAP here and draw Fig. 11")
     p.add_argument("--force", action="store_true",

@@ -122,15 +122,15 @@ def out_dir(spec: ExperimentSpec, budget: Budget, out: str | None = None,
             policy: str = "auto") -> Path:
     """Where an artefact's tables and figures go.
 
-    A training grid: ``experiments/<name>/`` at the paper's budget, ``experiments/<name>/
+    A training grid: ``results/<name>/`` at the paper's budget, ``results/<name>/
     budget-<K>/`` at another, so that a grid at one budget never replaces the tables of
-    another. An evaluation-only artefact: ``experiments/<name>/`` for 20 episodes x 1000 steps
-    of the shipped actor, else ``experiments/<name>/eval-<E>x<S>[-actor-<sha>]/``. Fig. 9:
-    ``experiments/fig9/``. ``out`` (``--out``): that folder instead (with several artefacts,
+    another. An evaluation-only artefact: ``results/<name>/`` for 20 episodes x 1000 steps
+    of the shipped actor, else ``results/<name>/eval-<E>x<S>[-actor-<sha>]/``. Fig. 9:
+    ``results/fig9/``. ``out`` (``--out``): that folder instead (with several artefacts,
     ``out/<name>/``)."""
     if out is not None:
         return Path(out) / spec.name if several else Path(out)
-    base = Path("experiments") / spec.name
+    base = Path("results") / spec.name
     if spec.kind == "evaluation":
         ebudget = ebudget or EvalBudget()
         if ebudget == EvalBudget() and policy == "auto":
@@ -166,7 +166,7 @@ def run_experiment(name: str, budget: Budget, seeds: tuple[int, ...], out: str |
     committed tables and figures byte for byte.
 
     Args:
-        records_dir: the records tree (default ``experiments/records``).
+        records_dir: the records tree (default ``results/records``).
         policy: the actor of the evaluation-only artefacts (``auto``: the shipped one for
             each N; or an ``.npz`` file).
         eval_episodes: their paired episodes per row (default 20; smoke budget 2).

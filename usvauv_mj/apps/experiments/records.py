@@ -1,13 +1,13 @@
 """The committed records of the experiments: what every table and figure is rebuilt from.
 
 A training trial's folder (``--trials-dir``, outside git) holds checkpoints, TensorBoard
-events and logs; its **record** (``experiments/records/trials/<budget>/<trial>/``, in git)
+events and logs; its **record** (``results/records/trials/<budget>/<trial>/``, in git)
 holds what the tables and figures read: ``trial.json`` (its identity, the evaluation's
 settings, the files and their SHA-256), ``config.json``, ``train.csv``, ``summary.json``,
 ``episodes.csv`` (the held-out evaluation of its final actor beside the greedy and random
 baselines on the same episodes) and ``actor.npz`` where it is at most
 :data:`ACTOR_MAX_BYTES`. An evaluation-only row's record
-(``experiments/records/evaluations/<episodes>x<steps>/<row>/``) holds ``record.json``,
+(``results/records/evaluations/<episodes>x<steps>/<row>/``) holds ``record.json``,
 ``episodes.csv`` (every paired episode), ``curves.npz`` (per-step means over the episodes) and
 ``trace.npz`` (the first episode, step by step).
 
@@ -32,7 +32,7 @@ __all__ = ["ACTOR_MAX_BYTES", "DEFAULT_RECORDS_DIR", "TRIAL_FILES", "trial_recor
            "write_trial_record", "has_record", "write_eval_record", "eval_record_dir",
            "csv_text", "markdown_table", "read_csv", "data_rows"]
 
-DEFAULT_RECORDS_DIR = os.path.join("experiments", "records")
+DEFAULT_RECORDS_DIR = os.path.join("results", "records")
 """The records tree (in git), relative to the folder the command runs in (the repository)."""
 
 ACTOR_MAX_BYTES = 200_000

@@ -108,6 +108,7 @@ def test_the_step_record_is_what_the_task_computed():
     ts = env.reset()
     rec0 = env.task.last_record
     assert rec0.step == 0 and np.all(rec0.reward == 0)
+    buffers0 = rec0.buffers_units.copy()
     while not ts.last():
         ts = env.step(pol(ts))
         rec = env.task.last_record
@@ -116,9 +117,9 @@ def test_the_step_record_is_what_the_task_computed():
         np.testing.assert_array_equal(rec.auv_true_m, env.physics.auv_positions())
         assert rec.metrics == env.task.episode_metrics()
         assert rec.t_s == pytest.approx(rec.step * 1.0)
-    # a record is a snapshot: the next step does not change it
-    buffers = rec0.buffers_units.copy()
-    np.testing.assert_array_equal(rec0.buffers_units, buffers)
+    # a record is a snapshot: the steps after it do not change it (the buffers did change)
+    np.testing.assert_array_equal(rec0.buffers_units, buffers0)
+    assert not np.array_equal(env.task.last_record.buffers_units, buffers0)
 
 
 def test_domain_is_validated_and_shared():

@@ -13,7 +13,7 @@ from usvauv_mj.hydro.ocean import OceanSnapshot
 from usvauv_mj.hydro.seas import SEA_PRESETS, Sea, make_sea
 from usvauv_mj.safeio import arg_float, arg_int, check_output_file, finite_number, save_figure
 
-__all__ = ["MAX_TIME_S", "plot_sea", "add_sea_arguments", "run_sea", "main_sea"]
+__all__ = ["MAX_TIME_S", "plot_sea", "add_sea_arguments", "run_sea"]
 
 MAX_TIME_S = 86_400.0
 """Latest instant ``sea`` draws (s): one day of simulated sea takes ~10 s to advance here
@@ -189,18 +189,3 @@ def run_sea(args: argparse.Namespace) -> int:
                     force=getattr(args, "force", False))
     print(path)
     return 0
-
-
-def main_sea(argv: Sequence[str] | None = None) -> int:
-    """``usvauv-mj sea`` entry point: parse ``argv`` and draw.
-
-    Args:
-        argv: command-line arguments after ``sea`` (None = ``sys.argv[1:]``).
-
-    Returns:
-        Exit status.
-    """
-    parser = add_sea_arguments(
-        argparse.ArgumentParser(prog="usvauv-mj sea", description=plot_sea.__doc__.split("\n")[0])
-    )
-    return run_sea(parser.parse_args(argv))

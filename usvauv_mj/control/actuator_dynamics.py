@@ -44,7 +44,6 @@ __all__ = [
     "actuator_library",
     "callbacks_installed",
     "configure_model",
-    "otter_gainprm",
     "t200_dynprm",
     "t200_zoh",
 ]
@@ -98,20 +97,6 @@ def t200_dynprm(dt_s: float) -> np.ndarray:
     b, a = t200_zoh(dt_s)
     out = np.zeros(10)
     out[0:3], out[3:6], out[6], out[9] = b, a, dt_s, ACTUATOR_TAG
-    return out
-
-
-def otter_gainprm(k_pos: float, k_neg: float) -> np.ndarray:
-    """The 10 ``gainprm`` values of an Otter propeller: thrust k_pos n|n| (n > 0), else k_neg n|n|.
-
-    Raises:
-        ValueError: a coefficient is not positive.
-    """
-    for name, k in (("k_pos", k_pos), ("k_neg", k_neg)):
-        if not (np.isfinite(k) and k > 0):
-            raise ValueError(f"{name} = {k!r}; expected a positive thrust coefficient (N s^2)")
-    out = np.zeros(10)
-    out[0], out[1], out[9] = k_pos, k_neg, ACTUATOR_TAG
     return out
 
 

@@ -374,10 +374,6 @@ class ThrustAllocator:
             )
         )
 
-    @property
-    def n_dofs(self) -> int:
-        return len(self.dof_indices)
-
     def unconstrained(self, tau) -> np.ndarray:
         """Least-norm thrusts (N) for commands ``tau`` of shape (..., k), ignoring limits."""
         return np.asarray(tau, dtype=np.float64) @ self._pinv_t

@@ -165,10 +165,6 @@ class Physics(dm_mujoco.Physics):
         return self.simulation.energy_j
 
     @property
-    def power_config(self) -> AuvPowerConfig:
-        return self.simulation.power
-
-    @property
     def failure(self) -> str | None:
         """Why the last step was rolled back (None: it was not)."""
         return None if self.simulation is None else self.simulation.failure
@@ -203,10 +199,6 @@ class Physics(dm_mujoco.Physics):
                       scene_callback=scene_callback)
 
     # -- named accessors ------------------------------------------------------------------
-    def auv_position(self, k: int) -> np.ndarray:
-        """True position of AUV k (m, world)."""
-        return self.data.ptr.xpos[self.index.auv_body[k]].copy()
-
     def auv_positions(self) -> np.ndarray:
         """True positions of all AUVs (N, 3) (m, world)."""
         return self.data.ptr.xpos[self.index.auv_body].copy()

@@ -4,7 +4,6 @@ aggregation against a hand computation, and the planner options of ``run`` / ``e
 from __future__ import annotations
 
 import csv
-import dataclasses
 import glob
 import hashlib
 import json
@@ -149,14 +148,7 @@ def test_trial_command_lines_carry_the_configuration():
         S.TrialSpec(recipe="nope")
 
 
-def test_trial_specs_refuse_bad_fields_and_match_the_library_defaults():
-    from usvauv_mj.planning.planner import FimPlannerConfig
-    from usvauv_mj.suite.reward import RewardWeights
-
-    # the defaults the specs drop are the library's own (else a "default" trial would differ)
-    assert S._PLANNER_DEFAULTS == {"criterion": FimPlannerConfig().criterion,
-                                   "nit": FimPlannerConfig().nit}
-    assert S._REWARD_DEFAULTS == dataclasses.asdict(RewardWeights())
+def test_trial_specs_refuse_bad_fields():
     for kw, msg in ((dict(algorithm="ppo"), "algorithm = 'ppo'"),
                     (dict(sea="calm"), "sea = 'calm'"), (dict(n_auvs=5), "n_auvs = 5"),
                     (dict(planner_options={"popsize": 3}), "planner_options"),
@@ -166,13 +158,13 @@ def test_trial_specs_refuse_bad_fields_and_match_the_library_defaults():
 
 
 def test_table5_takes_the_rl_usv_planners_when_the_runner_has_them(monkeypatch):
-    from usvauv_mj.apps import runner
+    from usvauv_mj.planning import planner
 
-    monkeypatch.setattr(runner, "RUN_PLANNERS", ("fim", "fixed_origin", "fixed_center"))
+    monkeypatch.setattr(planner, "RUN_PLANNERS", ("fim", "fixed_origin", "fixed_center"))
     labels = [r.label for r in S._build()["table5"].evaluations]
     assert labels == ["FIM (aopt)", "FIM (dopt)", "FIM (paper's -det J)", "fixed centre",
                       "fixed origin"]
-    monkeypatch.setattr(runner, "RUN_PLANNERS", (*runner.RUN_PLANNERS, "td3_rs", "td3_rd"))
+    monkeypatch.setattr(planner, "RUN_PLANNERS", (*planner.RUN_PLANNERS, "td3_rs", "td3_rd"))
     t5 = S._build()["table5"]
     rows = {r.label: r for r in t5.evaluations}
     assert rows["TD3-R/S"].paper["SSN"] == "39.0±10.35"

@@ -15,12 +15,14 @@ import os
 import typing
 from dataclasses import dataclass, field
 
+# ALGORITHMS, the learners of training/ (td3.py, ddpg.py, sac.py): the one list, which the
+# command line reads without importing torch
+from usvauv_mj.apps.training_scripts import ALGORITHMS
+
 __all__ = ["Config", "EnvConfig", "CollectorConfig", "ReplayBufferConfig", "NetworkConfig",
            "OptimConfig", "ExplorationConfig", "LoggerConfig", "ALGORITHMS", "SECTIONS",
            "override", "parse_text", "read_json", "check_depth", "n_members", "n_agents"]
 
-ALGORITHMS = ("td3", "ddpg", "sac")
-"""The learners of ``training/`` (``td3.py``, ``ddpg.py``, ``sac.py``)."""
 MAX_JSON_BYTES = 16 * 2**20
 """Largest ``--config`` or ``config.json`` read (bytes; a config is a few kB)."""
 
@@ -234,8 +236,8 @@ class Config:
             ValueError, TypeError: the message names the field (``section.name``), its value
                 and what was expected.
         """
-        from usvauv_mj.apps.runner import RUN_PLANNERS
         from usvauv_mj.hydro.seas import SEA_PRESETS
+        from usvauv_mj.planning.planner import RUN_PLANNERS
         from usvauv_mj.safeio import bounded_int, finite_number
 
         if self.algorithm not in ALGORITHMS:

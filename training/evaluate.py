@@ -38,8 +38,9 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from usvauv_mj.apps.runner import MAX_STEPS, RUN_PLANNERS
+from usvauv_mj.apps.runner import MAX_STEPS
 from usvauv_mj.hydro.seas import SEA_PRESETS
+from usvauv_mj.planning.planner import RUN_PLANNERS
 from usvauv_mj.policies import SCRIPTED_POLICIES, make_policy
 from usvauv_mj.policies.actors import NumpyActor, load_actor
 from usvauv_mj.policies.resolve import ActorPolicy

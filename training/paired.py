@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import argparse
 import csv
+import math
 import sys
 
 from usvauv_mj.stats import paired_difference
@@ -37,9 +38,11 @@ def _pairs(rows: list[dict], a: str, b: str, sea: str, metric: str,
 def paired(rows: list[dict], a: str, b: str, sea: str, metric: str,
            n_auvs: int | None = None) -> tuple[int, int, float, float]:
     """(wins of ``a``, seeds compared, mean of a − b, std of a − b) for one metric, over the
-    (N, seed) pairs both have (``n_auvs``: that team size only)."""
+    (N, seed) pairs both have (``n_auvs``: that team size only); the std is
+    :func:`usvauv_mj.stats.paired_difference`'s (NaN below 2 seeds, 0 where the differences do
+    not vary), as in every table."""
     p = paired_difference(*_pairs(rows, a, b, sea, metric, n_auvs))
-    return p.better, p.n, p.mean, p.std if p.n > 1 else 0.0
+    return p.better, p.n, p.mean, p.std
 
 
 def paired_ci(rows: list[dict], a: str, b: str, sea: str, metric: str,
@@ -74,8 +77,9 @@ def main(argv: list[str] | None = None) -> int:
                     for m in METRICS:
                         w, n, mu, sd = paired(rows, args.a, b, sea, m, n_auvs)
                         ci = paired_ci(rows, args.a, b, sea, m, n_auvs)
+                        spread = "" if math.isnan(sd) else f" ± {sd:.2f}"
                         print(f"| {b} | {sea} | {n_auvs or 'all'} | {m} | {w} | {n} | "
-                              f"{mu:+.2f} ± {sd:.2f} | {ci} |")
+                              f"{mu:+.2f}{spread} | {ci} |")
     except (OSError, KeyError, ValueError) as exc:
         print(f"paired: {exc}", file=sys.stderr)
         return 2

@@ -9,6 +9,7 @@ import warnings
 
 from usvauv_mj import interrupts
 from usvauv_mj.apps.command import CommandUnavailable, run_command
+from usvauv_mj.apps.training_scripts import ALGORITHMS
 
 __all__ = ["main"]
 
@@ -86,7 +87,6 @@ BENCHES = {  # the keys of usvauv_mj.apps.bench.BENCHES, with what each measures
     "render": "frames rendered from the render twin vs the physics they show (needs MUJOCO_GL)",
 }
 
-ALGORITHMS = ("td3", "ddpg", "sac")
 
 # commands that run the compiled kernels (train/evaluate build them once their imports work)
 _NEEDS_KERNELS = ("demo", "sea", "control-demo", "bench")  # run: once its options are valid

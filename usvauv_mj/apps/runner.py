@@ -29,6 +29,7 @@ from pathlib import Path
 
 import numpy as np
 
+from usvauv_mj.planning.planner import RUN_PLANNERS
 from usvauv_mj.policies.resolve import POLICY_NAMES, Policy, resolve_policy
 
 __all__ = [
@@ -44,9 +45,6 @@ __all__ = [
     "run",
 ]
 
-RUN_PLANNERS = ("fim", "fixed_origin", "fixed_center", "td3_rs", "td3_rd")
-"""USV planners a run can use (``external`` needs a caller that sets the waypoints;
-``td3_rs`` / ``td3_rd`` are the shipped learned USVs, ``usvauv_mj.planning.usv_agent``)."""
 
 MAX_STEPS = 1_000_000
 """Longest episode a run accepts (steps of 1 s: 11.6 simulated days, hours of compute; its

@@ -14,8 +14,12 @@ import sys
 from pathlib import Path
 from types import ModuleType
 
-__all__ = ["training_dir", "load", "command", "load_script", "train", "evaluate",
-           "TRAINING_EXTRAS_HINT"]
+__all__ = ["ALGORITHMS", "training_dir", "load", "command", "load_script", "train",
+           "evaluate", "TRAINING_EXTRAS_HINT"]
+
+ALGORITHMS = ("td3", "ddpg", "sac")
+"""The algorithms the training scripts train (``usvauv-mj train ALGORITHM``; the one list:
+the command line, the experiment specs and ``training/config.py`` read it)."""
 
 TRAINING_EXTRAS_HINT = ("install the training extras: pip install 'usvauv_mj[training]' "
                         "(torch==2.13.0, the CPU wheel: docs/getting-started.md)")

@@ -39,6 +39,7 @@ from usvauv_mj.validate import check_vec3
 __all__ = [
     "DEFAULT_AREA",
     "PLANNERS",
+    "RUN_PLANNERS",
     "Planner",
     "FimPlannerConfig",
     "FimPlanner",
@@ -56,7 +57,10 @@ DEFAULT_AREA = DOMAIN.area
 #: The FIM planner's optimisers: the compiled DE (:mod:`usvauv_mj.planning.de`) and scipy's.
 OPTIMISERS = ("native", "scipy")
 #: Names accepted by :func:`make_planner`.
-PLANNERS = ("fim", "fixed_origin", "fixed_center", "external", "td3_rs", "td3_rd")
+PLANNERS = ("fim", "fixed_origin", "fixed_center", "external", *LEARNED_USV_PLANNERS)
+#: The planners that steer the USV alone, every one but ``external`` (which needs a caller that
+#: sets the waypoints): the ``--planner`` choices of ``usvauv-mj run`` and the training scripts.
+RUN_PLANNERS = tuple(p for p in PLANNERS if p != "external")
 
 Area = tuple[tuple[float, float], tuple[float, float]]
 

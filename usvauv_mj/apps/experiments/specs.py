@@ -20,10 +20,14 @@ row) plays seeds 200 000 + i, i < 10 000: the three ranges are disjoint.
 
 from __future__ import annotations
 
+import dataclasses
+import functools
 import hashlib
 import json
 import math
 from dataclasses import dataclass, field, replace
+
+from usvauv_mj.apps.training_scripts import ALGORITHMS
 
 __all__ = [
     "ALGORITHMS",
@@ -52,7 +56,6 @@ EVAL_SEED = 200_000
 """The first held-out evaluation seed (``training.evaluate``'s default; training uses the run's
 seed, validation 100 000 + i)."""
 
-ALGORITHMS = ("td3", "ddpg", "sac")
 BASELINES = ("greedy", "random")
 """The scripted AUV policies evaluated beside every trial's actor on the same episodes."""
 RECIPES = {"shared_prior": "td3_shared_prior.json"}
@@ -76,12 +79,26 @@ STARTUP_S = 30.0
 """Seconds a trial spends before its first step (imports, kernels, env) on the loaded 2-core
 machine (measured: a 60-step smoke trial took 31 s of wall time inside the script)."""
 
-# defaults the specs normalise away, so that a condition equal to the default configuration
-# hashes to the default trial (FimPlannerConfig: criterion aopt, nit 24; RewardWeights())
-_PLANNER_DEFAULTS = {"criterion": "aopt", "nit": 24}
-_REWARD_DEFAULTS = {"target_distance": 0.6, "overflow": 0.05, "transmission": 12.0,
-                    "energy": 2.5e-4, "collision": 6.0, "collision_range_m": 12.0,
-                    "border": 0.1, "failure": 100.0, "approach": "progress"}
+
+@functools.cache
+def _planner_defaults() -> dict:
+    """The FIM planner options a spec may set, with the library's defaults
+    (:class:`~usvauv_mj.planning.planner.FimPlannerConfig`): a condition equal to them is
+    normalised away, so that it hashes to the default trial."""
+    from usvauv_mj.planning.planner import FimPlannerConfig
+
+    c = FimPlannerConfig()
+    return {"criterion": c.criterion, "nit": c.nit}
+
+
+@functools.cache
+def _reward_defaults() -> dict:
+    """The reward's fields with the library's defaults
+    (:class:`~usvauv_mj.suite.reward.RewardWeights`), normalised away as
+    :func:`_planner_defaults`."""
+    from usvauv_mj.suite.reward import RewardWeights
+
+    return dataclasses.asdict(RewardWeights())
 
 
 @dataclass(frozen=True)
@@ -312,20 +329,20 @@ class TrialSpec:
         if not isinstance(self.planner, str) or not self.planner:
             raise ValueError(f"planner = {self.planner!r}; expected a USV planner's name")
         opts, reward = dict(self.planner_options), dict(self.reward)
-        if set(opts) - set(_PLANNER_DEFAULTS):
+        if set(opts) - set(_planner_defaults()):
             raise ValueError(f"planner_options = {opts!r}; expected keys among "
-                             f"{', '.join(_PLANNER_DEFAULTS)}")
-        if set(reward) - set(_REWARD_DEFAULTS):
+                             f"{', '.join(_planner_defaults())}")
+        if set(reward) - set(_reward_defaults()):
             raise ValueError(f"reward = {reward!r}; expected RewardWeights fields among "
-                             f"{', '.join(_REWARD_DEFAULTS)}")
+                             f"{', '.join(_reward_defaults())}")
         if isinstance(self.seed, bool) or not isinstance(self.seed, int) or not (
                 0 <= self.seed < 2**31):
             raise ValueError(f"seed = {self.seed!r}; expected an integer in 0..{2**31 - 1}")
         if self.recipe and self.recipe not in RECIPES:
             raise ValueError(f"recipe = {self.recipe!r}; expected '' (the paper's settings) or "
                              f"one of {', '.join(RECIPES)}")
-        object.__setattr__(self, "planner_options", _items(opts, _PLANNER_DEFAULTS))
-        object.__setattr__(self, "reward", _items(reward, _REWARD_DEFAULTS))
+        object.__setattr__(self, "planner_options", _items(opts, _planner_defaults()))
+        object.__setattr__(self, "reward", _items(reward, _reward_defaults()))
 
     def identity(self, budget: Budget) -> dict:
         out = dict(algorithm=self.algorithm, sea=self.sea, n_auvs=self.n_auvs,
@@ -414,7 +431,7 @@ class EvalRow:
         if opts and self.planner != "fim":
             raise ValueError(f"planner_options = {opts!r}: options of the fim planner, not "
                              f"{self.planner!r}")
-        object.__setattr__(self, "planner_options", _items(opts, _PLANNER_DEFAULTS))
+        object.__setattr__(self, "planner_options", _items(opts, _planner_defaults()))
 
     def task_options(self) -> dict:
         """The task's ``planner_kwargs``: the row's options; a USV that does not plan on a
@@ -541,14 +558,14 @@ of Figs. 11 and 12)."""
 def _table5_rows() -> tuple[EvalRow, ...]:
     """Table V's USV planners: FIM on each criterion, the RL USVs where the runner has them
     (``td3_rs``, ``td3_rd``), and the two fixed USVs."""
-    from usvauv_mj.apps.runner import RUN_PLANNERS
+    from usvauv_mj.planning import planner
 
     rows = [EvalRow("FIM (aopt)", paper=_T5["fim"]),
             EvalRow("FIM (dopt)", planner_options={"criterion": "dopt"}),
             EvalRow("FIM (paper's -det J)", planner_options={"criterion": "paper"})]
-    for planner, label in (("td3_rs", "TD3-R/S"), ("td3_rd", "TD3-R/D")):
-        if planner in RUN_PLANNERS:
-            rows.append(EvalRow(label, planner=planner, paper=_T5[planner]))
+    for name, label in (("td3_rs", "TD3-R/S"), ("td3_rd", "TD3-R/D")):
+        if name in planner.RUN_PLANNERS:
+            rows.append(EvalRow(label, planner=name, paper=_T5[name]))
     rows += [EvalRow("fixed centre", planner="fixed_center"),
              EvalRow("fixed origin", planner="fixed_origin")]
     return tuple(rows)

@@ -304,13 +304,8 @@ def _cmd_control_demo(args: argparse.Namespace) -> int:
     return 0
 
 
-def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
-        prog="usvauv-mj",
-        description="MuJoCo USV + multi-AUV simulator for extreme seas.",
-    )
-    sub = parser.add_subparsers(dest="command", required=True)
-
+def _add_demo(sub) -> None:
+    """Adds a short simulation of the vehicles."""
     p = sub.add_parser("demo", help="a short simulation that prints the vehicles' state")
     from usvauv_mj.hydro.seas import SEA_PRESETS
 
@@ -324,6 +319,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help="seed of the placement and thrusts")
     p.set_defaults(func=_cmd_demo)
 
+
+def _add_figure_commands(sub) -> None:
+    """Adds the figure commands: sea, fim-map, control-demo."""
     from usvauv_mj.apps.fim_plot import add_fim_map_arguments, run_fim_map
     from usvauv_mj.apps.sea_plot import add_sea_arguments, run_sea
 
@@ -344,7 +342,12 @@ def build_parser() -> argparse.ArgumentParser:
                    help="replace --out even if this command did not make it")
     p.set_defaults(func=_cmd_control_demo)
 
-    from usvauv_mj.apps.runner import MAX_EPISODES, MAX_STEPS, RUN_PLANNERS
+
+def _add_run(sub) -> None:
+    """Adds the main job."""
+    from usvauv_mj.apps.runner import MAX_EPISODES, MAX_STEPS
+    from usvauv_mj.hydro.seas import SEA_PRESETS
+    from usvauv_mj.planning.planner import RUN_PLANNERS
     from usvauv_mj.policies.resolve import POLICY_NAMES
 
     p = sub.add_parser("run", help="the main job: episodes of the full system, MCAP log, "
@@ -388,6 +391,11 @@ def build_parser() -> argparse.ArgumentParser:
                    help="video frame size in pixels (default 640x480)")
     p.set_defaults(func=_cmd_run)
 
+
+def _add_render(sub) -> None:
+    """Adds a still of an episode."""
+    from usvauv_mj.hydro.seas import SEA_PRESETS
+    from usvauv_mj.planning.planner import RUN_PLANNERS
     p = sub.add_parser("render", help="a still of an episode at a given time (PNG)")
     p.add_argument("--camera", default="overview",
                    help="overview, usv_track, auv<k>_track, auv<k>_fpv or grid")
@@ -410,6 +418,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help="replace --out even if another command made it")
     p.set_defaults(func=_cmd_render)
 
+
+def _add_log_commands(sub) -> None:
+    """Adds what reads logs and tabulates episodes: analyze, table5, log repair."""
     p = sub.add_parser("analyze", help="metrics table and figures from MCAP logs")
     p.add_argument("logs", nargs="+", metavar="RUN.mcap", help="MCAP logs of usvauv-mj run")
     p.add_argument("--out", default=None, help="output folder (default: analysis/ beside the "
@@ -436,6 +447,9 @@ def build_parser() -> argparse.ArgumentParser:
                                                "never an existing file)")
     q.set_defaults(func=_cmd_log_repair)
 
+
+def _add_bench_and_train(sub) -> None:
+    """Adds the benchmarks and the training scripts."""
     p = sub.add_parser("bench", help="benchmarks (each prints a ratio to its baseline)",
                        formatter_class=argparse.RawDescriptionHelpFormatter,
                        description="benchmarks:\n" + "\n".join(
@@ -452,6 +466,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help="options of the algorithm's script (--episodes, --n-auvs, --sea, ...)")
     p.set_defaults(func=_cmd_train)
 
+
+def _add_experiment(sub) -> None:
+    """Adds the paper's artefacts as Ray grids."""
     p = sub.add_parser("experiment", help="the paper's tables and figures as Ray grids "
                                           "(needs the experiments and training extras)")
     p.add_argument("name", nargs="?", default=None,
@@ -492,12 +509,26 @@ def build_parser() -> argparse.ArgumentParser:
                         "(default 20; 2 with --budget smoke)")
     p.set_defaults(func=_cmd_experiment)
 
+
+def _add_evaluate(sub) -> None:
+    """Adds the evaluation script, every option its own."""
     p = sub.add_parser("evaluate", help="deterministic evaluation of trained and scripted "
                                         "policies (Table III style)", add_help=False,
                        usage="usvauv-mj evaluate [options]")
     p.add_argument("options", nargs=argparse.REMAINDER,
                    help="options of the evaluation; `usvauv-mj evaluate --help` lists them")
     p.set_defaults(func=_cmd_evaluate)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="usvauv-mj",
+        description="MuJoCo USV + multi-AUV simulator for extreme seas.",
+    )
+    sub = parser.add_subparsers(dest="command", required=True)
+    for add in (_add_demo, _add_figure_commands, _add_run, _add_render,
+                _add_log_commands, _add_bench_and_train, _add_experiment, _add_evaluate):
+        add(sub)
     return parser
 
 

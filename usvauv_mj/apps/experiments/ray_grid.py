@@ -246,161 +246,184 @@ def run_grid(name: str, trials: list[Trial], address: str | None = None,
         num_cpus: CPUs of the local Ray (default: all of the local machine's).
         write: where progress lines go (default stderr).
     """
-    from usvauv_mj.apps.experiments import tasks
-    from usvauv_mj.apps.experiments.specs import EVAL_STEPS_PER_S, STARTUP_S, STEPS_PER_S_LEARNING
-
     write = write or (lambda s: print(s, file=sys.stderr, flush=True))
     t0 = time.time()
     result = GridResult(trials)
     if not trials:
         return result
-    budget = trials[0].budget
-
-    def record(t: Trial) -> bool:
-        """Writes the record of an evaluated trial; False (and a failure) if it cannot."""
-        try:
-            t.write_record()
-        except OSError as exc:
-            result.failures.append(f"recording {t.run_dir} failed ({exc})")
-            return False
-        return True
-
     # what is done already: recorded, or finished and evaluated (recorded now)
     for t in trials:
         if t.recorded:
             result.actions[t.key] = "recorded"
         elif t.state() == "done" and t.evaluated:
             result.actions[t.key] = "skipped"
-            record(t)
+            _record(t, result)
     if all(k in result.actions for k in (t.key for t in trials)):
         write(f"[{name}] all {len(trials)} trials are done and evaluated (nothing to run)")
         return result
-
     ray = _init_ray(address, num_cpus)
     try:
-        cpus = int(ray.cluster_resources().get("CPU", 1))
-        slots = max(1, cpus // budget.cpus_per_trial)
+        _GridRun(ray, name, trials, result, write).run()
+    finally:
+        ray.shutdown()
+    result.wall_s = time.time() - t0
+    return result
+
+
+def _record(t: Trial, result: GridResult) -> bool:
+    """Writes the record of an evaluated trial; False (and a failure) if it cannot."""
+    try:
+        t.write_record()
+    except OSError as exc:
+        result.failures.append(f"recording {t.run_dir} failed ({exc})")
+        return False
+    return True
+
+
+class _GridRun:
+    """One run of :func:`run_grid` on a started Ray: the trainings still to submit, the
+    trainings and evaluations in flight and the CPUs they hold, and the progress shown."""
+
+    def __init__(self, ray, name: str, trials: list[Trial], result: GridResult,
+                 write: Callable[[str], None]) -> None:
+        from usvauv_mj.apps.experiments import tasks
+        from usvauv_mj.apps.experiments.specs import (
+            EVAL_STEPS_PER_S,
+            STARTUP_S,
+            STEPS_PER_S_LEARNING,
+        )
+
+        self.ray, self.result = ray, result
+        self.budget = budget = trials[0].budget
+        self.cpus = int(ray.cluster_resources().get("CPU", 1))
+        slots = max(1, self.cpus // budget.cpus_per_trial)
         guess = STARTUP_S + budget.episodes * budget.steps_per_episode / STEPS_PER_S_LEARNING
         eval_guess = STARTUP_S + budget.eval_episodes * budget.steps_per_episode * (
             1 + len(BASELINES)) / EVAL_STEPS_PER_S
-        progress = Progress(name, len(trials), slots, guess, write, eval_s=eval_guess,
-                            eval_slots=cpus)
-        train = ray.remote(tasks.train_trial)
-        evaluate = ray.remote(num_cpus=1)(tasks.evaluate_trial)
-        pending_train: dict = {}
-        submitted_at: dict[str, float] = {}
-        follow: dict = {}  # evaluation refs -> trial
-        done_keys: set[str] = {k for k, a in result.actions.items()}
-        evals_total = len(trials)
-        evals_done = len(done_keys)
-        share_left: dict[str, float] = {}  # trial key -> share of its training left at submission
-
-        cost: dict = {}  # ref in flight -> the CPUs it holds
-        to_train: list[Trial] = []  # in plan order, submitted as CPUs free up
-
-        def submit_evaluation(t: Trial) -> None:
-            nonlocal evals_done
-            if t.evaluated:
-                evals_done += 1
-                record(t)
-                return
-            ref = evaluate.remote(t.spec.eval_argv(budget, str(t.actor), str(t.eval_dir)),
-                                  str(t.eval_dir))
-            follow[ref] = t
-            cost[ref] = 1
-
-        def top_up() -> None:
-            """Submits the next trainings while their CPUs are free. Evaluations go first
-            (they are submitted as soon as a trial finishes and hold their CPU here), so a
-            finished trial is evaluated and recorded, and ``--report`` can show it, while the
-            grid goes on, instead of after every training (Ray would give the CPUs to the
-            trainings that were queued before)."""
-            while to_train:
-                held = sum(cost.values())
-                if held and held + budget.cpus_per_trial > cpus:
-                    return
-                t = to_train.pop(0)
-                ref = train.options(num_cpus=budget.cpus_per_trial).remote(
-                    t.spec.algorithm, str(t.run_dir), t.spec.train_argv(budget, str(t.run_dir)),
-                    ["--episodes", str(budget.episodes)], t.spec.identity(budget))
-                pending_train[ref] = t
-                cost[ref] = budget.cpus_per_trial
-                submitted_at[t.key] = time.time()
-
+        self.progress = Progress(name, len(trials), slots, guess, write, eval_s=eval_guess,
+                                 eval_slots=self.cpus)
+        self.train = ray.remote(tasks.train_trial)
+        self.evaluate = ray.remote(num_cpus=1)(tasks.evaluate_trial)
+        self.pending_train: dict = {}  # training refs -> trial
+        self.submitted_at: dict[str, float] = {}
+        self.follow: dict = {}  # evaluation refs -> trial
+        self.done_keys: set[str] = set(result.actions)
+        self.evals_total = len(trials)
+        self.evals_done = len(self.done_keys)
+        self.share_left: dict[str, float] = {}  # trial key -> its training left at submission
+        self.cost: dict = {}  # ref in flight -> the CPUs it holds
+        self.to_train: list[Trial] = []  # in plan order, submitted as CPUs free up
+        self.failed = 0
         for t in trials:
             if t.key in result.actions:
                 continue
             if t.state() == "done":
                 result.actions[t.key] = "skipped"
-                done_keys.add(t.key)
-                submit_evaluation(t)
+                self.done_keys.add(t.key)
+                self.submit_evaluation(t)
                 continue
-            to_train.append(t)
-            share_left[t.key] = 1.0 - min(episodes_logged(t.run_dir), budget.episodes) / \
+            self.to_train.append(t)
+            self.share_left[t.key] = 1.0 - min(episodes_logged(t.run_dir), budget.episodes) / \
                 budget.episodes
 
-        def running_now() -> list[Trial]:
-            out = []
-            for t in pending_train.values():
-                started = t.run_dir / ".started"
-                try:
-                    s = json.loads(started.read_text())["t"]
-                except (OSError, ValueError, KeyError):
-                    continue
-                if s >= submitted_at[t.key] - 1.0:
-                    out.append(t)
-            return out
+    def submit_evaluation(self, t: Trial) -> None:
+        if t.evaluated:
+            self.evals_done += 1
+            _record(t, self.result)
+            return
+        ref = self.evaluate.remote(t.spec.eval_argv(self.budget, str(t.actor), str(t.eval_dir)),
+                                   str(t.eval_dir))
+        self.follow[ref] = t
+        self.cost[ref] = 1
 
-        def work_left(running: list[Trial]) -> float:
-            left = sum(share_left[t.key] for t in [*pending_train.values(), *to_train])
-            for t in running:  # what it has trained since its submission
-                left -= share_left[t.key] - (1.0 - min(episodes_logged(t.run_dir),
-                                                       budget.episodes) / budget.episodes)
-            return max(0.0, left)
+    def top_up(self) -> None:
+        """Submits the next trainings while their CPUs are free. Evaluations go first (they
+        are submitted as soon as a trial finishes and hold their CPU here), so a finished trial
+        is evaluated and recorded, and ``--report`` can show it, while the grid goes on,
+        instead of after every training (Ray would give the CPUs to the trainings that were
+        queued before)."""
+        budget = self.budget
+        while self.to_train:
+            held = sum(self.cost.values())
+            if held and held + budget.cpus_per_trial > self.cpus:
+                return
+            t = self.to_train.pop(0)
+            ref = self.train.options(num_cpus=budget.cpus_per_trial).remote(
+                t.spec.algorithm, str(t.run_dir), t.spec.train_argv(budget, str(t.run_dir)),
+                ["--episodes", str(budget.episodes)], t.spec.identity(budget))
+            self.pending_train[ref] = t
+            self.cost[ref] = budget.cpus_per_trial
+            self.submitted_at[t.key] = time.time()
 
-        failed = 0
-        while pending_train or follow or to_train:
-            top_up()
-            running = running_now()
-            progress.show(len(done_keys), len(running),
-                          len(pending_train) - len(running) + len(to_train), evals_done,
-                          evals_total, failed, work_left(running))
-            refs = list(pending_train) + list(follow)
-            ready, _ = ray.wait(refs, num_returns=1, timeout=2.0)
+    def running_now(self) -> list[Trial]:
+        """The submitted trainings whose worker has started (its ``.started`` stamp)."""
+        out = []
+        for t in self.pending_train.values():
+            started = t.run_dir / ".started"
+            try:
+                s = json.loads(started.read_text())["t"]
+            except (OSError, ValueError, KeyError):
+                continue
+            if s >= self.submitted_at[t.key] - 1.0:
+                out.append(t)
+        return out
+
+    def work_left(self, running: list[Trial]) -> float:
+        """Trainings left, in whole trials' worth."""
+        budget = self.budget
+        left = sum(self.share_left[t.key] for t in [*self.pending_train.values(),
+                                                     *self.to_train])
+        for t in running:  # what it has trained since its submission
+            left -= self.share_left[t.key] - (1.0 - min(episodes_logged(t.run_dir),
+                                                        budget.episodes) / budget.episodes)
+        return max(0.0, left)
+
+    def run(self) -> None:
+        """Submits, waits and collects until nothing is left to train or evaluate."""
+        while self.pending_train or self.follow or self.to_train:
+            self.top_up()
+            running = self.running_now()
+            self.progress.show(len(self.done_keys), len(running),
+                               len(self.pending_train) - len(running) + len(self.to_train),
+                               self.evals_done, self.evals_total, self.failed,
+                               self.work_left(running))
+            refs = list(self.pending_train) + list(self.follow)
+            ready, _ = self.ray.wait(refs, num_returns=1, timeout=2.0)
             for ref in ready:
-                cost.pop(ref, None)
-                try:
-                    out = ray.get(ref)
-                except Exception as exc:  # noqa: BLE001 - a task's crash is one failure
-                    last = (str(exc).strip().splitlines() or [""])[-1]  # the cause, one line
-                    out = dict(state="failed", status=f"{type(exc).__name__}: {last}")
-                if ref in pending_train:
-                    t = pending_train.pop(ref)
-                    result.actions[t.key] = out.get("action", "failed")
-                    if out["state"] == "done":
-                        done_keys.add(t.key)
-                        if out.get("action") != "skipped":  # trained here, not found done
-                            progress.finished(float(out.get("wall_s", 0.0)), share_left[t.key])
-                        submit_evaluation(t)
-                    else:
-                        failed += 1
-                        why = (out.get("status") if out.get("action") == "busy" else
-                               f"exit status {out.get('status')}; see "
-                               f"{t.run_dir / 'experiment.log'}")
-                        result.failures.append(f"training {t.run_dir} failed ({why})")
-                else:
-                    t = follow.pop(ref)
-                    if out["state"] == "done" and t.evaluated:
-                        evals_done += 1
-                        record(t)
-                    else:
-                        failed += 1
-                        why = (out.get("status") if out.get("action") == "busy" else
-                               f"exit status {out.get('status')}; see "
-                               f"{t.eval_dir / 'evaluate.log'}")
-                        result.failures.append(f"evaluation of {t.run_dir} failed ({why})")
-        progress.show(len(done_keys), 0, 0, evals_done, evals_total, failed)
-    finally:
-        ray.shutdown()
-    result.wall_s = time.time() - t0
-    return result
+                self.collect(ref)
+        self.progress.show(len(self.done_keys), 0, 0, self.evals_done, self.evals_total,
+                           self.failed)
+
+    def collect(self, ref) -> None:
+        """Takes in one finished training (then evaluates it) or evaluation (then records)."""
+        self.cost.pop(ref, None)
+        try:
+            out = self.ray.get(ref)
+        except Exception as exc:  # noqa: BLE001 - a task's crash is one failure
+            last = (str(exc).strip().splitlines() or [""])[-1]  # the cause, one line
+            out = dict(state="failed", status=f"{type(exc).__name__}: {last}")
+        result = self.result
+        if ref in self.pending_train:
+            t = self.pending_train.pop(ref)
+            result.actions[t.key] = out.get("action", "failed")
+            if out["state"] == "done":
+                self.done_keys.add(t.key)
+                if out.get("action") != "skipped":  # trained here, not found done
+                    self.progress.finished(float(out.get("wall_s", 0.0)),
+                                           self.share_left[t.key])
+                self.submit_evaluation(t)
+            else:
+                self.failed += 1
+                why = (out.get("status") if out.get("action") == "busy" else
+                       f"exit status {out.get('status')}; see {t.run_dir / 'experiment.log'}")
+                result.failures.append(f"training {t.run_dir} failed ({why})")
+        else:
+            t = self.follow.pop(ref)
+            if out["state"] == "done" and t.evaluated:
+                self.evals_done += 1
+                _record(t, result)
+            else:
+                self.failed += 1
+                why = (out.get("status") if out.get("action") == "busy" else
+                       f"exit status {out.get('status')}; see {t.eval_dir / 'evaluate.log'}")
+                result.failures.append(f"evaluation of {t.run_dir} failed ({why})")

@@ -197,6 +197,48 @@ class LoggerConfig:
     """tqdm progress bar."""
 
 
+
+_BIG = 2**31 - 1
+#: The integer fields and their ranges (inclusive), checked in this order.
+_INT_RANGES = (
+    ("env.episode_steps", 1, 10**6),
+    ("collector.total_episodes", 1, 10**7),
+    ("collector.total_frames", 0, 10**10),
+    ("collector.init_random_frames", 0, 10**10),
+    ("collector.frames_per_batch", 1, 10**6),
+    ("collector.seed", 0, 2**32 - 1 - 2 * 10**5),
+    ("replay_buffer.size", 1, 10**8),
+    ("replay_buffer.batch_size", 1, 10**6),
+    ("optim.policy_delay", 1, 10**6),
+    ("optim.actor_warmup_updates", 0, 10**9),
+    ("optim.num_threads", 1, 1024),
+    ("logger.checkpoint_every_episodes", 1, _BIG),
+    ("logger.validation_every_episodes", 0, _BIG),
+    ("logger.validation_episodes", 1, 10**4),
+    ("logger.validation_seed", 0, 2**32 - 1 - 10**4),
+    ("logger.convergence_window", 1, 10**6),
+    ("logger.convergence_patience", 1, 10**7),
+)
+#: The real fields: (name, low, high, low end open), checked in this order.
+_FLOAT_RANGES = (
+    ("env.reward_scale", 0.0, 1e6, True),
+    ("optim.actor_lr", 0.0, 1.0, True),
+    ("optim.critic_lr", 0.0, 1.0, True),
+    ("optim.alpha_lr", 0.0, 1.0, True),
+    ("optim.gamma", 0.0, 1.0, True),
+    ("optim.tau", 0.0, 1.0, True),
+    ("optim.target_noise_std", 0.0, 10.0, False),
+    ("optim.target_noise_clip", 0.0, 10.0, False),
+    ("optim.utd_ratio", 0.0, 1000.0, False),
+    ("optim.prior_alpha", 0.0, 1e6, True),
+    ("exploration.sigma_init", 0.0, 10.0, False),
+    ("exploration.sigma_decay", 0.0, 1.0, True),
+    ("exploration.sigma_min", 0.0, 10.0, False),
+    ("logger.convergence_slope_sdr_mbps", 0.0, 1e9, True),
+    ("logger.convergence_slope_ec_w", 0.0, 1e9, True),
+    ("logger.convergence_slope_arpt", 0.0, 1e9, True),
+)
+
 @dataclass(frozen=True)
 class Config:
     algorithm: str = "td3"
@@ -236,10 +278,6 @@ class Config:
             ValueError, TypeError: the message names the field (``section.name``), its value
                 and what was expected.
         """
-        from usvauv_mj.hydro.seas import SEA_PRESETS
-        from usvauv_mj.planning.planner import RUN_PLANNERS
-        from usvauv_mj.safeio import bounded_int, finite_number
-
         if self.algorithm not in ALGORITHMS:
             raise ValueError(f"algorithm = {self.algorithm!r}; expected one of "
                              f"{', '.join(ALGORITHMS)}")
@@ -247,63 +285,49 @@ class Config:
             if not isinstance(getattr(self, name), section):
                 raise TypeError(f"{name} = {getattr(self, name)!r}; expected a "
                                 f"{section.__name__} (a JSON object in the config file)")
-        e, c, r, n, o, x, lg = (self.env, self.collector, self.replay_buffer, self.network,
-                                self.optim, self.exploration, self.logger)
-        big = 2**31 - 1
+        self._check_ranges()
+        self._check_choices()
+        self._check_flags_and_logger()
+        self._check_task()
+
+    def _field(self, name: str):
+        """The value of ``section.name``."""
+        sec, leaf = name.split(".")
+        return getattr(getattr(self, sec), leaf)
+
+    def _check_ranges(self) -> None:
+        """The environment's names and the numbers of :data:`_INT_RANGES` and
+        :data:`_FLOAT_RANGES`, then the layer widths."""
+        from usvauv_mj.hydro.seas import SEA_PRESETS
+        from usvauv_mj.planning.planner import RUN_PLANNERS
+        from usvauv_mj.safeio import bounded_int, finite_number
+
+        e = self.env
         bounded_int("env.n_auvs", e.n_auvs, 1, 4)
         if e.sea not in SEA_PRESETS:
             raise ValueError(f"env.sea = {e.sea!r}; expected one of {', '.join(SEA_PRESETS)}")
         if e.usv_planner not in RUN_PLANNERS:
             raise ValueError(f"env.usv_planner = {e.usv_planner!r}; expected one of "
                              f"{', '.join(RUN_PLANNERS)}")
-        for name, v, lo, hi in (
-                ("env.episode_steps", e.episode_steps, 1, 10**6),
-                ("collector.total_episodes", c.total_episodes, 1, 10**7),
-                ("collector.total_frames", c.total_frames, 0, 10**10),
-                ("collector.init_random_frames", c.init_random_frames, 0, 10**10),
-                ("collector.frames_per_batch", c.frames_per_batch, 1, 10**6),
-                ("collector.seed", c.seed, 0, 2**32 - 1 - 2 * 10**5),
-                ("replay_buffer.size", r.size, 1, 10**8),
-                ("replay_buffer.batch_size", r.batch_size, 1, 10**6),
-                ("optim.policy_delay", o.policy_delay, 1, 10**6),
-                ("optim.actor_warmup_updates", o.actor_warmup_updates, 0, 10**9),
-                ("optim.num_threads", o.num_threads, 1, 1024),
-                ("logger.checkpoint_every_episodes", lg.checkpoint_every_episodes, 1, big),
-                ("logger.validation_every_episodes", lg.validation_every_episodes, 0, big),
-                ("logger.validation_episodes", lg.validation_episodes, 1, 10**4),
-                ("logger.validation_seed", lg.validation_seed, 0, 2**32 - 1 - 10**4),
-                ("logger.convergence_window", lg.convergence_window, 1, 10**6),
-                ("logger.convergence_patience", lg.convergence_patience, 1, 10**7)):
-            bounded_int(name, v, lo, hi)
-        for name, v, lo, hi, lo_open in (
-                ("env.reward_scale", e.reward_scale, 0.0, 1e6, True),
-                ("optim.actor_lr", o.actor_lr, 0.0, 1.0, True),
-                ("optim.critic_lr", o.critic_lr, 0.0, 1.0, True),
-                ("optim.alpha_lr", o.alpha_lr, 0.0, 1.0, True),
-                ("optim.gamma", o.gamma, 0.0, 1.0, True),
-                ("optim.tau", o.tau, 0.0, 1.0, True),
-                ("optim.target_noise_std", o.target_noise_std, 0.0, 10.0, False),
-                ("optim.target_noise_clip", o.target_noise_clip, 0.0, 10.0, False),
-                ("optim.utd_ratio", o.utd_ratio, 0.0, 1000.0, False),
-                ("optim.prior_alpha", o.prior_alpha, 0.0, 1e6, True),
-                ("exploration.sigma_init", x.sigma_init, 0.0, 10.0, False),
-                ("exploration.sigma_decay", x.sigma_decay, 0.0, 1.0, True),
-                ("exploration.sigma_min", x.sigma_min, 0.0, 10.0, False),
-                ("logger.convergence_slope_sdr_mbps", lg.convergence_slope_sdr_mbps, 0.0, 1e9,
-                 True),
-                ("logger.convergence_slope_ec_w", lg.convergence_slope_ec_w, 0.0, 1e9, True),
-                ("logger.convergence_slope_arpt", lg.convergence_slope_arpt, 0.0, 1e9, True)):
-            finite_number(name, v, lo, hi, lo_open=lo_open)
-        for name, v in (("network.actor_hidden", n.actor_hidden),
-                        ("network.critic_hidden", n.critic_hidden)):
+        for name, lo, hi in _INT_RANGES:
+            bounded_int(name, self._field(name), lo, hi)
+        for name, lo, hi, lo_open in _FLOAT_RANGES:
+            finite_number(name, self._field(name), lo, hi, lo_open=lo_open)
+        for name in ("network.actor_hidden", "network.critic_hidden"):
+            v = self._field(name)
             if not isinstance(v, list) or not v or not all(
                     isinstance(h, int) and not isinstance(h, bool) and 1 <= h <= 4096
                     for h in v):
                 raise ValueError(f"{name} = {v!r}; expected a non-empty list of layer widths "
                                  "in 1..4096")
+
+    def _check_choices(self) -> None:
+        """The named options and the combinations they allow."""
+        from usvauv_mj.planning.usv_agent import USV_REWARDS
         from usvauv_mj.suite.actions import ACTION_FRAMES
         from usvauv_mj.suite.observations import OBSERVATIONS
 
+        e, n, o = self.env, self.network, self.optim
         for name, v, allowed in (("env.observation", e.observation, OBSERVATIONS),
                                  ("env.action_frame", e.action_frame, ACTION_FRAMES),
                                  ("optim.prior", o.prior, ("none", "greedy"))):
@@ -313,8 +337,6 @@ class Config:
             if not isinstance(n.actor_init, str) or not n.actor_init.endswith(".npz"):
                 raise ValueError(f"network.actor_init = {n.actor_init!r}; expected default, "
                                  "greedy or the path of an exported actor (.npz)")
-        from usvauv_mj.planning.usv_agent import USV_REWARDS
-
         for name, v, allowed in (("env.agent", e.agent, ("auvs", "usv")),
                                  ("env.usv_reward", e.usv_reward, USV_REWARDS)):
             if v not in allowed:
@@ -329,28 +351,34 @@ class Config:
             if v == "greedy" and (self.algorithm == "sac" or e.action_frame != "target"):
                 raise ValueError(f"{name} = 'greedy' needs env.action_frame = 'target' and a "
                                  "deterministic actor (td3 or ddpg)")
+
+    def _check_flags_and_logger(self) -> None:
+        """The true/false fields, the validation metric and the output folder."""
+        lg = self.logger
         for name in ("collector.async_collection", "optim.fused_adam", "network.shared",
                      "logger.stop_on_convergence", "logger.tensorboard",
                      "logger.progress_bar"):
-            sec, leaf = name.split(".")
-            if not isinstance(getattr(getattr(self, sec), leaf), bool):
-                raise TypeError(f"{name} = {getattr(getattr(self, sec), leaf)!r}; expected "
-                                "true or false")
-        metrics = ("ARPT", "SDR_Mbps", "EC_W", "SSN") + (("usv_reward",) if e.agent == "usv"
-                                                          else ())
+            if not isinstance(self._field(name), bool):
+                raise TypeError(f"{name} = {self._field(name)!r}; expected true or false")
+        metrics = ("ARPT", "SDR_Mbps", "EC_W", "SSN") + (("usv_reward",) if self.env.agent
+                                                          == "usv" else ())
         if lg.validation_metric not in metrics:
             raise ValueError(f"logger.validation_metric = {lg.validation_metric!r}; expected "
                              f"one of {', '.join(metrics)}")
         if not isinstance(lg.output_dir, str) or not lg.output_dir:
             raise ValueError(f"logger.output_dir = {lg.output_dir!r}; expected a folder path")
+
+    def _check_task(self) -> None:
+        """The reward and the task's own options, by the task's own checks."""
         from usvauv_mj.suite.usv_auv import RewardWeights, TaskConfig
 
-        RewardWeights.with_overrides(self.env.reward, "env.reward")  # validates it
+        e = self.env
+        RewardWeights.with_overrides(e.reward, "env.reward")  # validates it
         own = {"n_auvs", "sea", "usv_planner", "episode_steps", "reward", "random",
                "observation", "action_frame"}
         fields = {f.name for f in dataclasses.fields(TaskConfig)} - own
-        if not isinstance(self.env.task, dict) or set(self.env.task) - fields:
-            raise ValueError(f"env.task = {self.env.task!r}; expected a dict with keys among "
+        if not isinstance(e.task, dict) or set(e.task) - fields:
+            raise ValueError(f"env.task = {e.task!r}; expected a dict with keys among "
                              f"{', '.join(sorted(fields))}")
         try:  # the task's own checks (types and ranges of every field)
             TaskConfig(n_auvs=e.n_auvs, sea=e.sea, usv_planner=e.usv_planner,

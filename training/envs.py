@@ -4,7 +4,6 @@ with an agents dimension) for collection, the dm_control env for validation."""
 from __future__ import annotations
 
 import os
-import warnings
 
 from .config import EnvConfig
 
@@ -65,7 +64,9 @@ def make_env(env_cfg: EnvConfig, seed: int = 0):
 def hide_no_display_warning() -> None:
     """Hides GLFW's warning on a machine without a display (as ``usvauv-mj`` does): without
     ``MUJOCO_GL``, dm_control tries GLFW first even when nothing is rendered."""
-    warnings.filterwarnings("ignore", message=r".*DISPLAY environment variable is missing")
+    import usvauv_mj
+
+    usvauv_mj.hide_no_display_warning()
 
 
 def quiet_torchrl() -> None:

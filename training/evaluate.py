@@ -33,7 +33,6 @@ if __name__ == "__main__" and not __package__:  # python training/evaluate.py: r
     runpy.run_module("training.evaluate", run_name="__main__", alter_sys=True)
     sys.exit(0)
 import time
-import warnings
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -209,9 +208,9 @@ def _play_unit(unit: tuple) -> tuple[int, int, dict]:
 
 
 def _hide_no_display_warning() -> None:
-    # without MUJOCO_GL, dm_control tries GLFW first, which warns on a machine without a
-    # display even when nothing is rendered (usvauv-mj hides it the same way)
-    warnings.filterwarnings("ignore", message=r".*DISPLAY environment variable is missing")
+    import usvauv_mj
+
+    usvauv_mj.hide_no_display_warning()
 
 
 def _init_worker() -> None:

@@ -10,22 +10,31 @@ hidden here as the ``usvauv-mj`` command does (rendering headless needs ``MUJOCO
 """
 
 __version__ = "0.1.0"
-__all__ = ["__version__", "GYMNASIUM_ID"]
+__all__ = ["__version__", "GYMNASIUM_ID", "hide_no_display_warning"]
 
 GYMNASIUM_ID = "usvauv_mj/DataCollection-v0"
 """The Gymnasium id of the single-AUV environment (:func:`usvauv_mj.wrappers.gymnasium_env`)."""
 
 
-def _hide_no_display_warning() -> None:
-    """Ignores GLFW's "DISPLAY environment variable is missing" warning when the user chose
-    no GL backend (``MUJOCO_GL`` unset) and there is no display: it says nothing about what
-    they asked for. With ``MUJOCO_GL`` set (``glfw`` included), warnings are left alone."""
-    import os
+def hide_no_display_warning() -> None:
+    """Ignores GLFW's "DISPLAY environment variable is missing" warning: without
+    ``MUJOCO_GL``, dm_control tries GLFW first even when nothing is rendered, and GLFW warns on
+    a machine without a display (the commands and the training scripts hide it; a command
+    that renders says what to set, :mod:`usvauv_mj.rendering.video`)."""
     import warnings
+
+    warnings.filterwarnings("ignore", message=r".*DISPLAY environment variable is missing")
+
+
+def _hide_no_display_warning() -> None:
+    """:func:`hide_no_display_warning` when the user chose no GL backend (``MUJOCO_GL``
+    unset) and there is no display: it says nothing about what they asked for. With
+    ``MUJOCO_GL`` set (``glfw`` included), warnings are left alone."""
+    import os
 
     if os.environ.get("MUJOCO_GL") or os.environ.get("DISPLAY"):
         return
-    warnings.filterwarnings("ignore", message=r".*DISPLAY environment variable is missing")
+    hide_no_display_warning()
 
 
 def _register_envs() -> None:

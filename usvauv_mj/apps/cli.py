@@ -5,9 +5,8 @@ from __future__ import annotations
 import argparse
 import os
 import sys
-import warnings
 
-from usvauv_mj import interrupts
+from usvauv_mj import hide_no_display_warning, interrupts
 from usvauv_mj.apps.command import CommandUnavailable, run_command
 from usvauv_mj.apps.training_scripts import ALGORITHMS
 
@@ -17,9 +16,7 @@ CONTROL_DEMO_MAX_S = 3600
 """``usvauv_mj.apps.control_demo.MAX_DURATION_S``, here so that building the parser imports no
 simulation code (tested equal)."""
 
-# Without MUJOCO_GL, dm_control tries GLFW first, which warns on a machine without a display
-# even when nothing is rendered; a command that renders says what to set (rendering.video).
-warnings.filterwarnings("ignore", message=r".*DISPLAY environment variable is missing")
+hide_no_display_warning()
 
 
 def _int_in(lo: int, hi: int):

@@ -17,7 +17,8 @@ ROOT = Path(__file__).resolve().parent.parent
 
 def _graph():
     grimp = pytest.importorskip("grimp")
-    return grimp.build_graph("usvauv_mj", "training", include_external_packages=False)
+    return grimp.build_graph("usvauv_mj", "training", include_external_packages=False,
+                             cache_dir=None)  # no cache folder in the checkout
 
 
 def test_the_layer_contract_is_kept():

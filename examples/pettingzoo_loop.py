@@ -19,7 +19,7 @@ import os
 
 import numpy as np
 
-from usvauv_mj.suite.observations import Layout
+from usvauv_mj.features import Layout
 from usvauv_mj.wrappers import aec_env, parallel_env
 
 

@@ -4,7 +4,6 @@ aggregation against a hand computation, and the planner options of ``run`` / ``e
 from __future__ import annotations
 
 import csv
-import dataclasses
 import glob
 import hashlib
 import json
@@ -21,10 +20,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from usvauv_mj import experiments
-from usvauv_mj.experiments import report
-from usvauv_mj.experiments import specs as S
-from usvauv_mj.experiments.report import Row, paired
+from usvauv_mj.apps import experiments
+from usvauv_mj.apps.experiments import report
+from usvauv_mj.apps.experiments import specs as S
+from usvauv_mj.apps.experiments.report import Row, paired
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -150,14 +149,7 @@ def test_trial_command_lines_carry_the_configuration():
         S.TrialSpec(recipe="nope")
 
 
-def test_trial_specs_refuse_bad_fields_and_match_the_library_defaults():
-    from usvauv_mj.planning.planner import FimPlannerConfig
-    from usvauv_mj.suite.reward import RewardWeights
-
-    # the defaults the specs drop are the library's own (else a "default" trial would differ)
-    assert S._PLANNER_DEFAULTS == {"criterion": FimPlannerConfig().criterion,
-                                   "nit": FimPlannerConfig().nit}
-    assert S._REWARD_DEFAULTS == dataclasses.asdict(RewardWeights())
+def test_trial_specs_refuse_bad_fields():
     for kw, msg in ((dict(algorithm="ppo"), "algorithm = 'ppo'"),
                     (dict(sea="calm"), "sea = 'calm'"), (dict(n_auvs=5), "n_auvs = 5"),
                     (dict(planner_options={"popsize": 3}), "planner_options"),
@@ -167,13 +159,13 @@ def test_trial_specs_refuse_bad_fields_and_match_the_library_defaults():
 
 
 def test_table5_takes_the_rl_usv_planners_when_the_runner_has_them(monkeypatch):
-    from usvauv_mj import runner
+    from usvauv_mj.planning import planner
 
-    monkeypatch.setattr(runner, "RUN_PLANNERS", ("fim", "fixed_origin", "fixed_center"))
+    monkeypatch.setattr(planner, "RUN_PLANNERS", ("fim", "fixed_origin", "fixed_center"))
     labels = [r.label for r in S._build()["table5"].evaluations]
     assert labels == ["FIM (aopt)", "FIM (dopt)", "FIM (paper's -det J)", "fixed centre",
                       "fixed origin"]
-    monkeypatch.setattr(runner, "RUN_PLANNERS", (*runner.RUN_PLANNERS, "td3_rs", "td3_rd"))
+    monkeypatch.setattr(planner, "RUN_PLANNERS", (*planner.RUN_PLANNERS, "td3_rs", "td3_rd"))
     t5 = S._build()["table5"]
     rows = {r.label: r for r in t5.evaluations}
     assert rows["TD3-R/S"].paper["SSN"] == "39.0±10.35"
@@ -239,7 +231,7 @@ def test_the_statistics_helper_against_a_hand_computation():
 
 
 def test_fig9_draws_the_paper_layout_and_its_optima_table(tmp_path):
-    from usvauv_mj.experiments.figures import FIGURE_FILES
+    from usvauv_mj.apps.experiments.figures import FIGURE_FILES
 
     res = experiments.run_experiment("fig9", experiments.parse_budget("paper"), (0,),
                                      out=str(tmp_path / "fig9"), write=lambda _: None)
@@ -250,7 +242,7 @@ def test_fig9_draws_the_paper_layout_and_its_optima_table(tmp_path):
             assert (tmp_path / "fig9" / name).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     # the optima are the committed table's (the DE is seeded)
     assert ((tmp_path / "fig9" / "table.csv").read_text()
-            == (ROOT / "experiments" / "fig9" / "table.csv").read_text())
+            == (ROOT / "results" / "fig9" / "table.csv").read_text())
 
 
 COMMITTED_WITH_MATPLOTLIB = "3.11.2"
@@ -258,10 +250,10 @@ COMMITTED_WITH_MATPLOTLIB = "3.11.2"
 
 
 @pytest.mark.parametrize("argv, out", [
-    (["table4", "--budget", "smoke", "--seeds", "1"], "experiments/table4/budget-smoke"),
-    (["fig10", "--budget", "smoke"], "experiments/fig10/eval-2x25")])
+    (["table4", "--budget", "smoke", "--seeds", "1"], "results/table4/budget-smoke"),
+    (["fig10", "--budget", "smoke"], "results/fig10/eval-2x25")])
 def test_report_from_a_clone_rebuilds_the_committed_tables_byte_for_byte(tmp_path, argv, out):
-    """The committed records (``experiments/records/``) are all ``--report`` needs: in a copy
+    """The committed records (``results/records/``) are all ``--report`` needs: in a copy
     of them and of the committed outputs, as a fresh clone has them (no trial folders, no
     Ray), it writes every table byte for byte, and every figure too (with the matplotlib that
     drew them)."""
@@ -269,7 +261,7 @@ def test_report_from_a_clone_rebuilds_the_committed_tables_byte_for_byte(tmp_pat
 
     import matplotlib
 
-    shutil.copytree(ROOT / "experiments" / "records", tmp_path / "experiments" / "records")
+    shutil.copytree(ROOT / "results" / "records", tmp_path / "results" / "records")
     shutil.copytree(ROOT / out, tmp_path / out)
     committed = {p.name: p.read_bytes() for p in (ROOT / out).iterdir()}
     for p in (tmp_path / out).iterdir():
@@ -293,7 +285,7 @@ def test_fig7_draws_error_bars_only_where_n_exceeds_one_and_names_its_seeds(monk
     its bar, and a footer that names each row's seeds instead of claiming 0, 1, 2 for all."""
     from matplotlib.container import ErrorbarContainer
 
-    from usvauv_mj.experiments import figures, report
+    from usvauv_mj.apps.experiments import figures, report
 
     def vals(k):
         return {"ARPT": 0.1 * k, "SDR (Mbps)": 1.0 + k, "EC (W)": 100.0 + k, "SSN": 10.0 + k}
@@ -324,18 +316,18 @@ def test_fig7_draws_error_bars_only_where_n_exceeds_one_and_names_its_seeds(monk
 def test_each_budget_writes_to_its_own_folder():
     table4, fig9 = experiments.get_spec("table4"), experiments.get_spec("fig9")
     parse = experiments.parse_budget
-    assert experiments.out_dir(table4, parse("paper")) == Path("experiments/table4")
-    assert experiments.out_dir(table4, parse("100")) == Path("experiments/table4/budget-100")
+    assert experiments.out_dir(table4, parse("paper")) == Path("results/table4")
+    assert experiments.out_dir(table4, parse("100")) == Path("results/table4/budget-100")
     assert experiments.out_dir(table4, parse("smoke")) == Path(
-        "experiments/table4/budget-smoke")
-    assert experiments.out_dir(fig9, parse("10")) == Path("experiments/fig9")  # no training
+        "results/table4/budget-smoke")
+    assert experiments.out_dir(fig9, parse("10")) == Path("results/fig9")  # no training
     assert experiments.out_dir(table4, parse("10"), "x") == Path("x")
     assert experiments.out_dir(table4, parse("10"), "x", several=True) == Path("x/table4")
     table6 = experiments.get_spec("table6")  # evaluation only: by its episodes and actor
-    assert experiments.out_dir(table6, parse("smoke")) == Path("experiments/table6")
+    assert experiments.out_dir(table6, parse("smoke")) == Path("results/table6")
     assert experiments.out_dir(table6, parse("smoke"), ebudget=S.EvalBudget(2, 25)) == Path(
-        "experiments/table6/eval-2x25")
-    from usvauv_mj.td3_policy import SHIPPED_TD3_N2_EXTREME_FIM as other
+        "results/table6/eval-2x25")
+    from usvauv_mj.policies.manifest import SHIPPED_TD3_N2_EXTREME_FIM as other
 
     assert experiments.out_dir(table6, parse("paper"), policy=other).name.startswith(
         "eval-20x1000-actor-")
@@ -350,7 +342,7 @@ def test_a_title_says_less_than_the_paper_only_when_it_is():
 
 
 def test_eta_counts_the_work_left_of_resumed_trials(tmp_path):
-    from usvauv_mj.experiments.grid import Progress, episodes_logged
+    from usvauv_mj.apps.experiments.ray_grid import Progress, episodes_logged
 
     assert episodes_logged(tmp_path) == 0  # no train.csv yet
     (tmp_path / "train.csv").write_text("episode,ARPT\n1,0.1\n2,0.2\n3,0.3\n")
@@ -374,7 +366,7 @@ def test_eta_counts_the_work_left_of_resumed_trials(tmp_path):
 
 
 def _cli(*argv, cwd=None, env=None):
-    return subprocess.run([sys.executable, "-m", "usvauv_mj.cli", *argv], capture_output=True,
+    return subprocess.run([sys.executable, "-m", "usvauv_mj.apps.cli", *argv], capture_output=True,
                           text=True, cwd=cwd, env=env or _env(), timeout=300)
 
 
@@ -424,7 +416,8 @@ class _FakeRay:
 
 
 def test_evaluations_go_before_the_next_trainings(tmp_path, monkeypatch):
-    from usvauv_mj.experiments import grid, tasks
+    from usvauv_mj.apps.experiments import ray_grid as grid
+    from usvauv_mj.apps.experiments import tasks
 
     fake = _FakeRay(cpus=2)
     monkeypatch.setattr(grid, "_init_ray", lambda address, num_cpus: fake)
@@ -487,7 +480,8 @@ def _fake_evaluate(argv, out_dir):
 def test_an_empty_evaluation_is_not_an_evaluation(tmp_path, monkeypatch):
     """A header-only ``episodes.csv`` (a crash, a hostile file) is neither counted by
     ``--report`` nor recorded; the grid evaluates the trial again."""
-    from usvauv_mj.experiments import grid, records, tasks
+    from usvauv_mj.apps.experiments import ray_grid as grid
+    from usvauv_mj.apps.experiments import records, tasks
 
     budget = experiments.parse_budget("smoke")
     (t,) = grid.plan_trials([experiments.get_spec("table4")], budget, (0,), tmp_path / "trials",
@@ -505,8 +499,8 @@ def test_an_empty_evaluation_is_not_an_evaluation(tmp_path, monkeypatch):
     assert records.data_rows(t.eval_dir / "episodes.csv") == 0
     fake = _FakeRay(cpus=2)
     monkeypatch.setattr(grid, "_init_ray", lambda address, num_cpus: fake)
-    monkeypatch.setattr(tasks, "run_cli", lambda argv, log: _fake_evaluate(argv, t.eval_dir)
-                        and 0)
+    monkeypatch.setattr(tasks, "run_training_command",
+                        lambda argv, log: _fake_evaluate(argv, t.eval_dir) and 0)
     res = grid.run_grid("table4", [t], write=lambda _: None)
     assert [fn for fn, _ in fake.log] == ["evaluate_trial"] and not res.failures
     assert t.evaluated and t.recorded
@@ -516,7 +510,7 @@ def test_a_trial_killed_before_its_first_checkpoint_starts_over(tmp_path, monkey
     """Ctrl-C in a grid's first seconds leaves a trial with its config and an empty
     ``checkpoints/``: the re-run starts it over (it used to fail "already holds a run" on every
     re-run); a folder with a run the experiment did not make is left alone."""
-    from usvauv_mj.experiments import tasks
+    from usvauv_mj.apps.experiments import tasks
 
     calls = []
 
@@ -528,7 +522,7 @@ def test_a_trial_killed_before_its_first_checkpoint_starts_over(tmp_path, monkey
         (d / "summary.json").write_text("{}")
         return 0
 
-    monkeypatch.setattr(tasks, "run_cli", fake_cli)
+    monkeypatch.setattr(tasks, "run_training_command", fake_cli)
     d = tmp_path / "trial"
     d.mkdir()
     (d / tasks.TRIAL_MARKER).write_text("{}")
@@ -563,7 +557,7 @@ def test_evaluation_only_artefact_on_paired_seeds_from_records(tmp_path, monkeyp
     writes the same bytes."""
     import shutil
 
-    from usvauv_mj.experiments import grid
+    from usvauv_mj.apps.experiments import ray_grid as grid
 
     monkeypatch.setattr(grid, "_init_ray", lambda address, num_cpus: _FakeRay(cpus=2))
     budget = experiments.parse_budget("smoke")
@@ -609,7 +603,7 @@ def test_evaluation_only_artefact_on_paired_seeds_from_records(tmp_path, monkeyp
         for f in sorted((tmp_path / name).iterdir()):
             assert (clone / name / f.name).read_bytes() == f.read_bytes(), (name, f.name)
     # Fig. 10: every window (the third too) has the tracks, the nodes and the start markers
-    from usvauv_mj.experiments import evaluation, figures
+    from usvauv_mj.apps.experiments import evaluation, figures
 
     eb = S.EvalBudget(2, 25)
     spec = experiments.get_spec("fig10")
@@ -628,7 +622,7 @@ def test_evaluation_only_artefact_on_paired_seeds_from_records(tmp_path, monkeyp
     legend = fig.axes[0].get_legend_handles_labels()[1]
     assert {"AUV 0", "AUV 1", "USV", "sensor node", "start of the window"} <= set(legend)
     # an actor that cannot serve a row's N is refused before anything runs
-    from usvauv_mj.td3_policy import SHIPPED_TD3_N2_EXTREME_FIM as n2_only
+    from usvauv_mj.policies.manifest import SHIPPED_TD3_N2_EXTREME_FIM as n2_only
 
     with pytest.raises(ValueError, match="independent learners for N = 2, but a row needs "
                                          "N = 3"):
@@ -666,7 +660,7 @@ def test_cli_lists_the_artefacts_and_refuses_bad_options(tmp_path):
 
 # -- planner options of run and evaluate ----------------------------------------------------
 def test_run_and_evaluate_take_the_planner_options():
-    from usvauv_mj.runner import RunConfig, planner_kwargs
+    from usvauv_mj.apps.runner import RunConfig, planner_kwargs
 
     assert planner_kwargs("fim", "paper", 6) == {"criterion": "paper", "nit": 6}
     assert planner_kwargs("fim") == {}
@@ -720,7 +714,7 @@ def smoke_grid(tmp_path_factory):
     notes what was on disk, then re-runs the same command to completion."""
     base = tmp_path_factory.mktemp("experiment")
     trials, out, recs = base / "trials", base / "out", base / "records"
-    argv = [sys.executable, "-m", "usvauv_mj.cli", "experiment", "table3", "--budget", "smoke",
+    argv = [sys.executable, "-m", "usvauv_mj.apps.cli", "experiment", "table3", "--budget", "smoke",
             "--seeds", "2", "--out", str(out), "--trials-dir", str(trials), "--cpus", "2",
             "--records", str(recs)]
     with open(base / "first.log", "w") as log:
@@ -872,7 +866,7 @@ def test_report_writes_interim_tables_from_what_is_evaluated(smoke_grid, tmp_pat
 def test_a_trial_that_another_experiment_is_training_is_left_alone(tmp_path):
     import fcntl
 
-    from usvauv_mj.experiments import tasks
+    from usvauv_mj.apps.experiments import tasks
 
     d = tmp_path / "trial"
     d.mkdir()
@@ -899,8 +893,9 @@ def test_a_trial_killed_after_a_checkpoint_is_resumed_from_it(tmp_path):
     """Deterministic, unlike the kill in the smoke grid: a smoke trial trained to its episode-1
     checkpoint, with what the end of the run writes removed (as a kill would leave it), is
     resumed by the grid's task: its first episode is not played again."""
-    from usvauv_mj.experiments import grid, tasks
-    from usvauv_mj.experiments.specs import SMOKE_BUDGET
+    from usvauv_mj.apps.experiments import ray_grid as grid
+    from usvauv_mj.apps.experiments import tasks
+    from usvauv_mj.apps.experiments.specs import SMOKE_BUDGET
 
     (t,) = [x for x in grid.plan_trials(experiments.resolve("table3"), SMOKE_BUDGET, (0,),
                                         tmp_path)
@@ -1000,7 +995,7 @@ def test_a_ray_address_that_does_not_answer_fails_at_once(tmp_path):
         assert "--address 127.0.0.1:1: no Ray cluster answers there" in r.stderr
         assert "Traceback" not in r.stderr and len(r.stderr.strip().splitlines()) == 1
         assert not any(tmp_path.iterdir())
-    from usvauv_mj.experiments.grid import check_address
+    from usvauv_mj.apps.experiments.ray_grid import check_address
 
     for bad in ("nohost", "host:port", "host:70000"):
         with pytest.raises(ValueError, match="expected host:port"):
@@ -1009,7 +1004,7 @@ def test_a_ray_address_that_does_not_answer_fails_at_once(tmp_path):
 
 
 def test_without_ray_the_command_says_what_to_install(tmp_path):
-    code = ("import sys; sys.modules['ray'] = None; from usvauv_mj.cli import main; "
+    code = ("import sys; sys.modules['ray'] = None; from usvauv_mj.apps.cli import main; "
             "sys.exit(main(sys.argv[1:]))")
     r = subprocess.run([sys.executable, "-c", code, "experiment", "table3", "--budget", "smoke"],
                        capture_output=True, text=True, cwd=tmp_path, env=_env(), timeout=120)
@@ -1021,7 +1016,7 @@ def test_without_ray_the_command_says_what_to_install(tmp_path):
 def test_row_curves_carry_quantiles_over_the_episodes_still_running():
     """A row's curves keep the 10/50/90 % percentiles over the episodes running at each step
     (Fig. 8 draws them on a log axis, where a ± std band of a skewed CRB crosses zero)."""
-    from usvauv_mj.experiments.evaluation import CURVES, summarise_row
+    from usvauv_mj.apps.experiments.evaluation import CURVES, summarise_row
 
     rng = np.random.default_rng(3)
     steps, eps = 6, 5

@@ -323,7 +323,7 @@ def test_every_interface_layout_has_the_width_of_its_observation(interface):
 
 
 def test_the_usv_layout_is_the_usv_observation():
-    from usvauv_mj.suite.usv_agent import UsvView, usv_observation
+    from usvauv_mj.planning.usv_agent import UsvView, usv_observation
 
     lay = observation_layout("usv")
     view = UsvView(gps_xy=np.array([150.0, 40.0]), velocity_xy=np.array([1.25, -2.5]),

@@ -108,6 +108,7 @@ def test_the_step_record_is_what_the_task_computed():
     ts = env.reset()
     rec0 = env.task.last_record
     assert rec0.step == 0 and np.all(rec0.reward == 0)
+    buffers0 = rec0.buffers_units.copy()
     while not ts.last():
         ts = env.step(pol(ts))
         rec = env.task.last_record
@@ -116,9 +117,9 @@ def test_the_step_record_is_what_the_task_computed():
         np.testing.assert_array_equal(rec.auv_true_m, env.physics.auv_positions())
         assert rec.metrics == env.task.episode_metrics()
         assert rec.t_s == pytest.approx(rec.step * 1.0)
-    # a record is a snapshot: the next step does not change it
-    buffers = rec0.buffers_units.copy()
-    np.testing.assert_array_equal(rec0.buffers_units, buffers)
+    # a record is a snapshot: the steps after it do not change it (the buffers did change)
+    np.testing.assert_array_equal(rec0.buffers_units, buffers0)
+    assert not np.array_equal(env.task.last_record.buffers_units, buffers0)
 
 
 def test_domain_is_validated_and_shared():
@@ -142,8 +143,8 @@ def test_the_planner_models_the_tasks_usbl():
 
 
 def test_importing_the_package_sets_no_environment_variable():
-    code = ("import os, usvauv_mj, usvauv_mj.suite, usvauv_mj.cli, usvauv_mj.bench, "
-            "usvauv_mj.logging, usvauv_mj.sensing, usvauv_mj.analysis; "
+    code = ("import os, usvauv_mj, usvauv_mj.suite, usvauv_mj.apps.cli, usvauv_mj.apps.bench, "
+            "usvauv_mj.logging, usvauv_mj.sensing, usvauv_mj.apps.analysis; "
             "print(sorted(set(os.environ) - before))")
     env = {k: v for k, v in os.environ.items() if k != "MUJOCO_GL"}
     out = subprocess.run([sys.executable, "-c", "import os; before = set(os.environ); " + code],
@@ -152,7 +153,7 @@ def test_importing_the_package_sets_no_environment_variable():
 
 
 def test_bench_env_prints_its_profile(capsys):
-    from usvauv_mj.bench import bench_env
+    from usvauv_mj.apps.bench import bench_env
 
     result = bench_env(rounds=1, steps=12, n_auvs=(1, 2))
     assert set(result["per_n"]) == {"1", "2"}

@@ -4,7 +4,6 @@ with an agents dimension) for collection, the dm_control env for validation."""
 from __future__ import annotations
 
 import os
-import warnings
 
 from .config import EnvConfig
 
@@ -25,7 +24,7 @@ def obs_dim(env_cfg: EnvConfig) -> int:
     from usvauv_mj.suite.usv_auv import state_dim
 
     if env_cfg.agent == "usv":
-        from usvauv_mj.suite.usv_agent import OBS_DIM
+        from usvauv_mj.planning.usv_agent import OBS_DIM
 
         return OBS_DIM
     return team_dim() if env_cfg.observation == "team" else state_dim(env_cfg.n_auvs)
@@ -65,7 +64,9 @@ def make_env(env_cfg: EnvConfig, seed: int = 0):
 def hide_no_display_warning() -> None:
     """Hides GLFW's warning on a machine without a display (as ``usvauv-mj`` does): without
     ``MUJOCO_GL``, dm_control tries GLFW first even when nothing is rendered."""
-    warnings.filterwarnings("ignore", message=r".*DISPLAY environment variable is missing")
+    import usvauv_mj
+
+    usvauv_mj.hide_no_display_warning()
 
 
 def quiet_torchrl() -> None:

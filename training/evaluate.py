@@ -33,16 +33,17 @@ if __name__ == "__main__" and not __package__:  # python training/evaluate.py: r
     runpy.run_module("training.evaluate", run_name="__main__", alter_sys=True)
     sys.exit(0)
 import time
-import warnings
 from typing import TYPE_CHECKING
 
 import numpy as np
 
+from usvauv_mj.apps.runner import MAX_STEPS
 from usvauv_mj.hydro.seas import SEA_PRESETS
+from usvauv_mj.planning.planner import RUN_PLANNERS
 from usvauv_mj.policies import SCRIPTED_POLICIES, make_policy
-from usvauv_mj.runner import MAX_STEPS, RUN_PLANNERS
+from usvauv_mj.policies.actors import NumpyActor, load_actor
+from usvauv_mj.policies.resolve import ActorPolicy
 from usvauv_mj.safeio import OutputGuard, arg_int
-from usvauv_mj.td3_policy import ActorPolicy, NumpyActor, load_actor
 from usvauv_mj.wrappers.common import reseed
 
 if TYPE_CHECKING:
@@ -91,7 +92,7 @@ def auto_jobs(n_auvs: list[int], seas: list[str], seed: int) -> list[tuple]:
     Raises:
         ValueError: a malformed manifest.
     """
-    from usvauv_mj.shipped_policies import policy_for
+    from usvauv_mj.policies.manifest import policy_for
 
     jobs = []
     for n in n_auvs:
@@ -207,9 +208,9 @@ def _play_unit(unit: tuple) -> tuple[int, int, dict]:
 
 
 def _hide_no_display_warning() -> None:
-    # without MUJOCO_GL, dm_control tries GLFW first, which warns on a machine without a
-    # display even when nothing is rendered (usvauv-mj hides it the same way)
-    warnings.filterwarnings("ignore", message=r".*DISPLAY environment variable is missing")
+    import usvauv_mj
+
+    usvauv_mj.hide_no_display_warning()
 
 
 def _init_worker() -> None:

@@ -41,8 +41,8 @@ import numpy as np
 
 from usvauv_mj.control.allocation import USV_CRUISE_SPEED_M_S
 from usvauv_mj.domain import DOMAIN, MAX_AUVS
+from usvauv_mj.features import Feature, Layout
 from usvauv_mj.suite.actions import V_MAX_M_S
-from usvauv_mj.suite.observations import Feature, Layout
 
 __all__ = ["STATE_TASK", "STATE_AUV", "STATE_USV", "STATE_NODE", "state_dim",
            "state_layout", "global_state", "global_state_reference"]

@@ -181,10 +181,6 @@ class Physics(dm_mujoco.Physics):
         return self.simulation.energy_j
 
     @property
-    def power_config(self) -> AuvPowerConfig:
-        return self.simulation.power
-
-    @property
     def failure(self) -> str | None:
         """Why the last step was rolled back (None: it was not)."""
         return None if self.simulation is None else self.simulation.failure
@@ -219,10 +215,6 @@ class Physics(dm_mujoco.Physics):
                       scene_callback=scene_callback)
 
     # -- named accessors ------------------------------------------------------------------
-    def auv_position(self, k: int) -> np.ndarray:
-        """True position of AUV k (m, world)."""
-        return self.data.ptr.xpos[self.index.auv_body[k]].copy()
-
     def auv_positions(self) -> np.ndarray:
         """True positions of all AUVs (N, 3) (m, world)."""
         return self.data.ptr.xpos[self.index.auv_body].copy()
@@ -588,9 +580,9 @@ class DataCollection(base.Task):
         prof[part] = prof.get(part, 0.0) + (time.perf_counter() - t0)
 
     def usv_view(self):
-        """What the USV knows now (:class:`usvauv_mj.suite.usv_agent.UsvView`): its GPS fix
+        """What the USV knows now (:class:`usvauv_mj.planning.usv_agent.UsvView`): its GPS fix
         and GPS velocity, its measured heading, the AUVs' estimates and their targets."""
-        from usvauv_mj.suite.usv_agent import UsvView
+        from usvauv_mj.planning.usv_agent import UsvView
 
         net, est = self.network, self.estimate
         has = net.target >= 0

@@ -22,6 +22,7 @@ from __future__ import annotations
 
 from typing import TYPE_CHECKING
 
+from usvauv_mj import GYMNASIUM_ID, GYMNASIUM_MULTI_ID
 from usvauv_mj.wrappers.common import make_dm_env, reseed
 from usvauv_mj.wrappers.layouts import INTERFACES, observation_layout, state_layout
 
@@ -31,9 +32,6 @@ if TYPE_CHECKING:
 __all__ = ["aec_env", "gymnasium_env", "make_dm_env", "multi_auv_env", "parallel_env",
            "reseed", "torchrl_env", "observation_layout", "state_layout", "INTERFACES",
            "GYMNASIUM_ID", "GYMNASIUM_MULTI_ID"]
-
-GYMNASIUM_ID = "usvauv_mj/DataCollection-v0"
-GYMNASIUM_MULTI_ID = "usvauv_mj/MultiAUV-v0"
 
 
 def parallel_env(n_auvs: int = 2, sea: str | SeaConfig = "extreme", usv_planner: str = "fim",
@@ -148,18 +146,3 @@ def multi_auv_env(n_auvs: int = 2, sea: str | SeaConfig = "extreme", usv_planner
                        render_mode=render_mode, observation=observation,
                        action_frame=action_frame, team_reward=team_reward, **task_kwargs)
 
-
-def _register_gymnasium() -> None:
-    """Registers :data:`GYMNASIUM_ID` and :data:`GYMNASIUM_MULTI_ID` with gymnasium when
-    gymnasium is installed."""
-    import importlib.util
-
-    if importlib.util.find_spec("gymnasium") is None:
-        return
-    from gymnasium.envs.registration import register, registry
-
-    # no max_episode_steps: the task's own time limit truncates (TaskConfig.episode_steps)
-    for env_id, cls in ((GYMNASIUM_ID, "DataCollectionEnv"),
-                        (GYMNASIUM_MULTI_ID, "MultiAuvEnv")):
-        if env_id not in registry:
-            register(id=env_id, entry_point=f"usvauv_mj.wrappers.gymnasium_api:{cls}")

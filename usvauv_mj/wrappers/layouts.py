@@ -69,7 +69,7 @@ def observation_layout(interface: str, observation: str | None = None,
         n_auvs: AUVs, 1..4 (``gymnasium`` has 1).
 
     Returns:
-        A :class:`~usvauv_mj.suite.observations.Layout`: ``layout.rows()`` is the ordered
+        A :class:`~usvauv_mj.features.Layout`: ``layout.rows()`` is the ordered
         ``(name, unit, slice)``; ``layout.slice("vx")`` / ``layout.index("vx")`` find an
         entry, ``layout.slice("mate1_")`` a block.
 

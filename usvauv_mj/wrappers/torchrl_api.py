@@ -120,7 +120,7 @@ class UsvAuvEnv(ArrayStepping, EnvBase):
     ==============================  ======  ==================================================
 
     ``env.observation_layout`` and ``env.state_layout`` name every entry of the observation
-    row and of the state (:class:`~usvauv_mj.suite.observations.Layout`).
+    row and of the state (:class:`~usvauv_mj.features.Layout`).
 
     Args:
         n_auvs: AUVs (agents), 1..4.

@@ -397,7 +397,7 @@ def test_eval_video_is_filmed_into_the_run_and_tensorboard(tmp_path):
 @pytest.mark.parametrize("command", [["sea", "--preset", "ideal", "--times", "0"],
                                      ["control-demo", "--seconds", "2"]])
 def test_commands_that_write_a_file_end_with_a_line_naming_it(tmp_path, capsys, command):
-    from usvauv_mj import cli
+    from usvauv_mj.apps import cli
 
     out = tmp_path / "x.png"
     assert cli.main([*command, "--out", str(out)]) == 0

@@ -27,6 +27,7 @@ _NUMBA_MODULES = (
     "hydro/water.py",
     "planning/de.py",
     "sensing/ping.py",
+    "suite/global_state.py",
     "suite/observations.py",
     "suite/step_kernel.py",
 )
@@ -98,6 +99,7 @@ def _build() -> None:
     try:
         env.reset()
         env.step(np.zeros((1, 2)))
+        env.task.global_state(env.physics)  # the global state's compiled pass
         sim = getattr(env.physics, "simulation", None)
         snap = getattr(sim, "snapshot", None)
         if snap is not None:

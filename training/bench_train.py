@@ -52,9 +52,11 @@ from usvauv_mj.threads import set_torch_threads
 
 from . import td3
 from .cli import make_config
+from .collector import Collector, thread_settings
 from .config import Config, n_members
 from .envs import hide_no_display_warning, make_env
 from .envs import obs_dim as obs_width
+from .networks import actor_weights
 from .reference import ReferenceTD3
 from .replay import fold_agents, make_replay_buffer
 
@@ -180,6 +182,51 @@ class UpdateBench:
                     rounds=len(ms["new"]))
 
 
+class ConcurrentBench:
+    """The loop's two parts at once but not in step: the collector's process steps the
+    environment (chunks of ``n`` steps with a fixed actor, as in the loop) while this process
+    runs updates back to back until the chunk is in. Each part's rate with the other one
+    running bounds the loop on the machine as it is at that moment (two busy processes on
+    its cores, whatever else runs there); the loop's share of that bound is what its own
+    hand-off costs. :meth:`rounds` before and after the loop, :meth:`result` the medians."""
+
+    def __init__(self, cfg: Config, n: int = 200) -> None:
+        set_torch_threads(cfg.optim.num_threads)
+        self.n = n
+        self.learner, self.sample = _learner_and_sampler(cfg, td3.TD3)
+        self.weights = actor_weights(self.learner.actor)
+        self.collector = Collector(cfg)
+        self.ms: dict[str, list] = {"env": [], "env_cpu": [], "upd": [], "upd_cpu": []}
+        self.collector.start(self.weights, 20, 0.1)  # warm-up: the first steps of a reset
+        for _ in range(20):
+            self.learner.update(self.sample())
+        self.collector.wait()
+
+    def rounds(self, k: int) -> None:
+        for _ in range(k):
+            self.collector.start(self.weights, self.n, 0.1)
+            t0, c0, updates = time.perf_counter(), time.thread_time(), 0
+            while not self.collector.ready():
+                self.learner.update(self.sample())
+                updates += 1
+            wall, cpu = time.perf_counter() - t0, time.thread_time() - c0
+            batch = self.collector.wait()
+            steps = len(batch["obs"])
+            self.ms["env"].append(batch["seconds"] / steps * 1e3)
+            self.ms["env_cpu"].append(batch["cpu_seconds"] / steps * 1e3)
+            self.ms["upd"].append(wall / max(updates, 1) * 1e3)
+            self.ms["upd_cpu"].append(cpu / max(updates, 1) * 1e3)
+
+    def result(self) -> dict:
+        med = statistics.median
+        return dict(env_ms=med(self.ms["env"]), env_cpu_ms=med(self.ms["env_cpu"]),
+                    update_ms=med(self.ms["upd"]), update_cpu_ms=med(self.ms["upd_cpu"]),
+                    collector_threads=self.collector.thread_settings())
+
+    def close(self) -> None:
+        self.collector.close()
+
+
 def bench_update(cfg: Config, rounds: int = 6, n: int = 100) -> dict:
     """:class:`UpdateBench`: ``rounds`` alternating rounds of ``n`` updates."""
     bench = UpdateBench(cfg, n)
@@ -203,11 +250,14 @@ def bench_env(cfg: Config, rounds: int = 3, n: int = 100) -> dict:
     rng = np.random.default_rng(0)
     k = env.n_agents
 
+    cpu = []
+
     def arrays() -> float:
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.thread_time()
         for _ in range(n):
             if env.step_arrays(rng.uniform(-1, 1, (k, 2)))[3]:
                 env.reset_arrays()
+        cpu.append(time.thread_time() - c0)
         return time.perf_counter() - t0
 
     def tensordicts() -> float:
@@ -231,6 +281,7 @@ def bench_env(cfg: Config, rounds: int = 3, n: int = 100) -> dict:
     bare_ms = timed(lambda: mujoco.mj_step(m, d, nstep=sub * 20), 5) / 20 * 1e3
     env.close()
     return dict(env_steps_per_s=rounds * n / sum(t_arr),
+                env_cpu_ms_per_step=sum(cpu) / (rounds * n) * 1e3,
                 torchrl_env_steps_per_s=rounds * n / sum(t_td),
                 tensordict_ms_per_step=statistics.median(
                     (b - a) / n * 1e3 for a, b in zip(t_arr, t_td, strict=True)),
@@ -290,11 +341,22 @@ def _round(a) -> dict:
         env_before = bench_env(cfg)
         upd_bench = UpdateBench(cfg)
         upd_bench.rounds(3)
-        s = td3.main(argv_train)
+        both = ConcurrentBench(cfg) if cfg.collector.async_collection else None
+        try:
+            if both:
+                both.rounds(2)
+            s = td3.main(argv_train)
+            if both:
+                both.rounds(2)
+                conc = both.result()
+        finally:
+            if both:
+                both.close()
         upd_bench.rounds(3)
         env_after = bench_env(cfg)
         upd = upd_bench.result()
     env = {k: (env_before[k] + env_after[k]) / 2 for k in env_before}
+    ph = s["loop_phases"]
     steps_per_s = s["steps_per_s_learning"]
     env_rate, upd_rate = env["env_steps_per_s"], upd["updates_per_s"]
     bare_rate = env["bare_physics_steps_per_s"]
@@ -336,7 +398,25 @@ def _round(a) -> dict:
         loop_steps_per_s_at_env_target=round(at_target, 1),
         loop_over_bare_physics_at_env_target=round(at_target / bare_rate, 3),
         projected_minutes_at_env_target=round(PAPER_FRAMES / at_target / 60.0, 1),
+        env_cpu_ms_per_step_alone=round(env["env_cpu_ms_per_step"], 3),
+        loop_env_ms_per_step=round(ph["env_ms"], 3),
+        loop_env_cpu_ms_per_step=round(ph["env_cpu_ms"], 3),
+        loop_update_ms=round(ph["update_ms"], 3),
+        loop_update_cpu_ms=round(ph["update_cpu_ms"], 3),
+        loop_wait_ms_per_step=round(ph["wait_ms"], 3),
+        loop_other_ms_per_step=round(ph["other_ms"], 3),
+        learner_threads=thread_settings(),
     )
+    if both:
+        conc_floor = 1e3 / max(conc["env_ms"], conc["update_ms"])
+        res.update(both_env_ms_per_step=round(conc["env_ms"], 3),
+                   both_env_cpu_ms_per_step=round(conc["env_cpu_ms"], 3),
+                   both_update_ms=round(conc["update_ms"], 3),
+                   both_update_cpu_ms=round(conc["update_cpu_ms"], 3),
+                   both_floor_steps_per_s=round(conc_floor, 1),
+                   loop_over_both_floor=round(steps_per_s / conc_floor, 2),
+                   both_floor_over_bare_physics=round(conc_floor / bare_rate, 3),
+                   collector_threads=conc["collector_threads"])
     print(f"env alone {env_rate:.0f} steps/s (before / after the loop: "
           f"{env_before['env_steps_per_s']:.0f} / {env_after['env_steps_per_s']:.0f}; "
           f"{res['env_over_bare_physics']:.2f} x the bare physics), update alone "
@@ -363,10 +443,31 @@ def _round(a) -> dict:
     print(f"baseline: the slower part alone ({slower}) bounds the loop at "
           f"{floor:.0f} steps/s -> {res['floor_minutes_paper_protocol']:.0f} min "
           f"at best; the loop reaches {res['loop_over_floor']:.2f} of it")
+    print(f"in the loop, per step: the collector's env {ph['env_ms']:.3f} ms "
+          f"({ph['env_cpu_ms']:.3f} ms of CPU; alone {res['env_cpu_ms_per_step_alone']:.3f}), "
+          f"the update {ph['update_ms']:.3f} ms ({ph['update_cpu_ms']:.3f} ms of CPU; alone "
+          f"{res['cpu_ms_per_update']:.3f}); the learner waited {ph['wait_ms']:.3f} ms for the "
+          f"collector and stored / handed out chunks for {ph['other_ms']:.3f} ms")
+    if both:
+        print(f"both parts at once, not in step (before / after the loop): env "
+              f"{res['both_env_ms_per_step']:.3f} ms per step "
+              f"({res['both_env_cpu_ms_per_step']:.3f} ms of CPU), update "
+              f"{res['both_update_ms']:.3f} ms ({res['both_update_cpu_ms']:.3f} ms of CPU) -> "
+              f"they bound the loop at {res['both_floor_steps_per_s']:.0f} steps/s = "
+              f"{res['both_floor_over_bare_physics']:.2f} of the bare physics; the loop "
+              f"reaches {res['loop_over_both_floor']:.2f} of it")
+        print(f"threads: learner {_threads_text(res['learner_threads'])}; collector "
+              f"{_threads_text(res['collector_threads'])}")
     print(f"with the env at 2 x the bare physics ({env_target:.0f} steps/s) the loop would run "
           f"at ~{at_target:.0f} steps/s = {res['loop_over_bare_physics_at_env_target']:.2f} of "
           f"the bare physics -> {res['projected_minutes_at_env_target']:.0f} min")
     return res
+
+
+def _threads_text(t: dict) -> str:
+    pools = ", ".join(f"{k} {v}" for k, v in sorted(t["pools"].items()))
+    return (f"torch {t['torch_threads']} (inter-op {t['torch_interop_threads']})"
+            + (f", {pools}" if pools else ""))
 
 
 if __name__ == "__main__":

@@ -5,8 +5,10 @@ never cross an episode end, so episode ends are clean checkpoint points. Explora
 
 from __future__ import annotations
 
+import contextlib
 import multiprocessing as mp
 import os
+import sys
 import time
 
 import numpy as np
@@ -17,7 +19,17 @@ from usvauv_mj.threads import set_torch_threads
 from .config import Config, EnvConfig
 from .envs import hide_no_display_warning, make_env
 
-__all__ = ["Collector", "make_collector", "make_exploration"]
+__all__ = ["Collector", "make_collector", "make_exploration", "WORKER_THREADS_ENV",
+           "thread_settings"]
+
+WORKER_THREADS_ENV = {"OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1",
+                      "MKL_NUM_THREADS": "1"}
+"""The thread pools of the collector process: one thread each (OpenMP: torch's intra-op
+pool; OpenBLAS: NumPy's; MKL: torch's products), in the environment it is spawned with, so
+that they hold from its first import of NumPy and torch (a spawned process imports them
+again before any of its code runs, and NumPy sizes its OpenBLAS pool at import). It steps
+one environment, whose products are small; a second thread would only contend for the core
+of the learner, which runs the updates at the same time."""
 
 
 def make_exploration(cfg: Config):
@@ -65,7 +77,8 @@ class _Collector:
     def collect(self, weights, head, n_steps: int, sigma: float) -> dict:
         """Up to ``n_steps`` steps (fewer at an episode end) with the actor ``weights``:
         Gaussian exploration noise of std ``sigma`` (the paper explores with it from the
-        start), or the actor's own sampling for SAC."""
+        start), or the actor's own sampling for SAC. The chunk's ``seconds`` and
+        ``cpu_seconds`` are its wall and CPU time (this process's, all threads)."""
         actor = NumpyActor(weights, head=head, meta={"shared": len(weights[0][0]) == 1})
         env, n = self.env, self.env.n_agents
         buf = self._buffers(n_steps)
@@ -73,7 +86,7 @@ class _Collector:
         next_b, term_b, serv_b = buf["next_obs"], buf["terminated"], buf["servicing"]
         episodes = []
         t = 0
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         while t < n_steps:
             if self.obs is None:
                 self.obs, self.servicing = env.reset_arrays()
@@ -101,7 +114,7 @@ class _Collector:
         return dict(obs=obs_b[:t].copy(), act=act_b[:t].copy(), rew=rew_b[:t].copy(),
                     next_obs=next_b[:t].copy(), terminated=term_b[:t].copy(),
                     servicing=serv_b[:t].copy(), episodes=episodes,
-                    seconds=time.perf_counter() - t0)
+                    seconds=time.perf_counter() - t0, cpu_seconds=time.process_time() - c0)
 
     def get_state(self) -> dict:
         if self.obs is not None:
@@ -122,7 +135,6 @@ def _worker(conn, env_cfg, seed, stochastic):
     # Ctrl-C reaches the whole process group: the learner handles it and closes this worker
     # (which would otherwise die in recv() with a traceback of its own)
     signal.signal(signal.SIGINT, signal.SIG_IGN)
-    os.environ["OMP_NUM_THREADS"] = "1"
     try:
         os.nice(int(os.environ.get("USVAUV_COLLECTOR_NICE", "0")))
     except OSError:
@@ -145,6 +157,8 @@ def _worker(conn, env_cfg, seed, stochastic):
                 res = col.get_state()
             elif cmd == "set_state":
                 res = col.set_state(arg)
+            elif cmd == "threads":
+                res = thread_settings()
             elif cmd == "close":
                 conn.send(("ok", None))
                 return
@@ -153,6 +167,41 @@ def _worker(conn, env_cfg, seed, stochastic):
             conn.send(("ok", res))
         except Exception as exc:  # report to the learner rather than hang it
             conn.send(("error", _worker_error(exc, f"running {cmd!r}")))
+
+
+def thread_settings() -> dict:
+    """This process's thread pools: torch's intra- and inter-op thread counts (None without
+    torch imported), each native pool that ``threadpoolctl`` finds (``{"openblas": 1,
+    "openmp": 1, ...}``, empty without it) and the thread variables of
+    :data:`WORKER_THREADS_ENV` as set (None: unset)."""
+    torch = sys.modules.get("torch")
+    pools = {}
+    try:
+        from threadpoolctl import threadpool_info
+    except ImportError:  # an optional report: the settings themselves need no threadpoolctl
+        pass
+    else:
+        for info in threadpool_info():
+            pools[info["internal_api"]] = info["num_threads"]
+    return dict(torch_threads=torch.get_num_threads() if torch else None,
+                torch_interop_threads=torch.get_num_interop_threads() if torch else None,
+                pools=pools, env={k: os.environ.get(k) for k in WORKER_THREADS_ENV})
+
+
+@contextlib.contextmanager
+def _environment(values: dict):
+    """``os.environ`` with ``values`` set, restored after (what a process spawned inside
+    starts with)."""
+    old = {k: os.environ.get(k) for k in values}
+    os.environ.update(values)
+    try:
+        yield
+    finally:
+        for k, v in old.items():
+            if v is None:
+                os.environ.pop(k, None)
+            else:
+                os.environ[k] = v
 
 
 def _worker_error(exc: BaseException, doing: str) -> str:
@@ -166,7 +215,7 @@ def _worker_error(exc: BaseException, doing: str) -> str:
 
 
 class Collector:
-    """``start(actor, n, sigma)`` then ``wait()`` -> batch dict of NumPy arrays (obs, act,
+    """``start(weights, n, sigma)`` then ``wait()`` -> batch dict of NumPy arrays (obs, act,
     rew, next_obs, terminated, servicing: (T, N, ...)) and the finished episodes' metrics.
 
     Asynchronous: the environment steps in a spawned worker process while the caller learns
@@ -184,7 +233,8 @@ class Collector:
             self.conn, child = ctx.Pipe()
             self.proc = ctx.Process(target=_worker, args=(child, cfg.env, seed, stochastic),
                                     daemon=True)
-            self.proc.start()
+            with _environment(WORKER_THREADS_ENV):
+                self.proc.start()
             try:
                 self._recv()
             except BaseException:
@@ -221,12 +271,21 @@ class Collector:
             return self._recv()
         return getattr(self.local, cmd)(*(() if arg is None else (arg,)))
 
-    def start(self, actor: NumpyActor, n_steps: int, sigma: float) -> None:
-        arg = (actor.weights, self.head, n_steps, sigma)
+    def start(self, weights, n_steps: int, sigma: float) -> None:
+        """Collects up to ``n_steps`` steps with the actor ``weights`` (per layer ``(W, b)``
+        arrays, e.g. :func:`training.networks.actor_weights`, or a :class:`NumpyActor`),
+        in the worker while the caller goes on (asynchronous) or now."""
+        if isinstance(weights, NumpyActor):
+            weights = weights.weights
+        arg = (weights, self.head, n_steps, sigma)
         if self.async_:
             self._send(("collect", arg))
         else:
             self._result = self.local.collect(*arg)
+
+    def ready(self) -> bool:
+        """Whether :meth:`wait` would return at once (the chunk, or an error, is in)."""
+        return not self.async_ or self.conn.poll()
 
     def wait(self) -> dict:
         if self.async_:
@@ -239,6 +298,10 @@ class Collector:
 
     def set_state(self, state: dict) -> None:
         self._call("set_state", state)
+
+    def thread_settings(self) -> dict:
+        """:func:`thread_settings` of the process that steps the environment."""
+        return self._call("threads") if self.async_ else thread_settings()
 
     def close(self) -> None:
         if self.async_ and self.proc.is_alive():

@@ -20,12 +20,51 @@ from .collector import make_collector, make_exploration
 from .config import Config, n_agents
 from .convergence import make_convergence_monitor
 from .envs import obs_dim
-from .networks import export_actor, numpy_actor
+from .networks import actor_weights, export_actor, numpy_actor
 from .replay import fold_agents, make_replay_buffer
 from .train_log import json_safe, make_logger
 from .validation import make_validator
 
-__all__ = ["train"]
+__all__ = ["train", "LoopPhases"]
+
+
+class LoopPhases:
+    """Where the learning phase of this run's loop spent its time (not checkpointed: the
+    process's own timing): per chunk the learner's updates (wall and CPU time of its thread),
+    its wait for the collector and the rest of its chunk (storing, logging, the hand-off),
+    and the collector's stepping of the chunk (wall and CPU time of its process)."""
+
+    def __init__(self) -> None:
+        self.t = dict(wall_s=0.0, updates=0, update_s=0.0, update_cpu_s=0.0, wait_s=0.0,
+                      env_s=0.0, env_cpu_s=0.0, frames=0, chunks=0)
+
+    def add(self, wall_s: float, updates: int, update_s: float, update_cpu_s: float,
+            wait_s: float, batch: dict) -> None:
+        t = self.t
+        t["wall_s"] += wall_s
+        t["updates"] += updates
+        t["update_s"] += update_s
+        t["update_cpu_s"] += update_cpu_s
+        t["wait_s"] += wait_s
+        t["env_s"] += batch["seconds"]
+        t["env_cpu_s"] += batch.get("cpu_seconds", 0.0)
+        t["frames"] += len(batch["obs"])
+        t["chunks"] += 1
+
+    def summary(self) -> dict:
+        """The sums, and per environment step (ms): ``update_ms`` / ``update_cpu_ms`` (per
+        update), ``env_ms`` / ``env_cpu_ms``, ``wait_ms`` (the learner idle, waiting for the
+        collector), ``other_ms`` (the learner's chunk less its updates and its wait: while
+        it stores a chunk and hands the next one out, the collector has nothing to do)."""
+        t = dict(self.t)
+        f, u = t["frames"], t["updates"]
+        if f:
+            t.update(env_ms=t["env_s"] / f * 1e3, env_cpu_ms=t["env_cpu_s"] / f * 1e3,
+                     wait_ms=t["wait_s"] / f * 1e3, step_ms=t["wall_s"] / f * 1e3,
+                     other_ms=(t["wall_s"] - t["update_s"] - t["wait_s"]) / f * 1e3)
+        if u:
+            t.update(update_ms=t["update_s"] / u * 1e3, update_cpu_ms=t["update_cpu_s"] / u * 1e3)
+        return t
 
 
 def train(cfg: Config, args: argparse.Namespace, learner_factory) -> dict:
@@ -91,28 +130,32 @@ def train(cfg: Config, args: argparse.Namespace, learner_factory) -> dict:
                disable=not cfg.logger.progress_bar, desc=cfg.algorithm.upper())
     t_start = time.perf_counter() - c["wall_s"]
     ep_updates, ep_update_s, ep_losses = 0, 0.0, []
+    phases = LoopPhases()
     t_chunk = time.perf_counter()
     try:
         while not done():
             n = cfg.collector.frames_per_batch
             if col.total_frames > 0:
                 n = min(n, col.total_frames - c["frames"])
-            collector.start(numpy_actor(learner.actor, cfg), n, sigma_of(c["updates"]))
+            collector.start(actor_weights(learner.actor), n, sigma_of(c["updates"]))
             # learn while the worker steps the environment
-            t0 = time.perf_counter()
+            t0, cpu0 = time.perf_counter(), time.thread_time()
             k = int(c["owed"])
             for _ in range(k):
                 ep_losses.append(learner.update(sample()))
                 c["updates"] += 1
             c["owed"] -= k
             ep_updates += k
-            ep_update_s += time.perf_counter() - t0
-            c["learn_s"] += time.perf_counter() - t0
+            t1, cpu1 = time.perf_counter(), time.thread_time()
+            ep_update_s += t1 - t0
+            c["learn_s"] += t1 - t0
             batch = collector.wait()
+            t2 = time.perf_counter()
             if c["frames"] >= col.init_random_frames:
-                c["learning_wall_s"] += time.perf_counter() - t_chunk
+                c["learning_wall_s"] += t2 - t_chunk
                 c["learning_frames"] += len(batch["obs"])
-            t_chunk = time.perf_counter()
+                phases.add(t2 - t_chunk, k, t1 - t0, cpu1 - cpu0, t2 - t1, batch)
+            t_chunk = t2
             t = len(batch["obs"])
             buffer.extend(batch["obs"], batch["act"], batch["rew"], batch["next_obs"],
                           batch["terminated"])
@@ -186,7 +229,8 @@ def train(cfg: Config, args: argparse.Namespace, learner_factory) -> dict:
                    learning_frames=c["learning_frames"],
                    learning_wall_s=c["learning_wall_s"],
                    steps_per_s_learning=(c["learning_frames"] / c["learning_wall_s"]
-                                         if c["learning_wall_s"] else None))
+                                         if c["learning_wall_s"] else None),
+                   loop_phases=phases.summary())
     from usvauv_mj.safeio import atomic_write_text
 
     atomic_write_text(os.path.join(cfg.logger.output_dir, "summary.json"),  # JSON: no ±inf

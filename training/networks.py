@@ -23,7 +23,8 @@ the prior of ``optim.prior = greedy``."""
 
 __all__ = ["EnsembleLinear", "EnsembleMLP", "FusedAdam", "make_actor", "make_critic",
            "make_optimizer", "soft_update", "set_grads", "step_on", "td_step", "critic_input",
-           "mlp_forward", "mlp_backward", "numpy_actor", "export_actor", "load_actor_weights"]
+           "mlp_forward", "mlp_backward", "actor_weights", "numpy_actor", "export_actor",
+           "load_actor_weights"]
 
 
 NARROW = 8
@@ -412,13 +413,20 @@ def critic_input(obs: torch.Tensor, act: torch.Tensor, copies: int) -> torch.Ten
     return x.view(-1, *x.shape[2:])
 
 
+def actor_weights(actor: EnsembleMLP) -> list[tuple]:
+    """A copy of the actor's current layers as NumPy arrays: per layer ``(W (E, in, out),
+    b (E, out))``, float32 (what the collector steps with; :class:`NumpyActor` computes in
+    float64, to which float32 converts exactly)."""
+    with torch.no_grad():
+        return [(layer.weight.detach().numpy().copy(),
+                 layer.bias.detach().numpy()[:, 0, :].copy()) for layer in actor.layers]
+
+
 def numpy_actor(actor: EnsembleMLP, cfg: Config) -> NumpyActor:
     """The actor's current weights as a torch-free :class:`NumpyActor`."""
     from usvauv_mj.suite.usv_auv import RewardWeights
 
-    with torch.no_grad():
-        weights = [(layer.weight.detach().numpy().copy(),
-                    layer.bias.detach().numpy()[:, 0, :].copy()) for layer in actor.layers]
+    weights = actor_weights(actor)
     head = "tanh_gaussian" if cfg.algorithm == "sac" else "tanh"
     meta = dict(algorithm=cfg.algorithm, n_agents=n_members(cfg), n_auvs=cfg.env.n_auvs,
                 sea=cfg.env.sea, usv_planner=cfg.env.usv_planner,

@@ -29,7 +29,10 @@ class ReplayBuffer:
     def extend(self, obs, act, rew, next_obs, terminated) -> None:
         """Adds T transitions: obs/next_obs (T, N, D), act (T, N, 2), rew (T, N), term (T,)."""
         t = len(obs)
-        idx = (self.ptr + torch.arange(t)) % self.capacity
+        if self.ptr + t <= self.capacity:  # no wrap (every chunk but one per lap): slices
+            idx = slice(self.ptr, self.ptr + t)
+        else:
+            idx = (self.ptr + torch.arange(t)) % self.capacity
         self.obs[:, idx] = torch.as_tensor(obs, dtype=torch.float32).transpose(0, 1)
         self.next_obs[:, idx] = torch.as_tensor(next_obs, dtype=torch.float32).transpose(0, 1)
         self.act[:, idx] = torch.as_tensor(act, dtype=torch.float32).transpose(0, 1)

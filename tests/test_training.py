@@ -179,6 +179,10 @@ def test_td3_smoke_resume_exact_and_evaluate(tmp_path):
     s_full = json.load(open(os.path.join(full, "summary.json")))
     s_part = json.load(open(os.path.join(part, "summary.json")))
     assert s_full["updates"] == s_part["updates"] == 200 - 64
+    # the learning phase's own accounting: every learning chunk, the updates run during it
+    ph = s_full["loop_phases"]
+    assert ph["frames"] == s_full["learning_frames"] and ph["chunks"] >= 1
+    assert 0 < ph["updates"] <= s_full["updates"] and ph["env_cpu_s"] > 0
     a = np.load(os.path.join(full, "actor.npz"))
     b = np.load(os.path.join(part, "actor.npz"))
     for k in a.files:
@@ -227,3 +231,12 @@ def test_bench_train_prints_a_projection():
     assert res["products_per_update"] == 22
     assert res["loop_steps_per_s_at_env_target"] > 0
     assert "for the previous update (ratio" in out.stdout and "bare physics (MuJoCo" in out.stdout
+    # the parts at once bound the loop too; the loop's phases; both processes' threads
+    assert res["both_floor_steps_per_s"] == pytest.approx(
+        1e3 / max(res["both_env_ms_per_step"], res["both_update_ms"]), rel=0.01)
+    assert res["loop_over_both_floor"] == pytest.approx(
+        res["steps_per_s"] / res["both_floor_steps_per_s"], abs=0.01)
+    assert res["loop_env_cpu_ms_per_step"] > 0 and res["loop_update_cpu_ms"] > 0
+    assert res["collector_threads"]["torch_threads"] == 1
+    assert res["learner_threads"]["torch_threads"] == 1
+    assert "both parts at once" in out.stdout and "in the loop, per step" in out.stdout

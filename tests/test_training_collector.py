@@ -49,6 +49,10 @@ def test_the_collector_process_starts_with_one_thread_per_pool():
             time.sleep(0.01)
         batch = col.wait()
         assert len(batch["obs"]) == 10 and batch["cpu_seconds"] >= 0.0
+        assert batch["idle_seconds"] == 0.0  # its first chunk: nothing handed in before
+        col.start(networks.actor_weights(learner.actor), 5, 0.1)
+        second = col.wait()  # idle_seconds: since the first chunk went back
+        assert len(second["obs"]) == 5 and second["idle_seconds"] > 0.0
     finally:
         col.close()
     assert {k: os.environ.get(k) for k in names} == before
@@ -120,8 +124,9 @@ def test_the_loop_phases_add_up_per_step_and_per_update():
     ph = LoopPhases()
     assert ph.summary()["frames"] == 0 and "env_ms" not in ph.summary()
     obs = np.zeros((50, 2, 16))
-    ph.add(0.2, 50, 0.1, 0.09, 0.08, dict(obs=obs, seconds=0.18, cpu_seconds=0.15))
-    ph.add(0.3, 50, 0.1, 0.1, 0.15, dict(obs=obs, seconds=0.28, cpu_seconds=0.2))
+    ph.add(0.2, 50, 0.1, 0.09, 0.08, dict(obs=obs, seconds=0.18, cpu_seconds=0.15,
+                                          idle_seconds=0.01))
+    ph.add(0.3, 50, 0.1, 0.1, 0.15, dict(obs=obs, seconds=0.28, cpu_seconds=0.2))  # in-process
     s = ph.summary()
     assert (s["frames"], s["updates"], s["chunks"]) == (100, 100, 2)
     assert s["step_ms"] == pytest.approx(5.0) and s["env_ms"] == pytest.approx(4.6)
@@ -129,3 +134,4 @@ def test_the_loop_phases_add_up_per_step_and_per_update():
     assert s["update_ms"] == pytest.approx(2.0) and s["update_cpu_ms"] == pytest.approx(1.9)
     # the learner's chunk less its updates and its wait: storing and handing out
     assert s["other_ms"] == pytest.approx((0.5 - 0.2 - 0.23) / 100 * 1e3)
+    assert s["idle_ms"] == pytest.approx(0.1)

@@ -405,6 +405,7 @@ def _round(a) -> dict:
         loop_update_cpu_ms=round(ph["update_cpu_ms"], 3),
         loop_wait_ms_per_step=round(ph["wait_ms"], 3),
         loop_other_ms_per_step=round(ph["other_ms"], 3),
+        loop_collector_idle_ms_per_step=round(ph["idle_ms"], 3),
         learner_threads=thread_settings(),
     )
     if both:
@@ -447,7 +448,8 @@ def _round(a) -> dict:
           f"({ph['env_cpu_ms']:.3f} ms of CPU; alone {res['env_cpu_ms_per_step_alone']:.3f}), "
           f"the update {ph['update_ms']:.3f} ms ({ph['update_cpu_ms']:.3f} ms of CPU; alone "
           f"{res['cpu_ms_per_update']:.3f}); the learner waited {ph['wait_ms']:.3f} ms for the "
-          f"collector and stored / handed out chunks for {ph['other_ms']:.3f} ms")
+          f"collector and stored / handed out chunks for {ph['other_ms']:.3f} ms, the "
+          f"collector waited {ph['idle_ms']:.3f} ms between chunks")
     if both:
         print(f"both parts at once, not in step (before / after the loop): env "
               f"{res['both_env_ms_per_step']:.3f} ms per step "

@@ -78,7 +78,9 @@ class _Collector:
         """Up to ``n_steps`` steps (fewer at an episode end) with the actor ``weights``:
         Gaussian exploration noise of std ``sigma`` (the paper explores with it from the
         start), or the actor's own sampling for SAC. The chunk's ``seconds`` and
-        ``cpu_seconds`` are its wall and CPU time (this process's, all threads)."""
+        ``cpu_seconds`` are its wall and CPU time (this process's, all threads); from the
+        worker process, ``idle_seconds`` is the time it waited for this chunk's start since
+        it handed in the previous one."""
         actor = NumpyActor(weights, head=head, meta={"shared": len(weights[0][0]) == 1})
         env, n = self.env, self.env.n_agents
         buf = self._buffers(n_steps)
@@ -145,6 +147,7 @@ def _worker(conn, env_cfg, seed, stochastic):
         conn.send(("error", _worker_error(exc, "starting the environment")))
         return
     conn.send(("ready", None))
+    handed_in = None  # when the last chunk went back to the learner
     while True:
         try:
             cmd, arg = conn.recv()
@@ -152,7 +155,9 @@ def _worker(conn, env_cfg, seed, stochastic):
             return
         try:
             if cmd == "collect":
+                idle = 0.0 if handed_in is None else time.perf_counter() - handed_in
                 res = col.collect(*arg)
+                res["idle_seconds"] = idle
             elif cmd == "get_state":
                 res = col.get_state()
             elif cmd == "set_state":
@@ -165,6 +170,8 @@ def _worker(conn, env_cfg, seed, stochastic):
             else:
                 raise ValueError(f"unknown command {cmd!r}")
             conn.send(("ok", res))
+            if cmd == "collect":
+                handed_in = time.perf_counter()
         except Exception as exc:  # report to the learner rather than hang it
             conn.send(("error", _worker_error(exc, f"running {cmd!r}")))
 

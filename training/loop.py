@@ -32,11 +32,13 @@ class LoopPhases:
     """Where the learning phase of this run's loop spent its time (not checkpointed: the
     process's own timing): per chunk the learner's updates (wall and CPU time of its thread),
     its wait for the collector and the rest of its chunk (storing, logging, the hand-off),
-    and the collector's stepping of the chunk (wall and CPU time of its process)."""
+    the collector's stepping of the chunk (wall and CPU time of its process) and the
+    collector's idle time before it (from handing in the previous chunk to receiving this
+    one's start)."""
 
     def __init__(self) -> None:
         self.t = dict(wall_s=0.0, updates=0, update_s=0.0, update_cpu_s=0.0, wait_s=0.0,
-                      env_s=0.0, env_cpu_s=0.0, frames=0, chunks=0)
+                      env_s=0.0, env_cpu_s=0.0, idle_s=0.0, frames=0, chunks=0)
 
     def add(self, wall_s: float, updates: int, update_s: float, update_cpu_s: float,
             wait_s: float, batch: dict) -> None:
@@ -48,20 +50,23 @@ class LoopPhases:
         t["wait_s"] += wait_s
         t["env_s"] += batch["seconds"]
         t["env_cpu_s"] += batch.get("cpu_seconds", 0.0)
+        t["idle_s"] += batch.get("idle_seconds", 0.0)
         t["frames"] += len(batch["obs"])
         t["chunks"] += 1
 
     def summary(self) -> dict:
         """The sums, and per environment step (ms): ``update_ms`` / ``update_cpu_ms`` (per
         update), ``env_ms`` / ``env_cpu_ms``, ``wait_ms`` (the learner idle, waiting for the
-        collector), ``other_ms`` (the learner's chunk less its updates and its wait: while
-        it stores a chunk and hands the next one out, the collector has nothing to do)."""
+        collector), ``other_ms`` (the learner's chunk less its updates and its wait: storing
+        a chunk, counting, logging, handing out the next), ``idle_ms`` (the collector idle
+        between chunks: the hand-off on the collector's side)."""
         t = dict(self.t)
         f, u = t["frames"], t["updates"]
         if f:
             t.update(env_ms=t["env_s"] / f * 1e3, env_cpu_ms=t["env_cpu_s"] / f * 1e3,
                      wait_ms=t["wait_s"] / f * 1e3, step_ms=t["wall_s"] / f * 1e3,
-                     other_ms=(t["wall_s"] - t["update_s"] - t["wait_s"]) / f * 1e3)
+                     other_ms=(t["wall_s"] - t["update_s"] - t["wait_s"]) / f * 1e3,
+                     idle_ms=t["idle_s"] / f * 1e3)
         if u:
             t.update(update_ms=t["update_s"] / u * 1e3, update_cpu_ms=t["update_cpu_s"] / u * 1e3)
         return t
@@ -131,13 +136,20 @@ def train(cfg: Config, args: argparse.Namespace, learner_factory) -> dict:
     t_start = time.perf_counter() - c["wall_s"]
     ep_updates, ep_update_s, ep_losses = 0, 0.0, []
     phases = LoopPhases()
+    def hand_out() -> None:
+        """Starts the next chunk with the actor as it is now."""
+        n = cfg.collector.frames_per_batch
+        if col.total_frames > 0:
+            n = min(n, col.total_frames - c["frames"])
+        collector.start(actor_weights(learner.actor), n, sigma_of(c["updates"]))
+
+    handed_out = False  # the next chunk started already, as soon as the previous one came in
     t_chunk = time.perf_counter()
     try:
         while not done():
-            n = cfg.collector.frames_per_batch
-            if col.total_frames > 0:
-                n = min(n, col.total_frames - c["frames"])
-            collector.start(actor_weights(learner.actor), n, sigma_of(c["updates"]))
+            if not handed_out:
+                hand_out()
+            handed_out = False
             # learn while the worker steps the environment
             t0, cpu0 = time.perf_counter(), time.thread_time()
             k = int(c["owed"])
@@ -157,10 +169,17 @@ def train(cfg: Config, args: argparse.Namespace, learner_factory) -> dict:
                 phases.add(t2 - t_chunk, k, t1 - t0, cpu1 - cpu0, t2 - t1, batch)
             t_chunk = t2
             t = len(batch["obs"])
-            buffer.extend(batch["obs"], batch["act"], batch["rew"], batch["next_obs"],
-                          batch["terminated"])
             before = c["frames"]
             c["frames"] += t
+            if not batch["episodes"] and not done():
+                # within an episode (no logs, validation or checkpoint to come), the next
+                # chunk leaves before this one is stored: the same weights, sigma and length
+                # as at the top of the loop (no update in between), and the collector does
+                # not wait while the learner stores and counts
+                hand_out()
+                handed_out = True
+            buffer.extend(batch["obs"], batch["act"], batch["rew"], batch["next_obs"],
+                          batch["terminated"])
             learn_frames = max(0, c["frames"] - max(before, col.init_random_frames))
             c["owed"] += learn_frames * cfg.optim.utd_ratio
             c["ep_return"] = c.get("ep_return", 0.0) + float(batch["rew"].sum())

@@ -57,8 +57,7 @@ def check_logger_config(lg, env) -> None:
                          f"{', '.join(BACKENDS)}{extra}")
     if len(set(b)) != len(b):
         raise ValueError(f"logger.backends = {b!r}; expected each name once")
-    from usvauv_mj.control.autopilot import AutopilotConfig
-    from usvauv_mj.rendering.video import VideoConfig, _divisors, check_camera
+    from usvauv_mj.rendering.video import VideoConfig, check_camera, check_tick_frame_rate
 
     size = lg.eval_video_size
     if (not isinstance(size, list) or len(size) != 2
@@ -72,12 +71,7 @@ def check_logger_config(lg, env) -> None:
             VideoConfig("eval_video.mp4", **kw)
         except ValueError as exc:
             raise ValueError(f"{name}: {exc}") from None
-    tick_hz = float(AutopilotConfig().rate_hz)
-    ratio = tick_hz / float(lg.eval_video_frame_rate_hz)
-    if ratio < 1 - 1e-9 or abs(ratio - round(ratio)) > 1e-9:
-        raise ValueError(f"logger.eval_video_frame_rate_hz = {lg.eval_video_frame_rate_hz!r}; "
-                         f"frames are taken at the autopilot's ticks ({tick_hz:g} Hz): "
-                         f"expected one of {_divisors(tick_hz)}")
+    check_tick_frame_rate("logger.eval_video_frame_rate_hz", lg.eval_video_frame_rate_hz)
     if env.agent == "usv" and lg.eval_video_frame_rate_hz == 1:
         # one frame per control step: the USV's steps are its decisions, several seconds each
         raise ValueError("logger.eval_video_frame_rate_hz = 1 with env.agent = 'usv': one "

@@ -150,7 +150,7 @@ class RunConfig:
             if not isinstance(getattr(self, name), bool):
                 raise ValueError(f"{name} = {getattr(self, name)!r}; expected True or False")
         if self.video is not None:
-            from usvauv_mj.rendering.video import VideoConfig, camera_choices
+            from usvauv_mj.rendering.video import VideoConfig, camera_choices, check_tick_frame_rate
 
             if self.video and not self.video.lower().endswith(".mp4"):
                 raise ValueError(f"video = {self.video!r}; expected a file name ending in .mp4 "
@@ -170,16 +170,7 @@ class RunConfig:
                     VideoConfig("x.mp4", **args)
                 except ValueError as exc:
                     raise ValueError(f"{name}: {exc}") from None
-            from usvauv_mj.control.autopilot import AutopilotConfig
-
-            tick_hz = AutopilotConfig().rate_hz  # the frames are taken at its ticks
-            ratio = tick_hz / self.video_frame_rate_hz
-            if ratio < 1 - 1e-9 or abs(ratio - round(ratio)) > 1e-9:
-                from usvauv_mj.rendering.video import _divisors
-
-                raise ValueError(f"video_frame_rate_hz = {self.video_frame_rate_hz!r}; "
-                                 f"expected a rate that divides the autopilot's {tick_hz:g} Hz "
-                                 f"({_divisors(tick_hz)})")
+            check_tick_frame_rate("video_frame_rate_hz", self.video_frame_rate_hz)
             from usvauv_mj.safeio import check_output_file
 
             for path in self.video_paths(None):  # refused before anything is simulated

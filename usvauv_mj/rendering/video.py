@@ -327,6 +327,22 @@ class VideoRecorder:
             self._tmp.unlink(missing_ok=True)
 
 
+def check_tick_frame_rate(name: str, frame_rate_hz: float) -> None:
+    """Refuses a frame rate that does not divide the autopilot's tick rate (frames are taken
+    at its ticks, :class:`~usvauv_mj.control.autopilot.AutopilotConfig`).
+
+    Raises:
+        ValueError: naming ``name``, the value and the rates that divide the ticks.
+    """
+    from usvauv_mj.control.autopilot import AutopilotConfig
+
+    tick_hz = float(AutopilotConfig().rate_hz)
+    ratio = tick_hz / float(frame_rate_hz)
+    if ratio < 1 - 1e-9 or abs(ratio - round(ratio)) > 1e-9:
+        raise ValueError(f"{name} = {frame_rate_hz!r}; frames are taken at the autopilot's "
+                         f"ticks ({tick_hz:g} Hz): expected one of {_divisors(tick_hz)}")
+
+
 def _divisors(rate_hz: float) -> str:
     """The frame rates that divide an autopilot rate, for an error message."""
     n = round(rate_hz)

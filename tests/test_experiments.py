@@ -174,6 +174,36 @@ def test_table5_takes_the_rl_usv_planners_when_the_runner_has_them(monkeypatch):
     assert t5.paired_metrics[0] == "positioning error (m)"  # Fig. 11's claim
 
 
+def test_table5_command_is_experiment_table5_with_the_same_options():
+    """``usvauv-mj table5`` is an alias: the parsed options are those of ``experiment
+    table5`` (its spec, rows and statistics are the experiment's; only ``--seeds``, of the
+    training grids, is not offered)."""
+    from usvauv_mj.apps.cli import build_parser
+
+    opts = ["--budget", "smoke", "--episodes", "3", "--policy", "p.npz", "--out", "o",
+            "--records", "r", "--report", "--force", "--cpus", "1"]
+    alias = vars(build_parser().parse_args(["table5", *opts]))
+    full = vars(build_parser().parse_args(["experiment", "table5", *opts]))
+    assert alias.pop("command") == "table5" and full.pop("command") == "experiment"
+    assert alias == full
+    with pytest.raises(SystemExit):
+        build_parser().parse_args(["table5", "--seeds", "2"])
+
+
+def test_an_evaluation_episode_reports_the_tasks_own_positioning_error():
+    """The EKF error curve of an evaluation-only row, recomputed per step from the task's
+    records, averages to the task's own positioning metric; its raw fixes are worse."""
+    from usvauv_mj.apps.experiments import tasks
+    from usvauv_mj.policies.manifest import policy_for
+
+    out = tasks.evaluation_episode(policy_for(2).path, 2, "extreme", "fixed_center",
+                                   {"criterion": "aopt"}, 12, 200000, False)
+    m, ekf = out["metrics"], out["steps"]["ekf_m"]
+    assert m["steps"] == 12 and ekf.shape == (12,) and np.all(np.isfinite(ekf))
+    assert m["positioning_error_m"] == pytest.approx(float(np.mean(ekf)), rel=1e-9)
+    assert m["raw_error_m"] > m["positioning_error_m"] > 0.0
+
+
 def test_paired_comparison_counts_wins_in_the_metric_direction():
     a = Row("A", None, [0, 1, 2], [{"ARPT": 1.0, "EC (W)": 100.0}, {"ARPT": 0.0, "EC (W)": 90.0},
                                    {"ARPT": 2.0, "EC (W)": 300.0}], {})
@@ -250,25 +280,29 @@ COMMITTED_WITH_MATPLOTLIB = "3.11.2"
 
 
 @pytest.mark.parametrize("argv, out", [
-    (["table4", "--budget", "smoke", "--seeds", "1"], "results/table4/budget-smoke"),
-    (["fig10", "--budget", "smoke"], "results/fig10/eval-2x25")])
+    (["experiment", "table4", "--budget", "smoke", "--seeds", "1"],
+     "results/table4/budget-smoke"),
+    (["experiment", "fig10", "--budget", "smoke"], "results/fig10/eval-2x25"),
+    (["table5"], "results/table5")], ids=["table4-smoke", "fig10-smoke", "table5-alias"])
 def test_report_from_a_clone_rebuilds_the_committed_tables_byte_for_byte(tmp_path, argv, out):
     """The committed records (``results/records/``) are all ``--report`` needs: in a copy
     of them and of the committed outputs, as a fresh clone has them (no trial folders, no
-    Ray), it writes every table byte for byte, and every figure too (with the matplotlib that
-    drew them)."""
+    Ray), it writes every table that ``experiment`` made byte for byte, and every figure too
+    (with the matplotlib that drew them); ``usvauv-mj table5`` is ``experiment table5``."""
     import shutil
 
     import matplotlib
 
     shutil.copytree(ROOT / "results" / "records", tmp_path / "results" / "records")
     shutil.copytree(ROOT / out, tmp_path / out)
-    committed = {p.name: p.read_bytes() for p in (ROOT / out).iterdir()}
-    for p in (tmp_path / out).iterdir():
-        if p.suffix in (".md", ".csv", ".png"):
-            p.unlink()  # written again from the records alone
+    manifest = json.loads((ROOT / out / ".usvauv-mj-outputs.json").read_text())["files"]
+    committed = {p.name: p.read_bytes() for p in (ROOT / out).iterdir()
+                 if manifest.get(p.name, {}).get("command") == "experiment"}
+    for name in committed:
+        if name.endswith((".md", ".csv", ".png")):
+            (tmp_path / out / name).unlink()  # written again from the records alone
     env = {**_env(), "RAY_ADDRESS": "127.0.0.1:1"}  # nothing may start or join Ray
-    r = _cli("experiment", *argv, "--report", cwd=tmp_path, env=env)
+    r = _cli(*argv, "--report", cwd=tmp_path, env=env)
     assert r.returncode == 0, r.stderr
     assert "recorded; nothing run" in r.stderr
     names = [n for n in committed if n.endswith((".md", ".csv", ".png"))]

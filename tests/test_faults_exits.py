@@ -73,29 +73,18 @@ def _gone(pids: list[int], timeout: float = 10.0) -> bool:
 CLI = [sys.executable, "-m", "usvauv_mj.apps.cli"]
 
 
-@pytest.mark.parametrize("command,sig,group", [
-    ("evaluate", signal.SIGINT, True),
-    ("table5", signal.SIGTERM, False),
-    pytest.param("evaluate", signal.SIGTERM, False, marks=pytest.mark.slow),
-    pytest.param("table5", signal.SIGINT, True, marks=pytest.mark.slow),
-], ids=["evaluate-ctrl-c", "table5-sigterm", "evaluate-sigterm", "table5-ctrl-c"])
-def test_an_interrupted_command_with_workers_stops_them_quietly(tmp_path, command, sig,
-                                                                 group):
-    out, logs = tmp_path / "out", tmp_path / "logs"
-    if command == "evaluate":
-        argv = [*CLI, "evaluate", "--scripted", "greedy", "--n-auvs", "1", "--seas", "ideal",
-                "--planner", "fixed_center", "--episodes", "40", "--steps", "1000",
-                "--workers", "2", "--no-progress", "--out", str(out)]
-    else:
-        argv = [*CLI, "table5", "--episodes", "20", "--steps", "400", "--rows", "fixed origin",
-                "fixed centre", "--policy", "greedy", "--workers", "2", "--out", str(out),
-                "--log-dir", str(logs)]
+@pytest.mark.parametrize("sig,group", [(signal.SIGINT, True), (signal.SIGTERM, False)],
+                         ids=["evaluate-ctrl-c", "evaluate-sigterm"])
+def test_an_interrupted_command_with_workers_stops_them_quietly(tmp_path, sig, group):
+    out = tmp_path / "out"
+    argv = [*CLI, "evaluate", "--scripted", "greedy", "--n-auvs", "1", "--seas", "ideal",
+            "--planner", "fixed_center", "--episodes", "40", "--steps", "1000",
+            "--workers", "2", "--no-progress", "--out", str(out)]
     proc, err, kids = _interrupt(argv, sig, group)
     word = "interrupted" if sig == signal.SIGINT else "terminated (SIGTERM)"
-    lines = [ln for ln in err.strip().splitlines() if not ln.startswith(("table5: ", "  ["))
-             and "native kernels" not in ln]
+    lines = [ln for ln in err.strip().splitlines() if "native kernels" not in ln]
     assert proc.returncode == 128 + sig, err
-    assert lines == [f"usvauv-mj {command}: {word}"], err  # no worker traceback
+    assert lines == [f"usvauv-mj evaluate: {word}"], err  # no worker traceback
     assert "leaked" not in err and "Traceback" not in err
     assert _gone(kids), "worker processes outlived the command"
     left = [str(p.relative_to(tmp_path)) for p in tmp_path.rglob("*") if p.is_file()]

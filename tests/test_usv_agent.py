@@ -1,6 +1,6 @@
 """The USV as a learning agent (issue 16): observation, action bounds and both rewards against
 independent computations, the TorchRL environment, the learned planners td3_rs / td3_rd in
-suite.load and ``usvauv-mj run``, and Table V's bookkeeping."""
+suite.load and ``usvauv-mj run``."""
 
 from __future__ import annotations
 
@@ -315,61 +315,6 @@ def test_run_td3_planners_log_and_analyze_draws_the_comparison(usv_actors, tmp_p
     rep = analysis.analyze(logs, tmp_path / "fig11")
     assert [s.label for s in rep.summaries] == ["fim", "td3_rs", "td3_rd"]
     assert (tmp_path / "fig11" / "positioning_error.png").stat().st_size > 10_000
-
-
-# -- Table V --------------------------------------------------------------------------------------
-def test_table5_statistics_and_paired_tests(usv_actors, tmp_path):
-    import csv
-
-    from usvauv_mj.apps.table5 import TableConfig, run_row_episode, run_table
-
-    cfg = TableConfig(episodes=2, steps=12, rows=("FIM (aopt)", "fixed centre", "TD3-R/D"))
-    files = run_table(cfg, str(tmp_path / "t5"), str(tmp_path / "logs"))
-    names = {f.name for f in files}
-    assert {"table5.md", "table5.csv", "episodes.csv", "paired.md",
-            "fig11_positioning_error.png"} <= names
-    with open(tmp_path / "t5" / "episodes.csv") as f:
-        eps = list(csv.DictReader(f))
-    assert len(eps) == 6 and {e["seed"] for e in eps} == {"200000", "200001"}
-    with open(tmp_path / "t5" / "table5.csv") as f:
-        summary = {r["row"]: r for r in csv.DictReader(f)}
-    for row in cfg.rows:
-        v = [float(e["SDR_Mbps"]) for e in eps if e["row"] == row]
-        assert float(summary[row]["SDR_Mbps_mean"]) == pytest.approx(np.mean(v))
-        assert float(summary[row]["SDR_Mbps_std"]) == pytest.approx(np.std(v, ddof=1))
-    # the EKF error statistic is the task's own positioning metric (same estimates, same truth)
-    e = run_row_episode("fixed centre", 200000, cfg)
-    env = _env("fixed_center", steps=12, seed=200000, planner_kwargs={"criterion": "aopt"})
-    from usvauv_mj.apps.runner import run_episode
-    from usvauv_mj.policies.resolve import resolve_policy
-
-    m, _, _ = run_episode(env, resolve_policy("auto", 2, 200000)[0])
-    assert e["ekf_mean_m_0"] == pytest.approx(m["positioning_error_m"][0], rel=1e-9)
-    assert e["SDR_Mbps"] == m["SDR_Mbps"]
-    text = (tmp_path / "t5" / "paired.md").read_text()
-    assert "| fixed centre | EKF error, mean (m) | 2 |" in text
-    # `usvauv-mj analyze` on the rows' logs tells the FIM criteria apart (Fig. 11's legend)
-    from usvauv_mj.apps import analysis
-
-    rep = analysis.analyze(sorted((tmp_path / "logs").glob("*.mcap")), tmp_path / "fig11")
-    assert sorted(s.label for s in rep.summaries) == ["fim (aopt)", "fixed_center", "td3_rd"]
-    with pytest.raises(ValueError, match="rows ="):
-        TableConfig(rows=("magic",))
-
-
-def test_table5_resume_keeps_earlier_rows_and_refuses_other_settings(tmp_path):
-    from usvauv_mj.apps.table5 import TableConfig, read_episodes, run_table
-
-    out = str(tmp_path / "t5")
-    run_table(TableConfig(episodes=1, steps=5, rows=("fixed centre",)), out)
-    first = read_episodes(tmp_path / "t5" / "episodes.csv")
-    run_table(TableConfig(episodes=1, steps=5, rows=("fixed origin",)), out, resume=True)
-    both = read_episodes(tmp_path / "t5" / "episodes.csv")
-    assert [e["row"] for e in both] == ["fixed origin", "fixed centre"]
-    assert both[1] == first[0]  # kept as it was, not re-run
-    assert len(both[0]["auv_policy_sha256"]) == 64  # the shipped AUV actor, byte for byte
-    with pytest.raises(ValueError, match="another setting"):
-        run_table(TableConfig(episodes=1, steps=6, rows=("fixed origin",)), out, resume=True)
 
 
 # -- training (training/: the same loop, env.agent = usv) ----------------------------------------

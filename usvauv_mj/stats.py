@@ -5,8 +5,8 @@ one difference per seed, ``d_i = a_i − b_i``. :func:`paired_difference` report
 mean and sample standard deviation, the two-sided 95 % confidence interval of the mean from
 Student's t with n − 1 degrees of freedom (``mean ± t_{0.975, n−1} · std / √n``), the paired
 t-test's and the Wilcoxon signed-rank test's two-sided p-values (scipy), and on how many seeds
-``a`` is better in the metric's direction. ``usvauv-mj experiment`` (every table),
-``usvauv-mj table5`` and ``python -m training.paired`` all use it.
+``a`` is better in the metric's direction. ``usvauv-mj experiment`` (every table) and
+``python -m training.paired`` use it.
 """
 
 from __future__ import annotations

@@ -213,18 +213,6 @@ def _cmd_run(args: argparse.Namespace) -> int:
     return 0
 
 
-def _cmd_table5(args: argparse.Namespace) -> int:
-    """Paper Table V: the USV planners on the same held-out seeds (``usvauv_mj.apps.table5``)."""
-    from usvauv_mj.apps.native_build import ensure_built
-    from usvauv_mj.apps.table5 import TableConfig, run_from_args
-
-    TableConfig(episodes=args.episodes, seed=args.seed, steps=args.steps, n_auvs=args.n_auvs,
-                sea=args.sea, workers=args.workers,
-                rows=tuple(args.rows) if args.rows else TableConfig().rows)  # fail at once
-    ensure_built()
-    return run_from_args(args)
-
-
 def _size(text: str) -> tuple[int, int]:
     try:
         w, h = (int(v) for v in text.lower().split("x"))
@@ -420,7 +408,7 @@ def _add_render(sub) -> None:
 
 
 def _add_log_commands(sub) -> None:
-    """Adds what reads logs and tabulates episodes: analyze, table5, log repair."""
+    """Adds what reads logs: analyze, log repair."""
     p = sub.add_parser("analyze", help="metrics table and figures from MCAP logs")
     p.add_argument("logs", nargs="+", metavar="RUN.mcap", help="MCAP logs of usvauv-mj run")
     p.add_argument("--out", default=None, help="output folder (default: analysis/ beside the "
@@ -430,13 +418,6 @@ def _add_log_commands(sub) -> None:
                    help="replace files in --out that analyze did not make (e.g. a run's own "
                         "metrics.csv)")
     p.set_defaults(func=_cmd_analyze)
-
-    p = sub.add_parser("table5", help="paper Table V: FIM, fixed and learned USVs on the "
-                                      "same held-out seeds (and Fig. 11's logs)")
-    from usvauv_mj.apps.table5 import add_arguments as add_table5_arguments
-
-    add_table5_arguments(p)
-    p.set_defaults(func=_cmd_table5)
 
     p = sub.add_parser("log", help="log tools: repair")
     log_sub = p.add_subparsers(dest="log_command", required=True)
@@ -468,7 +449,7 @@ def _add_bench_and_train(sub) -> None:
 
 
 def _add_experiment(sub) -> None:
-    """Adds the paper's artefacts as Ray grids."""
+    """Adds the paper's artefacts as Ray grids, and ``table5``: ``experiment table5``."""
     p = sub.add_parser("experiment", help="the paper's tables and figures as Ray grids "
                                           "(needs the experiments and training extras)")
     p.add_argument("name", nargs="?", default=None,
@@ -476,11 +457,25 @@ def _add_experiment(sub) -> None:
                         "table6 or all (--list describes them)")
     p.add_argument("--list", action="store_true",
                    help="list the artefacts, their grid sizes and projected cost")
+    _add_experiment_options(p, seeds=True)
+    p.set_defaults(func=_cmd_experiment)
+
+    p = sub.add_parser("table5", help="paper Table V and Fig. 11: the USV planners on the "
+                                      "same held-out seeds (usvauv-mj experiment table5)",
+                       description="An alias of `usvauv-mj experiment table5`, with the same "
+                                   "options: nothing is trained, so --seeds does not apply.")
+    _add_experiment_options(p, seeds=False)
+    p.set_defaults(func=_cmd_experiment, name="table5", list=False, seeds="3")
+
+
+def _add_experiment_options(p: argparse.ArgumentParser, seeds: bool) -> None:
+    """The options of ``experiment``: its ``table5`` alias has all but ``--seeds``."""
     p.add_argument("--budget", default="paper",
                    help="paper (450 x 1000 steps, the default), smoke (seconds, for tests) "
                         "or a number of training episodes")
-    p.add_argument("--seeds", default="3",
-                   help="a count K (seeds 0..K-1, default 3) or a list, e.g. 0,4,7")
+    if seeds:
+        p.add_argument("--seeds", default="3",
+                       help="a count K (seeds 0..K-1, default 3) or a list, e.g. 0,4,7")
     p.add_argument("--out", default=None,
                    help="output folder (default results/<name>/, at a budget other than "
                         "the paper's results/<name>/budget-<K>/; with all, DIR/<name>/)")
@@ -507,7 +502,6 @@ def _add_experiment(sub) -> None:
     p.add_argument("--episodes", type=_int_in(1, 10_000), default=None,
                    help="evaluation-only artefacts: paired held-out episodes per row "
                         "(default 20; 2 with --budget smoke)")
-    p.set_defaults(func=_cmd_experiment)
 
 
 def _add_evaluate(sub) -> None:

@@ -309,9 +309,7 @@ def test_5_unbounded_work_is_refused_at_once(tmp_path, capsys, args, message):
 
 
 def test_5_library_entry_points_refuse_the_same_values(tmp_path):
-    from usvauv_mj.apps.control_demo import MAX_DURATION_S, step_responses
-
-    assert cli.CONTROL_DEMO_MAX_S == MAX_DURATION_S
+    from usvauv_mj.apps.control_demo import step_responses
     from usvauv_mj.apps.fim_plot import plot_fim_map
     from usvauv_mj.apps.sea_plot import plot_sea
 

@@ -18,6 +18,8 @@ import sys
 
 import numpy as np
 
+from usvauv_mj.apps.training_scripts import VALIDATION_SEED
+
 __all__ = ["profile", "main", "DISTANCE_BANDS_M"]
 
 DISTANCE_BANDS_M = (0.0, 5.0, 15.0, 40.0, math.inf)
@@ -74,7 +76,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--n-auvs", type=int, default=1)
     p.add_argument("--sea", default="ideal", choices=("ideal", "extreme"))
     p.add_argument("--episodes", type=int, default=5)
-    p.add_argument("--seed", type=int, default=100_000,
+    p.add_argument("--seed", type=int, default=VALIDATION_SEED,
                    help="first seed (default: the validation seeds, 100000..)")
     p.add_argument("--steps", type=int, default=1000)
     a = p.parse_args(argv)

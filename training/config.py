@@ -17,7 +17,7 @@ from dataclasses import dataclass, field
 
 # ALGORITHMS, the learners of training/ (td3.py, ddpg.py, sac.py): the one list, which the
 # command line reads without importing torch
-from usvauv_mj.apps.training_scripts import ALGORITHMS
+from usvauv_mj.apps.training_scripts import ALGORITHMS, VALIDATION_SEED
 
 __all__ = ["Config", "EnvConfig", "CollectorConfig", "ReplayBufferConfig", "NetworkConfig",
            "OptimConfig", "ExplorationConfig", "LoggerConfig", "ALGORITHMS", "SECTIONS",
@@ -168,7 +168,7 @@ class LoggerConfig:
     """Episodes between two deterministic validation rounds (0: never)."""
     validation_episodes: int = 2
     """Episodes per validation round (held-out seeds)."""
-    validation_seed: int = 100_000
+    validation_seed: int = VALIDATION_SEED
     """First held-out seed of validation (evaluation uses 200 000+)."""
     validation_metric: str = "ARPT"
     """Validation metric that selects ``best.pt`` (higher is better)."""

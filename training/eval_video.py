@@ -20,14 +20,14 @@ import sys
 
 import numpy as np
 
+from usvauv_mj.apps.training_scripts import EVAL_SEED
+
 from .config import Config
 from .envs import make_env
 
 __all__ = ["EVAL_SEED", "VIDEO_NAME", "LOGGED_FRAMES", "LOGGED_WIDTH", "video_problem",
            "eval_video_wanted", "film_eval_video", "record_eval_video"]
 
-EVAL_SEED = 200_000
-"""The first held-out evaluation seed (``evaluate.py``'s default ``--seed``)."""
 VIDEO_NAME = "eval_video.mp4"
 """The video's file in the run folder."""
 LOGGED_FRAMES = 200

@@ -38,6 +38,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from usvauv_mj.apps.runner import MAX_STEPS
+from usvauv_mj.apps.training_scripts import EVAL_SEED, SEA_LABEL
 from usvauv_mj.hydro.seas import SEA_PRESETS
 from usvauv_mj.planning.planner import RUN_PLANNERS
 from usvauv_mj.policies import SCRIPTED_POLICIES, make_policy
@@ -49,7 +50,6 @@ from usvauv_mj.wrappers.common import reseed
 if TYPE_CHECKING:
     from usvauv_mj.suite.usv_auv import RewardWeights
 
-SEA_LABEL = {"ideal": "ISC", "extreme": "ESC"}
 
 
 def actor_from_path(path: str) -> NumpyActor:
@@ -312,7 +312,7 @@ def main(argv=None) -> list[dict]:
                    "the paper-style table)")
     p.add_argument("--steps", type=arg_int(1, MAX_STEPS), default=1000,
                    help="steps per episode")
-    p.add_argument("--seed", type=arg_int(0, 2**32 - 1 - 10_000), default=200_000,
+    p.add_argument("--seed", type=arg_int(0, 2**32 - 1 - 10_000), default=EVAL_SEED,
                    help="first held-out seed")
     p.add_argument("--reward", default=None, help="reward of the ARPT column: the task's "
                    "default, 'paper' (eq. 24 literally) or JSON overrides")

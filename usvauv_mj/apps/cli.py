@@ -12,10 +12,6 @@ from usvauv_mj.apps.training_scripts import ALGORITHMS
 
 __all__ = ["main"]
 
-CONTROL_DEMO_MAX_S = 3600
-"""``usvauv_mj.apps.control_demo.MAX_DURATION_S``, here so that building the parser imports no
-simulation code (tested equal)."""
-
 hide_no_display_warning()
 
 
@@ -310,6 +306,7 @@ def _add_demo(sub) -> None:
 
 def _add_figure_commands(sub) -> None:
     """Adds the figure commands: sea, fim-map, control-demo."""
+    from usvauv_mj.apps.control_demo import MAX_DURATION_S
     from usvauv_mj.apps.fim_plot import add_fim_map_arguments, run_fim_map
     from usvauv_mj.apps.sea_plot import add_sea_arguments, run_sea
 
@@ -324,8 +321,8 @@ def _add_figure_commands(sub) -> None:
     p = sub.add_parser("control-demo", help="plot the autopilots' step responses")
 
     p.add_argument("--out", default="control.png", help="image path (default control.png)")
-    p.add_argument("--seconds", type=_int_in(1, CONTROL_DEMO_MAX_S), default=40,
-                   help=f"simulated seconds (1..{CONTROL_DEMO_MAX_S})")
+    p.add_argument("--seconds", type=_int_in(1, int(MAX_DURATION_S)), default=40,
+                   help=f"simulated seconds (1..{MAX_DURATION_S:g})")
     p.add_argument("--force", action="store_true",
                    help="replace --out even if this command did not make it")
     p.set_defaults(func=_cmd_control_demo)

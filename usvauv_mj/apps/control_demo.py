@@ -6,17 +6,15 @@ from pathlib import Path
 
 import numpy as np
 
-from usvauv_mj.control.autopilot import Autopilot
 from usvauv_mj.safeio import check_output_file, finite_number, save_figure
-from usvauv_mj.scene import SceneConfig
-from usvauv_mj.sim import Simulation
 
 __all__ = ["MAX_DURATION_S", "step_responses", "step_metrics", "usv_step_responses",
            "plot_control_demo"]
 
 MAX_DURATION_S = 3600.0
 """Longest demo (s of simulated time): ~1 min of computing here and ~3 MB of records; the
-step responses settle within 30 s."""
+step responses settle within 30 s. (The simulation is imported where it runs, so that the
+command line reads this bound without loading it.)"""
 
 
 def step_responses(duration_s: float = 40.0) -> dict[str, np.ndarray]:
@@ -32,6 +30,10 @@ def step_responses(duration_s: float = 40.0) -> dict[str, np.ndarray]:
     """
     duration_s = finite_number("duration_s", duration_s, 0.0, MAX_DURATION_S, lo_open=True,
                                unit="s")
+    from usvauv_mj.control.autopilot import Autopilot
+    from usvauv_mj.scene import SceneConfig
+    from usvauv_mj.sim import Simulation
+
     sim = Simulation(SceneConfig(n_auvs=3, auv_positions_m=(
         (40.0, 60.0, -30.0), (100.0, 60.0, -30.0), (160.0, 60.0, -30.0))))
     sim.reset()
@@ -72,6 +74,10 @@ def usv_step_responses(duration_s: float = 40.0) -> dict[str, np.ndarray]:
     """The USV in still water: a straight leg from rest (speed 0 -> cruise) and a 90 deg turn
     at cruise (waypoint abeam, 150 m away, after a 15 s straight run), the latter recorded as
     the heading error to the line of sight (the quantity its loop drives to 0)."""
+    from usvauv_mj.control.autopilot import Autopilot
+    from usvauv_mj.scene import SceneConfig
+    from usvauv_mj.sim import Simulation
+
     out = {}
     for case in ("speed", "heading"):
         sim = Simulation(SceneConfig(n_auvs=1))

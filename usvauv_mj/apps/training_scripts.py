@@ -14,12 +14,26 @@ import sys
 from pathlib import Path
 from types import ModuleType
 
-__all__ = ["ALGORITHMS", "training_dir", "load", "command", "load_script", "train",
-           "evaluate", "TRAINING_EXTRAS_HINT"]
+__all__ = ["ALGORITHMS", "SEA_LABEL", "VALIDATION_SEED", "EVAL_SEED", "training_dir", "load",
+           "command", "load_script", "train", "evaluate", "TRAINING_EXTRAS_HINT"]
 
 ALGORITHMS = ("td3", "ddpg", "sac")
 """The algorithms the training scripts train (``usvauv-mj train ALGORITHM``; the one list:
 the command line, the experiment specs and ``training/config.py`` read it)."""
+
+SEA_LABEL = {"ideal": "ISC", "extreme": "ESC"}
+"""The paper's names of the two sea presets in tables (ideal / extreme sea conditions), for
+``training/evaluate.py`` and the experiment specs."""
+
+VALIDATION_SEED = 100_000
+"""The first seed of the validation episodes (``training/config.py``'s
+``logger.validation_seed``). Training draws its episodes from the run's seed (0, 1, 2, ...),
+validation from 100 000 + i and every evaluation from :data:`EVAL_SEED` + i, i < 10 000:
+three disjoint ranges."""
+
+EVAL_SEED = 200_000
+"""The first held-out evaluation seed (``usvauv-mj evaluate --seed``, the evaluation video,
+the experiments' evaluations)."""
 
 TRAINING_EXTRAS_HINT = ("install the training extras: pip install 'usvauv_mj[training]' "
                         "(torch==2.13.0, the CPU wheel: docs/getting-started.md)")

@@ -27,7 +27,7 @@ import json
 import math
 from dataclasses import dataclass, field, replace
 
-from usvauv_mj.apps.training_scripts import ALGORITHMS
+from usvauv_mj.apps.training_scripts import ALGORITHMS, EVAL_SEED, SEA_LABEL
 
 __all__ = [
     "ALGORITHMS",
@@ -52,16 +52,11 @@ __all__ = [
     "STEPS_PER_S_LEARNING",
 ]
 
-EVAL_SEED = 200_000
-"""The first held-out evaluation seed (``training.evaluate``'s default; training uses the run's
-seed, validation 100 000 + i)."""
-
 BASELINES = ("greedy", "random")
 """The scripted AUV policies evaluated beside every trial's actor on the same episodes."""
 RECIPES = {"shared_prior": "td3_shared_prior.json"}
 """Training recipes (``training/config/<file>``, the training script's ``--config``): the
 project's shared TD3 with a greedy prior, the recipe of the shipped actors."""
-SEA_LABEL = {"ideal": "ISC", "extreme": "ESC"}
 
 STEPS_PER_S_LEARNING = 274.0
 """Env steps per second while learning, TD3 with the paper's settings, N = 2, on the 2-core

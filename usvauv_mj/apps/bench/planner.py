@@ -254,7 +254,7 @@ def compare_planners(
     Returns:
         ``{planner: {metric: (len(seeds),) array}}``.
     """
-    from scipy.stats import ttest_rel
+    from usvauv_mj.stats import paired_difference
 
     cfg = cfg if cfg is not None else ScenarioConfig()
     out: dict[str, dict[str, np.ndarray]] = {}
@@ -279,10 +279,10 @@ def compare_planners(
         first = planners[0]
         for spec in planners[1:]:
             a, b = out[first]["fix_err_m"], out[spec]["fix_err_m"]
-            p = ttest_rel(a, b).pvalue
+            p = paired_difference(a, b, higher_is_better=False)
             print(
                 f"{first} vs {spec}: fix error {a.mean():.3f} vs {b.mean():.3f} m, "
-                f"lower on {int(np.sum(a < b))}/{len(a)} seeds, paired t-test p = {p:.2e}"
+                f"lower on {p.better}/{p.n} seeds, paired t-test p = {p.p_t:.2e}"
             )
     return out
 

@@ -107,7 +107,7 @@ def test_every_reward_term_matches_an_independent_recomputation(case):
     """Each term of eq. 24 recomputed from what the test sees itself (true positions,
     buffers, the action, the thrusters' power at every tick), not from the task's code."""
     from usvauv_mj.control.thrusters import AuvPowerConfig
-    from usvauv_mj.suite.iout import NetworkConfig
+    from usvauv_mj.suite.sensor_network import NetworkConfig
 
     n = 2 if case == "greedy" else 3
     kw = {} if case == "greedy" else dict(network=NetworkConfig(capacity_units=1200.0))

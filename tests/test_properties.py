@@ -39,7 +39,7 @@ from usvauv_mj.sensing.ekf import AuvEkfConfig
 from usvauv_mj.sensing.navigation import AuvNavConfig, UsvNavConfig
 from usvauv_mj.sensing.usbl import UsblConfig
 from usvauv_mj.suite.actions import check_action
-from usvauv_mj.suite.iout import NetworkConfig, UplinkConfig
+from usvauv_mj.suite.sensor_network import NetworkConfig, UplinkConfig
 from usvauv_mj.suite.usv_auv import RewardWeights, TaskConfig
 
 # The default suite draws the same 60 examples per test every run (reproducible);

@@ -130,7 +130,7 @@ def test_domain_is_validated_and_shared():
         Domain(depth_m=0.0)
     from usvauv_mj.hydro.fdm import ShallowWaterConfig as FdmConfig
     from usvauv_mj.planning.planner import DEFAULT_AREA
-    from usvauv_mj.suite.iout import NetworkConfig
+    from usvauv_mj.suite.sensor_network import NetworkConfig
 
     assert DEFAULT_AREA == DOMAIN.area
     assert (FdmConfig().length_x_m, FdmConfig().depth_m) == (DOMAIN.x_m, DOMAIN.depth_m)

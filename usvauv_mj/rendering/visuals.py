@@ -20,9 +20,9 @@ the generated relief of :mod:`usvauv_mj.scene.seabed`; the nodes stand on it
 (:meth:`SceneVisuals.seabed_height`).
 
 The scene's source of task state is duck-typed: anything with ``network`` (a
-:class:`usvauv_mj.suite.iout.SensorNetwork`), ``sea`` (an ocean provider) and optionally
-``servicing`` (the :class:`~usvauv_mj.suite.usv_auv.DataCollection` task has them). Without a
-source only the model is drawn (flat sea at z = 0).
+:class:`usvauv_mj.suite.sensor_network.SensorNetwork`), ``sea`` (an ocean provider) and
+optionally ``servicing`` (the :class:`~usvauv_mj.suite.usv_auv.DataCollection` task has
+them). Without a source only the model is drawn (flat sea at z = 0).
 """
 
 from __future__ import annotations

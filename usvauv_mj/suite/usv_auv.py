@@ -38,8 +38,8 @@ and E_k the electrical energy of AUV k over the step in J (its T200s plus hotel 
 
 The task is assembled from parts, each in its own module: the action mapping
 (:mod:`~usvauv_mj.suite.actions`), the reward terms (:mod:`~usvauv_mj.suite.reward`), the
-sensor network and its upload protocol (:mod:`~usvauv_mj.suite.iout`), the episode metrics
-(:mod:`~usvauv_mj.suite.metrics`) and the typed per-step record it emits
+sensor network and its upload protocol (:mod:`~usvauv_mj.suite.sensor_network`), the episode
+metrics (:mod:`~usvauv_mj.suite.metrics`) and the typed per-step record it emits
 (:mod:`~usvauv_mj.suite.record`, ``task.last_record``). The physics below it is one
 :class:`~usvauv_mj.sim.Simulation`.
 """
@@ -78,7 +78,6 @@ from usvauv_mj.sensing import (
 from usvauv_mj.sensing.ping import UsblPing, ping_reference
 from usvauv_mj.sim import Simulation, place_on_surface
 from usvauv_mj.suite.actions import V_MAX_M_S, V_MIN_M_S, action_to_command, check_action
-from usvauv_mj.suite.iout import NetworkConfig, SensorNetwork, UplinkConfig, Uploads
 from usvauv_mj.suite.metrics import EpisodeMetrics
 from usvauv_mj.suite.observations import (
     OBSERVATIONS,
@@ -92,6 +91,7 @@ from usvauv_mj.suite.observations import (
 )
 from usvauv_mj.suite.record import StepRecord
 from usvauv_mj.suite.reward import REWARD_TERMS, RewardWeights
+from usvauv_mj.suite.sensor_network import NetworkConfig, SensorNetwork, UplinkConfig, Uploads
 from usvauv_mj.suite.step_kernel import step_bookkeeping
 
 __all__ = [

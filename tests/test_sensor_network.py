@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from usvauv_mj.suite.iout import (
+from usvauv_mj.suite.sensor_network import (
     NetworkConfig,
     SensorNetwork,
     UplinkConfig,
@@ -65,7 +65,7 @@ def test_the_uplink_rate_falls_with_distance_and_uses_linear_snr():
     r = uplink_rate_bps(np.array([20.0, 50.0, 200.0]))
     assert r[0] > r[1] > r[2] > 0
     cfg = UplinkConfig()
-    from usvauv_mj.suite.iout import uplink_snr_db
+    from usvauv_mj.suite.sensor_network import uplink_snr_db
 
     snr = uplink_snr_db(50.0, cfg)
     assert r[1] == pytest.approx(cfg.bandwidth_hz * math.log2(1 + 10 ** (snr / 10)), rel=1e-12)

@@ -37,6 +37,8 @@ from pathlib import Path
 
 import orjson
 
+from usvauv_mj.validate import FieldTypeError, check_field_types
+
 __all__ = [
     "MANIFEST",
     "FieldTypeError",
@@ -75,11 +77,6 @@ def _file_mode() -> int:
 
 
 _FILE_MODE = _file_mode()  # what open() would give (mkstemp makes 0600 files)
-
-
-class FieldTypeError(TypeError, ValueError):
-    """A configuration value of the wrong type. Both a ``TypeError`` and a ``ValueError``, so
-    callers that catch either (older code expects ``ValueError`` for any bad value) see it."""
 
 
 class OutputError(OSError):
@@ -481,98 +478,3 @@ def arg_int(lo: int, hi: int):
 
     parse.__name__ = "integer"
     return parse
-
-
-def check_field_types(obj) -> None:
-    """Checks every field of a config dataclass against its annotation, so that a wrong type
-    is a ``TypeError`` naming the field before any range check or arithmetic sees it.
-
-    ``float`` fields take a real number (not a bool), NaN never and infinity only where the
-    default is infinite; ``int`` fields an integer (not a bool); ``bool`` fields a bool;
-    ``str`` fields a string; ``tuple[float, ...]``-like fields a tuple or list of such
-    numbers; ``X | None`` also None. Other annotations are left to the class's own checks.
-
-    Raises:
-        TypeError: a value of the wrong type.
-        ValueError: NaN (or an unexpected infinity) in a float field.
-    """
-    import dataclasses
-    import typing
-
-    import numpy as np
-
-    hints = typing.get_type_hints(type(obj))
-    for f in dataclasses.fields(obj):
-        v = getattr(obj, f.name)
-        _check_value(f.name, v, hints.get(f.name), f.default, np)
-
-
-def _describe(hint) -> str:
-    import types
-    import typing
-
-    origin = typing.get_origin(hint)
-    if origin in (typing.Union, types.UnionType):
-        return " or ".join(_describe(a) for a in typing.get_args(hint))
-    if hint is type(None):
-        return "None"
-    if origin is tuple:
-        return "a tuple of numbers"
-    return {bool: "True or False", int: "an integer", float: "a finite number",
-            str: "a string"}.get(hint, f"a {getattr(hint, '__name__', hint)}")
-
-
-def _check_value(name: str, v, hint, default, np) -> None:
-    import dataclasses
-    import types
-    import typing
-
-    if hint is None:
-        return
-    origin = typing.get_origin(hint)
-    if origin in (typing.Union, types.UnionType):
-        args = typing.get_args(hint)
-        if v is None and type(None) in args:
-            return
-        errors = []
-        for member in (a for a in args if a is not type(None)):
-            try:
-                _check_value(name, v, member, default, np)
-                return  # one member of the union accepts it
-            except (TypeError, ValueError) as exc:
-                errors.append(exc)
-        if errors:
-            raise FieldTypeError(f"{name} = {v!r}; expected {_describe(hint)}") from None
-        return
-    if isinstance(hint, type) and dataclasses.is_dataclass(hint):
-        if not isinstance(v, hint):
-            raise FieldTypeError(f"{name} = {v!r}; expected a {hint.__name__}")
-    elif hint is bool:
-        if not isinstance(v, bool | np.bool_):
-            raise FieldTypeError(f"{name} = {v!r}; expected True or False")
-    elif hint is int:
-        if isinstance(v, bool | np.bool_) or not isinstance(v, numbers.Integral):
-            raise FieldTypeError(f"{name} = {v!r}; expected an integer")
-    elif hint is float:
-        if isinstance(v, bool | np.bool_) or not isinstance(v, numbers.Real):
-            raise FieldTypeError(f"{name} = {v!r}; expected a number")
-        infinite_ok = isinstance(default, numbers.Real) and math.isinf(default)
-        if math.isnan(v) or (math.isinf(v) and not infinite_ok):
-            raise ValueError(f"{name} = {v!r}; expected a finite number")
-    elif hint is str:
-        if not isinstance(v, str):
-            raise FieldTypeError(f"{name} = {v!r}; expected a string")
-    elif origin is tuple:
-        args = typing.get_args(hint)
-        if isinstance(v, np.ndarray):
-            v = v.tolist() if v.ndim else v
-        if not isinstance(v, tuple | list):
-            raise FieldTypeError(f"{name} = {v!r}; expected a tuple")
-        if len(args) == 2 and args[1] is Ellipsis:
-            elem = [args[0]] * len(v)
-        else:
-            if len(v) != len(args):
-                raise ValueError(f"{name} = {v!r}; expected {len(args)} values")
-            elem = list(args)
-        for i, (x, h) in enumerate(zip(v, elem, strict=True)):
-            _check_value(f"{name}[{i}]", x, h, None, np)

@@ -37,6 +37,11 @@ import numpy as np
 __all__ = [
     "BOUNDS_KEY",
     "Bounds",
+    "DEFAULT_MESSAGE",
+    "GOT",
+    "INVALID",
+    "MUST_BE",
+    "MUST_BE_FINITE",
     "FieldTypeError",
     "bounds",
     "check",
@@ -189,6 +194,15 @@ BOUNDS_KEY = "bounds"
 
 DEFAULT_MESSAGE = "{name} = {value!r}; expected {expected}"
 """How a :class:`Bounds` words a refusal unless it is given its own ``message``."""
+MUST_BE = "{name} = {value!r} must be {expected}"
+"""A refusal worded ``x = -1.0 must be in [0, 1]``."""
+MUST_BE_FINITE = "{name} = {number!r} must be finite and {expected}"
+"""A refusal worded as :func:`check_finite_positive` words it: ``x = 0.0 must be finite and
+> 0``."""
+INVALID = "{name} = {value!r} is invalid: must be {expected}"
+"""A refusal worded as :func:`check` words it: ``x = 0.0 is invalid: must be > 0``."""
+GOT = "{name} must be {expected}, got {value}"
+"""A refusal worded ``x must be > 0, got 0.0``."""
 
 
 @dataclasses.dataclass(frozen=True)
@@ -200,9 +214,10 @@ class Bounds:
     ``None`` always passes (a field typed ``X | None`` may be unset). With ``each`` the
     constraint applies to every element of a sequence field, each named ``name[k]``.
 
-    The refusal is a ``ValueError(message.format(name=..., value=..., expected=...))``:
-    ``value`` is the value as given, ``expected`` is ``expected`` or, without it, the range in
-    words (``"> 0"``, ``"in [0, 1]"``, ``"one of a, b"``).
+    The refusal is a ``ValueError(message.format(name=..., value=..., number=...,
+    expected=...))``: ``value`` is the value as given, ``number`` the same as a float where it
+    is a real number (``0`` shows as ``0.0``), ``expected`` is ``expected`` or, without it, the
+    range in words (``"> 0"``, ``"in [0, 1]"``, ``"one of a, b"``).
     """
 
     gt: float | None = None
@@ -220,7 +235,7 @@ class Bounds:
     expected: str | None = None
     """What the message says is allowed (default: the range in words)."""
     message: str = DEFAULT_MESSAGE
-    """The refusal's format string, with ``{name}``, ``{value}`` and ``{expected}``."""
+    """The refusal's format string, with ``{name}``, ``{value}``, ``{number}``, ``{expected}``."""
 
     def __post_init__(self) -> None:
         if self.gt is not None and self.ge is not None:
@@ -284,7 +299,9 @@ class Bounds:
 
     def _check_one(self, name: str, value) -> None:
         if not self.admits(value):
-            raise ValueError(self.message.format(name=name, value=value,
+            number = (float(value) if isinstance(value, numbers.Real)
+                      and not isinstance(value, bool | np.bool_) else value)
+            raise ValueError(self.message.format(name=name, value=value, number=number,
                                                  expected=self.describe()))
 
 

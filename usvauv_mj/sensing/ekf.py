@@ -8,7 +8,14 @@ from dataclasses import dataclass
 import numpy as np
 
 from usvauv_mj.sensing.usbl import Usbl, UsblMeasurement
-from usvauv_mj.validate import check_finite_positive
+from usvauv_mj.validate import (
+    MUST_BE,
+    MUST_BE_FINITE,
+    check_finite_positive,
+    constrained,
+    positive,
+    validate_fields,
+)
 
 __all__ = ["AuvEkfConfig", "AuvEkf"]
 
@@ -17,30 +24,22 @@ __all__ = ["AuvEkfConfig", "AuvEkf"]
 class AuvEkfConfig:
     """Tuning of the per-AUV constant-velocity EKF."""
 
-    accel_noise_std_m_s2: float = 0.05
+    accel_noise_std_m_s2: float = positive(0.05, message=MUST_BE_FINITE)
     """Std of the white acceleration driving the constant-velocity model (m/s^2)."""
-    initial_velocity_std_m_s: float = 1.0
+    initial_velocity_std_m_s: float = positive(1.0, message=MUST_BE_FINITE)
     """Prior velocity std (m/s) at initialisation from the first fix."""
-    attitude_std_rad: float = math.radians(0.2)
+    attitude_std_rad: float = positive(math.radians(0.2), allow_zero=True, message=MUST_BE_FINITE)
     """Attitude error (rad) folded into the phase noise: ``sigma^2 + (2 pi f d / c)^2 s^2``."""
-    gps_std_m: float = 0.03
+    gps_std_m: float = positive(0.03, allow_zero=True, message=MUST_BE_FINITE)
     """USV position error (m) folded into the phase and range noise."""
-    gate_sigma: float = 5.0
+    gate_sigma: float = positive(5.0, message=MUST_BE_FINITE)
     """Innovations beyond this Mahalanobis distance (std units, chi2 with 3 dof) are rejected."""
-    max_rejections: int = 3
+    max_rejections: int = constrained(3, ge=1, message=MUST_BE, expected="an integer >= 1")
     """After this many consecutive rejected pings an AUV is re-initialised from its fix (a
     manoeuvre the constant-velocity model missed must not lock the filter out)."""
 
     def __post_init__(self) -> None:
-        from usvauv_mj.safeio import check_field_types
-
-        check_field_types(self)  # types first: a TypeError naming the field
-        for name in ("accel_noise_std_m_s2", "initial_velocity_std_m_s", "gate_sigma"):
-            check_finite_positive(name, float(getattr(self, name)))
-        if not (isinstance(self.max_rejections, int) and self.max_rejections >= 1):
-            raise ValueError(f"max_rejections = {self.max_rejections!r} must be an integer >= 1")
-        for name in ("attitude_std_rad", "gps_std_m"):
-            check_finite_positive(name, float(getattr(self, name)), allow_zero=True)
+        validate_fields(self)
 
 
 @dataclass

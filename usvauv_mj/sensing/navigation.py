@@ -11,7 +11,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from usvauv_mj.validate import check_finite_positive, check_vec3
+from usvauv_mj.validate import MUST_BE_FINITE, check_vec3, positive, validate_fields
 
 __all__ = ["GPS_PRESETS", "UsvNavConfig", "UsvNavSensors", "AuvNavConfig", "AuvNavSensors",
            "rotation_world_body"]
@@ -56,26 +56,20 @@ def rotation_world_body(rpy_rad: np.ndarray) -> np.ndarray:
 class UsvNavConfig:
     """Noise of the USV's own navigation sensors (white, independent per sample)."""
 
-    gps_horizontal_std_m: float = GPS_PRESETS["rtk"][0]
+    gps_horizontal_std_m: float = positive(GPS_PRESETS["rtk"][0], allow_zero=True,
+                                           message=MUST_BE_FINITE)
     """GNSS horizontal error std per axis (m); default RTK, see :data:`GPS_PRESETS`."""
-    gps_vertical_std_m: float = GPS_PRESETS["rtk"][1]
+    gps_vertical_std_m: float = positive(GPS_PRESETS["rtk"][1], allow_zero=True,
+                                         message=MUST_BE_FINITE)
     """GNSS vertical error std (m)."""
-    roll_pitch_std_rad: float = math.radians(0.1)
+    roll_pitch_std_rad: float = positive(math.radians(0.1), allow_zero=True,
+                                         message=MUST_BE_FINITE)
     """Roll and pitch error std (rad): 0.1 deg, a GNSS-aided MEMS AHRS in waves (0.05-0.1)."""
-    heading_std_rad: float = math.radians(0.3)
+    heading_std_rad: float = positive(math.radians(0.3), allow_zero=True, message=MUST_BE_FINITE)
     """Heading error std (rad): 0.3 deg, dual-antenna GNSS compass / MEMS AHRS (0.2-0.5)."""
 
     def __post_init__(self) -> None:
-        from usvauv_mj.safeio import check_field_types
-
-        check_field_types(self)  # types first: a TypeError naming the field
-        for name in (
-            "gps_horizontal_std_m",
-            "gps_vertical_std_m",
-            "roll_pitch_std_rad",
-            "heading_std_rad",
-        ):
-            check_finite_positive(name, float(getattr(self, name)), allow_zero=True)
+        validate_fields(self)
 
     @classmethod
     def preset(cls, gps: str = "rtk", **overrides: float) -> UsvNavConfig:
@@ -125,20 +119,16 @@ class UsvNavSensors:
 class AuvNavConfig:
     """Dead-reckoning sensors of every AUV, fused by the EKF."""
 
-    dvl_std_m_s: float = 0.02
+    dvl_std_m_s: float = positive(0.02, allow_zero=True, message=MUST_BE_FINITE)
     """DVL velocity-over-ground error std per axis (m/s): ~0.2-1 % of speed for a Nortek
     DVL1000-class unit, taken as 0.02 m/s."""
-    depth_std_m: float = 0.05
+    depth_std_m: float = positive(0.05, allow_zero=True, message=MUST_BE_FINITE)
     """Pressure depth error std (m): Bar30 +-2 mbar ~ 0.02 m; 0.05 m with calibration error."""
-    heading_std_rad: float = math.radians(1.0)
+    heading_std_rad: float = positive(math.radians(1.0), allow_zero=True, message=MUST_BE_FINITE)
     """AHRS heading error std (rad): 1 deg, the order of a MEMS AHRS's magnetic heading."""
 
     def __post_init__(self) -> None:
-        from usvauv_mj.safeio import check_field_types
-
-        check_field_types(self)  # types first: a TypeError naming the field
-        for name in ("dvl_std_m_s", "depth_std_m", "heading_std_rad"):
-            check_finite_positive(name, float(getattr(self, name)), allow_zero=True)
+        validate_fields(self)
 
 
 class AuvNavSensors:

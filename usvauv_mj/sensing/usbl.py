@@ -53,7 +53,17 @@ from usvauv_mj.sensing.acoustics import (
     transmission_loss_db,
 )
 from usvauv_mj.sensing.navigation import rotation_world_body
-from usvauv_mj.validate import check_finite_positive, check_points, check_vec3
+from usvauv_mj.validate import (
+    MUST_BE,
+    MUST_BE_FINITE,
+    Bounds,
+    check_points,
+    check_vec3,
+    constrained,
+    in_range,
+    positive,
+    validate_fields,
+)
 
 __all__ = [
     "USBL_FREQUENCIES_HZ",
@@ -100,69 +110,50 @@ def phase_difference_rad(
 class UsblConfig:
     """Parameters of the USBL array, the acoustic link and its noise model."""
 
-    frequencies_hz: tuple[float, ...] = USBL_FREQUENCIES_HZ
+    frequencies_hz: tuple[float, ...] = constrained(USBL_FREQUENCIES_HZ, gt=0, each=True,
+                                                    message=MUST_BE_FINITE)
     """Interrogation frequency of AUV k (Hz); paper Table II: 12/14/16/18 kHz."""
-    spacing_m: float = HYDROPHONE_SPACING_M
+    spacing_m: float = positive(HYDROPHONE_SPACING_M, message=MUST_BE_FINITE)
     """Hydrophone spacing ``d`` (m) along the array's x and y axes (paper Table II)."""
-    sound_speed_m_s: float = SOUND_SPEED_M_S
+    # Sea water: 1400-1600 m/s over the ocean's temperatures, salinities and depths
+    # (Medwin & Clay 1998, "Fundamentals of Acoustical Oceanography", ch. 3); the bounds
+    # leave a margin for fresh or unusual water.
+    sound_speed_m_s: float = constrained(
+        SOUND_SPEED_M_S, Bounds(gt=0, message=MUST_BE_FINITE),
+        Bounds(ge=1300.0, le=1700.0, expected="a sound speed of water in [1300, 1700] m/s"))
     """Speed of sound ``c`` (m/s), assumed known and uniform (paper Table II)."""
     source_level_db: float = 135.0
     """Source level (dB re 1 uPa at 1 m) of interrogation and reply (paper Table II)."""
-    spreading_factor: float = 2.0
+    spreading_factor: float = positive(2.0, message=MUST_BE_FINITE)
     """Geometric spreading exponent ``k`` (-): 2 = spherical (Urick 1983)."""
-    shipping_activity: float = 0.5
+    shipping_activity: float = in_range(0.0, 1.0, 0.5, message=MUST_BE)
     """Shipping factor ``s`` of the noise model in [0, 1] (Stojanovic 2007); 0.5 = moderate."""
-    wind_speed_m_s: float = 8.0
+    wind_speed_m_s: float = positive(8.0, allow_zero=True, message=MUST_BE_FINITE)
     """Wind speed (m/s) of the noise model; 8 m/s = Beaufort 5, sea state ~4."""
     directivity_index_db: float = 3.0
     """Directivity index (dB) of one baffled, downward-looking hydrophone (hemisphere: 3 dB)."""
-    bandwidth_hz: float = 2000.0
+    bandwidth_hz: float = positive(2000.0, message=MUST_BE_FINITE)
     """Receiver bandwidth ``B`` (Hz); 2 kHz = the spacing of the four FDMA channels."""
-    pulse_duration_s: float = 0.1
+    pulse_duration_s: float = positive(0.1, message=MUST_BE_FINITE)
     """Duration ``T`` (s) of the coded reply pulse; processing gain ``10 log10(B T)``."""
     detection_threshold_db: float = 10.0
     """Minimum post-processing SNR ``E/N0`` (dB) for a valid fix (below: no detection)."""
-    range_noise_floor_m: float = 0.05
+    range_noise_floor_m: float = positive(0.05, allow_zero=True, message=MUST_BE_FINITE)
     """Range error std (m) not due to SNR: sound-speed error, transponder turnaround jitter."""
-    phase_noise_floor_rad: float = 0.0
+    phase_noise_floor_rad: float = positive(0.0, allow_zero=True, message=MUST_BE_FINITE)
     """Phase-difference error std (rad) not due to SNR (array calibration), added in quadrature."""
     array_offset_body_m: tuple[float, float, float] = (0.0, 0.0, -0.3)
     """Array centre in the USV body frame (m): below the hull, under the GPS reference point."""
 
     def __post_init__(self) -> None:
-        from usvauv_mj.safeio import check_field_types
-
-        check_field_types(self)  # types first: a TypeError naming the field
+        validate_fields(self)  # types (the *_db fields finite), then each field's declared range
         if len(self.frequencies_hz) < 1:
             raise ValueError("frequencies_hz must hold at least one frequency")
-        for k, f in enumerate(self.frequencies_hz):
-            check_finite_positive(f"frequencies_hz[{k}]", float(f))
-        for name in (
-            "spacing_m",
-            "sound_speed_m_s",
-            "spreading_factor",
-            "bandwidth_hz",
-            "pulse_duration_s",
-        ):
-            check_finite_positive(name, float(getattr(self, name)))
-        for name in ("wind_speed_m_s", "range_noise_floor_m", "phase_noise_floor_rad"):
-            check_finite_positive(name, float(getattr(self, name)), allow_zero=True)
-        for name in ("source_level_db", "directivity_index_db", "detection_threshold_db"):
-            if not math.isfinite(float(getattr(self, name))):
-                raise ValueError(f"{name} = {getattr(self, name)!r} must be finite")
-        if not 0.0 <= self.shipping_activity <= 1.0:
-            raise ValueError(f"shipping_activity = {self.shipping_activity!r} must be in [0, 1]")
         if self.bandwidth_hz * self.pulse_duration_s < 1.0:
             raise ValueError(
                 f"bandwidth_hz * pulse_duration_s = {self.bandwidth_hz * self.pulse_duration_s!r}"
                 " must be >= 1 (a pulse cannot be shorter than 1/B)"
             )
-        # Sea water: 1400-1600 m/s over the ocean's temperatures, salinities and depths
-        # (Medwin & Clay 1998, "Fundamentals of Acoustical Oceanography", ch. 3); the bounds
-        # leave a margin for fresh or unusual water.
-        if not 1300.0 <= self.sound_speed_m_s <= 1700.0:
-            raise ValueError(f"sound_speed_m_s = {self.sound_speed_m_s!r}; expected a sound "
-                             "speed of water in [1300, 1700] m/s")
         f_max = max(self.frequencies_hz)
         if self.spacing_m >= self.sound_speed_m_s / (2.0 * f_max):
             raise ValueError(
@@ -170,12 +161,6 @@ class UsblConfig:
                 f"({self.sound_speed_m_s / (2.0 * f_max):.4f} m at {f_max:.0f} Hz and "
                 f"sound_speed_m_s = {self.sound_speed_m_s!r}) or the phase differences are "
                 "ambiguous"
-            )
-        if len(self.array_offset_body_m) != 3 or not all(
-            math.isfinite(v) for v in self.array_offset_body_m
-        ):
-            raise ValueError(
-                f"array_offset_body_m = {self.array_offset_body_m!r} must be 3 finite numbers"
             )
 
 

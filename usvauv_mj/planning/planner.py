@@ -20,6 +20,7 @@ from usvauv_mj.control.allocation import USV_CRUISE_SPEED_M_S
 from usvauv_mj.domain import DOMAIN
 from usvauv_mj.planning import de
 from usvauv_mj.planning.fim import (
+    CRITERIA,
     CRITERION_SENSE,
     _fim_entries,
     cost_from_fim,
@@ -34,7 +35,7 @@ from usvauv_mj.planning.usv_agent import (
     usv_observation,
 )
 from usvauv_mj.sensing import HYDROPHONE_SPACING_M, SOUND_SPEED_M_S, UsblConfig
-from usvauv_mj.validate import check_vec3
+from usvauv_mj.validate import MUST_BE, check_vec3, choice, constrained, validate_fields
 
 __all__ = [
     "DEFAULT_AREA",
@@ -113,30 +114,33 @@ class Planner(abc.ABC):
 class FimPlannerConfig:
     """Parameters of :class:`FimPlanner`."""
 
-    criterion: str = "aopt"
+    criterion: str = choice("aopt", CRITERIA, expected=", ".join(CRITERIA),
+                            message="unknown {name} {value!r}; known: {expected}")
     """Planning criterion, one of ``fim.CRITERIA`` (aopt gave the lowest positioning error)."""
-    nit: int = 24
+    nit: int = constrained(24, ge=1, message=MUST_BE, expected="an integer >= 1")
     """Differential-evolution generations (scipy ``maxiter``); paper: 6/12/18/24."""
-    popsize: int = 15
+    popsize: int = constrained(15, ge=2, message=MUST_BE, expected="an integer >= 2")
     """Population multiplier (scipy ``popsize``): 15 x 2 = 30 candidates per generation."""
-    max_speed_m_s: float = USV_CRUISE_SPEED_M_S
+    max_speed_m_s: float = constrained(USV_CRUISE_SPEED_M_S, gt=0, message=MUST_BE,
+                                       expected="finite and > 0")
     """USV speed (m/s) that bounds the reachable square between two replans: the guidance's
     cruise speed (:data:`~usvauv_mj.control.autopilot.USV_CRUISE_SPEED_M_S`)."""
-    replan_interval_s: float = 10.0
+    replan_interval_s: float = constrained(10.0, gt=0, message=MUST_BE, expected="finite and > 0")
     """Time between two optimisations (s); the waypoint is held in between."""
     area: Area = DEFAULT_AREA
     """Operating area ((x_min, x_max), (y_min, y_max)) (m)."""
     usbl: UsblConfig = field(default_factory=UsblConfig)
     """The USBL whose channels (AUV k: ``frequencies_hz[k]``), sound speed and hydrophone
     spacing the FIM models: the task hands in its own, so the two never disagree."""
-    sigma_rad: float = 0.02
+    sigma_rad: float = constrained(0.02, gt=0, message=MUST_BE, expected="finite and > 0")
     """Constant phase noise std (rad) of the FIM; it does not move the optimum."""
     polish: bool = False
     """Finish with L-BFGS-B (scipy ``polish``, both optimisers); off: DE alone meets the 1 m
     test, faster."""
-    init: str = "latinhypercube"
+    init: str = choice("latinhypercube", ("latinhypercube", "sobol", "halton", "random"),
+                       message=MUST_BE, expected="latinhypercube, sobol, halton or random")
     """scipy DE ``init`` strategy (``latinhypercube``, ``sobol``, ``halton``, ``random``)."""
-    optimiser: str = "native"
+    optimiser: str = choice("native", OPTIMISERS)
     """``native``: the DE as one compiled kernel (:func:`usvauv_mj.planning.de.solve`, about
     100 x faster); ``scipy``: ``scipy.optimize.differential_evolution``. The same algorithm
     and options; their random streams differ, so a seed gives each its own optimum."""
@@ -147,33 +151,8 @@ class FimPlannerConfig:
         return tuple(self.usbl.frequencies_hz)
 
     def __post_init__(self) -> None:
-        from usvauv_mj.safeio import check_field_types
-
-        check_field_types(self)  # types first: a TypeError naming the field
-        validate_criterion(self.criterion)
-        if not (isinstance(self.nit, (int, np.integer)) and self.nit >= 1):
-            raise ValueError(f"nit = {self.nit!r} must be an integer >= 1")
-        if not (isinstance(self.popsize, (int, np.integer)) and self.popsize >= 2):
-            raise ValueError(f"popsize = {self.popsize!r} must be an integer >= 2")
-        for name in (
-            "max_speed_m_s",
-            "replan_interval_s",
-            "sigma_rad",
-        ):
-            v = float(getattr(self, name))
-            if not (math.isfinite(v) and v > 0):
-                raise ValueError(f"{name} = {getattr(self, name)!r} must be finite and > 0")
+        validate_fields(self)  # the types (usbl a UsblConfig), then each field's range
         object.__setattr__(self, "area", _check_area(self.area))
-        if not isinstance(self.usbl, UsblConfig):
-            raise ValueError(f"usbl = {self.usbl!r}; expected a UsblConfig")
-        if self.init not in ("latinhypercube", "sobol", "halton", "random"):
-            raise ValueError(
-                f"init = {self.init!r} must be latinhypercube, sobol, halton or random"
-            )
-        if self.optimiser not in OPTIMISERS:
-            raise ValueError(
-                f"optimiser = {self.optimiser!r}; expected one of {', '.join(OPTIMISERS)}"
-            )
 
 
 def make_objective(

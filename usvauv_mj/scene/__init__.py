@@ -19,6 +19,7 @@ import numpy as np
 
 from usvauv_mj.domain import DOMAIN, MAX_AUVS, Domain
 from usvauv_mj.scene.world import add_world
+from usvauv_mj.validate import constrained, in_range, validate_fields
 
 __all__ = [
     "SceneConfig",
@@ -70,13 +71,14 @@ def _vehicle_file(vehicle: str) -> Path:
 class SceneConfig:
     """What goes into a scene."""
 
-    n_auvs: int = 2
+    n_auvs: int = constrained(2, ge=1, le=MAX_AUVS, expected=f"an integer in 1..{MAX_AUVS}")
     """Number of AUVs, 1..4."""
     auv_positions_m: tuple[tuple[float, float, float], ...] | None = None
     """Initial AUV positions (m, world); default: a 20 m circle round the centre, 30 m deep."""
     usv_position_m: tuple[float, float] = DOMAIN.center_xy
     """Initial horizontal USV position (m, world)."""
-    timestep_s: float = 0.01
+    timestep_s: float = in_range(1e-4, 0.05, 0.01, message="{name} = {value}; expected {expected}",
+                                 expected="1e-4 .. 0.05 s")
     """Physics timestep (s)."""
     auv_model: str = "bluerov2"
     usv_model: str = "usv"
@@ -90,11 +92,7 @@ class SceneConfig:
     (``usvauv-mj bench render``); a render copies the state into this twin."""
 
     def __post_init__(self) -> None:
-        from usvauv_mj.safeio import check_field_types
-
-        check_field_types(self)  # types first: a TypeError naming the field
-        if not isinstance(self.n_auvs, int | np.integer) or not 1 <= self.n_auvs <= MAX_AUVS:
-            raise ValueError(f"n_auvs = {self.n_auvs!r}; expected an integer in 1..{MAX_AUVS}")
+        validate_fields(self)  # the types, then n_auvs and timestep_s in range
         if self.auv_positions_m is not None:
             pos = np.asarray(self.auv_positions_m, dtype=float)
             if pos.shape != (self.n_auvs, 3) or not np.all(np.isfinite(pos)):
@@ -104,10 +102,6 @@ class SceneConfig:
             depth = self.domain.depth_m
             if np.any(pos[:, 2] >= 0) or np.any(pos[:, 2] <= -depth):
                 raise ValueError(f"AUV depths must lie in (-{depth}, 0) m, got {pos[:, 2]}")
-        if not 1e-4 <= self.timestep_s <= 0.05:
-            raise ValueError(f"timestep_s = {self.timestep_s}; expected 1e-4 .. 0.05 s")
-        if not isinstance(self.visuals, bool):
-            raise ValueError(f"visuals = {self.visuals!r}; expected True or False")
 
     def default_auv_positions(self) -> np.ndarray:
         if self.auv_positions_m is not None:

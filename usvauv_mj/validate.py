@@ -53,6 +53,7 @@ __all__ = [
     "constrained",
     "field_bounds",
     "in_range",
+    "integer_in",
     "positive",
     "validate_fields",
 ]
@@ -332,6 +333,11 @@ def in_range(lo: float, hi: float, default, *, lo_open: bool = False, hi_open: b
     lower = {"gt": lo} if lo_open else {"ge": lo}
     upper = {"lt": hi} if hi_open else {"le": hi}
     return constrained(default, **lower, **upper, **kw)
+
+
+def integer_in(lo: int, hi: int, default=dataclasses.MISSING, **kw) -> dataclasses.Field:
+    """An integer field in ``lo..hi``, refused as ``n = 0; expected an integer in 1..4``."""
+    return constrained(default, ge=lo, le=hi, **{"expected": f"an integer in {lo}..{hi}", **kw})
 
 
 def choice(default, options, **kw) -> dataclasses.Field:

@@ -49,6 +49,7 @@ from usvauv_mj.control.thrusters import auv_electrical_power_w
 from usvauv_mj.domain import DOMAIN
 from usvauv_mj.hydro.water import water_at
 from usvauv_mj.logging.schemas import ALL_SCHEMAS, REWARD_TERMS, TOPICS
+from usvauv_mj.validate import Bounds, choice, constrained, integer_in, validate_fields
 
 __all__ = ["LogConfig", "McapLogger", "PROFILE", "dumps"]
 
@@ -83,52 +84,32 @@ class LogConfig:
 
     physics_rate: bool = False
     """Also log the vehicles (``/physics/vehicles``) and ``/tf`` at every autopilot tick."""
-    scene_interval_steps: int = 10
+    scene_interval_steps: int = integer_in(1, 10**6, 10)
     """Control steps between two updates of the 3-D scene (nodes, targets, path segments)."""
-    path_interval_steps: int = 50
+    path_interval_steps: int = integer_in(1, 10**6, 50)
     """Control steps between two messages of the USV's whole path (``/usv/path``)."""
-    path_max_poses: int = 500
+    path_max_poses: int = constrained(
+        500, Bounds(ge=1, le=10**5, expected="an integer in 1..100000"), Bounds(ge=2))
     """Most poses in one ``/usv/path`` message: when the path grows past it, every other pose
     is dropped and poses are kept at twice the spacing, so the message covers the whole track
     at a bounded size and the log grows linearly with the episode (not quadratically)."""
-    field_interval_steps: int = 100
+    field_interval_steps: int = integer_in(1, 10**6, 100)
     """Control steps between two pictures of the sea field (``/water/field``)."""
-    field_points: int = 26
+    field_points: int = integer_in(2, 500, 26)
     """Grid points per axis of ``/water/field``."""
-    field_z_m: float = -100.0
+    field_z_m: float = constrained(-100.0, ge=DOMAIN.seabed_z_m, le=0.0,
+                                   message="{name} = {value}; expected {expected}",
+                                   expected=f"[{DOMAIN.seabed_z_m:g}, 0] m")
     """Height (m, z up) at which ``/water/field`` samples the current: the AUVs' cruise depth."""
-    flush_interval_steps: int = 25
+    flush_interval_steps: int = integer_in(1, 10**6, 25)
     """Control steps between two chunk flushes: at most this much is lost to a kill."""
-    chunk_size_bytes: int = 512 * 1024
+    chunk_size_bytes: int = integer_in(1, 64 * 2**20, 512 * 1024)
     """A chunk is also closed when its uncompressed size exceeds this (bytes)."""
-    compression: str = "lz4"
+    compression: str = choice("lz4", _COMPRESSION)
     """Chunk compression: ``zstd``, ``lz4`` or ``none``."""
 
     def __post_init__(self) -> None:
-        from usvauv_mj.safeio import check_field_types
-
-        check_field_types(self)  # types first: a TypeError naming the field
-        for name, hi in (("scene_interval_steps", 10**6), ("path_interval_steps", 10**6),
-                         ("field_interval_steps", 10**6), ("flush_interval_steps", 10**6),
-                         ("chunk_size_bytes", 64 * 2**20), ("path_max_poses", 10**5)):
-            v = getattr(self, name)
-            if isinstance(v, bool) or not isinstance(v, int) or not 1 <= v <= hi:
-                raise ValueError(f"{name} = {v!r}; expected an integer in 1..{hi}")
-        if self.path_max_poses < 2:
-            raise ValueError(f"path_max_poses = {self.path_max_poses!r}; expected >= 2")
-        for name in ("physics_rate",):
-            if not isinstance(getattr(self, name), bool):
-                raise ValueError(f"{name} = {getattr(self, name)!r}; expected True or False")
-        if isinstance(self.field_points, bool) or not isinstance(self.field_points, int) or not (
-                2 <= self.field_points <= 500):
-            raise ValueError(f"field_points = {self.field_points!r}; expected an integer in "
-                             "2..500")
-        if self.compression not in _COMPRESSION:
-            raise ValueError(f"compression = {self.compression!r}; expected one of "
-                             f"{', '.join(_COMPRESSION)}")
-        if isinstance(self.field_z_m, bool) or not isinstance(self.field_z_m, int | float) or (
-                not DOMAIN.seabed_z_m <= self.field_z_m <= 0.0):
-            raise ValueError(f"field_z_m = {self.field_z_m}; expected [{DOMAIN.seabed_z_m:g}, 0] m")
+        validate_fields(self)
 
 
 def _trailer() -> bytes:

@@ -19,7 +19,7 @@ import numpy as np
 
 from usvauv_mj.domain import DOMAIN, MAX_AUVS, Domain
 from usvauv_mj.scene.world import add_world
-from usvauv_mj.validate import constrained, in_range, validate_fields
+from usvauv_mj.validate import in_range, integer_in, validate_fields
 
 __all__ = [
     "SceneConfig",
@@ -71,7 +71,7 @@ def _vehicle_file(vehicle: str) -> Path:
 class SceneConfig:
     """What goes into a scene."""
 
-    n_auvs: int = constrained(2, ge=1, le=MAX_AUVS, expected=f"an integer in 1..{MAX_AUVS}")
+    n_auvs: int = integer_in(1, MAX_AUVS, 2)
     """Number of AUVs, 1..4."""
     auv_positions_m: tuple[tuple[float, float, float], ...] | None = None
     """Initial AUV positions (m, world); default: a 20 m circle round the centre, 30 m deep."""

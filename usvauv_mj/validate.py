@@ -322,13 +322,15 @@ def constrained(default=dataclasses.MISSING, *checks: Bounds,
                              metadata={BOUNDS_KEY: all_checks})
 
 
-def positive(default, *, allow_zero: bool = False, **kw) -> dataclasses.Field:
-    """A field that must be > 0 (>= 0 with ``allow_zero``); ``kw`` as :class:`Bounds`."""
+def positive(default=dataclasses.MISSING, *, allow_zero: bool = False,
+             **kw) -> dataclasses.Field:
+    """A field that must be > 0 (>= 0 with ``allow_zero``); ``kw`` as :class:`Bounds`;
+    no ``default``: a required field."""
     return constrained(default, **({"ge": 0} if allow_zero else {"gt": 0}), **kw)
 
 
-def in_range(lo: float, hi: float, default, *, lo_open: bool = False, hi_open: bool = False,
-             **kw) -> dataclasses.Field:
+def in_range(lo: float, hi: float, default=dataclasses.MISSING, *, lo_open: bool = False,
+             hi_open: bool = False, **kw) -> dataclasses.Field:
     """A field that must lie in ``[lo, hi]`` (either end open on request)."""
     lower = {"gt": lo} if lo_open else {"ge": lo}
     upper = {"lt": hi} if hi_open else {"le": hi}

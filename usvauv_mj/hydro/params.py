@@ -12,6 +12,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from usvauv_mj.validate import GOT, constrained, in_range, positive, validate_fields
+
 __all__ = [
     "WaterParams",
     "RigidBodyHydro",
@@ -41,17 +43,13 @@ def _vec(name: str, value, n: int, nonneg: bool = True) -> tuple[float, ...]:
 class WaterParams:
     """Properties of the water shared by every vehicle."""
 
-    density_kg_m3: float = 1025.0
+    density_kg_m3: float = in_range(
+        900.0, 1100.0, 1025.0, message="{name} = {value} outside the range of water {expected}",
+        expected="[900, 1100]")
     """Sea-water density (kg/m^3); 1025 is the standard value used by Fossen (2021) §4.1."""
 
     def __post_init__(self) -> None:
-        from usvauv_mj.safeio import check_field_types
-
-        check_field_types(self)  # types first: a TypeError naming the field
-        if not (900.0 <= self.density_kg_m3 <= 1100.0):
-            raise ValueError(
-                f"density_kg_m3 = {self.density_kg_m3} outside the range of water [900, 1100]"
-            )
+        validate_fields(self)
 
 
 SEAWATER = WaterParams()
@@ -66,9 +64,9 @@ class RigidBodyHydro:
     fluid inertia so a vehicle that breaks the surface loses them smoothly.
     """
 
-    volume_m3: float
+    volume_m3: float = positive(message=GOT)
     """Displaced volume when fully submerged (m^3)."""
-    height_m: float
+    height_m: float = positive(message=GOT)
     """Vertical extent used for partial submergence at the surface (m)."""
     r_cob_body_m: tuple[float, float, float]
     """Centre of buoyancy in the body frame, FLU (m)."""
@@ -80,13 +78,7 @@ class RigidBodyHydro:
     """diag(D_q) (N s^2/m^2, ..., N m s^2/rad^2)."""
 
     def __post_init__(self) -> None:
-        from usvauv_mj.safeio import check_field_types
-
-        check_field_types(self)  # types first: a TypeError naming the field
-        if not (self.volume_m3 > 0 and np.isfinite(self.volume_m3)):
-            raise ValueError(f"volume_m3 must be > 0, got {self.volume_m3}")
-        if not (self.height_m > 0 and np.isfinite(self.height_m)):
-            raise ValueError(f"height_m must be > 0, got {self.height_m}")
+        validate_fields(self)
         object.__setattr__(self, "r_cob_body_m", _vec("r_cob_body_m", self.r_cob_body_m, 3, False))
         for name in ("added_mass", "linear_damping", "quadratic_damping"):
             object.__setattr__(self, name, _vec(name, getattr(self, name), 6))
@@ -150,9 +142,9 @@ class HullHydro:
     """Column keels in the body frame, FLU (m)."""
     column_area_m2: tuple[float, ...] | float
     """Waterline area of each column (m^2), or one value for all."""
-    column_height_m: float
+    column_height_m: float = positive(message=GOT)
     """Height of every column, keel to top (m)."""
-    design_volume_m3: float
+    design_volume_m3: float = positive(message=GOT)
     """Displaced volume at the design draft (m^3): mass / density."""
     added_mass: tuple[float, ...]
     linear_damping: tuple[float, ...]
@@ -161,19 +153,17 @@ class HullHydro:
     """Per column, c0..c4 of a(h)/a_w = sum c_i (h/T)^i (default: prisms)."""
     section_height_m: float | None = None
     """T of the section polynomial (m); default ``column_height_m``."""
-    crossflow_length_m: float = 0.0
+    crossflow_length_m: float = positive(0.0, allow_zero=True, message=GOT)
     """Length over which the cross-flow drag is integrated (m); 0 = no cross-flow drag."""
-    crossflow_draft_m: float = 0.0
+    crossflow_draft_m: float = positive(0.0, allow_zero=True, message=GOT)
     """Draft in the cross-flow drag (m)."""
-    crossflow_cd: float = 0.0
+    crossflow_cd: float = positive(0.0, allow_zero=True, message=GOT)
     """2-D cross-flow drag coefficient (-)."""
-    crossflow_strips: int = 20
+    crossflow_strips: int = constrained(20, ge=1, message=GOT, expected="an integer >= 1")
     """Number of strips of the cross-flow sum (it has this many + 1 stations)."""
 
     def __post_init__(self) -> None:
-        from usvauv_mj.safeio import check_field_types
-
-        check_field_types(self)  # types first: a TypeError naming the field
+        validate_fields(self)  # the types, then the heights, volume and cross-flow in range
         cols = _float_array("columns_body_m", self.columns_body_m)
         if cols.ndim != 2 or cols.shape[1] != 3 or len(cols) < 3:
             raise ValueError(f"columns_body_m must be (n >= 3, 3), got shape {cols.shape}")
@@ -187,10 +177,6 @@ class HullHydro:
         if not np.all(np.isfinite(area) & (area > 0)):
             raise ValueError(f"column_area_m2 must be > 0 for every column, got {area}")
         object.__setattr__(self, "column_area_m2", tuple(float(a) for a in area))
-        for name in ("column_height_m", "design_volume_m3"):
-            v = getattr(self, name)
-            if not (v > 0 and np.isfinite(v)):
-                raise ValueError(f"{name} must be > 0, got {v}")
         sh = self.column_height_m if self.section_height_m is None else self.section_height_m
         if not (0 < sh <= self.column_height_m):
             raise ValueError(
@@ -206,14 +192,6 @@ class HullHydro:
         if np.any(prof < -1e-12) or not np.allclose(prof[:, -1], 1.0):
             raise ValueError("column_sections must be >= 0 on [0, 1] and equal 1 at eta = 1")
         object.__setattr__(self, "column_sections", tuple(map(tuple, sec.tolist())))
-        for name in ("crossflow_length_m", "crossflow_draft_m", "crossflow_cd"):
-            v = getattr(self, name)
-            if not (v >= 0 and np.isfinite(v)):
-                raise ValueError(f"{name} must be >= 0, got {v}")
-        if not (isinstance(self.crossflow_strips, int) and self.crossflow_strips >= 1):
-            raise ValueError(
-                f"crossflow_strips must be an integer >= 1, got {self.crossflow_strips!r}"
-            )
         for name in ("added_mass", "linear_damping", "quadratic_damping"):
             object.__setattr__(self, name, _vec(name, getattr(self, name), 6))
 

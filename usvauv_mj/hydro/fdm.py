@@ -47,6 +47,7 @@ from numba import njit
 
 from usvauv_mj.domain import DOMAIN
 from usvauv_mj.hydro.grid import bilinear
+from usvauv_mj.validate import INVALID, choice, in_range, positive, validate_fields
 from usvauv_mj.validate import check as _check
 
 __all__ = [
@@ -89,9 +90,9 @@ def courant_number(
 class BoundaryWave:
     """One harmonic component of the exterior sea state that drives the open boundaries."""
 
-    amplitude_m: float
+    amplitude_m: float = positive(allow_zero=True, message=INVALID, expected="finite and >= 0")
     """Elevation amplitude A (m), >= 0."""
-    period_s: float
+    period_s: float = positive(message=INVALID, expected="> 0")
     """Period T = 2 pi / omega (s), > 0."""
     phase_rad: float = 0.0
     """Phase phi (rad) at t = 0 at the domain centre."""
@@ -102,19 +103,7 @@ class BoundaryWave:
     meant for periods much longer than that (tides)."""
 
     def __post_init__(self) -> None:
-        from usvauv_mj.safeio import check_field_types
-
-        check_field_types(self)  # types first: a TypeError naming the field
-        _check(
-            math.isfinite(self.amplitude_m) and self.amplitude_m >= 0,
-            "amplitude_m",
-            self.amplitude_m,
-            "finite and >= 0",
-        )
-        _check(math.isfinite(self.period_s) and self.period_s > 0, "period_s", self.period_s, "> 0")
-        _check(math.isfinite(self.phase_rad), "phase_rad", self.phase_rad, "finite")
-        if self.travel_deg is not None:
-            _check(math.isfinite(self.travel_deg), "travel_deg", self.travel_deg, "finite or None")
+        validate_fields(self)  # the types (phase_rad, travel_deg finite), then the ranges
 
     @property
     def omega_rad_s(self) -> float:
@@ -130,43 +119,43 @@ PAPER_TIDE = BoundaryWave(amplitude_m=5.0, period_s=43200.0)
 class ShallowWaterConfig:
     """Domain, depth, boundaries, forcing and time stepping of :class:`ShallowWater`."""
 
-    length_x_m: float = DOMAIN.x_m
+    length_x_m: float = positive(DOMAIN.x_m, message=INVALID, expected="finite and > 0")
     """Domain length in x (m); a multiple of dx_m."""
-    length_y_m: float = DOMAIN.y_m
+    length_y_m: float = positive(DOMAIN.y_m, message=INVALID, expected="finite and > 0")
     """Domain length in y (m); a multiple of dy_m."""
-    dx_m: float = 4.0
+    dx_m: float = positive(4.0, message=INVALID, expected="finite and > 0")
     """Grid spacing in x (m) (paper Table II: 4 m)."""
-    dy_m: float = 4.0
+    dy_m: float = positive(4.0, message=INVALID, expected="finite and > 0")
     """Grid spacing in y (m)."""
-    depth_m: float = DOMAIN.depth_m
+    depth_m: float = positive(DOMAIN.depth_m, message=INVALID, expected="finite and > 0")
     """Uniform still-water depth h (m) (paper Table II: 120 m)."""
-    gravity_m_s2: float = 9.81
+    gravity_m_s2: float = positive(9.81, message=INVALID, expected="finite and > 0")
     """Gravitational acceleration g (m/s^2)."""
-    boundary_west: str = "open"
+    boundary_west: str = choice("open", BOUNDARY_KINDS, message=INVALID,
+                                expected=f"one of {BOUNDARY_KINDS}")
     """Condition on x = 0, one of BOUNDARY_KINDS (the paper's forced side)."""
-    boundary_east: str = "wall"
+    boundary_east: str = choice("wall", BOUNDARY_KINDS, message=INVALID,
+                                expected=f"one of {BOUNDARY_KINDS}")
     """Condition on x = Lx, one of BOUNDARY_KINDS."""
-    boundary_south: str = "wall"
+    boundary_south: str = choice("wall", BOUNDARY_KINDS, message=INVALID,
+                                 expected=f"one of {BOUNDARY_KINDS}")
     """Condition on y = 0, one of BOUNDARY_KINDS."""
-    boundary_north: str = "wall"
+    boundary_north: str = choice("wall", BOUNDARY_KINDS, message=INVALID,
+                                 expected=f"one of {BOUNDARY_KINDS}")
     """Condition on y = Ly, one of BOUNDARY_KINDS."""
     forcing: tuple[BoundaryWave, ...] = (PAPER_TIDE,)
     """Exterior sea state seen by the open/clamped sides; ignored by walls."""
-    initial: str = "exterior"
+    initial: str = choice("exterior", ("exterior", "rest"), message=INVALID,
+                          expected="'exterior'/'rest'")
     """Initial state at reset: "exterior" (the forcing's exact solution) or "rest"."""
-    courant_max: float = 0.95
+    courant_max: float = in_range(0.0, 1.0, 0.95, lo_open=True, message=INVALID)
     """Target Courant number of the automatic substep, in (0, 1]."""
-    dt_s: float | None = None
+    dt_s: float | None = positive(None, message=INVALID, expected="> 0 or None")
     """Fixed explicit step (s) that disables automatic substepping; None = automatic. A value
     whose Courant number exceeds 1 (e.g. the paper's 10 s) is refused."""
 
     def __post_init__(self) -> None:
-        from usvauv_mj.safeio import check_field_types
-
-        check_field_types(self)  # types first: a TypeError naming the field
-        for name in ("length_x_m", "length_y_m", "dx_m", "dy_m", "depth_m", "gravity_m_s2"):
-            val = getattr(self, name)
-            _check(math.isfinite(val) and val > 0, name, val, "finite and > 0")
+        validate_fields(self)  # the types (forcing BoundaryWaves), then each field's range
         for name, length, d, dname in (
             ("length_x_m", self.length_x_m, self.dx_m, "dx_m"),
             ("length_y_m", self.length_y_m, self.dy_m, "dy_m"),
@@ -178,19 +167,7 @@ class ShallowWaterConfig:
                 length,
                 f"an integer multiple (>= 2) of the grid spacing {dname} = {d} m",
             )
-        for side in _SIDES:
-            kind = getattr(self, f"boundary_{side}")
-            _check(kind in BOUNDARY_KINDS, f"boundary_{side}", kind, f"one of {BOUNDARY_KINDS}")
-        _check(
-            all(isinstance(w, BoundaryWave) for w in self.forcing),
-            "forcing",
-            self.forcing,
-            "a tuple of BoundaryWave",
-        )
-        _check(self.initial in ("exterior", "rest"), "initial", self.initial, "'exterior'/'rest'")
-        _check(0 < self.courant_max <= 1, "courant_max", self.courant_max, "in (0, 1]")
         if self.dt_s is not None:
-            _check(math.isfinite(self.dt_s) and self.dt_s > 0, "dt_s", self.dt_s, "> 0 or None")
             cr = self.courant(self.dt_s)
             if cr > 1.0:
                 raise ValueError(

@@ -32,6 +32,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from usvauv_mj.domain import DOMAIN
+from usvauv_mj.validate import INVALID, choice, constrained, positive, validate_fields
 from usvauv_mj.validate import check as _check
 
 __all__ = [
@@ -100,20 +101,22 @@ def lamb_oseen_vorticity(x, y, x0_m, y0_m, gamma_m2_s, delta_m):
 class VortexConfig:
     """How many vortices, how strong and large, where and how they drift."""
 
-    count: int = 4
+    count: int = constrained(4, ge=0, message=INVALID, expected="int >= 0")
     """Number of vortices, >= 0."""
     gamma_min_m2_s: float = 150.0
     """Smallest circulation magnitude ``|Gamma|`` (m^2/s), drawn uniformly up to gamma_max_m2_s."""
     gamma_max_m2_s: float = 250.0
     """Largest circulation magnitude ``|Gamma|`` (m^2/s)."""
-    signs: str = "random"
+    signs: str = choice("random", ("random", "positive", "alternating"), message=INVALID,
+                        expected="'random', 'positive' or 'alternating'")
     """Sense of rotation: "random" (+/- with equal odds), "positive" (counter-clockwise),
     "alternating" (+, -, +, ...)."""
     delta_min_m: float = 15.0
     """Smallest core radius delta (m), > 0, drawn uniformly up to delta_max_m."""
     delta_max_m: float = 25.0
     """Largest core radius delta (m)."""
-    drift_speed_max_m_s: float = 0.2
+    drift_speed_max_m_s: float = positive(0.2, allow_zero=True, message=INVALID,
+                                          expected="finite and >= 0")
     """Largest drift speed of a centre (m/s); speed uniform in [0, max], heading uniform."""
     region_x_m: tuple[float, float] = DOMAIN.area[0]
     """x extent (m) the centres live in."""
@@ -121,43 +124,29 @@ class VortexConfig:
     """y extent (m) the centres live in."""
     margin_m: float = 20.0
     """Centres are placed at least this far inside the region (m), >= 0."""
-    min_separation_m: float = 0.0
+    min_separation_m: float = positive(0.0, allow_zero=True, message=INVALID,
+                                       expected="finite and >= 0")
     """Smallest distance between centres when drawn (m), >= 0 (rejection sampling). Closer
     vortices would merge or pair up; this keeps the initial peaks those of single vortices."""
-    boundary: str = "reflect"
+    boundary: str = choice("reflect", VORTEX_BOUNDARY_POLICIES, message=INVALID,
+                           expected=f"one of {VORTEX_BOUNDARY_POLICIES}")
     """What a centre leaving the region does, one of VORTEX_BOUNDARY_POLICIES."""
-    decay_depth_m: float = math.inf
+    decay_depth_m: float = positive(math.inf, message=INVALID, expected="> 0 (inf = uniform)")
     """e-folding depth of the velocity, exp(z / decay_depth_m) (m), > 0; inf = depth-uniform."""
 
     def __post_init__(self) -> None:
-        from usvauv_mj.safeio import check_field_types
-
-        check_field_types(self)  # types first: a TypeError naming the field
-        _check(isinstance(self.count, int) and self.count >= 0, "count", self.count, "int >= 0")
+        validate_fields(self)  # the types (gamma_max_m2_s finite), then each field's range
         _check(
             math.isfinite(self.gamma_min_m2_s) and 0 <= self.gamma_min_m2_s <= self.gamma_max_m2_s,
             "gamma_min_m2_s",
             self.gamma_min_m2_s,
             f"finite, in [0, gamma_max_m2_s = {self.gamma_max_m2_s}]",
         )
-        _check(math.isfinite(self.gamma_max_m2_s), "gamma_max_m2_s", self.gamma_max_m2_s, "finite")
-        _check(
-            self.signs in ("random", "positive", "alternating"),
-            "signs",
-            self.signs,
-            "'random', 'positive' or 'alternating'",
-        )
         _check(
             math.isfinite(self.delta_max_m) and 0 < self.delta_min_m <= self.delta_max_m,
             "delta_min_m",
             self.delta_min_m,
             f"in (0, delta_max_m = {self.delta_max_m}]",
-        )
-        _check(
-            math.isfinite(self.drift_speed_max_m_s) and self.drift_speed_max_m_s >= 0,
-            "drift_speed_max_m_s",
-            self.drift_speed_max_m_s,
-            "finite and >= 0",
         )
         for name in ("region_x_m", "region_y_m"):
             lo, hi = getattr(self, name)
@@ -169,19 +158,6 @@ class VortexConfig:
             self.margin_m,
             f"in [0, {span / 2}) (half the region)",
         )
-        _check(
-            math.isfinite(self.min_separation_m) and self.min_separation_m >= 0,
-            "min_separation_m",
-            self.min_separation_m,
-            "finite and >= 0",
-        )
-        _check(
-            self.boundary in VORTEX_BOUNDARY_POLICIES,
-            "boundary",
-            self.boundary,
-            f"one of {VORTEX_BOUNDARY_POLICIES}",
-        )
-        _check(self.decay_depth_m > 0, "decay_depth_m", self.decay_depth_m, "> 0 (inf = uniform)")
 
     @property
     def peak_speed_max_m_s(self) -> float:

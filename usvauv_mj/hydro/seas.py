@@ -19,6 +19,7 @@ from usvauv_mj.hydro.ocean import OceanProvider, OceanSnapshot, StillWater
 from usvauv_mj.hydro.vortex import VortexConfig, VortexField
 from usvauv_mj.hydro.wind_sea import WindSeaConfig, draw_components
 from usvauv_mj.validate import check as _check
+from usvauv_mj.validate import validate_fields
 
 __all__ = [
     "SeaConfig",
@@ -58,16 +59,7 @@ class SeaConfig:
     Drawn from the task's random state after the long-wave phases."""
 
     def __post_init__(self) -> None:
-        from usvauv_mj.safeio import check_field_types
-
-        check_field_types(self)  # types first: a TypeError naming the field
-        cur = tuple(self.background_current_m_s)
-        _check(
-            len(cur) == 3 and all(math.isfinite(c) for c in cur),
-            "background_current_m_s",
-            self.background_current_m_s,
-            "three finite values (m/s)",
-        )
+        validate_fields(self)  # the types (background_current_m_s three finite numbers)
         n = 0 if self.shallow_water is None else len(self.shallow_water.forcing)
         for k in self.random_phase_components:
             _check(

@@ -26,6 +26,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from usvauv_mj.validate import constrained, in_range, positive, validate_fields
+
 __all__ = ["WindSeaConfig", "wave_number", "draw_components", "WAVE_COLUMNS"]
 
 #: Columns of the component array handed to the kernel: amplitude a (m), kx, ky (rad/m),
@@ -37,30 +39,20 @@ WAVE_COLUMNS = ("a_m", "kx", "ky", "omega", "phase", "k", "exp_m2kh")
 class WindSeaConfig:
     """A short-crested wind sea."""
 
-    hs_m: float = 3.0
+    hs_m: float = positive(3.0, allow_zero=True, expected="a finite value >= 0 (m)")
     """Significant wave height Hs (m); 3 m = sea state 5, 'rough' (WMO code 3700)."""
-    tp_s: float = 8.0
+    tp_s: float = positive(8.0, expected="a finite period > 0 (s)")
     """Peak period Tp (s); 8 s is the fully developed Pierson-Moskowitz peak for Hs ~ 3 m."""
     direction_deg: float = 30.0
     """Mean direction the waves travel toward (deg, counter-clockwise from +x)."""
-    spread_deg: float = 30.0
+    spread_deg: float = in_range(0.0, 90.0, 30.0, expected="0..90 deg")
     """Half-width of the uniform directional spread (deg)."""
-    n_components: int = 12
+    n_components: int = constrained(12, ge=1, expected="an integer >= 1")
     """Number of wave components."""
     gravity_m_s2: float = 9.81
 
     def __post_init__(self) -> None:
-        from usvauv_mj.safeio import check_field_types
-
-        check_field_types(self)  # types first: a TypeError naming the field
-        if not (self.hs_m >= 0 and math.isfinite(self.hs_m)):
-            raise ValueError(f"hs_m = {self.hs_m!r}; expected a finite value >= 0 (m)")
-        if not (self.tp_s > 0 and math.isfinite(self.tp_s)):
-            raise ValueError(f"tp_s = {self.tp_s!r}; expected a finite period > 0 (s)")
-        if not 0 <= self.spread_deg <= 90:
-            raise ValueError(f"spread_deg = {self.spread_deg!r}; expected 0..90 deg")
-        if not (isinstance(self.n_components, int) and self.n_components >= 1):
-            raise ValueError(f"n_components = {self.n_components!r}; expected an integer >= 1")
+        validate_fields(self)
 
 
 def wave_number(omega_rad_s, depth_m: float, g: float = 9.81) -> np.ndarray:

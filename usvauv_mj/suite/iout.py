@@ -22,6 +22,7 @@ import numpy as np
 
 from usvauv_mj.domain import DOMAIN
 from usvauv_mj.sensing import ambient_noise_psd_db, transmission_loss_db
+from usvauv_mj.validate import GOT, constrained, in_range, positive, validate_fields
 
 __all__ = ["UplinkConfig", "NetworkConfig", "SensorNetwork", "Uploads", "ServiceEvents",
            "uplink_rate_bps", "uplink_snr_db"]
@@ -31,28 +32,21 @@ __all__ = ["UplinkConfig", "NetworkConfig", "SensorNetwork", "Uploads", "Service
 class UplinkConfig:
     """Acoustic modem of a sensor node (our choice of a mid-frequency band, documented)."""
 
-    frequency_hz: float = 26e3
+    frequency_hz: float = positive(26e3, message=GOT)
     """Carrier (Hz): a 21-31 kHz band, clear of the 12-18 kHz USBL channels."""
-    bandwidth_hz: float = 10e3
+    bandwidth_hz: float = positive(10e3, message=GOT)
     """Occupied bandwidth B (Hz)."""
     source_level_db: float = 150.0
     """Source level (dB re 1 uPa at 1 m): a low-power setting of a small modem."""
-    spreading_factor: float = 2.0
+    spreading_factor: float = positive(2.0, message=GOT)
     """Spherical spreading (Urick 1983)."""
-    shipping_activity: float = 0.5
+    shipping_activity: float = in_range(0.0, 1.0, 0.5, message=GOT)
     """Stojanovic 2007 shipping factor s in [0, 1]."""
     wind_speed_m_s: float = 8.0
     """Wind speed for the noise model (m/s); the extreme sea's surface."""
 
     def __post_init__(self) -> None:
-        from usvauv_mj.safeio import check_field_types
-
-        check_field_types(self)  # types first: a TypeError naming the field
-        for name in ("frequency_hz", "bandwidth_hz", "spreading_factor"):
-            if not getattr(self, name) > 0:
-                raise ValueError(f"{name} must be > 0, got {getattr(self, name)}")
-        if not 0 <= self.shipping_activity <= 1:
-            raise ValueError(f"shipping_activity must be in [0, 1], got {self.shipping_activity}")
+        validate_fields(self)
 
 
 def uplink_snr_db(distance_m, cfg: UplinkConfig = UplinkConfig()) -> np.ndarray:
@@ -73,14 +67,14 @@ def uplink_rate_bps(distance_m, cfg: UplinkConfig = UplinkConfig()) -> np.ndarra
 class NetworkConfig:
     """The sensor field (paper Table II)."""
 
-    n_nodes: int = 30
+    n_nodes: int = constrained(30, ge=1, message=GOT, expected="an integer >= 1")
     area_min_m: float = 10.0
     """Nodes lie in [area_min_m, area_max_m]^2 (m): 10 m inside the area's edges
     (paper Table II)."""
     area_max_m: float = DOMAIN.x_m - 10.0
     seabed_z_m: float = DOMAIN.seabed_z_m
     rates_per_step: tuple[float, ...] = (3.0, 5.0, 8.0, 12.0)
-    capacity_units: float = 5000.0
+    capacity_units: float = positive(5000.0, message=GOT)
     initial_fill_max_units: float = 1000.0
     bits_per_unit: float = 2e6 / 5000.0
     """A full buffer is 2 Mbit (paper Table II)."""
@@ -90,17 +84,11 @@ class NetworkConfig:
     few seconds for the transmission bonus."""
 
     def __post_init__(self) -> None:
-        from usvauv_mj.safeio import check_field_types
-
-        check_field_types(self)  # types first: a TypeError naming the field
-        if not (isinstance(self.n_nodes, int | np.integer) and self.n_nodes >= 1):
-            raise ValueError(f"n_nodes must be an integer >= 1, got {self.n_nodes!r}")
+        validate_fields(self)  # the types, then n_nodes and capacity_units in range
         if not self.area_min_m < self.area_max_m:
             raise ValueError(f"area_min_m {self.area_min_m} must be < area_max_m {self.area_max_m}")
         if not self.rates_per_step or min(self.rates_per_step) < 0:
             raise ValueError(f"rates_per_step must be non-negative, got {self.rates_per_step}")
-        if not self.capacity_units > 0:
-            raise ValueError(f"capacity_units must be > 0, got {self.capacity_units}")
 
 
 class SensorNetwork:

@@ -8,10 +8,11 @@ sum. :func:`reward_terms` is a pure function of what the task hands it.
 from __future__ import annotations
 
 import dataclasses
-import math
 from dataclasses import dataclass
 
 import numpy as np
+
+from usvauv_mj.validate import choice, positive, validate_fields
 
 __all__ = ["RewardWeights", "REWARD_TERMS", "reward_terms", "collision_penalty",
            "approach_term"]
@@ -19,6 +20,10 @@ __all__ = ["RewardWeights", "REWARD_TERMS", "reward_terms", "collision_penalty",
 #: The names of the terms, in the order they are summed.
 REWARD_TERMS = ("target_distance", "overflow", "transmission", "energy", "collision", "border",
                 "failure")
+
+
+_APPROACH_FORMS = ("progress", "distance")
+_REFUSED = "reward {name} = {value!r}; expected {expected}"
 
 
 @dataclass(frozen=True)
@@ -58,7 +63,8 @@ class RewardWeights:
     """``-w E_k``, the AUV's electrical energy over the step (per J)."""
     collision: float = 6.0
     """``-w sum_{j != k} (R - d_kj)^+`` (per m inside the range)."""
-    collision_range_m: float = 12.0
+    collision_range_m: float = positive(12.0, allow_zero=True, message=_REFUSED,
+                                        expected="a finite distance >= 0 (m)")
     """R, the distance below which the collision term counts (m), >= 0."""
     border: float = 0.1
     """``-w I_border`` when the next commanded position lies outside the area."""
@@ -66,28 +72,13 @@ class RewardWeights:
     """Paid once by each AUV that ends the episode (leaves the water or the area by > 50 m;
     a divergence: all). Not in eq. 24, whose toolkit never terminated; without it ending
     the episode would be the best thing to do whenever the expected rewards are negative."""
-    approach: str = "progress"
+    approach: str = choice("progress", _APPROACH_FORMS, message=_REFUSED)
     """``progress``: ``+w (d_prev - d)``; ``distance``: the paper's ``-w d``."""
 
-    APPROACH_FORMS = ("progress", "distance")
+    APPROACH_FORMS = _APPROACH_FORMS
 
     def __post_init__(self) -> None:
-        from usvauv_mj.safeio import check_field_types
-
-        check_field_types(self)  # types first: a TypeError naming the field
-        for f in dataclasses.fields(self):
-            v = getattr(self, f.name)
-            if f.name == "approach":
-                if v not in self.APPROACH_FORMS:
-                    raise ValueError(f"reward approach = {v!r}; expected one of "
-                                     f"{', '.join(self.APPROACH_FORMS)}")
-                continue
-            if isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v):
-                raise ValueError(f"reward weight {f.name} = {v!r}; expected a finite number "
-                                 "(any sign)")
-            if f.name == "collision_range_m" and v < 0:
-                raise ValueError(f"reward collision_range_m = {v!r}; expected a finite distance "
-                                 ">= 0 (m)")
+        validate_fields(self)  # the types (every weight a finite number), then the ranges
 
     @classmethod
     def with_overrides(cls, overrides: dict, name: str = "reward") -> RewardWeights:

@@ -42,6 +42,7 @@ __all__ = [
     "INVALID",
     "MUST_BE",
     "MUST_BE_FINITE",
+    "UNKNOWN",
     "FieldTypeError",
     "bounds",
     "check",
@@ -52,6 +53,7 @@ __all__ = [
     "choice",
     "constrained",
     "field_bounds",
+    "finite_in",
     "in_range",
     "integer_in",
     "positive",
@@ -204,6 +206,8 @@ INVALID = "{name} = {value!r} is invalid: must be {expected}"
 """A refusal worded as :func:`check` words it: ``x = 0.0 is invalid: must be > 0``."""
 GOT = "{name} must be {expected}, got {value}"
 """A refusal worded ``x must be > 0, got 0.0``."""
+UNKNOWN = "unknown {name} {value!r}; known: {expected}"
+"""A refusal of a name worded ``unknown criterion 'x'; known: aopt, dopt``."""
 
 
 @dataclasses.dataclass(frozen=True)
@@ -335,6 +339,16 @@ def in_range(lo: float, hi: float, default=dataclasses.MISSING, *, lo_open: bool
     lower = {"gt": lo} if lo_open else {"ge": lo}
     upper = {"lt": hi} if hi_open else {"le": hi}
     return constrained(default, **lower, **upper, **kw)
+
+
+def finite_in(lo: float, hi: float, default=dataclasses.MISSING, *, lo_open: bool = False,
+              hi_open: bool = False, unit: str = "", **kw) -> dataclasses.Field:
+    """A number field in ``[lo, hi]`` (ends open on request), refused in the words of
+    ``safeio.finite_number``: ``dt_s = 0.0; expected a finite number in (0, 0.1] s``."""
+    rng = (f"{'(' if lo_open else '['}{lo:g}, {hi:g}{')' if hi_open else ']'}"
+           + (f" {unit}" if unit else ""))
+    return in_range(lo, hi, default, lo_open=lo_open, hi_open=hi_open,
+                    **{"expected": f"a finite number in {rng}", **kw})
 
 
 def integer_in(lo: int, hi: int, default=dataclasses.MISSING, **kw) -> dataclasses.Field:

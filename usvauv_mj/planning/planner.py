@@ -35,7 +35,14 @@ from usvauv_mj.planning.usv_agent import (
     usv_observation,
 )
 from usvauv_mj.sensing import HYDROPHONE_SPACING_M, SOUND_SPEED_M_S, UsblConfig
-from usvauv_mj.validate import MUST_BE, check_vec3, choice, constrained, validate_fields
+from usvauv_mj.validate import (
+    MUST_BE,
+    UNKNOWN,
+    check_vec3,
+    choice,
+    constrained,
+    validate_fields,
+)
 
 __all__ = [
     "DEFAULT_AREA",
@@ -114,8 +121,7 @@ class Planner(abc.ABC):
 class FimPlannerConfig:
     """Parameters of :class:`FimPlanner`."""
 
-    criterion: str = choice("aopt", CRITERIA, expected=", ".join(CRITERIA),
-                            message="unknown {name} {value!r}; known: {expected}")
+    criterion: str = choice("aopt", CRITERIA, message=UNKNOWN, expected=", ".join(CRITERIA))
     """Planning criterion, one of ``fim.CRITERIA`` (aopt gave the lowest positioning error)."""
     nit: int = constrained(24, ge=1, message=MUST_BE, expected="an integer >= 1")
     """Differential-evolution generations (scipy ``maxiter``); paper: 6/12/18/24."""

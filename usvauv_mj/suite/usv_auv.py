@@ -93,6 +93,14 @@ from usvauv_mj.suite.observations import (
 from usvauv_mj.suite.record import StepRecord
 from usvauv_mj.suite.reward import REWARD_TERMS, RewardWeights
 from usvauv_mj.suite.step_kernel import step_bookkeeping
+from usvauv_mj.validate import (
+    UNKNOWN,
+    choice,
+    finite_in,
+    in_range,
+    integer_in,
+    validate_fields,
+)
 
 __all__ = [
     "Physics",
@@ -261,7 +269,7 @@ class Physics(dm_mujoco.Physics):
 class TaskConfig:
     """Everything the data-collection task can be configured with (validated)."""
 
-    n_auvs: int = 2
+    n_auvs: int = integer_in(1, MAX_AUVS, 2)
     """Number of AUVs, 1..4."""
     sea: str | SeaConfig = "extreme"
     """Sea preset (``usvauv_mj.hydro.seas.SEA_PRESETS``), or a full
@@ -275,25 +283,26 @@ class TaskConfig:
     the task's random state, before any other draw of the episode, in the order of
     ``SEA_PARAMETERS`` (:class:`~usvauv_mj.hydro.sea_params.SeaRandomization`); empty: the
     sea is drawn as the preset always was."""
-    usv_planner: str = "fim"
+    usv_planner: str = choice("fim", PLANNERS, message=UNKNOWN, expected=", ".join(PLANNERS))
     """``fim``, ``fixed_origin``, ``fixed_center``, ``external``, or a learned USV: ``td3_rs``,
     ``td3_rd`` (:class:`~usvauv_mj.planning.planner.LearnedUsvPlanner`)."""
     planner_kwargs: dict = field(default_factory=dict)
     """Extra arguments of the planner (e.g. ``nit``, ``criterion``)."""
-    replan_interval_steps: int = 10
+    replan_interval_steps: int = integer_in(1, 10**7, 10)
     """Control steps between two USV replans."""
-    control_timestep_s: float = 1.0
+    control_timestep_s: float = finite_in(0.0, 3600.0, 1.0, lo_open=True, unit="s")
     """One RL step (s) (paper Table II)."""
-    episode_steps: int = 1000
+    episode_steps: int = integer_in(1, 10**7, 1000)
     """Steps per episode (paper Table II)."""
-    physics_timestep_s: float = 0.01
-    min_speed_m_s: float = V_MIN_M_S
+    physics_timestep_s: float = finite_in(0.0, 0.1, 0.01, lo_open=True, unit="s")
+    min_speed_m_s: float = in_range(0.0, V_MAX_M_S, V_MIN_M_S, hi_open=True,
+                                    expected=f"[0, {V_MAX_M_S}) m/s")
     """Speed of ``v_norm = -1`` (eq. 22; the top is ``V_MAX_M_S``) (m/s)."""
-    cruise_depth_m: float = -100.0
+    cruise_depth_m: float = finite_in(-115.0, -2.0, -100.0, lo_open=True, hi_open=True, unit="m")
     """AUV cruise depth (m): 20 m above the seabed, close enough for the node uplink."""
-    service_radius_m: float = 6.0
+    service_radius_m: float = finite_in(0.0, 50.0, 6.0, lo_open=True, unit="m")
     """R_dc: horizontal distance to the target at which the upload starts (m)."""
-    collision_distance_m: float = 5.0
+    collision_distance_m: float = finite_in(0.0, 100.0, 5.0, unit="m")
     """Distance below which two AUVs count as colliding (metric) (m)."""
     use_ekf: bool = True
     """Fuse dead reckoning with the USBL fixes (False: raw fixes)."""
@@ -316,19 +325,8 @@ class TaskConfig:
     uplink: UplinkConfig = field(default_factory=UplinkConfig)
 
     def __post_init__(self) -> None:
-        from usvauv_mj.safeio import check_field_types
-
-        check_field_types(self)  # types first: a TypeError naming the field
-        from usvauv_mj.safeio import finite_number
-
-        if (isinstance(self.n_auvs, bool) or not isinstance(self.n_auvs, int | np.integer)
-                or not 1 <= self.n_auvs <= MAX_AUVS):
-            raise ValueError(f"n_auvs = {self.n_auvs!r}; expected an integer in 1..{MAX_AUVS}")
+        validate_fields(self)  # the types, then each field's declared range
         self._normalise_sea_and_reward()
-        if not isinstance(self.usv_planner, str) or self.usv_planner not in PLANNERS:
-            raise ValueError(
-                f"unknown usv_planner {self.usv_planner!r}; known: {', '.join(PLANNERS)}"
-            )
         if not isinstance(self.planner_kwargs, dict) or not all(
                 isinstance(k, str) for k in self.planner_kwargs):
             raise TypeError(f"planner_kwargs = {self.planner_kwargs!r}; expected a dict of "
@@ -344,33 +342,12 @@ class TaskConfig:
         if self.n_auvs > len(self.usbl.frequencies_hz):
             raise ValueError(f"n_auvs = {self.n_auvs} needs as many USBL channels; "
                              f"usbl.frequencies_hz has {len(self.usbl.frequencies_hz)}")
-        for name in ("replan_interval_steps", "episode_steps"):
-            v = getattr(self, name)
-            if isinstance(v, bool) or not isinstance(v, int | np.integer) or not 1 <= v <= 10**7:
-                raise ValueError(f"{name} = {v!r}; expected an integer in 1..10000000")
-        finite_number("physics_timestep_s", self.physics_timestep_s, 0.0, 0.1, lo_open=True,
-                      unit="s")
-        finite_number("control_timestep_s", self.control_timestep_s, 0.0, 3600.0,
-                      lo_open=True, unit="s")
         ratio = self.control_timestep_s / self.physics_timestep_s
         if abs(ratio - round(ratio)) > 1e-9:
             raise ValueError(
                 f"control_timestep_s = {self.control_timestep_s} must be a positive multiple "
                 f"of physics_timestep_s = {self.physics_timestep_s}"
             )
-        if isinstance(self.min_speed_m_s, bool) or not (
-                isinstance(self.min_speed_m_s, int | float)
-                and 0.0 <= self.min_speed_m_s < V_MAX_M_S):
-            raise ValueError(f"min_speed_m_s = {self.min_speed_m_s!r}; expected [0, "
-                             f"{V_MAX_M_S}) m/s")
-        finite_number("cruise_depth_m", self.cruise_depth_m, -115.0, -2.0, lo_open=True,
-                      hi_open=True, unit="m")
-        finite_number("service_radius_m", self.service_radius_m, 0.0, 50.0, lo_open=True,
-                      unit="m")
-        finite_number("collision_distance_m", self.collision_distance_m, 0.0, 100.0,
-                      unit="m")
-        if not isinstance(self.use_ekf, bool | np.bool_):
-            raise TypeError(f"use_ekf = {self.use_ekf!r}; expected True or False")
         if self.observation is not None:
             check_observation(self.observation, OBSERVATIONS)
         for name, cls in (("reward", RewardWeights), ("network", NetworkConfig),

@@ -46,6 +46,7 @@ from usvauv_mj.control.allocation import (
 from usvauv_mj.control.pid import PidGains, PidState, pid_init, pid_step, wrap_angle
 from usvauv_mj.hydro.params import BLUEROV2_HEAVY, RigidBodyHydro
 from usvauv_mj.scene import SceneIndex
+from usvauv_mj.validate import GOT, in_range, positive, validate_fields
 
 __all__ = [
     "default_usv_gains",
@@ -154,19 +155,20 @@ def default_usv_gains(speed_wn_rad_s: float = 1.5,
 class AutopilotConfig:
     """Rates, limits and gains of the autopilots."""
 
-    rate_hz: float = 10.0
+    rate_hz: float = in_range(0.0, 200.0, 10.0, lo_open=True, expected="0 < rate <= 200 Hz",
+                              message="{name} = {value}; expected {expected}")
     """Autopilot ticks per second; must divide the 1 s RL step into whole physics steps."""
     auv_layout: ThrusterLayout = BLUEROV2_HEAVY_THRUSTERS
     usv_layout: ThrusterLayout = USV_THRUSTERS
     auv_hydro: RigidBodyHydro = BLUEROV2_HEAVY
-    speed_slew_m_s2: float = 0.5
+    speed_slew_m_s2: float = positive(0.5, message=GOT)
     """Largest rate of change of an AUV's speed setpoint (m/s^2); the thrusters could give
     ~5 m/s^2, the limit keeps step commands from winding up the speed loop."""
-    usv_max_speed_m_s: float = USV_CRUISE_SPEED_M_S
+    usv_max_speed_m_s: float = positive(USV_CRUISE_SPEED_M_S, message=GOT)
     """USV cruise speed (m/s), :data:`~usvauv_mj.control.allocation.USV_CRUISE_SPEED_M_S`."""
-    usv_arrival_radius_m: float = 1.0
+    usv_arrival_radius_m: float = positive(1.0, message=GOT)
     """Within this distance of its waypoint the USV stops driving (m)."""
-    usv_slowdown_m: float = 8.0
+    usv_slowdown_m: float = positive(8.0, message=GOT)
     """The USV's speed ramps down linearly over this distance to the waypoint (m)."""
     usv_speed_gains: PidGains = field(default_factory=lambda: default_usv_gains()[0])
     """USV surge-speed PI (N per m/s): :func:`default_usv_gains`."""
@@ -174,15 +176,7 @@ class AutopilotConfig:
     """USV heading PID (N m per rad): :func:`default_usv_gains`."""
 
     def __post_init__(self) -> None:
-        from usvauv_mj.safeio import check_field_types
-
-        check_field_types(self)  # types first: a TypeError naming the field
-        if not (0 < self.rate_hz <= 200):
-            raise ValueError(f"rate_hz = {self.rate_hz}; expected 0 < rate <= 200 Hz")
-        for name in ("speed_slew_m_s2", "usv_max_speed_m_s", "usv_arrival_radius_m",
-                     "usv_slowdown_m"):
-            if not getattr(self, name) > 0:
-                raise ValueError(f"{name} must be > 0, got {getattr(self, name)}")
+        validate_fields(self)
 
     @property
     def dt_s(self) -> float:

@@ -24,11 +24,12 @@ exact first-order lag that MuJoCo's ``filterexact`` integrates (the USV's propel
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field
 
 import numba
 import numpy as np
+
+from usvauv_mj.validate import in_range, positive, validate_fields
 
 __all__ = [
     "KGF_N",
@@ -116,6 +117,9 @@ def t200_16v_samples() -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     return a[:, 0], a[:, 1] * KGF_N, a[:, 2]
 
 
+_REFUSED = "{name} must be {expected}, got {value!r}"  # the words of _check
+
+
 def _check(name: str, value: float, ok: bool, allowed: str) -> None:
     if not ok:
         raise ValueError(f"{name} must be {allowed}, got {value!r}")
@@ -167,52 +171,28 @@ class T200Config:
             in the dead band (resolution 0.05 A, i.e. < 0.8 W), hence 0 by default.
     """
 
-    voltage_v: float = 16.0
-    max_forward_thrust_n: float = 51.5
-    max_reverse_thrust_n: float = 40.2
+    voltage_v: float = positive(16.0, message=_REFUSED, expected="finite and > 0")
+    max_forward_thrust_n: float = positive(51.5, message=_REFUSED, expected="finite and > 0")
+    max_reverse_thrust_n: float = positive(40.2, message=_REFUSED, expected="finite and > 0")
     dead_band_us: float = 30.0
     pwm_neutral_us: float = 1500.0
-    pwm_half_range_us: float = 400.0
-    linear_fraction_forward: float = 0.5765
-    linear_fraction_reverse: float = 0.6135
-    power_coeff_forward: float = 0.7668
-    power_exponent_forward: float = 1.5710
-    power_coeff_reverse: float = 0.8168
-    power_exponent_reverse: float = 1.6661
-    idle_power_w: float = 0.0
+    pwm_half_range_us: float = positive(400.0, message=_REFUSED, expected="finite and > 0")
+    linear_fraction_forward: float = in_range(0.0, 1.0, 0.5765, lo_open=True, message=_REFUSED)
+    linear_fraction_reverse: float = in_range(0.0, 1.0, 0.6135, lo_open=True, message=_REFUSED)
+    power_coeff_forward: float = positive(0.7668, message=_REFUSED, expected="finite and > 0")
+    power_exponent_forward: float = in_range(1.0, 3.0, 1.5710, message=_REFUSED)
+    power_coeff_reverse: float = positive(0.8168, message=_REFUSED, expected="finite and > 0")
+    power_exponent_reverse: float = in_range(1.0, 3.0, 1.6661, message=_REFUSED)
+    idle_power_w: float = positive(0.0, allow_zero=True, message=_REFUSED,
+                                   expected="finite and >= 0")
 
     def __post_init__(self) -> None:
-        from usvauv_mj.safeio import check_field_types
-
-        check_field_types(self)  # types first: a TypeError naming the field
-        for name in (
-            "voltage_v",
-            "max_forward_thrust_n",
-            "max_reverse_thrust_n",
-            "pwm_half_range_us",
-            "power_coeff_forward",
-            "power_coeff_reverse",
-        ):
-            v = getattr(self, name)
-            _check(name, v, math.isfinite(v) and v > 0, "finite and > 0")
+        validate_fields(self)  # the types (pwm_neutral_us finite), then each field's range
         _check(
             "dead_band_us",
             self.dead_band_us,
             0.0 <= self.dead_band_us < self.pwm_half_range_us,
             f"in [0, pwm_half_range_us={self.pwm_half_range_us})",
-        )
-        _check("pwm_neutral_us", self.pwm_neutral_us, math.isfinite(self.pwm_neutral_us), "finite")
-        for name in ("linear_fraction_forward", "linear_fraction_reverse"):
-            v = getattr(self, name)
-            _check(name, v, 0.0 < v <= 1.0, "in (0, 1]")
-        for name in ("power_exponent_forward", "power_exponent_reverse"):
-            v = getattr(self, name)
-            _check(name, v, 1.0 <= v <= 3.0, "in [1, 3]")
-        _check(
-            "idle_power_w",
-            self.idle_power_w,
-            math.isfinite(self.idle_power_w) and self.idle_power_w >= 0,
-            "finite and >= 0",
         )
 
     @property
@@ -237,18 +217,11 @@ class AuvPowerConfig:
     """
 
     thruster: T200Config = field(default_factory=T200Config)
-    hotel_load_w: float = 20.0
+    hotel_load_w: float = positive(20.0, allow_zero=True, message=_REFUSED,
+                                   expected="finite and >= 0")
 
     def __post_init__(self) -> None:
-        from usvauv_mj.safeio import check_field_types
-
-        check_field_types(self)  # types first: a TypeError naming the field
-        _check(
-            "hotel_load_w",
-            self.hotel_load_w,
-            math.isfinite(self.hotel_load_w) and self.hotel_load_w >= 0,
-            "finite and >= 0",
-        )
+        validate_fields(self)
 
 
 # -- fits (used to derive the defaults above; tests re-run them) ---------------------------

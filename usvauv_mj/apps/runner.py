@@ -19,7 +19,6 @@ and for a random policy, in a fresh environment, so that every episode can be re
 from __future__ import annotations
 
 import datetime
-import math
 import os
 import sys
 import time
@@ -27,10 +26,11 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 
-import numpy as np
-
+from usvauv_mj.domain import MAX_AUVS
+from usvauv_mj.planning.fim import CRITERIA
 from usvauv_mj.planning.planner import RUN_PLANNERS
 from usvauv_mj.policies.resolve import POLICY_NAMES, Policy, resolve_policy
+from usvauv_mj.validate import UNKNOWN, choice, integer_in, validate_fields
 
 __all__ = [
     "MAX_EPISODES",
@@ -70,24 +70,24 @@ class RunInterrupted(KeyboardInterrupt):
 class RunConfig:
     """A run of ``usvauv-mj run`` (validated)."""
 
-    n_auvs: int = 2
+    n_auvs: int = integer_in(1, MAX_AUVS, 2)
     """Number of AUVs, 1..4."""
     sea: str = "extreme"
     """Sea preset (``usvauv_mj.hydro.seas.SEA_PRESETS``)."""
-    planner: str = "fim"
+    planner: str = choice("fim", RUN_PLANNERS)
     """USV planner, one of :data:`RUN_PLANNERS`."""
-    criterion: str | None = None
+    criterion: str | None = choice(None, CRITERIA, message=UNKNOWN, expected=", ".join(CRITERIA))
     """The FIM planner's criterion (``aopt``, ``dopt`` or ``paper``: the paper's det J; None:
     the planner's default, aopt); a fixed planner reports it at its position."""
-    nit: int | None = None
+    nit: int | None = integer_in(1, 1000, None)
     """The FIM planner's differential-evolution generations (None: its default, 24)."""
     policy: str = "auto"
     """One of :data:`POLICY_NAMES`, or the path of an actor checkpoint."""
-    episodes: int = 1
+    episodes: int = integer_in(1, MAX_EPISODES, 1)
     """Episodes to run."""
-    seed: int = 0
+    seed: int = integer_in(0, 2**32 - 1 - 10_000, 0)
     """Seed of episode 0 (episode e uses seed + e)."""
-    steps: int = 1000
+    steps: int = integer_in(1, MAX_STEPS, 1000)
     """Control steps (1 s each) per episode."""
     out_dir: str = "runs"
     """Parent folder: the run writes into ``out_dir/<YYYYmmdd-HHMMSS>/``."""
@@ -111,33 +111,12 @@ class RunConfig:
     """Video frame width, height (pixels, even)."""
 
     def __post_init__(self) -> None:
-        from usvauv_mj.safeio import check_field_types
+        validate_fields(self)  # the types, then each field's declared range
+        from usvauv_mj.hydro.seas import SEA_PRESETS  # loaded on use, as the sea itself
 
-        check_field_types(self)  # types first: a TypeError naming the field
-        from usvauv_mj.domain import MAX_AUVS
-        from usvauv_mj.hydro.seas import SEA_PRESETS
-
-        def integer(name: str, lo: int, hi: float = math.inf) -> None:
-            v = getattr(self, name)
-            if isinstance(v, bool) or not isinstance(v, int | np.integer) or not lo <= v <= hi:
-                rng = f">= {lo}" if hi == math.inf else f"in {lo}..{hi}"
-                raise ValueError(f"{name} = {v!r}; expected an integer {rng}")
-
-        integer("n_auvs", 1, MAX_AUVS)
-        integer("episodes", 1, MAX_EPISODES)
-        integer("steps", 1, MAX_STEPS)
-        integer("seed", 0, 2**32 - 1 - 10_000)
         if self.sea not in SEA_PRESETS:
             raise ValueError(f"sea = {self.sea!r}; known presets: {', '.join(SEA_PRESETS)}")
-        if self.planner not in RUN_PLANNERS:
-            raise ValueError(f"planner = {self.planner!r}; expected one of "
-                             f"{', '.join(RUN_PLANNERS)}")
-        if self.criterion is not None:
-            from usvauv_mj.planning.fim import validate_criterion
-
-            validate_criterion(self.criterion)
         if self.nit is not None:
-            integer("nit", 1, 1000)
             if self.planner != "fim":
                 raise ValueError(f"nit = {self.nit!r} is an option of the fim planner, not "
                                  f"of {self.planner!r}")
@@ -146,9 +125,6 @@ class RunConfig:
                              f"{', '.join(POLICY_NAMES)} or a checkpoint path")
         if not isinstance(self.out_dir, str | os.PathLike) or not str(self.out_dir):
             raise ValueError(f"out_dir = {self.out_dir!r}; expected a folder path")
-        for name in ("physics_log", "figures", "progress"):
-            if not isinstance(getattr(self, name), bool):
-                raise ValueError(f"{name} = {getattr(self, name)!r}; expected True or False")
         if self.video is not None:
             from usvauv_mj.rendering.video import VideoConfig, camera_choices, check_tick_frame_rate
 

@@ -40,9 +40,10 @@ class StillConfig:
     def __post_init__(self) -> None:
         from usvauv_mj.apps.runner import RunConfig
         from usvauv_mj.rendering.video import VideoConfig, check_camera
-        from usvauv_mj.safeio import check_field_types, check_output_file
+        from usvauv_mj.safeio import check_output_file
+        from usvauv_mj.validate import validate_fields
 
-        check_field_types(self)
+        validate_fields(self)  # the types; time_s, size and the episode are checked below
         if not self.out.lower().endswith(".png"):
             raise ValueError(f"out = {self.out!r}; expected a file name ending in .png")
         t = self.time_s

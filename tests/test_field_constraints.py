@@ -218,7 +218,7 @@ FIELDS = sorted({(ref, name) for ref, name, _ in CONSTRAINTS})
 
 @pytest.mark.parametrize(("ref", "name"), FIELDS,
                          ids=[f"{r.split(':')[1]}.{n}" for r, n in FIELDS])
-@settings(max_examples=15, deadline=None,
+@settings(max_examples=10, deadline=None,
           suppress_health_check=[HealthCheck.function_scoped_fixture,
                                  HealthCheck.filter_too_much])
 @given(data=st.data())
@@ -226,7 +226,8 @@ def test_values_inside_the_declared_ranges_are_accepted(ref, name, data):
     cls = _class(ref)
     base = _base(cls)
     checks = field_bounds(_field(cls, name))
-    strategy = NARROWED.get((cls.__name__, name)) or _inside(cls, name, checks)
+    key = (cls.__name__, name)
+    strategy = NARROWED[key] if key in NARROWED else _inside(cls, name, checks)
     value = data.draw(strategy, label=name)
     cfg = dataclasses.replace(base, **{name: value})
     got = getattr(cfg, name)

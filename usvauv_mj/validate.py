@@ -6,18 +6,24 @@ A config dataclass declares each field's range once, with the field, and checks 
 
     @dataclasses.dataclass(frozen=True)
     class Config:
-        spacing_m: float = positive(0.01)
-        \"\"\"Element spacing (m).\"\"\"
-        shipping_activity: float = in_range(0.0, 1.0, 0.5)
+        spacing_m: float = positive(0.01)                   # > 0
+        shipping_activity: float = in_range(0.0, 1.0, 0.5)  # in [0, 1]
         mode: str = choice("fast", ("fast", "exact"))
-        n_steps: int = field(default=10, metadata=bounds(ge=1, le=1000))
+        n_steps: int = integer_in(1, 1000, 10)
+        gain: float = dataclasses.field(default=1.0, metadata=bounds(ge=0.0, lt=10.0))
+        lo_m: float = 0.0
+        hi_m: float = 1.0
 
         def __post_init__(self) -> None:
             validate_fields(self)  # the types, then every declared range
-            ...  # only checks that involve several fields are written out
+            if not self.lo_m < self.hi_m:  # only checks across fields are written out
+                raise ValueError(f"lo_m = {self.lo_m} must be < hi_m = {self.hi_m}")
 
 :func:`validate_fields` first checks every field's type against its annotation
 (:func:`check_field_types`), then each :class:`Bounds` in the fields' metadata, in field order.
+A refusal names the field, the value and what is allowed; its wording is the ``Bounds``'s
+``message`` (:data:`DEFAULT_MESSAGE`: ``n_steps = 0; expected an integer in 1..1000``, or one
+of :data:`MUST_BE`, :data:`MUST_BE_FINITE`, :data:`INVALID`, :data:`GOT`, :data:`UNKNOWN`).
 Like ``pydantic.Field(gt=...)`` or an attrs validator, the constraint lives beside the field;
 unlike them it is plain :mod:`dataclasses` metadata, so the classes stay frozen stdlib
 dataclasses and a test can list every constraint (:func:`field_bounds`).

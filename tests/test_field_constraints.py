@@ -13,6 +13,7 @@ import math
 import typing
 from pathlib import Path
 
+import numpy as np
 import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
@@ -94,9 +95,12 @@ def _is_int(cls: type, name: str) -> bool:
     return int in args or any(typing.get_args(a)[:1] == (int,) for a in args)
 
 
-def _outside(b: Bounds, integer: bool) -> list:
-    """Values of the field's type just outside ``b``."""
+def _outside(b: Bounds, integer: bool, default) -> list:
+    """Values of the field's type just outside ``b`` (for ``kinds``: the default as a NumPy
+    scalar, which the type check lets through)."""
     out = []
+    if b.kinds is not None:
+        out.append(np.int64(default) if integer else np.float32(default))
     if b.choices is not None:
         out.append("not-one-of-the-choices")
     step_down = (lambda v: v - 1) if integer else (lambda v: math.nextafter(v, -math.inf))
@@ -134,7 +138,7 @@ def test_a_value_outside_a_declared_bound_is_refused(ref, name, index):
     base = _base(cls)
     checks = field_bounds(_field(cls, name))
     b = checks[index]
-    values = _outside(b, _is_int(cls, name))
+    values = _outside(b, _is_int(cls, name), getattr(base, name))
     assert values, f"{cls.__name__}.{name}: {b} bounds nothing"
     for bad_element in values:
         assert not b.admits(bad_element)

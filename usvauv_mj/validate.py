@@ -220,7 +220,8 @@ UNKNOWN = "unknown {name} {value!r}; known: {expected}"
 class Bounds:
     """One declared constraint of a config field: a numeric range, a set of choices, or both.
 
-    A value passes when it is one of ``choices`` (if given) and satisfies every bound given
+    A value passes when it is one of ``choices`` and an instance of ``kinds`` (where given) and
+    satisfies every bound given
     (``gt`` < value, ``ge`` <= value, value < ``lt``, value <= ``le``); NaN satisfies none.
     ``None`` always passes (a field typed ``X | None`` may be unset). With ``each`` the
     constraint applies to every element of a sequence field, each named ``name[k]``.
@@ -243,6 +244,9 @@ class Bounds:
     """The allowed values (compared with ``in``)."""
     each: bool = False
     """Apply to each element of a sequence, not to the sequence."""
+    kinds: tuple[type, ...] | None = None
+    """Only instances of these pass: ``(int,)`` refuses a NumPy integer that the type check
+    (any ``numbers.Integral``) lets through."""
     expected: str | None = None
     """What the message says is allowed (default: the range in words)."""
     message: str = DEFAULT_MESSAGE
@@ -272,6 +276,8 @@ class Bounds:
             return True
         if self.choices is not None and value not in self.choices:
             return False
+        if self.kinds is not None and not isinstance(value, self.kinds):
+            return False
         try:
             return ((self.gt is None or value > self.gt) and (self.ge is None or value >= self.ge)
                     and (self.lt is None or value < self.lt)
@@ -284,6 +290,8 @@ class Bounds:
         if self.expected is not None:
             return self.expected
         parts = []
+        if self.kinds is not None:
+            parts.append(" or ".join(f"a {k.__name__}" for k in self.kinds))
         if self.choices is not None:
             parts.append("one of " + ", ".join(map(str, self.choices)))
         lo, hi = self.lower, self.upper

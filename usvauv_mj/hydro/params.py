@@ -159,7 +159,8 @@ class HullHydro:
     """Draft in the cross-flow drag (m)."""
     crossflow_cd: float = positive(0.0, allow_zero=True, message=GOT)
     """2-D cross-flow drag coefficient (-)."""
-    crossflow_strips: int = constrained(20, ge=1, message=GOT, expected="an integer >= 1")
+    crossflow_strips: int = constrained(20, ge=1, kinds=(int,), expected="an integer >= 1",
+                                        message="{name} must be {expected}, got {value!r}")
     """Number of strips of the cross-flow sum (it has this many + 1 stations)."""
 
     def __post_init__(self) -> None:

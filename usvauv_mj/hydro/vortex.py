@@ -101,7 +101,7 @@ def lamb_oseen_vorticity(x, y, x0_m, y0_m, gamma_m2_s, delta_m):
 class VortexConfig:
     """How many vortices, how strong and large, where and how they drift."""
 
-    count: int = constrained(4, ge=0, message=INVALID, expected="int >= 0")
+    count: int = constrained(4, ge=0, kinds=(int,), message=INVALID, expected="int >= 0")
     """Number of vortices, >= 0."""
     gamma_min_m2_s: float = 150.0
     """Smallest circulation magnitude ``|Gamma|`` (m^2/s), drawn uniformly up to gamma_max_m2_s."""

@@ -47,7 +47,7 @@ class WindSeaConfig:
     """Mean direction the waves travel toward (deg, counter-clockwise from +x)."""
     spread_deg: float = in_range(0.0, 90.0, 30.0, expected="0..90 deg")
     """Half-width of the uniform directional spread (deg)."""
-    n_components: int = constrained(12, ge=1, expected="an integer >= 1")
+    n_components: int = constrained(12, ge=1, kinds=(int,), expected="an integer >= 1")
     """Number of wave components."""
     gravity_m_s2: float = 9.81
 

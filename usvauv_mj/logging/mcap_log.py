@@ -84,26 +84,27 @@ class LogConfig:
 
     physics_rate: bool = False
     """Also log the vehicles (``/physics/vehicles``) and ``/tf`` at every autopilot tick."""
-    scene_interval_steps: int = integer_in(1, 10**6, 10)
+    scene_interval_steps: int = integer_in(1, 10**6, 10, kinds=(int,))
     """Control steps between two updates of the 3-D scene (nodes, targets, path segments)."""
-    path_interval_steps: int = integer_in(1, 10**6, 50)
+    path_interval_steps: int = integer_in(1, 10**6, 50, kinds=(int,))
     """Control steps between two messages of the USV's whole path (``/usv/path``)."""
     path_max_poses: int = constrained(
-        500, Bounds(ge=1, le=10**5, expected="an integer in 1..100000"), Bounds(ge=2))
+        500, Bounds(ge=1, le=10**5, kinds=(int,), expected="an integer in 1..100000"),
+        Bounds(ge=2))
     """Most poses in one ``/usv/path`` message: when the path grows past it, every other pose
     is dropped and poses are kept at twice the spacing, so the message covers the whole track
     at a bounded size and the log grows linearly with the episode (not quadratically)."""
-    field_interval_steps: int = integer_in(1, 10**6, 100)
+    field_interval_steps: int = integer_in(1, 10**6, 100, kinds=(int,))
     """Control steps between two pictures of the sea field (``/water/field``)."""
-    field_points: int = integer_in(2, 500, 26)
+    field_points: int = integer_in(2, 500, 26, kinds=(int,))
     """Grid points per axis of ``/water/field``."""
-    field_z_m: float = constrained(-100.0, ge=DOMAIN.seabed_z_m, le=0.0,
+    field_z_m: float = constrained(-100.0, ge=DOMAIN.seabed_z_m, le=0.0, kinds=(int, float),
                                    message="{name} = {value}; expected {expected}",
                                    expected=f"[{DOMAIN.seabed_z_m:g}, 0] m")
     """Height (m, z up) at which ``/water/field`` samples the current: the AUVs' cruise depth."""
-    flush_interval_steps: int = integer_in(1, 10**6, 25)
+    flush_interval_steps: int = integer_in(1, 10**6, 25, kinds=(int,))
     """Control steps between two chunk flushes: at most this much is lost to a kill."""
-    chunk_size_bytes: int = integer_in(1, 64 * 2**20, 512 * 1024)
+    chunk_size_bytes: int = integer_in(1, 64 * 2**20, 512 * 1024, kinds=(int,))
     """A chunk is also closed when its uncompressed size exceeds this (bytes)."""
     compression: str = choice("lz4", _COMPRESSION)
     """Chunk compression: ``zstd``, ``lz4`` or ``none``."""

@@ -34,7 +34,8 @@ class AuvEkfConfig:
     """USV position error (m) folded into the phase and range noise."""
     gate_sigma: float = positive(5.0, message=MUST_BE_FINITE)
     """Innovations beyond this Mahalanobis distance (std units, chi2 with 3 dof) are rejected."""
-    max_rejections: int = constrained(3, ge=1, message=MUST_BE, expected="an integer >= 1")
+    max_rejections: int = constrained(3, ge=1, kinds=(int,), message=MUST_BE,
+                                      expected="an integer >= 1")
     """After this many consecutive rejected pings an AUV is re-initialised from its fix (a
     manoeuvre the constant-velocity model missed must not lock the filter out)."""
 

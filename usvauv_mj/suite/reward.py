@@ -12,7 +12,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from usvauv_mj.validate import choice, positive, validate_fields
+from usvauv_mj.validate import Bounds, choice, constrained, validate_fields
 
 __all__ = ["RewardWeights", "REWARD_TERMS", "reward_terms", "collision_penalty",
            "approach_term"]
@@ -24,6 +24,9 @@ REWARD_TERMS = ("target_distance", "overflow", "transmission", "energy", "collis
 
 _APPROACH_FORMS = ("progress", "distance")
 _REFUSED = "reward {name} = {value!r}; expected {expected}"
+#: A weight is a Python number of any sign (finite: the type check).
+_WEIGHT = Bounds(kinds=(int, float), expected="a finite number (any sign)",
+                 message="reward weight {name} = {value!r}; expected {expected}")
 
 
 @dataclass(frozen=True)
@@ -53,22 +56,22 @@ class RewardWeights:
     ``collision_range_m`` is a distance (>= 0).
     """
 
-    target_distance: float = 0.6
+    target_distance: float = constrained(0.6, _WEIGHT)
     """Approach term: ``+w (d_prev - d)`` or the paper's ``-w d`` (per m)."""
-    overflow: float = 0.05
+    overflow: float = constrained(0.05, _WEIGHT)
     """``-w N_DO``, N_DO the nodes with a full buffer (per node)."""
-    transmission: float = 12.0
+    transmission: float = constrained(12.0, _WEIGHT)
     """``+w I_TL`` when the AUV finishes an upload (per upload)."""
-    energy: float = 2.5e-4
+    energy: float = constrained(2.5e-4, _WEIGHT)
     """``-w E_k``, the AUV's electrical energy over the step (per J)."""
-    collision: float = 6.0
+    collision: float = constrained(6.0, _WEIGHT)
     """``-w sum_{j != k} (R - d_kj)^+`` (per m inside the range)."""
-    collision_range_m: float = positive(12.0, allow_zero=True, message=_REFUSED,
-                                        expected="a finite distance >= 0 (m)")
+    collision_range_m: float = constrained(12.0, _WEIGHT, Bounds(
+        ge=0, message=_REFUSED, expected="a finite distance >= 0 (m)"))
     """R, the distance below which the collision term counts (m), >= 0."""
-    border: float = 0.1
+    border: float = constrained(0.1, _WEIGHT)
     """``-w I_border`` when the next commanded position lies outside the area."""
-    failure: float = 100.0
+    failure: float = constrained(100.0, _WEIGHT)
     """Paid once by each AUV that ends the episode (leaves the water or the area by > 50 m;
     a divergence: all). Not in eq. 24, whose toolkit never terminated; without it ending
     the episode would be the best thing to do whenever the expected rewards are negative."""

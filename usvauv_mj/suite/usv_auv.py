@@ -295,7 +295,7 @@ class TaskConfig:
     episode_steps: int = integer_in(1, 10**7, 1000)
     """Steps per episode (paper Table II)."""
     physics_timestep_s: float = finite_in(0.0, 0.1, 0.01, lo_open=True, unit="s")
-    min_speed_m_s: float = in_range(0.0, V_MAX_M_S, V_MIN_M_S, hi_open=True,
+    min_speed_m_s: float = in_range(0.0, V_MAX_M_S, V_MIN_M_S, hi_open=True, kinds=(int, float),
                                     expected=f"[0, {V_MAX_M_S}) m/s")
     """Speed of ``v_norm = -1`` (eq. 22; the top is ``V_MAX_M_S``) (m/s)."""
     cruise_depth_m: float = finite_in(-115.0, -2.0, -100.0, lo_open=True, hi_open=True, unit="m")

@@ -24,6 +24,7 @@ from dataclasses import dataclass, field
 from typing import Protocol, runtime_checkable
 
 import numpy as np
+from numba import njit
 
 from usvauv_mj.domain import DOMAIN
 from usvauv_mj.hydro.grid import bilinear, bilinear_gradient
@@ -42,7 +43,9 @@ VORTEX_COLUMNS = ("x0_m", "y0_m", "vx_m_s", "vy_m_s", "gamma_m2_s", "delta_m")
 
 
 class _COcean(ctypes.Structure):
-    """C mirror of ``OceanState`` in ``_kernel.c`` (keep both in the same order)."""
+    """C mirror of ``OceanState`` in ``_kernel.c`` (keep both in the same order). The array
+    pointers are ``c_void_p`` (the addresses of float64 arrays; the C side reads ``double *``,
+    of the same size), so that they are set from integer addresses."""
 
     _fields_ = [
         ("current", ctypes.c_double * 3),
@@ -55,30 +58,81 @@ class _COcean(ctypes.Structure):
         ("grid_dy", ctypes.c_double),
         ("grid_t0", ctypes.c_double),
         ("grid_t1", ctypes.c_double),
-        ("grid_u0", ctypes.POINTER(ctypes.c_double)),
-        ("grid_v0", ctypes.POINTER(ctypes.c_double)),
-        ("grid_eta0", ctypes.POINTER(ctypes.c_double)),
-        ("grid_u1", ctypes.POINTER(ctypes.c_double)),
-        ("grid_v1", ctypes.POINTER(ctypes.c_double)),
-        ("grid_eta1", ctypes.POINTER(ctypes.c_double)),
+        ("grid_u0", ctypes.c_void_p),
+        ("grid_v0", ctypes.c_void_p),
+        ("grid_eta0", ctypes.c_void_p),
+        ("grid_u1", ctypes.c_void_p),
+        ("grid_v1", ctypes.c_void_p),
+        ("grid_eta1", ctypes.c_void_p),
         ("n_vortex", ctypes.c_int),
-        ("vortex", ctypes.POINTER(ctypes.c_double)),
+        ("vortex", ctypes.c_void_p),
         ("vortex_t_ref", ctypes.c_double),
         ("vortex_decay_depth", ctypes.c_double),
         ("water_depth", ctypes.c_double),
         ("n_wave", ctypes.c_int),
-        ("wave", ctypes.POINTER(ctypes.c_double)),
+        ("wave", ctypes.c_void_p),
         ("eta_bound", ctypes.c_double),
     ]
 
 
-_DOUBLE_P = ctypes.POINTER(ctypes.c_double)
+@njit(cache=True)
+def _frame_summary(u, v, eta):  # pragma: no cover - compiled
+    """(every entry of ``u``, ``v``, ``eta`` finite, max |eta|, the three data addresses) of
+    one grid frame, in one pass; the maximum equals ``np.abs(eta).max()`` for finite entries
+    (a maximum is exact)."""
+    finite = True
+    m = 0.0
+    for j in range(eta.shape[0]):
+        for i in range(eta.shape[1]):
+            if not (math.isfinite(u[j, i]) and math.isfinite(v[j, i])
+                    and math.isfinite(eta[j, i])):
+                finite = False
+            a = abs(eta[j, i])
+            if a > m:
+                m = a
+    return finite, m, u.ctypes.data, v.ctypes.data, eta.ctypes.data
 
 
-def _as_c(a: np.ndarray | None):
-    if a is None:
-        return _DOUBLE_P()
-    return ctypes.cast(a.ctypes.data, _DOUBLE_P)
+def frame_summary(u: np.ndarray, v: np.ndarray, eta: np.ndarray, names: tuple[str, str, str]
+                  ) -> tuple[float, tuple[int, int, int]]:
+    """max |eta| of one grid frame (float64, C-contiguous, one shape) whose entries are all
+    checked finite, and the three arrays' data addresses, in one compiled pass.
+
+    Raises:
+        ValueError: ``"<name> contains NaN or inf"`` for the first of ``u``, ``v``, ``eta``
+            (named by ``names``) that holds one, as :class:`OceanSnapshot` says it.
+    """
+    finite, m, *addresses = _frame_summary(u, v, eta)
+    if not finite:
+        for name, g in zip(names, (u, v, eta), strict=True):
+            if not np.all(np.isfinite(g)):
+                raise ValueError(f"{name} contains NaN or inf")
+    return m, tuple(addresses)
+
+
+def checked_vortices(vortices) -> np.ndarray:
+    """``vortices`` as the (n, 6) float64 C-contiguous array of a snapshot (the same array
+    if it is one).
+
+    Raises:
+        ValueError: a NaN or inf, or a core radius <= 0.
+    """
+    vort = _contig(np.asarray(vortices, dtype=np.float64).reshape(-1, 6), "vortices")
+    if len(vort) and np.any(vort[:, 5] <= 0):
+        raise ValueError(f"vortex core radii must be > 0, got {vort[:, 5]}")
+    return vort
+
+
+def checked_waves(waves) -> np.ndarray:
+    """``waves`` as the (m, 7) float64 C-contiguous array of a snapshot.
+
+    Raises:
+        ValueError: a NaN or inf, or a wave number <= 0.
+    """
+    w = _contig(np.asarray(waves, dtype=np.float64).reshape(-1, 7), "waves")
+    if len(w) and np.any(w[:, 5] <= 0):
+        raise ValueError(f"wave numbers must be > 0, got {w[:, 5]}")
+    return w
 
 
 def _contig(a, name: str, shape: tuple[int, ...] | None = None) -> np.ndarray:
@@ -147,13 +201,8 @@ class OceanSnapshot:
             t0, t1 = self.grid_t_s
             if not t1 > t0:
                 raise ValueError(f"grid_t_s must satisfy t1 > t0, got {self.grid_t_s}")
-        vort = np.asarray(self.vortices, dtype=np.float64).reshape(-1, 6)
-        self.vortices = _contig(vort, "vortices")
-        if len(self.vortices) and np.any(self.vortices[:, 5] <= 0):
-            raise ValueError(f"vortex core radii must be > 0, got {self.vortices[:, 5]}")
-        self.waves = _contig(np.asarray(self.waves, dtype=np.float64).reshape(-1, 7), "waves")
-        if len(self.waves) and np.any(self.waves[:, 5] <= 0):
-            raise ValueError(f"wave numbers must be > 0, got {self.waves[:, 5]}")
+        self.vortices = checked_vortices(self.vortices)
+        self.waves = checked_waves(self.waves)
         if not self.water_depth_m > 0:
             raise ValueError(f"water_depth_m must be > 0, got {self.water_depth_m}")
         if not self.vortex_decay_depth_m > 0:
@@ -161,9 +210,61 @@ class OceanSnapshot:
                 f"vortex_decay_depth_m must be > 0 (inf = uniform), got {self.vortex_decay_depth_m}"
             )
 
+    @classmethod
+    def of_checked_arrays(cls, *, current_world: np.ndarray, vortices: np.ndarray,
+                          vortex_t_ref_s: float, vortex_decay_depth_m: float,
+                          waves: np.ndarray, waves_abs_sum: float,
+                          grid: dict | None = None, grid_eta_abs_max: tuple[float, float] = (),
+                          addresses: dict | None = None) -> OceanSnapshot:
+        """A snapshot of arrays its maker has checked already, without checking them again
+        (what :class:`~usvauv_mj.hydro.seas.Sea` builds once per control step).
+
+        The arrays must be float64, C-contiguous and valid as ``__init__`` checks them
+        (finite; (n, 6) vortices with core radii > 0; (m, 7) waves with wave numbers > 0;
+        grids of one (ny, nx) shape, ny, nx >= 2), and never written again.
+
+        Args:
+            current_world, vortices, vortex_t_ref_s, vortex_decay_depth_m, waves: as the
+                fields of the same names.
+            waves_abs_sum: ``float(np.abs(waves[:, 0]).sum())``.
+            grid: the grid fields (``grid_origin_m``, ``grid_spacing_m``, ``grid_t_s``,
+                ``u0`` ... ``eta1``, ``water_depth_m``), or None for none.
+            grid_eta_abs_max: max |eta0| and max |eta1| (with a grid).
+            addresses: known data addresses by field name (the others are looked up when
+                :meth:`to_c` needs them).
+        """
+        obj = cls.__new__(cls)
+        d = obj.__dict__
+        d.update(current_world=current_world, eta_mean_m=0.0, grid_origin_m=(0.0, 0.0),
+                 grid_spacing_m=(1.0, 1.0), grid_t_s=(0.0, 1.0), u0=None, v0=None, eta0=None,
+                 u1=None, v1=None, eta1=None, vortices=vortices,
+                 vortex_t_ref_s=vortex_t_ref_s, vortex_decay_depth_m=vortex_decay_depth_m,
+                 water_depth_m=DOMAIN.depth_m, waves=waves)
+        # eta_bound_m's sums in its order
+        bound = 0.0 + waves_abs_sum
+        if grid is not None:
+            d.update(grid)
+            bound += max(grid_eta_abs_max[0], grid_eta_abs_max[1])
+        d["_eta_bound"] = bound + 1e-9
+        d["_addresses"] = {k: (d[k], a) for k, a in (addresses or {}).items()}
+        return obj
+
     @property
     def has_grid(self) -> bool:
         return self.u0 is not None
+
+    def address(self, name: str) -> int | None:
+        """The data address of array field ``name`` (None for a missing grid, or an empty
+        vortex or wave array: NULL), remembered with the array it belongs to (a field set
+        to another array is looked up again)."""
+        arr = getattr(self, name)
+        cache = self.__dict__.setdefault("_addresses", {})
+        hit = cache.get(name)
+        if hit is not None and hit[0] is arr:
+            return hit[1]
+        a = None if arr is None or not len(arr) else arr.ctypes.data
+        cache[name] = (arr, a)
+        return a
 
     # -- native view -----------------------------------------------------------------------
     def to_c(self) -> _COcean:
@@ -171,28 +272,33 @@ class OceanSnapshot:
         c = _COcean()
         c.current[:] = self.current_world.tolist()
         c.eta_mean = self.eta_mean_m
+        address = self.address
         if self.has_grid:
             c.grid_ny, c.grid_nx = self.u0.shape
             c.grid_x0, c.grid_y0 = self.grid_origin_m
             c.grid_dx, c.grid_dy = self.grid_spacing_m
             c.grid_t0, c.grid_t1 = self.grid_t_s
-            c.grid_u0, c.grid_v0, c.grid_eta0 = _as_c(self.u0), _as_c(self.v0), _as_c(self.eta0)
-            c.grid_u1, c.grid_v1, c.grid_eta1 = _as_c(self.u1), _as_c(self.v1), _as_c(self.eta1)
+            c.grid_u0, c.grid_v0 = address("u0"), address("v0")
+            c.grid_eta0, c.grid_u1 = address("eta0"), address("u1")
+            c.grid_v1, c.grid_eta1 = address("v1"), address("eta1")
         c.n_vortex = len(self.vortices)
-        c.vortex = _as_c(self.vortices) if len(self.vortices) else _as_c(None)
+        c.vortex = address("vortices")
         c.vortex_t_ref = self.vortex_t_ref_s
         c.vortex_decay_depth = (
             0.0 if math.isinf(self.vortex_decay_depth_m) else self.vortex_decay_depth_m
         )
         c.water_depth = self.water_depth_m
         c.n_wave = len(self.waves)
-        c.wave = _as_c(self.waves) if len(self.waves) else _as_c(None)
+        c.wave = address("waves")
         c.eta_bound = self.eta_bound_m
         return c
 
     @property
     def eta_bound_m(self) -> float:
         """An upper bound of the surface elevation anywhere over the interval (m)."""
+        cached = self.__dict__.get("_eta_bound")
+        if cached is not None:
+            return cached
         bound = self.eta_mean_m + float(np.abs(self.waves[:, 0]).sum())
         if self.has_grid:
             bound += max(float(np.abs(self.eta0).max()), float(np.abs(self.eta1).max()))

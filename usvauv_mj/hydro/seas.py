@@ -15,7 +15,14 @@ import numpy as np
 
 from usvauv_mj.domain import DOMAIN
 from usvauv_mj.hydro.fdm import PAPER_TIDE, BoundaryWave, ShallowWater, ShallowWaterConfig
-from usvauv_mj.hydro.ocean import OceanProvider, OceanSnapshot, StillWater
+from usvauv_mj.hydro.ocean import (
+    OceanProvider,
+    OceanSnapshot,
+    StillWater,
+    checked_vortices,
+    checked_waves,
+    frame_summary,
+)
 from usvauv_mj.hydro.vortex import VortexConfig, VortexField
 from usvauv_mj.hydro.wind_sea import WindSeaConfig, draw_components
 from usvauv_mj.validate import check as _check
@@ -32,6 +39,9 @@ __all__ = [
     "sea_statistics",
     "bench_fields",
 ]
+
+_NO_VORTICES = np.zeros((0, 6))
+_NO_VORTICES.flags.writeable = False
 
 #: Clock mismatch (s) between the caller's t_s and the sea's treated as round-off.
 _CLOCK_TOL_S = 1e-6
@@ -98,6 +108,9 @@ class Sea:
         self.t_s = 0.0
         self._nodes: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
         self._waves = np.zeros((0, 7))
+        self._waves_abs_sum = 0.0
+        self._nodes_summary: tuple | None = None  # (max |eta|, addresses) of self._nodes
+        self._vortices_checked: np.ndarray | None = None  # the last vortex array checked
         self.snapshot: OceanSnapshot | None = None
         """The snapshot returned by the last :meth:`advance` (None after a reset)."""
 
@@ -119,12 +132,17 @@ class Sea:
                 phases[list(idx)] = random.uniform(0.0, 2.0 * math.pi, len(idx))
             self.water.reset(self.t_s, phases_rad=phases)
             self._nodes = self.water.nodes()
+            self._nodes_summary = None
         if self.config.wind_sea is not None:
             depth = (self.config.shallow_water.depth_m if self.config.shallow_water is not None
                      else DOMAIN.depth_m)
             self._waves = draw_components(self.config.wind_sea, depth, random)
         else:
             self._waves = np.zeros((0, 7))
+        # checked once here (the snapshots of the episode share the array)
+        self._waves = checked_waves(self._waves)
+        self._waves_abs_sum = float(np.abs(self._waves[:, 0]).sum())
+        self._nodes_summary = None
         self.snapshot = None
 
     def advance(self, t_s: float, dt_s: float) -> OceanSnapshot:
@@ -152,33 +170,42 @@ class Sea:
         if gap > _CLOCK_TOL_S and self.water is not None:
             self.water.advance(gap)
             self._nodes = self.water.nodes()
+            self._nodes_summary = None
         self.t_s = float(t_s)
         t1 = self.t_s + dt_s
-        kw = {}
+        # the snapshot's arrays are checked here as OceanSnapshot's constructor checks them,
+        # each array once: a grid frame when it is made (its max |eta| and addresses kept
+        # for the next interval, whose first frame it is), the waves at the reset, the
+        # vortex parameters when they change
+        grid, eta_max, addresses = None, (), {}
         if self.water is not None:
             u0, v0, eta0 = self._nodes
+            if self._nodes_summary is None:
+                self._nodes_summary = frame_summary(u0, v0, eta0, ("u0", "v0", "eta0"))
+            m0, a0 = self._nodes_summary
             self.water.advance(dt_s)
             u1, v1, eta1 = self.water.nodes()
+            m1, a1 = frame_summary(u1, v1, eta1, ("u1", "v1", "eta1"))
             self._nodes = (u1, v1, eta1)
+            self._nodes_summary = (m1, a1)
             wc = self.water.config
-            kw = dict(
-                grid_origin_m=(0.0, 0.0),
-                grid_spacing_m=(wc.dx_m, wc.dy_m),
-                grid_t_s=(self.t_s, t1),
-                u0=u0,
-                v0=v0,
-                eta0=eta0,
-                u1=u1,
-                v1=v1,
-                eta1=eta1,
-                water_depth_m=wc.depth_m,
-            )
+            grid = dict(grid_origin_m=(0.0, 0.0), grid_spacing_m=(wc.dx_m, wc.dy_m),
+                        grid_t_s=(self.t_s, t1), u0=u0, v0=v0, eta0=eta0, u1=u1, v1=v1,
+                        eta1=eta1, water_depth_m=wc.depth_m)
+            eta_max = (m0, m1)
+            addresses = dict(zip(("u0", "v0", "eta0", "u1", "v1", "eta1"), a0 + a1,
+                                 strict=True))
         if self.vortices is not None:
             params, t_ref = self.vortices.advance(self.t_s)
-            kw.update(vortices=params, vortex_t_ref_s=t_ref, vortex_decay_depth_m=self._decay)
-        if len(self._waves):
-            kw.update(waves=self._waves)
-        self.snapshot = OceanSnapshot(current_world=self._current, **kw)
+            if params is not self._vortices_checked:
+                params = self._vortices_checked = checked_vortices(params)
+            decay = self._decay
+        else:
+            params, t_ref, decay = _NO_VORTICES, 0.0, math.inf
+        self.snapshot = OceanSnapshot.of_checked_arrays(
+            current_world=self._current, vortices=params, vortex_t_ref_s=t_ref,
+            vortex_decay_depth_m=decay, waves=self._waves, waves_abs_sum=self._waves_abs_sum,
+            grid=grid, grid_eta_abs_max=eta_max, addresses=addresses)
         self.t_s = t1
         return self.snapshot
 

@@ -30,6 +30,7 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+from numba import njit
 
 from usvauv_mj.domain import DOMAIN
 from usvauv_mj.validate import check as _check
@@ -190,6 +191,25 @@ class VortexConfig:
         return -math.expm1(-s * s) / s * self.gamma_max_m2_s / (2 * math.pi * self.delta_min_m)
 
 
+@njit(cache=True)
+def _inside_and_unchanged(params, handed, dt, x_lo, y_lo, x_hi, y_hi):  # pragma: no cover
+    """Whether ``params`` equals ``handed`` entry for entry (the signs of zeros included) and
+    every centre at ``dt`` from ``t_ref_s`` (``x0 + vx dt``, as :meth:`VortexField.centres`)
+    lies inside [lo, hi] (none of :meth:`VortexField.advance`'s boundary cases applies)."""
+    for k in range(params.shape[0]):
+        for j in range(6):
+            a, b = params[k, j], handed[k, j]
+            if not a == b:  # a NaN counts as a change
+                return False
+            if a == 0.0 and math.copysign(1.0, a) != math.copysign(1.0, b):
+                return False
+        cx = params[k, 0] + params[k, 2] * dt
+        cy = params[k, 1] + params[k, 3] * dt
+        if cx < x_lo or cx > x_hi or cy < y_lo or cy > y_hi:
+            return False
+    return True
+
+
 class VortexField:
     """A set of drifting Lamb-Oseen vortices drawn from the task's random state.
 
@@ -206,6 +226,7 @@ class VortexField:
         self.params = np.zeros((self.config.count, 6))
         self.t_ref_s = 0.0
         self._random: np.random.RandomState | None = None
+        self._handed: np.ndarray | None = None  # the copy advance() last returned
 
     def _place(self, random: np.random.RandomState, n: int, others: np.ndarray) -> np.ndarray:
         """n centres inside the region, each >= min_separation_m from the others (m)."""
@@ -264,6 +285,7 @@ class VortexField:
         self._random = random
         self.t_ref_s = float(t_s)
         self.params = self._draw(random, self.config.count)
+        self._handed = None
 
     def centres(self, t_s: float) -> np.ndarray:
         """(n, 2) centre positions (m) at time ``t_s`` (linear drift from ``t_ref_s``)."""
@@ -284,6 +306,16 @@ class VortexField:
             (params copy (n, 6), t_ref_s): the vortices for the interval from ``t_s``.
         """
         cfg = self.config
+        handed = self._handed
+        if (handed is not None and handed.shape == self.params.shape
+                and self.params.dtype == np.float64
+                and _inside_and_unchanged(self.params, handed, t_s - self.t_ref_s,
+                                          cfg.region_x_m[0], cfg.region_y_m[0],
+                                          cfg.region_x_m[1], cfg.region_y_m[1])):
+            # no centre left the region and nothing changed the parameters since the last
+            # call: the same copy again (nobody writes into it), as the code below would
+            # return an equal one
+            return handed, self.t_ref_s
         if len(self.params):
             c = self.centres(t_s)
             lo = np.array([cfg.region_x_m[0], cfg.region_y_m[0]])
@@ -305,7 +337,8 @@ class VortexField:
                     for k in gone:
                         rest = np.delete(p[:, 0:2], k, axis=0)
                         p[k] = self._draw(self._random, 1, first_index=int(k), others=rest)[0]
-        return self.params.copy(), self.t_ref_s
+        self._handed = self.params.copy()
+        return self._handed, self.t_ref_s
 
     def _decay(self, z):
         d = self.config.decay_depth_m

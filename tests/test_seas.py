@@ -203,3 +203,58 @@ def test_sea_cli_arguments(tmp_path, capsys):
     assert run_sea(args) == 0
     assert (tmp_path / "s.png").exists()
     assert "s.png" in capsys.readouterr().out
+
+
+def _validated_copy(snap: OceanSnapshot) -> OceanSnapshot:
+    """The same snapshot through the checking constructor (the oracle of the sea's own)."""
+    import dataclasses
+
+    return OceanSnapshot(**{f.name: getattr(snap, f.name) for f in dataclasses.fields(snap)})
+
+
+@pytest.mark.parametrize("preset", ["tide", "extreme"])
+def test_the_seas_checked_snapshot_equals_the_validated_one(preset):
+    """The sea builds its snapshots without re-checking their arrays (a frame's max |eta|
+    and addresses come from one compiled pass); field for field, in the C struct the kernel
+    reads and in the elevation bound, it is the snapshot the checking constructor makes."""
+    import ctypes
+
+    sea = make_sea(preset)
+    sea.reset(np.random.RandomState(4), 0.0)
+    for k in range(40):
+        snap = sea.advance(float(k), 1.0)
+        ref = _validated_copy(snap)
+        assert snap.eta_bound_m == ref.eta_bound_m
+        assert "_eta_bound" not in ref.__dict__
+        a, b = snap.to_c(), ref.to_c()
+        assert ctypes.string_at(ctypes.addressof(a), ctypes.sizeof(a)) == ctypes.string_at(
+            ctypes.addressof(b), ctypes.sizeof(b))
+        assert snap.u0 is ref.u0 and snap.eta1 is ref.eta1
+
+
+def test_frame_summary_is_the_numpy_check():
+    from usvauv_mj.hydro.ocean import frame_summary
+
+    rng = np.random.default_rng(0)
+    u, v, eta = (rng.standard_normal((7, 9)) for _ in range(3))
+    eta[3, 4] = -7.5
+    m, addr = frame_summary(u, v, eta, ("u1", "v1", "eta1"))
+    assert m == np.abs(eta).max() == 7.5
+    assert addr == (u.ctypes.data, v.ctypes.data, eta.ctypes.data)
+    assert frame_summary(*(np.zeros((2, 2)) for _ in range(3)), ("a", "b", "c"))[0] == 0.0
+    for bad, name in ((u, "u1"), (v, "v1"), (eta, "eta1")):
+        for value in (np.nan, np.inf):
+            keep = bad[1, 2]
+            bad[1, 2] = value
+            with pytest.raises(ValueError, match=f"^{name} contains NaN or inf$"):
+                frame_summary(u, v, eta, ("u1", "v1", "eta1"))
+            bad[1, 2] = keep
+
+
+def test_a_snapshot_field_set_to_another_array_is_looked_up_again():
+    sea = _extreme(1)
+    snap = sea.advance(0.0, 1.0)
+    first = snap.to_c().grid_u0
+    assert first == snap.u0.ctypes.data
+    snap.u0 = snap.u0.copy()
+    assert snap.to_c().grid_u0 == snap.u0.ctypes.data != first

@@ -183,3 +183,31 @@ def test_wrap_and_respawn_bring_centres_back_inside(policy):
 def test_config_validation_names_the_field(kwargs, name):
     with pytest.raises(ValueError, match=name):
         VortexConfig(**kwargs)
+
+
+@pytest.mark.parametrize("policy", ["reflect", "wrap", "respawn"])
+def test_advance_hands_on_its_copy_only_while_nothing_changed(policy):
+    """advance() returns the same copy again while no centre leaves the region and the
+    parameters are unchanged; the values are those of the full boundary treatment each
+    time (the oracle: a twin whose handed-on copy is forgotten before every call), and a
+    change made in place in ``params`` is seen."""
+    cfg = VortexConfig(count=4, drift_speed_max_m_s=3.0, boundary=policy,
+                       region_x_m=(0.0, 300.0), region_y_m=(0.0, 300.0))
+    fast, ref = VortexField(cfg), VortexField(cfg)
+    fast.reset(np.random.RandomState(5))
+    ref.reset(np.random.RandomState(5))
+    same = 0
+    last = None
+    for k in range(400):
+        ref._handed = None
+        p, t = fast.advance(float(k))
+        q, u = ref.advance(float(k))
+        np.testing.assert_array_equal(p, q)
+        assert np.signbit(p).tolist() == np.signbit(q).tolist() and t == u
+        same += p is last
+        last = p
+    assert 0 < same < 400
+    fast.params[1, 4] = -0.0 if fast.params[1, 4] == 0.0 else 0.0
+    p, _ = fast.advance(400.0)
+    assert p is not last
+    np.testing.assert_array_equal(p, fast.params)

@@ -110,7 +110,8 @@ class Sea:
         self._waves = np.zeros((0, 7))
         self._waves_abs_sum = 0.0
         self._nodes_summary: tuple | None = None  # (max |eta|, addresses) of self._nodes
-        self._vortices_checked: np.ndarray | None = None  # the last vortex array checked
+        # the last vortex array checked, and its checked form
+        self._vortices_checked: tuple[np.ndarray, np.ndarray] | None = None
         self.snapshot: OceanSnapshot | None = None
         """The snapshot returned by the last :meth:`advance` (None after a reset)."""
 
@@ -197,9 +198,10 @@ class Sea:
                                  strict=True))
         if self.vortices is not None:
             params, t_ref = self.vortices.advance(self.t_s)
-            if params is not self._vortices_checked:
-                params = self._vortices_checked = checked_vortices(params)
-            decay = self._decay
+            seen = self._vortices_checked
+            if seen is None or seen[0] is not params:
+                seen = self._vortices_checked = (params, checked_vortices(params))
+            params, decay = seen[1], self._decay
         else:
             params, t_ref, decay = _NO_VORTICES, 0.0, math.inf
         self.snapshot = OceanSnapshot.of_checked_arrays(

@@ -57,6 +57,11 @@ def check_action(action, n_auvs: int) -> np.ndarray:
                         f"{action!r} ({exc})") from None
     if a.shape != (n_auvs, 2):
         raise ValueError(f"action must have shape ({n_auvs}, 2), got {a.shape}")
+    # one reduction for the common case: max |a| is NaN if any entry is NaN, inf if any is
+    # inf, and <= 1 when nothing needs clipping (then a copy is what np.clip would return)
+    peak = float(np.abs(a).max()) if a.size else 0.0
+    if peak <= 1.0:
+        return a.copy()
     if not np.all(np.isfinite(a)):
         raise ValueError(f"action contains NaN or inf: {a.tolist()}")
     if np.any(np.abs(a) > 1.0 + 1e-9):

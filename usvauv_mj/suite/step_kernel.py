@@ -98,15 +98,31 @@ def _kernel(true, prev, est, target, node_xy, commanded, energy_j, transmitted, 
 
 
 class StepOutcome:
-    """What :func:`step_bookkeeping` returns: the reward terms by name (views of one (7, N)
-    array), their sum (N,), I_border (N,), the AUVs that end the episode (N,) bool, and the
-    indices of those that surfaced or left the area (for the failure's message)."""
+    """What :func:`step_bookkeeping` returns: the reward terms by name (``terms``: the rows
+    of ``table``, one (7, N) array in :data:`REWARD_TERMS` order), their sum (N,), I_border
+    (N,), the AUVs that end the episode (N,) bool, and the indices of those that surfaced or
+    left the area (for the failure's message)."""
 
-    __slots__ = ("terms", "reward", "border", "failed", "surfaced", "far")
+    __slots__ = ("terms", "table", "reward", "border", "failed", "surfaced", "far")
 
-    def __init__(self, terms, reward, border, failed, surfaced, far) -> None:
+    def __init__(self, terms, reward, border, failed, surfaced, far, table=None) -> None:
         self.terms, self.reward, self.border = terms, reward, border
         self.failed, self.surfaced, self.far = failed, surfaced, far
+        self.table = table
+
+
+_NONE = np.zeros(0, dtype=np.intp)
+_NONE.flags.writeable = False
+_weights_of: list = [None, None]  # the last RewardWeights and its array
+
+
+def _weights(w: RewardWeights) -> np.ndarray:
+    """The kernel's weight vector of ``w`` (a frozen dataclass: kept for the next call)."""
+    if _weights_of[0] is not w:
+        _weights_of[1] = np.array([w.target_distance, w.overflow, w.transmission, w.energy,
+                                   w.collision, w.collision_range_m, w.border, w.failure])
+        _weights_of[0] = w
+    return _weights_of[1]
 
 
 def step_bookkeeping(w: RewardWeights, metrics, *, true_m: np.ndarray, prev_true_m: np.ndarray,
@@ -142,8 +158,7 @@ def step_bookkeeping(w: RewardWeights, metrics, *, true_m: np.ndarray, prev_true
     reward = np.empty(n)
     border = np.empty(n)
     failed = np.empty(n, dtype=np.bool_)
-    weights = np.array([w.target_distance, w.overflow, w.transmission, w.energy, w.collision,
-                        w.collision_range_m, w.border, w.failure])
+    weights = _weights(w)
     collisions, violations, reward_sum = _kernel(
         true_m, prev_true_m, estimate_m, target, node_xy_m, commanded,
         np.ascontiguousarray(energy_j, dtype=np.float64),
@@ -156,8 +171,11 @@ def step_bookkeeping(w: RewardWeights, metrics, *, true_m: np.ndarray, prev_true
     metrics.reward_sum += reward_sum
     metrics.collisions += collisions
     metrics.border_violations += violations
-    surfaced = np.flatnonzero(true_m[:, 2] > SURFACED_Z_M)
-    half = np.array([domain.x_m, domain.y_m]) / 2
-    far = np.flatnonzero((np.abs(true_m[:, :2] - half) > half + FAR_MARGIN_M).any(axis=1))
+    if diverged or failed.any():
+        surfaced = np.flatnonzero(true_m[:, 2] > SURFACED_Z_M)
+        half = np.array([domain.x_m, domain.y_m]) / 2
+        far = np.flatnonzero((np.abs(true_m[:, :2] - half) > half + FAR_MARGIN_M).any(axis=1))
+    else:  # ``failed`` holds these conditions (and the divergence): none surfaced or left
+        surfaced = far = _NONE
     return StepOutcome(dict(zip(REWARD_TERMS, terms, strict=True)), reward, border, failed,
-                       surfaced, far)
+                       surfaced, far, terms)

@@ -217,12 +217,18 @@ class Physics(dm_mujoco.Physics):
     # -- named accessors ------------------------------------------------------------------
     def auv_positions(self) -> np.ndarray:
         """True positions of all AUVs (N, 3) (m, world)."""
-        return self.data.ptr.xpos[self.index.auv_body].copy()
+        return self.data.ptr.xpos[self.index.auv_body]  # an index array: a copy
 
     def auv_velocities(self) -> np.ndarray:
         """World linear velocities of all AUVs (N, 3) (m/s)."""
-        d = self.index.auv_dof
-        return np.stack([self.data.ptr.qvel[i : i + 3] for i in d])
+        index = self.index
+        cached = self._auv_velocity_index
+        if cached is None or cached[0] is not index:
+            d = np.asarray(index.auv_dof, dtype=np.intp)
+            cached = self._auv_velocity_index = (index, d[:, None] + np.arange(3))
+        return self.data.ptr.qvel[cached[1]]  # (N, 3) rows qvel[i : i + 3], a copy
+
+    _auv_velocity_index = None  # (the SceneIndex, its (N, 3) qvel indices)
 
     def auv_yaws(self) -> np.ndarray:
         """True headings of all AUVs (N,) (rad, world, from +x counter-clockwise)."""
@@ -456,8 +462,8 @@ class DataCollection(base.Task):
         self.last_reward_terms: dict[str, np.ndarray] = {}
         self._reward_term_sums: dict[str, np.ndarray] | None = None
         self._metrics: EpisodeMetrics | None = None
-        self.last_record: StepRecord | None = None
-        """The record of the last step (or of the reset)."""
+        self._record: StepRecord | None = None
+        self._record_fields: dict | None = None  # the next record's fields, until read
         self.profile: dict[str, float] | None = None
         """If a dict, the seconds spent planning (``planner``) and in the USBL ping, navigation
         sensors and EKF (``usbl_ekf``) accumulate in it (``usvauv-mj bench env``)."""
@@ -530,7 +536,9 @@ class DataCollection(base.Task):
         self._prev_true = physics.auv_positions()
         self._metrics = EpisodeMetrics(n, cfg.control_timestep_s, cfg.collision_distance_m)
         self.last_reward_terms = {}
-        self._reward_term_sums = {k: np.zeros(n) for k in REWARD_TERMS}
+        # the sums by name are the rows of one array, to which a step adds its terms at once
+        self._reward_term_table = np.zeros((len(REWARD_TERMS), n))
+        self._reward_term_sums = dict(zip(REWARD_TERMS, self._reward_term_table, strict=True))
         self.reward = np.zeros(n)
         self.usv_waypoint = None
         self.criterion_value = float("nan")
@@ -695,9 +703,7 @@ class DataCollection(base.Task):
         if out.far.size:
             self.failure = self.failure or f"AUV(s) {out.far.tolist()} left the area by > 50 m"
         self.last_reward_terms = out.terms
-        sums = self._reward_term_sums
-        for k, v in out.terms.items():
-            sums[k] += v
+        self._reward_term_table += out.table  # each term's sum, as sums[k] += term adds it
         self.reward = out.reward
         self._prev_true = true
         self._emit(physics, true)
@@ -744,14 +750,26 @@ class DataCollection(base.Task):
                                "first")
         return {k: v.tolist() for k, v in self._reward_term_sums.items()}
 
+    @property
+    def last_record(self) -> StepRecord | None:
+        """The record of the last step (or of the reset; None before the first reset),
+        built when first read from what the step left (:meth:`_emit`)."""
+        fields = self._record_fields
+        if fields is not None:
+            self._record = StepRecord(**fields)
+            self._record_fields = None
+        return self._record
+
     def _emit(self, physics: Physics, true: np.ndarray) -> None:
-        """Builds :attr:`last_record`. The arrays the task replaces every step (positions,
-        estimates, the ping, the command, the reward and its terms) are handed over as they
-        are, since nothing writes into them afterwards; the ones it updates in place
-        (buffers, targets, upload state) are copied."""
+        """Gathers :attr:`last_record`'s fields (the record itself is built when read).
+        The arrays the task replaces every step (positions, estimates, the ping, the
+        command, the reward and its terms) are handed over as they are, since nothing
+        writes into them afterwards; the ones it updates in place (buffers, targets, upload
+        state) are copied now."""
         net = self.network
         terms = self.last_reward_terms or {k: np.zeros(self.n) for k in REWARD_TERMS}
-        self.last_record = StepRecord(
+        self._record = None
+        self._record_fields = dict(
             step=self.step_count, t_s=float(physics.data.ptr.time), auv_true_m=true,
             estimate_m=self.estimate, velocity_estimate_m_s=self.velocity_estimate,
             heading_estimate_rad=self.heading_estimate, usbl=self.last_measurement,

@@ -36,6 +36,9 @@ DONE_KEYS = ("done", "terminated", "truncated")
 STATE_KEY = "state"
 
 
+_set_plain = object.__setattr__
+
+
 def state_spec(layout: Layout) -> Unbounded:
     """The spec of the global state: float32, (len(layout),)."""
     return Unbounded(shape=(len(layout),), dtype=torch.float32)
@@ -188,7 +191,10 @@ class UsvAuvEnv(ArrayStepping, EnvBase):
         return self.dm_env.task
 
     def _obs_arrays(self, ts) -> tuple[np.ndarray, np.ndarray]:
-        o = self._last_obs = ts.observation
+        o = ts.observation
+        # plain attributes set past nn.Module's and EnvBase's __setattr__ (which would only
+        # check that they are no parameter, module, buffer or spec): this runs every step
+        _set_plain(self, "_last_obs", o)
         return (np.asarray(o[self.observation_key], dtype=np.float32),
                 np.asarray(o["servicing"], dtype=np.float32))
 
@@ -196,7 +202,7 @@ class UsvAuvEnv(ArrayStepping, EnvBase):
         """``reset`` without TensorDicts: the observation (N, D) and ``servicing`` (N,),
         float32, the values ``reset()`` puts under ``("agents", ...)``."""
         out = self._obs_arrays(self.dm_env.reset())
-        self._running = True
+        _set_plain(self, "_running", True)
         return out
 
     def step_arrays(self, action) -> tuple[np.ndarray, np.ndarray, np.ndarray, bool, bool]:
@@ -216,12 +222,15 @@ class UsvAuvEnv(ArrayStepping, EnvBase):
                 exploration noise in the agent).
         """
         check_episode_running(self._running)
-        a = to_task_action(check_action(action, self.n_agents), self.action_frame,
-                           self._last_obs)
+        if self.action_frame == "absolute":
+            a = action  # the task checks it first, with check_action too
+        else:
+            a = to_task_action(check_action(action, self.n_agents), self.action_frame,
+                               self._last_obs)
         ts = self.dm_env.step(a)
         obs, servicing = self._obs_arrays(ts)
         last = bool(ts.last())
-        self._running = not last
+        _set_plain(self, "_running", not last)
         return (obs, servicing, np.asarray(ts.reward, dtype=np.float32), last,
                 last and float(ts.discount) == 0.0)
 

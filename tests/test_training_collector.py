@@ -135,3 +135,48 @@ def test_the_loop_phases_add_up_per_step_and_per_update():
     # the learner's chunk less its updates and its wait: storing and handing out
     assert s["other_ms"] == pytest.approx((0.5 - 0.2 - 0.23) / 100 * 1e3)
     assert s["idle_ms"] == pytest.approx(0.1)
+
+
+def test_next_chunk_length_is_the_loops_hand_out():
+    f = collector.next_chunk_length
+    assert f(True, 100, 50, 0) == 0  # an episode ended: the loop logs first
+    assert f(False, 100, 50, 0) == 50  # an episode budget: always a full chunk
+    assert f(False, 100, 50, 130) == 30  # the frames left of the budget
+    assert f(False, 130, 50, 130) == 0 and f(False, 140, 50, 130) == 0  # the budget is met
+
+
+def test_a_prestarted_chunk_is_the_chunk_handed_out_after_the_wait():
+    """The asynchronous collector's pre-start gives the chunks (and their noise) a start
+    after the wait gives, is dropped after a chunk that ends an episode (the worker is then
+    between episodes: its state can be taken) and at the frame budget."""
+    cfg = _cfg(async_collection=True, seed=4)
+    torch.manual_seed(1)
+    w = networks.actor_weights(TD3(cfg, 16).actor)
+    ref = collector._Collector(cfg.env, seed=4, stochastic_actor=False)
+    want = [ref.collect(w, "tanh", n, 0.2) for n in (12, 12, 6, 12, 4)]  # episodes of 30
+    col = collector.Collector(cfg)
+    try:
+        got = []
+        col.start(w, 12, 0.2)
+        col.prestart(w, 12, 0.2, 0, 0)  # taken: chunk 2 of 12
+        got.append(col.wait())
+        col.prestart(w, 12, 0.2, 12, 0)  # taken: the chunk stops at the episode end (6)
+        got.append(col.wait())
+        col.prestart(w, 12, 0.2, 24, 0)  # dropped: the last chunk ended the episode
+        got.append(col.wait())
+        assert got[-1]["episodes"]
+        col.get_state()  # between episodes: the pre-start did not begin the next one
+        col.start(w, 12, 0.2)
+        col.prestart(w, 12, 0.2, 30, 46)  # taken, cut to the 4 frames left of 46
+        got.append(col.wait())
+        col.prestart(w, 12, 0.2, 42, 46)  # dropped: the budget is met
+        got.append(col.wait())
+        assert not col.ready()
+        assert [len(g["obs"]) for g in got] == [12, 12, 6, 12, 4]
+        for g, r in zip(got, want, strict=True):
+            for k in ("obs", "act", "rew", "next_obs", "terminated", "servicing"):
+                np.testing.assert_array_equal(g[k], r[k], err_msg=k)
+    finally:
+        col.close()
+    with pytest.raises(RuntimeError, match="asynchronous"):
+        collector.Collector(_cfg(async_collection=False)).prestart(w, 12, 0.2, 0, 0)

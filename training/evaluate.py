@@ -45,7 +45,8 @@ from usvauv_mj.policies import SCRIPTED_POLICIES, make_policy
 from usvauv_mj.policies.actors import NumpyActor, load_actor
 from usvauv_mj.policies.resolve import ActorPolicy
 from usvauv_mj.safeio import OutputGuard, arg_int
-from usvauv_mj.wrappers.common import reseed
+
+from .episodes import play_episode
 
 if TYPE_CHECKING:
     from usvauv_mj.suite.usv_auv import RewardWeights
@@ -158,27 +159,17 @@ def planner_options(planner: str, criterion: str | None, nit: int | None) -> tup
     return tuple(sorted(opts.items()))
 
 
-def play_episode(env, policy_fn, seed: int) -> dict:
-    """One deterministic episode of ``env`` on task seed ``seed``; its metrics."""
-    reseed(env, seed)
-    if hasattr(policy_fn, "seed"):  # a scripted random policy: its own stream per episode
-        policy_fn.seed = seed
-    if hasattr(policy_fn, "reset"):
-        policy_fn.reset()
-    ts = env.reset()
-    while not ts.last():
-        ts = env.step(np.clip(policy_fn(ts), -1.0, 1.0))
-    m = dict(env.task.episode_metrics())
-    m["failure"] = env.task.failure or ""
-    m["seed"] = seed
-    return m
-
-
 def evaluate(policy_fn, n_auvs: int, sea: str, planner: str, episodes: int, seed: int,
              steps: int, reward: RewardWeights | None = None) -> list[dict]:
     """Plays ``episodes`` deterministic episodes; ``policy_fn(time_step) -> action``."""
     env = _make_env(n_auvs, sea, planner, steps, reward, seed)
-    return [play_episode(env, policy_fn, seed + i) for i in range(episodes)]
+    return [_play(env, policy_fn, seed + i) for i in range(episodes)]
+
+
+def _play(env, policy_fn, seed: int) -> dict:
+    """One episode of an evaluation row: a scripted random policy reseeded per episode, and
+    ``failure`` ``""`` when none (the episodes.csv column)."""
+    return play_episode(env, policy_fn, seed, seed_policy=True, no_failure="")
 
 
 # -- one episode of one row, in this process or a worker (envs and policies cached) ----------
@@ -204,7 +195,7 @@ def _play_unit(unit: tuple) -> tuple[int, int, dict]:
     key = (n, sea, planner, options, steps, reward)
     if key not in _ENVS:
         _ENVS[key] = _make_env(n, sea, planner, steps, reward, seed, options)
-    return row, episode, play_episode(_ENVS[key], _policy(spec), seed)
+    return row, episode, _play(_ENVS[key], _policy(spec), seed)
 
 
 def _hide_no_display_warning() -> None:

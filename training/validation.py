@@ -8,29 +8,12 @@ import torch
 
 from usvauv_mj.policies.actors import NumpyActor
 from usvauv_mj.policies.resolve import ActorPolicy
-from usvauv_mj.wrappers.common import reseed
 
 from .config import Config
 from .envs import make_dm_env, make_env
+from .episodes import play_episode
 
-__all__ = ["run_episode", "make_validator", "validate_usv"]
-
-
-def run_episode(dm_env, policy, seed: int, max_steps: int | None = None) -> dict:
-    """One episode of ``dm_env`` reseeded with ``seed``; ``policy(time_step) -> action``."""
-    reseed(dm_env, seed)
-    if hasattr(policy, "reset"):
-        policy.reset()
-    ts = dm_env.reset()
-    steps = 0
-    while not ts.last():
-        ts = dm_env.step(np.clip(policy(ts), -1.0, 1.0))
-        steps += 1
-        if max_steps and steps >= max_steps:
-            break
-    m = dict(dm_env.task.episode_metrics())
-    m["failure"] = dm_env.task.failure
-    return m
+__all__ = ["make_validator", "validate_usv"]
 
 
 def validate_usv(cfg: Config, actor: NumpyActor, state: dict) -> dict:
@@ -71,7 +54,7 @@ def make_validator(cfg: Config):
         if "env" not in state:
             state["env"] = make_dm_env(cfg.env, lg.validation_seed)
         policy = ActorPolicy(actor)
-        rows = [run_episode(state["env"], policy, lg.validation_seed + i)
+        rows = [play_episode(state["env"], policy, lg.validation_seed + i)
                 for i in range(lg.validation_episodes)]
         return {k: float(np.mean([r[k] for r in rows]))
                 for k in ("ARPT", "SDR_Mbps", "EC_W", "SSN", "collisions", "border_violations")}

@@ -330,13 +330,51 @@ def run(config: RunConfig, stream=None) -> RunResult:
     Raises:
         ValueError, FileNotFoundError: a bad policy (before anything is simulated).
     """
-    from usvauv_mj import suite
-    from usvauv_mj.apps import analysis
+    from usvauv_mj.safeio import OutputGuard
 
     t_start = time.perf_counter()
     stream = stream or sys.stderr
     cfg = config
     # resolve the policy first: a bad checkpoint fails before any simulation or folder
+    policy, description = _check_before_simulating(cfg, stream)
+    run_dir = _run_dir(Path(cfg.out_dir))
+    guard = OutputGuard(run_dir, "run", advice=RUN_ADVICE)
+    result = RunResult(run_dir=run_dir, config=cfg, policy=description)
+    bar = _progress_bar(cfg)
+    interrupted = False
+    try:
+        for e in range(cfg.episodes):
+            seed = cfg.seed + e
+            if e:
+                policy, description = resolve_policy(cfg.policy, cfg.n_auvs, seed)
+            _play_run_episode(cfg, e, seed, policy, description, run_dir, result, bar)
+    except KeyboardInterrupt:
+        interrupted = True
+        e = len(result.episodes)
+        result.notes.append(
+            f"interrupted during episode {e}: {run_dir / f'episode_{e:03d}.mcap'} is readable "
+            f"but unfinished; the table holds the {e} finished episode(s)")
+    finally:
+        if bar is not None:
+            bar.close()
+    _tabulate(cfg, result, description, guard)
+    if cfg.figures and not interrupted:
+        _draw_figures(result, guard)
+    result.files = [r.log_path for r in result.episodes] + result.files
+    result.wall_s = time.perf_counter() - t_start
+    if interrupted:
+        raise RunInterrupted(result)
+    return result
+
+
+def _check_before_simulating(cfg: RunConfig, stream) -> tuple[Policy, str]:
+    """The run's policy and its description, after the checks that must fail before any
+    simulation or folder: the policy, the USV actor of a ``td3_*`` planner, a video's GL
+    backend.
+
+    Raises:
+        ValueError, FileNotFoundError: a bad policy, a missing USV actor, no GL backend.
+    """
     policy, description = resolve_policy(
         cfg.policy, cfg.n_auvs, cfg.seed,
         notify=lambda line: print(f"usvauv-mj run: {line}", file=stream))
@@ -350,67 +388,71 @@ def run(config: RunConfig, stream=None) -> RunResult:
         problem = gl_backend_problem()
         if problem:
             raise ValueError(f"--video: {problem}")
-    from usvauv_mj.safeio import OutputGuard
+    return policy, description
 
-    run_dir = _run_dir(Path(cfg.out_dir))
-    guard = OutputGuard(run_dir, "run", advice=RUN_ADVICE)
-    result = RunResult(run_dir=run_dir, config=cfg, policy=description)
-    bar = None
-    if cfg.progress:
-        from tqdm import tqdm
 
-        bar = tqdm(total=cfg.episodes * cfg.steps, file=sys.stderr, unit="step",
-                   mininterval=0.5, dynamic_ncols=True, leave=False)
-    interrupted = False
-    try:
-        for e in range(cfg.episodes):
-            seed = cfg.seed + e
-            if e:
-                policy, description = resolve_policy(cfg.policy, cfg.n_auvs, seed)
-            env = suite.load("usv_auv", "data_collection", task_kwargs=dict(
-                n_auvs=cfg.n_auvs, sea=cfg.sea, usv_planner=cfg.planner, random=seed,
-                episode_steps=cfg.steps,
-                planner_kwargs=planner_kwargs(cfg.planner, cfg.criterion, cfg.nit)))
-            log_path = run_dir / f"episode_{e:03d}.mcap"
-            meta = {"seed": cfg.seed, "task_seed": seed, "episode": e,
-                    "policy": {"spec": cfg.policy, "name": description.split(" ")[0],
-                               "description": description},
-                    "run_config": {k: getattr(cfg, k) for k in cfg.__dataclass_fields__},
-                    "argv": sys.argv}
-            if bar is not None:
-                bar.set_description(f"episode {e + 1}/{cfg.episodes}")
-            done = 0
+def _progress_bar(cfg: RunConfig):
+    """The run's step progress bar on stderr, or None without ``cfg.progress``."""
+    if not cfg.progress:
+        return None
+    from tqdm import tqdm
 
-            def on_step(k: int, _bar=bar) -> None:
-                nonlocal done
-                if _bar is not None:
-                    _bar.update(k - done)
-                done = k
+    return tqdm(total=cfg.episodes * cfg.steps, file=sys.stderr, unit="step",
+                mininterval=0.5, dynamic_ncols=True, leave=False)
 
-            recorder = None
-            if cfg.video is not None:
-                recorder = _video_recorder(env, cfg, cfg.video_paths(run_dir)[e])
-                result.files.append(recorder.path)
-            t0 = time.perf_counter()
-            metrics, failure, steps = run_episode(env, policy, log_path, meta,
-                                                  cfg.physics_log, on_step, recorder)
-            if bar is not None and steps < cfg.steps:
-                bar.update(cfg.steps - steps)  # an episode that ended early
-            result.episodes.append(EpisodeResult(
-                episode=e, seed=seed, steps=steps, metrics=metrics, failure=failure,
-                log_path=log_path, wall_s=time.perf_counter() - t0))
-            if failure:
-                result.notes.append(f"episode {e} ended early after {steps} steps: {failure}")
-            del env
-    except KeyboardInterrupt:
-        interrupted = True
-        e = len(result.episodes)
-        result.notes.append(
-            f"interrupted during episode {e}: {run_dir / f'episode_{e:03d}.mcap'} is readable "
-            f"but unfinished; the table holds the {e} finished episode(s)")
-    finally:
-        if bar is not None:
-            bar.close()
+
+def _episode_metadata(cfg: RunConfig, e: int, seed: int, description: str) -> dict:
+    """The metadata of episode ``e``'s MCAP log: seeds, policy, the run's config, argv."""
+    return {"seed": cfg.seed, "task_seed": seed, "episode": e,
+            "policy": {"spec": cfg.policy, "name": description.split(" ")[0],
+                       "description": description},
+            "run_config": {k: getattr(cfg, k) for k in cfg.__dataclass_fields__},
+            "argv": sys.argv}
+
+
+def _play_run_episode(cfg: RunConfig, e: int, seed: int, policy: Policy, description: str,
+                      run_dir: Path, result: RunResult, bar) -> None:
+    """Episode ``e`` of the run on task seed ``seed``: logged (and filmed with ``--video``),
+    its :class:`EpisodeResult` (and a note if it failed) added to ``result``."""
+    from usvauv_mj import suite
+
+    env = suite.load("usv_auv", "data_collection", task_kwargs=dict(
+        n_auvs=cfg.n_auvs, sea=cfg.sea, usv_planner=cfg.planner, random=seed,
+        episode_steps=cfg.steps,
+        planner_kwargs=planner_kwargs(cfg.planner, cfg.criterion, cfg.nit)))
+    log_path = run_dir / f"episode_{e:03d}.mcap"
+    meta = _episode_metadata(cfg, e, seed, description)
+    if bar is not None:
+        bar.set_description(f"episode {e + 1}/{cfg.episodes}")
+    done = 0
+
+    def on_step(k: int, _bar=bar) -> None:
+        nonlocal done
+        if _bar is not None:
+            _bar.update(k - done)
+        done = k
+
+    recorder = None
+    if cfg.video is not None:
+        recorder = _video_recorder(env, cfg, cfg.video_paths(run_dir)[e])
+        result.files.append(recorder.path)
+    t0 = time.perf_counter()
+    metrics, failure, steps = run_episode(env, policy, log_path, meta,
+                                          cfg.physics_log, on_step, recorder)
+    if bar is not None and steps < cfg.steps:
+        bar.update(cfg.steps - steps)  # an episode that ended early
+    result.episodes.append(EpisodeResult(
+        episode=e, seed=seed, steps=steps, metrics=metrics, failure=failure,
+        log_path=log_path, wall_s=time.perf_counter() - t0))
+    if failure:
+        result.notes.append(f"episode {e} ended early after {steps} steps: {failure}")
+
+
+def _tabulate(cfg: RunConfig, result: RunResult, description: str, guard) -> None:
+    """The metrics table of the finished episodes: ``result.table``,
+    ``result.terminal_table`` and, if any episode finished, ``metrics.md``/``metrics.csv``."""
+    from usvauv_mj.apps import analysis
+
     rows = analysis.metrics_rows([
         {"log": r.log_path.name, "planner": cfg.planner, "policy": description.split(" ")[0],
          "sea": cfg.sea, "seed": r.seed, "N": cfg.n_auvs, "metrics": r.metrics,
@@ -419,21 +461,21 @@ def run(config: RunConfig, stream=None) -> RunResult:
     result.table = analysis.format_metrics_table(rows)
     result.terminal_table = analysis.format_terminal_table(rows)
     if result.episodes:
-        result.files += analysis.write_metrics(rows, run_dir, guard)
-    if cfg.figures and not interrupted:
-        from usvauv_mj.logging.reader import read_log
+        result.files += analysis.write_metrics(rows, result.run_dir, guard)
 
-        logs = [read_log(r.log_path) for r in result.episodes]
-        summaries = [analysis.summarize(lg) for lg in logs]
-        for s in summaries:
-            s.label = f"{s.planner} / seed {s.seed}" if len(summaries) > 1 else s.planner
-        figs, notes = analysis.make_figures(logs, summaries, run_dir, guard)
-        result.files += figs
-        result.notes += notes
-        for s in summaries:
-            result.notes += [f"{s.path.name}: {n}" for n in s.notes]
-    result.files = [r.log_path for r in result.episodes] + result.files
-    result.wall_s = time.perf_counter() - t_start
-    if interrupted:
-        raise RunInterrupted(result)
-    return result
+
+def _draw_figures(result: RunResult, guard) -> None:
+    """The run's figures from its logs, into ``result.files``, with their notes and the logs'
+    notes into ``result.notes``."""
+    from usvauv_mj.apps import analysis
+    from usvauv_mj.logging.reader import read_log
+
+    logs = [read_log(r.log_path) for r in result.episodes]
+    summaries = [analysis.summarize(lg) for lg in logs]
+    for s in summaries:
+        s.label = f"{s.planner} / seed {s.seed}" if len(summaries) > 1 else s.planner
+    figs, notes = analysis.make_figures(logs, summaries, result.run_dir, guard)
+    result.files += figs
+    result.notes += notes
+    for s in summaries:
+        result.notes += [f"{s.path.name}: {n}" for n in s.notes]

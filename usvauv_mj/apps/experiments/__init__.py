@@ -179,9 +179,8 @@ def run_experiment(name: str, budget: Budget, seeds: tuple[int, ...], out: str |
     """
     import time
 
-    from usvauv_mj.apps.experiments import evaluation, figures, report
+    from usvauv_mj.apps.experiments import evaluation
     from usvauv_mj.apps.experiments import ray_grid as grid
-    from usvauv_mj.safeio import OutputGuard
 
     t0 = time.time()
     write = write or (lambda s: print(s, file=sys.stderr, flush=True))
@@ -203,25 +202,10 @@ def run_experiment(name: str, budget: Budget, seeds: tuple[int, ...], out: str |
     recorded = sum(1 for t in trials if t.recorded) + sum(1 for p in unique_plans
                                                           if p.recorded)
     if report_only and (trials or unique_plans) and not recorded:
-        what = (f"{len(trials)} trials at budget {budget.name}, seeds "
-                f"{', '.join(map(str, seeds))}" if trials else "") + (
-            "; " if trials and unique_plans else "") + (
-            f"{len(unique_plans)} evaluation rows ({ebudget.describe()})" if unique_plans
-            else "")
-        raise ValueError(f"--report: none of {name}'s {what} has a record in {rdir}; "
-                         "expected the --records, --budget, --seeds (and --policy, --episodes) "
-                         "of the grid's own command")
-    guards = {}
-    for spec in specs:  # refuse before hours of training, not after
-        g = OutputGuard(out_dir(spec, budget, out, len(specs) > 1, ebudget, policy),
-                        "experiment", force)
-        names = []
-        if spec.table and spec.kind != "none":
-            names = list(EVAL_TABLE_FILES if spec.kind == "evaluation" else TRAIN_TABLE_FILES)
-        for kind in spec.figures:
-            names += list(figures.FIGURE_FILES.get(kind, (f"{spec.name}.png",)))
-        g.check(names)
-        guards[spec.name] = g
+        raise ValueError(_nothing_recorded(name, trials, unique_plans, budget, seeds,
+                                           ebudget, rdir))
+    # refuse before hours of training, not after
+    guards = _output_guards(specs, budget, out, ebudget, policy, force)
     result = ExperimentResult()
     if report_only:
         what = ("trials and rows" if trials and unique_plans else "rows" if unique_plans
@@ -231,36 +215,94 @@ def run_experiment(name: str, budget: Budget, seeds: tuple[int, ...], out: str |
         result.actions = {str(t.record_dir): "reported" for t in trials}
         result.actions.update({str(p.record_dir): "reported" for p in unique_plans})
     else:
-        if trials:
-            res = grid.run_grid(name, trials, address=address, num_cpus=num_cpus, write=write)
-            result.failures += res.failures
-            result.actions.update({str(t.run_dir): res.actions.get(t.key, "?")
-                                   for t in trials})
-        if unique_plans:
-            eres = evaluation.run_evaluations(name, unique_plans, address=address,
-                                              num_cpus=num_cpus, write=write)
-            result.failures += eres.failures
-            result.actions.update({str(p.record_dir): eres.actions.get(p.key, "?")
-                                   for p in unique_plans})
+        _run_trials_and_rows(name, trials, unique_plans, address, num_cpus, write, result)
     for spec in specs:
-        notes: list[str] = []
-        if spec.kind == "evaluation":
-            mine = plans[spec.name]
-            k = sum(1 for p in mine if p.recorded)
-            if k < len(mine):
-                notes.append(f"interim: {k} of {len(mine)} rows evaluated and recorded; "
-                             "re-running the command without --report finishes them")
-            result.outputs[spec.name] = report.write_eval_report(spec, mine, ebudget,
-                                                                 guards[spec.name], notes)
-        else:
-            keys = {k.key(budget) for _, k in spec.trials(seeds)}
-            own = [t for t in trials if t.key in keys]
-            k = sum(1 for t in own if t.recorded)
-            if k < len(own):
-                notes.append(f"interim: {k} of {len(own)} trials evaluated and recorded; "
-                             "re-running the command without --report finishes the grid")
-            result.outputs[spec.name] = report.write_report(spec, own, budget, seeds,
-                                                            guards[spec.name], notes)
-        result.notes += notes
+        _write_spec_report(spec, plans, trials, budget, seeds, ebudget, guards[spec.name],
+                           result)
     result.wall_s = time.time() - t0
     return result
+
+
+def _nothing_recorded(name: str, trials: list, unique_plans: list, budget: Budget,
+                      seeds: tuple[int, ...], ebudget: EvalBudget, rdir: Path) -> str:
+    """The message of a ``--report`` that finds no record of any of ``name``'s trials and
+    rows in ``rdir``."""
+    what = (f"{len(trials)} trials at budget {budget.name}, seeds "
+            f"{', '.join(map(str, seeds))}" if trials else "") + (
+        "; " if trials and unique_plans else "") + (
+        f"{len(unique_plans)} evaluation rows ({ebudget.describe()})" if unique_plans
+        else "")
+    return (f"--report: none of {name}'s {what} has a record in {rdir}; "
+            "expected the --records, --budget, --seeds (and --policy, --episodes) "
+            "of the grid's own command")
+
+
+def _output_guards(specs: list[ExperimentSpec], budget: Budget, out: str | None,
+                   ebudget: EvalBudget, policy: str, force: bool) -> dict:
+    """Each artefact's :class:`~usvauv_mj.safeio.OutputGuard`, by name, after checking that
+    every table and figure it will write is this command's to replace.
+
+    Raises:
+        OutputExistsError: an output file that this command did not make (without ``force``).
+    """
+    from usvauv_mj.apps.experiments import figures
+    from usvauv_mj.safeio import OutputGuard
+
+    guards = {}
+    for spec in specs:
+        g = OutputGuard(out_dir(spec, budget, out, len(specs) > 1, ebudget, policy),
+                        "experiment", force)
+        names = []
+        if spec.table and spec.kind != "none":
+            names = list(EVAL_TABLE_FILES if spec.kind == "evaluation" else TRAIN_TABLE_FILES)
+        for kind in spec.figures:
+            names += list(figures.FIGURE_FILES.get(kind, (f"{spec.name}.png",)))
+        g.check(names)
+        guards[spec.name] = g
+    return guards
+
+
+def _run_trials_and_rows(name: str, trials: list, unique_plans: list, address: str | None,
+                         num_cpus: int | None, write, result: ExperimentResult) -> None:
+    """Runs the training trials and the evaluation rows on Ray; their failures and what
+    happened to each (by folder) into ``result``."""
+    from usvauv_mj.apps.experiments import evaluation
+    from usvauv_mj.apps.experiments import ray_grid as grid
+
+    if trials:
+        res = grid.run_grid(name, trials, address=address, num_cpus=num_cpus, write=write)
+        result.failures += res.failures
+        result.actions.update({str(t.run_dir): res.actions.get(t.key, "?")
+                               for t in trials})
+    if unique_plans:
+        eres = evaluation.run_evaluations(name, unique_plans, address=address,
+                                          num_cpus=num_cpus, write=write)
+        result.failures += eres.failures
+        result.actions.update({str(p.record_dir): eres.actions.get(p.key, "?")
+                               for p in unique_plans})
+
+
+def _write_spec_report(spec: ExperimentSpec, plans: dict, trials: list, budget: Budget,
+                       seeds: tuple[int, ...], ebudget: EvalBudget, guard,
+                       result: ExperimentResult) -> None:
+    """Artefact ``spec``'s tables and figures from the records so far (an interim note when
+    rows or trials are missing), into ``result.outputs`` and ``result.notes``."""
+    from usvauv_mj.apps.experiments import report
+
+    notes: list[str] = []
+    if spec.kind == "evaluation":
+        mine = plans[spec.name]
+        k = sum(1 for p in mine if p.recorded)
+        if k < len(mine):
+            notes.append(f"interim: {k} of {len(mine)} rows evaluated and recorded; "
+                         "re-running the command without --report finishes them")
+        result.outputs[spec.name] = report.write_eval_report(spec, mine, ebudget, guard, notes)
+    else:
+        keys = {k.key(budget) for _, k in spec.trials(seeds)}
+        own = [t for t in trials if t.key in keys]
+        k = sum(1 for t in own if t.recorded)
+        if k < len(own):
+            notes.append(f"interim: {k} of {len(own)} trials evaluated and recorded; "
+                         "re-running the command without --report finishes the grid")
+        result.outputs[spec.name] = report.write_report(spec, own, budget, seeds, guard, notes)
+    result.notes += notes

@@ -634,9 +634,6 @@ def _zoom_window(auv: np.ndarray, est: np.ndarray, lg: RunLog) -> tuple[int, int
 
 def trajectories_figure(logs: list[RunLog], summaries: list[LogSummary]):
     """The figure of :func:`plot_trajectories` (not saved) and notes, or (None, notes)."""
-    from matplotlib.lines import Line2D
-    from matplotlib.patches import Rectangle
-
     notes: list[str] = []
     usable = [(lg, s) for lg, s in zip(logs, summaries, strict=True) if lg.topic("/vehicles")]
     if not usable:
@@ -649,100 +646,134 @@ def trajectories_figure(logs: list[RunLog], summaries: list[LogSummary]):
     for row, (lg, s) in enumerate(usable):
         ax = fig.add_subplot(grid[row, 0])
         zax = fig.add_subplot(grid[row, 1])
-        fields = lg.topic("/water/field")
-        if fields:
-            mid = s.steps / 2
-            f = min(fields, key=lambda m: abs(m["step"] - mid))
-            x, y = np.asarray(f["x_m"]), np.asarray(f["y_m"])
-            u, v = _arr(f["u_m_s"]), _arr(f["v_m_s"])
-            speed = np.hypot(u, v)
-            im = ax.imshow(speed, origin="lower", extent=(x[0], x[-1], y[0], y[-1]),
-                           cmap="Blues", interpolation="bilinear", alpha=0.85)
-            ax.streamplot(x, y, u, v, color="0.35", density=1.0, linewidth=0.6, arrowsize=0.7)
-            fig.colorbar(im, ax=ax, shrink=0.8, pad=0.02,
-                         label=f"current at z = {f['z_m']:.0f} m, t = {f['t_s']:.0f} s (m/s)")
-        else:
+        if not _draw_current(fig, ax, lg, s):
             notes.append(f"trajectories: {lg.path.name} has no /water/field: drawn without "
                          f"the sea field")
-        veh = lg.topic("/vehicles")
-        auv = np.array([_arr(m["auv"]["position_m"]) for m in veh])
-        usv = np.array([_arr(m["usv"]["position_m"]) for m in veh])
-        est = np.array([_arr(m["estimate_m"]) for m in lg.topic("/localisation")])
-        nodes = lg.topic("/task/nodes")
-        p = _arr(nodes[0]["positions_m"]) if nodes else np.zeros((0, 3))
-        served = _serviced_nodes(lg) if len(p) else np.zeros(0, dtype=int)
-        for a in (ax, zax):
-            if len(p):
-                a.scatter(p[:, 0], p[:, 1], marker="s", s=28, c="tab:red", edgecolors="k",
-                          linewidths=0.5, zorder=3)
-                if len(served):
-                    a.scatter(p[served, 0], p[served, 1], marker="o", s=150,
-                              facecolors="none", edgecolors="tab:green", linewidths=1.8,
-                              zorder=3)
-            a.plot(usv[:, 0], usv[:, 1], "k--", lw=1.4, zorder=4)
-            a.plot(usv[-1, 0], usv[-1, 1], "k^", ms=9, mec="w", zorder=6)
-        for k in range(auv.shape[1]):
-            c = _AUV_COLORS[k % 4]
-            for a in (ax, zax):
-                a.plot(auv[:, k, 0], auv[:, k, 1], color=c, lw=1.6, zorder=4)
-                if len(est):
-                    a.plot(est[:, k, 0], est[:, k, 1], color=c, lw=0.6, ls=":", zorder=4)
-                a.plot(auv[0, k, 0], auv[0, k, 1], "o", color=c, mec="k", ms=7, zorder=5)
-                a.plot(auv[-1, k, 0], auv[-1, k, 1], "X", color=c, mec="k", ms=8, zorder=5)
-            handles.setdefault(f"AUV {k}", Line2D([], [], color=c, lw=1.6))
-        ax.set_xlim(0, DOMAIN.x_m)
-        ax.set_ylim(0, DOMAIN.y_m)
-        ax.set_aspect("equal")
-        ax.set_xlabel("x (m)")
-        ax.set_ylabel("y (m)")
-        n_nodes = len(p)
-        ax.set_title(f"{s.label or s.planner}: {s.sea}, {s.steps} steps" +
-                     (" (partial)" if s.partial else "") +
-                     (f"; {len(served)} of {n_nodes} nodes serviced" if n_nodes else ""),
-                     fontsize=10)
+        auv, est = _draw_tracks(ax, zax, lg, s, handles)
         # the zoom: the estimates around AUV 0 where they can be told from the true track
         if len(est) == len(auv) and len(est):
-            k, mid, cx, cy, half = _zoom_window(auv, est, lg)
-            c = _AUV_COLORS[k % 4]
-            lo, hi = max(0, mid - 60), min(len(auv), mid + 61)
-            for i in range(lo, hi):  # each estimate joined to the true position it estimates
-                zax.plot([auv[i, k, 0], est[i, k, 0]], [auv[i, k, 1], est[i, k, 1]],
-                         color="0.3", lw=0.5, zorder=4)
-            zax.plot(est[lo:hi, k, 0], est[lo:hi, k, 1], ".", color=c, mec="k", mew=0.3,
-                     ms=6, zorder=6)
-            zax.set_xlim(cx - half, cx + half)
-            zax.set_ylim(cy - half, cy + half)
-            zax.set_aspect("equal")
-            err = np.hypot(*(est[lo:hi, k, :2] - auv[lo:hi, k, :2]).T)
-            t = [m["t_s"] for m in veh]
-            zax.set_title(f"zoom on AUV {k} ({2 * half:.0f} m wide), t = {t[lo]:.0f}-"
-                          f"{t[hi - 1]:.0f} s\ndots: USBL/EKF estimates, each joined\nto "
-                          f"the true position (line); mean error {np.nanmean(err):.2f} m",
-                          fontsize=9)
-            zax.set_xlabel("x (m)")
-            zax.set_ylabel("y (m)")
-            zax.grid(alpha=0.3)
-            ax.add_patch(Rectangle((cx - half, cy - half), 2 * half, 2 * half, fill=False,
-                                   ec="k", lw=1.0, zorder=7))
-            ax.annotate("zoom", (cx + half, cy + half), fontsize=7, zorder=7,
-                        xytext=(2, 2), textcoords="offset points")
-            handles["USBL/EKF estimate"] = Line2D([], [], color="0.3", lw=0.6, ls=":",
-                                                  marker=".", ms=6, mfc="0.5")
+            _draw_zoom(ax, zax, lg, auv, est, handles)
         else:
             zax.set_visible(False)
-    handles = {"sensor node": Line2D([], [], ls="", marker="s", color="tab:red", mec="k",
-                                     ms=6),
-               "serviced node": Line2D([], [], ls="", marker="o", mfc="none",
-                                       mec="tab:green", mew=1.8, ms=11),
-               "USV": Line2D([], [], color="k", ls="--", lw=1.4),
-               "USV end": Line2D([], [], ls="", marker="^", color="k", ms=8),
-               **handles,
-               "AUV start": Line2D([], [], ls="", marker="o", color="0.7", mec="k", ms=7),
-               "AUV end": Line2D([], [], ls="", marker="X", color="0.7", mec="k", ms=8)}
+    handles = _trajectory_legend(handles)
     fig.legend(list(handles.values()), list(handles), loc="outside lower center",
                ncol=min(6, len(handles)), fontsize=8, frameon=False)
     fig.suptitle("Trajectories over the current at the AUVs' depth", fontsize=11)
     return fig, notes
+
+
+def _draw_current(fig, ax, lg: RunLog, s: LogSummary) -> bool:
+    """The current of the log's ``/water/field`` message nearest mid-episode on ``ax`` (speed
+    in colour, streamlines, a colour bar); False when the log has none."""
+    fields = lg.topic("/water/field")
+    if not fields:
+        return False
+    mid = s.steps / 2
+    f = min(fields, key=lambda m: abs(m["step"] - mid))
+    x, y = np.asarray(f["x_m"]), np.asarray(f["y_m"])
+    u, v = _arr(f["u_m_s"]), _arr(f["v_m_s"])
+    speed = np.hypot(u, v)
+    im = ax.imshow(speed, origin="lower", extent=(x[0], x[-1], y[0], y[-1]),
+                   cmap="Blues", interpolation="bilinear", alpha=0.85)
+    ax.streamplot(x, y, u, v, color="0.35", density=1.0, linewidth=0.6, arrowsize=0.7)
+    fig.colorbar(im, ax=ax, shrink=0.8, pad=0.02,
+                 label=f"current at z = {f['z_m']:.0f} m, t = {f['t_s']:.0f} s (m/s)")
+    return True
+
+
+def _draw_tracks(ax, zax, lg: RunLog, s: LogSummary,
+                 handles: dict) -> tuple[np.ndarray, np.ndarray]:
+    """The nodes (ringed where serviced), the USV's and the AUVs' tracks (true, and
+    estimated dotted) on the map ``ax`` and the zoom ``zax``; the map's limits and title.
+    Adds each AUV's legend handle; returns the true AUV positions and their estimates."""
+    from matplotlib.lines import Line2D
+
+    veh = lg.topic("/vehicles")
+    auv = np.array([_arr(m["auv"]["position_m"]) for m in veh])
+    usv = np.array([_arr(m["usv"]["position_m"]) for m in veh])
+    est = np.array([_arr(m["estimate_m"]) for m in lg.topic("/localisation")])
+    nodes = lg.topic("/task/nodes")
+    p = _arr(nodes[0]["positions_m"]) if nodes else np.zeros((0, 3))
+    served = _serviced_nodes(lg) if len(p) else np.zeros(0, dtype=int)
+    for a in (ax, zax):
+        if len(p):
+            a.scatter(p[:, 0], p[:, 1], marker="s", s=28, c="tab:red", edgecolors="k",
+                      linewidths=0.5, zorder=3)
+            if len(served):
+                a.scatter(p[served, 0], p[served, 1], marker="o", s=150,
+                          facecolors="none", edgecolors="tab:green", linewidths=1.8,
+                          zorder=3)
+        a.plot(usv[:, 0], usv[:, 1], "k--", lw=1.4, zorder=4)
+        a.plot(usv[-1, 0], usv[-1, 1], "k^", ms=9, mec="w", zorder=6)
+    for k in range(auv.shape[1]):
+        c = _AUV_COLORS[k % 4]
+        for a in (ax, zax):
+            a.plot(auv[:, k, 0], auv[:, k, 1], color=c, lw=1.6, zorder=4)
+            if len(est):
+                a.plot(est[:, k, 0], est[:, k, 1], color=c, lw=0.6, ls=":", zorder=4)
+            a.plot(auv[0, k, 0], auv[0, k, 1], "o", color=c, mec="k", ms=7, zorder=5)
+            a.plot(auv[-1, k, 0], auv[-1, k, 1], "X", color=c, mec="k", ms=8, zorder=5)
+        handles.setdefault(f"AUV {k}", Line2D([], [], color=c, lw=1.6))
+    ax.set_xlim(0, DOMAIN.x_m)
+    ax.set_ylim(0, DOMAIN.y_m)
+    ax.set_aspect("equal")
+    ax.set_xlabel("x (m)")
+    ax.set_ylabel("y (m)")
+    n_nodes = len(p)
+    ax.set_title(f"{s.label or s.planner}: {s.sea}, {s.steps} steps" +
+                 (" (partial)" if s.partial else "") +
+                 (f"; {len(served)} of {n_nodes} nodes serviced" if n_nodes else ""),
+                 fontsize=10)
+    return auv, est
+
+
+def _draw_zoom(ax, zax, lg: RunLog, auv: np.ndarray, est: np.ndarray, handles: dict) -> None:
+    """The zoom ``zax`` on one AUV's estimates (:func:`_zoom_window`), each joined to the true
+    position it estimates, and its frame on the map ``ax``."""
+    from matplotlib.lines import Line2D
+    from matplotlib.patches import Rectangle
+
+    k, mid, cx, cy, half = _zoom_window(auv, est, lg)
+    c = _AUV_COLORS[k % 4]
+    lo, hi = max(0, mid - 60), min(len(auv), mid + 61)
+    for i in range(lo, hi):  # each estimate joined to the true position it estimates
+        zax.plot([auv[i, k, 0], est[i, k, 0]], [auv[i, k, 1], est[i, k, 1]],
+                 color="0.3", lw=0.5, zorder=4)
+    zax.plot(est[lo:hi, k, 0], est[lo:hi, k, 1], ".", color=c, mec="k", mew=0.3,
+             ms=6, zorder=6)
+    zax.set_xlim(cx - half, cx + half)
+    zax.set_ylim(cy - half, cy + half)
+    zax.set_aspect("equal")
+    err = np.hypot(*(est[lo:hi, k, :2] - auv[lo:hi, k, :2]).T)
+    t = [m["t_s"] for m in lg.topic("/vehicles")]
+    zax.set_title(f"zoom on AUV {k} ({2 * half:.0f} m wide), t = {t[lo]:.0f}-"
+                  f"{t[hi - 1]:.0f} s\ndots: USBL/EKF estimates, each joined\nto "
+                  f"the true position (line); mean error {np.nanmean(err):.2f} m",
+                  fontsize=9)
+    zax.set_xlabel("x (m)")
+    zax.set_ylabel("y (m)")
+    zax.grid(alpha=0.3)
+    ax.add_patch(Rectangle((cx - half, cy - half), 2 * half, 2 * half, fill=False,
+                           ec="k", lw=1.0, zorder=7))
+    ax.annotate("zoom", (cx + half, cy + half), fontsize=7, zorder=7,
+                xytext=(2, 2), textcoords="offset points")
+    handles["USBL/EKF estimate"] = Line2D([], [], color="0.3", lw=0.6, ls=":",
+                                          marker=".", ms=6, mfc="0.5")
+
+
+def _trajectory_legend(handles: dict) -> dict:
+    """The legend's entries: the markers of every panel around the AUVs' and the estimates'
+    ``handles``."""
+    from matplotlib.lines import Line2D
+
+    return {"sensor node": Line2D([], [], ls="", marker="s", color="tab:red", mec="k", ms=6),
+            "serviced node": Line2D([], [], ls="", marker="o", mfc="none",
+                                    mec="tab:green", mew=1.8, ms=11),
+            "USV": Line2D([], [], color="k", ls="--", lw=1.4),
+            "USV end": Line2D([], [], ls="", marker="^", color="k", ms=8),
+            **handles,
+            "AUV start": Line2D([], [], ls="", marker="o", color="0.7", mec="k", ms=7),
+            "AUV end": Line2D([], [], ls="", marker="X", color="0.7", mec="k", ms=8)}
 
 
 def plot_trajectories(logs: list[RunLog], summaries: list[LogSummary], path: Path,

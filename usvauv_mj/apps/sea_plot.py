@@ -83,6 +83,37 @@ def plot_sea(
     sea.reset(np.random.RandomState(seed), 0.0)
     xs = np.linspace(0.0, extent_m[0], n_points)
     ys = np.linspace(0.0, extent_m[1], n_points)
+    frames = _sea_frames(sea, times, xs, ys, depth_m, dt_s)
+    eta_lo = min(float(f[1].min()) for f in frames)
+    eta_hi = max(float(f[1].max()) for f in frames)
+    if eta_hi - eta_lo < 1e-6:
+        eta_lo, eta_hi = eta_lo - 0.5, eta_hi + 0.5
+    spd_hi = max(float(np.hypot(f[2], f[3]).max()) for f in frames) or 1.0
+    fig, axes = plt.subplots(
+        1,
+        len(frames),
+        figsize=(4.2 * len(frames) + 1.2, 5.2),
+        squeeze=False,
+        sharey=True,
+        layout="constrained",
+    )
+    mesh = None
+    for ax, frame in zip(axes[0], frames, strict=True):
+        mesh = _draw_frame(ax, xs, ys, frame, (eta_lo, eta_hi), spd_hi, extent_m)
+    axes[0][0].set_ylabel("y (m)")
+    fig.suptitle(f"sea '{preset}' (seed {seed}): eta (colour), current at {depth_m:g} m depth")
+    cbar = fig.colorbar(mesh, ax=axes[0].tolist(), shrink=0.9)
+    cbar.set_label("surface elevation eta (m)")
+    try:
+        return save_figure(fig, out, "sea", force, dpi=110)
+    finally:
+        plt.close(fig)
+
+
+def _sea_frames(sea, times: list[float], xs: np.ndarray, ys: np.ndarray, depth_m: float,
+                dt_s: float) -> list[tuple]:
+    """``(t, eta, u, v, vortex centres or None)`` on the grid ``xs`` x ``ys`` at each of the
+    sorted ``times``, the sea advanced from 0 in ``dt_s`` steps; the current at ``depth_m``."""
     gx, gy = np.meshgrid(xs, ys)
     frames = []
     t_now = 0.0
@@ -99,56 +130,42 @@ def plot_sea(
             sea.vortices.centres(t) if isinstance(sea, Sea) and sea.vortices is not None else None
         )
         frames.append((t, eta, vel[..., 0], vel[..., 1], centres))
+    return frames
 
-    eta_lo = min(float(f[1].min()) for f in frames)
-    eta_hi = max(float(f[1].max()) for f in frames)
-    if eta_hi - eta_lo < 1e-6:
-        eta_lo, eta_hi = eta_lo - 0.5, eta_hi + 0.5
-    spd_hi = max(float(np.hypot(f[2], f[3]).max()) for f in frames) or 1.0
-    fig, axes = plt.subplots(
-        1,
-        len(frames),
-        figsize=(4.2 * len(frames) + 1.2, 5.2),
-        squeeze=False,
-        sharey=True,
-        layout="constrained",
+
+def _draw_frame(ax, xs: np.ndarray, ys: np.ndarray, frame: tuple,
+                eta_range: tuple[float, float], spd_hi: float,
+                extent_m: tuple[float, float]):
+    """One panel: eta in colour over ``eta_range``, streamlines of the current (widths
+    relative to ``spd_hi``), the vortex centres; returns the colour mesh."""
+    t, eta, u, v, centres = frame
+    mesh = ax.pcolormesh(
+        xs, ys, eta, cmap="viridis", vmin=eta_range[0], vmax=eta_range[1], shading="gouraud"
     )
-    mesh = None
-    for ax, (t, eta, u, v, centres) in zip(axes[0], frames, strict=True):
-        mesh = ax.pcolormesh(
-            xs, ys, eta, cmap="viridis", vmin=eta_lo, vmax=eta_hi, shading="gouraud"
+    speed = np.hypot(u, v)
+    if speed.max() > 1e-9:
+        ax.streamplot(
+            xs,
+            ys,
+            u,
+            v,
+            color="white",
+            density=1.1,
+            linewidth=0.4 + 1.8 * speed / spd_hi,
+            arrowsize=0.8,
         )
-        speed = np.hypot(u, v)
-        if speed.max() > 1e-9:
-            ax.streamplot(
-                xs,
-                ys,
-                u,
-                v,
-                color="white",
-                density=1.1,
-                linewidth=0.4 + 1.8 * speed / spd_hi,
-                arrowsize=0.8,
-            )
-        if centres is not None and len(centres):
-            ax.plot(centres[:, 0], centres[:, 1], "r+", ms=8, mew=1.5)
-        ax.set_title(
-            f"t = {t:g} s   |V|max = {speed.max():.2f} m/s\n"
-            f"eta in [{eta.min():.2f}, {eta.max():.2f}] m",
-            fontsize=9,
-        )
-        ax.set_xlim(0, extent_m[0])
-        ax.set_ylim(0, extent_m[1])
-        ax.set_aspect("equal")
-        ax.set_xlabel("x (m)")
-    axes[0][0].set_ylabel("y (m)")
-    fig.suptitle(f"sea '{preset}' (seed {seed}): eta (colour), current at {depth_m:g} m depth")
-    cbar = fig.colorbar(mesh, ax=axes[0].tolist(), shrink=0.9)
-    cbar.set_label("surface elevation eta (m)")
-    try:
-        return save_figure(fig, out, "sea", force, dpi=110)
-    finally:
-        plt.close(fig)
+    if centres is not None and len(centres):
+        ax.plot(centres[:, 0], centres[:, 1], "r+", ms=8, mew=1.5)
+    ax.set_title(
+        f"t = {t:g} s   |V|max = {speed.max():.2f} m/s\n"
+        f"eta in [{eta.min():.2f}, {eta.max():.2f}] m",
+        fontsize=9,
+    )
+    ax.set_xlim(0, extent_m[0])
+    ax.set_ylim(0, extent_m[1])
+    ax.set_aspect("equal")
+    ax.set_xlabel("x (m)")
+    return mesh
 
 
 def add_sea_arguments(parser: argparse.ArgumentParser) -> argparse.ArgumentParser:

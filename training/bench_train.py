@@ -329,36 +329,61 @@ def main(argv=None) -> dict:
 def _round(a) -> dict:
     """One round: the parts alone, the real training loop, the parts alone again."""
     with tempfile.TemporaryDirectory() as out:
-        argv_train = ["--n-auvs", str(a.n_auvs), "--sea", str(a.sea), "--planner", "fim",
-                      "--frames", str(1280 + a.frames), "--output-dir", out,
-                      "--validate-every", "0", "--checkpoint-every", "1000", "--no-progress",
-                      "--set", "logger.tensorboard=false"] + (["--sync"] if a.sync else [])
-        argv_train += (["--config", a.config] if a.config else []) + [
-            x for kv in a.set for x in ("--set", kv)]
+        argv_train = _train_argv(a, out)
         cfg, _ = make_config("td3", argv_train)
-        # the parts alone before and after the loop (a shared machine's load drifts): the
-        # environment and the bare physics as the mean of the two, the update's rounds pooled
-        env_before = bench_env(cfg)
-        upd_bench = UpdateBench(cfg)
-        upd_bench.rounds(3)
-        both = ConcurrentBench(cfg) if cfg.collector.async_collection else None
-        try:
-            if both:
-                both.rounds(2)
-            s = td3.main(argv_train)
-            if both:
-                both.rounds(2)
-                conc = both.result()
-        finally:
-            if both:
-                both.close()
-        upd_bench.rounds(3)
-        env_after = bench_env(cfg)
-        upd = upd_bench.result()
-    env = {k: (env_before[k] + env_after[k]) / 2 for k in env_before}
-    ph = s["loop_phases"]
-    steps_per_s = s["steps_per_s_learning"]
-    env_rate, upd_rate = env["env_steps_per_s"], upd["updates_per_s"]
+        m = _measure_round(cfg, argv_train)
+    q = _round_rates(m)
+    res = _round_result(a, cfg, m, q)
+    _print_round(res, m, q)
+    return res
+
+
+def _train_argv(a, out: str) -> list[str]:
+    """The training command line of a round: ``--frames`` past the learning start, into the
+    temporary folder ``out``, no validation, checkpoints or TensorBoard."""
+    argv_train = ["--n-auvs", str(a.n_auvs), "--sea", str(a.sea), "--planner", "fim",
+                  "--frames", str(1280 + a.frames), "--output-dir", out,
+                  "--validate-every", "0", "--checkpoint-every", "1000", "--no-progress",
+                  "--set", "logger.tensorboard=false"] + (["--sync"] if a.sync else [])
+    return argv_train + (["--config", a.config] if a.config else []) + [
+        x for kv in a.set for x in ("--set", kv)]
+
+
+def _measure_round(cfg: Config, argv_train: list[str]) -> dict:
+    """The round's measurements: the environment and the update alone before (``env_before``)
+    and after (``env_after``) the training loop, the loop's summary (``s``), the update's
+    pooled rounds (``upd``) and, with asynchronous collection, both parts at once
+    (``conc``, else None)."""
+    # the parts alone before and after the loop (a shared machine's load drifts): the
+    # environment and the bare physics as the mean of the two, the update's rounds pooled
+    env_before = bench_env(cfg)
+    upd_bench = UpdateBench(cfg)
+    upd_bench.rounds(3)
+    both = ConcurrentBench(cfg) if cfg.collector.async_collection else None
+    conc = None
+    try:
+        if both:
+            both.rounds(2)
+        s = td3.main(argv_train)
+        if both:
+            both.rounds(2)
+            conc = both.result()
+    finally:
+        if both:
+            both.close()
+    upd_bench.rounds(3)
+    env_after = bench_env(cfg)
+    upd = upd_bench.result()
+    return dict(env_before=env_before, env_after=env_after, s=s, upd=upd, conc=conc)
+
+
+def _round_rates(m: dict) -> dict:
+    """The rates a round's figures derive from: the environment (mean of before and after),
+    the loop's, the update's, the bare physics', the slower part's (``floor``) and the
+    loop's at the environment target (``at_target``)."""
+    env = {k: (m["env_before"][k] + m["env_after"][k]) / 2 for k in m["env_before"]}
+    steps_per_s = m["s"]["steps_per_s_learning"]
+    env_rate, upd_rate = env["env_steps_per_s"], m["upd"]["updates_per_s"]
     bare_rate = env["bare_physics_steps_per_s"]
     floor = min(env_rate, upd_rate)
     efficiency = steps_per_s / floor
@@ -366,6 +391,18 @@ def _round(a) -> dict:
     # the loop's measured share of its bound, capped at 1 (above 1 is the noise of timing
     # the parts and the loop at different moments of a shared machine)
     at_target = min(efficiency, 1.0) * min(env_target, upd_rate)
+    return dict(env=env, steps_per_s=steps_per_s, env_rate=env_rate, upd_rate=upd_rate,
+                bare_rate=bare_rate, floor=floor, efficiency=efficiency,
+                env_target=env_target, at_target=at_target)
+
+
+def _round_result(a, cfg: Config, m: dict, q: dict) -> dict:
+    """The round's figures (the JSON of ``main``), rounded."""
+    s, upd, env, ph = m["s"], m["upd"], q["env"], m["s"]["loop_phases"]
+    env_before, env_after, conc = m["env_before"], m["env_after"], m["conc"]
+    steps_per_s, env_rate, upd_rate = q["steps_per_s"], q["env_rate"], q["upd_rate"]
+    bare_rate, floor, efficiency = q["bare_rate"], q["floor"], q["efficiency"]
+    at_target = q["at_target"]
     res = dict(
         algorithm="td3", n_auvs=a.n_auvs, sea=a.sea, async_collection=not a.sync,
         config=a.config or "paper", shared=cfg.network.shared,
@@ -408,7 +445,7 @@ def _round(a) -> dict:
         loop_collector_idle_ms_per_step=round(ph["idle_ms"], 3),
         learner_threads=thread_settings(),
     )
-    if both:
+    if conc is not None:
         conc_floor = 1e3 / max(conc["env_ms"], conc["update_ms"])
         res.update(both_env_ms_per_step=round(conc["env_ms"], 3),
                    both_env_cpu_ms_per_step=round(conc["env_cpu_ms"], 3),
@@ -418,6 +455,16 @@ def _round(a) -> dict:
                    loop_over_both_floor=round(steps_per_s / conc_floor, 2),
                    both_floor_over_bare_physics=round(conc_floor / bare_rate, 3),
                    collector_threads=conc["collector_threads"])
+    return res
+
+
+def _print_round(res: dict, m: dict, q: dict) -> None:
+    """The round's figures in words: the parts alone, the loop, its bounds."""
+    upd, env, ph, both = m["upd"], q["env"], m["s"]["loop_phases"], m["conc"]
+    env_before, env_after = m["env_before"], m["env_after"]
+    steps_per_s, env_rate, upd_rate = q["steps_per_s"], q["env_rate"], q["upd_rate"]
+    bare_rate, floor = q["bare_rate"], q["floor"]
+    env_target, at_target = q["env_target"], q["at_target"]
     print(f"env alone {env_rate:.0f} steps/s (before / after the loop: "
           f"{env_before['env_steps_per_s']:.0f} / {env_after['env_steps_per_s']:.0f}; "
           f"{res['env_over_bare_physics']:.2f} x the bare physics), update alone "
@@ -450,7 +497,7 @@ def _round(a) -> dict:
           f"{res['cpu_ms_per_update']:.3f}); the learner waited {ph['wait_ms']:.3f} ms for the "
           f"collector and stored / handed out chunks for {ph['other_ms']:.3f} ms, the "
           f"collector waited {ph['idle_ms']:.3f} ms between chunks")
-    if both:
+    if both is not None:
         print(f"both parts at once, not in step (before / after the loop): env "
               f"{res['both_env_ms_per_step']:.3f} ms per step "
               f"({res['both_env_cpu_ms_per_step']:.3f} ms of CPU), update "
@@ -463,7 +510,6 @@ def _round(a) -> dict:
     print(f"with the env at 2 x the bare physics ({env_target:.0f} steps/s) the loop would run "
           f"at ~{at_target:.0f} steps/s = {res['loop_over_bare_physics_at_env_target']:.2f} of "
           f"the bare physics -> {res['projected_minutes_at_env_target']:.0f} min")
-    return res
 
 
 def _threads_text(t: dict) -> str:

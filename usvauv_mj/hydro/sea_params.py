@@ -360,91 +360,136 @@ def resolve_sea_config(base: SeaConfig | None, params: SeaParameters) -> SeaConf
     """
     if not params:
         return base
-    p = params
     cfg = base if base is not None else SeaConfig(shallow_water=None, vortex=None)
+    cfg = _with_wind_sea(cfg, params)
+    cfg = _with_fdm_forcing(cfg, params)
+    cfg = _with_background_current(cfg, params)
+    return _with_vortices(cfg, params)
+
+
+def _with_wind_sea(cfg: SeaConfig, p: SeaParameters) -> SeaConfig:
+    """``cfg`` with the wind-sea parameters of ``p`` set (:func:`resolve_sea_config`).
+
+    Raises:
+        ValueError: Hs above the breaking steepness at Tp.
+    """
     wave = {k: v for k, v in (("hs_m", p.hs_m), ("tp_s", p.tp_s),
                               ("direction_deg", p.wave_direction_deg),
                               ("spread_deg", p.wave_spread_deg)) if v is not None}
-    if wave:
-        ws = dataclasses.replace(cfg.wind_sea or EXTREME_SEA.wind_sea, **wave)
-        s_max = max_wave_steepness(ws.tp_s)
-        hs_max = s_max * ws.gravity_m_s2 * ws.tp_s**2 / (2.0 * math.pi)
-        _check(ws.hs_m <= hs_max + 1e-12, "hs_m", ws.hs_m,
-               f"<= {hs_max:.3g} m at tp_s = {ws.tp_s:g} s (steepness 2 pi Hs / (g Tp^2) <= "
-               f"{s_max:.3g}: steeper seas break, DNV-RP-C205 §3.5.5.4)")
-        cfg = dataclasses.replace(cfg, wind_sea=ws)
+    if not wave:
+        return cfg
+    ws = dataclasses.replace(cfg.wind_sea or EXTREME_SEA.wind_sea, **wave)
+    s_max = max_wave_steepness(ws.tp_s)
+    hs_max = s_max * ws.gravity_m_s2 * ws.tp_s**2 / (2.0 * math.pi)
+    _check(ws.hs_m <= hs_max + 1e-12, "hs_m", ws.hs_m,
+           f"<= {hs_max:.3g} m at tp_s = {ws.tp_s:g} s (steepness 2 pi Hs / (g Tp^2) <= "
+           f"{s_max:.3g}: steeper seas break, DNV-RP-C205 §3.5.5.4)")
+    return dataclasses.replace(cfg, wind_sea=ws)
+
+
+def _with_fdm_forcing(cfg: SeaConfig, p: SeaParameters) -> SeaConfig:
+    """``cfg`` with the tide and long-wave parameters of ``p`` set on its FDM forcing (the
+    paper's FDM when it has none; :func:`resolve_sea_config`).
+
+    Raises:
+        ValueError: a kind of component the forcing lacks, or a period below its range.
+    """
     tide = p.tide_amplitude_m is not None or p.tide_period_s is not None
     long = p.long_wave_amplitude_m is not None or p.long_wave_period_s is not None
-    if tide or long:
-        sw = cfg.shallow_water if cfg.shallow_water is not None else ShallowWaterConfig()
-        forcing = list(sw.forcing)
-        for kind, amp, per in (("tide", p.tide_amplitude_m, p.tide_period_s),
-                               ("long_wave", p.long_wave_amplitude_m, p.long_wave_period_s)):
-            if amp is None and per is None:
-                continue
-            idx = [i for i, w in enumerate(forcing)
-                   if (w.travel_deg is None) == (kind == "tide")]
-            if not idx:
-                what = "level (tide)" if kind == "tide" else "progressive long-wave"
-                name = f"{kind}_amplitude_m" if amp is not None else f"{kind}_period_s"
-                raise ValueError(
-                    f"{name} = {amp if amp is not None else per!r} is invalid: this sea's FDM "
-                    f"forcing has no {what} component to set (use sea='extreme' or a SeaConfig)")
-            ref = max(range(len(idx)), key=lambda j: forcing[idx[j]].amplitude_m)
-            amps = [forcing[i].amplitude_m for i in idx]
-            pers = [forcing[i].period_s for i in idx]
-            if amp is not None:
-                amps = _scaled(amps, amp, ref)
-            if per is not None:
-                pers = _scaled(pers, per, ref)
-                lo = SEA_PARAMETER_RANGES[f"{kind}_period_s"].lo
-                _check(min(pers) >= lo - 1e-9, f"{kind}_period_s", per,
-                       f"such that every {kind} component's period stays >= {lo:g} s (the "
-                       f"others keep their ratio to the largest: {[round(x, 3) for x in pers]})")
-            for i, a, t in zip(idx, amps, pers, strict=True):
-                forcing[i] = dataclasses.replace(forcing[i], amplitude_m=a, period_s=t)
-        cfg = dataclasses.replace(cfg, shallow_water=dataclasses.replace(
-            sw, forcing=tuple(forcing)))
-    if p.current_speed_m_s is not None or p.current_direction_deg is not None:
-        cx, cy, cz = cfg.background_current_m_s
-        speed = math.hypot(cx, cy) if p.current_speed_m_s is None else p.current_speed_m_s
-        heading = (math.degrees(math.atan2(cy, cx)) if p.current_direction_deg is None
-                   else p.current_direction_deg)
-        rad = math.radians(heading)
-        cfg = dataclasses.replace(cfg, background_current_m_s=(
-            speed * math.cos(rad), speed * math.sin(rad), float(cz)))
+    if not (tide or long):
+        return cfg
+    sw = cfg.shallow_water if cfg.shallow_water is not None else ShallowWaterConfig()
+    forcing = list(sw.forcing)
+    for kind, amp, per in (("tide", p.tide_amplitude_m, p.tide_period_s),
+                           ("long_wave", p.long_wave_amplitude_m, p.long_wave_period_s)):
+        if amp is not None or per is not None:
+            _scale_forcing(forcing, kind, amp, per)
+    return dataclasses.replace(cfg, shallow_water=dataclasses.replace(
+        sw, forcing=tuple(forcing)))
+
+
+def _scale_forcing(forcing: list, kind: str, amp: float | None, per: float | None) -> None:
+    """Sets, in place, the largest ``kind`` (``tide``: level, ``long_wave``: progressive)
+    component of ``forcing`` to amplitude ``amp`` and period ``per`` (None: kept), the others
+    of that kind scaled by the same factors.
+
+    Raises:
+        ValueError: no component of that kind, or a scaled period below the range's low end.
+    """
+    idx = [i for i, w in enumerate(forcing) if (w.travel_deg is None) == (kind == "tide")]
+    if not idx:
+        what = "level (tide)" if kind == "tide" else "progressive long-wave"
+        name = f"{kind}_amplitude_m" if amp is not None else f"{kind}_period_s"
+        raise ValueError(
+            f"{name} = {amp if amp is not None else per!r} is invalid: this sea's FDM "
+            f"forcing has no {what} component to set (use sea='extreme' or a SeaConfig)")
+    ref = max(range(len(idx)), key=lambda j: forcing[idx[j]].amplitude_m)
+    amps = [forcing[i].amplitude_m for i in idx]
+    pers = [forcing[i].period_s for i in idx]
+    if amp is not None:
+        amps = _scaled(amps, amp, ref)
+    if per is not None:
+        pers = _scaled(pers, per, ref)
+        lo = SEA_PARAMETER_RANGES[f"{kind}_period_s"].lo
+        _check(min(pers) >= lo - 1e-9, f"{kind}_period_s", per,
+               f"such that every {kind} component's period stays >= {lo:g} s (the "
+               f"others keep their ratio to the largest: {[round(x, 3) for x in pers]})")
+    for i, a, t in zip(idx, amps, pers, strict=True):
+        forcing[i] = dataclasses.replace(forcing[i], amplitude_m=a, period_s=t)
+
+
+def _with_background_current(cfg: SeaConfig, p: SeaParameters) -> SeaConfig:
+    """``cfg`` with the current's speed and direction of ``p`` set (the vertical part kept)."""
+    if p.current_speed_m_s is None and p.current_direction_deg is None:
+        return cfg
+    cx, cy, cz = cfg.background_current_m_s
+    speed = math.hypot(cx, cy) if p.current_speed_m_s is None else p.current_speed_m_s
+    heading = (math.degrees(math.atan2(cy, cx)) if p.current_direction_deg is None
+               else p.current_direction_deg)
+    rad = math.radians(heading)
+    return dataclasses.replace(cfg, background_current_m_s=(
+        speed * math.cos(rad), speed * math.sin(rad), float(cz)))
+
+
+def _with_vortices(cfg: SeaConfig, p: SeaParameters) -> SeaConfig:
+    """``cfg`` with the vortex count, circulation and core radius of ``p`` set
+    (:func:`resolve_sea_config`).
+
+    Raises:
+        ValueError: a peak speed above ``MAX_CURRENT_M_S``.
+    """
     vort = {k: v for k, v in (("count", p.vortex_count),
                               ("gamma", p.vortex_circulation_m2_s),
                               ("delta", p.vortex_core_radius_m)) if v is not None}
-    if vort:
-        base_v = cfg.vortex if cfg.vortex is not None else EXTREME_SEA.vortex
-        kw = {}
-        if "count" in vort:
-            n = vort["count"]
-            kw["count"] = n
-            if n > base_v.count:
-                width = min(base_v.region_x_m[1] - base_v.region_x_m[0],
-                            base_v.region_y_m[1] - base_v.region_y_m[0]) - 2 * base_v.margin_m
-                kw["min_separation_m"] = min(base_v.min_separation_m, 0.75 * width / math.sqrt(n))
-        for key, lo_name, hi_name in (("gamma", "gamma_min_m2_s", "gamma_max_m2_s"),
-                                      ("delta", "delta_min_m", "delta_max_m")):
-            if key in vort:
-                lo, hi = getattr(base_v, lo_name), getattr(base_v, hi_name)
-                mean = 0.5 * (lo + hi)
-                lo, hi = ((vort[key], vort[key]) if mean == 0.0
-                          else (lo * vort[key] / mean, hi * vort[key] / mean))
-                kw[lo_name], kw[hi_name] = lo, hi
-        vc = dataclasses.replace(base_v, **kw)
-        peak = vc.peak_speed_max_m_s
-        if peak > MAX_CURRENT_M_S + 1e-12:
-            name = "vortex_circulation_m2_s" if "gamma" in vort else "vortex_core_radius_m"
-            raise ValueError(
-                f"{name} = {vort.get('gamma', vort.get('delta'))!r} is invalid: the vortices' "
-                f"peak speed 0.638 Gamma_max / (2 pi delta_min) = {peak:.3g} m/s (Gamma_max = "
-                f"{vc.gamma_max_m2_s:.4g} m^2/s, delta_min = {vc.delta_min_m:.4g} m) must be "
-                f"<= {MAX_CURRENT_M_S} m/s (MAX_CURRENT_M_S)")
-        cfg = dataclasses.replace(cfg, vortex=vc)
-    return cfg
+    if not vort:
+        return cfg
+    base_v = cfg.vortex if cfg.vortex is not None else EXTREME_SEA.vortex
+    kw = {}
+    if "count" in vort:
+        n = vort["count"]
+        kw["count"] = n
+        if n > base_v.count:
+            width = min(base_v.region_x_m[1] - base_v.region_x_m[0],
+                        base_v.region_y_m[1] - base_v.region_y_m[0]) - 2 * base_v.margin_m
+            kw["min_separation_m"] = min(base_v.min_separation_m, 0.75 * width / math.sqrt(n))
+    for key, lo_name, hi_name in (("gamma", "gamma_min_m2_s", "gamma_max_m2_s"),
+                                  ("delta", "delta_min_m", "delta_max_m")):
+        if key in vort:
+            lo, hi = getattr(base_v, lo_name), getattr(base_v, hi_name)
+            mean = 0.5 * (lo + hi)
+            lo, hi = ((vort[key], vort[key]) if mean == 0.0
+                      else (lo * vort[key] / mean, hi * vort[key] / mean))
+            kw[lo_name], kw[hi_name] = lo, hi
+    vc = dataclasses.replace(base_v, **kw)
+    peak = vc.peak_speed_max_m_s
+    if peak > MAX_CURRENT_M_S + 1e-12:
+        name = "vortex_circulation_m2_s" if "gamma" in vort else "vortex_core_radius_m"
+        raise ValueError(
+            f"{name} = {vort.get('gamma', vort.get('delta'))!r} is invalid: the vortices' "
+            f"peak speed 0.638 Gamma_max / (2 pi delta_min) = {peak:.3g} m/s (Gamma_max = "
+            f"{vc.gamma_max_m2_s:.4g} m^2/s, delta_min = {vc.delta_min_m:.4g} m) must be "
+            f"<= {MAX_CURRENT_M_S} m/s (MAX_CURRENT_M_S)")
+    return dataclasses.replace(cfg, vortex=vc)
 
 
 def preset_config(sea: str | SeaConfig) -> SeaConfig | None:

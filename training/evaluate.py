@@ -346,8 +346,31 @@ def _main(p: argparse.ArgumentParser, args: argparse.Namespace, reward, options)
             guard.check(["table.md", "table.csv", "episodes.csv"])
         except OSError as exc:
             p.error(str(exc))
+    jobs = _jobs(args)
+    played = play_all(jobs, (args.planner, options) if options else args.planner,
+                      args.episodes, args.seed, args.steps, reward,
+                      workers=args.workers, progress=not args.no_progress)
+    table, episodes = [], []
+    for (label, _, n, sea), rows in zip(jobs, played, strict=True):
+        table.append(summarise(label, n, sea, rows))
+        episodes += [_episode_row(label, n, sea, r) for r in rows]
+    md = markdown(table)
+    print(md)
+    if guard is not None:
+        _write_tables(guard, args, reward, options, md, table, episodes)
+    return table
 
-    jobs = []  # (label, policy spec, n, sea)
+
+def _jobs(args: argparse.Namespace) -> list[tuple]:
+    """The rows to evaluate, ``(label, policy spec, n, sea)``: the ``--runs`` and ``--policy``
+    actors, ``--policy auto``'s, then the ``--scripted`` baselines.
+
+    Raises:
+        FileNotFoundError: a ``--runs`` pattern that matches nothing.
+        ValueError: an unreadable ``--policy`` file, an unknown scripted policy, or nothing
+            to evaluate.
+    """
+    jobs = []
     paths = []  # (path, named): a file named on the command line must load; a run may wait
     for pat in args.runs:
         found = sorted(glob.glob(pat))
@@ -369,21 +392,7 @@ def _main(p: argparse.ArgumentParser, args: argparse.Namespace, reward, options)
             print(f"evaluate: skipping {path}: {why}", file=sys.stderr)
             skipped.append(path)
             continue
-        meta = actor.meta
-        alg = str(meta.get("algorithm", "policy")).upper()
-        own = meta.get("sea", "extreme")
-        seas = args.seas or [own] + [s for s in ("ideal", "extreme") if s != own]
-        for sea in seas:
-            label = f"{alg} ({SEA_LABEL.get(own, own)}-trained)"
-            if "episode" in meta:  # best_actor.npz: the best validation checkpoint
-                label += f" best-val ep {meta['episode']}"
-            elif "episodes" in meta:  # actor.npz: the end of training
-                label += f" final ep {meta['episodes']}"
-            if meta.get("label"):
-                label = f"{meta['label']} ({SEA_LABEL.get(own, own)}-trained)"
-            # a shared actor drives any team size: one row per --n-auvs
-            for n in (args.n_auvs if actor.shared else [actor.n_agents]):
-                jobs.append((label, ("actor", os.path.abspath(path)), n, sea))
+        jobs += _actor_jobs(args, path, actor)
     for name in args.scripted:
         make_policy(name, 1)  # an unknown name fails before any episode
         for n in args.n_auvs:
@@ -393,43 +402,64 @@ def _main(p: argparse.ArgumentParser, args: argparse.Namespace, reward, options)
         raise ValueError("nothing to evaluate" + (
             f": every run was skipped ({', '.join(skipped)})" if skipped else
             ": give --runs, --policy or --scripted"))
+    return jobs
 
-    played = play_all(jobs, (args.planner, options) if options else args.planner,
-                      args.episodes, args.seed, args.steps, reward,
-                      workers=args.workers, progress=not args.no_progress)
-    table, episodes = [], []
-    for (label, _, n, sea), rows in zip(jobs, played, strict=True):
-        table.append(summarise(label, n, sea, rows))
-        for r in rows:
-            episodes.append(dict(policy=label, sea=sea, N=n, seed=r["seed"],
-                                 SDR_Mbps=r["SDR_Mbps"], EC_W=r["EC_W"], ARPT=r["ARPT"],
-                                 SSN=r["SSN"], steps=r["steps"], trajectory_length_m=json.dumps(
-                                     [round(x, 1) for x in r["trajectory_length_m"]]),
-                                 collisions=r["collisions"],
-                                 border_violations=r["border_violations"],
-                                 positioning_error_m=json.dumps(
-                                     [round(x, 4) for x in r["positioning_error_m"]]),
-                                 failure=r["failure"]))
-    md = markdown(table)
-    print(md)
-    if guard is not None:
-        guard.write_text("table.md",
-                         f"Deterministic evaluation, {args.episodes} episodes x {args.steps} "
-                         f"steps per row, seeds {args.seed}..{args.seed + args.episodes - 1}, "
-                         f"USV planner {args.planner} {dict(options) or ''}, "
-                         f"reward {args.reward or 'default'} "
-                         f"({reward}).\n\n{md}\n")
-        for name, data in (("table.csv", table), ("episodes.csv", episodes)):
-            if data:
-                buf = io.StringIO(newline="")
-                w = csv.DictWriter(buf, fieldnames=list(data[0]))
-                w.writeheader()
-                w.writerows(data)
-                guard.write_text(name, buf.getvalue())
-        written = [n for n, data in (("table.md", True), ("table.csv", table),
-                                     ("episodes.csv", episodes)) if data]
-        print(f"wrote {args.out.rstrip(os.sep)}{os.sep}: {', '.join(written)}")  # the last line
-    return table
+
+def _actor_jobs(args: argparse.Namespace, path: str, actor: NumpyActor) -> list[tuple]:
+    """The rows of one learned actor: its own sea and the other preset (or ``--seas``), at
+    its own N (a shared actor: at each ``--n-auvs``), labelled from its metadata."""
+    meta = actor.meta
+    alg = str(meta.get("algorithm", "policy")).upper()
+    own = meta.get("sea", "extreme")
+    seas = args.seas or [own] + [s for s in ("ideal", "extreme") if s != own]
+    jobs = []
+    for sea in seas:
+        label = f"{alg} ({SEA_LABEL.get(own, own)}-trained)"
+        if "episode" in meta:  # best_actor.npz: the best validation checkpoint
+            label += f" best-val ep {meta['episode']}"
+        elif "episodes" in meta:  # actor.npz: the end of training
+            label += f" final ep {meta['episodes']}"
+        if meta.get("label"):
+            label = f"{meta['label']} ({SEA_LABEL.get(own, own)}-trained)"
+        # a shared actor drives any team size: one row per --n-auvs
+        for n in (args.n_auvs if actor.shared else [actor.n_agents]):
+            jobs.append((label, ("actor", os.path.abspath(path)), n, sea))
+    return jobs
+
+
+def _episode_row(label: str, n: int, sea: str, r: dict) -> dict:
+    """One row of ``episodes.csv``: an episode's metrics, the lists as JSON."""
+    return dict(policy=label, sea=sea, N=n, seed=r["seed"],
+                SDR_Mbps=r["SDR_Mbps"], EC_W=r["EC_W"], ARPT=r["ARPT"],
+                SSN=r["SSN"], steps=r["steps"], trajectory_length_m=json.dumps(
+                    [round(x, 1) for x in r["trajectory_length_m"]]),
+                collisions=r["collisions"],
+                border_violations=r["border_violations"],
+                positioning_error_m=json.dumps(
+                    [round(x, 4) for x in r["positioning_error_m"]]),
+                failure=r["failure"])
+
+
+def _write_tables(guard: OutputGuard, args: argparse.Namespace, reward, options: tuple,
+                  md: str, table: list[dict], episodes: list[dict]) -> None:
+    """``table.md`` (with the evaluation's settings), ``table.csv`` and ``episodes.csv`` in
+    ``--out``; says what it wrote on the last line."""
+    guard.write_text("table.md",
+                     f"Deterministic evaluation, {args.episodes} episodes x {args.steps} "
+                     f"steps per row, seeds {args.seed}..{args.seed + args.episodes - 1}, "
+                     f"USV planner {args.planner} {dict(options) or ''}, "
+                     f"reward {args.reward or 'default'} "
+                     f"({reward}).\n\n{md}\n")
+    for name, data in (("table.csv", table), ("episodes.csv", episodes)):
+        if data:
+            buf = io.StringIO(newline="")
+            w = csv.DictWriter(buf, fieldnames=list(data[0]))
+            w.writeheader()
+            w.writerows(data)
+            guard.write_text(name, buf.getvalue())
+    written = [n for n, data in (("table.md", True), ("table.csv", table),
+                                 ("episodes.csv", episodes)) if data]
+    print(f"wrote {args.out.rstrip(os.sep)}{os.sep}: {', '.join(written)}")  # the last line
 
 
 def cli(argv=None) -> int:

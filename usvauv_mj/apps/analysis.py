@@ -457,6 +457,33 @@ def format_terminal_table(rows: list[dict], width: int = 80) -> str:
     if not rows:
         return "(no episodes)"
     width = max(40, int(width))
+    same, vary = _constant_and_varying(rows)
+    body, notes = _terminal_body(rows, vary)
+    heads = (["log"] + [h for _, h in vary] + ["steps"] + [h for _, h, _ in _TERMINAL_METRICS]
+             + ["status"])
+    text_cols = [0] + [1 + j for j, (k, _) in enumerate(vary) if k in ("planner", "policy",
+                                                                        "sea")]
+    widths = [max(len(h), *(len(c[i]) for c in body)) for i, h in enumerate(heads)]
+    gap = _fit_widths(widths, text_cols, width)
+
+    def line(cells) -> str:
+        return _terminal_line(cells, widths, text_cols, gap)
+
+    lines = []
+    if same:
+        lines += textwrap.wrap(", ".join(same), width)
+    lines += [line(heads), line(["-" * w for w in widths])]
+    lines += [line(c) for c in body]
+    for n in notes:  # a failure's reason in full, wrapped
+        lines += textwrap.wrap(n, width, subsequent_indent="  ")
+    lines += textwrap.wrap(TERMINAL_LEGEND, width)
+    return "\n".join(lines)
+
+
+def _constant_and_varying(rows: list[dict]) -> tuple[list[str], list[tuple[str, str]]]:
+    """Of planner, policy, sea, N and seed: ``"name value"`` of those the same in every row,
+    and ``(key, heading)`` of those that vary (the table's columns); those no row has are in
+    neither."""
     same, vary = [], []
     for key, head in (("planner", "planner"), ("policy", "policy"), ("sea", "sea"),
                       ("N", "N"), ("seed", "seed")):
@@ -467,6 +494,13 @@ def format_terminal_table(rows: list[dict], width: int = 80) -> str:
             same.append(f"{head} {values.pop()}")
         else:
             vary.append((key, head))
+    return same, vary
+
+
+def _terminal_body(rows: list[dict], vary: list[tuple[str, str]]
+                   ) -> tuple[list[list[str]], list[str]]:
+    """The table's cells, row by row, and a footnote per failed episode (its status
+    ``failed*`` in the table)."""
     notes, body = [], []
     for r, name in zip(rows, _short_names([str(r.get("log", "")) for r in rows]),
                        strict=True):
@@ -479,12 +513,13 @@ def format_terminal_table(rows: list[dict], width: int = 80) -> str:
         cells = [name] + [str(r.get(k, "")) for k, _ in vary] + [str(r.get("steps", ""))]
         cells += [_cell(k, f, r.get(k)) for k, _, f in _TERMINAL_METRICS] + [status]
         body.append(cells)
-    heads = (["log"] + [h for _, h in vary] + ["steps"] + [h for _, h, _ in _TERMINAL_METRICS]
-             + ["status"])
-    text_cols = [0] + [1 + j for j, (k, _) in enumerate(vary) if k in ("planner", "policy",
-                                                                        "sea")]
-    widths = [max(len(h), *(len(c[i]) for c in body)) for i, h in enumerate(heads)]
+    return body, notes
 
+
+def _fit_widths(widths: list[int], text_cols: list[int], width: int) -> int:
+    """Narrows the table to ``width`` characters if it can: first a gap of 1 between the
+    columns instead of 2, then the widest text column shortened (``widths`` in place, none
+    below 6); returns the gap."""
     gap = 2
 
     def total() -> int:
@@ -497,28 +532,23 @@ def format_terminal_table(rows: list[dict], width: int = 80) -> str:
         if widths[i] <= 6:
             break
         widths[i] -= 1
+    return gap
 
-    def fit(text: str, w: int, tail: bool = False) -> str:
-        if len(text) <= w:
-            return text
-        return "~" + text[len(text) - w + 1:] if tail else text[: w - 1] + "~"
 
-    def line(cells) -> str:
-        out = []
-        for i, (c, w) in enumerate(zip(cells, widths, strict=True)):
-            c = fit(c, w, tail=i == 0)  # a log's path: its end says which
-            out.append(c.ljust(w) if i in text_cols or i == len(cells) - 1 else c.rjust(w))
-        return (" " * gap).join(out).rstrip()
+def _fit(text: str, w: int, tail: bool = False) -> str:
+    """``text`` in ``w`` characters: cut with ``~`` at its end (``tail``: at its start)."""
+    if len(text) <= w:
+        return text
+    return "~" + text[len(text) - w + 1:] if tail else text[: w - 1] + "~"
 
-    lines = []
-    if same:
-        lines += textwrap.wrap(", ".join(same), width)
-    lines += [line(heads), line(["-" * w for w in widths])]
-    lines += [line(c) for c in body]
-    for n in notes:  # a failure's reason in full, wrapped
-        lines += textwrap.wrap(n, width, subsequent_indent="  ")
-    lines += textwrap.wrap(TERMINAL_LEGEND, width)
-    return "\n".join(lines)
+
+def _terminal_line(cells: list[str], widths: list[int], text_cols: list[int], gap: int) -> str:
+    """One line of the table: text columns and the status left-aligned, numbers right."""
+    out = []
+    for i, (c, w) in enumerate(zip(cells, widths, strict=True)):
+        c = _fit(c, w, tail=i == 0)  # a log's path: its end says which
+        out.append(c.ljust(w) if i in text_cols or i == len(cells) - 1 else c.rjust(w))
+    return (" " * gap).join(out).rstrip()
 
 
 def write_metrics(rows: list[dict], out_dir: str | os.PathLike,

@@ -116,6 +116,32 @@ def fim_map(
         ValueError: on an unknown criterion, no AUVs, too many AUVs, mismatched depths, or a
             grid of more than :data:`MAX_GRID_POINTS` points.
     """
+    xy, depth = _checked_inputs(auv_xy, criterion, depth_m, area, resolution_m, nit,
+                                frequencies_hz)
+    n = xy.shape[0]
+    (x0, x1), (y0, y1) = area
+    auv = np.column_stack([xy, -depth])
+    freq = np.asarray(frequencies_hz[:n], dtype=float)
+    xs = np.arange(x0, x1 + 0.5 * resolution_m, resolution_m)
+    ys = np.arange(y0, y1 + 0.5 * resolution_m, resolution_m)
+    cost = criterion_cost_grid(xs, ys, auv, freq, criterion, sigma_rad, usv_z)
+    iy, ix = np.unravel_index(np.argmin(cost), cost.shape)
+    grid_opt = np.array([xs[ix], ys[iy]])
+    opt, value = _de_optimum(auv, criterion, nit, area, sigma_rad, usv_z, seed, frequencies_hz)
+    return {"xs": xs, "ys": ys, "shown": _display(cost, criterion, n), "criterion": criterion,
+            "auv_xy": xy, "depth_m": depth, "frequencies_hz": freq, "optimum_xy": opt,
+            "grid_optimum_xy": grid_opt, "value": value, "nit": nit, "sigma_rad": sigma_rad,
+            "usv_z": usv_z, "area": ((x0, x1), (y0, y1))}
+
+
+def _checked_inputs(auv_xy, criterion: str, depth_m, area, resolution_m: float, nit: int,
+                    frequencies_hz: Sequence[float]) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`fim_map`'s inputs checked: the AUVs' horizontal positions (n, 2) and their
+    depths (n,).
+
+    Raises:
+        ValueError: as :func:`fim_map`.
+    """
     validate_criterion(criterion)
     xy = np.asarray(auv_xy, dtype=float).reshape(-1, 2)
     n = xy.shape[0]
@@ -138,9 +164,7 @@ def fim_map(
         raise ValueError(f"auv_xy = {xy.tolist()!r}: expected positions within "
                          f"{AUV_MARGIN_M:g} m of the area, x {lo[0]:g}..{hi[0]:g} m and y "
                          f"{lo[1]:g}..{hi[1]:g} m")
-    auv = np.column_stack([xy, -depth])
-    freq = np.asarray(frequencies_hz[:n], dtype=float)
-    # the lengths np.arange gives below (both ends included)
+    # the lengths np.arange gives in fim_map (both ends included)
     points = (math.ceil((x1 - x0) / resolution_m + 0.5)
               * math.ceil((y1 - y0) / resolution_m + 0.5))
     if points > MAX_GRID_POINTS:
@@ -148,11 +172,14 @@ def fim_map(
                          f"expected at most {MAX_GRID_POINTS:.0e} points (a coarser resolution)")
     if not (isinstance(nit, int | np.integer) and 1 <= nit <= MAX_NIT):
         raise ValueError(f"nit = {nit!r}; expected an integer in 1..{MAX_NIT}")
-    xs = np.arange(x0, x1 + 0.5 * resolution_m, resolution_m)
-    ys = np.arange(y0, y1 + 0.5 * resolution_m, resolution_m)
-    cost = criterion_cost_grid(xs, ys, auv, freq, criterion, sigma_rad, usv_z)
-    iy, ix = np.unravel_index(np.argmin(cost), cost.shape)
-    grid_opt = np.array([xs[ix], ys[iy]])
+    return xy, depth
+
+
+def _de_optimum(auv: np.ndarray, criterion: str, nit: int, area, sigma_rad: float,
+                usv_z: float, seed: int, frequencies_hz: Sequence[float]):
+    """The FIM planner's differential-evolution optimum over the whole area (its speed
+    limit the area's diagonal, from the area's centre) and its criterion value."""
+    (x0, x1), (y0, y1) = area
     span = math.hypot(x1 - x0, y1 - y0)
     planner = FimPlanner(
         FimPlannerConfig(
@@ -165,12 +192,7 @@ def fim_map(
             usbl=UsblConfig(frequencies_hz=tuple(frequencies_hz)),
         )
     )
-    opt, value = planner.optimise(np.array([0.5 * (x0 + x1), 0.5 * (y0 + y1), usv_z]), auv, seed)
-
-    return {"xs": xs, "ys": ys, "shown": _display(cost, criterion, n), "criterion": criterion,
-            "auv_xy": xy, "depth_m": depth, "frequencies_hz": freq, "optimum_xy": opt,
-            "grid_optimum_xy": grid_opt, "value": value, "nit": nit, "sigma_rad": sigma_rad,
-            "usv_z": usv_z, "area": ((x0, x1), (y0, y1))}
+    return planner.optimise(np.array([0.5 * (x0 + x1), 0.5 * (y0 + y1), usv_z]), auv, seed)
 
 
 def draw_fim_map(ax, m: dict, title: str | None = None, fontsize: float = 8.0) -> None:

@@ -222,17 +222,9 @@ def run_evaluations(name: str, plans: list[EvalPlan], address: str | None = None
     ray = grid._init_ray(address, num_cpus)
     try:
         cpus = int(ray.cluster_resources().get("CPU", 1))
-        play = ray.remote(num_cpus=1)(tasks.evaluation_episode)
-        refs: dict = {}
+        refs = _submit_episodes(ray.remote(num_cpus=1)(tasks.evaluation_episode), todo)
         got: dict[str, list[dict]] = {p.key: [] for p in todo}
         failed: set[str] = set()
-        for p in todo:
-            for i in range(p.budget.episodes):
-                seed = p.budget.first_seed + i
-                ref = play.remote(p.actor_path, p.row.n_auvs, p.row.sea, p.row.planner,
-                                  p.row.task_options(), p.budget.steps, seed,
-                                  seed == p.budget.first_seed)
-                refs[ref] = p
         total = sum(p.budget.episodes for p in todo)
         walls: list[float] = []
         last = ""
@@ -252,33 +244,54 @@ def run_evaluations(name: str, plans: list[EvalPlan], address: str | None = None
                       f"{_fmt_s(per * left / max(1, cpus))}")
             ready, _ = ray.wait(list(refs), num_returns=1, timeout=2.0)
             for ref in ready:
-                p = refs.pop(ref)
                 done_eps += 1
-                try:
-                    out = ray.get(ref)
-                except Exception as exc:  # noqa: BLE001 - an episode's crash fails its row
-                    why = (str(exc).strip().splitlines() or [""])[-1]
-                    if p.key not in failed:
-                        failed.add(p.key)
-                        res.actions[p.key] = "failed"
-                        res.failures.append(f"evaluation of {p.row.label} ({p.record_dir.name})"
-                                            f" failed: {type(exc).__name__}: {why}")
-                    continue
-                if p.key in failed:
-                    continue
-                walls.append(float(out.get("wall_s", 0.0)))
-                got[p.key].append(out)
-                if len(got[p.key]) == p.budget.episodes:
-                    episodes, curves, trace = summarise_row(got.pop(p.key), p.budget.steps)
-                    try:
-                        records.write_eval_record(p.record_dir, p.meta(), episodes, curves,
-                                                  trace)
-                        res.actions[p.key] = "evaluated"
-                    except OSError as exc:
-                        failed.add(p.key)
-                        res.actions[p.key] = "failed"
-                        res.failures.append(f"recording {p.record_dir} failed ({exc})")
+                _take_episode(ray, ref, refs.pop(ref), got, failed, walls, res)
     finally:
         ray.shutdown()
     res.wall_s = time.time() - t0
     return res
+
+
+def _submit_episodes(play, todo: list[EvalPlan]) -> dict:
+    """Every episode of every row in ``todo`` submitted to Ray (``play``: the remote
+    :func:`~usvauv_mj.apps.experiments.tasks.evaluation_episode`, a row's first episode
+    traced); returns ref -> its row."""
+    refs: dict = {}
+    for p in todo:
+        for i in range(p.budget.episodes):
+            seed = p.budget.first_seed + i
+            ref = play.remote(p.actor_path, p.row.n_auvs, p.row.sea, p.row.planner,
+                              p.row.task_options(), p.budget.steps, seed,
+                              seed == p.budget.first_seed)
+            refs[ref] = p
+    return refs
+
+
+def _take_episode(ray, ref, p: EvalPlan, got: dict[str, list[dict]], failed: set[str],
+                  walls: list[float], res: EvalResult) -> None:
+    """One finished episode of row ``p``: kept in ``got`` (its wall time in ``walls``) and,
+    when it is the row's last, the row summarised and recorded. A crashed episode fails its
+    row (once, in ``failed`` and ``res``); the episodes of a failed row are dropped."""
+    try:
+        out = ray.get(ref)
+    except Exception as exc:  # noqa: BLE001 - an episode's crash fails its row
+        why = (str(exc).strip().splitlines() or [""])[-1]
+        if p.key not in failed:
+            failed.add(p.key)
+            res.actions[p.key] = "failed"
+            res.failures.append(f"evaluation of {p.row.label} ({p.record_dir.name})"
+                                f" failed: {type(exc).__name__}: {why}")
+        return
+    if p.key in failed:
+        return
+    walls.append(float(out.get("wall_s", 0.0)))
+    got[p.key].append(out)
+    if len(got[p.key]) == p.budget.episodes:
+        episodes, curves, trace = summarise_row(got.pop(p.key), p.budget.steps)
+        try:
+            records.write_eval_record(p.record_dir, p.meta(), episodes, curves, trace)
+            res.actions[p.key] = "evaluated"
+        except OSError as exc:
+            failed.add(p.key)
+            res.actions[p.key] = "failed"
+            res.failures.append(f"recording {p.record_dir} failed ({exc})")

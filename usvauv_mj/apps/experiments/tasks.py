@@ -223,7 +223,6 @@ def evaluation_episode(actor_path: str, n_auvs: int, sea: str, planner: str,
     _worker_env()
     import numpy as np
 
-    from usvauv_mj.planning.fim import criterion_value
     from usvauv_mj.policies.actors import load_actor
     from usvauv_mj.policies.resolve import ActorPolicy
     from usvauv_mj.wrappers.common import reseed
@@ -238,7 +237,6 @@ def evaluation_episode(actor_path: str, n_auvs: int, sea: str, planner: str,
     ts = env.reset()
     task, physics = env.task, env.physics
     freq = np.asarray(task.config.usbl.frequencies_hz[:n_auvs], float)
-    sigma = 0.02  # FimPlannerConfig.sigma_rad: a constant that does not move the optimum
     usv_prev = np.asarray(physics.usv_position(), float)[:2].copy()
     start = dict(auv_start_xy=np.asarray(physics.auv_positions(), float)[:, :2].copy(),
                  usv_start_xy=usv_prev.copy())
@@ -251,14 +249,7 @@ def evaluation_episode(actor_path: str, n_auvs: int, sea: str, planner: str,
             rec = task.last_record
             auv = np.asarray(rec.auv_true_m, float)
             usv = np.asarray(physics.usv_position(), float).reshape(3)
-            raw = np.hypot(*(np.asarray(rec.fix_m, float)[:, :2] - auv[:, :2]).T)
-            ekf = np.hypot(*(np.asarray(rec.estimate_m, float)[:, :2] - auv[:, :2]).T)
-            per_step["raw_m"].append(np.nanmean(raw) if np.isfinite(raw).any() else np.nan)
-            per_step["ekf_m"].append(np.nanmean(ekf) if np.isfinite(ekf).any() else np.nan)
-            per_step["neg_det_j"].append(
-                -float(criterion_value(usv[None], auv, freq, "paper", sigma)[0]))
-            per_step["aopt"].append(float(criterion_value(usv[None], auv, freq, "aopt",
-                                                          sigma)[0]))
+            _record_step_errors(per_step, rec, auv, usv, freq)
             usv_distance += float(np.hypot(*(usv[:2] - usv_prev)))
             usv_prev = usv[:2].copy()
             if trace:
@@ -268,11 +259,42 @@ def evaluation_episode(actor_path: str, n_auvs: int, sea: str, planner: str,
                 tr["usv_xy"].append(usv[:2])
                 tr["target"].append(np.asarray(rec.target))
                 tr["servicing"].append(np.asarray(rec.servicing, bool))
-    m = dict(task.episode_metrics())
     steps_arr = {k: np.asarray(v, float) for k, v in per_step.items()}
+    metrics = _evaluation_metrics(task, int(seed), steps_arr, usv_distance)
+    out_trace = _trace_arrays(task, tr, start, int(seed)) if trace else None
+    return {"seed": int(seed), "metrics": metrics, "steps": steps_arr, "trace": out_trace,
+            "wall_s": time.perf_counter() - t0}
+
+
+def _record_step_errors(per_step: dict, rec, auv, usv, freq) -> None:
+    """Appends one step's horizontal errors of the raw USBL fix and of the EKF estimate (each
+    the mean over the AUVs, NaN when none is finite) and the paper's -det J and aopt at the
+    USV to ``per_step``."""
+    import numpy as np
+
+    from usvauv_mj.planning.fim import criterion_value
+
+    sigma = 0.02  # FimPlannerConfig.sigma_rad: a constant that does not move the optimum
+    raw = np.hypot(*(np.asarray(rec.fix_m, float)[:, :2] - auv[:, :2]).T)
+    ekf = np.hypot(*(np.asarray(rec.estimate_m, float)[:, :2] - auv[:, :2]).T)
+    per_step["raw_m"].append(np.nanmean(raw) if np.isfinite(raw).any() else np.nan)
+    per_step["ekf_m"].append(np.nanmean(ekf) if np.isfinite(ekf).any() else np.nan)
+    per_step["neg_det_j"].append(
+        -float(criterion_value(usv[None], auv, freq, "paper", sigma)[0]))
+    per_step["aopt"].append(float(criterion_value(usv[None], auv, freq, "aopt",
+                                                  sigma)[0]))
+
+
+def _evaluation_metrics(task, seed: int, steps_arr: dict, usv_distance: float) -> dict:
+    """An evaluation episode's row: the task's metrics (the lists as JSON, the positioning
+    error as the mean over the AUVs), the raw fixes' mean error, the USV's distance and the
+    criteria's means."""
+    import numpy as np
+
+    m = dict(task.episode_metrics())
     raw_all = steps_arr["raw_m"]
-    metrics = {
-        "seed": int(seed), "steps": int(m["steps"]), "failure": task.failure or "",
+    return {
+        "seed": seed, "steps": int(m["steps"]), "failure": task.failure or "",
         "SDR_Mbps": m["SDR_Mbps"], "EC_W": m["EC_W"], "ARPT": m["ARPT"], "SSN": m["SSN"],
         "collisions": m["collisions"], "border_violations": m["border_violations"],
         "trajectory_length_m": json.dumps([round(x, 1) for x in m["trajectory_length_m"]]),
@@ -284,14 +306,18 @@ def evaluation_episode(actor_path: str, n_auvs: int, sea: str, planner: str,
         "neg_det_j_mean": float(np.mean(steps_arr["neg_det_j"])),
         "aopt_mean": float(np.mean(steps_arr["aopt"])),
     }
-    out_trace = None
-    if trace:
-        nodes = np.asarray(task.network.positions, float)[:, :2]
-        out_trace = {**{k: np.asarray(v) for k, v in tr.items()}, **start,
-                     "nodes_xy": nodes, "seed": int(seed)}
-        for k in ("auv_xy", "estimate_xy", "usv_xy", "auv_start_xy", "usv_start_xy",
-                  "nodes_xy"):
-            out_trace[k] = out_trace[k].astype(np.float32)
-        out_trace["target"] = out_trace["target"].astype(np.int16)
-    return {"seed": int(seed), "metrics": metrics, "steps": steps_arr, "trace": out_trace,
-            "wall_s": time.perf_counter() - t0}
+
+
+def _trace_arrays(task, tr: dict, start: dict, seed: int) -> dict:
+    """The traced episode as compact arrays: positions float32, targets int16, with the
+    start positions and the nodes."""
+    import numpy as np
+
+    nodes = np.asarray(task.network.positions, float)[:, :2]
+    out_trace = {**{k: np.asarray(v) for k, v in tr.items()}, **start,
+                 "nodes_xy": nodes, "seed": seed}
+    for k in ("auv_xy", "estimate_xy", "usv_xy", "auv_start_xy", "usv_start_xy",
+              "nodes_xy"):
+        out_trace[k] = out_trace[k].astype(np.float32)
+    out_trace["target"] = out_trace["target"].astype(np.int16)
+    return out_trace

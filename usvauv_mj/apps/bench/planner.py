@@ -179,15 +179,7 @@ def run_positioning_scenario(
     n_steps = auv_pos.shape[0] - 1
     for step in range(n_steps + 1):
         t = step * cfg.dt_s
-        wave = np.sin(omega * t + phases)
-        usv_pos = np.array([usv_xy[0], usv_xy[1], cfg.heave_amp_m * wave[0]])
-        rpy = np.array(
-            [
-                cfg.wave_roll_pitch_amp_rad * wave[1],
-                cfg.wave_roll_pitch_amp_rad * wave[2],
-                yaw + 0.3 * cfg.wave_roll_pitch_amp_rad * wave[3],
-            ]
-        )
+        usv_pos, rpy = _usv_pose(cfg, usv_xy, yaw, np.sin(omega * t + phases))
         truth = auv_pos[step]
         meas = usbl.measure(usv_pos, rpy, truth, rs_noise)
         gps, rpy_meas = nav.measure(usv_pos, rpy, rs_noise)
@@ -200,15 +192,7 @@ def run_positioning_scenario(
         # The DVL variant draws its own noise after everything else, so switching it off
         # leaves the other metrics unchanged.
         if cfg.dvl_variant:
-            ekf_dvl.update_usbl(meas, gps, rpy_meas)
-            ekf_dvl.update_velocity(
-                auv_vel[step] + cfg.dvl_std_m_s * rs_dvl.standard_normal(truth.shape),
-                cfg.dvl_std_m_s,
-            )
-            ekf_dvl.update_depth(
-                truth[:, 2] + cfg.depth_std_m * rs_dvl.standard_normal(truth.shape[0]),
-                cfg.depth_std_m,
-            )
+            _update_dvl_ekf(ekf_dvl, cfg, meas, gps, rpy_meas, truth, auv_vel[step], rs_dvl)
             dvl_e.append(np.linalg.norm(ekf_dvl.position[:, :2] - truth[:, :2], axis=1))
         fix_e.append(np.linalg.norm(fix[:, :2] - truth[:, :2], axis=1))
         ekf_e.append(np.linalg.norm(ekf.position[:, :2] - truth[:, :2], axis=1))
@@ -222,6 +206,42 @@ def run_positioning_scenario(
             usv_xy = usv_xy + d / dist * stepped
             yaw = math.atan2(d[1], d[0])
         path += stepped
+    return _positioning_errors(fix_e, ekf_e, dvl_e, slant, path)
+
+
+def _usv_pose(cfg: ScenarioConfig, usv_xy: np.ndarray, yaw: float,
+              wave: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The USV's position (heaving) and roll, pitch, yaw (rad; rolling, pitching and yawing
+    in the waves) at wave phase ``wave = sin(omega t + phases)``."""
+    usv_pos = np.array([usv_xy[0], usv_xy[1], cfg.heave_amp_m * wave[0]])
+    rpy = np.array(
+        [
+            cfg.wave_roll_pitch_amp_rad * wave[1],
+            cfg.wave_roll_pitch_amp_rad * wave[2],
+            yaw + 0.3 * cfg.wave_roll_pitch_amp_rad * wave[3],
+        ]
+    )
+    return usv_pos, rpy
+
+
+def _update_dvl_ekf(ekf_dvl: AuvEkf, cfg: ScenarioConfig, meas, gps, rpy_meas,
+                    truth: np.ndarray, auv_vel: np.ndarray, rs_dvl) -> None:
+    """The DVL variant's EKF update: the USBL fix, then the DVL velocity and the depth, their
+    noise drawn from ``rs_dvl``."""
+    ekf_dvl.update_usbl(meas, gps, rpy_meas)
+    ekf_dvl.update_velocity(
+        auv_vel + cfg.dvl_std_m_s * rs_dvl.standard_normal(truth.shape),
+        cfg.dvl_std_m_s,
+    )
+    ekf_dvl.update_depth(
+        truth[:, 2] + cfg.depth_std_m * rs_dvl.standard_normal(truth.shape[0]),
+        cfg.depth_std_m,
+    )
+
+
+def _positioning_errors(fix_e: list, ekf_e: list, dvl_e: list, slant: list,
+                        path: float) -> dict[str, float]:
+    """:func:`run_positioning_scenario`'s result from the per-step errors."""
     fe, ee = np.concatenate(fix_e), np.concatenate(ekf_e)
     de = np.concatenate(dvl_e) if dvl_e else None
     nan = float("nan")

@@ -349,15 +349,12 @@ def bench_planner(
         ``gap_scipy_pct_nit{nit}_n{N}`` (worst over the rounds, %) and
         ``distance_m_nit{nit}_n{N}`` (median).
     """
-    from usvauv_mj.planning.fim import criterion_cost_grid
-
     out: dict[str, float] = {}
     rows = []
     usv = np.array([100.0, 100.0, 0.0])
     reach = 300.0  # max_speed * interval >= the area's span: the box is the whole area
     for n in n_auvs:
         auv = np.array([[x, y, -depth_m] for x, y in _GEOMETRIES[n]])
-        freq = np.asarray(USBL_FREQUENCIES_HZ[:n])
         for nit in nits:
             planners = {
                 name: FimPlanner(criterion=criterion, nit=nit, popsize=popsize,
@@ -365,27 +362,8 @@ def bench_planner(
                                  optimiser=name)
                 for name in ("native", "scipy")
             }
-            cfg = planners["native"].config
-            (x0, x1), (y0, y1) = planners["native"].bounds(usv)
-            xs = np.arange(x0, x1 + 0.5 * grid_m, grid_m)
-            ys = np.arange(y0, y1 + 0.5 * grid_m, grid_m)
-            best = float(criterion_cost_grid(
-                xs, ys, auv, freq, criterion, cfg.sigma_rad, usv[2],
-                sound_speed_m_s=cfg.usbl.sound_speed_m_s, spacing_m=cfg.usbl.spacing_m).min())
-            times = {k: [] for k in planners}
-            gaps = {k: [] for k in planners}
-            dist = []
-            for p in planners.values():
-                p.optimise(usv, auv, 0)  # warm-up (the kernel is compiled already)
-            for r in range(rounds):
-                order = ("native", "scipy") if r % 2 == 0 else ("scipy", "native")
-                wp = {}
-                for k in order:
-                    t0 = time.perf_counter()
-                    wp[k], _ = planners[k].optimise(usv, auv, 1000 + r)
-                    times[k].append(time.perf_counter() - t0)
-                    gaps[k].append(_gap(float(planners[k].last_result.fun), best))
-                dist.append(float(np.linalg.norm(wp["native"] - wp["scipy"])))
+            best = _grid_minimum(planners["native"], usv, auv, criterion, grid_m)
+            times, gaps, dist = _alternating_rounds(planners, usv, auv, best, rounds)
             key = f"nit{nit}_n{n}"
             t_n, t_s = np.array(times["native"]), np.array(times["scipy"])
             out[f"ms_native_{key}"] = 1e3 * float(np.median(t_n))
@@ -397,30 +375,73 @@ def bench_planner(
             rows.append((n, nit, float(np.median(gaps["native"])),
                          float(np.median(gaps["scipy"]))))
     if verbose:
-        print(f"FIM planner DE, criterion {criterion}, popsize {popsize}, 200 m x 200 m box, "
-              f"depth {depth_m:g} m; {rounds} alternating rounds (median); gap: cost above the "
-              f"{grid_m:g} m grid's minimum (%), median / worst over the rounds")
-        print(f"{'N':>3s}{'nit':>5s}{'native ms':>11s}{'scipy ms':>10s}{'speed-up':>10s}"
-              f"{'gap native':>20s}{'gap scipy':>20s}{'|native-scipy| m':>18s}")
-        for n, nit, g_n, g_s in rows:
-            key = f"nit{nit}_n{n}"
-            print(f"{n:3d}{nit:5d}{out[f'ms_native_{key}']:11.3f}{out[f'ms_scipy_{key}']:10.2f}"
-                  f"{out[f'speedup_{key}']:9.1f}x"
-                  f"{g_n:10.4f} /{out[f'gap_native_pct_{key}']:8.4f}"
-                  f"{g_s:10.4f} /{out[f'gap_scipy_pct_{key}']:8.4f}"
-                  f"{out[f'distance_m_{key}']:18.3f}")
-        nit0 = FimPlannerConfig().nit
-        at = [v for k, v in out.items() if k.startswith(f"speedup_nit{nit0}_")]
-        if at:
-            def worst(name):
-                return max(v for k, v in out.items()
-                           if k.startswith(f"gap_{name}_pct_nit{nit0}_"))
-
-            print(f"at the planner's nit = {nit0}: speed-up over scipy {min(at):.1f}x or more "
-                  f"(required: >= 20x); worst gap to the grid: native {worst('native'):.4f} %, "
-                  f"scipy {worst('scipy'):.4f} %")
+        _print_planner_table(out, rows, criterion, popsize, depth_m, rounds, grid_m)
     print(json.dumps(out))
     return out
+
+
+def _grid_minimum(planner: FimPlanner, usv: np.ndarray, auv: np.ndarray, criterion: str,
+                  grid_m: float) -> float:
+    """The minimum of ``planner``'s objective on a ``grid_m`` grid over its search box."""
+    from usvauv_mj.planning.fim import criterion_cost_grid
+
+    cfg = planner.config
+    freq = np.asarray(USBL_FREQUENCIES_HZ[:len(auv)])
+    (x0, x1), (y0, y1) = planner.bounds(usv)
+    xs = np.arange(x0, x1 + 0.5 * grid_m, grid_m)
+    ys = np.arange(y0, y1 + 0.5 * grid_m, grid_m)
+    return float(criterion_cost_grid(
+        xs, ys, auv, freq, criterion, cfg.sigma_rad, usv[2],
+        sound_speed_m_s=cfg.usbl.sound_speed_m_s, spacing_m=cfg.usbl.spacing_m).min())
+
+
+def _alternating_rounds(planners: dict[str, FimPlanner], usv: np.ndarray, auv: np.ndarray,
+                        best: float, rounds: int) -> tuple[dict, dict, list[float]]:
+    """``rounds`` optimisations by each planner, the order alternating, round ``r`` on seed
+    ``1000 + r`` for both (after a warm-up each): their times (s), their gaps to ``best``
+    (%) and the distances between their waypoints (m)."""
+    times = {k: [] for k in planners}
+    gaps = {k: [] for k in planners}
+    dist = []
+    for p in planners.values():
+        p.optimise(usv, auv, 0)  # warm-up (the kernel is compiled already)
+    for r in range(rounds):
+        order = ("native", "scipy") if r % 2 == 0 else ("scipy", "native")
+        wp = {}
+        for k in order:
+            t0 = time.perf_counter()
+            wp[k], _ = planners[k].optimise(usv, auv, 1000 + r)
+            times[k].append(time.perf_counter() - t0)
+            gaps[k].append(_gap(float(planners[k].last_result.fun), best))
+        dist.append(float(np.linalg.norm(wp["native"] - wp["scipy"])))
+    return times, gaps, dist
+
+
+def _print_planner_table(out: dict[str, float], rows: list[tuple], criterion: str,
+                         popsize: int, depth_m: float, rounds: int, grid_m: float) -> None:
+    """:func:`bench_planner`'s table, and its verdict at the planner's default ``nit``."""
+    print(f"FIM planner DE, criterion {criterion}, popsize {popsize}, 200 m x 200 m box, "
+          f"depth {depth_m:g} m; {rounds} alternating rounds (median); gap: cost above the "
+          f"{grid_m:g} m grid's minimum (%), median / worst over the rounds")
+    print(f"{'N':>3s}{'nit':>5s}{'native ms':>11s}{'scipy ms':>10s}{'speed-up':>10s}"
+          f"{'gap native':>20s}{'gap scipy':>20s}{'|native-scipy| m':>18s}")
+    for n, nit, g_n, g_s in rows:
+        key = f"nit{nit}_n{n}"
+        print(f"{n:3d}{nit:5d}{out[f'ms_native_{key}']:11.3f}{out[f'ms_scipy_{key}']:10.2f}"
+              f"{out[f'speedup_{key}']:9.1f}x"
+              f"{g_n:10.4f} /{out[f'gap_native_pct_{key}']:8.4f}"
+              f"{g_s:10.4f} /{out[f'gap_scipy_pct_{key}']:8.4f}"
+              f"{out[f'distance_m_{key}']:18.3f}")
+    nit0 = FimPlannerConfig().nit
+    at = [v for k, v in out.items() if k.startswith(f"speedup_nit{nit0}_")]
+    if at:
+        def worst(name):
+            return max(v for k, v in out.items()
+                       if k.startswith(f"gap_{name}_pct_nit{nit0}_"))
+
+        print(f"at the planner's nit = {nit0}: speed-up over scipy {min(at):.1f}x or more "
+              f"(required: >= 20x); worst gap to the grid: native {worst('native'):.4f} %, "
+              f"scipy {worst('scipy'):.4f} %")
 
 
 def main(argv: Sequence[str] | None = None) -> int:

@@ -41,32 +41,7 @@ def bench_physics(steps: int = 20000, numpy_steps: int = 1000, repeats: int = 5)
     # "no_act" also drops those (for the record). The three runs alternate within each round
     # and the ratio is the median of the per-round ratios, so a shared machine's load, which
     # drifts over seconds, hits all of them alike.
-    gravity = int(mujoco.mjtDisableBit.mjDSBL_GRAVITY)
-
-    def variant(kind):
-        go = run(steps)
-
-        def timed_once():
-            saved = (mujoco.get_mjcb_passive(), mujoco.get_mjcb_act_dyn(),
-                     mujoco.get_mjcb_act_gain())
-            if kind != "hydro":
-                mujoco.set_mjcb_passive(None)
-                m.opt.disableflags |= gravity
-            if kind == "no_act":
-                mujoco.set_mjcb_act_dyn(None)
-                mujoco.set_mjcb_act_gain(None)
-            try:
-                t0 = time.perf_counter()
-                go()
-                return time.perf_counter() - t0
-            finally:
-                mujoco.set_mjcb_passive(saved[0])
-                mujoco.set_mjcb_act_dyn(saved[1])
-                mujoco.set_mjcb_act_gain(saved[2])
-                m.opt.disableflags &= ~gravity
-        return timed_once
-
-    runs = {k: variant(k) for k in ("hydro", "bare", "no_act")}
+    runs = {k: _physics_variant(m, run(steps), k) for k in ("hydro", "bare", "no_act")}
     for f in runs.values():
         f()  # warm-up
     samples = {k: [] for k in runs}
@@ -76,10 +51,43 @@ def bench_physics(steps: int = 20000, numpy_steps: int = 1000, repeats: int = 5)
     hydro_s, bare_s, no_act_s = (float(np.median(samples[k])) for k in runs)
     ratio = float(np.median(np.array(samples["bare"]) / np.array(samples["hydro"])))
     sim.close()
+    return _physics_report(steps, numpy_steps, bare_s, no_act_s, hydro_s, numpy_s, ratio,
+                           float(m.opt.timestep))
+
+
+def _physics_variant(m, go, kind: str):
+    """``go`` (the stepping of a run) timed once as ``kind``: ``hydro`` (as the scene is),
+    ``bare`` (no hydro callback, gravity off) or ``no_act`` (bare, and no actuator
+    callbacks either); the callbacks and the gravity flag restored after."""
+    gravity = int(mujoco.mjtDisableBit.mjDSBL_GRAVITY)
+
+    def timed_once():
+        saved = (mujoco.get_mjcb_passive(), mujoco.get_mjcb_act_dyn(),
+                 mujoco.get_mjcb_act_gain())
+        if kind != "hydro":
+            mujoco.set_mjcb_passive(None)
+            m.opt.disableflags |= gravity
+        if kind == "no_act":
+            mujoco.set_mjcb_act_dyn(None)
+            mujoco.set_mjcb_act_gain(None)
+        try:
+            t0 = time.perf_counter()
+            go()
+            return time.perf_counter() - t0
+        finally:
+            mujoco.set_mjcb_passive(saved[0])
+            mujoco.set_mjcb_act_dyn(saved[1])
+            mujoco.set_mjcb_act_gain(saved[2])
+            m.opt.disableflags &= ~gravity
+    return timed_once
+
+
+def _physics_report(steps: int, numpy_steps: int, bare_s: float, no_act_s: float,
+                    hydro_s: float, numpy_s: float, ratio: float, dt: float) -> dict:
+    """:func:`bench_physics`'s rates, printed and returned."""
     bare = steps / bare_s
     hydro = steps / hydro_s
     numpy_rate = numpy_steps / numpy_s
-    dt = float(m.opt.timestep)
     result = {
         "bare_steps_per_s": round(bare, 1),
         "bare_without_actuator_callbacks_steps_per_s": round(steps / no_act_s, 1),
@@ -143,22 +151,37 @@ def bench_control(seconds: int = 60, repeats: int = 3) -> dict:
 
     t_ap = timed(with_autopilot, repeats)
     t_fixed = timed(with_fixed_thrust, repeats)
-    ratio = t_fixed / t_ap
     ticks = seconds * ap.config.rate_hz
     # native vs the per-tick loop: alternating rounds, each with its own fixed-thrust baseline
-    runs = {"native": step_control(True), "python": step_control(False),
-            "fixed": with_fixed_thrust}
+    samples = _alternating_samples({"native": step_control(True),
+                                    "python": step_control(False),
+                                    "fixed": with_fixed_thrust}, max(5, 2 * repeats + 1))
+    med = {k: float(np.median(v)) for k, v in samples.items()}
+    per_tick = {k: float(np.median(np.subtract(samples[k], samples["fixed"]))) / ticks * 1e6
+                for k in ("native", "python")}
+    return _control_report(seconds, sim.timestep_s, ap.config.rate_hz, ticks, t_ap, t_fixed,
+                           med, per_tick, len(samples["native"]))
+
+
+def _alternating_samples(runs: dict, rounds: int) -> dict[str, list[float]]:
+    """Each of ``runs`` (native, python, fixed) timed once per round after a warm-up, the
+    order reversed every other round."""
     for go in runs.values():
         go()  # warm-up: loads (or compiles) the kernels
     samples: dict[str, list[float]] = {k: [] for k in runs}
-    for r in range(max(5, 2 * repeats + 1)):
+    for r in range(rounds):
         for name in (("native", "python", "fixed") if r % 2 else ("fixed", "python", "native")):
             t0 = time.perf_counter()
             runs[name]()
             samples[name].append(time.perf_counter() - t0)
-    med = {k: float(np.median(v)) for k, v in samples.items()}
-    per_tick = {k: float(np.median(np.subtract(samples[k], samples["fixed"]))) / ticks * 1e6
-                for k in ("native", "python")}
+    return samples
+
+
+def _control_report(seconds: int, timestep_s: float, rate_hz: float, ticks: float,
+                    t_ap: float, t_fixed: float, med: dict, per_tick: dict,
+                    n_rounds: int) -> dict:
+    """:func:`bench_control`'s figures, printed and returned."""
+    ratio = t_fixed / t_ap
     result = {
         "autopilot_s_per_sim_minute": round(t_ap * 60 / seconds, 4),
         "fixed_thrust_s_per_sim_minute": round(t_fixed * 60 / seconds, 4),
@@ -171,8 +194,8 @@ def bench_control(seconds: int = 60, repeats: int = 3) -> dict:
         "step_control_native_over_python": round(med["native"] / med["python"], 3),
     }
     rows = [
-        ("scene", f"1 USV + 2 AUVs, {seconds} s simulated, dt {sim.timestep_s} s"),
-        ("autopilot rate", f"{ap.config.rate_hz:g} Hz"),
+        ("scene", f"1 USV + 2 AUVs, {seconds} s simulated, dt {timestep_s} s"),
+        ("autopilot rate", f"{rate_hz:g} Hz"),
         ("with autopilots", f"{t_ap * 1e3:.1f} ms  ({seconds / t_ap:,.0f} x real time)"),
         ("fixed thrusts", f"{t_fixed * 1e3:.1f} ms  ({seconds / t_fixed:,.0f} x real time)"),
         ("cost per tick", f"{(t_ap - t_fixed) / ticks * 1e6:.1f} us (all vehicles)"),
@@ -182,7 +205,7 @@ def bench_control(seconds: int = 60, repeats: int = 3) -> dict:
         ("step_control, per-tick loop", f"{med['python'] * 1e3:.1f} ms, "
                                         f"{per_tick['python']:.1f} us per tick over fixed thrusts"),
         ("native / per-tick loop", f"{med['native'] / med['python']:.3f} (time; medians of "
-                                   f"{len(samples['native'])} alternating rounds)"),
+                                   f"{n_rounds} alternating rounds)"),
     ]
     return emit(rows, result)
 

@@ -106,40 +106,91 @@ def make_config(algorithm: str, argv=None) -> tuple[Config, argparse.Namespace]:
             ``--force`` was given.
     """
     args = make_parser(algorithm).parse_args(argv)
+    file_data = _config_file(args, algorithm)
     saved = None
-    file_data = {}
-    if args.config:
-        file_data = read_json(args.config, "--config")
-        theirs = (file_data.get("algorithm", algorithm) if isinstance(file_data, dict)
-                  else algorithm)
-        if theirs != algorithm:
-            raise ValueError(f"--config {args.config!r} is a {theirs!r} config; this is "
-                             f"{algorithm}.py (remove its \"algorithm\" or run "
-                             f"python -m training.{theirs})")
-        if not isinstance(file_data, dict):
-            raise TypeError(f"--config {args.config!r} = {file_data!r}; expected a JSON "
-                            "object")
     if args.resume:
-        if not os.path.isdir(args.resume):
-            raise FileNotFoundError(f"--resume {args.resume!r}: no such run folder")
-        if args.force:
-            raise ValueError(f"--resume {args.resume} and --force: expected one (--resume "
-                             "continues the run, --force replaces it with a new one)")
-        if args.output_dir is not None and os.path.abspath(args.output_dir) != \
-                os.path.abspath(args.resume):
-            raise ValueError(f"--output-dir {args.output_dir} with --resume {args.resume}: a "
-                             "resumed run writes into its own folder; leave out --output-dir")
-        _refuse_if_busy(args.resume)
-        saved = check_resumable(args.resume, algorithm)
-        source = f"the run's config {os.path.join(args.resume, 'config.json')!r}"
-        if not isinstance(saved, dict):
-            raise TypeError(f"{source} = {saved!r}; expected a JSON object")
+        saved, source = _resumed_config(args, algorithm)
         data = _merge(saved, file_data, source)
     elif args.config:
         data, source = file_data, f"--config {args.config!r}"
     else:
         data, source = {}, "the defaults"
     data = {k: dict(v) if isinstance(v, dict) else v for k, v in data.items()}
+    for key, value in _option_overrides(args).items():
+        if value is not None:
+            section, _, name = key.partition(".")
+            if not isinstance(data.setdefault(section, {}), dict):
+                raise TypeError(f"{section} = {data[section]!r} in {source}; expected a JSON "
+                                "object")
+            data[section][name] = value
+    cfg = override(Config.defaults(algorithm), data, source)
+    args.resume_changes = []
+    if args.resume:
+        args.resume_changes = _resume_changes(args, algorithm, saved, cfg, source)
+    elif args.allow_changes:
+        raise ValueError("--allow-changes is an option of --resume (a new run takes any "
+                         "value)")
+    elif not args.print_config:
+        if os.path.isdir(cfg.logger.output_dir):
+            _refuse_if_busy(cfg.logger.output_dir)
+        check_new_run_dir(cfg.logger.output_dir, args.force)
+    if not args.print_config:
+        check_backends_installed(cfg)  # before the run folder is touched
+    return cfg, args
+
+
+def _config_file(args: argparse.Namespace, algorithm: str) -> dict:
+    """The ``--config`` file's object (``{}`` without one).
+
+    Raises:
+        ValueError: a config of another algorithm.
+        TypeError: not a JSON object.
+    """
+    if not args.config:
+        return {}
+    file_data = read_json(args.config, "--config")
+    theirs = (file_data.get("algorithm", algorithm) if isinstance(file_data, dict)
+              else algorithm)
+    if theirs != algorithm:
+        raise ValueError(f"--config {args.config!r} is a {theirs!r} config; this is "
+                         f"{algorithm}.py (remove its \"algorithm\" or run "
+                         f"python -m training.{theirs})")
+    if not isinstance(file_data, dict):
+        raise TypeError(f"--config {args.config!r} = {file_data!r}; expected a JSON "
+                        "object")
+    return file_data
+
+
+def _resumed_config(args: argparse.Namespace, algorithm: str) -> tuple[dict, str]:
+    """The saved config of the ``--resume`` run and where it came from, after the checks
+    that the run can be resumed by this command.
+
+    Raises:
+        FileNotFoundError: no such run folder.
+        ValueError: ``--force`` or another ``--output-dir`` with it, another algorithm's run.
+        TypeError: a saved config that is not a JSON object.
+        FolderBusyError: another process writes the run.
+    """
+    if not os.path.isdir(args.resume):
+        raise FileNotFoundError(f"--resume {args.resume!r}: no such run folder")
+    if args.force:
+        raise ValueError(f"--resume {args.resume} and --force: expected one (--resume "
+                         "continues the run, --force replaces it with a new one)")
+    if args.output_dir is not None and os.path.abspath(args.output_dir) != \
+            os.path.abspath(args.resume):
+        raise ValueError(f"--output-dir {args.output_dir} with --resume {args.resume}: a "
+                         "resumed run writes into its own folder; leave out --output-dir")
+    _refuse_if_busy(args.resume)
+    saved = check_resumable(args.resume, algorithm)
+    source = f"the run's config {os.path.join(args.resume, 'config.json')!r}"
+    if not isinstance(saved, dict):
+        raise TypeError(f"{source} = {saved!r}; expected a JSON object")
+    return saved, source
+
+
+def _option_overrides(args: argparse.Namespace) -> dict:
+    """``section.key -> value`` of the command-line options and ``--set`` (None: not given;
+    on ``--resume``, the run's own folder as ``logger.output_dir``)."""
     over = {
         "env.n_auvs": args.n_auvs, "env.sea": args.sea, "env.usv_planner": args.planner,
         "collector.total_episodes": args.episodes, "collector.total_frames": args.frames,
@@ -159,39 +210,30 @@ def make_config(algorithm: str, argv=None) -> tuple[Config, argparse.Namespace]:
         over["collector.async_collection"] = False
     if args.no_progress:
         over["logger.progress_bar"] = False
-    for key, value in over.items():
-        if value is not None:
-            section, _, name = key.partition(".")
-            if not isinstance(data.setdefault(section, {}), dict):
-                raise TypeError(f"{section} = {data[section]!r} in {source}; expected a JSON "
-                                "object")
-            data[section][name] = value
-    cfg = override(Config.defaults(algorithm), data, source)
-    args.resume_changes = []
-    if args.resume:
-        run = override(Config.defaults(algorithm), saved, source)
-        # the folder it is in now (a run folder may have been moved or copied)
-        changes = [c for c in _differences(run, cfg) if c[0] != "logger.output_dir"]
-        refused = [c for c in changes if c[0] not in RESUME_MAY_CHANGE]
-        if refused and not args.allow_changes:
-            raise ValueError(
-                f"--resume {args.resume}: the run was made with other values: "
-                + "; ".join(f"{k} = {a!r} in the run, {b!r} asked" for k, a, b in refused)
-                + ". A resumed run keeps its configuration (only --episodes, --frames, "
-                "--checkpoint-every, --logger and --eval-video may change): start a new run "
-                "(another --output-dir), "
-                "or branch this one with --allow-changes")
-        args.resume_changes = [c for c in changes if c[0] != "logger.progress_bar"]
-    elif args.allow_changes:
-        raise ValueError("--allow-changes is an option of --resume (a new run takes any "
-                         "value)")
-    elif not args.print_config:
-        if os.path.isdir(cfg.logger.output_dir):
-            _refuse_if_busy(cfg.logger.output_dir)
-        check_new_run_dir(cfg.logger.output_dir, args.force)
-    if not args.print_config:
-        check_backends_installed(cfg)  # before the run folder is touched
-    return cfg, args
+    return over
+
+
+def _resume_changes(args: argparse.Namespace, algorithm: str, saved: dict, cfg: Config,
+                    source: str) -> list[tuple]:
+    """What ``cfg`` changes in the resumed run's config (but its folder and the progress
+    bar): ``(key, in the run, asked)``.
+
+    Raises:
+        ValueError: a change a resume may not make, without ``--allow-changes``.
+    """
+    run = override(Config.defaults(algorithm), saved, source)
+    # the folder it is in now (a run folder may have been moved or copied)
+    changes = [c for c in _differences(run, cfg) if c[0] != "logger.output_dir"]
+    refused = [c for c in changes if c[0] not in RESUME_MAY_CHANGE]
+    if refused and not args.allow_changes:
+        raise ValueError(
+            f"--resume {args.resume}: the run was made with other values: "
+            + "; ".join(f"{k} = {a!r} in the run, {b!r} asked" for k, a, b in refused)
+            + ". A resumed run keeps its configuration (only --episodes, --frames, "
+            "--checkpoint-every, --logger and --eval-video may change): start a new run "
+            "(another --output-dir), "
+            "or branch this one with --allow-changes")
+    return [c for c in changes if c[0] != "logger.progress_bar"]
 
 
 def _merge(saved: dict, over: dict, source: str) -> dict:

@@ -195,58 +195,91 @@ def curves_figure(groups: list[tuple[str, list[Curve]]], window: int = 25,
         handles.append((Line2D([], [], color=color, lw=2),
                         f"{label} ({seeds} seed{'s' if seeds > 1 else ''})"))
         for ax, (key, _) in zip(axes, PANELS, strict=True):
-            ep, mean, lo, hi = _group_curve(curves, key, window)
-            if seeds == 1:
-                ax.plot(curves[0].episode, curves[0].values(key), color=color, alpha=0.18,
-                        lw=0.7)
-            ax.fill_between(ep, lo, hi, color=color, alpha=0.2, lw=0)
-            ax.plot(ep, mean, color=color, lw=2)
-            drawn[key].append(mean)  # the bands may leave the axes; the lines may not
-            vals = [c.validation(key) for c in curves]
-            vep = np.unique(np.concatenate([c.episode[np.isfinite(v)]
-                                            for c, v in zip(curves, vals, strict=True)]))
-            if len(vep):
-                vmean = [np.nanmean([v[c.episode == e][0] for c, v in zip(curves, vals,
-                                                                          strict=True)
-                                     if np.any(c.episode == e) and np.isfinite(
-                                         v[c.episode == e][0])]) for e in vep]
-                ax.plot(vep, vmean, "o", ms=3.5, color=color, mec="k", mew=0.3)
-                drawn[key].append(np.asarray(vmean, float))
-            for c in curves:
-                if c.converged_at:
-                    ax.axvline(c.converged_at, ls="--", color=color, lw=1)
+            drawn[key] += _draw_group(ax, key, curves, color, window)
     notes = []
     for ax, (key, panel) in zip(axes, PANELS, strict=True):
-        raw = np.concatenate([c.values(key) for _, cs in groups for c in cs])
-        raw = raw[np.isfinite(raw)]
-        lines = np.concatenate(drawn[key]) if drawn[key] else np.zeros(0)
-        lines = lines[np.isfinite(lines)]
-        if len(raw):
-            q1, q3 = np.percentile(raw, (25.0, 75.0))
-            fence = _FENCE * (q3 - q1)
-            lo, hi = max(raw.min(), q1 - fence), min(raw.max(), q3 + fence)
-            lo, hi = min(lo, lines.min(initial=lo)), max(hi, lines.max(initial=hi))
-            pad = 0.06 * (hi - lo if hi > lo else max(abs(hi), 1.0))
-            lo, hi = lo - pad, hi + pad
-            ax.set_ylim(lo, hi)
-            below = int((raw < lo).sum())
-            above = int((raw > hi).sum())
-            for _, cs in groups:
-                for c in cs:
-                    y = c.values(key)
-                    for mask, edge, mark in ((y < lo, lo, "v"), (y > hi, hi, "^")):
-                        if mask.any():
-                            ax.plot(c.episode[mask], np.full(mask.sum(), edge), mark,
-                                    ms=5, color="k", clip_on=False, zorder=5)
-            if below or above:
-                words = [f"{below} below {lo:.3g}" if below else "",
-                         f"{above} above {hi:.3g}" if above else ""]
-                ax.text(0.99, 0.02, "off-scale episodes: " + ", ".join(w for w in words if w),
-                        transform=ax.transAxes, ha="right", va="bottom", fontsize=7)
-                notes.append(panel.split(" (")[0])
+        if _scale_panel(ax, key, groups, drawn[key]):
+            notes.append(panel.split(" (")[0])
         ax.set_title(panel)
         ax.set_xlabel("episode")
         ax.grid(alpha=0.3)
+    h = handles + _legend_extra(groups, single, multi, bool(notes))
+    fig.legend([a for a, _ in h], [b for _, b in h], loc="outside lower center",
+               ncol=min(4, len(h)), fontsize=8, frameon=False)
+    what = f"{window}-episode moving average, mean over the training seeds"
+    fig.suptitle(f"{title}: {what}" if title else f"Learning curves: {what}", fontsize=11)
+    return fig
+
+
+def _draw_group(ax, key: str, curves: list[Curve], color, window: int) -> list[np.ndarray]:
+    """One configuration's curve of metric ``key`` on ``ax``: the moving average with its
+    band (one seed: its episodes faint too), the validation points, the convergence
+    episodes; returns the lines the axis limits must keep."""
+    drawn = []
+    seeds = len(curves)
+    ep, mean, lo, hi = _group_curve(curves, key, window)
+    if seeds == 1:
+        ax.plot(curves[0].episode, curves[0].values(key), color=color, alpha=0.18,
+                lw=0.7)
+    ax.fill_between(ep, lo, hi, color=color, alpha=0.2, lw=0)
+    ax.plot(ep, mean, color=color, lw=2)
+    drawn.append(mean)  # the bands may leave the axes; the lines may not
+    vals = [c.validation(key) for c in curves]
+    vep = np.unique(np.concatenate([c.episode[np.isfinite(v)]
+                                    for c, v in zip(curves, vals, strict=True)]))
+    if len(vep):
+        vmean = [np.nanmean([v[c.episode == e][0] for c, v in zip(curves, vals,
+                                                                  strict=True)
+                             if np.any(c.episode == e) and np.isfinite(
+                                 v[c.episode == e][0])]) for e in vep]
+        ax.plot(vep, vmean, "o", ms=3.5, color=color, mec="k", mew=0.3)
+        drawn.append(np.asarray(vmean, float))
+    for c in curves:
+        if c.converged_at:
+            ax.axvline(c.converged_at, ls="--", color=color, lw=1)
+    return drawn
+
+
+def _scale_panel(ax, key: str, groups: list[tuple[str, list[Curve]]],
+                 drawn: list[np.ndarray]) -> bool:
+    """The y limits of metric ``key``'s panel: the episodes within ``_FENCE`` IQR of the
+    quartiles and every drawn line; the episodes beyond marked at the edge and counted in
+    the corner. True when there are such off-scale episodes."""
+    raw = np.concatenate([c.values(key) for _, cs in groups for c in cs])
+    raw = raw[np.isfinite(raw)]
+    lines = np.concatenate(drawn) if drawn else np.zeros(0)
+    lines = lines[np.isfinite(lines)]
+    if not len(raw):
+        return False
+    q1, q3 = np.percentile(raw, (25.0, 75.0))
+    fence = _FENCE * (q3 - q1)
+    lo, hi = max(raw.min(), q1 - fence), min(raw.max(), q3 + fence)
+    lo, hi = min(lo, lines.min(initial=lo)), max(hi, lines.max(initial=hi))
+    pad = 0.06 * (hi - lo if hi > lo else max(abs(hi), 1.0))
+    lo, hi = lo - pad, hi + pad
+    ax.set_ylim(lo, hi)
+    below = int((raw < lo).sum())
+    above = int((raw > hi).sum())
+    for _, cs in groups:
+        for c in cs:
+            y = c.values(key)
+            for mask, edge, mark in ((y < lo, lo, "v"), (y > hi, hi, "^")):
+                if mask.any():
+                    ax.plot(c.episode[mask], np.full(mask.sum(), edge), mark,
+                            ms=5, color="k", clip_on=False, zorder=5)
+    if not (below or above):
+        return False
+    words = [f"{below} below {lo:.3g}" if below else "",
+             f"{above} above {hi:.3g}" if above else ""]
+    ax.text(0.99, 0.02, "off-scale episodes: " + ", ".join(w for w in words if w),
+            transform=ax.transAxes, ha="right", va="bottom", fontsize=7)
+    return True
+
+
+def _legend_extra(groups: list[tuple[str, list[Curve]]], single: bool, multi: bool,
+                  off_scale: bool) -> list[tuple]:
+    """The legend's entries after the configurations': validation points, the band, the
+    convergence episode and the off-scale marker where they are drawn."""
     band = []
     if multi:
         band.append("band: ±1 s.d. over the seeds")
@@ -257,15 +290,10 @@ def curves_figure(groups: list[tuple[str, list[Curve]]], window: int = 25,
              (Patch(color="0.5", alpha=0.3), "; ".join(band))]
     if any(c.converged_at for _, cs in groups for c in cs):
         extra.append((Line2D([], [], ls="--", color="0.4"), "convergence episode"))
-    if notes:
+    if off_scale:
         extra.append((Line2D([], [], ls="", marker="v", ms=5, color="k"),
                       f"off-scale episode (beyond {_FENCE:g} IQR of the quartiles)"))
-    h = handles + extra
-    fig.legend([a for a, _ in h], [b for _, b in h], loc="outside lower center",
-               ncol=min(4, len(h)), fontsize=8, frameon=False)
-    what = f"{window}-episode moving average, mean over the training seeds"
-    fig.suptitle(f"{title}: {what}" if title else f"Learning curves: {what}", fontsize=11)
-    return fig
+    return extra
 
 
 def main(argv=None) -> str:

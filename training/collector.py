@@ -20,7 +20,7 @@ from .config import Config, EnvConfig
 from .envs import hide_no_display_warning, make_env
 
 __all__ = ["Collector", "make_collector", "make_exploration", "WORKER_THREADS_ENV",
-           "thread_settings", "next_chunk_length"]
+           "thread_settings"]
 
 WORKER_THREADS_ENV = {"OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1",
                       "MKL_NUM_THREADS": "1"}
@@ -149,23 +149,16 @@ def _worker(conn, env_cfg, seed, stochastic):
         return
     conn.send(("ready", None))
     handed_in = None  # when the last chunk went back to the learner
-    last = None  # (ended an episode, steps) of the last chunk, for a pre-start
     while True:
         try:
             cmd, arg = conn.recv()
         except (EOFError, OSError):  # the learner is gone
             return
         try:
-            if cmd == "prestart":
-                arg = _prestart_collect_args(arg, last)
-                if arg is None:
-                    continue  # dropped, as the learner decides too: it hands out later
-                cmd = "collect"
             if cmd == "collect":
                 idle = 0.0 if handed_in is None else time.perf_counter() - handed_in
                 res = col.collect(*arg)
                 res["idle_seconds"] = idle
-                last = (bool(res["episodes"]), len(res["obs"]))
             elif cmd == "get_state":
                 res = col.get_state()
             elif cmd == "set_state":
@@ -182,31 +175,6 @@ def _worker(conn, env_cfg, seed, stochastic):
                 handed_in = time.perf_counter()
         except Exception as exc:  # report to the learner rather than hang it
             conn.send(("error", _worker_error(exc, f"running {cmd!r}")))
-
-
-def next_chunk_length(ended_episode: bool, frames: int, frames_per_batch: int,
-                      total_frames: int) -> int:
-    """The length of the chunk the training loop hands out as soon as a chunk comes in
-    (0: none; it hands out after the episode's logs, validation and checkpoint, or stops):
-    none after a chunk that ended an episode, or once ``frames`` (counted with that chunk)
-    reach ``total_frames`` (> 0: a frame budget); else ``frames_per_batch``, cut to the
-    frames left of the budget. :meth:`Collector.prestart` and the loop both decide with it."""
-    if ended_episode or (total_frames > 0 and frames >= total_frames):
-        return 0
-    if total_frames > 0:
-        return min(frames_per_batch, total_frames - frames)
-    return frames_per_batch
-
-
-def _prestart_collect_args(arg, last) -> tuple | None:
-    """The ``collect`` arguments of a pre-start after the chunk ``last`` ((ended an
-    episode, steps)), or None to drop it."""
-    weights, head, frames_per_batch, sigma, frames_before, total_frames = arg
-    if last is None:
-        return None
-    ended, steps = last
-    n = next_chunk_length(ended, frames_before + steps, frames_per_batch, total_frames)
-    return (weights, head, n, sigma) if n > 0 else None
 
 
 def thread_settings() -> dict:
@@ -322,31 +290,6 @@ class Collector:
             self._send(("collect", arg))
         else:
             self._result = self.local.collect(*arg)
-
-    @property
-    def can_prestart(self) -> bool:
-        """Whether :meth:`prestart` is available (the asynchronous collector)."""
-        return self.async_
-
-    def prestart(self, weights, frames_per_batch: int, sigma: float, frames_before: int,
-                 total_frames: int) -> None:
-        """While a chunk is being collected: the start of the next one, with these weights
-        and ``sigma``, to begin as soon as the current chunk is in, unless
-        :func:`next_chunk_length` (of the current chunk's end and length, ``frames_before``
-        it and ``total_frames``) says 0; then it is dropped. The caller decides the same
-        from the chunk :meth:`wait` returns (started: the next :meth:`wait` returns the
-        pre-started chunk). The next chunk so starts with exactly what a :meth:`start` made
-        after the :meth:`wait` would give it, without the worker waiting for it.
-
-        Raises:
-            RuntimeError: the synchronous collector (no worker to queue it for).
-        """
-        if not self.async_:
-            raise RuntimeError("prestart needs the asynchronous collector")
-        if isinstance(weights, NumpyActor):
-            weights = weights.weights
-        self._send(("prestart", (weights, self.head, frames_per_batch, sigma, frames_before,
-                                 total_frames)))
 
     def ready(self) -> bool:
         """Whether :meth:`wait` would return at once (the chunk, or an error, is in)."""

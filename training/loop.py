@@ -16,7 +16,7 @@ import torch
 from usvauv_mj.threads import set_torch_threads
 
 from .checkpoints import make_checkpointer, rng_state, save_config, set_rng_state
-from .collector import make_collector, make_exploration, next_chunk_length
+from .collector import make_collector, make_exploration
 from .config import Config, n_agents
 from .convergence import make_convergence_monitor
 from .envs import obs_dim
@@ -145,8 +145,6 @@ def train(cfg: Config, args: argparse.Namespace, learner_factory) -> dict:
             n = min(n, col.total_frames - c["frames"])
         collector.start(actor_weights(learner.actor), n, sigma_of(c["updates"]))
 
-    prestart = collector.can_prestart
-
     handed_out = False  # the next chunk started already, as soon as the previous one came in
     t_chunk = time.perf_counter()
     try:
@@ -165,13 +163,6 @@ def train(cfg: Config, args: argparse.Namespace, learner_factory) -> dict:
             t1, cpu1 = time.perf_counter(), time.thread_time()
             ep_update_s += t1 - t0
             c["learn_s"] += t1 - t0
-            if prestart:
-                # the next chunk's start, queued now (no update comes before the hand-out
-                # below, so it carries the same weights and sigma): the worker begins it
-                # as soon as this chunk is in, unless this chunk ends an episode or the
-                # budget (the same decision as below)
-                collector.prestart(actor_weights(learner.actor), col.frames_per_batch,
-                                   sigma_of(c["updates"]), c["frames"], col.total_frames)
             batch = collector.wait()
             t2 = time.perf_counter()
             if c["frames"] >= col.init_random_frames:
@@ -186,14 +177,8 @@ def train(cfg: Config, args: argparse.Namespace, learner_factory) -> dict:
                 # within an episode (no logs, validation or checkpoint to come), the next
                 # chunk leaves before this one is stored: the same weights, sigma and length
                 # as at the top of the loop (no update in between), and the collector does
-                # not wait while the learner stores and counts; with a pre-start it left
-                # already (the worker decided as next_chunk_length does here)
-                if prestart:
-                    if not next_chunk_length(False, c["frames"], col.frames_per_batch,
-                                             col.total_frames):  # cannot happen: done() holds
-                        raise RuntimeError("the pre-started chunk and the loop disagree")
-                else:
-                    hand_out()
+                # not wait while the learner stores and counts
+                hand_out()
                 handed_out = True
             buffer.extend(batch["obs"], batch["act"], batch["rew"], batch["next_obs"],
                           batch["terminated"])

@@ -258,3 +258,31 @@ def test_a_snapshot_field_set_to_another_array_is_looked_up_again():
     assert first == snap.u0.ctypes.data
     snap.u0 = snap.u0.copy()
     assert snap.to_c().grid_u0 == snap.u0.ctypes.data != first
+
+
+@pytest.mark.parametrize("how", ["deepcopy", "pickle"])
+def test_a_copied_snapshot_points_at_its_own_arrays(how):
+    """A copy of a sea's snapshot holds other arrays: its C struct points into them, never
+    into the original's (which may be gone, or in another process)."""
+    import copy
+    import pickle
+
+    snap = _extreme(2).advance(0.0, 1.0)
+    snap.to_c()  # fills the original's address cache
+    dup = copy.deepcopy(snap) if how == "deepcopy" else pickle.loads(pickle.dumps(snap))
+    c = dup.to_c()
+    assert c.grid_u0 == dup.u0.ctypes.data != snap.u0.ctypes.data
+    assert c.grid_eta1 == dup.eta1.ctypes.data
+    assert c.vortex == dup.vortices.ctypes.data != snap.vortices.ctypes.data
+    assert dup.eta_bound_m == snap.eta_bound_m
+
+
+def test_a_snapshot_field_set_anew_gives_the_validated_elevation_bound():
+    """Setting a field of a sea-made snapshot drops its precomputed elevation bound, so the
+    kernel's "fully submerged below the bound" test stays true."""
+    snap = _extreme(3).advance(0.0, 1.0)
+    snap.eta_mean_m = 3.0
+    assert snap.eta_bound_m == _validated_copy(snap).eta_bound_m
+    snap.waves = np.zeros((0, 7))
+    assert snap.eta_bound_m == _validated_copy(snap).eta_bound_m
+    assert snap.to_c().eta_bound == snap.eta_bound_m

@@ -24,6 +24,8 @@ _NUMBA_MODULES = (
     "control/native_step.py",
     "control/thrusters.py",
     "hydro/fdm.py",
+    "hydro/ocean.py",
+    "hydro/vortex.py",
     "hydro/water.py",
     "planning/de.py",
     "sensing/ping.py",

@@ -249,6 +249,19 @@ class OceanSnapshot:
         d["_addresses"] = {k: (d[k], a) for k, a in (addresses or {}).items()}
         return obj
 
+    def __setattr__(self, name: str, value) -> None:
+        # a field set anew: its cached address and the elevation bound are recomputed on use
+        d = self.__dict__
+        d.pop("_eta_bound", None)
+        d.get("_addresses", {}).pop(name, None)
+        object.__setattr__(self, name, value)
+
+    def __getstate__(self) -> dict:
+        # a copy (deepcopy, pickle) holds other arrays: their addresses are looked up anew
+        state = dict(self.__dict__)
+        state.pop("_addresses", None)
+        return state
+
     @property
     def has_grid(self) -> bool:
         return self.u0 is not None

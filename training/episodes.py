@@ -13,7 +13,8 @@ __all__ = ["play_episode"]
 def play_episode(env, policy, seed: int, *, max_steps: int | None = None,
                  seed_policy: bool = False, no_failure: str | None = None) -> dict:
     """One episode of the dm_control ``env``, its task reseeded with ``seed`` and reset, under
-    ``policy(time_step) -> action`` (clipped to [-1, 1]); a pure function of ``seed``.
+    ``policy(time_step) -> action`` (clipped to [-1, 1]); a function of ``seed`` for a
+    deterministic policy (or a random one reseeded by ``seed_policy``).
 
     Args:
         env: a ``usv_auv`` dm_control environment.

@@ -113,16 +113,20 @@ class StepOutcome:
 
 _NONE = np.zeros(0, dtype=np.intp)
 _NONE.flags.writeable = False
-_weights_of: list = [None, None]  # the last RewardWeights and its array
+_weights_of: tuple = (None, None)  # the last RewardWeights and its array, set as one pair
 
 
 def _weights(w: RewardWeights) -> np.ndarray:
-    """The kernel's weight vector of ``w`` (a frozen dataclass: kept for the next call)."""
-    if _weights_of[0] is not w:
-        _weights_of[1] = np.array([w.target_distance, w.overflow, w.transmission, w.energy,
-                                   w.collision, w.collision_range_m, w.border, w.failure])
-        _weights_of[0] = w
-    return _weights_of[1]
+    """The kernel's weight vector of ``w`` (a frozen dataclass: kept for the next call; the
+    pair is read and replaced whole, so two callers with other weights never mix them)."""
+    global _weights_of
+    last, arr = _weights_of
+    if last is not w:
+        arr = np.array([w.target_distance, w.overflow, w.transmission, w.energy,
+                        w.collision, w.collision_range_m, w.border, w.failure])
+        arr.flags.writeable = False
+        _weights_of = (w, arr)
+    return arr
 
 
 def step_bookkeeping(w: RewardWeights, metrics, *, true_m: np.ndarray, prev_true_m: np.ndarray,

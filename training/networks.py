@@ -23,8 +23,8 @@ the prior of ``optim.prior = greedy``."""
 
 __all__ = ["EnsembleLinear", "EnsembleMLP", "FusedAdam", "make_actor", "make_critic",
            "make_optimizer", "soft_update", "set_grads", "step_on", "td_step", "critic_input",
-           "mlp_forward", "mlp_backward", "actor_weights", "numpy_actor", "export_actor",
-           "load_actor_weights"]
+           "mlp_forward", "mlp_backward", "plan_forward", "plan_backward", "actor_weights",
+           "numpy_actor", "export_actor", "load_actor_weights"]
 
 
 NARROW = 8
@@ -101,6 +101,76 @@ def mlp_backward(inputs: list, params: tuple, dy: torch.Tensor, weights: bool = 
     return grads, dx
 
 
+def _layer_plan(params: tuple, input_cols: slice | None = None) -> tuple:
+    """``(layers, rows)`` of ``params`` (w0, b0, w1, b1, ...): per layer ``(w, b, w^T, b^T,
+    narrow)``, the views :func:`mlp_forward` and :func:`mlp_backward` make on every call, made
+    once (the optimiser and the target updates change the parameters in place, so the views
+    stay current; ``narrow``: the layer's output is narrower than :data:`NARROW`); ``rows``:
+    the first layer's rows of the input columns ``input_cols``, ``w0[:, input_cols]`` (what
+    the gradient of those columns is multiplied by, transposed), or None."""
+    layers = tuple((w, b, w.mT, b.mT, w.shape[-1] < NARROW)
+                   for w, b in zip(params[0::2], params[1::2], strict=True))
+    return layers, (None if input_cols is None else params[0][:, input_cols])
+
+
+def plan_forward(x: torch.Tensor, plan: tuple, keep: bool = True) -> tuple:
+    """:func:`mlp_forward` on a :meth:`EnsembleMLP.plan` (the same products on the same
+    operands, hence the same result bit for bit) without re-making the parameter views;
+    ``keep=False`` (a target network) keeps no layer inputs (returns an empty list)."""
+    inputs = []
+    layers = plan[0]
+    last = len(layers) - 1
+    short = x.shape[-2] < NARROW  # a batch shorter than NARROW: every product untransposed
+    for i, (w, b, wt, bt, narrow) in enumerate(layers):
+        if keep:
+            inputs.append(x)
+        x = torch.baddbmm(bt, wt, x.mT).mT if narrow and not short else torch.baddbmm(b, x, w)
+        if i < last:
+            x = x.relu_()
+    return x, inputs
+
+
+def plan_backward(inputs: list, plan: tuple, dy: torch.Tensor, weights: bool = True,
+                  input_grad: bool = False):
+    """:func:`mlp_backward` on a :meth:`EnsembleMLP.plan` (the same products on the same
+    operands, hence the same gradients bit for bit) without re-making the parameter views.
+    ``input_grad``: the gradient of the plan's input columns (a plan made with
+    ``input_cols``), else of nothing."""
+    n = len(inputs)
+    layers, rows = plan
+    grads = [None] * (2 * n) if weights else None
+    dx = None
+    for i in range(n - 1, -1, -1):
+        h = inputs[i]
+        w, _, wt, _, _ = layers[i]
+        if weights:
+            # _bmm(h^T, dy): dy narrower than NARROW (and h^T tall enough) runs transposed,
+            # bmm(dy^T, (h^T)^T), and (h^T)^T is h itself
+            if dy.shape[-1] < NARROW <= h.shape[-1]:
+                gw = torch.bmm(dy.mT, h).mT
+                grads[2 * i] = gw if gw.is_contiguous() else gw.contiguous()
+            else:
+                grads[2 * i] = torch.bmm(h.mT, dy)
+            grads[2 * i + 1] = dy.sum(1, keepdim=True)
+        if i == 0:
+            if input_grad:  # _bmm(dy, rows^T)
+                if w.shape[-1] == 1:
+                    dx = dy * rows.mT
+                elif rows.shape[-2] < NARROW <= dy.shape[-2]:
+                    dx = torch.bmm(rows, dy.mT).mT
+                else:
+                    dx = torch.bmm(dy, rows.mT)
+            break
+        if w.shape[-1] == 1:
+            dh = dy * wt
+        elif w.shape[-2] < NARROW <= dy.shape[-2]:
+            dh = torch.bmm(w, dy.mT).mT
+        else:
+            dh = torch.bmm(dy, wt)
+        dy = torch.ops.aten.threshold_backward(dh, h, 0.0)
+    return grads, dx
+
+
 class _EnsembleMLPFunction(torch.autograd.Function):
     """The ensemble MLP as one autograd node (:func:`mlp_forward`, :func:`mlp_backward`),
     which skips the weight gradients of weights that do not require them (a critic inside
@@ -155,6 +225,7 @@ class EnsembleMLP(nn.Module):
                                     for a, b in zip(sizes[:-1], sizes[1:], strict=True))
         self._params: tuple | None = None
         self._sliced: dict | None = None
+        self._plans: dict | None = None
 
     def flat_parameters(self) -> tuple:
         """(w0, b0, w1, b1, ...): the same tensors as ``parameters()``, in layer order."""
@@ -186,6 +257,19 @@ class EnsembleMLP(nn.Module):
                 self._sliced[key] = tuple(p[sl] for p in self.flat_parameters())
         return self._sliced[key]
 
+    def plan(self, sl: slice | None = None, input_cols: slice | None = None) -> tuple:
+        """The layer views of the members in ``sl`` for :func:`plan_forward` and
+        :func:`plan_backward` (``input_cols``: with the first layer's rows of those input
+        columns, for an input gradient), made once."""
+        key = (None if sl is None else (sl.start, sl.stop),
+               None if input_cols is None else (input_cols.start, input_cols.stop))
+        if self._plans is None:
+            self._plans = {}
+        if key not in self._plans:
+            with torch.no_grad():
+                self._plans[key] = _layer_plan(self.members_parameters(sl), input_cols)
+        return self._plans[key]
+
     def forward_cached(self, x: torch.Tensor, sl: slice | None = None) -> tuple:
         """The output without autograd (call under ``torch.no_grad()``) and what
         :meth:`backward_cached` needs."""
@@ -203,7 +287,7 @@ class EnsembleMLP(nn.Module):
         return mlp_backward(*cache, dy, **kwargs)
 
     def _apply(self, fn, *args, **kwargs):  # .to() / .float() may replace the tensors
-        self._params = self._sliced = None
+        self._params = self._sliced = self._plans = None
         return super()._apply(fn, *args, **kwargs)
 
 

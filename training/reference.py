@@ -1,6 +1,8 @@
 """The previous TD3 / DDPG / SAC updates (plain autograd), kept unchanged as the oracle of the
-new ones (``tests/test_update_equivalence.py``: the same losses and parameters to round-off)
-and as the baseline that ``python -m training.bench_train`` times in the same run.
+new ones (``tests/test_training_fast_path.py``: the same losses and parameters to round-off)
+and as the baseline that ``python -m training.bench_train`` times in the same run; and the
+first written-out TD3 / DDPG update (:class:`WrittenOutTD3`), the bit-for-bit oracle of
+today's (``tests/test_update_bits.py``) and the bench's second baseline.
 
 They run the ensembles through plain autograd (one ``baddbmm`` and one ReLU node per layer,
 the critic input ``repeat``-ed for the twin critics), ``torch.optim.Adam``'s own ``step``
@@ -17,11 +19,20 @@ import torch
 
 from .config import Config
 from .ddpg import DDPG
-from .networks import GREEDY_TARGET_FRAME_ACTION, EnsembleMLP, soft_update
+from .networks import (
+    GREEDY_TARGET_FRAME_ACTION,
+    EnsembleMLP,
+    critic_input,
+    mlp_forward,
+    set_grads,
+    soft_update,
+    td_step,
+)
 from .sac import LOG_STD_MAX, LOG_STD_MIN, SAC
 from .td3 import TD3
 
-__all__ = ["ReferenceTD3", "ReferenceDDPG", "ReferenceSAC", "plain_forward", "REFERENCES"]
+__all__ = ["ReferenceTD3", "ReferenceDDPG", "ReferenceSAC", "WrittenOutTD3", "WrittenOutDDPG",
+           "plain_forward", "REFERENCES", "WRITTEN_OUT"]
 
 
 def plain_forward(net: EnsembleMLP, x: torch.Tensor, sl: slice | None = None) -> torch.Tensor:
@@ -166,3 +177,77 @@ class ReferenceSAC(SAC):
 
 REFERENCES = {"td3": ReferenceTD3, "ddpg": ReferenceDDPG, "sac": ReferenceSAC}
 """The reference learner of each algorithm."""
+
+
+class WrittenOutTD3(TD3):
+    """TD3's first written-out update, kept unchanged (``mlp_forward`` / ``td_step`` /
+    ``forward_cached``, the parameter views re-made on every call, the batch as sampled): the
+    same arithmetic as :class:`training.td3.TD3`'s, op for op, so the same losses and
+    parameters bit for bit (``tests/test_update_bits.py``)."""
+
+    @torch.no_grad()
+    def update(self, batch) -> dict:
+        obs, act, rew, next_obs, not_done = batch
+        o, nc, n = self.cfg.optim, self.n_critics, self.n
+        if self._params is None:
+            self._params = (self.critic.flat_parameters(), self.actor.flat_parameters(),
+                            [*self.actor_target.flat_parameters(),
+                             *self.critic_target.flat_parameters()],
+                            [*self.actor.flat_parameters(), *self.critic.flat_parameters()])
+        critic_params, actor_params, targets, sources = self._params
+        next_act = mlp_forward(next_obs, self.actor_target.flat_parameters())[0].tanh_()
+        if self.target_smoothing:
+            noise = torch.randn_like(act).mul_(o.target_noise_std).clamp_(
+                -o.target_noise_clip, o.target_noise_clip)
+            next_act = next_act.add_(noise).clamp_(-1.0, 1.0)
+        q_next = mlp_forward(critic_input(next_obs, next_act, nc),
+                             self.critic_target.flat_parameters())[0]
+        if nc > 1:
+            q_next = q_next.view(nc, n, *q_next.shape[1:]).amin(0)
+        r = rew if self.cfg.env.reward_scale == 1.0 else rew * self.cfg.env.reward_scale
+        y = torch.addcmul(r, not_done, q_next, value=o.gamma)
+        critic_loss, q = td_step(self.critic, self.critic_opt, critic_params,
+                                 critic_input(obs, act, nc), y)
+        self.n_critic_updates += 1
+        out = {"critic_loss": critic_loss / n, "q_mean": q.mean()}
+        if (self.n_critic_updates % o.policy_delay == 0
+                and self.n_critic_updates > o.actor_warmup_updates):
+            self.last_actor_loss = self._written_out_actor_step(obs, actor_params) / n
+            soft_update(targets, sources, o.tau)
+        out["actor_loss"] = self.last_actor_loss
+        return out
+
+    def _written_out_actor_step(self, obs, actor_params) -> torch.Tensor:
+        o = self.cfg.optim
+        u, cache_a = self.actor.forward_cached(obs)
+        pi = u.tanh()
+        d = obs.shape[-1]
+        q1, cache_q = self.critic.forward_cached(torch.cat([obs, pi], dim=-1), slice(0, self.n))
+        b = q1.shape[1]
+        if o.prior == "greedy":  # TD3+BC toward the greedy action (optim.prior)
+            lam = o.prior_alpha / q1.abs().mean(dim=(1, 2), keepdim=True)
+            dev = pi - pi.new_tensor(GREEDY_TARGET_FRAME_ACTION)
+            loss = (-(lam * q1).mean(dim=(1, 2)) + dev.pow(2).mean(dim=(1, 2))).sum()
+            dq1 = (lam / -b).expand(q1.shape)
+        else:  # -Σ_agents mean_B Q1(s, π(s))
+            loss = q1.sum() / -b
+            dq1 = q1.new_full(q1.shape, -1.0 / b)
+        _, dpi = self.critic.backward_cached(cache_q, dq1, weights=False, input_grad=True,
+                                             input_cols=slice(d, d + pi.shape[-1]))
+        if o.prior == "greedy":
+            dpi = dpi + dev * (2.0 / dev[0].numel())
+        du = torch.ops.aten.tanh_backward(dpi, pi)
+        grads, _ = self.actor.backward_cached(cache_a, du)
+        set_grads(actor_params, grads)
+        self.actor_opt.step()
+        return loss
+
+
+class WrittenOutDDPG(WrittenOutTD3, DDPG):
+    """DDPG's first written-out update: :class:`WrittenOutTD3` without target smoothing."""
+
+    target_smoothing = False
+
+
+WRITTEN_OUT = {"td3": WrittenOutTD3, "ddpg": WrittenOutDDPG}
+"""The first written-out learner of each algorithm that has one."""

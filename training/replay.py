@@ -42,9 +42,14 @@ class ReplayBuffer:
         self.size = min(self.size + t, self.capacity)
 
     def sample(self, batch_size: int):
+        """A uniform batch (with replacement): ``(obs, act, rew, next_obs, not_done)``, each
+        ``(agents, batch_size, ...)`` (``not_done`` ``(1, batch_size, 1)``), contiguous.
+        ``index_select`` gathers the same rows as ``x[:, idx]`` into the same layout, about 3
+        times faster than advanced indexing (``python -m training.bench_train``)."""
         idx = torch.randint(0, self.size, (batch_size,), generator=self.gen)
-        return (self.obs[:, idx], self.act[:, idx], self.rew[:, idx], self.next_obs[:, idx],
-                self.not_done[:, idx])
+        return (self.obs.index_select(1, idx), self.act.index_select(1, idx),
+                self.rew.index_select(1, idx), self.next_obs.index_select(1, idx),
+                self.not_done.index_select(1, idx))
 
     def state_dict(self) -> dict:
         s = self.size

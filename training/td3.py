@@ -29,10 +29,9 @@ from .networks import (
     make_actor,
     make_critic,
     make_optimizer,
-    mlp_forward,
+    plan_backward,
+    plan_forward,
     set_grads,
-    soft_update,
-    td_step,
 )
 
 
@@ -70,57 +69,82 @@ class TD3(ModuleCheckpoint):
         self.last_actor_loss = torch.tensor(float("nan"))  # no actor update yet
         self.n_critics = self.critic.members // self.n
         self._params = None  # the parameter lists of the update, cached at its first call
+        self._plan = None  # what the update reads (_make_plan), looked up at its first call
 
-    @torch.no_grad()
+    def _make_plan(self) -> tuple:
+        """What every update reads, looked up once: the networks' layer views
+        (:meth:`~training.networks.EnsembleMLP.plan`; the first critic of every agent with the
+        rows of the action columns, for the actor's gradient), the parameter lists of the
+        optimisers and of the target update, and the config's numbers."""
+        o, n, d = self.cfg.optim, self.n, self.critic.layers[0].weight.shape[1] - 2
+        return (self.actor_target.plan(), self.critic_target.plan(), self.critic.plan(),
+                self.actor.plan(), self.critic.plan(slice(0, n), slice(d, d + 2)),
+                self.critic.flat_parameters(), self.actor.flat_parameters(),
+                [*self.actor_target.flat_parameters(), *self.critic_target.flat_parameters()],
+                [*self.actor.flat_parameters(), *self.critic.flat_parameters()],
+                (o.target_noise_std, o.target_noise_clip, o.gamma, o.policy_delay,
+                 o.actor_warmup_updates, o.tau, self.cfg.env.reward_scale))
+
     def update(self, batch) -> dict:
         """One TD3 update, without autograd: the gradients of the squared TD error and of the
-        actor's loss are written out (:func:`training.networks.td_step`,
-        :meth:`~training.networks.EnsembleMLP.backward_cached`). The previous implementation
-        (``training.reference.ReferenceTD3``) and TorchRL's ``TD3Loss`` give the same losses,
-        gradients and parameters to round-off (tested). Per update: one batched forward for
-        the target actor, one for both target critics (their input broadcast, not
-        repeated), one forward and one backward for both critics, fused Adam; every
-        ``policy_delay`` updates: the actor through the first critic read as a constant
-        (no critic weight gradients), and one foreach lerp for all the targets."""
+        actor's loss are written out (:func:`training.networks.plan_backward`). The previous
+        implementation (``training.reference.ReferenceTD3``) and TorchRL's ``TD3Loss`` give
+        the same losses, gradients and parameters to round-off (tested); the first
+        written-out one (``training.reference.WrittenOutTD3``), the same bit for bit (tested:
+        the same ops on the same operands, the parameter views made once). Per update: one
+        batched forward for the target actor, one for both target critics (their input one
+        [s', a'] repeated, not re-concatenated), one forward and one backward for both
+        critics, fused Adam; every ``policy_delay`` updates: the actor through the first
+        critic read as a constant (no critic weight gradients), and one foreach lerp for all
+        the targets."""
         obs, act, rew, next_obs, not_done = batch
-        o, nc, n = self.cfg.optim, self.n_critics, self.n
-        if self._params is None:
-            self._params = (self.critic.flat_parameters(), self.actor.flat_parameters(),
-                            [*self.actor_target.flat_parameters(),
-                             *self.critic_target.flat_parameters()],
-                            [*self.actor.flat_parameters(), *self.critic.flat_parameters()])
-        critic_params, actor_params, targets, sources = self._params
-        next_act = mlp_forward(next_obs, self.actor_target.flat_parameters())[0].tanh_()
-        if self.target_smoothing:
-            noise = torch.randn_like(act).mul_(o.target_noise_std).clamp_(
-                -o.target_noise_clip, o.target_noise_clip)
-            next_act = next_act.add_(noise).clamp_(-1.0, 1.0)
-        q_next = mlp_forward(critic_input(next_obs, next_act, nc),
-                             self.critic_target.flat_parameters())[0]
-        if nc > 1:
-            q_next = q_next.view(nc, n, *q_next.shape[1:]).amin(0)
-        r = rew if self.cfg.env.reward_scale == 1.0 else rew * self.cfg.env.reward_scale
-        y = torch.addcmul(r, not_done, q_next, value=o.gamma)
-        critic_loss, q = td_step(self.critic, self.critic_opt, critic_params,
-                                 critic_input(obs, act, nc), y)
-        self.n_critic_updates += 1
-        out = {"critic_loss": critic_loss / n, "q_mean": q.mean()}
-        if (self.n_critic_updates % o.policy_delay == 0
-                and self.n_critic_updates > o.actor_warmup_updates):
-            self.last_actor_loss = self._actor_step(obs, actor_params) / n
-            soft_update(targets, sources, o.tau)
+        plan = self._plan
+        if plan is None:
+            plan = self._plan = self._make_plan()
+        (p_actor_t, p_critic_t, p_critic, p_actor, p_q1, critic_params, actor_params,
+         targets, sources, (noise_std, noise_clip, gamma, delay, warmup, tau, scale)) = plan
+        nc, n = self.n_critics, self.n
+        grad = torch.is_grad_enabled()
+        torch.set_grad_enabled(False)
+        try:
+            next_act = plan_forward(next_obs, p_actor_t, False)[0].tanh_()
+            if self.target_smoothing:
+                noise = torch.randn_like(act).mul_(noise_std).clamp_(-noise_clip, noise_clip)
+                next_act = next_act.add_(noise).clamp_(-1.0, 1.0)
+            q_next = plan_forward(critic_input(next_obs, next_act, nc), p_critic_t, False)[0]
+            if nc > 1:
+                q_next = q_next.view(nc, n, *q_next.shape[1:]).amin(0)
+            y = torch.addcmul(rew if scale == 1.0 else rew * scale, not_done, q_next,
+                              value=gamma)
+            # the critics' squared TD error, Σ over critics and agents of the mean over the
+            # batch: dL/dQ = 2 (Q − y) / B (td_step's, op for op)
+            q, inputs = plan_forward(critic_input(obs, act, nc), p_critic)
+            b = y.shape[1]
+            qv = q.view(-1, *y.shape)
+            diff = qv - y
+            flat = diff.view(-1)
+            critic_loss = torch.dot(flat, flat) / b
+            grads, _ = plan_backward(inputs, p_critic, diff.mul_(2.0 / b).view(q.shape))
+            set_grads(critic_params, grads)
+            self.critic_opt.step()
+            self.n_critic_updates += 1
+            out = {"critic_loss": critic_loss / n, "q_mean": qv.mean()}
+            if self.n_critic_updates % delay == 0 and self.n_critic_updates > warmup:
+                self.last_actor_loss = self._actor_step(obs, p_actor, p_q1, actor_params) / n
+                torch._foreach_lerp_(targets, sources, tau)  # soft_update's
+        finally:
+            torch.set_grad_enabled(grad)
         out["actor_loss"] = self.last_actor_loss
         return out
 
-    def _actor_step(self, obs, actor_params) -> torch.Tensor:
+    def _actor_step(self, obs, p_actor, p_q1, actor_params) -> torch.Tensor:
         """The deterministic policy gradient through the first critic of every agent (a
-        constant here), written out, under ``torch.no_grad()``; returns the actor's loss (a
-        sum over agents)."""
+        constant here), written out, with autograd off; returns the actor's loss (a sum over
+        agents)."""
         o = self.cfg.optim
-        u, cache_a = self.actor.forward_cached(obs)
+        u, inputs_a = plan_forward(obs, p_actor)
         pi = u.tanh()
-        d = obs.shape[-1]
-        q1, cache_q = self.critic.forward_cached(torch.cat([obs, pi], dim=-1), slice(0, self.n))
+        q1, inputs_q = plan_forward(torch.cat([obs, pi], dim=-1), p_q1)
         b = q1.shape[1]
         if o.prior == "greedy":  # TD3+BC toward the greedy action (optim.prior)
             lam = o.prior_alpha / q1.abs().mean(dim=(1, 2), keepdim=True)
@@ -130,12 +154,11 @@ class TD3(ModuleCheckpoint):
         else:  # -Σ_agents mean_B Q1(s, π(s))
             loss = q1.sum() / -b
             dq1 = q1.new_full(q1.shape, -1.0 / b)
-        _, dpi = self.critic.backward_cached(cache_q, dq1, weights=False, input_grad=True,
-                                             input_cols=slice(d, d + pi.shape[-1]))
+        _, dpi = plan_backward(inputs_q, p_q1, dq1, weights=False, input_grad=True)
         if o.prior == "greedy":
             dpi = dpi + dev * (2.0 / dev[0].numel())
         du = torch.ops.aten.tanh_backward(dpi, pi)
-        grads, _ = self.actor.backward_cached(cache_a, du)
+        grads, _ = plan_backward(inputs_a, p_actor, du)
         set_grads(actor_params, grads)
         self.actor_opt.step()
         return loss

@@ -25,7 +25,6 @@ from .checkpoints import ModuleCheckpoint
 from .config import Config, n_members
 from .networks import (
     GREEDY_TARGET_FRAME_ACTION,
-    critic_input,
     make_actor,
     make_critic,
     make_optimizer,
@@ -105,20 +104,20 @@ class TD3(ModuleCheckpoint):
          targets, sources, (noise_std, noise_clip, gamma, delay, warmup, tau, scale)) = plan
         nc, n = self.n_critics, self.n
         grad = torch.is_grad_enabled()
-        torch.set_grad_enabled(False)
+        torch._C._set_grad_enabled(False)  # torch.no_grad()'s switch, without its wrapper
         try:
             next_act = plan_forward(next_obs, p_actor_t, False)[0].tanh_()
             if self.target_smoothing:
                 noise = torch.randn_like(act).mul_(noise_std).clamp_(-noise_clip, noise_clip)
                 next_act = next_act.add_(noise).clamp_(-1.0, 1.0)
-            q_next = plan_forward(critic_input(next_obs, next_act, nc), p_critic_t, False)[0]
+            q_next = plan_forward(_critic_input(next_obs, next_act, nc), p_critic_t, False)[0]
             if nc > 1:
                 q_next = q_next.view(nc, n, *q_next.shape[1:]).amin(0)
             y = torch.addcmul(rew if scale == 1.0 else rew * scale, not_done, q_next,
                               value=gamma)
             # the critics' squared TD error, Σ over critics and agents of the mean over the
             # batch: dL/dQ = 2 (Q − y) / B (td_step's, op for op)
-            q, inputs = plan_forward(critic_input(obs, act, nc), p_critic)
+            q, inputs = plan_forward(_critic_input(obs, act, nc), p_critic)
             b = y.shape[1]
             qv = q.view(-1, *y.shape)
             diff = qv - y
@@ -133,7 +132,7 @@ class TD3(ModuleCheckpoint):
                 self.last_actor_loss = self._actor_step(obs, p_actor, p_q1, actor_params) / n
                 torch._foreach_lerp_(targets, sources, tau)  # soft_update's
         finally:
-            torch.set_grad_enabled(grad)
+            torch._C._set_grad_enabled(grad)
         out["actor_loss"] = self.last_actor_loss
         return out
 
@@ -162,6 +161,14 @@ class TD3(ModuleCheckpoint):
         set_grads(actor_params, grads)
         self.actor_opt.step()
         return loss
+
+
+def _critic_input(obs: torch.Tensor, act: torch.Tensor, copies: int) -> torch.Tensor:
+    """:func:`training.networks.critic_input`'s tensor (the same values in the same layout):
+    one [obs, act] and, for twin critics, that repeated by a second cat (two ops instead of
+    two broadcasts, a cat and a view)."""
+    x = torch.cat([obs, act], dim=-1)
+    return x if copies == 1 else torch.cat([x] * copies)
 
 
 def main(argv=None) -> dict | None:

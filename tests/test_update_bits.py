@@ -31,6 +31,8 @@ CASES = [
              "network": {"shared": True}}),
     # a batch shorter than networks.NARROW: every product untransposed
     ("td3", {"replay_buffer": {"batch_size": 4}}),
+    # hidden layers narrower than networks.NARROW: transposed products inside the networks
+    ("td3", {"network": {"actor_hidden": [6, 3, 7], "critic_hidden": [5, 4]}}),
 ]
 
 

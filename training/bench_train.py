@@ -12,8 +12,10 @@ loop for 1280 warm-up transitions plus ``--frames`` learning steps
   as ``usvauv-mj bench env`` does), before and after the loop (their mean is used);
 - the update (batch 64, sampling included; wall and CPU time of the thread, which a loaded
   machine's time slicing does not inflate) against its baselines, in alternating rounds
-  (median of the per-round ratios): the previous update (``training.reference``) and the
-  update's batched products alone (the same ``bmm`` / ``baddbmm`` calls, shapes and layouts,
+  (median of the per-round ratios): the previous update (``training.reference.ReferenceTD3``,
+  plain autograd), the first written-out update (``training.reference.WrittenOutTD3``, the
+  same arithmetic bit for bit, the parameter views re-made on every call, sampled by
+  advanced indexing as the buffer did then) and the update's batched products alone (the same ``bmm`` / ``baddbmm`` calls, shapes and layouts,
   back to back: what the update would cost with no other op); 3 rounds before the loop and 3
   after.
 
@@ -57,7 +59,7 @@ from .config import Config, n_members
 from .envs import hide_no_display_warning, make_env
 from .envs import obs_dim as obs_width
 from .networks import actor_weights
-from .reference import ReferenceTD3
+from .reference import ReferenceTD3, WrittenOutTD3
 from .replay import fold_agents, make_replay_buffer
 
 PAPER_FRAMES = 450 * 1000
@@ -65,8 +67,10 @@ ENV_TARGET_OVER_PHYSICS = 2.0
 """The target of ``usvauv-mj bench env``: a full step in at most 2 x the bare physics (N = 2)."""
 
 
-def _learner_and_sampler(cfg: Config, learner_cls):
-    """A learner and a sampler over a replay buffer of random transitions."""
+def _learner_and_sampler(cfg: Config, learner_cls, indexed: bool = False):
+    """A learner and a sampler over a replay buffer of random transitions; ``indexed``: the
+    buffer's previous gather, advanced indexing (``x[:, idx]``: the same rows from the same
+    generator stream as ``ReplayBuffer.sample``'s ``index_select``)."""
     obs_dim = obs_width(cfg.env)
     torch.manual_seed(0)
     learner = learner_cls(cfg, obs_dim)
@@ -78,7 +82,12 @@ def _learner_and_sampler(cfg: Config, learner_cls):
                rng.random(t) < 0.01)
 
     def sample():
-        batch = buf.sample(cfg.replay_buffer.batch_size)
+        if indexed:
+            idx = torch.randint(0, buf.size, (cfg.replay_buffer.batch_size,), generator=buf.gen)
+            batch = (buf.obs[:, idx], buf.act[:, idx], buf.rew[:, idx], buf.next_obs[:, idx],
+                     buf.not_done[:, idx])
+        else:
+            batch = buf.sample(cfg.replay_buffer.batch_size)
         return fold_agents(batch) if cfg.network.shared else batch
 
     return learner, sample
@@ -110,22 +119,24 @@ def _recorded_products(learner, sample) -> list:
 
 
 class UpdateBench:
-    """The update alone (sampling included) against the previous update and against its
-    batched products alone, in alternating rounds of ``n`` updates; :meth:`rounds` may be
-    called before and after the training loop, :meth:`result` takes the medians of all."""
+    """The update alone (sampling included) against the previous update, the first
+    written-out update and its batched products alone, in alternating rounds of ``n``
+    updates; :meth:`rounds` may be called before and after the training loop,
+    :meth:`result` takes the medians of all."""
 
     def __init__(self, cfg: Config, n: int = 100) -> None:
         set_torch_threads(cfg.optim.num_threads)
         self.n = n
         self.new = _learner_and_sampler(cfg, td3.TD3)
         self.ref = _learner_and_sampler(cfg, ReferenceTD3)
+        self.written = _learner_and_sampler(cfg, WrittenOutTD3, indexed=True)
         self.ops = _recorded_products(*_learner_and_sampler(cfg, td3.TD3))
-        self.ms: dict[str, list] = {"new": [], "ref": [], "products": [], "cpu": [],
-                                    "narrow": [], "narrow_t": []}
+        self.ms: dict[str, list] = {"new": [], "ref": [], "written": [], "written_cpu": [],
+                                    "products": [], "cpu": [], "narrow": [], "narrow_t": []}
         # a critic's last layer, (2N, B, 128) @ (2N, 128, 1), as one bmm and transposed
         e, hid = 2 * n_members(cfg), cfg.network.critic_hidden[-1]
         self.narrow = (torch.randn(e, cfg.replay_buffer.batch_size, hid), torch.randn(e, hid, 1))
-        for learner, sample in (self.new, self.ref):
+        for learner, sample in (self.new, self.ref, self.written):
             self._run(learner, sample)  # warm-up (the first steps build the optimisers' state)
         self._products()
 
@@ -163,6 +174,9 @@ class UpdateBench:
             self.ms["new"].append(wall)
             self.ms["cpu"].append(cpu)
             self.ms["ref"].append(self._run(*self.ref)[0])
+            wall, cpu = self._run(*self.written)
+            self.ms["written"].append(wall)
+            self.ms["written_cpu"].append(cpu)
             self.ms["products"].append(self._products())
 
     def result(self) -> dict:
@@ -173,6 +187,12 @@ class UpdateBench:
                     reference_ms_per_update=med(ms["ref"]),
                     update_over_reference=med(a / b for a, b in zip(ms["new"], ms["ref"],
                                                                     strict=True)),
+                    written_out_ms_per_update=med(ms["written"]),
+                    written_out_cpu_ms_per_update=med(ms["written_cpu"]),
+                    update_over_written_out=med(a / b for a, b in zip(
+                        ms["new"], ms["written"], strict=True)),
+                    cpu_update_over_written_out=med(a / b for a, b in zip(
+                        ms["cpu"], ms["written_cpu"], strict=True)),
                     products_ms_per_update=med(ms["products"]),
                     update_over_products=med(a / b for a, b in zip(ms["new"], ms["products"],
                                                                    strict=True)),
@@ -319,7 +339,8 @@ def main(argv=None) -> dict:
               f"{res['loop_over_bare_physics']:.2f} of the bare physics (per round: "
               + ", ".join(f"{x:.2f}" for x in res["loop_over_bare_physics_per_round"])
               + f"; target 0.5); update {res['ms_per_update']:.2f} ms "
-              f"({res['update_over_reference']:.2f} of the previous update); env alone "
+              f"({res['update_over_reference']:.2f} of the previous update, "
+              f"{res['update_over_written_out']:.2f} of the first written-out one); env alone "
               f"{res['env_over_bare_physics']:.2f} x the bare physics; the paper protocol "
               f"projected at {res['projected_minutes_paper_protocol']:.1f} min")
     print(json.dumps(res))
@@ -418,6 +439,10 @@ def _round_result(a, cfg: Config, m: dict, q: dict) -> dict:
         cpu_ms_per_update=round(upd["cpu_ms_per_update"], 3),
         reference_ms_per_update=round(upd["reference_ms_per_update"], 3),
         update_over_reference=round(upd["update_over_reference"], 3),
+        written_out_ms_per_update=round(upd["written_out_ms_per_update"], 3),
+        written_out_cpu_ms_per_update=round(upd["written_out_cpu_ms_per_update"], 3),
+        update_over_written_out=round(upd["update_over_written_out"], 3),
+        cpu_update_over_written_out=round(upd["cpu_update_over_written_out"], 3),
         products_ms_per_update=round(upd["products_ms_per_update"], 3),
         update_over_products=round(upd["update_over_products"], 2),
         products_per_update=upd["products_per_update"], update_rounds=upd["rounds"],
@@ -473,7 +498,11 @@ def _print_round(res: dict, m: dict, q: dict) -> None:
           f"{res['projected_minutes_paper_protocol']:.0f} min")
     print(f"update: {res['ms_per_update']:.3f} ms ({res['cpu_ms_per_update']:.3f} ms of CPU "
           f"time) against {res['reference_ms_per_update']:.3f} ms for the previous update "
-          f"(ratio {res['update_over_reference']:.2f}, alternating rounds) and "
+          f"(ratio {res['update_over_reference']:.2f}, alternating rounds), "
+          f"{res['written_out_ms_per_update']:.3f} ms "
+          f"({res['written_out_cpu_ms_per_update']:.3f} ms of CPU) for the first written-out "
+          f"update (the same arithmetic; ratio {res['update_over_written_out']:.2f}, of CPU "
+          f"time {res['cpu_update_over_written_out']:.2f}) and "
           f"{res['products_ms_per_update']:.3f} ms for its "
           f"{upd['products_per_update']:.1f} batched products alone (ratio "
           f"{res['update_over_products']:.2f})")

@@ -101,6 +101,9 @@ def mlp_backward(inputs: list, params: tuple, dy: torch.Tensor, weights: bool = 
     return grads, dx
 
 
+_THRESHOLD_BACKWARD_INTO = torch.ops.aten.threshold_backward.grad_input
+
+
 def _layer_plan(params: tuple, input_cols: slice | None = None) -> tuple:
     """``(layers, rows)`` of ``params`` (w0, b0, w1, b1, ...): per layer ``(w, b, w^T, b^T,
     narrow)``, the views :func:`mlp_forward` and :func:`mlp_backward` make on every call, made
@@ -167,7 +170,12 @@ def plan_backward(inputs: list, plan: tuple, dy: torch.Tensor, weights: bool = T
             dh = torch.bmm(w, dy.mT).mT
         else:
             dh = torch.bmm(dy, wt)
-        dy = torch.ops.aten.threshold_backward(dh, h, 0.0)
+        # threshold_backward into dh itself (a fresh tensor): the same kernel, no new buffer;
+        # a transposed dh or h (a narrow layer) as mlp_backward does: its result's layout
+        # (which the next products' orientation depends on) follows both
+        dy = (_THRESHOLD_BACKWARD_INTO(dh, h, 0.0, grad_input=dh)
+              if dh.is_contiguous() and h.is_contiguous()
+              else torch.ops.aten.threshold_backward(dh, h, 0.0))
     return grads, dx
 
 
@@ -346,6 +354,9 @@ def make_critic(cfg: Config, obs_dim: int) -> EnsembleMLP:
                        list(cfg.network.critic_hidden), 1)
 
 
+_NONE_TYPE = type(None)
+
+
 def _step_hooks(opt: torch.optim.Optimizer) -> bool:
     """Whether any optimizer step hook (global or ``opt``'s) is registered."""
     return bool(opt._optimizer_step_pre_hooks or opt._optimizer_step_post_hooks
@@ -376,16 +387,22 @@ class FusedAdam(torch.optim.Adam):
         if closure is None and cache is not None and not _step_hooks(self):
             params, exp_avgs, exp_avg_sqs, steps, all_steps = cache
             grads = [p.grad for p in params]
-            if all(g is not None for g in grads):
+            if _NONE_TYPE not in map(type, grads):  # every parameter has a gradient
                 group = self.param_groups[0]
                 beta1, beta2 = group["betas"]
-                with torch.no_grad():
+                grad_mode = torch.is_grad_enabled()
+                if grad_mode:  # torch.no_grad()'s switch, without its wrapper
+                    torch._C._set_grad_enabled(False)
+                try:
                     all_steps.add_(1)  # every parameter's step count, in one op
                     torch._fused_adam_(params, grads, exp_avgs, exp_avg_sqs, [], steps,
                                        amsgrad=False, lr=group["lr"], beta1=beta1,
                                        beta2=beta2, weight_decay=group["weight_decay"],
                                        eps=group["eps"], maximize=group["maximize"],
                                        grad_scale=None, found_inf=None)
+                finally:
+                    if grad_mode:
+                        torch._C._set_grad_enabled(True)
                 return None
         adam_step = torch.optim.Adam.step  # torch.optim wraps it at an Adam's first __init__
         if not getattr(adam_step, "hooked", False):

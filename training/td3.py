@@ -69,6 +69,7 @@ class TD3(ModuleCheckpoint):
         self.n_critics = self.critic.members // self.n
         self._params = None  # the parameter lists of the update, cached at its first call
         self._plan = None  # what the update reads (_make_plan), looked up at its first call
+        self._dq1 = None  # dL/dQ1 of the actor's loss without a prior, -1/B everywhere
 
     def _make_plan(self) -> tuple:
         """What every update reads, looked up once: the networks' layer views
@@ -152,7 +153,9 @@ class TD3(ModuleCheckpoint):
             dq1 = (lam / -b).expand(q1.shape)
         else:  # -Σ_agents mean_B Q1(s, π(s))
             loss = q1.sum() / -b
-            dq1 = q1.new_full(q1.shape, -1.0 / b)
+            dq1 = self._dq1
+            if dq1 is None or dq1.shape != q1.shape:  # a constant: made once (read only)
+                dq1 = self._dq1 = q1.new_full(q1.shape, -1.0 / b)
         _, dpi = plan_backward(inputs_q, p_q1, dq1, weights=False, input_grad=True)
         if o.prior == "greedy":
             dpi = dpi + dev * (2.0 / dev[0].numel())

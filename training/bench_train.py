@@ -15,9 +15,9 @@ loop for 1280 warm-up transitions plus ``--frames`` learning steps
   (median of the per-round ratios): the previous update (``training.reference.ReferenceTD3``,
   plain autograd), the first written-out update (``training.reference.WrittenOutTD3``, the
   same arithmetic bit for bit, the parameter views re-made on every call, sampled by
-  advanced indexing as the buffer did then) and the update's batched products alone (the same ``bmm`` / ``baddbmm`` calls, shapes and layouts,
-  back to back: what the update would cost with no other op); 3 rounds before the loop and 3
-  after.
+  advanced indexing as the buffer did then) and the update's batched products alone (the
+  same ``bmm`` / ``baddbmm`` calls, shapes and layouts, back to back: what the update would
+  cost with no other op); 3 rounds before the loop and 3 after.
 
 Prints a summary and, as its last line, JSON with ``steps_per_s`` (environment steps per
 second with learning, the rate that sets the wall time) and

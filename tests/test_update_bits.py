@@ -103,6 +103,35 @@ def test_the_update_equals_the_first_written_out_one_bit_for_bit(algorithm, sect
                                                       strict=True))
 
 
+def test_a_copied_learner_updates_its_own_parameters():
+    """A deep copy (its cached parameter views made anew) goes on bit for bit like the
+    original, and its updates change its own parameters, not the original's."""
+    cfg = _cfg("td3", {})
+    torch.manual_seed(0)
+    learner = TD3(cfg, D)
+    for k in range(3):  # the caches exist (an actor step included)
+        learner.update(_batch(cfg, k))
+    twin = copy.deepcopy(learner)
+    before = [p.clone() for p in learner.critic.parameters()]
+    for k in range(3, 5):
+        torch.manual_seed(k)
+        want = learner.update(_batch(cfg, k))
+        torch.manual_seed(k)
+        got = twin.update(_batch(cfg, k))
+        for key in want:
+            assert _equal(got[key], want[key])
+    for m in MODULES:
+        for p, q in zip(getattr(twin, m).parameters(), getattr(learner, m).parameters(),
+                        strict=True):
+            assert torch.equal(p, q) and p.data_ptr() != q.data_ptr()
+    # the twin's own steps: an update of the twin alone leaves the original where it is
+    after = [p.clone() for p in learner.critic.parameters()]
+    twin.update(_batch(cfg, 9))
+    assert all(torch.equal(p, q) for p, q in zip(learner.critic.parameters(), after,
+                                                 strict=True))
+    assert not all(torch.equal(p, q) for p, q in zip(after, before, strict=True))
+
+
 def test_the_update_restores_autograds_mode_after_an_error():
     cfg = _cfg("td3", {})
     learner = TD3(cfg, D)

@@ -298,6 +298,13 @@ class EnsembleMLP(nn.Module):
         self._params = self._sliced = self._plans = None
         return super()._apply(fn, *args, **kwargs)
 
+    def __getstate__(self) -> dict:
+        """A copy or pickle without the caches of views (a copied view would no longer be a
+        view of the copy's parameters); the copy makes its own on first use."""
+        state = super().__getstate__()
+        state["_params"] = state["_sliced"] = state["_plans"] = None
+        return state
+
 
 def make_actor(cfg: Config, obs_dim: int) -> EnsembleMLP:
     """One actor per agent: (N, B, D) -> (N, B, 2) pre-tanh (SAC: (N, B, 4) mean, log_std)."""
@@ -436,6 +443,10 @@ class FusedAdam(torch.optim.Adam):
 
     def load_state_dict(self, state_dict) -> None:
         super().load_state_dict(state_dict)
+        self._cache = None
+
+    def __setstate__(self, state) -> None:  # a copy or unpickled: its lists made anew
+        super().__setstate__(state)
         self._cache = None
 
     def add_param_group(self, param_group) -> None:

@@ -71,6 +71,13 @@ class TD3(ModuleCheckpoint):
         self._plan = None  # what the update reads (_make_plan), looked up at its first call
         self._dq1 = None  # dL/dQ1 of the actor's loss without a prior, -1/B everywhere
 
+    def __getstate__(self) -> dict:
+        """A copy or pickle without :meth:`_make_plan`'s views (they would no longer be views
+        of the copy's parameters); the copy makes its own at its first update."""
+        state = dict(self.__dict__)
+        state["_plan"] = state["_params"] = state["_dq1"] = None
+        return state
+
     def _make_plan(self) -> tuple:
         """What every update reads, looked up once: the networks' layer views
         (:meth:`~training.networks.EnsembleMLP.plan`; the first critic of every agent with the

@@ -106,12 +106,12 @@ _THRESHOLD_BACKWARD_INTO = torch.ops.aten.threshold_backward.grad_input
 
 def _layer_plan(params: tuple, input_cols: slice | None = None) -> tuple:
     """``(layers, rows)`` of ``params`` (w0, b0, w1, b1, ...): per layer ``(w, b, w^T, b^T,
-    narrow)``, the views :func:`mlp_forward` and :func:`mlp_backward` make on every call, made
-    once (the optimiser and the target updates change the parameters in place, so the views
-    stay current; ``narrow``: the layer's output is narrower than :data:`NARROW`); ``rows``:
-    the first layer's rows of the input columns ``input_cols``, ``w0[:, input_cols]`` (what
-    the gradient of those columns is multiplied by, transposed), or None."""
-    layers = tuple((w, b, w.mT, b.mT, w.shape[-1] < NARROW)
+    in, out)``, the views :func:`mlp_forward` and :func:`mlp_backward` make on every call,
+    made once (the optimiser and the target updates change the parameters in place, so the
+    views stay current), and the layer's widths; ``rows``: the first layer's rows of the
+    input columns ``input_cols``, ``w0[:, input_cols]`` (what the gradient of those columns
+    is multiplied by, transposed), or None."""
+    layers = tuple((w, b, w.mT, b.mT, w.shape[-2], w.shape[-1])
                    for w, b in zip(params[0::2], params[1::2], strict=True))
     return layers, (None if input_cols is None else params[0][:, input_cols])
 
@@ -123,11 +123,11 @@ def plan_forward(x: torch.Tensor, plan: tuple, keep: bool = True) -> tuple:
     inputs = []
     layers = plan[0]
     last = len(layers) - 1
-    short = x.shape[-2] < NARROW  # a batch shorter than NARROW: every product untransposed
-    for i, (w, b, wt, bt, narrow) in enumerate(layers):
+    tall = x.shape[-2] >= NARROW  # a batch shorter than NARROW: every product untransposed
+    for i, (w, b, wt, bt, _, out) in enumerate(layers):
         if keep:
             inputs.append(x)
-        x = torch.baddbmm(bt, wt, x.mT).mT if narrow and not short else torch.baddbmm(b, x, w)
+        x = torch.baddbmm(bt, wt, x.mT).mT if out < NARROW and tall else torch.baddbmm(b, x, w)
         if i < last:
             x = x.relu_()
     return x, inputs
@@ -143,13 +143,14 @@ def plan_backward(inputs: list, plan: tuple, dy: torch.Tensor, weights: bool = T
     layers, rows = plan
     grads = [None] * (2 * n) if weights else None
     dx = None
+    tall = dy.shape[-2] >= NARROW  # the batch
     for i in range(n - 1, -1, -1):
         h = inputs[i]
-        w, _, wt, _, _ = layers[i]
+        w, _, wt, _, fan_in, out = layers[i]
         if weights:
             # _bmm(h^T, dy): dy narrower than NARROW (and h^T tall enough) runs transposed,
             # bmm(dy^T, (h^T)^T), and (h^T)^T is h itself
-            if dy.shape[-1] < NARROW <= h.shape[-1]:
+            if out < NARROW <= fan_in:
                 gw = torch.bmm(dy.mT, h).mT
                 grads[2 * i] = gw if gw.is_contiguous() else gw.contiguous()
             else:
@@ -157,16 +158,16 @@ def plan_backward(inputs: list, plan: tuple, dy: torch.Tensor, weights: bool = T
             grads[2 * i + 1] = dy.sum(1, keepdim=True)
         if i == 0:
             if input_grad:  # _bmm(dy, rows^T)
-                if w.shape[-1] == 1:
+                if out == 1:
                     dx = dy * rows.mT
-                elif rows.shape[-2] < NARROW <= dy.shape[-2]:
+                elif rows.shape[-2] < NARROW and tall:
                     dx = torch.bmm(rows, dy.mT).mT
                 else:
                     dx = torch.bmm(dy, rows.mT)
             break
-        if w.shape[-1] == 1:
+        if out == 1:
             dh = dy * wt
-        elif w.shape[-2] < NARROW <= dy.shape[-2]:
+        elif fan_in < NARROW and tall:
             dh = torch.bmm(w, dy.mT).mT
         else:
             dh = torch.bmm(dy, wt)

@@ -100,7 +100,7 @@ class TD3(ModuleCheckpoint):
         written-out one (``training.reference.WrittenOutTD3``), the same bit for bit (tested:
         the same ops on the same operands, the parameter views made once). Per update: one
         batched forward for the target actor, one for both target critics (their input one
-        [s', a'] repeated, not re-concatenated), one forward and one backward for both
+        [s', a'] and a copy of it, two cats), one forward and one backward for both
         critics, fused Adam; every ``policy_delay`` updates: the actor through the first
         critic read as a constant (no critic weight gradients), and one foreach lerp for all
         the targets."""

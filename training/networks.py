@@ -23,8 +23,8 @@ the prior of ``optim.prior = greedy``."""
 
 __all__ = ["EnsembleLinear", "EnsembleMLP", "FusedAdam", "make_actor", "make_critic",
            "make_optimizer", "soft_update", "set_grads", "step_on", "td_step", "critic_input",
-           "mlp_forward", "mlp_backward", "actor_weights", "numpy_actor", "export_actor",
-           "load_actor_weights"]
+           "mlp_forward", "mlp_backward", "plan_forward", "plan_backward", "actor_weights",
+           "numpy_actor", "export_actor", "load_actor_weights"]
 
 
 NARROW = 8
@@ -101,6 +101,85 @@ def mlp_backward(inputs: list, params: tuple, dy: torch.Tensor, weights: bool = 
     return grads, dx
 
 
+_THRESHOLD_BACKWARD_INTO = torch.ops.aten.threshold_backward.grad_input
+
+
+def _layer_plan(params: tuple, input_cols: slice | None = None) -> tuple:
+    """``(layers, rows)`` of ``params`` (w0, b0, w1, b1, ...): per layer ``(w, b, w^T, b^T,
+    in, out)``, the views :func:`mlp_forward` and :func:`mlp_backward` make on every call,
+    made once (the optimiser and the target updates change the parameters in place, so the
+    views stay current), and the layer's widths; ``rows``: the first layer's rows of the
+    input columns ``input_cols``, ``w0[:, input_cols]`` (what the gradient of those columns
+    is multiplied by, transposed), or None."""
+    layers = tuple((w, b, w.mT, b.mT, w.shape[-2], w.shape[-1])
+                   for w, b in zip(params[0::2], params[1::2], strict=True))
+    return layers, (None if input_cols is None else params[0][:, input_cols])
+
+
+def plan_forward(x: torch.Tensor, plan: tuple, keep: bool = True) -> tuple:
+    """:func:`mlp_forward` on a :meth:`EnsembleMLP.plan` (the same products on the same
+    operands, hence the same result bit for bit) without re-making the parameter views;
+    ``keep=False`` (a target network) keeps no layer inputs (returns an empty list)."""
+    inputs = []
+    layers = plan[0]
+    last = len(layers) - 1
+    tall = x.shape[-2] >= NARROW  # a batch shorter than NARROW: every product untransposed
+    for i, (w, b, wt, bt, _, out) in enumerate(layers):
+        if keep:
+            inputs.append(x)
+        x = torch.baddbmm(bt, wt, x.mT).mT if out < NARROW and tall else torch.baddbmm(b, x, w)
+        if i < last:
+            x = x.relu_()
+    return x, inputs
+
+
+def plan_backward(inputs: list, plan: tuple, dy: torch.Tensor, weights: bool = True,
+                  input_grad: bool = False):
+    """:func:`mlp_backward` on a :meth:`EnsembleMLP.plan` (the same products on the same
+    operands, hence the same gradients bit for bit) without re-making the parameter views.
+    ``input_grad``: the gradient of the plan's input columns (a plan made with
+    ``input_cols``), else of nothing."""
+    n = len(inputs)
+    layers, rows = plan
+    grads = [None] * (2 * n) if weights else None
+    dx = None
+    tall = dy.shape[-2] >= NARROW  # the batch
+    for i in range(n - 1, -1, -1):
+        h = inputs[i]
+        w, _, wt, _, fan_in, out = layers[i]
+        if weights:
+            # _bmm(h^T, dy): dy narrower than NARROW (and h^T tall enough) runs transposed,
+            # bmm(dy^T, (h^T)^T), and (h^T)^T is h itself
+            if out < NARROW <= fan_in:
+                gw = torch.bmm(dy.mT, h).mT
+                grads[2 * i] = gw if gw.is_contiguous() else gw.contiguous()
+            else:
+                grads[2 * i] = torch.bmm(h.mT, dy)
+            grads[2 * i + 1] = dy.sum(1, keepdim=True)
+        if i == 0:
+            if input_grad:  # _bmm(dy, rows^T)
+                if out == 1:
+                    dx = dy * rows.mT
+                elif rows.shape[-2] < NARROW and tall:
+                    dx = torch.bmm(rows, dy.mT).mT
+                else:
+                    dx = torch.bmm(dy, rows.mT)
+            break
+        if out == 1:
+            dh = dy * wt
+        elif fan_in < NARROW and tall:
+            dh = torch.bmm(w, dy.mT).mT
+        else:
+            dh = torch.bmm(dy, wt)
+        # threshold_backward into dh itself (a fresh tensor): the same kernel, no new buffer;
+        # a transposed dh or h (a narrow layer) as mlp_backward does: its result's layout
+        # (which the next products' orientation depends on) follows both
+        dy = (_THRESHOLD_BACKWARD_INTO(dh, h, 0.0, grad_input=dh)
+              if dh.is_contiguous() and h.is_contiguous()
+              else torch.ops.aten.threshold_backward(dh, h, 0.0))
+    return grads, dx
+
+
 class _EnsembleMLPFunction(torch.autograd.Function):
     """The ensemble MLP as one autograd node (:func:`mlp_forward`, :func:`mlp_backward`),
     which skips the weight gradients of weights that do not require them (a critic inside
@@ -155,6 +234,7 @@ class EnsembleMLP(nn.Module):
                                     for a, b in zip(sizes[:-1], sizes[1:], strict=True))
         self._params: tuple | None = None
         self._sliced: dict | None = None
+        self._plans: dict | None = None
 
     def flat_parameters(self) -> tuple:
         """(w0, b0, w1, b1, ...): the same tensors as ``parameters()``, in layer order."""
@@ -186,6 +266,19 @@ class EnsembleMLP(nn.Module):
                 self._sliced[key] = tuple(p[sl] for p in self.flat_parameters())
         return self._sliced[key]
 
+    def plan(self, sl: slice | None = None, input_cols: slice | None = None) -> tuple:
+        """The layer views of the members in ``sl`` for :func:`plan_forward` and
+        :func:`plan_backward` (``input_cols``: with the first layer's rows of those input
+        columns, for an input gradient), made once."""
+        key = (None if sl is None else (sl.start, sl.stop),
+               None if input_cols is None else (input_cols.start, input_cols.stop))
+        if self._plans is None:
+            self._plans = {}
+        if key not in self._plans:
+            with torch.no_grad():
+                self._plans[key] = _layer_plan(self.members_parameters(sl), input_cols)
+        return self._plans[key]
+
     def forward_cached(self, x: torch.Tensor, sl: slice | None = None) -> tuple:
         """The output without autograd (call under ``torch.no_grad()``) and what
         :meth:`backward_cached` needs."""
@@ -203,8 +296,15 @@ class EnsembleMLP(nn.Module):
         return mlp_backward(*cache, dy, **kwargs)
 
     def _apply(self, fn, *args, **kwargs):  # .to() / .float() may replace the tensors
-        self._params = self._sliced = None
+        self._params = self._sliced = self._plans = None
         return super()._apply(fn, *args, **kwargs)
+
+    def __getstate__(self) -> dict:
+        """A copy or pickle without the caches of views (a copied view would no longer be a
+        view of the copy's parameters); the copy makes its own on first use."""
+        state = super().__getstate__()
+        state["_params"] = state["_sliced"] = state["_plans"] = None
+        return state
 
 
 def make_actor(cfg: Config, obs_dim: int) -> EnsembleMLP:
@@ -262,6 +362,9 @@ def make_critic(cfg: Config, obs_dim: int) -> EnsembleMLP:
                        list(cfg.network.critic_hidden), 1)
 
 
+_NONE_TYPE = type(None)
+
+
 def _step_hooks(opt: torch.optim.Optimizer) -> bool:
     """Whether any optimizer step hook (global or ``opt``'s) is registered."""
     return bool(opt._optimizer_step_pre_hooks or opt._optimizer_step_post_hooks
@@ -292,16 +395,22 @@ class FusedAdam(torch.optim.Adam):
         if closure is None and cache is not None and not _step_hooks(self):
             params, exp_avgs, exp_avg_sqs, steps, all_steps = cache
             grads = [p.grad for p in params]
-            if all(g is not None for g in grads):
+            if _NONE_TYPE not in map(type, grads):  # every parameter has a gradient
                 group = self.param_groups[0]
                 beta1, beta2 = group["betas"]
-                with torch.no_grad():
+                grad_mode = torch.is_grad_enabled()
+                if grad_mode:  # torch.no_grad()'s switch, without its wrapper
+                    torch._C._set_grad_enabled(False)
+                try:
                     all_steps.add_(1)  # every parameter's step count, in one op
                     torch._fused_adam_(params, grads, exp_avgs, exp_avg_sqs, [], steps,
                                        amsgrad=False, lr=group["lr"], beta1=beta1,
                                        beta2=beta2, weight_decay=group["weight_decay"],
                                        eps=group["eps"], maximize=group["maximize"],
                                        grad_scale=None, found_inf=None)
+                finally:
+                    if grad_mode:
+                        torch._C._set_grad_enabled(True)
                 return None
         adam_step = torch.optim.Adam.step  # torch.optim wraps it at an Adam's first __init__
         if not getattr(adam_step, "hooked", False):
@@ -335,6 +444,10 @@ class FusedAdam(torch.optim.Adam):
 
     def load_state_dict(self, state_dict) -> None:
         super().load_state_dict(state_dict)
+        self._cache = None
+
+    def __setstate__(self, state) -> None:  # a copy or unpickled: its lists made anew
+        super().__setstate__(state)
         self._cache = None
 
     def add_param_group(self, param_group) -> None:

@@ -77,7 +77,7 @@ class _COcean(ctypes.Structure):
 
 @njit(cache=True)
 def _frame_summary(u, v, eta):  # pragma: no cover - compiled
-    """(every entry of ``u``, ``v``, ``eta`` finite, max |eta|, the three data addresses) of
+    """(every entry of ``u``, ``v``, ``eta`` finite, max ``|eta|``, the three data addresses) of
     one grid frame, in one pass; the maximum equals ``np.abs(eta).max()`` for finite entries
     (a maximum is exact)."""
     finite = True
@@ -95,7 +95,7 @@ def _frame_summary(u, v, eta):  # pragma: no cover - compiled
 
 def frame_summary(u: np.ndarray, v: np.ndarray, eta: np.ndarray, names: tuple[str, str, str]
                   ) -> tuple[float, tuple[int, int, int]]:
-    """max |eta| of one grid frame (float64, C-contiguous, one shape) whose entries are all
+    """max ``|eta|`` of one grid frame (float64, C-contiguous, one shape) whose entries are all
     checked finite, and the three arrays' data addresses, in one compiled pass.
 
     Raises:
@@ -229,7 +229,7 @@ class OceanSnapshot:
             waves_abs_sum: ``float(np.abs(waves[:, 0]).sum())``.
             grid: the grid fields (``grid_origin_m``, ``grid_spacing_m``, ``grid_t_s``,
                 ``u0`` ... ``eta1``, ``water_depth_m``), or None for none.
-            grid_eta_abs_max: max |eta0| and max |eta1| (with a grid).
+            grid_eta_abs_max: max ``|eta0|`` and max ``|eta1|`` (with a grid).
             addresses: known data addresses by field name (the others are looked up when
                 :meth:`to_c` needs them).
         """

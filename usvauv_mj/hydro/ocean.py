@@ -110,6 +110,15 @@ def frame_summary(u: np.ndarray, v: np.ndarray, eta: np.ndarray, names: tuple[st
     return m, tuple(addresses)
 
 
+def _checked_rows(a, name: str, cols: int, positive_col: int, what: str) -> np.ndarray:
+    """``a`` as a (k, ``cols``) float64 C-contiguous array whose column ``positive_col`` (the
+    quantity ``what``) is > 0; the same array if it is one already."""
+    rows = _contig(np.asarray(a, dtype=np.float64).reshape(-1, cols), name)
+    if len(rows) and np.any(rows[:, positive_col] <= 0):
+        raise ValueError(f"{what} must be > 0, got {rows[:, positive_col]}")
+    return rows
+
+
 def checked_vortices(vortices) -> np.ndarray:
     """``vortices`` as the (n, 6) float64 C-contiguous array of a snapshot (the same array
     if it is one).
@@ -117,10 +126,7 @@ def checked_vortices(vortices) -> np.ndarray:
     Raises:
         ValueError: a NaN or inf, or a core radius <= 0.
     """
-    vort = _contig(np.asarray(vortices, dtype=np.float64).reshape(-1, 6), "vortices")
-    if len(vort) and np.any(vort[:, 5] <= 0):
-        raise ValueError(f"vortex core radii must be > 0, got {vort[:, 5]}")
-    return vort
+    return _checked_rows(vortices, "vortices", 6, 5, "vortex core radii")
 
 
 def checked_waves(waves) -> np.ndarray:
@@ -129,10 +135,7 @@ def checked_waves(waves) -> np.ndarray:
     Raises:
         ValueError: a NaN or inf, or a wave number <= 0.
     """
-    w = _contig(np.asarray(waves, dtype=np.float64).reshape(-1, 7), "waves")
-    if len(w) and np.any(w[:, 5] <= 0):
-        raise ValueError(f"wave numbers must be > 0, got {w[:, 5]}")
-    return w
+    return _checked_rows(waves, "waves", 7, 5, "wave numbers")
 
 
 def _contig(a, name: str, shape: tuple[int, ...] | None = None) -> np.ndarray:

@@ -135,3 +135,25 @@ def test_the_loop_phases_add_up_per_step_and_per_update():
     # the learner's chunk less its updates and its wait: storing and handing out
     assert s["other_ms"] == pytest.approx((0.5 - 0.2 - 0.23) / 100 * 1e3)
     assert s["idle_ms"] == pytest.approx(0.1)
+
+
+def test_a_command_while_a_chunk_is_collected_is_refused():
+    """The state is taken between chunks: asked while one is out, the collector would answer
+    with the chunk; it refuses instead, and a second start or a wait with nothing out too."""
+    cfg = _cfg(async_collection=False)
+    col = collector.Collector(cfg)
+    try:
+        with pytest.raises(RuntimeError, match=r"wait\(\) with no chunk started"):
+            col.wait()
+        weights = networks.actor_weights(TD3(cfg, 16).actor)
+        col.start(weights, 20, 0.1)
+        with pytest.raises(RuntimeError, match="'get_state' while a chunk is being collected"):
+            col.get_state()
+        with pytest.raises(RuntimeError, match=r"start\(\) while a chunk is being collected"):
+            col.start(weights, 20, 0.1)
+        assert len(col.wait()["obs"]) == 20
+        col.start(weights, 20, 0.1)  # stops at the episode's end (30 steps): between episodes
+        assert len(col.wait()["obs"]) == 10
+        assert set(col.get_state()) == {"task_random", "noise"}
+    finally:
+        col.close()

@@ -251,6 +251,7 @@ class Collector:
         else:
             self.local = _Collector(cfg.env, seed, stochastic)
         self._result = None
+        self._in_flight = False  # a chunk started and not yet waited for
 
     def _recv(self):
         try:
@@ -274,6 +275,9 @@ class Collector:
             raise
 
     def _call(self, cmd, arg=None):
+        if self._in_flight:  # its answer would be taken for this command's
+            raise RuntimeError(f"collector: {cmd!r} while a chunk is being collected; "
+                               "wait() for it first")
         if self.async_:
             self._send((cmd, arg))
             return self._recv()
@@ -285,17 +289,24 @@ class Collector:
         in the worker while the caller goes on (asynchronous) or now."""
         if isinstance(weights, NumpyActor):
             weights = weights.weights
+        if self._in_flight:
+            raise RuntimeError("collector: start() while a chunk is being collected; wait() "
+                               "for it first")
         arg = (weights, self.head, n_steps, sigma)
         if self.async_:
             self._send(("collect", arg))
         else:
             self._result = self.local.collect(*arg)
+        self._in_flight = True
 
     def ready(self) -> bool:
         """Whether :meth:`wait` would return at once (the chunk, or an error, is in)."""
         return not self.async_ or self.conn.poll()
 
     def wait(self) -> dict:
+        if not self._in_flight:
+            raise RuntimeError("collector: wait() with no chunk started")
+        self._in_flight = False
         if self.async_:
             return self._recv()
         res, self._result = self._result, None

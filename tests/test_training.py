@@ -197,33 +197,6 @@ def test_td3_smoke_resume_exact_and_evaluate(tmp_path):
 
 
 @needs_torch
-def test_the_next_chunk_leaving_at_an_episode_end_changes_nothing(tmp_path):
-    """At an episode end that neither checkpoints nor validates, the next chunk leaves before
-    the learner logs the episode: the same run bit for bit as one that checkpoints at every
-    episode end (where it cannot leave early)."""
-    runs = {}
-    for every in ("1", "1000"):
-        out = str(tmp_path / f"every{every}")
-        run_script("td3.py", "--frames", "200", "--output-dir", out, *TINY,
-                   "--checkpoint-every", every)
-        runs[every] = (read_csv(os.path.join(out, "train.csv")),
-                       json.load(open(os.path.join(out, "summary.json"))),
-                       np.load(os.path.join(out, "actor.npz")))
-    (rows_a, sum_a, actor_a), (rows_b, sum_b, actor_b) = runs["1"], runs["1000"]
-    # 50-step episodes of one chunk each: every chunk ends an episode, so only the run that
-    # does not checkpoint them hands out early, after episodes 1 and 3 (2 validates, 4 ends)
-    assert sum_a["early_hand_outs"] == 0 and sum_b["early_hand_outs"] == 2
-    assert len(rows_a) == len(rows_b) == 4
-    for a, b in zip(rows_a, rows_b, strict=True):
-        for k in ("frames", "updates", "return", "SSN", "sigma", "critic_loss", "actor_loss",
-                  "q_mean", "val_ARPT", "agent_returns", "reward_energy"):
-            assert a[k] == b[k], (k, a[k], b[k])
-    for k in actor_a.files:
-        if k != "meta":
-            np.testing.assert_array_equal(actor_a[k], actor_b[k])
-
-
-@needs_torch
 @pytest.mark.parametrize("script", ["ddpg.py", "sac.py"])
 def test_ddpg_and_sac_smoke(tmp_path, script):
     out = str(tmp_path / "run")

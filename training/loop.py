@@ -145,27 +145,6 @@ def train(cfg: Config, args: argparse.Namespace, learner_factory) -> dict:
             n = min(n, col.total_frames - c["frames"])
         collector.start(actor_weights(learner.actor), n, sigma_of(c["updates"]))
 
-    def leaves_early(episodes: list) -> bool:
-        """Whether the next chunk can leave as soon as this one is in, before the learner
-        stores it and logs its episode (a CSV row written and synced, the loggers): it gets
-        the same weights, sigma and length as at the top of the loop (no update runs in
-        between), so the run is the same bit for bit, and the collector does not wait for
-        the learner's bookkeeping. Not when the run ends, nor at an episode end that will
-        checkpoint (the collector's state is taken between its episodes), validate (a new
-        best checkpoints) or may stop the run on convergence."""
-        if not episodes:
-            return not done()
-        lg = cfg.logger
-        first, last = c["episodes"] + 1, c["episodes"] + len(episodes)
-        if col.total_frames > 0:
-            ends = c["frames"] >= col.total_frames
-        else:
-            ends = last >= col.total_episodes
-        every, val = lg.checkpoint_every_episodes, lg.validation_every_episodes
-        return not (ends or lg.stop_on_convergence
-                    or any(ep % every == 0 or (val and ep % val == 0)
-                           for ep in range(first, last + 1)))
-
     handed_out = False  # the next chunk started already, as soon as the previous one came in
     t_chunk = time.perf_counter()
     try:
@@ -194,10 +173,13 @@ def train(cfg: Config, args: argparse.Namespace, learner_factory) -> dict:
             t = len(batch["obs"])
             before = c["frames"]
             c["frames"] += t
-            if leaves_early(batch["episodes"]):
+            if not batch["episodes"] and not done():
+                # within an episode (no logs, validation or checkpoint to come), the next
+                # chunk leaves before this one is stored: the same weights, sigma and length
+                # as at the top of the loop (no update in between), and the collector does
+                # not wait while the learner stores and counts
                 hand_out()
                 handed_out = True
-                c["early_hand_outs"] = c.get("early_hand_outs", 0) + 1
             buffer.extend(batch["obs"], batch["act"], batch["rew"], batch["next_obs"],
                           batch["terminated"])
             logger.add_rewards(batch["rew"])
@@ -270,7 +252,6 @@ def train(cfg: Config, args: argparse.Namespace, learner_factory) -> dict:
                    updates_per_s=c["updates"] / c["learn_s"] if c["learn_s"] else None,
                    learning_frames=c["learning_frames"],
                    learning_wall_s=c["learning_wall_s"],
-                   early_hand_outs=c.get("early_hand_outs", 0),
                    steps_per_s_learning=(c["learning_frames"] / c["learning_wall_s"]
                                          if c["learning_wall_s"] else None),
                    loop_phases=phases.summary())

@@ -12,12 +12,25 @@
  * 0 where check_state passes, 1 where it raises (a fatal warning was counted, qpos or qvel is
  * not finite, or some |qvel| exceeds max_speed); Python calls check_state for the message.
  *
- * Nothing is linked: the addresses of mj_step and of MuJoCo's two (exported, private)
- * log-handler accessors are handed in by stepper_init, read by ctypes from the libmujoco
- * that the mujoco Python package loaded. It must be that very library: mjcb_passive and
- * mjcb_act_dyn, which carry the hydrodynamics and the thruster dynamics, are its globals.
+ * MuJoCo's profiling timers are off for the duration of a stepper_step: its TM_START / TM_END
+ * read the clock through the global mjcb_time whenever it is set, and the Python bindings
+ * always set it (to a wall-clock timer), so each physics step reads the clock some forty
+ * times, ~5 % of the collector's CPU, for mjData.timer, which nothing here reads. With
+ * mjcb_time NULL the timers are skipped (they read 0); nothing else of the step depends on
+ * them, so the state comes out bit for bit the same. The first stepper_step in flight saves
+ * mjcb_time and clears it, the last one out restores it (a counter under a mutex, so that
+ * concurrent steps in several threads leave it as they found it), unless someone set it
+ * meanwhile. The cost: mjData.timer does not count the native steps, and a mujoco.mj_step in
+ * another thread while a native step runs records garbage timings (never physics).
+ *
+ * Nothing is linked: the addresses of mj_step, of MuJoCo's two (exported, private)
+ * log-handler accessors and of the mjcb_time global are handed in by stepper_init, read by
+ * ctypes from the libmujoco that the mujoco Python package loaded. It must be that very
+ * library: mjcb_passive and mjcb_act_dyn, which carry the hydrodynamics and the thruster
+ * dynamics, are its globals.
  */
 #include <math.h>
+#include <pthread.h>
 #include <setjmp.h>
 #include <stdio.h>
 #include <string.h>
@@ -32,18 +45,39 @@ typedef mjfLogHandler (*get_global_fn)(void);
 static step_fn g_step = NULL;
 static set_tls_fn g_set_tls = NULL;
 static get_global_fn g_get_global = NULL;
+static mjfTime* g_time = NULL; /* &mjcb_time */
+static pthread_mutex_t g_time_lock = PTHREAD_MUTEX_INITIALIZER;
+static int g_time_users = 0;   /* stepper_step calls in flight (all threads) */
+static mjfTime g_time_saved = NULL;
 
 static _Thread_local jmp_buf t_jmp;
 static _Thread_local mjfLogHandler t_forward = NULL;
 static _Thread_local char t_msg[1200];
 
-/* 1: the three addresses are set (none may be NULL). */
-int stepper_init(void* step, void* set_tls, void* get_global) {
-  if (!step || !set_tls || !get_global) return 0;
+/* 1: the four addresses are set (none may be NULL). */
+int stepper_init(void* step, void* set_tls, void* get_global, void* time_global) {
+  if (!step || !set_tls || !get_global || !time_global) return 0;
   g_step = (step_fn)step;
   g_set_tls = (set_tls_fn)set_tls;
   g_get_global = (get_global_fn)get_global;
+  g_time = (mjfTime*)time_global;
   return 1;
+}
+
+/* MuJoCo's timers off while any stepper_step runs (see the top of the file). */
+static void timers_off(void) {
+  pthread_mutex_lock(&g_time_lock);
+  if (g_time_users++ == 0) {
+    g_time_saved = *g_time;
+    *g_time = NULL;
+  }
+  pthread_mutex_unlock(&g_time_lock);
+}
+
+static void timers_back(void) {
+  pthread_mutex_lock(&g_time_lock);
+  if (--g_time_users == 0 && *g_time == NULL) *g_time = g_time_saved;
+  pthread_mutex_unlock(&g_time_lock);
 }
 
 static void on_log(const mjLogMessage* msg) {
@@ -67,13 +101,16 @@ int stepper_step(const mjModel* m, mjData* d, int k, char* msg, int msg_len) {
   mjfLogHandler prev = g_set_tls(on_log);
   mjfLogHandler old_forward = t_forward;
   t_forward = prev ? prev : g_get_global();
+  timers_off();
   /* nothing that changes between setjmp and longjmp is read after the jump */
   if (setjmp(t_jmp) == 0) {
     for (int i = 0; i < k; i++) g_step(m, d);
+    timers_back();
     t_forward = old_forward;
     g_set_tls(prev);
     return 0;
   }
+  timers_back();
   t_forward = old_forward;
   g_set_tls(prev);
   if (msg && msg_len > 0) {

@@ -100,7 +100,7 @@ def mujoco_library() -> ctypes.CDLL:
     names += [f"libmujoco.so.{mujoco.__version__}", f"libmujoco.{mujoco.__version__}.dylib"]
     mode = getattr(os, "RTLD_NOLOAD", 0) | getattr(os, "RTLD_LAZY", 1)
     need = ("mj_step", "_mjPRIVATE_setTlsLogHandler", "_mjPRIVATE_getGlobalLogHandler",
-            *(f"mjcb_{c}" for c in _CALLBACKS))
+            "mjcb_time", *(f"mjcb_{c}" for c in _CALLBACKS))
     for name in names:
         try:
             lib = ctypes.CDLL(name, mode=mode)  # RTLD_NOLOAD: only an already loaded one
@@ -126,10 +126,11 @@ def stepper_library() -> ctypes.CDLL:
         if _lib is None:
             mj = mujoco_library()
             lib = ctypes.CDLL(str(compile_library(_SRC, "libusvauv_stepper")))
-            lib.stepper_init.argtypes = [ctypes.c_void_p] * 3
+            lib.stepper_init.argtypes = [ctypes.c_void_p] * 4
             lib.stepper_init.restype = ctypes.c_int
             addr = [ctypes.cast(getattr(mj, s), ctypes.c_void_p).value for s in
                     ("mj_step", "_mjPRIVATE_setTlsLogHandler", "_mjPRIVATE_getGlobalLogHandler")]
+            addr.append(ctypes.addressof(ctypes.c_void_p.in_dll(mj, "mjcb_time")))
             if lib.stepper_init(*addr) != 1:
                 raise NativeStepUnavailable("libmujoco's mj_step has no address")
             for fn in ("stepper_step", "stepper_check"):

@@ -207,14 +207,18 @@ _WALL, _OPEN, _CLAMPED = 0, 1, 2
 _FLATHER_THETA = 0.3
 
 
-@njit(cache=True)
+# _harmonics and _ext are inlined (numba IR inlining) into their callers: a call between
+# compiled functions passes its arrays with a reference-count increment and decrement each,
+# which cost ~20 ns per _ext call, 2/3 of the whole FDM step with four open sides (200
+# boundary faces per drift); inlined, the same operations in the same order remain.
+@njit(cache=True, inline="always")
 def _harmonics(omega, t, cw, sw):
     for c in range(omega.shape[0]):
         cw[c] = math.cos(omega[c] * t)
         sw[c] = math.sin(omega[c] * t)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _ext(re, im, side, q, p, cw, sw):
     # Exterior value sum_c Re((re + i im) e^{i omega_c t}).
     acc = 0.0

@@ -194,7 +194,7 @@ def _yaw_roll_pitch(R: np.ndarray):
 _GAIN_FIELDS = ("kp", "ki", "kd", "output_min", "output_max", "_integral_max")
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, inline="always")
 def _wrap(a):
     r = np.fmod(a, 2.0 * math.pi)
     if r > math.pi:
@@ -204,7 +204,7 @@ def _wrap(a):
     return r
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, inline="always")
 def _pid_channel(integral, e, e_int, rate, kp, ki, kd, lo, hi, imax, saturated, dt):
     """One PID channel (compiled): derivative on the measured rate, conditional integration
     when the output clamps or the actuators saturated in the direction of the error.
@@ -218,7 +218,7 @@ def _pid_channel(integral, e, e_int, rate, kp, ki, kd, lo, hi, imax, saturated, 
     return min(max(u, lo), hi), i_new
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, inline="always")
 def _allocate_scaled(tau, pinv_t, inv_fwd, neg_inv_rev, thrust):
     """thrust = tau @ pinv_t scaled by the largest s <= 1 that respects every (asymmetric)
     limit, in place; returns s (compiled twin of ``ThrustAllocator.allocate``)."""
@@ -235,7 +235,7 @@ def _allocate_scaled(tau, pinv_t, inv_fwd, neg_inv_rev, thrust):
     return s
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, inline="always")
 def _auv_tick_kernel(
     xmat,
     xpos,
@@ -604,7 +604,7 @@ class Autopilot:
         data.ctrl[self.usv_act] = usv_shaft_speed(alloc.thrust_n)
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, inline="always")
 def _usv_tick_kernel(xmat, xpos, qvel, body, dof, waypoint, has_waypoint, max_speed, arrival,
                      slowdown, gains, integral, scale, pinv_t, inv_fwd, neg_inv_rev, dt,
                      thrust, k_pos, k_neg, ctrl):  # pragma: no cover - compiled; checked

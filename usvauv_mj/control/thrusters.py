@@ -395,7 +395,7 @@ def accumulate_auv_energy_j(actuator_force, auv_act, cfg: AuvPowerConfig, dt_s: 
                        energy_j)
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, inline="always")
 def _accumulate_energy(force, act, fwd_max, rev_max, kf, nf, kr, nr, idle, hotel, dt,
                        energy):  # pragma: no cover - compiled
     """energy[k] += dt * (sum_i P(T_ki) + hotel): the compiled twin of

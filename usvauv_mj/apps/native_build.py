@@ -37,13 +37,16 @@ _NUMBA_MODULES = (
 
 def _c_libraries() -> list[Path]:
     """Where the compiled C libraries (hydrodynamics, actuator dynamics, the native control
-    step's physics shim) are cached."""
+    step's physics shim, the Poisson draws) are cached."""
     from usvauv_mj.control.actuator_dynamics import _SRC as actuators_src
     from usvauv_mj.control.native_step import _SRC as stepper_src
     from usvauv_mj.hydro.native import kernel_path, library_path
+    from usvauv_mj.suite.poisson import poisson_library_path
 
-    return [kernel_path(), library_path(actuators_src, "libusvauv_actuators"),
+    libs = [kernel_path(), library_path(actuators_src, "libusvauv_actuators"),
             library_path(stepper_src, "libusvauv_stepper")]
+    poisson = poisson_library_path()  # None where NumPy ships no static library to link
+    return libs if poisson is None else [*libs, poisson]
 
 
 def build_marker() -> Path:
@@ -79,10 +82,12 @@ def _build() -> None:
     from usvauv_mj.planning.planner import FimPlanner
     from usvauv_mj.sensing import AuvEkf, AuvNavSensors, Usbl, UsvNavSensors
     from usvauv_mj.sensing.ping import UsblPing
+    from usvauv_mj.suite.poisson import poisson_library
 
     kernel_library()
     actuator_library()
     stepper_library()
+    poisson_library()
     # the planner's DE kernel, with the argument types of every later solve
     FimPlanner().optimise(np.array([100.0, 100.0, 0.0]), np.array([[50.0, 50.0, -30.0]]), 0)
     # the USBL/EKF ping, with and without the filter (one compiled signature)

@@ -113,9 +113,12 @@ _NO_COMPILER = (
 )
 
 
-def library_path(src: Path, stem: str) -> Path:
-    """Where ``src`` compiled for this MuJoCo version and platform is cached."""
+def library_path(src: Path, stem: str, link: tuple[Path, ...] = ()) -> Path:
+    """Where ``src`` compiled for this MuJoCo version and platform (and linked with the
+    static libraries ``link``, whose contents are part of the key) is cached."""
     key = hashlib.sha256(src.read_bytes() + mujoco.__version__.encode() + sys.platform.encode())
+    for lib in link:
+        key.update(Path(lib).read_bytes())
     return _cache_dir() / f"{stem}_{key.hexdigest()[:16]}.so"
 
 
@@ -145,12 +148,13 @@ _lib_lock = threading.Lock()
 _lib: ctypes.CDLL | None = None
 
 
-def compile_library(src: Path, stem: str) -> Path:
+def compile_library(src: Path, stem: str, link: tuple[Path, ...] = ()) -> Path:
     """Compiles a C source against MuJoCo's headers into a shared library, cached by content.
 
     Args:
         src: the C file.
         stem: the library's file-name prefix.
+        link: static libraries to link in (their contents are part of the cache key).
 
     Returns:
         The path of the compiled library (``<cache>/<stem>_<hash>.so``).
@@ -163,14 +167,14 @@ def compile_library(src: Path, stem: str) -> Path:
     include = Path(mujoco.__file__).parent / "include"
     if not (include / "mujoco" / "mjdata.h").exists():
         raise RuntimeError(f"MuJoCo headers not found under {include}")
-    out = library_path(src, stem)
+    out = library_path(src, stem, link)
     if not out.exists():
         cc = find_compiler()
         out.parent.mkdir(parents=True, exist_ok=True)
         fd, tmp = tempfile.mkstemp(suffix=".so", dir=out.parent)
         os.close(fd)
         cmd = [*shlex.split(cc), "-O2", "-fPIC", "-shared", f"-I{include}", str(src), "-o",
-               tmp, "-lm"]
+               tmp, *(str(lib) for lib in link), "-lm"]
         try:
             proc = subprocess.run(cmd, capture_output=True, text=True)
         except OSError as exc:  # CC names a program that cannot run
@@ -214,17 +218,26 @@ def _passive_fn():
 
 
 _PASSIVE_ADDRESS: list[int] = []
+# the last callback object examined and the answer (a strong reference: while it is held
+# no other object can take its identity); the bindings hand back the object they were given
+_LAST_CHECKED: list = [None, False]
 
 
 def callback_is_ours() -> bool:
     """True if ``mjcb_passive`` is the native hydrodynamics callback (a cheap check, made
-    before every control step)."""
+    before every control step: the object the bindings return is compared by identity with
+    the last one examined, and examined only when it is another)."""
     cb = mujoco.get_mjcb_passive()
+    last = _LAST_CHECKED
+    if cb is last[0] and cb is not None:
+        return last[1]
     if not isinstance(cb, ctypes._CFuncPtr):
         return False
     if not _PASSIVE_ADDRESS:
         _PASSIVE_ADDRESS.append(ctypes.cast(_passive_fn(), ctypes.c_void_p).value)
-    return ctypes.cast(cb, ctypes.c_void_p).value == _PASSIVE_ADDRESS[0]
+    ours = ctypes.cast(cb, ctypes.c_void_p).value == _PASSIVE_ADDRESS[0]
+    last[0], last[1] = cb, ours
+    return ours
 
 
 def registered_model_count() -> int:

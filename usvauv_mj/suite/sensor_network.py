@@ -22,6 +22,7 @@ import numpy as np
 
 from usvauv_mj.domain import DOMAIN
 from usvauv_mj.sensing import ambient_noise_psd_db, transmission_loss_db
+from usvauv_mj.suite.poisson import PoissonDraws
 from usvauv_mj.validate import GOT, constrained, in_range, positive, validate_fields
 
 __all__ = ["UplinkConfig", "NetworkConfig", "SensorNetwork", "Uploads", "ServiceEvents",
@@ -96,6 +97,7 @@ class SensorNetwork:
 
     def __init__(self, config: NetworkConfig | None = None) -> None:
         self.config = config or NetworkConfig()
+        self._draws: PoissonDraws | None = None  # of the current rates
 
     def reset(self, random: np.random.RandomState, n_auvs: int) -> None:
         c = self.config
@@ -113,8 +115,15 @@ class SensorNetwork:
         return int(np.count_nonzero(self.buffers >= self.config.capacity_units))
 
     def generate(self, random: np.random.RandomState) -> None:
-        """One step of Poisson data generation; what a full buffer cannot hold is lost."""
-        self.buffers = self.buffers + random.poisson(self.rates)
+        """One step of Poisson data generation; what a full buffer cannot hold is lost.
+
+        The draws are ``random.poisson(self.rates)``'s, bit for bit
+        (:class:`~usvauv_mj.suite.poisson.PoissonDraws`)."""
+        rates, draws = self.rates, self._draws
+        if draws is None or draws.lam is not rates:
+            draws = self._draws = PoissonDraws(rates)
+            self._drawn = np.empty(np.shape(rates), dtype=np.int64)
+        self.buffers = self.buffers + draws.draw(random, self._drawn)
         over = self.buffers - self.config.capacity_units
         self.lost_units += float(over[over > 0].sum())
         np.minimum(self.buffers, self.config.capacity_units, out=self.buffers)

@@ -286,3 +286,26 @@ def test_a_snapshot_field_set_anew_gives_the_validated_elevation_bound():
     snap.waves = np.zeros((0, 7))
     assert snap.eta_bound_m == _validated_copy(snap).eta_bound_m
     assert snap.to_c().eta_bound == snap.eta_bound_m
+
+
+def test_to_c_into_a_used_struct_equals_a_fresh_one():
+    """set_ocean fills the kernel's struct in place: every field is written, so a struct that
+    held another snapshot (with a grid, then without, then with) ends as a fresh one."""
+    import ctypes
+
+    from usvauv_mj.hydro.ocean import _COcean
+
+    def raw(c):
+        return ctypes.string_at(ctypes.addressof(c), ctypes.sizeof(c))
+
+    grid_sea, plain_sea = make_sea("extreme"), make_sea("ideal")
+    grid_sea.reset(np.random.RandomState(1), 0.0)
+    plain_sea.reset(np.random.RandomState(2), 0.0)
+    used, grids = _COcean(), []
+    for k in range(3):
+        for sea in (grid_sea, plain_sea):
+            snap = sea.advance(float(k), 1.0)
+            assert snap.to_c(used) is used
+            assert raw(used) == raw(snap.to_c())
+            grids.append(snap.has_grid)
+    assert grids == [True, False] * 3

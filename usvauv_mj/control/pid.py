@@ -52,6 +52,19 @@ _ZERO_0D = np.array(0.0)
 _ONE_0D = np.array(1.0)
 
 
+_FEW = 8
+
+
+def _wrap_float(x: float) -> float:
+    """:func:`wrap_angle` of one finite float (or NaN): the same operations."""
+    r = math.fmod(x, _TWO_PI)
+    if r > _PI:
+        r -= _TWO_PI
+    if r <= -_PI:
+        r += _TWO_PI
+    return r
+
+
 def wrap_angle(angle_rad):
     """Wraps angles to the half-open interval (-pi, pi].
 
@@ -65,6 +78,14 @@ def wrap_angle(angle_rad):
         Wrapped angle(s) (rad): a float for a scalar input, else an array of the same shape.
     """
     a = np.asarray(angle_rad, dtype=np.float64)
+    if a.ndim == 1 and a.size <= _FEW:
+        # a few angles (an autopilot's N headings): the same operations on Python floats,
+        # without seven ufunc calls (math.fmod is C's fmod, as np.fmod is); it refuses an
+        # infinity, which the ufuncs below turn into NaN
+        try:
+            return np.array([_wrap_float(x) for x in a.tolist()])
+        except ValueError:
+            pass
     # fmod is exact, and so are the shifts by 2 pi below (Sterbenz): the result differs from
     # the input by a whole number of (float) turns, and angles already inside are unchanged.
     r = np.fmod(a, _TWO_PI)

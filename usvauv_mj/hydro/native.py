@@ -446,9 +446,7 @@ class Hydrodynamics:
         if not isinstance(snapshot, OceanSnapshot):
             raise ValueError(f"expected an OceanSnapshot, got {type(snapshot).__name__}")
         self.ocean = snapshot  # keeps the arrays alive while the kernel points into them
-        ctypes.memmove(
-            ctypes.byref(self._cocean), ctypes.byref(snapshot.to_c()), ctypes.sizeof(_COcean)
-        )
+        snapshot.to_c(self._cocean)  # every field, in place (the kernel runs between steps)
 
     def apply(self, data: mujoco.MjData) -> None:
         """Adds this model's hydrodynamic forces to ``data.qfrc_passive`` (no callback)."""

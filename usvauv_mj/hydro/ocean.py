@@ -283,13 +283,22 @@ class OceanSnapshot:
         return a
 
     # -- native view -----------------------------------------------------------------------
-    def to_c(self) -> _COcean:
-        """Builds the C struct. The snapshot must outlive it (it points into our arrays)."""
-        c = _COcean()
+    def to_c(self, out: _COcean | None = None) -> _COcean:
+        """Builds the C struct (or fills ``out``, every field). The snapshot must outlive it
+        (it points into our arrays)."""
+        c = _COcean() if out is None else out
+        d = self.__dict__
+        cache = d.get("_addresses")
+        if cache is None:
+            cache = d["_addresses"] = {}
+
+        def address(name):  # self.address, with its cache looked up here first
+            hit = cache.get(name)
+            return hit[1] if hit is not None and hit[0] is d.get(name) else self.address(name)
+
         c.current[:] = self.current_world.tolist()
         c.eta_mean = self.eta_mean_m
-        address = self.address
-        if self.has_grid:
+        if self.u0 is not None:
             c.grid_ny, c.grid_nx = self.u0.shape
             c.grid_x0, c.grid_y0 = self.grid_origin_m
             c.grid_dx, c.grid_dy = self.grid_spacing_m
@@ -297,6 +306,10 @@ class OceanSnapshot:
             c.grid_u0, c.grid_v0 = address("u0"), address("v0")
             c.grid_eta0, c.grid_u1 = address("eta0"), address("u1")
             c.grid_v1, c.grid_eta1 = address("v1"), address("eta1")
+        elif out is not None:  # a fresh struct holds zeros there
+            c.grid_ny = c.grid_nx = 0
+            c.grid_x0 = c.grid_y0 = c.grid_dx = c.grid_dy = c.grid_t0 = c.grid_t1 = 0.0
+            c.grid_u0 = c.grid_v0 = c.grid_eta0 = c.grid_u1 = c.grid_v1 = c.grid_eta1 = None
         c.n_vortex = len(self.vortices)
         c.vortex = address("vortices")
         c.vortex_t_ref = self.vortex_t_ref_s

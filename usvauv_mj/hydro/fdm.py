@@ -248,8 +248,15 @@ def _kick(u, v, eta, dtk, g, h, dx, dy, kinds, re, im, omega, t_u, t_eta, final,
     swu = work[1, :nc]
     cwe = work[2, :nc]
     swe = work[3, :nc]
-    _harmonics(omega, t_u, cwu, swu)
-    _harmonics(omega, t_eta, cwe, swe)
+    # the exterior's harmonics, where a side reads them (a clamped side, or an open one on
+    # the final half kick): with four open sides, the other kicks skip 12 cos/sin
+    need = False
+    for side in range(4):
+        if kinds[side] == _CLAMPED or (kinds[side] == _OPEN and final):
+            need = True
+    if need:
+        _harmonics(omega, t_u, cwu, swu)
+        _harmonics(omega, t_eta, cwe, swe)
     cg = math.sqrt(g / h)
     for side in range(4):
         kind = kinds[side]
@@ -738,7 +745,8 @@ class ShallowWater:
             (u_node, v_node, eta_node) (m/s, m/s, m).
         """
         if out is None:
-            out = tuple(np.empty(self.node_shape) for _ in range(3))
+            shape = self.node_shape
+            out = (np.empty(shape), np.empty(shape), np.empty(shape))
         u_n, v_n, eta_n = out
         _to_nodes(self.eta, self.u, self.v, eta_n, u_n, v_n)
         return u_n, v_n, eta_n

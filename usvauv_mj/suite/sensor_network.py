@@ -124,9 +124,12 @@ class SensorNetwork:
             draws = self._draws = PoissonDraws(rates)
             self._drawn = np.empty(np.shape(rates), dtype=np.int64)
         self.buffers = self.buffers + draws.draw(random, self._drawn)
-        over = self.buffers - self.config.capacity_units
+        cap = self.config.capacity_units
+        if not self.buffers.max() > cap:
+            return  # nothing over: no loss to add (0.0), no buffer to clip
+        over = self.buffers - cap
         self.lost_units += float(over[over > 0].sum())
-        np.minimum(self.buffers, self.config.capacity_units, out=self.buffers)
+        np.minimum(self.buffers, cap, out=self.buffers)
 
     def priority(self, auv_xy: np.ndarray) -> np.ndarray:
         """Score (n_auvs, n_nodes) of each node for each AUV; higher is better.

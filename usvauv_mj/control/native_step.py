@@ -166,7 +166,7 @@ def unavailable() -> str | None:
             stepper_library()
         except (NativeStepUnavailable, NativeBuildError, OSError) as exc:
             return str(exc)
-    values = tuple(g.value for g in _globals)
+    values = tuple([g.value for g in _globals])
     if values == _clean[0]:
         return None
     bad = python_callbacks()

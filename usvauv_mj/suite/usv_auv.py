@@ -523,19 +523,25 @@ class DataCollection(base.Task):
         self._border = self._border_flags(self.estimate)
         self._emit(physics, self._prev_true)
 
-    def _ping(self, physics: Physics, first: bool = False) -> None:
+    def _ping(self, physics: Physics, first: bool = False, true: np.ndarray | None = None
+              ) -> None:
         """One USBL ping of every AUV from the USV, the AUVs' own navigation sensors, and the
-        position estimate: one compiled call (:class:`usvauv_mj.sensing.ping.UsblPing`)."""
-        self._run_ping(physics, first, reference=False)
+        position estimate: one compiled call (:class:`usvauv_mj.sensing.ping.UsblPing`).
+        ``true``: ``physics.auv_positions()`` if the caller has it (read, never written)."""
+        self._run_ping(physics, first, reference=False, true=true)
 
-    def _ping_reference(self, physics: Physics, first: bool = False) -> None:
+    def _ping_reference(self, physics: Physics, first: bool = False,
+                        true: np.ndarray | None = None) -> None:
         """:meth:`_ping` through the NumPy code the kernel reproduces
         (:func:`usvauv_mj.sensing.ping.ping_reference`: the same draws and, on x86-64 with
         FMA, the same bits); tests swap it in for ``_ping``."""
-        self._run_ping(physics, first, reference=True)
+        self._run_ping(physics, first, reference=True, true=true)
 
-    def _run_ping(self, physics: Physics, first: bool, reference: bool) -> None:
-        usv, rpy, true = physics.usv_position(), physics.usv_rpy(), physics.auv_positions()
+    def _run_ping(self, physics: Physics, first: bool, reference: bool,
+                  true: np.ndarray | None = None) -> None:
+        usv, rpy = physics.usv_position(), physics.usv_rpy()
+        if true is None:
+            true = physics.auv_positions()
         args = (usv, rpy, true, None if first else physics.auv_velocities(),
                 physics.auv_yaws(), self.random)
         prev = (None, None) if first else (self.estimate, self.gps)
@@ -654,7 +660,7 @@ class DataCollection(base.Task):
         true = physics.auv_positions()
         energy = physics.energy_j - self._energy_before
         net.generate(self.random)
-        self._timed("usbl_ekf", self._ping, physics)
+        self._timed("usbl_ekf", self._ping, physics, False, true)
         # service: upload while hovering, then empty the buffer and pick a new target
         ev = self.uploads.step(true, self.estimate[:, :2])
         for k in ev.finished:

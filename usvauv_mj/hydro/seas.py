@@ -44,6 +44,11 @@ __all__ = [
 _NO_VORTICES = np.zeros((0, 6))
 _NO_VORTICES.flags.writeable = False
 
+
+def _address(a: np.ndarray) -> int | None:
+    """What :meth:`OceanSnapshot.address` gives for the array ``a`` (None: empty)."""
+    return a.ctypes.data if len(a) else None
+
 #: Clock mismatch (s) between the caller's t_s and the sea's treated as round-off.
 _CLOCK_TOL_S = 1e-6
 
@@ -103,7 +108,9 @@ class Sea:
         self._waves_abs_sum = 0.0
         self._nodes_summary: tuple | None = None  # (max |eta|, addresses) of self._nodes
         # the last vortex array checked, and its checked form
-        self._vortices_checked: tuple[np.ndarray, np.ndarray] | None = None
+        # the last vortex array checked, its checked form and that one's data address
+        self._vortices_checked: tuple[np.ndarray, np.ndarray, int | None] | None = None
+        self._waves_address: int | None = None
         self.snapshot: OceanSnapshot | None = None
         """The snapshot returned by the last :meth:`advance` (None after a reset)."""
 
@@ -135,6 +142,7 @@ class Sea:
         # checked once here (the snapshots of the episode share the array)
         self._waves = checked_waves(self._waves)
         self._waves_abs_sum = float(np.abs(self._waves[:, 0]).sum())
+        self._waves_address = _address(self._waves)
         self._nodes_summary = None
         self.snapshot = None
 
@@ -192,10 +200,14 @@ class Sea:
             params, t_ref = self.vortices.advance(self.t_s)
             seen = self._vortices_checked
             if seen is None or seen[0] is not params:
-                seen = self._vortices_checked = (params, checked_vortices(params))
+                checked = checked_vortices(params)
+                seen = self._vortices_checked = (params, checked, _address(checked))
             params, decay = seen[1], self._decay
+            addresses["vortices"] = seen[2]
         else:
             params, t_ref, decay = _NO_VORTICES, 0.0, math.inf
+            addresses["vortices"] = None
+        addresses["waves"] = self._waves_address
         self.snapshot = OceanSnapshot.of_checked_arrays(
             current_world=self._current, vortices=params, vortex_t_ref_s=t_ref,
             vortex_decay_depth_m=decay, waves=self._waves, waves_abs_sum=self._waves_abs_sum,

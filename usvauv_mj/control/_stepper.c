@@ -14,8 +14,8 @@
  *
  * MuJoCo's profiling timers are off for the duration of a stepper_step: its TM_START / TM_END
  * read the clock through the global mjcb_time whenever it is set, and the Python bindings
- * always set it (to a wall-clock timer), so each physics step reads the clock some forty
- * times, ~5 % of the collector's CPU, for mjData.timer, which nothing here reads. With
+ * always set it (to a wall-clock timer), so each physics step reads the clock many times
+ * (7 % of an mj_step of this scene, measured) for mjData.timer, which nothing here reads. With
  * mjcb_time NULL the timers are skipped (they read 0); nothing else of the step depends on
  * them, so the state comes out bit for bit the same. The first stepper_step in flight saves
  * mjcb_time and clears it, the last one out restores it (a counter under a mutex, so that

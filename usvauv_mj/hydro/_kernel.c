@@ -79,6 +79,14 @@ typedef struct {
   const OceanState* ocean;
 } HydroModel;
 
+/* The small helpers are always inlined (GCC at -O2 kept bilinear and ocean_eta as calls, ~10 %
+ * of the kernel's own time): the same operations in the same order, so the same bits. */
+#if defined(__GNUC__) || defined(__clang__)
+#define HELPER static inline __attribute__((always_inline))
+#else
+#define HELPER static inline
+#endif
+
 #define MAX_MODELS 256
 static const mjModel* g_models[MAX_MODELS];
 static const HydroModel* g_params[MAX_MODELS];
@@ -111,9 +119,9 @@ int hydro_count(void) {
 void hydro_set_previous(passive_fn f) { g_previous = f; }
 
 /* ---- ocean sampling (twin: OceanSnapshot.sample / eta_rate) ------------------------------ */
-static double clampd(double x, double lo, double hi) { return x < lo ? lo : (x > hi ? hi : x); }
+HELPER double clampd(double x, double lo, double hi) { return x < lo ? lo : (x > hi ? hi : x); }
 
-static double bilinear(const double* a, int nx, int i, int j, double fx, double fy) {
+HELPER double bilinear(const double* a, int nx, int i, int j, double fx, double fy) {
   return a[j * nx + i] * (1 - fx) * (1 - fy) + a[j * nx + i + 1] * fx * (1 - fy) +
          a[(j + 1) * nx + i] * (1 - fx) * fy + a[(j + 1) * nx + i + 1] * fx * fy;
 }
@@ -127,7 +135,7 @@ typedef struct {
 } Water;
 
 /* Wind-sea elevation (twin: ocean.py, OceanSnapshot.water). */
-static double waves_eta(const OceanState* o, double x, double y, double t) {
+HELPER double waves_eta(const OceanState* o, double x, double y, double t) {
   double e = 0.0;
   for (int i = 0; i < o->n_wave; i++) {
     const double* c = o->wave + 7 * i;
@@ -162,7 +170,7 @@ static void waves_add(const OceanState* o, double x, double y, double z, double 
 
 /* Vortex kernel g(R) = (1 - exp(-R/d2)) / R and its derivative g'(R), R = r^2, with the
  * series near the core where the closed forms cancel (twin: ocean.py:_vortex_g). */
-static void vortex_g(double R, double d2, double* g, double* gp) {
+HELPER void vortex_g(double R, double d2, double* g, double* gp) {
   double q = R / d2;
   if (q < 1e-4) {
     *g = (1.0 - 0.5 * q + q * q / 6.0) / d2;
@@ -175,7 +183,7 @@ static void vortex_g(double R, double d2, double* g, double* gp) {
 }
 
 /* Grid-only surface elevation (the hull columns need nothing else). */
-static double ocean_eta(const OceanState* o, double x, double y, double t) {
+HELPER double ocean_eta(const OceanState* o, double x, double y, double t) {
   double ew = o->n_wave > 0 ? waves_eta(o, x, y, t) : 0.0;
   if (!o->grid_u0) return o->eta_mean + ew;
   int nx = o->grid_nx, ny = o->grid_ny;
@@ -191,7 +199,7 @@ static double ocean_eta(const OceanState* o, double x, double y, double t) {
 }
 
 /* d/dx, d/dy of the bilinear interpolant in cell (i, j) (per grid unit). */
-static void bilinear_grad(const double* a, int nx, int i, int j, double fx, double fy,
+HELPER void bilinear_grad(const double* a, int nx, int i, int j, double fx, double fy,
                           double* ax, double* ay) {
   double a00 = a[j * nx + i], a10 = a[j * nx + i + 1];
   double a01 = a[(j + 1) * nx + i], a11 = a[(j + 1) * nx + i + 1];
@@ -266,20 +274,20 @@ static void ocean_sample(const OceanState* o, double x, double y, double z, doub
 
 /* Material derivative Du/Dt = du/dt + (u . grad) u of the horizontal current (world), plus the
  * wind sea's local vertical acceleration. */
-static void fluid_accel(const Water* w, double a[3]) {
+HELPER void fluid_accel(const Water* w, double a[3]) {
   a[0] = w->dudt + w->vel[0] * w->dudx + w->vel[1] * w->dudy;
   a[1] = w->dvdt + w->vel[0] * w->dvdx + w->vel[1] * w->dvdy;
   a[2] = w->dwdt;
 }
 
 /* ---- small linear algebra (R row-major, world_from_body) --------------------------------- */
-static void mat_vec(const double R[9], const double v[3], double r[3]) {
+HELPER void mat_vec(const double R[9], const double v[3], double r[3]) {
   for (int i = 0; i < 3; i++) r[i] = R[3 * i] * v[0] + R[3 * i + 1] * v[1] + R[3 * i + 2] * v[2];
 }
-static void mat_t_vec(const double R[9], const double v[3], double r[3]) {
+HELPER void mat_t_vec(const double R[9], const double v[3], double r[3]) {
   for (int i = 0; i < 3; i++) r[i] = R[i] * v[0] + R[3 + i] * v[1] + R[6 + i] * v[2];
 }
-static void cross(const double a[3], const double b[3], double r[3]) {
+HELPER void cross(const double a[3], const double b[3], double r[3]) {
   r[0] = a[1] * b[2] - a[2] * b[1];
   r[1] = a[2] * b[0] - a[0] * b[2];
   r[2] = a[0] * b[1] - a[1] * b[0];
@@ -287,7 +295,7 @@ static void cross(const double a[3], const double b[3], double r[3]) {
 
 /* Adds a world force F at world point P (and a world torque M) to a free body's generalised
  * forces: translational dofs take F, rotational dofs (body frame) take R^T (M + (P - p) x F). */
-static void add_wrench(double* qfrc, const double R[9], const double p[3], const double F[3],
+HELPER void add_wrench(double* qfrc, const double R[9], const double p[3], const double F[3],
                        const double M[3], const double P[3]) {
   double arm[3] = {P[0] - p[0], P[1] - p[1], P[2] - p[2]}, tq[3], tb[3];
   cross(arm, F, tq);

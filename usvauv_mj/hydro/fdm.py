@@ -207,10 +207,10 @@ _WALL, _OPEN, _CLAMPED = 0, 1, 2
 _FLATHER_THETA = 0.3
 
 
-# _harmonics and _ext are inlined (numba IR inlining) into their callers: a call between
-# compiled functions passes its arrays with a reference-count increment and decrement each,
-# which cost ~20 ns per _ext call, 2/3 of the whole FDM step with four open sides (200
-# boundary faces per drift); inlined, the same operations in the same order remain.
+# _harmonics, _ext, _kick and _drift are inlined (numba IR inlining) into their callers: a
+# call between compiled functions passes its arrays with a reference-count increment and
+# decrement each, ~20 ns per _ext call, which made 40 % of the FDM step with four open sides
+# (200 boundary faces per drift). Inlined, the same operations in the same order remain.
 @njit(cache=True, inline="always")
 def _harmonics(omega, t, cw, sw):
     for c in range(omega.shape[0]):
@@ -227,7 +227,7 @@ def _ext(re, im, side, q, p, cw, sw):
     return acc
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _kick(u, v, eta, dtk, g, h, dx, dy, kinds, re, im, omega, t_u, t_eta, final, work):
     """Momentum update u -= g dtk eta_x on interior faces, and the wall/clamped faces.
 
@@ -301,7 +301,7 @@ def _kick(u, v, eta, dtk, g, h, dx, dy, kinds, re, im, omega, t_u, t_eta, final,
                 v[ny, p] = val
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _drift(eta, u, v, dt, g, h, dx, dy, kinds, re, im, omega, t_mid, theta, work, ring, rof, edge):
     """Continuity update eta -= dt ((h u)_x + (h v)_y), Flather faces theta-implicit in eta.
 

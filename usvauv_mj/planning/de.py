@@ -135,7 +135,7 @@ def draw_uniforms(seed: int, members: int, nit: int, init: str,
 
 
 # -- the kernel ------------------------------------------------------------------------------
-@numba.njit(cache=True)
+@numba.njit(cache=True, inline="always")
 def _cost(x, y, auv, usv_z, scale2, crit):
     """Cost of one candidate (x, y): ``cost_from_fim(*_fim_entries(...))``, term by term."""
     s00 = 0.0
@@ -194,7 +194,7 @@ def fim_cost(xy, auv, usv_z, scale2, crit):
     return out
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, inline="always")
 def _argmin(e):
     """``np.argmin``: the first minimum; the first NaN if there is one."""
     best = 0
@@ -208,7 +208,7 @@ def _argmin(e):
     return best
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, inline="always")
 def _promote(pop, energies):
     """Swaps the lowest energy (and its member) into row 0."""
     lo = _argmin(energies)
@@ -222,14 +222,14 @@ def _promote(pop, energies):
             pop[lo, j] = t
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, inline="always")
 def _energies(pop, out, c, r, auv, usv_z, scale2, crit):
     for i in range(pop.shape[0]):
         out[i] = _cost(c[0] + (pop[i, 0] - 0.5) * r[0], c[1] + (pop[i, 1] - 0.5) * r[1],
                        auv, usv_z, scale2, crit)
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, inline="always")
 def _pick(u, n):
     k = int(u * n)
     return n - 1 if k > n - 1 else k

@@ -642,11 +642,16 @@ class DataCollection(base.Task):
         a = check_action(action, self.n)
         physics.hydro.check_callback()  # refuse before any state changes
         speed, heading = action_to_command(a, v_min=cfg.min_speed_m_s)
-        self.commanded = np.column_stack([speed, heading])
+        commanded = self.commanded = np.empty((len(speed), 2))  # column_stack's values
+        commanded[:, 0] = speed
+        commanded[:, 1] = heading
         ap = physics.autopilot
-        moving = np.flatnonzero(~self.servicing)
-        if moving.size:
-            ap.track(speed[moving], heading[moving], cfg.cruise_depth_m, which=moving)
+        if not self.servicing.any():  # every AUV moves (which=None: all, in index order)
+            ap.track(speed, heading, cfg.cruise_depth_m)
+        else:
+            moving = np.flatnonzero(~self.servicing)
+            if moving.size:
+                ap.track(speed[moving], heading[moving], cfg.cruise_depth_m, which=moving)
         if self.step_count % cfg.replan_interval_steps == 0 and self.step_count > 0:
             self._timed("planner", self._plan, physics)
         # the ocean is refreshed by the simulation at the start of the physics step

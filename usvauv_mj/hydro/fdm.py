@@ -207,14 +207,18 @@ _WALL, _OPEN, _CLAMPED = 0, 1, 2
 _FLATHER_THETA = 0.3
 
 
-@njit(cache=True)
+# _harmonics, _ext, _kick and _drift are inlined (numba IR inlining) into their callers: a
+# call between compiled functions passes its arrays with a reference-count increment and
+# decrement each, ~20 ns per _ext call, which made 40 % of the FDM step with four open sides
+# (200 boundary faces per drift). Inlined, the same operations in the same order remain.
+@njit(cache=True, inline="always")
 def _harmonics(omega, t, cw, sw):
     for c in range(omega.shape[0]):
         cw[c] = math.cos(omega[c] * t)
         sw[c] = math.sin(omega[c] * t)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _ext(re, im, side, q, p, cw, sw):
     # Exterior value sum_c Re((re + i im) e^{i omega_c t}).
     acc = 0.0
@@ -223,7 +227,7 @@ def _ext(re, im, side, q, p, cw, sw):
     return acc
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _kick(u, v, eta, dtk, g, h, dx, dy, kinds, re, im, omega, t_u, t_eta, final, work):
     """Momentum update u -= g dtk eta_x on interior faces, and the wall/clamped faces.
 
@@ -244,8 +248,15 @@ def _kick(u, v, eta, dtk, g, h, dx, dy, kinds, re, im, omega, t_u, t_eta, final,
     swu = work[1, :nc]
     cwe = work[2, :nc]
     swe = work[3, :nc]
-    _harmonics(omega, t_u, cwu, swu)
-    _harmonics(omega, t_eta, cwe, swe)
+    # the exterior's harmonics, where a side reads them (a clamped side, or an open one on
+    # the final half kick): with four open sides, the other kicks skip 12 cos/sin
+    need = False
+    for side in range(4):
+        if kinds[side] == _CLAMPED or (kinds[side] == _OPEN and final):
+            need = True
+    if need:
+        _harmonics(omega, t_u, cwu, swu)
+        _harmonics(omega, t_eta, cwe, swe)
     cg = math.sqrt(g / h)
     for side in range(4):
         kind = kinds[side]
@@ -290,7 +301,7 @@ def _kick(u, v, eta, dtk, g, h, dx, dy, kinds, re, im, omega, t_u, t_eta, final,
                 v[ny, p] = val
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _drift(eta, u, v, dt, g, h, dx, dy, kinds, re, im, omega, t_mid, theta, work, ring, rof, edge):
     """Continuity update eta -= dt ((h u)_x + (h v)_y), Flather faces theta-implicit in eta.
 
@@ -734,7 +745,8 @@ class ShallowWater:
             (u_node, v_node, eta_node) (m/s, m/s, m).
         """
         if out is None:
-            out = tuple(np.empty(self.node_shape) for _ in range(3))
+            shape = self.node_shape
+            out = (np.empty(shape), np.empty(shape), np.empty(shape))
         u_n, v_n, eta_n = out
         _to_nodes(self.eta, self.u, self.v, eta_n, u_n, v_n)
         return u_n, v_n, eta_n

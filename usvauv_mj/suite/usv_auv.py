@@ -523,19 +523,25 @@ class DataCollection(base.Task):
         self._border = self._border_flags(self.estimate)
         self._emit(physics, self._prev_true)
 
-    def _ping(self, physics: Physics, first: bool = False) -> None:
+    def _ping(self, physics: Physics, first: bool = False, true: np.ndarray | None = None
+              ) -> None:
         """One USBL ping of every AUV from the USV, the AUVs' own navigation sensors, and the
-        position estimate: one compiled call (:class:`usvauv_mj.sensing.ping.UsblPing`)."""
-        self._run_ping(physics, first, reference=False)
+        position estimate: one compiled call (:class:`usvauv_mj.sensing.ping.UsblPing`).
+        ``true``: ``physics.auv_positions()`` if the caller has it (read, never written)."""
+        self._run_ping(physics, first, reference=False, true=true)
 
-    def _ping_reference(self, physics: Physics, first: bool = False) -> None:
+    def _ping_reference(self, physics: Physics, first: bool = False,
+                        true: np.ndarray | None = None) -> None:
         """:meth:`_ping` through the NumPy code the kernel reproduces
         (:func:`usvauv_mj.sensing.ping.ping_reference`: the same draws and, on x86-64 with
         FMA, the same bits); tests swap it in for ``_ping``."""
-        self._run_ping(physics, first, reference=True)
+        self._run_ping(physics, first, reference=True, true=true)
 
-    def _run_ping(self, physics: Physics, first: bool, reference: bool) -> None:
-        usv, rpy, true = physics.usv_position(), physics.usv_rpy(), physics.auv_positions()
+    def _run_ping(self, physics: Physics, first: bool, reference: bool,
+                  true: np.ndarray | None = None) -> None:
+        usv, rpy = physics.usv_position(), physics.usv_rpy()
+        if true is None:
+            true = physics.auv_positions()
         args = (usv, rpy, true, None if first else physics.auv_velocities(),
                 physics.auv_yaws(), self.random)
         prev = (None, None) if first else (self.estimate, self.gps)
@@ -636,11 +642,16 @@ class DataCollection(base.Task):
         a = check_action(action, self.n)
         physics.hydro.check_callback()  # refuse before any state changes
         speed, heading = action_to_command(a, v_min=cfg.min_speed_m_s)
-        self.commanded = np.column_stack([speed, heading])
+        commanded = self.commanded = np.empty((len(speed), 2))  # column_stack's values
+        commanded[:, 0] = speed
+        commanded[:, 1] = heading
         ap = physics.autopilot
-        moving = np.flatnonzero(~self.servicing)
-        if moving.size:
-            ap.track(speed[moving], heading[moving], cfg.cruise_depth_m, which=moving)
+        if not self.servicing.any():  # every AUV moves (which=None: all, in index order)
+            ap.track(speed, heading, cfg.cruise_depth_m)
+        else:
+            moving = np.flatnonzero(~self.servicing)
+            if moving.size:
+                ap.track(speed[moving], heading[moving], cfg.cruise_depth_m, which=moving)
         if self.step_count % cfg.replan_interval_steps == 0 and self.step_count > 0:
             self._timed("planner", self._plan, physics)
         # the ocean is refreshed by the simulation at the start of the physics step
@@ -654,7 +665,7 @@ class DataCollection(base.Task):
         true = physics.auv_positions()
         energy = physics.energy_j - self._energy_before
         net.generate(self.random)
-        self._timed("usbl_ekf", self._ping, physics)
+        self._timed("usbl_ekf", self._ping, physics, False, true)
         # service: upload while hovering, then empty the buffer and pick a new target
         ev = self.uploads.step(true, self.estimate[:, :2])
         for k in ev.finished:

@@ -234,3 +234,48 @@ def test_bench_control_reports_the_native_and_the_per_tick_step(capsys):
         assert np.isfinite(res[key])
     assert res["step_control_native_s_per_sim_minute"] > 0
     assert res["step_control_native_over_python"] > 0
+
+
+def test_a_process_forked_during_a_native_step_gets_mujocos_timer_back():
+    """The native step turns MuJoCo's profiling timer (mjcb_time) off while it runs and back
+    on after; a child forked while a step runs in another thread has no such thread, so it
+    starts with the timer restored (and its own native steps leave it so)."""
+    import os
+    import threading
+    import time
+
+    lib = native_step.stepper_library()
+    timer = ctypes.c_void_p.in_dll(native_step.mujoco_library(), "mjcb_time")
+    original = timer.value
+    assert original  # the bindings install their wall-clock timer
+    xml = ('<mujoco><option timestep="0.001"/><worldbody><body><freejoint/>'
+           '<geom size=".1"/></body></worldbody></mujoco>')
+    m, m2 = mujoco.MjModel.from_xml_string(xml), mujoco.MjModel.from_xml_string(xml)
+    d, d2 = mujoco.MjData(m), mujoco.MjData(m2)
+    step = ctypes.CFUNCTYPE(ctypes.c_int, ctypes.c_void_p, ctypes.c_void_p, ctypes.c_int,
+                            ctypes.c_char_p, ctypes.c_int)(
+        ctypes.cast(lib.stepper_step, ctypes.c_void_p).value)
+    msg = ctypes.create_string_buffer(1200)
+    assert step(m._address, d._address, 5, msg, 1200) == 0 and timer.value == original
+    running = threading.Thread(target=step, args=(m._address, d._address, 2_000_000, msg, 1200))
+    running.start()
+    try:
+        deadline = time.monotonic() + 10
+        while timer.value is not None and time.monotonic() < deadline:
+            time.sleep(0.001)
+        assert timer.value is None  # off while the step runs
+        read, write = os.pipe()
+        pid = os.fork()
+        if pid == 0:  # the child: report the timer before and after steps of its own
+            before = timer.value
+            step(m2._address, d2._address, 5, ctypes.create_string_buffer(1200), 1200)
+            mujoco.mj_step(m2, d2)
+            os.write(write, f"{before} {timer.value}".encode())
+            os._exit(0)
+        os.close(write)
+        got = os.read(read, 200).decode().split()
+        os.waitpid(pid, 0)
+        assert got == [str(original), str(original)]
+    finally:
+        running.join()
+    assert timer.value == original

@@ -309,3 +309,30 @@ def test_to_c_into_a_used_struct_equals_a_fresh_one():
             assert raw(used) == raw(snap.to_c())
             grids.append(snap.has_grid)
     assert grids == [True, False] * 3
+
+
+def test_a_snapshot_that_fails_to_convert_leaves_the_kernels_water_as_it_was():
+    """set_ocean converts into a scratch struct first: a snapshot whose field was set anew to
+    a bad value raises, and the kernel keeps the previous snapshot whole (its struct, and the
+    snapshot object that keeps its arrays alive)."""
+    import ctypes
+
+    from usvauv_mj.scene import SceneConfig
+    from usvauv_mj.sim import Simulation
+
+    def raw(c):
+        return ctypes.string_at(ctypes.addressof(c), ctypes.sizeof(c))
+
+    sim = Simulation(SceneConfig(n_auvs=1), sea=make_sea("extreme"))
+    sim.reset(np.random.RandomState(3))
+    other = make_sea("extreme")
+    other.reset(np.random.RandomState(4), 0.0)
+    before, held = raw(sim.hydro._cocean), sim.hydro.ocean
+    bad = other.advance(0.0, 1.0)
+    bad.grid_origin_m = (0.0,)  # one coordinate: to_c fails after writing the first fields
+    with pytest.raises(ValueError):
+        sim.hydro.set_ocean(bad)
+    assert raw(sim.hydro._cocean) == before and sim.hydro.ocean is held
+    good = other.advance(1.0, 1.0)
+    sim.hydro.set_ocean(good)
+    assert raw(sim.hydro._cocean) == raw(good.to_c()) and sim.hydro.ocean is good

@@ -157,3 +157,36 @@ def test_a_command_while_a_chunk_is_collected_is_refused():
         assert set(col.get_state()) == {"task_random", "noise"}
     finally:
         col.close()
+
+
+def test_a_wait_interrupted_in_its_receive_keeps_the_chunk_counted_out():
+    """Ctrl-C while wait() is blocked receiving: the chunk may still arrive, so the guard
+    stays up and a later get_state is refused rather than answered with the chunk."""
+    import multiprocessing as mp
+
+    col = collector.Collector.__new__(collector.Collector)
+    col.async_, col._result, col._in_flight = True, None, True  # a chunk was started
+    ours, worker = mp.Pipe()
+
+    class Interrupted:
+        def __init__(self, conn):
+            self.conn, self.calls = conn, 0
+
+        def recv(self):
+            self.calls += 1
+            if self.calls == 1:
+                raise KeyboardInterrupt
+            return self.conn.recv()
+
+        def send(self, msg):
+            self.conn.send(msg)
+
+    col.conn = Interrupted(ours)
+    worker.send(("ok", {"obs": np.zeros((3, 1, 16)), "episodes": []}))
+    with pytest.raises(KeyboardInterrupt):
+        col.wait()
+    with pytest.raises(RuntimeError, match="'get_state' while a chunk is being collected"):
+        col.get_state()
+    assert len(col.wait()["obs"]) == 3  # the chunk, taken as the chunk
+    worker.send(("ok", {"task_random": 1, "noise": 2}))
+    assert col.get_state() == {"task_random": 1, "noise": 2}

@@ -306,10 +306,16 @@ class Collector:
     def wait(self) -> dict:
         if not self._in_flight:
             raise RuntimeError("collector: wait() with no chunk started")
-        self._in_flight = False
         if self.async_:
-            return self._recv()
-        res, self._result = self._result, None
+            try:
+                res = self._recv()
+            except RuntimeError:  # the worker failed or is gone: nothing is out any more
+                self._in_flight = False
+                raise
+            # (interrupted in recv, the chunk may still come: the guard stays up)
+        else:
+            res, self._result = self._result, None
+        self._in_flight = False
         return res
 
     def get_state(self) -> dict:

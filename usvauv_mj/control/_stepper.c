@@ -20,8 +20,9 @@
  * them, so the state comes out bit for bit the same. The first stepper_step in flight saves
  * mjcb_time and clears it, the last one out restores it (a counter under a mutex, so that
  * concurrent steps in several threads leave it as they found it), unless someone set it
- * meanwhile. The cost: mjData.timer does not count the native steps, and a mujoco.mj_step in
- * another thread while a native step runs records garbage timings (never physics).
+ * meanwhile; a process forked meanwhile starts with the timer restored (pthread_atfork). The
+ * cost: mjData.timer does not count the native steps, and a mujoco.mj_step in another thread
+ * while a native step runs records garbage timings (never physics).
  *
  * Nothing is linked: the addresses of mj_step, of MuJoCo's two (exported, private)
  * log-handler accessors and of the mjcb_time global are handed in by stepper_init, read by
@@ -54,13 +55,28 @@ static _Thread_local jmp_buf t_jmp;
 static _Thread_local mjfLogHandler t_forward = NULL;
 static _Thread_local char t_msg[1200];
 
+/* fork: the lock is held across it (no child copies a half-changed count), and the child,
+ * which has none of the parent's other threads, starts with no step in flight and the
+ * timer as it was before the steps that were in flight in the parent. */
+static void fork_prepare(void) { pthread_mutex_lock(&g_time_lock); }
+static void fork_parent(void) { pthread_mutex_unlock(&g_time_lock); }
+static void fork_child(void) {
+  if (g_time_users > 0 && g_time && *g_time == NULL) *g_time = g_time_saved;
+  g_time_users = 0;
+  pthread_mutex_init(&g_time_lock, NULL);
+}
+
 /* 1: the four addresses are set (none may be NULL). */
 int stepper_init(void* step, void* set_tls, void* get_global, void* time_global) {
+  static int fork_handlers = 0;
   if (!step || !set_tls || !get_global || !time_global) return 0;
   g_step = (step_fn)step;
   g_set_tls = (set_tls_fn)set_tls;
   g_get_global = (get_global_fn)get_global;
   g_time = (mjfTime*)time_global;
+  if (!fork_handlers && pthread_atfork(fork_prepare, fork_parent, fork_child) == 0) {
+    fork_handlers = 1;
+  }
   return 1;
 }
 

@@ -220,7 +220,7 @@ def _passive_fn():
 _PASSIVE_ADDRESS: list[int] = []
 # the last callback object examined and the answer (a strong reference: while it is held
 # no other object can take its identity); the bindings hand back the object they were given
-_LAST_CHECKED: list = [None, False]
+_LAST_CHECKED: list = [(None, False)]  # one tuple, replaced whole (threads read it as a pair)
 
 
 def callback_is_ours() -> bool:
@@ -228,15 +228,15 @@ def callback_is_ours() -> bool:
     before every control step: the object the bindings return is compared by identity with
     the last one examined, and examined only when it is another)."""
     cb = mujoco.get_mjcb_passive()
-    last = _LAST_CHECKED
-    if cb is last[0] and cb is not None:
-        return last[1]
+    seen, answer = _LAST_CHECKED[0]
+    if cb is seen and cb is not None:
+        return answer
     if not isinstance(cb, ctypes._CFuncPtr):
         return False
     if not _PASSIVE_ADDRESS:
         _PASSIVE_ADDRESS.append(ctypes.cast(_passive_fn(), ctypes.c_void_p).value)
     ours = ctypes.cast(cb, ctypes.c_void_p).value == _PASSIVE_ADDRESS[0]
-    last[0], last[1] = cb, ours
+    _LAST_CHECKED[0] = (cb, ours)
     return ours
 
 
@@ -405,6 +405,7 @@ class Hydrodynamics:
         self._cmodel.n_bodies = len(self.vehicles)
         self._cmodel.bodies = ctypes.cast(self._bodies, ctypes.POINTER(_CBody))
         self._cocean = _COcean()
+        self._cocean_next = _COcean()  # set_ocean's scratch struct
         self._cmodel.ocean = ctypes.pointer(self._cocean)
         self.set_ocean(ocean or OceanSnapshot())
         lib = kernel_library()
@@ -445,8 +446,12 @@ class Hydrodynamics:
         """Hands the kernel the water of the next control interval (call between steps)."""
         if not isinstance(snapshot, OceanSnapshot):
             raise ValueError(f"expected an OceanSnapshot, got {type(snapshot).__name__}")
+        # every field into a scratch struct first: a snapshot that fails to convert leaves the
+        # kernel's struct and the snapshot it points into as they were
+        snapshot.to_c(self._cocean_next)
+        ctypes.memmove(ctypes.byref(self._cocean), ctypes.byref(self._cocean_next),
+                       ctypes.sizeof(_COcean))
         self.ocean = snapshot  # keeps the arrays alive while the kernel points into them
-        snapshot.to_c(self._cocean)  # every field, in place (the kernel runs between steps)
 
     def apply(self, data: mujoco.MjData) -> None:
         """Adds this model's hydrodynamic forces to ``data.qfrc_passive`` (no callback)."""

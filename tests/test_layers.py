@@ -96,7 +96,8 @@ def test_the_task_loads_without_any_application():
 
 #: What a code folder may hold besides Python: the C kernels, the shipped actors and their
 #: manifest, the Foxglove layout, the training recipes and the training scripts' README.
-CODE_FOLDER_DATA = ("usvauv_mj/hydro/*.c", "usvauv_mj/control/*.c", "usvauv_mj/assets/*",
+CODE_FOLDER_DATA = ("usvauv_mj/hydro/*.c", "usvauv_mj/control/*.c", "usvauv_mj/suite/*.c",
+                    "usvauv_mj/assets/*",
                     "usvauv_mj/rendering/foxglove_layout.json", "training/config/*.json",
                     "training/README.md")
 

@@ -315,8 +315,9 @@ def test_report_from_a_clone_rebuilds_the_committed_tables_byte_for_byte(tmp_pat
 
 
 def test_fig7_draws_error_bars_only_where_n_exceeds_one_and_names_its_seeds(monkeypatch):
-    """Table IV with N = 4 on one seed of three: no zero-width bar at N = 4, its n written on
-    its bar, and a footer that names each row's seeds instead of claiming 0, 1, 2 for all."""
+    """Table IV with N = 4 on one seed of three: no zero-width bar at N = 4, its n written
+    under its tick, one figure legend that names what is drawn, and a footer that names each
+    row's seeds instead of claiming 0, 1, 2 for all."""
     from matplotlib.container import ErrorbarContainer
 
     from usvauv_mj.apps.experiments import figures, report
@@ -340,10 +341,15 @@ def test_fig7_draws_error_bars_only_where_n_exceeds_one_and_names_its_seeds(monk
         xs = sorted({round(float(x), 6) for seg in bars.lines[2][0].get_segments()
                      for x, _ in seg})
         assert xs == [1.0, 2.0, 3.0], ax.get_title()  # none at N = 4 (n = 1)
-        notes = [t.get_text() for t in ax.texts]
-        assert notes == ["n=3", "n=3", "n=3", "n=1"]
+        ticks = [t.get_text() for t in ax.get_xticklabels()]
+        assert ticks == ["1\nn=3", "2\nn=3", "3\nn=3", "4\nn=1"]
+        assert not ax.texts  # no note on a bar, where an error bar or a mark would cross it
         labels = ax.get_legend_handles_labels()[1]
         assert labels == ["greedy (the same episodes)", "trained (mean over seeds)"]
+        assert ax.get_legend() is None  # one legend for the figure, over no panel's data
+    (legend,) = fig.legends
+    assert [t.get_text() for t in legend.get_texts()] == [
+        "trained (mean over seeds)", "greedy (the same episodes)"]
     assert report._seeds_text(rows[:3], (0, 1, 2)) == "seeds 0, 1, 2"
 
 

@@ -168,32 +168,45 @@ def _sweep(spec, rows, trials, budget, seeds, guard, tag):
 
 
 def _bars(spec, rows, trials, budget, seeds, guard, tag):
-    """Fig. 7: ARPT, SDR, EC, SSN against N (bars, mean ± std over seeds)."""
+    """Fig. 7: ARPT, SDR, EC, SSN against N (bars, mean ± std over seeds).
+
+    Each N's tick says its n, so no note sits on a bar's error bar or a baseline's mark, and
+    one legend for the four panels stands beside them, where it covers no data.
+    """
     plt = _plt()
-    fig, axes = plt.subplots(2, 2, figsize=(10, 7.5), constrained_layout=True)
+    fig, axes = plt.subplots(2, 2, figsize=(11.5, 7.8), constrained_layout=True)
     for ax, col, letter in zip(axes.flat, ("ARPT", "SDR (Mbps)", "EC (W)", "SSN"), "abcd",
                                strict=True):
         x, mu, sd, n = _series(rows, col)
         if x.size:
             ax.bar(x, mu, color="tab:blue", alpha=0.8, label="trained (mean over seeds)")
             _error_bars(ax, x, mu, sd, n)
-            for xi, yi, ni in zip(x, mu, n, strict=True):
-                ax.annotate(f"n={ni}", (xi, yi), ha="center", va="bottom" if yi >= 0 else "top",
-                            textcoords="offset points", xytext=(0, 3 if yi >= 0 else -3),
-                            fontsize=8)
-        for b, marker, color in (("greedy", "_", "k"), ("random", "x", "tab:red")):
+        # greedy a diamond: a bar-like "_" mark reads as an error bar's cap
+        for b, marker, color in (("greedy", "D", "k"), ("random", "x", "tab:red")):
             bx = [r.x for r in rows if b in r.baselines and col in r.baselines[b][0]]
             by = [r.baselines[b][0][col] for r in rows
                   if b in r.baselines and col in r.baselines[b][0]]
             if bx:
-                ax.scatter(bx, by, marker=marker, s=220 if marker == "_" else 50, color=color,
+                ax.scatter(bx, by, marker=marker, s=40 if marker == "D" else 50, color=color,
                            linewidths=2, zorder=3, label=f"{b} (the same episodes)")
-        ax.margins(y=0.12)
-        if ax.get_legend_handles_labels()[0]:
-            ax.legend(fontsize=7)
-        ax.set(xlabel=spec.x_label, ylabel=col, title=f"({letter}) {col}", xticks=[1, 2, 3, 4])
+        ax.margins(y=0.08)
+        ticks = sorted({int(r.x) for r in rows} | {int(v) for v in x})
+        count = {int(xi): int(ni) for xi, ni in zip(x, n, strict=True)}
+        ax.set_xticks(ticks, [f"{t}\nn={count.get(t, 0)}" for t in ticks])
+        if ticks:
+            ax.set_xlim(ticks[0] - 0.6, ticks[-1] + 0.6)
+        ax.set(xlabel=spec.x_label, ylabel=col, title=f"({letter}) {col}")
         ax.grid(alpha=0.3, axis="y")
-    fig.suptitle(f"{spec.title}; error bars ± std over seeds where n > 1")
+    handles: dict = {}
+    for ax in axes.flat:
+        for h, lab in zip(*ax.get_legend_handles_labels(), strict=True):
+            handles.setdefault(lab, h)
+    fig.suptitle("\n".join([*textwrap.wrap(spec.title, 110), "error bars ± std over seeds "
+                             "where n > 1; under each N its n of training seeds"]))
+    if handles:
+        order = sorted(handles, key=lambda lab: ("trained" not in lab, lab))
+        fig.legend([handles[lab] for lab in order], order, loc="outside right center",
+                   fontsize=8)
     return [_save(guard, "fig7_team_size.png", fig, tag)]
 
 

@@ -353,6 +353,42 @@ def test_fig7_draws_error_bars_only_where_n_exceeds_one_and_names_its_seeds(monk
     assert report._seeds_text(rows[:3], (0, 1, 2)) == "seeds 0, 1, 2"
 
 
+def test_fig4_says_which_conditions_no_panel_draws_yet(monkeypatch, tmp_path):
+    """Table III with only TD3 (ESC) recorded: the ideal-sea panels are not left blank but
+    say which conditions have no record yet, and the extreme-sea legend names the missing
+    ones beside the one it draws."""
+    from dataclasses import replace
+    from types import SimpleNamespace
+
+    from usvauv_mj.apps.experiments import figures
+
+    spec, budget = experiments.get_spec("table3"), experiments.parse_budget("smoke")
+    (td3,) = [c for c in spec.conditions if c.label == "TD3 (ESC)"]
+    trials = []
+    for s in (0, 1):
+        d = tmp_path / f"s{s}"
+        d.mkdir()
+        (d / "train.csv").write_text("episode,SDR_Mbps,EC_W,ARPT\n" + "".join(
+            f"{e},{0.1 * e + s},{500 + e},{-1 - s}\n" for e in range(30)))
+        trials.append(SimpleNamespace(key=replace(td3.trial, seed=s).key(budget),
+                                      record_dir=d, recorded=True))
+    drawn = []
+    monkeypatch.setattr(figures, "_save", lambda guard, name, fig, tag: drawn.append(fig))
+    figures._curves(spec, [], trials, budget, (0, 1), None, "tag")
+    (fig,) = drawn
+    ideal, extreme = fig.axes[:3], fig.axes[3:]
+    for ax in ideal:
+        assert not ax.get_lines()
+        (note,) = [t.get_text() for t in ax.texts]
+        assert note.startswith("no trial recorded yet:")
+        assert all(lab in note for lab in ("TD3 (ISC)", "DDPG (ISC)", "SAC (ISC)")), note
+    for ax in extreme:
+        assert len(ax.get_lines()) == 1 and not ax.texts
+    legend = extreme[0].get_legend()
+    assert [t.get_text() for t in legend.get_texts()] == ["TD3 (ESC) (n=2)"]
+    assert legend.get_title().get_text() == "n=0 (not recorded yet): DDPG (ESC), SAC (ESC)"
+
+
 def test_each_budget_writes_to_its_own_folder():
     table4, fig9 = experiments.get_spec("table4"), experiments.get_spec("fig9")
     parse = experiments.parse_budget

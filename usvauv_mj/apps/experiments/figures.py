@@ -80,6 +80,7 @@ def _curves(spec, rows, trials, budget, seeds, guard, tag):
     grid = plt.subplots(len(seas), 3, figsize=(15, 3.8 * len(seas)), constrained_layout=True,
                         squeeze=False)
     fig, all_axes = grid
+    untrained: dict[str, list[str]] = {sea: [] for sea in seas}
     for cond in spec.conditions:
         axes = all_axes[seas.index(cond.trial.sea)]
         curves = []
@@ -89,6 +90,7 @@ def _curves(spec, rows, trials, budget, seeds, guard, tag):
             if c is not None:
                 curves.append(c)
         if not curves:
+            untrained[cond.trial.sea].append(cond.label)
             continue
         n = min(len(c["episode"]) for c in curves)
         ep = curves[0]["episode"][:n]
@@ -103,11 +105,18 @@ def _curves(spec, rows, trials, budget, seeds, guard, tag):
                 ax.fill_between(ep, mu - sd, mu + sd, color=line.get_color(), alpha=0.2)
             ax.set(xlabel="episode", ylabel=label)
     for i, sea in enumerate(seas):
+        missing = ", ".join(untrained[sea])
         for ax, t in zip(all_axes[i], "abc", strict=True):
             ax.set_title(f"({t}) {sea} sea")
             ax.grid(alpha=0.3)
+            if not ax.get_lines():  # an empty panel says why it is empty
+                ax.set(xticks=[], yticks=[])
+                ax.text(0.5, 0.5, "\n".join(["no trial recorded yet:",
+                                              *textwrap.wrap(missing, 50)]),
+                        transform=ax.transAxes, ha="center", va="center", color="0.35")
         if all_axes[i, 0].get_legend_handles_labels()[0]:
-            all_axes[i, 0].legend(fontsize=8)
+            all_axes[i, 0].legend(fontsize=8, title_fontsize=8,
+                                  title=f"n=0 (not recorded yet): {missing}" if missing else None)
     fig.suptitle("Training curves, 25-episode moving average, mean over seeds (band: ± std "
                  "where n > 1)")
     return [_save(guard, "fig4_curves.png", fig, tag)]

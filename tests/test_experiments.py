@@ -697,6 +697,10 @@ def test_evaluation_only_artefact_on_paired_seeds_from_records(tmp_path, monkeyp
         assert ax.collections and len(ax.collections[0].get_offsets()) == 30  # the nodes
     legend = fig.axes[0].get_legend_handles_labels()[1]
     assert {"AUV 0", "AUV 1", "USV", "sensor node", "start of the window"} <= set(legend)
+    # one legend beside the windows, none inside one, where it would hide nodes or tracks
+    assert all(ax.get_legend() is None for ax in fig.axes)
+    (fig_legend,) = fig.legends
+    assert set(legend) <= {t.get_text() for t in fig_legend.get_texts()}
     # an actor that cannot serve a row's N is refused before anything runs
     from usvauv_mj.policies.manifest import SHIPPED_TD3_N2_EXTREME_FIM as n2_only
 

@@ -55,6 +55,21 @@ def _write_table(guard, stem: str, head: str, rows: list[dict]) -> list[Path]:
             guard.write_text(f"{stem}.csv", csv_text(rows))]
 
 
+def _figure_legend(fig, axes, first: str | None = None) -> None:
+    """One legend for all of ``axes``, beside them (it covers no panel's data): each label
+    once, in the order first drawn, ``first``'s labels (a substring) ahead."""
+    handles: dict = {}
+    for ax in axes:
+        for h, lab in zip(*ax.get_legend_handles_labels(), strict=True):
+            handles.setdefault(lab, h)
+    if handles:
+        order = list(handles)
+        if first is not None:
+            order.sort(key=lambda lab: first not in lab)
+        fig.legend([handles[lab] for lab in order], order, loc="outside right center",
+                   fontsize=8)
+
+
 def _train_curves(trial) -> dict | None:
     if trial.record_dir is None or not trial.recorded:
         return None
@@ -206,16 +221,9 @@ def _bars(spec, rows, trials, budget, seeds, guard, tag):
             ax.set_xlim(ticks[0] - 0.6, ticks[-1] + 0.6)
         ax.set(xlabel=spec.x_label, ylabel=col, title=f"({letter}) {col}")
         ax.grid(alpha=0.3, axis="y")
-    handles: dict = {}
-    for ax in axes.flat:
-        for h, lab in zip(*ax.get_legend_handles_labels(), strict=True):
-            handles.setdefault(lab, h)
     fig.suptitle("\n".join([*textwrap.wrap(spec.title, 110), "error bars ± std over seeds "
                              "where n > 1; under each N its n of training seeds"]))
-    if handles:
-        order = sorted(handles, key=lambda lab: ("trained" not in lab, lab))
-        fig.legend([handles[lab] for lab in order], order, loc="outside right center",
-                   fontsize=8)
+    _figure_legend(fig, axes.flat, first="trained")
     return [_save(guard, "fig7_team_size.png", fig, tag)]
 
 
@@ -406,11 +414,11 @@ def _trajectories_eval(spec, rows, plans, budget, guard, tag):
             ax.add_patch(plt.Rectangle((x0, y0), x1 - x0, y1 - y0, fill=False, ls=":",
                                        color="0.4"))
             ax.grid(alpha=0.3)
-        axes[0].legend(fontsize=7, loc="best")
+        _figure_legend(fig, axes)
         end = "the whole episode" if n_steps == budget.steps else \
             f"the episode, which ended early after {n_steps} s"
-        fig.suptitle(f"{spec.title}; {end}, held-out seed {int(z['seed'])}; "
-                     f"{plans[0].actor_label}", fontsize=10)
+        fig.suptitle(textwrap.fill(f"{spec.title}; {end}, held-out seed {int(z['seed'])}; "
+                                   f"{plans[0].actor_label}", 150), fontsize=10)
     else:
         for ax in axes:
             ax.text(0.5, 0.5, "not evaluated yet", ha="center", va="center",
@@ -484,6 +492,7 @@ def _positioning_bars_eval(spec, rows, plans, budget, guard, tag):
     fig, (ax, ax_t, ax_d) = plt.subplots(1, 3, figsize=(18, 4.8), constrained_layout=True,
                                          gridspec_kw={"width_ratios": (1, 1.4, 1.4)})
     col = "positioning error (m)"
+    counts: dict[int, int] = {}  # written under each tick, where no error bar crosses it
     for i, r in enumerate(rows):
         vals = np.asarray([v[col] for v in r.values if col in v], float)
         vals = vals[np.isfinite(vals)]
@@ -491,12 +500,12 @@ def _positioning_bars_eval(spec, rows, plans, budget, guard, tag):
         if n == 0:
             continue
         ax.bar(i, m, 0.6, color="tab:blue", alpha=0.8)
-        ax.annotate(f"n={n}", (i, m), ha="center", va="bottom", textcoords="offset points",
-                    xytext=(0, 3), fontsize=8)
+        counts[i] = n
         if n > 1:
             _, lo, hi, _ = mean_ci(vals)
             ax.errorbar(i, m, yerr=[[m - lo], [hi - m]], fmt="none", ecolor="k", capsize=5)
-    ax.set_xticks(range(len(rows)), [r.label for r in rows])
+    ax.set_xticks(range(len(rows)), [f"{r.label}\nn={counts.get(i, 0)}"
+                                     for i, r in enumerate(rows)])
     ax.set(xlabel="nit", ylabel="EKF horizontal positioning error (m)",
            title="(a) mean of the per-episode errors, 95 % CI (t) where n > 1")
     ax.title.set_fontsize(9)

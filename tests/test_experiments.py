@@ -532,6 +532,30 @@ def test_evaluations_go_before_the_next_trainings(tmp_path, monkeypatch):
     assert "nothing to run" in lines[-1]
 
 
+def test_a_grid_runs_seed_major_and_resumes_a_part_trained_trial_first(tmp_path, monkeypatch):
+    """Plan order is every row's first seed before any row's second (a grid cut short has
+    each row at n >= 1); a trial an interruption left part-trained goes before fresh ones."""
+    from usvauv_mj.apps.experiments import ray_grid as grid
+    from usvauv_mj.apps.experiments import tasks
+
+    budget = experiments.parse_budget("10")
+    trials = grid.plan_trials(experiments.resolve("table3"), budget, (0, 1, 2),
+                              tmp_path / "trials", tmp_path / "records")
+    assert [t.spec.seed for t in trials] == [0] * 6 + [1] * 6 + [2] * 6
+    assert len({t.condition.label for t in trials[:6]}) == 6  # each of Table III's rows
+    fake = _FakeRay(cpus=2)
+    monkeypatch.setattr(grid, "_init_ray", lambda address, num_cpus: fake)
+    monkeypatch.setattr(tasks, "train_trial", _fake_train)
+    monkeypatch.setattr(tasks, "evaluate_trial", _fake_evaluate)
+    part = trials[7]  # seed 1 of the second row: 3 of its 10 episodes logged, then cut off
+    part.run_dir.mkdir(parents=True)
+    (part.run_dir / "train.csv").write_text("episode,frames\n1,10\n2,20\n3,30\n")
+    res = grid.run_grid("table3", trials[:9], write=lambda _: None)
+    assert not res.failures
+    order = [Path(args[1]).name for fn, args in fake.log if fn == "_fake_train"]
+    assert order == [part.run_dir.name] + [t.run_dir.name for t in trials[:9] if t is not part]
+
+
 def _fake_train(algorithm, run_dir, new_argv, budget_argv, identity):
     """A training that writes what a finished run leaves (the actor: 150 KB at N = 1, over the
     record's limit beyond)."""

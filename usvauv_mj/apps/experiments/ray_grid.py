@@ -325,6 +325,9 @@ class _GridRun:
             self.to_train.append(t)
             self.share_left[t.key] = 1.0 - min(episodes_logged(t.run_dir), budget.episodes) / \
                 budget.episodes
+        # a trial that an interruption left part-trained resumes before a fresh one starts
+        # (then plan order): its checkpoint is work already paid for
+        self.to_train.sort(key=lambda t: self.share_left[t.key] >= 1.0)
 
     def submit_evaluation(self, t: Trial) -> None:
         if t.evaluated:

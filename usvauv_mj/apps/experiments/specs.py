@@ -480,7 +480,10 @@ class ExperimentSpec:
         return "training" if self.conditions else "evaluation" if self.evaluations else "none"
 
     def trials(self, seeds: tuple[int, ...]) -> list[tuple[Condition, TrialSpec]]:
-        return [(c, replace(c.trial, seed=s)) for c in self.conditions for s in seeds]
+        """Every (condition, trial) pair, seed-major: each condition's first seed before any
+        condition's second, so a grid cut short (a session's end) has every row at n >= 1
+        rather than some rows complete and the rest empty."""
+        return [(c, replace(c.trial, seed=s)) for s in seeds for c in self.conditions]
 
 
 # -- the paper's numbers (paper.tex, Tables III-VI) --------------------------------------------

@@ -389,6 +389,42 @@ def test_fig4_says_which_conditions_no_panel_draws_yet(monkeypatch, tmp_path):
     assert legend.get_title().get_text() == "n=0 (not recorded yet): DDPG (ESC), SAC (ESC)"
 
 
+def test_the_report_says_how_failed_episodes_ended(tmp_path):
+    """From the records: each row's failed episodes over its seeds with their causes (the
+    AUVs they name left out) and the step they ended at; a baseline once, not per seed; a
+    row with no failure is left out."""
+    from dataclasses import replace
+    from types import SimpleNamespace
+
+    from usvauv_mj.apps.experiments import report
+
+    spec, budget = experiments.get_spec("table4"), experiments.parse_budget("smoke")
+    head = "policy,seed,steps,failure\n"
+    eps = {(2, 0): "TD3,1,300,AUV(s) [1] left the area by > 50 m\nTD3,2,1000,\n"
+                   "greedy,1,1000,\nrandom,1,400,AUV(s) [0] left the water\n",
+           (2, 1): "TD3,1,100,AUV(s) [0] left the area by > 50 m\n"
+                   'TD3,2,200,"AUV(s) [0, 1] left the area by > 50 m"\n'
+                   "greedy,1,1000,\nrandom,1,400,AUV(s) [0] left the water\n",
+           (1, 0): "TD3,1,1000,\ngreedy,1,1000,\nrandom,1,1000,\n"}
+    trials = []
+    for (n, seed), text in eps.items():
+        (cond,) = [c for c in spec.conditions if c.x == n]
+        d = tmp_path / f"n{n}s{seed}"
+        d.mkdir()
+        (d / "episodes.csv").write_text(head + text)
+        trials.append(SimpleNamespace(key=replace(cond.trial, seed=seed).key(budget),
+                                      record_dir=d, recorded=True, budget=budget))
+    cells = report.failure_cells(spec, trials, (0, 1))
+    assert cells == [
+        {"policy": "N=2", "failed / episodes": "3/4",
+         "how they ended": "left the area by > 50 m (3)",
+         "steps at the end, median [min, max]": "200 [100, 300]"},
+        {"policy": "random (N=2)", "failed / episodes": "1/1",
+         "how they ended": "left the water (1)",
+         "steps at the end, median [min, max]": "400 [400, 400]"}]
+    assert report._cause("simulation diverged: NaN in qacc") == "simulation diverged: NaN in qacc"
+
+
 def test_each_budget_writes_to_its_own_folder():
     table4, fig9 = experiments.get_spec("table4"), experiments.get_spec("fig9")
     parse = experiments.parse_budget

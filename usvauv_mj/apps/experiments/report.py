@@ -22,6 +22,8 @@ from __future__ import annotations
 
 import json
 import math
+import re
+from collections import Counter
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 
@@ -39,7 +41,7 @@ from usvauv_mj.apps.experiments.specs import (
 from usvauv_mj.stats import format_ci, format_diff, mean_std, paired_difference
 
 __all__ = ["METRICS", "seed_values", "baseline_values", "aggregate", "paired", "write_report",
-           "write_eval_report", "eval_rows", "Row"]
+           "write_eval_report", "eval_rows", "Row", "failure_cells"]
 
 METRICS = (  # (column, episodes.csv field, format, higher is better)
     ("SDR (Mbps)", "SDR_Mbps", ".2f", True),
@@ -147,6 +149,50 @@ def aggregate(spec: ExperimentSpec, trials: list, seeds: tuple[int, ...]) -> lis
     return rows
 
 
+def _cause(failure: str) -> str:
+    """A failure without the AUVs it names: ``AUV(s) [1] left the area by > 50 m`` ->
+    ``left the area by > 50 m`` (the causes are counted over AUVs and episodes)."""
+    return re.sub(r"^AUV\(s\) \[[\d, ]*\] ", "", failure.strip())
+
+
+def _failure_row(label: str, episodes: list[dict]) -> dict | None:
+    failed = [e for e in episodes if e.get("failure")]
+    if not failed:
+        return None
+    steps = np.asarray([float(e["steps"]) for e in failed])
+    causes = Counter(_cause(e["failure"]) for e in failed)
+    return {"policy": label, "failed / episodes": f"{len(failed)}/{len(episodes)}",
+            "how they ended": "; ".join(f"{c} ({k})" for c, k in
+                                        sorted(causes.items(), key=lambda x: (-x[1], x[0]))),
+            "steps at the end, median [min, max]":
+                f"{np.median(steps):g} [{steps.min():g}, {steps.max():g}]"}
+
+
+def failure_cells(spec: ExperimentSpec, trials: list, seeds: tuple[int, ...]) -> list[dict]:
+    """How each row's failed evaluation episodes ended, from the records: over the episodes
+    of all its recorded seeds (a baseline: its episodes, the same for every seed), the
+    failed count, each cause with its count and the step at which they ended (median, range).
+    Rows without a failed episode are left out."""
+    by_key = {t.key: t for t in trials}
+    own, base = [], []
+    for cond in spec.conditions:
+        eps, first = [], None
+        for s in seeds:
+            t = by_key.get(replace(cond.trial, seed=s).key(trials[0].budget)) if trials else None
+            rows = _record_rows(t)
+            if rows is None or not [r for r in rows if r.get("policy") not in BASELINES]:
+                continue
+            eps += [r for r in rows if r.get("policy") not in BASELINES]
+            first = first or rows
+        if (r := _failure_row(cond.label, eps)) is not None:
+            own.append(r)
+        for b in BASELINES:
+            if first and (r := _failure_row(f"{b} ({cond.label})", [
+                    e for e in first if e.get("policy") == b])) is not None:
+                base.append(r)
+    return own + base
+
+
 def row_cells(row: Row, n_label: str = "n") -> dict:
     """The Markdown/CSV cells of one row."""
     cells = {"policy": row.label, n_label: len(row.values)}
@@ -252,6 +298,11 @@ def write_report(spec: ExperimentSpec, trials: list, budget: Budget,
             text += ["", "The scripted baselines on the same evaluation episodes (each row "
                      "the mean over its episodes; the same for every training seed):", "",
                      markdown_table(base_cells)]
+        fails = failure_cells(spec, trials, seeds)
+        if fails:
+            text += ["", "How the failed episodes ended (an episode ends early when an AUV "
+                     "leaves the water or the area by > 50 m, or the simulation diverges; "
+                     "each cause with its count of episodes):", "", markdown_table(fails)]
         paper = [dict(policy=r.label, **r.paper) for r in rows if r.paper]
         if paper:
             text += ["", f"The paper's numbers ({spec.paper_ref}; its kinematic 2-D toolkit, "

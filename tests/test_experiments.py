@@ -788,6 +788,21 @@ def test_cli_lists_the_artefacts_and_refuses_bad_options(tmp_path):
     for name in ("table3", "table4", "shared", "table5", "table6", "fig8", "fig10"):
         h, m, sec = map(int, lines[name][6].split(":"))
         assert h * 3600 + m * 60 + sec > 0, name
+        assert lines[name][7:9] == ["0", lines[name][6]], name  # no records here: all left
+    # against the committed records: Table IV's 12 paper-budget trials and Table V's 7 rows
+    # are recorded (a run would skip them), so nothing of them is left to pay for
+    r = _cli("experiment", "--list", "--records", str(ROOT / "results" / "records"),
+             cwd=tmp_path)
+    assert r.returncode == 0, r.stderr
+    lines = {ln.split()[0]: ln.split() for ln in r.stdout.splitlines()[4:] if ln.strip()
+             and not ln.startswith("cost")}
+    assert lines["table4"][7:9] == ["12", "0:00:00"]
+    assert lines["table5"][7:9] == ["7", "0:00:00"]
+    def secs(hms):
+        h, m, sec = map(int, hms.split(":"))
+        return h * 3600 + m * 60 + sec
+
+    assert int(lines["table3"][7]) >= 3 and secs(lines["table3"][8]) < secs(lines["table3"][6])
     for argv, msg in ((["nope"], "unknown experiment 'nope'"),
                       (["table3", "--budget", "many"], "--budget 'many'"),
                       (["table3", "--seeds", "1,1"], "--seeds '1,1'"),

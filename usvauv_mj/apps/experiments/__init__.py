@@ -17,6 +17,7 @@ import sys
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from usvauv_mj.apps.experiments import records
 from usvauv_mj.apps.experiments.records import DEFAULT_RECORDS_DIR
 from usvauv_mj.apps.experiments.specs import (
     EVAL_STEPS_PER_S,
@@ -71,19 +72,41 @@ class ExperimentResult:
     wall_s: float = 0.0
 
 
+def _recorded(budget: Budget, seeds: tuple[int, ...], ebudget: EvalBudget,
+              records_dir: str | os.PathLike) -> tuple[frozenset[str], frozenset]:
+    """The trial keys and evaluation rows (of the shipped actors) that ``records_dir``
+    holds a finished record of."""
+    from usvauv_mj.apps.experiments import evaluation
+
+    trials = {t.key(budget): t for s in resolve("all") for _, t in s.trials(seeds)}
+    done = frozenset(k for k, t in trials.items() if records.has_record(
+        records.trial_record_dir(records_dir, budget.tag, t.dirname(budget))))
+    try:
+        plans = evaluation.plan_evaluations(resolve("all"), ebudget, "auto", records_dir)
+    except (OSError, ValueError):  # a shipped actor missing: nothing counts as recorded
+        plans = {}
+    rows = frozenset((p.row.n_auvs, p.row.sea, p.row.planner, p.row.planner_options)
+                     for ps in plans.values() for p in ps if p.recorded)
+    return done, rows
+
+
 def list_specs(budget: Budget, seeds: tuple[int, ...], cpus: int | None = None,
-               eval_episodes: int | None = None) -> str:
-    """The ``--list`` table: every artefact, its grid size and projected cost here."""
+               eval_episodes: int | None = None,
+               records_dir: str | os.PathLike | None = None) -> str:
+    """The ``--list`` table: every artefact, its grid size and projected cost here, how
+    many of its trials (evaluation rows) ``records_dir`` has recorded and the cost of the
+    rest."""
     from usvauv_mj.apps.experiments.ray_grid import _fmt_s
 
     cpus = cpus or os.cpu_count() or 1
     ebudget = eval_budget(budget, eval_episodes)
+    done, done_rows = _recorded(budget, seeds, ebudget, records_dir or DEFAULT_RECORDS_DIR)
     lines = [f"training grids: {budget.describe()}; seeds {', '.join(map(str, seeds))}; "
              f"{cpus} CPUs, {max(1, cpus // budget.cpus_per_trial)} trial(s) at a time",
              f"evaluation-only artefacts: {ebudget.describe()}, one trained actor (the shipped "
              "one for each N, or --policy)",
              "", f"{'name':<8} {'kind':<10} {'trials':>6} {'shared':>6} {'rows':>4} "
-             f"{'episodes':>8} {'cost here':>10}  artefact"]
+             f"{'episodes':>8} {'cost here':>10} {'recorded':>8} {'left':>10}  artefact"]
     specs_all = [s for s in resolve("all")]
     keys = {s.name: {t.key(budget) for _, t in s.trials(seeds)} for s in specs_all}
     rkeys = {s.name: {(r.n_auvs, r.sea, r.planner, r.planner_options) for r in s.evaluations}
@@ -93,6 +116,10 @@ def list_specs(budget: Budget, seeds: tuple[int, ...], cpus: int | None = None,
         n, cost = projected_cost_s(specs, budget, seeds, cpus)
         rows, ecost = projected_eval_cost_s(specs, ebudget, cpus)
         cost += ecost
+        n_left, left = projected_cost_s(specs, budget, seeds, cpus, done)
+        rows_left, eleft = projected_eval_cost_s(specs, ebudget, cpus, done_rows)
+        left += eleft
+        recorded = (n - n_left) + (rows - rows_left)
         if name == "all":
             title, kind, shared = "every artefact (shared trials and rows counted once)", \
                 "", ""
@@ -103,7 +130,8 @@ def list_specs(budget: Budget, seeds: tuple[int, ...], cpus: int | None = None,
                                    if o != name))
             shared = len(mine & others) if mine else ""
         lines.append(f"{name:<8} {kind:<10} {n:>6} {shared!s:>6} {rows:>4} "
-                     f"{rows * ebudget.episodes:>8} {_fmt_s(cost):>10}  {title}")
+                     f"{rows * ebudget.episodes:>8} {_fmt_s(cost):>10} {recorded:>8} "
+                     f"{_fmt_s(left):>10}  {title}")
     lines += ["", f"cost: training at {STEPS_PER_S_LEARNING:.0f} env steps/s while learning "
               "(usvauv-mj bench train, N = 2, as last measured on the 2-core development "
               "machine), evaluation at "
@@ -113,7 +141,9 @@ def list_specs(budget: Budget, seeds: tuple[int, ...], cpus: int | None = None,
               "actor and the greedy and random baselines. A row counts all of its trials (or "
               "evaluation rows); 'shared' of them are another artefact's too, run once for "
               "both and free for the second (all counts each once); 'episodes': evaluation "
-              "episodes of an evaluation-only artefact"]
+              "episodes of an evaluation-only artefact; 'recorded': its trials (evaluation "
+              f"rows) with a finished record in {records_dir or DEFAULT_RECORDS_DIR}, which "
+              "a run skips; 'left': the cost of the others"]
     return "\n".join(lines)
 
 

@@ -672,12 +672,13 @@ def resolve(name: str) -> list[ExperimentSpec]:
 
 
 def projected_cost_s(specs: list[ExperimentSpec], budget: Budget, seeds: tuple[int, ...],
-                     cpus: int) -> tuple[int, float]:
+                     cpus: int, done: frozenset[str] = frozenset()) -> tuple[int, float]:
     """Distinct trials of ``specs`` and their projected wall time on ``cpus`` CPUs of this
     machine (s): training at :data:`STEPS_PER_S_LEARNING`, evaluation (the actor and the
     :data:`BASELINES`) at :data:`EVAL_STEPS_PER_S`, trials ``cpus // cpus_per_trial`` at a
-    time."""
-    trials = {t.key(budget): t for s in specs for _, t in s.trials(seeds)}
+    time; ``done``: trial keys left out (recorded already)."""
+    trials = {t.key(budget): t for s in specs for _, t in s.trials(seeds)
+              if t.key(budget) not in done}
     steps = budget.episodes * budget.steps_per_episode
     eval_steps = budget.eval_episodes * budget.steps_per_episode * (1 + len(BASELINES))
     per_trial = STARTUP_S + steps / STEPS_PER_S_LEARNING
@@ -688,12 +689,13 @@ def projected_cost_s(specs: list[ExperimentSpec], budget: Budget, seeds: tuple[i
 
 
 def projected_eval_cost_s(specs: list[ExperimentSpec], budget: EvalBudget,
-                          cpus: int) -> tuple[int, float]:
+                          cpus: int, done: frozenset = frozenset()) -> tuple[int, float]:
     """Distinct evaluation rows of ``specs`` (rows equal in two artefacts counted once) and
     their projected wall time on ``cpus`` CPUs (s): every episode a 1-CPU task at
-    :data:`EVAL_STEPS_PER_S` (the N = 2 rate, for every N), at its full length."""
+    :data:`EVAL_STEPS_PER_S` (the N = 2 rate, for every N), at its full length; ``done``:
+    rows ``(n_auvs, sea, planner, planner_options)`` left out (recorded already)."""
     rows = {(r.n_auvs, r.sea, r.planner, r.planner_options) for s in specs
-            for r in s.evaluations}
+            for r in s.evaluations} - set(done)
     if not rows:
         return 0, 0.0
     episodes = len(rows) * budget.episodes

@@ -422,7 +422,17 @@ def test_the_report_says_how_failed_episodes_ended(tmp_path):
         {"policy": "random (N=2)", "failed / episodes": "1/1",
          "how they ended": "left the water (1)",
          "steps at the end, median [min, max]": "400 [400, 400]"}]
-    assert report._cause("simulation diverged: NaN in qacc") == "simulation diverged: NaN in qacc"
+    # a divergence names its time and values: the causes still count over episodes
+    assert report._cause("simulation diverged: non-finite state at t = 412.000 s (indices "
+                         "[3 4])") == "simulation diverged"
+    diverged = [{"failure": f"simulation diverged: generalised velocity 61.2 exceeds 50.0 at "
+                            f"t = {t:.3f} s", "steps": str(t)} for t in (97, 120)]
+    assert report._failure_row("X", diverged + [{"failure": "", "steps": "1000"}]) == {
+        "policy": "X", "failed / episodes": "2/3", "how they ended": "simulation diverged (2)",
+        "steps at the end, median [min, max]": "108.5 [97, 120]"}
+    # a record without its steps still reports its failures
+    assert report._failure_row("Y", [{"failure": "AUV(s) [0] left the water", "steps": ""}])[
+        "steps at the end, median [min, max]"] == "–"
 
 
 def test_each_budget_writes_to_its_own_folder():
@@ -569,8 +579,10 @@ def test_evaluations_go_before_the_next_trainings(tmp_path, monkeypatch):
 
 
 def test_a_grid_runs_seed_major_and_resumes_a_part_trained_trial_first(tmp_path, monkeypatch):
-    """Plan order is every row's first seed before any row's second (a grid cut short has
-    each row at n >= 1); a trial an interruption left part-trained goes before fresh ones."""
+    """Plan order is every row's first seed before any row's second, across artefacts too
+    (a grid cut short has each row at n >= 1); a trial an interruption left with a
+    checkpoint goes before fresh ones, one cut off before its first checkpoint (it restarts
+    from scratch) keeps its place."""
     from usvauv_mj.apps.experiments import ray_grid as grid
     from usvauv_mj.apps.experiments import tasks
 
@@ -579,13 +591,21 @@ def test_a_grid_runs_seed_major_and_resumes_a_part_trained_trial_first(tmp_path,
                               tmp_path / "trials", tmp_path / "records")
     assert [t.spec.seed for t in trials] == [0] * 6 + [1] * 6 + [2] * 6
     assert len({t.condition.label for t in trials[:6]}) == 6  # each of Table III's rows
+    every = grid.plan_trials(experiments.resolve("all"), budget, (0, 1, 2), tmp_path / "t",
+                             None)
+    seeds = [t.spec.seed for t in every]
+    assert seeds == sorted(seeds) and len(every) == 54  # all's 18 distinct rows, 3 seeds each
     fake = _FakeRay(cpus=2)
     monkeypatch.setattr(grid, "_init_ray", lambda address, num_cpus: fake)
     monkeypatch.setattr(tasks, "train_trial", _fake_train)
     monkeypatch.setattr(tasks, "evaluate_trial", _fake_evaluate)
-    part = trials[7]  # seed 1 of the second row: 3 of its 10 episodes logged, then cut off
-    part.run_dir.mkdir(parents=True)
-    (part.run_dir / "train.csv").write_text("episode,frames\n1,10\n2,20\n3,30\n")
+    part, early = trials[7], trials[2]  # cut off after a checkpoint; before the first one
+    for t in (part, early):
+        t.run_dir.mkdir(parents=True)
+        (t.run_dir / "train.csv").write_text("episode,frames\n1,10\n2,20\n3,30\n")
+    (part.run_dir / "checkpoints").mkdir()
+    (part.run_dir / "checkpoints" / "last.pt").write_bytes(b"checkpoint")
+    assert (part.state(), early.state()) == ("resumable", "new")
     res = grid.run_grid("table3", trials[:9], write=lambda _: None)
     assert not res.failures
     order = [Path(args[1]).name for fn, args in fake.log if fn == "_fake_train"]
@@ -798,6 +818,15 @@ def test_cli_lists_the_artefacts_and_refuses_bad_options(tmp_path):
              and not ln.startswith("cost")}
     assert lines["table4"][7:9] == ["12", "0:00:00"]
     assert lines["table5"][7:9] == ["7", "0:00:00"]
+    # another actor's rows are not the shipped one's: a run with it would evaluate them
+    other = ROOT / "usvauv_mj" / "assets" / "td3_shared_alpha1_extreme_fim.npz"
+    r = _cli("experiment", "--list", "--records", str(ROOT / "results" / "records"),
+             "--policy", str(other), cwd=tmp_path)
+    assert r.returncode == 0, r.stderr
+    mine = {ln.split()[0]: ln.split() for ln in r.stdout.splitlines()[4:] if ln.strip()
+            and not ln.startswith("cost")}
+    assert int(mine["table5"][7]) < 7 and mine["table5"][8] != "0:00:00"
+    assert mine["table4"][7:9] == ["12", "0:00:00"]  # training grids do not use --policy
     def secs(hms):
         h, m, sec = map(int, hms.split(":"))
         return h * 3600 + m * 60 + sec

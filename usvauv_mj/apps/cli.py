@@ -114,7 +114,8 @@ def _cmd_experiment(args: argparse.Namespace) -> int:
     if args.list or args.name is None:
         if args.name is not None:
             experiments.resolve(args.name)  # an unknown name is still an error
-        print(experiments.list_specs(budget, seeds, args.cpus, args.episodes, args.records))
+        print(experiments.list_specs(budget, seeds, args.cpus, args.episodes, args.records,
+                                     args.policy))
         return 0
     specs = experiments.resolve(args.name)
     common = dict(out=args.out, trials_dir=args.trials_dir, force=args.force,

@@ -17,7 +17,6 @@ import sys
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from usvauv_mj.apps.experiments import records
 from usvauv_mj.apps.experiments.records import DEFAULT_RECORDS_DIR
 from usvauv_mj.apps.experiments.specs import (
     EVAL_STEPS_PER_S,
@@ -73,34 +72,41 @@ class ExperimentResult:
 
 
 def _recorded(budget: Budget, seeds: tuple[int, ...], ebudget: EvalBudget,
-              records_dir: str | os.PathLike) -> tuple[frozenset[str], frozenset]:
-    """The trial keys and evaluation rows (of the shipped actors) that ``records_dir``
-    holds a finished record of."""
+              records_dir: str | os.PathLike, policy: str = "auto"
+              ) -> tuple[frozenset[str], frozenset]:
+    """The trial keys and the evaluation rows (of ``policy``'s actors) that a run would skip:
+    those with a finished record in ``records_dir``, by the run's own test."""
     from usvauv_mj.apps.experiments import evaluation
+    from usvauv_mj.apps.experiments.ray_grid import plan_trials
 
-    trials = {t.key(budget): t for s in resolve("all") for _, t in s.trials(seeds)}
-    done = frozenset(k for k, t in trials.items() if records.has_record(
-        records.trial_record_dir(records_dir, budget.tag, t.dirname(budget))))
-    try:
-        plans = evaluation.plan_evaluations(resolve("all"), ebudget, "auto", records_dir)
-    except (OSError, ValueError):  # a shipped actor missing: nothing counts as recorded
-        plans = {}
-    rows = frozenset((p.row.n_auvs, p.row.sea, p.row.planner, p.row.planner_options)
-                     for ps in plans.values() for p in ps if p.recorded)
-    return done, rows
+    specs = resolve("all")
+    trials = plan_trials(specs, budget, seeds, Path(DEFAULT_TRIALS_DIR), Path(records_dir))
+    done = frozenset(t.key for t in trials if t.recorded)
+    rows = set()
+    for spec in specs:
+        if not spec.evaluations:
+            continue
+        try:  # per artefact: an actor missing for one N leaves the others' rows counted
+            plans = evaluation.plan_evaluations([spec], ebudget, policy, records_dir)
+        except (OSError, ValueError):  # --list shows the cost; a run names the problem
+            continue
+        rows |= {(p.row.n_auvs, p.row.sea, p.row.planner, p.row.planner_options)
+                 for p in plans[spec.name] if p.recorded}
+    return done, frozenset(rows)
 
 
 def list_specs(budget: Budget, seeds: tuple[int, ...], cpus: int | None = None,
                eval_episodes: int | None = None,
-               records_dir: str | os.PathLike | None = None) -> str:
+               records_dir: str | os.PathLike | None = None, policy: str = "auto") -> str:
     """The ``--list`` table: every artefact, its grid size and projected cost here, how
-    many of its trials (evaluation rows) ``records_dir`` has recorded and the cost of the
-    rest."""
+    many of its trials (evaluation rows, of ``policy``'s actors) ``records_dir`` has
+    recorded and the cost of the rest."""
     from usvauv_mj.apps.experiments.ray_grid import _fmt_s
 
     cpus = cpus or os.cpu_count() or 1
     ebudget = eval_budget(budget, eval_episodes)
-    done, done_rows = _recorded(budget, seeds, ebudget, records_dir or DEFAULT_RECORDS_DIR)
+    done, done_rows = _recorded(budget, seeds, ebudget, records_dir or DEFAULT_RECORDS_DIR,
+                                policy)
     lines = [f"training grids: {budget.describe()}; seeds {', '.join(map(str, seeds))}; "
              f"{cpus} CPUs, {max(1, cpus // budget.cpus_per_trial)} trial(s) at a time",
              f"evaluation-only artefacts: {ebudget.describe()}, one trained actor (the shipped "
@@ -143,7 +149,8 @@ def list_specs(budget: Budget, seeds: tuple[int, ...], cpus: int | None = None,
               "both and free for the second (all counts each once); 'episodes': evaluation "
               "episodes of an evaluation-only artefact; 'recorded': its trials (evaluation "
               f"rows) with a finished record in {records_dir or DEFAULT_RECORDS_DIR}, which "
-              "a run skips; 'left': the cost of the others"]
+              "a run skips; 'left': the cost of the others, each as a whole (a trial resumed "
+              "from a checkpoint costs less)"]
     return "\n".join(lines)
 
 

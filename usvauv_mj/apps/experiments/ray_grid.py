@@ -102,8 +102,10 @@ class GridResult:
 
 def plan_trials(specs: list[ExperimentSpec], budget: Budget, seeds: tuple[int, ...],
                 trials_dir: Path, records_dir: Path | None = None) -> list[Trial]:
-    """Every trial of ``specs``, each once (artefacts that share a configuration share it);
-    ``records_dir``: the records tree (None: no records)."""
+    """Every trial of ``specs``, each once (artefacts that share a configuration share it),
+    seed-major across all of them: every row's first seed before any row's second, so a
+    grid cut short has every row of every artefact at n >= 1; ``records_dir``: the records
+    tree (None: no records)."""
     out: dict[str, Trial] = {}
     for spec in specs:
         for cond, t in spec.trials(seeds):
@@ -112,7 +114,7 @@ def plan_trials(specs: list[ExperimentSpec], budget: Budget, seeds: tuple[int, .
                 rec = (records.trial_record_dir(records_dir, budget.tag, t.dirname(budget))
                        if records_dir is not None else None)
                 out[k] = Trial(cond, t, trials_dir / t.dirname(budget), budget, rec)
-    return list(out.values())
+    return sorted(out.values(), key=lambda t: seeds.index(t.spec.seed))  # stable
 
 
 def _fmt_s(s: float) -> str:
@@ -325,9 +327,10 @@ class _GridRun:
             self.to_train.append(t)
             self.share_left[t.key] = 1.0 - min(episodes_logged(t.run_dir), budget.episodes) / \
                 budget.episodes
-        # a trial that an interruption left part-trained resumes before a fresh one starts
-        # (then plan order): its checkpoint is work already paid for
-        self.to_train.sort(key=lambda t: self.share_left[t.key] >= 1.0)
+        # a trial that an interruption left with a checkpoint resumes before a fresh one
+        # starts (then plan order): that is work already paid for (one cut off before its
+        # first checkpoint restarts from scratch, so it keeps its place)
+        self.to_train.sort(key=lambda t: t.state() != "resumable")
 
     def submit_evaluation(self, t: Trial) -> None:
         if t.evaluated:

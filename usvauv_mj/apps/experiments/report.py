@@ -150,22 +150,36 @@ def aggregate(spec: ExperimentSpec, trials: list, seeds: tuple[int, ...]) -> lis
 
 
 def _cause(failure: str) -> str:
-    """A failure without the AUVs it names: ``AUV(s) [1] left the area by > 50 m`` ->
-    ``left the area by > 50 m`` (the causes are counted over AUVs and episodes)."""
-    return re.sub(r"^AUV\(s\) \[[\d, ]*\] ", "", failure.strip())
+    """A failure's cause without the AUVs, times and values it names, so that causes count
+    over episodes: ``AUV(s) [1] left the area by > 50 m`` -> ``left the area by > 50 m``;
+    ``simulation diverged: non-finite state at t = 412.000 s ...`` -> ``simulation
+    diverged``."""
+    text = failure.strip()
+    if text.startswith("simulation diverged"):
+        return "simulation diverged"
+    return re.sub(r"^AUV\(s\) \[[\d, ]*\] ", "", text)
+
+
+def _steps(e: dict) -> float:
+    try:
+        return float(e.get("steps") or "nan")
+    except ValueError:
+        return math.nan
 
 
 def _failure_row(label: str, episodes: list[dict]) -> dict | None:
     failed = [e for e in episodes if e.get("failure")]
     if not failed:
         return None
-    steps = np.asarray([float(e["steps"]) for e in failed])
+    steps = np.asarray([_steps(e) for e in failed])
+    steps = steps[np.isfinite(steps)]
     causes = Counter(_cause(e["failure"]) for e in failed)
     return {"policy": label, "failed / episodes": f"{len(failed)}/{len(episodes)}",
             "how they ended": "; ".join(f"{c} ({k})" for c, k in
                                         sorted(causes.items(), key=lambda x: (-x[1], x[0]))),
             "steps at the end, median [min, max]":
-                f"{np.median(steps):g} [{steps.min():g}, {steps.max():g}]"}
+                f"{np.median(steps):g} [{steps.min():g}, {steps.max():g}]" if steps.size
+                else "–"}
 
 
 def failure_cells(spec: ExperimentSpec, trials: list, seeds: tuple[int, ...]) -> list[dict]:
@@ -176,19 +190,20 @@ def failure_cells(spec: ExperimentSpec, trials: list, seeds: tuple[int, ...]) ->
     by_key = {t.key: t for t in trials}
     own, base = [], []
     for cond in spec.conditions:
-        eps, first = [], None
+        eps, recs = [], []
         for s in seeds:
             t = by_key.get(replace(cond.trial, seed=s).key(trials[0].budget)) if trials else None
             rows = _record_rows(t)
             if rows is None or not [r for r in rows if r.get("policy") not in BASELINES]:
                 continue
             eps += [r for r in rows if r.get("policy") not in BASELINES]
-            first = first or rows
+            recs.append(rows)
         if (r := _failure_row(cond.label, eps)) is not None:
             own.append(r)
-        for b in BASELINES:
-            if first and (r := _failure_row(f"{b} ({cond.label})", [
-                    e for e in first if e.get("policy") == b])) is not None:
+        for b in BASELINES:  # as in the baselines' table: only where every seed played it
+            mine = [[e for e in rows if e.get("policy") == b] for rows in recs]
+            if mine and all(mine) and (r := _failure_row(f"{b} ({cond.label})",
+                                                         mine[0])) is not None:
                 base.append(r)
     return own + base
 

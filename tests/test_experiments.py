@@ -283,7 +283,15 @@ COMMITTED_WITH_MATPLOTLIB = "3.11.2"
     (["experiment", "table4", "--budget", "smoke", "--seeds", "1"],
      "results/table4/budget-smoke"),
     (["experiment", "fig10", "--budget", "smoke"], "results/fig10/eval-2x25"),
-    (["table5"], "results/table5")], ids=["table4-smoke", "fig10-smoke", "table5-alias"])
+    (["table5"], "results/table5"),
+    (["experiment", "table4"], "results/table4"),
+    (["experiment", "shared"], "results/shared"),
+    (["experiment", "table3"], "results/table3"),
+    (["experiment", "table6"], "results/table6"),
+    (["experiment", "fig8"], "results/fig8"),
+    (["experiment", "fig10"], "results/fig10")],
+    ids=["table4-smoke", "fig10-smoke", "table5-alias", "table4", "shared", "table3", "table6",
+         "fig8", "fig10"])
 def test_report_from_a_clone_rebuilds_the_committed_tables_byte_for_byte(tmp_path, argv, out):
     """The committed records (``results/records/``) are all ``--report`` needs: in a copy
     of them and of the committed outputs, as a fresh clone has them (no trial folders, no

@@ -443,6 +443,35 @@ def test_the_report_says_how_failed_episodes_ended(tmp_path):
         "steps at the end, median [min, max]"] == "–"
 
 
+def test_the_report_says_how_often_training_episodes_ended_early(tmp_path):
+    """Per row, the share of training episodes with ``terminated`` in each sixth of the
+    budget, the mean over the recorded seeds; a record of a shorter run has no share in the
+    blocks it did not reach; a row without a record is left out."""
+    from dataclasses import replace
+    from types import SimpleNamespace
+
+    from usvauv_mj.apps.experiments import report
+
+    spec = experiments.get_spec("table4")
+    budget = replace(experiments.parse_budget("smoke"), episodes=12)
+    term = {0: [1] * 6 + [0] * 6, 1: [1, 0] * 6}  # seed 0: learns to stay in; seed 1: not
+    trials = []
+    for seed, flags in [*term.items(), (2, [1, 1, 1])]:
+        (cond,) = [c for c in spec.conditions if c.x == (2 if seed < 2 else 3)]
+        d = tmp_path / f"s{seed}"
+        d.mkdir()
+        (d / "train.csv").write_text("episode,terminated\n" + "".join(
+            f"{i + 1},{f}\n" for i, f in enumerate(flags)))
+        (d / "episodes.csv").write_text("policy,seed\nTD3,1\n")
+        trials.append(SimpleNamespace(key=replace(cond.trial, seed=seed if seed < 2 else 0)
+                                      .key(budget), record_dir=d, recorded=True))
+    cells = report.early_end_cells(spec, trials, budget, (0, 1))
+    heads = [f"episodes {a}–{a + 1}" for a in range(1, 12, 2)]
+    assert cells == [
+        {"policy": "N=2", "n": 2, **dict(zip(heads, ["0.75"] * 3 + ["0.25"] * 3))},
+        {"policy": "N=3", "n": 1, **dict(zip(heads, ["1.00"] + ["–"] * 5))}]
+
+
 def test_each_budget_writes_to_its_own_folder():
     table4, fig9 = experiments.get_spec("table4"), experiments.get_spec("fig9")
     parse = experiments.parse_budget

@@ -41,7 +41,7 @@ from usvauv_mj.apps.experiments.specs import (
 from usvauv_mj.stats import format_ci, format_diff, mean_std, paired_difference
 
 __all__ = ["METRICS", "seed_values", "baseline_values", "aggregate", "paired", "write_report",
-           "write_eval_report", "eval_rows", "Row", "failure_cells"]
+           "write_eval_report", "eval_rows", "Row", "failure_cells", "early_end_cells"]
 
 METRICS = (  # (column, episodes.csv field, format, higher is better)
     ("SDR (Mbps)", "SDR_Mbps", ".2f", True),
@@ -208,6 +208,50 @@ def failure_cells(spec: ExperimentSpec, trials: list, seeds: tuple[int, ...]) ->
     return own + base
 
 
+EARLY_END_BLOCKS = 6
+"""Training episodes are cut into this many equal blocks for :func:`early_end_cells`."""
+
+
+def _train_rows(trial) -> list[dict] | None:
+    if trial is None or trial.record_dir is None or not trial.recorded:
+        return None
+    return read_csv(trial.record_dir / "train.csv") or None
+
+
+def early_end_cells(spec: ExperimentSpec, trials: list, budget: Budget,
+                    seeds: tuple[int, ...]) -> list[dict]:
+    """How often training episodes ended early (an AUV failed) as training went on: per row,
+    the share of episodes with ``terminated`` in each of :data:`EARLY_END_BLOCKS` equal
+    blocks of the budget's episodes, the mean over its recorded seeds (from their
+    ``train.csv``). It tells a policy that learned to stay in the water and the area from
+    one whose episodes kept ending early. Rows without a record are left out."""
+    by_key = {t.key: t for t in trials}
+    n_blocks = max(1, min(EARLY_END_BLOCKS, budget.episodes))
+    edges = np.linspace(0, budget.episodes, n_blocks + 1).round().astype(int)
+    heads = [f"episodes {a + 1}–{b}" if b > a + 1 else f"episode {b}"
+             for a, b in zip(edges[:-1], edges[1:], strict=True)]
+    out = []
+    for cond in spec.conditions:
+        shares = []
+        for s in seeds:
+            t = by_key.get(replace(cond.trial, seed=s).key(budget)) if trials else None
+            rows = _train_rows(t)
+            if rows is None or "terminated" not in rows[0]:
+                continue
+            term = np.asarray([str(r["terminated"]).strip() not in ("", "0", "False")
+                               for r in rows], float)
+            # a block the run did not reach (a record of a shorter run) has no share
+            shares.append([float(term[a:b].mean()) if b <= term.size else math.nan
+                           for a, b in zip(edges[:-1], edges[1:], strict=True)])
+        if shares:
+            cells = {}
+            for h, col in zip(heads, zip(*shares, strict=True), strict=True):
+                got = [v for v in col if math.isfinite(v)]
+                cells[h] = f"{sum(got) / len(got):.2f}" if got else "–"
+            out.append({"policy": cond.label, "n": len(shares), **cells})
+    return out
+
+
 def row_cells(row: Row, n_label: str = "n") -> dict:
     """The Markdown/CSV cells of one row."""
     cells = {"policy": row.label, n_label: len(row.values)}
@@ -313,6 +357,11 @@ def write_report(spec: ExperimentSpec, trials: list, budget: Budget,
             text += ["", "The scripted baselines on the same evaluation episodes (each row "
                      "the mean over its episodes; the same for every training seed):", "",
                      markdown_table(base_cells)]
+        early = early_end_cells(spec, trials, budget, seeds)
+        if early:
+            text += ["", "Training episodes that ended early (an AUV failed), the share per "
+                     "block of the training, mean over the recorded seeds:", "",
+                     markdown_table(early)]
         fails = failure_cells(spec, trials, seeds)
         if fails:
             text += ["", "How the failed episodes ended (an episode ends early when an AUV "

@@ -468,8 +468,8 @@ def test_the_report_says_how_often_training_episodes_ended_early(tmp_path):
     cells = report.early_end_cells(spec, trials, budget, (0, 1))
     heads = [f"episodes {a}–{a + 1}" for a in range(1, 12, 2)]
     assert cells == [
-        {"policy": "N=2", "n": 2, **dict(zip(heads, ["0.75"] * 3 + ["0.25"] * 3))},
-        {"policy": "N=3", "n": 1, **dict(zip(heads, ["1.00"] + ["–"] * 5))}]
+        {"policy": "N=2", "n": 2, **dict(zip(heads, ["0.75"] * 3 + ["0.25"] * 3, strict=True))},
+        {"policy": "N=3", "n": 1, **dict(zip(heads, ["1.00"] + ["–"] * 5, strict=True))}]
 
 
 def test_each_budget_writes_to_its_own_folder():

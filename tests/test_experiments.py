@@ -361,6 +361,31 @@ def test_fig7_draws_error_bars_only_where_n_exceeds_one_and_names_its_seeds(monk
     assert report._seeds_text(rows[:3], (0, 1, 2)) == "seeds 0, 1, 2"
 
 
+def test_fig5_writes_each_weights_n_under_its_tick(monkeypatch):
+    """Figs. 5 and 6: n under each weight's tick (not a note beside the point, where the
+    error bar crosses it), error bars only where n > 1."""
+    from matplotlib.container import ErrorbarContainer
+
+    from usvauv_mj.apps.experiments import figures
+
+    spec = experiments.get_spec("fig5")
+    vals = {"SDR (Mbps)": 1.0, "EC (W)": 500.0, "SSN": 10.0}
+    rows = [Row(c.label, c.x, seeds, [dict(vals) for _ in seeds], {})
+            for c, seeds in zip(spec.conditions, ([0, 1], [0], [0, 1, 2], [0, 1]),
+                                strict=True)]
+    drawn = []
+    monkeypatch.setattr(figures, "_save", lambda guard, name, fig, tag: drawn.append(fig))
+    figures._sweep(spec, rows, [], experiments.parse_budget("10"), (0, 1, 2), None, "tag")
+    (fig,) = drawn
+    for ax in fig.axes:
+        ticks = [t.get_text() for t in ax.get_xticklabels()]
+        assert ticks == [f"{c.x:g}\nn={k}" for c, k in zip(spec.conditions, (2, 1, 3, 2),
+                                                           strict=True)]
+        assert not ax.texts
+        (bars,) = [c for c in ax.containers if isinstance(c, ErrorbarContainer)]
+        assert len(bars.lines[2][0].get_segments()) == 3  # none at the n = 1 weight
+
+
 def test_fig4_says_which_conditions_no_panel_draws_yet(monkeypatch, tmp_path):
     """Table III with only TD3 (ESC) recorded: the ideal-sea panels are not left blank but
     say which conditions have no record yet, and the extreme-sea legend names the missing

@@ -179,15 +179,13 @@ def _sweep(spec, rows, trials, budget, seeds, guard, tag):
         if x.size:
             ax.plot(x, mu, marker="o", label="mean over seeds")
             _error_bars(ax, x, mu, sd, n)
-            for xi, yi, ni in zip(x, mu, n, strict=True):
-                ax.annotate(f"n={ni}", (xi, yi), textcoords="offset points", xytext=(4, 4),
-                            fontsize=7)
         ax.set(xscale="log", xlabel=spec.x_label, ylabel=col, title=f"({letter}) {col}")
         ax.minorticks_off()  # a log axis under a decade labels its minor ticks, overlapping
-        if x.size:
-            ax.set_xticks(x, [f"{v:g}" for v in x])
+        if x.size:  # each weight's n under its tick, where no error bar crosses it
+            ax.set_xticks(x, [f"{v:g}\nn={ni}" for v, ni in zip(x, n, strict=True)])
         ax.grid(alpha=0.3)
-    fig.suptitle(f"{spec.title}; error bars ± std over seeds where n > 1")
+    fig.suptitle(f"{spec.title}; error bars ± std over seeds where n > 1; under each weight "
+                 "its n of training seeds")
     return [_save(guard, f"{spec.name}.png", fig, tag)]
 
 

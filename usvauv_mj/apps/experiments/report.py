@@ -77,10 +77,16 @@ def _episode_values(rows: list[dict]) -> dict:
     return out
 
 
-def _record_rows(trial) -> list[dict] | None:
+def _record_rows(trial, name: str = "episodes.csv") -> list[dict] | None:
+    """The rows of file ``name`` of ``trial``'s record; None: no record or no rows."""
     if trial is None or trial.record_dir is None or not trial.recorded:
         return None
-    return read_csv(trial.record_dir / "episodes.csv") or None
+    return read_csv(trial.record_dir / name) or None
+
+
+def _trial(by_key: dict, cond, seed: int, budget: Budget):
+    """Condition ``cond``'s trial for ``seed`` among ``by_key`` (key -> trial), or None."""
+    return by_key.get(replace(cond.trial, seed=seed).key(budget))
 
 
 def seed_values(trial) -> dict | None:
@@ -137,7 +143,7 @@ def aggregate(spec: ExperimentSpec, trials: list, seeds: tuple[int, ...]) -> lis
     for cond in spec.conditions:
         got_seeds, vals, base = [], [], {b: [] for b in BASELINES}
         for s in seeds:
-            t = by_key.get(replace(cond.trial, seed=s).key(trials[0].budget)) if trials else None
+            t = _trial(by_key, cond, s, trials[0].budget) if trials else None
             v = seed_values(t) if t is not None else None
             if v is not None:
                 got_seeds.append(s)
@@ -192,7 +198,7 @@ def failure_cells(spec: ExperimentSpec, trials: list, seeds: tuple[int, ...]) ->
     for cond in spec.conditions:
         eps, recs = [], []
         for s in seeds:
-            t = by_key.get(replace(cond.trial, seed=s).key(trials[0].budget)) if trials else None
+            t = _trial(by_key, cond, s, trials[0].budget) if trials else None
             rows = _record_rows(t)
             if rows is None or not [r for r in rows if r.get("policy") not in BASELINES]:
                 continue
@@ -212,12 +218,6 @@ EARLY_END_BLOCKS = 6
 """Training episodes are cut into this many equal blocks for :func:`early_end_cells`."""
 
 
-def _train_rows(trial) -> list[dict] | None:
-    if trial is None or trial.record_dir is None or not trial.recorded:
-        return None
-    return read_csv(trial.record_dir / "train.csv") or None
-
-
 def early_end_cells(spec: ExperimentSpec, trials: list, budget: Budget,
                     seeds: tuple[int, ...]) -> list[dict]:
     """How often training episodes ended early (an AUV failed) as training went on: per row,
@@ -234,8 +234,7 @@ def early_end_cells(spec: ExperimentSpec, trials: list, budget: Budget,
     for cond in spec.conditions:
         shares = []
         for s in seeds:
-            t = by_key.get(replace(cond.trial, seed=s).key(budget)) if trials else None
-            rows = _train_rows(t)
+            rows = _record_rows(_trial(by_key, cond, s, budget), "train.csv")
             if rows is None or "terminated" not in rows[0]:
                 continue
             term = np.asarray([str(r["terminated"]).strip() not in ("", "0", "False")

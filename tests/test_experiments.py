@@ -608,7 +608,7 @@ def test_evaluations_go_before_the_next_trainings(tmp_path, monkeypatch):
     monkeypatch.setattr(tasks, "train_trial", _fake_train)
     monkeypatch.setattr(tasks, "evaluate_trial", _fake_evaluate)
     trials = grid.plan_trials(experiments.resolve("table4"), experiments.parse_budget("10"),
-                              (0,), tmp_path / "trials", tmp_path / "records")
+                              (0, 1), tmp_path / "trials", tmp_path / "records")
     res = grid.run_grid("table4", trials, write=lambda _: None)  # N = 1..4: 2-CPU trainings
     assert not res.failures
     order = [(fn, Path(args[1]).name if fn == "_fake_train" else Path(args[1]).parent.name)
@@ -626,8 +626,17 @@ def test_evaluations_go_before_the_next_trainings(tmp_path, monkeypatch):
         for name in ("config.json", "train.csv", "summary.json", "episodes.csv"):
             assert (t.record_dir / name).read_bytes() == (
                 (t.eval_dir if name == "episodes.csv" else t.run_dir) / name).read_bytes()
-        assert (t.record_dir / "actor.npz").is_file() == (t.spec.n_auvs == 1)
-        assert (meta["actor"]["file"] is None) == (t.spec.n_auvs > 1)
+        # one 134 KB network per AUV: kept at every N; one of 250 KB per AUV (a wider
+        # network) is over the limit and named
+        kept = t.spec.seed == 0
+        assert (t.record_dir / "actor.npz").is_file() == kept
+        assert (meta["actor"]["file"] is None) != kept
+        if kept:
+            assert (t.record_dir / "actor.npz").read_bytes() == t.actor.read_bytes()
+            assert meta["files"]["actor.npz"] == meta["actor"]["sha256"]
+        else:
+            assert meta["actor"]["note"] == (f"not kept: {250_000 * t.spec.n_auvs} bytes > "
+                                             f"{200_000 * t.spec.n_auvs}")
     assert not list((tmp_path / "records").rglob(".tmp-*"))  # every record renamed in place
     # a re-run with the records alone (no trial folders: a fresh clone) runs nothing
     import shutil
@@ -638,6 +647,65 @@ def test_evaluations_go_before_the_next_trainings(tmp_path, monkeypatch):
     res = grid.run_grid("table4", trials, write=lines.append)
     assert not fake.log and set(res.actions.values()) == {"recorded"}
     assert "nothing to run" in lines[-1]
+
+
+def test_a_record_written_without_its_actor_gets_it_from_the_trial_folder(tmp_path):
+    """A record the old 200 KB limit left without its actor gets that actor when the grid
+    next skips the trial: only the file whose SHA-256 the record names, within the per-AUV
+    limit; nothing else in the record changes, and a record with its actor stays as it is."""
+    from usvauv_mj.apps.experiments import ray_grid as grid
+    from usvauv_mj.apps.experiments import records
+
+    budget = experiments.parse_budget("10")
+    trials = grid.plan_trials([experiments.get_spec("table4")], budget, (0,),
+                              tmp_path / "trials", tmp_path / "records")
+    t = next(x for x in trials if x.spec.n_auvs == 2)
+    _fake_train("td3", str(t.run_dir), [], [], t.spec.identity(budget))
+    _fake_evaluate([], str(t.eval_dir))
+    t.write_record()
+    meta_path = t.record_dir / "trial.json"
+    meta = json.loads(meta_path.read_text())
+    size = t.actor.stat().st_size
+    # as the 200 KB limit wrote it
+    (t.record_dir / "actor.npz").unlink()
+    del meta["files"]["actor.npz"]
+    meta["actor"] = {"file": None, "bytes": size, "sha256": meta["actor"]["sha256"],
+                     "note": f"not kept: {size} bytes > 200000"}
+    meta_path.write_text(json.dumps(meta, indent=2, sort_keys=True) + "\n")
+    before = {p.name: p.read_bytes() for p in t.record_dir.iterdir()}
+    good = t.actor.read_bytes()
+    # another actor in the trial folder (retrained, say): not the one that was evaluated
+    t.actor.write_bytes(b"y" * size)
+    assert not t.attach_actor() and {p.name for p in t.record_dir.iterdir()} == set(before)
+    t.actor.write_bytes(good)
+    lines = []
+    res = grid.run_grid("table4", [t], write=lines.append)
+    assert res.actions == {t.key: "recorded"} and not res.failures
+    assert "added its evaluated actor" in lines[0] and t.record_dir.name in lines[0]
+    after = json.loads(meta_path.read_text())
+    assert (t.record_dir / "actor.npz").read_bytes() == good
+    assert after["actor"] == {"file": "actor.npz", "bytes": size,
+                              "sha256": meta["actor"]["sha256"], "note": None}
+    assert after["files"] == {**meta["files"], "actor.npz": meta["actor"]["sha256"]}
+    assert {k: v for k, v in after.items() if k not in ("actor", "files")} == {
+        k: v for k, v in meta.items() if k not in ("actor", "files")}
+    assert sorted(p.name for p in t.record_dir.iterdir()) == sorted([*before, "actor.npz"])
+    assert not t.attach_actor()  # it has its actor now: nothing changes
+    # an actor over the per-AUV limit stays out
+    assert records.actor_max_bytes(2) == 400_000 and records.actor_max_bytes(0) == 200_000
+    big = tmp_path / "big"
+    big.mkdir()
+    (big / "actor.npz").write_bytes(b"z" * 400_001)
+    rec = tmp_path / "rec"
+    rec.mkdir()
+    (rec / "trial.json").write_text(json.dumps({
+        "identity": {"n_auvs": 2}, "files": {},
+        "actor": {"file": None, "bytes": 400_001,
+                  "sha256": records._sha(big / "actor.npz"), "note": "not kept"}}))
+    assert not records.attach_actor(rec, big) and not (rec / "actor.npz").exists()
+    (rec / "trial.json").write_text("{not json")  # a broken record: left alone
+    assert not records.attach_actor(rec, t.run_dir)
+    assert not list(tmp_path.rglob(".tmp-*"))
 
 
 def test_a_grid_runs_seed_major_and_resumes_a_part_trained_trial_first(tmp_path, monkeypatch):
@@ -675,15 +743,16 @@ def test_a_grid_runs_seed_major_and_resumes_a_part_trained_trial_first(tmp_path,
 
 
 def _fake_train(algorithm, run_dir, new_argv, budget_argv, identity):
-    """A training that writes what a finished run leaves (the actor: 150 KB at N = 1, over the
-    record's limit beyond)."""
+    """A training that writes what a finished run leaves (the actor: one 134 KB network per
+    AUV with seed 0, as the paper's; one of 250 KB per AUV, over the record's limit, with any
+    other seed)."""
     d = Path(run_dir)
     d.mkdir(parents=True, exist_ok=True)
     (d / ".started").write_text(json.dumps({"t": time.time()}))
     (d / "config.json").write_text(json.dumps({"identity": identity}))
     (d / "train.csv").write_text("episode,frames,ARPT\n1,1234,0.5\n")
     n = identity["n_auvs"]
-    (d / "actor.npz").write_bytes(b"x" * (150_000 if n == 1 else 250_000))
+    (d / "actor.npz").write_bytes(b"x" * n * (134_000 if identity["seed"] == 0 else 250_000))
     (d / "summary.json").write_text(json.dumps({"frames": 1234, "episodes": 1}))
     return dict(state="done", action="started", wall_s=1.0)
 

@@ -6,9 +6,10 @@ nodes; an address where no Ray answers is refused within seconds). Every trainin
 task that declares its CPUs (2: learner + collector process; 1 with the smoke budget's
 in-process collection); evaluations are 1-CPU tasks submitted as soon as their trial finishes,
 and an evaluated trial's record (:mod:`~usvauv_mj.apps.experiments.records`) is written at once.
-Re-running a command skips every trial that has a record, records the finished and evaluated
-ones, evaluates the finished ones, resumes killed trials from their checkpoints and restarts
-those killed before their first checkpoint.
+Re-running a command skips every trial that has a record (adding the evaluated actor to a
+record written without it, :func:`~usvauv_mj.apps.experiments.records.attach_actor`), records
+the finished and evaluated ones, evaluates the finished ones, resumes killed trials from their
+checkpoints and restarts those killed before their first checkpoint.
 """
 
 from __future__ import annotations
@@ -84,6 +85,13 @@ class Trial:
         return records.write_trial_record(self.record_dir, self.run_dir, self.eval_dir,
                                           self.spec.identity(self.budget), self.key,
                                           self.evaluation_settings())
+
+    def attach_actor(self) -> bool:
+        """Adds the evaluated actor from the trial's folder to a record written without it
+        (:func:`~usvauv_mj.apps.experiments.records.attach_actor`)."""
+        if self.record_dir is None or not self.recorded:
+            return False
+        return records.attach_actor(self.record_dir, self.run_dir)
 
     def state(self) -> str:
         return trial_state(self.run_dir)
@@ -254,12 +262,18 @@ def run_grid(name: str, trials: list[Trial], address: str | None = None,
     if not trials:
         return result
     # what is done already: recorded, or finished and evaluated (recorded now)
+    attached = []
     for t in trials:
         if t.recorded:
             result.actions[t.key] = "recorded"
+            if t.attach_actor():
+                attached.append(t.record_dir.name)
         elif t.state() == "done" and t.evaluated:
             result.actions[t.key] = "skipped"
             _record(t, result)
+    if attached:
+        write(f"[{name}] added its evaluated actor (actor.npz, the SHA-256 its record names) "
+              f"to {len(attached)} record(s) written without it: {', '.join(attached)}")
     if all(k in result.actions for k in (t.key for t in trials)):
         write(f"[{name}] all {len(trials)} trials are done and evaluated (nothing to run)")
         return result

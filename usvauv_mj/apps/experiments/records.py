@@ -5,8 +5,9 @@ events and logs; its **record** (``results/records/trials/<budget>/<trial>/``, i
 holds what the tables and figures read: ``trial.json`` (its identity, the evaluation's
 settings, the files and their SHA-256), ``config.json``, ``train.csv``, ``summary.json``,
 ``episodes.csv`` (the held-out evaluation of its final actor beside the greedy and random
-baselines on the same episodes) and ``actor.npz`` where it is at most
-:data:`ACTOR_MAX_BYTES`. An evaluation-only row's record
+baselines on the same episodes) and ``actor.npz``, the evaluated actor, where it is at most
+:func:`actor_max_bytes` (every actor of the paper's network sizes fits). An evaluation-only
+row's record
 (``results/records/evaluations/<episodes>x<steps>/<row>/``) holds ``record.json``,
 ``episodes.csv`` (every paired episode), ``curves.npz`` (per-step means over the episodes) and
 ``trace.npz`` (the first episode, step by step).
@@ -15,7 +16,9 @@ A record is written once, when its trial (or row) has finished, into a temporary
 is then renamed into place (atomic: a reader sees all of it or nothing); it is never
 rewritten. ``usvauv-mj experiment NAME --report`` reads records only, so a fresh clone
 rebuilds every committed table and figure, byte for byte; the grid skips every trial or row
-whose record exists.
+whose record exists. The one change a record takes is :func:`attach_actor`: the actor of a
+record written while the size limit left it out, from the trial's folder, and only the file
+whose SHA-256 the record already names.
 """
 
 from __future__ import annotations
@@ -28,16 +31,24 @@ import shutil
 import tempfile
 from pathlib import Path
 
-__all__ = ["ACTOR_MAX_BYTES", "DEFAULT_RECORDS_DIR", "TRIAL_FILES", "trial_record_dir",
-           "write_trial_record", "has_record", "write_eval_record", "eval_record_dir",
+__all__ = ["ACTOR_MAX_BYTES_PER_AUV", "actor_max_bytes", "attach_actor", "DEFAULT_RECORDS_DIR",
+           "TRIAL_FILES", "trial_record_dir", "write_trial_record", "has_record",
+           "write_eval_record", "eval_record_dir",
            "csv_text", "markdown_table", "read_csv", "data_rows"]
 
 DEFAULT_RECORDS_DIR = os.path.join("results", "records")
 """The records tree (in git), relative to the folder the command runs in (the repository)."""
 
-ACTOR_MAX_BYTES = 200_000
-"""The largest final actor a trial record keeps (an N = 1 or shared actor, ~140 KB, fits;
-the paper's independent learners at N >= 2, 270 KB and more, are left out and named)."""
+ACTOR_MAX_BYTES_PER_AUV = 200_000
+"""The largest final actor a trial record keeps, per AUV of the trial (:func:`actor_max_bytes`).
+An actor file holds one network per independent learner (134 KB each for the paper's
+128 x 128 x 128 actor: 540 KB at N = 4) or one shared network (142 KB at any N), so each of the
+experiments' actors fits; a wider network's is left out, and the record says so."""
+
+
+def actor_max_bytes(n_auvs: int) -> int:
+    """The largest actor file a record of an ``n_auvs``-AUV trial keeps (bytes)."""
+    return ACTOR_MAX_BYTES_PER_AUV * max(1, int(n_auvs))
 
 TRIAL_FILES = ("config.json", "train.csv", "summary.json")
 """The training run's files a trial record copies (with the evaluation's ``episodes.csv``)."""
@@ -159,7 +170,8 @@ def write_trial_record(record_dir: str | os.PathLike, run_dir: str | os.PathLike
         files["episodes.csv"] = _sha(tmp / "episodes.csv")
         actor = run / "actor.npz"
         size = actor.stat().st_size if actor.is_file() else None
-        kept = size is not None and size <= ACTOR_MAX_BYTES
+        limit = actor_max_bytes(identity.get("n_auvs", 1))
+        kept = size is not None and size <= limit
         if kept:
             shutil.copyfile(actor, tmp / "actor.npz")
             files["actor.npz"] = _sha(tmp / "actor.npz")
@@ -170,13 +182,63 @@ def write_trial_record(record_dir: str | os.PathLike, run_dir: str | os.PathLike
                 "actor": {"file": "actor.npz" if kept else None, "bytes": size,
                           "sha256": _sha(actor) if size is not None else None,
                           "note": None if kept or size is None else
-                          f"not kept: {size} bytes > {ACTOR_MAX_BYTES}"}}
+                          f"not kept: {size} bytes > {limit}"}}
         (tmp / "trial.json").write_text(json.dumps(meta, indent=2, sort_keys=True) + "\n",
                                         encoding="utf-8")
     except BaseException:
         shutil.rmtree(tmp, ignore_errors=True)
         raise
     return _publish(tmp, final)
+
+
+def attach_actor(record_dir: str | os.PathLike, run_dir: str | os.PathLike) -> bool:
+    """Adds its actor to a trial record that was written without it (a smaller size limit left
+    it out), from the trial's folder: only the file whose SHA-256 the record names (the actor
+    that was evaluated) and only where it fits :func:`actor_max_bytes`. The actor file goes
+    in first and ``trial.json`` is then replaced, each atomically; a reader sees the record
+    without its actor or with all of it.
+
+    Returns:
+        True if the actor was added; False if the record has one, is not a finished record,
+        or the trial's folder holds no actor, another one (a different SHA-256) or one over
+        the limit.
+    """
+    final, actor = Path(record_dir), Path(run_dir) / "actor.npz"
+    if not has_record(final) or not actor.is_file():
+        return False
+    try:
+        meta = json.loads((final / "trial.json").read_text(encoding="utf-8"))
+        info, files = meta["actor"], meta["files"]
+        n_auvs = meta["identity"].get("n_auvs", 1)
+        if info.get("file") is not None or not isinstance(files, dict):
+            return False
+        size = actor.stat().st_size
+        if size != info.get("bytes") or size > actor_max_bytes(n_auvs):
+            return False
+        sha = _sha(actor)
+        if sha != info.get("sha256"):
+            return False
+    except (OSError, ValueError, KeyError, TypeError, AttributeError):
+        return False
+    fd, tmp = tempfile.mkstemp(prefix=".tmp-actor-", suffix=".npz", dir=final)
+    os.close(fd)
+    try:
+        shutil.copyfile(actor, tmp)
+        if _sha(Path(tmp)) != sha:  # changed while it was copied
+            return False
+        os.chmod(tmp, 0o644)
+        os.replace(tmp, final / "actor.npz")
+        meta["files"] = {**files, "actor.npz": sha}
+        meta["actor"] = {"file": "actor.npz", "bytes": size, "sha256": sha, "note": None}
+        fd, tmp = tempfile.mkstemp(prefix=".tmp-trial-", suffix=".json", dir=final)
+        with os.fdopen(fd, "w", encoding="utf-8") as f:
+            f.write(json.dumps(meta, indent=2, sort_keys=True) + "\n")
+        os.chmod(tmp, 0o644)
+        os.replace(tmp, final / "trial.json")
+    finally:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+    return True
 
 
 def write_eval_record(record_dir: str | os.PathLike, meta: dict, episodes: list[dict],

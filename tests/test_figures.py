@@ -93,6 +93,34 @@ def test_trajectories_mark_the_serviced_nodes_and_zoom_on_the_estimates(logged):
     assert 5.0 <= x1 - x0 <= 60.0  # metres, not the 200 m map
 
 
+def test_the_map_shows_a_track_that_left_the_area_and_the_area_boundary(logged):
+    """A failed episode ends with an AUV more than 50 m outside the area: the map widens to
+    show where it went and draws the area's boundary (named in the legend); a track inside
+    the area keeps the area as the map."""
+    import matplotlib.pyplot as plt
+
+    from usvauv_mj.domain import DOMAIN
+
+    lg, s, _ = logged
+    fig, _ = analysis.trajectories_figure([lg], [s])
+    assert fig.axes[0].get_xlim() == (0, DOMAIN.x_m) and fig.axes[0].get_ylim() == (
+        0, DOMAIN.y_m)
+    assert "operating area" not in {t.get_text() for t in fig.legends[0].get_texts()}
+    plt.close(fig)
+    fig, ax = plt.subplots()
+    handles: dict = {}
+    xy = np.array([[43.0, 165.0], [-51.0, 140.0], [120.0, 60.0], [np.nan, np.nan]])
+    analysis._map_limits(ax, xy, handles)
+    x0, x1 = ax.get_xlim()
+    y0, y1 = ax.get_ylim()
+    assert x0 < -51.0 and x1 > DOMAIN.x_m and y0 < 0.0 and y1 > DOMAIN.y_m
+    (area,) = ax.patches
+    assert area.get_xy() == (0.0, 0.0) and (area.get_width(), area.get_height()) == (
+        DOMAIN.x_m, DOMAIN.y_m)
+    assert "operating area" in handles
+    plt.close(fig)
+
+
 def test_criterion_axis_has_unit_and_direction(logged, tmp_path):
     lg, s, _ = logged
     fig, _ = analysis.criterion_figure([lg], [s])

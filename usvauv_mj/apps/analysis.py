@@ -744,17 +744,40 @@ def _draw_tracks(ax, zax, lg: RunLog, s: LogSummary,
             a.plot(auv[0, k, 0], auv[0, k, 1], "o", color=c, mec="k", ms=7, zorder=5)
             a.plot(auv[-1, k, 0], auv[-1, k, 1], "X", color=c, mec="k", ms=8, zorder=5)
         handles.setdefault(f"AUV {k}", Line2D([], [], color=c, lw=1.6))
-    ax.set_xlim(0, DOMAIN.x_m)
-    ax.set_ylim(0, DOMAIN.y_m)
+    _map_limits(ax, np.concatenate([auv[..., :2].reshape(-1, 2), usv[:, :2]]), handles)
     ax.set_aspect("equal")
     ax.set_xlabel("x (m)")
     ax.set_ylabel("y (m)")
     n_nodes = len(p)
     ax.set_title(f"{s.label or s.planner}: {s.sea}, {s.steps} steps" +
                  (" (partial)" if s.partial else "") +
-                 (f"; {len(served)} of {n_nodes} nodes serviced" if n_nodes else ""),
+                 (f"; {len(served)} of {n_nodes} nodes serviced" if n_nodes else "") +
+                 (f"\nfailed: {s.failure}" if s.failure else ""),
                  fontsize=10)
     return auv, est
+
+
+def _map_limits(ax, xy: np.ndarray, handles: dict) -> None:
+    """The map's limits: the operating area, or, where a track leaves it (a failed episode
+    ends with an AUV more than 50 m outside), the area and every track with a margin, the
+    area's boundary then drawn and named in the legend."""
+    from matplotlib.lines import Line2D
+    from matplotlib.patches import Rectangle
+
+    xy = xy[np.isfinite(xy).all(axis=1)]
+    lo = np.minimum(xy.min(axis=0), 0.0) if len(xy) else np.zeros(2)
+    hi = np.maximum(xy.max(axis=0), (DOMAIN.x_m, DOMAIN.y_m)) if len(xy) else np.array(
+        [DOMAIN.x_m, DOMAIN.y_m])
+    if np.all(lo >= -0.5) and np.all(hi <= np.array([DOMAIN.x_m, DOMAIN.y_m]) + 0.5):
+        ax.set_xlim(0, DOMAIN.x_m)
+        ax.set_ylim(0, DOMAIN.y_m)
+        return
+    pad = 0.04 * float(np.max(hi - lo))
+    ax.set_xlim(lo[0] - pad, hi[0] + pad)
+    ax.set_ylim(lo[1] - pad, hi[1] + pad)
+    ax.add_patch(Rectangle((0.0, 0.0), DOMAIN.x_m, DOMAIN.y_m, fill=False, ec="k", lw=1.4,
+                           zorder=7))
+    handles["operating area"] = Line2D([], [], color="k", lw=1.4)
 
 
 def _draw_zoom(ax, zax, lg: RunLog, auv: np.ndarray, est: np.ndarray, handles: dict) -> None:

@@ -1,0 +1,146 @@
+"""How trained actors end their episodes: each trial record's actor replayed on the record's
+own held-out evaluation episodes, with where a failed episode's AUVs left the area and how
+often the heading sits at the action's bound.
+
+Eq. 22 maps the heading action to π θ_norm, so the bound θ_norm = ±1 of a tanh actor is due
+west (−x), and |θ_norm| ≥ 0.9 is within 18° of west: 10 % of the AUV-steps of headings drawn
+uniformly. Each replayed episode is checked against the record's ``episodes.csv`` (its steps,
+nodes served and failure), so the table describes the episodes the experiment tables count.
+
+    python -m training.failure_modes results/records/trials/450x1000/td3-extreme-n2-*
+
+Prints a Markdown table, one row per record (records without an actor file are named and
+skipped).
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import glob
+import json
+import math
+import os
+import sys
+
+import numpy as np
+
+__all__ = ["replay_record", "exit_edges", "main"]
+
+WEST_BAND = 0.9
+"""|θ_norm| at or above this is a heading within (1 − 0.9) × 180° = 18° of west."""
+BOUND = 0.99
+"""|actor output| at or above this is at the action's bound (a saturated tanh)."""
+_EDGES = ("west", "east", "south", "north")
+
+
+def exit_edges(xy: np.ndarray, size_m: tuple[float, float], margin_m: float = 50.0) -> list:
+    """The edge (west, east, south, north) beyond which each position in ``xy`` (k, 2) lies
+    more than ``margin_m`` outside the area [0, X] × [0, Y]; None for one that does not."""
+    out = []
+    for x, y in np.asarray(xy, dtype=float).reshape(-1, 2):
+        beyond = (-x, x - size_m[0], -y, y - size_m[1])
+        i = int(np.argmax(beyond))
+        out.append(_EDGES[i] if math.hypot(max(0.0, -x, x - size_m[0]),
+                                           max(0.0, -y, y - size_m[1])) > margin_m else None)
+    return out
+
+
+def _record(path: str) -> tuple[dict, list[dict]]:
+    with open(os.path.join(path, "trial.json"), encoding="utf-8") as f:
+        meta = json.load(f)
+    with open(os.path.join(path, "episodes.csv"), newline="", encoding="utf-8") as f:
+        rows = [r for r in csv.DictReader(f) if r.get("policy") not in ("greedy", "random")]
+    return meta, rows
+
+
+def replay_record(path: str) -> dict:
+    """One row: the record at ``path`` replayed (its actor on its evaluation episodes).
+
+    Raises:
+        FileNotFoundError: the record has no ``trial.json``, ``episodes.csv`` or actor.
+        ValueError: its evaluation holds no episode of its actor.
+    """
+    from training.evaluate import _make_env, reward_weights
+    from usvauv_mj.domain import DOMAIN
+    from usvauv_mj.policies.actors import load_actor
+    from usvauv_mj.policies.resolve import ActorPolicy
+    from usvauv_mj.wrappers.common import reseed
+
+    meta, recorded = _record(path)
+    actor_file = os.path.join(path, "actor.npz")
+    if not os.path.isfile(actor_file):
+        raise FileNotFoundError(f"{path}: no actor.npz in the record")
+    if not recorded:
+        raise ValueError(f"{path}: episodes.csv holds no episode of the trial's actor")
+    ident, ev = meta["identity"], meta["evaluation"]
+    reward = reward_weights(json.dumps(ident["reward"])) if ident.get("reward") else None
+    options = tuple(sorted(dict(ident.get("planner_options") or {}).items()))
+    env = _make_env(ident["n_auvs"], ident["sea"], ident["planner"], int(ev["steps"]),
+                    reward, int(ev["first_seed"]), options)
+    policy = ActorPolicy(load_actor(actor_file))
+    west = bound = steps_total = matched = failed = 0
+    edges: dict[str, int] = {}
+    for row in recorded:
+        seed = int(row["seed"])
+        reseed(env, seed)
+        ts = env.reset()
+        steps = 0
+        while not ts.last():
+            own = np.clip(policy.actor_action(ts.observation), -1.0, 1.0)
+            act = np.clip(policy(ts), -1.0, 1.0)
+            west += int(np.sum(np.abs(act[:, 1]) >= WEST_BAND))
+            bound += int(np.sum(np.abs(own[:, 1]) >= BOUND))
+            steps_total += act.shape[0]
+            ts = env.step(act)
+            steps += 1
+        m = env.task.episode_metrics()
+        failure = env.task.failure or ""
+        matched += int(steps == int(row["steps"]) and int(m["SSN"]) == int(float(row["SSN"]))
+                       and failure == row.get("failure", ""))
+        if failure:
+            failed += 1
+            for e in exit_edges(env.physics.auv_positions()[:, :2], (DOMAIN.x_m, DOMAIN.y_m)):
+                if e is not None:
+                    edges[e] = edges.get(e, 0) + 1
+    return {"record": os.path.basename(os.path.normpath(path)), "N": ident["n_auvs"],
+            "seed": ident["seed"], "frame": policy.actor.action_frame,
+            "episodes": len(recorded), "replayed as recorded": matched,
+            "failed": failed,
+            "AUVs out, by edge": ", ".join(f"{e} {edges[e]}" for e in _EDGES if e in edges)
+            or "–",
+            "heading within 18° of west": round(west / max(1, steps_total), 3),
+            "heading output at its bound": round(bound / max(1, steps_total), 3),
+            "AUV-steps": steps_total}
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(prog="python -m training.failure_modes",
+                                description=__doc__.split("\n\n")[0])
+    p.add_argument("records", nargs="+", help="trial record folders (glob patterns ok)")
+    args = p.parse_args(argv)
+    paths = sorted({q for pat in args.records for q in (glob.glob(pat) or [pat])})
+    rows, skipped = [], []
+    for path in paths:
+        if not os.path.isfile(os.path.join(path, "trial.json")):
+            print(f"failure_modes: {path} is not a trial record (no trial.json); expected a "
+                  "folder of results/records/trials/<budget>/", file=sys.stderr)
+            return 2
+        try:
+            rows.append(replay_record(path))
+        except FileNotFoundError as exc:
+            skipped.append(str(exc))
+        print(f"failure_modes: {len(rows)} of {len(paths)} replayed", file=sys.stderr)
+    if not rows:
+        print("failure_modes: no record with an actor: " + "; ".join(skipped), file=sys.stderr)
+        return 2
+    from usvauv_mj.apps.experiments.records import markdown_table
+
+    print(markdown_table(rows))
+    for s in skipped:
+        print(f"\nskipped: {s}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -76,6 +76,17 @@ def test_every_artefact_has_a_spec_and_shared_trials_are_shared():
     assert len(same) == 1
     assert key("table3", "TD3 (ESC)", 0) != key("table3", "TD3 (ESC)", 1)
     assert key("shared", "shared TD3 N=2") != key("table4", "N=2")  # the recipe is identity
+    # the frame ablation: its compass-heading rows are Table IV's trials (trained once), its
+    # target-frame rows differ by the recipe, which changes the action frame and nothing else
+    for n in (2, 4):
+        assert key("frame", f"TD3, compass heading N={n}") == key("table4", f"N={n}")
+        assert key("frame", f"TD3, target frame N={n}") != key("table4", f"N={n}")
+    recipe = json.loads(S.recipe_path("target_frame").read_text())
+    assert {k: v for k, v in recipe.items() if k != "_comment"} == {
+        "env": {"action_frame": "target"}}
+    frame = experiments.get_spec("frame")
+    assert frame.comparisons == (("TD3, target frame N=2", "TD3, compass heading N=2"),
+                                 ("TD3, target frame N=4", "TD3, compass heading N=4"))
     n_all, _ = S.projected_cost_s(experiments.resolve("all"), budget, seeds, 2)
     n_sum = sum(S.projected_cost_s([s], budget, seeds, 2)[0]
                 for s in experiments.resolve("all"))
@@ -89,7 +100,7 @@ def test_evaluation_only_artefacts_train_nothing_and_share_equal_rows():
     assert {n for n, k in kinds.items() if k == "evaluation"} == {"table5", "table6", "fig8",
                                                                   "fig10"}
     assert {n for n, k in kinds.items() if k == "training"} == {"table3", "table4", "fig5",
-                                                                "fig6", "shared"}
+                                                                "fig6", "shared", "frame"}
     for n in ("table5", "table6", "fig8", "fig10"):
         spec = experiments.get_spec(n)
         assert not spec.conditions and spec.trials((0, 1, 2)) == []
@@ -724,7 +735,7 @@ def test_a_grid_runs_seed_major_and_resumes_a_part_trained_trial_first(tmp_path,
     every = grid.plan_trials(experiments.resolve("all"), budget, (0, 1, 2), tmp_path / "t",
                              None)
     seeds = [t.spec.seed for t in every]
-    assert seeds == sorted(seeds) and len(every) == 54  # all's 18 distinct rows, 3 seeds each
+    assert seeds == sorted(seeds) and len(every) == 60  # all's 20 distinct rows, 3 seeds each
     fake = _FakeRay(cpus=2)
     monkeypatch.setattr(grid, "_init_ray", lambda address, num_cpus: fake)
     monkeypatch.setattr(tasks, "train_trial", _fake_train)

@@ -3,7 +3,7 @@ own held-out evaluation episodes, with where a failed episode's AUVs left the ar
 often the heading sits at the action's bound.
 
 Eq. 22 maps the heading action to π θ_norm, so the bound θ_norm = ±1 of a tanh actor is due
-west (−x), and |θ_norm| ≥ 0.9 is within 18° of west: 10 % of the AUV-steps of headings drawn
+west (−x), and ``|θ_norm| ≥ 0.9`` is within 18° of west: 10 % of the AUV-steps of headings drawn
 uniformly. Each replayed episode is checked against the record's ``episodes.csv`` (its steps,
 nodes served and failure), so the table describes the episodes the experiment tables count.
 
@@ -28,9 +28,9 @@ import numpy as np
 __all__ = ["replay_record", "exit_edges", "main"]
 
 WEST_BAND = 0.9
-"""|θ_norm| at or above this is a heading within (1 − 0.9) × 180° = 18° of west."""
+"""``|θ_norm|`` at or above this is a heading within (1 − 0.9) × 180° = 18° of west."""
 BOUND = 0.99
-"""|actor output| at or above this is at the action's bound (a saturated tanh)."""
+"""``|actor output|`` at or above this is at the action's bound (a saturated tanh)."""
 _EDGES = ("west", "east", "south", "north")
 
 

@@ -54,9 +54,10 @@ __all__ = [
 
 BASELINES = ("greedy", "random")
 """The scripted AUV policies evaluated beside every trial's actor on the same episodes."""
-RECIPES = {"shared_prior": "td3_shared_prior.json"}
+RECIPES = {"shared_prior": "td3_shared_prior.json", "target_frame": "td3_target_frame.json"}
 """Training recipes (``training/config/<file>``, the training script's ``--config``): the
-project's shared TD3 with a greedy prior, the recipe of the shipped actors."""
+project's shared TD3 with a greedy prior, the recipe of the shipped actors; the paper's
+independent learners with the heading in the target frame (the ``frame`` ablation)."""
 
 STEPS_PER_S_LEARNING = 274.0
 """Env steps per second while learning, TD3 with the paper's settings, N = 2, on the 2-core
@@ -602,6 +603,15 @@ def _build() -> dict[str, ExperimentSpec]:
         tuple(Condition(f"shared TD3 N={n}", _td3(n_auvs=n, recipe="shared_prior"), x=n,
                         paper=_T4[n]) for n in (2, 4)),
         figures=("bars",), x_label="N (AUVs)")
+    specs["frame"] = ExperimentSpec(
+        "frame", "The heading's frame: the paper's independent TD3 with eq. 22's compass "
+        "heading (Table IV's trials) and with the heading in the target frame (training/"
+        "config/td3_target_frame.json, the one change), N = 2 and 4, extreme sea", "Table IV",
+        tuple(Condition(f"{label} N={n}", _td3(n_auvs=n, recipe=recipe), x=n, paper=_T4[n])
+              for n in (2, 4) for label, recipe in (("TD3, compass heading", ""),
+                                                    ("TD3, target frame", "target_frame"))),
+        comparisons=tuple((f"TD3, target frame N={n}", f"TD3, compass heading N={n}")
+                          for n in (2, 4)))
     specs["fig8"] = ExperimentSpec(
         "fig8", "The FIM criterion over an episode, N = 2, 3, 4, the USV on aopt and on the "
         "paper's -det J, one trained actor (Fig. 8)", "Fig. 8",

@@ -84,9 +84,13 @@ def test_every_artefact_has_a_spec_and_shared_trials_are_shared():
     recipe = json.loads(S.recipe_path("target_frame").read_text())
     assert {k: v for k, v in recipe.items() if k != "_comment"} == {
         "env": {"action_frame": "target"}}
+    # the paper ran the compass rows only: the target-frame rows carry no paper numbers and
+    # their comparison is the project's question, not a claim of the paper's
     frame = experiments.get_spec("frame")
-    assert frame.comparisons == (("TD3, target frame N=2", "TD3, compass heading N=2"),
-                                 ("TD3, target frame N=4", "TD3, compass heading N=4"))
+    assert not frame.comparisons and frame.questions == (
+        ("TD3, target frame N=2", "TD3, compass heading N=2"),
+        ("TD3, target frame N=4", "TD3, compass heading N=4"))
+    assert [bool(c.paper) for c in frame.conditions] == [True, False, True, False]
     n_all, _ = S.projected_cost_s(experiments.resolve("all"), budget, seeds, 2)
     n_sum = sum(S.projected_cost_s([s], budget, seeds, 2)[0]
                 for s in experiments.resolve("all"))
@@ -658,6 +662,43 @@ def test_evaluations_go_before_the_next_trainings(tmp_path, monkeypatch):
     res = grid.run_grid("table4", trials, write=lines.append)
     assert not fake.log and set(res.actions.values()) == {"recorded"}
     assert "nothing to run" in lines[-1]
+
+
+def test_the_frame_ablation_reports_its_question_not_a_claim_of_the_papers(tmp_path,
+                                                                          monkeypatch):
+    """``frame``'s table pairs each target-frame row with its compass-heading row on the same
+    seeds, said to be this project's question; only the compass rows have paper numbers."""
+    from usvauv_mj.apps.experiments import ray_grid as grid
+    from usvauv_mj.apps.experiments import tasks
+
+    fake = _FakeRay(cpus=2)
+    monkeypatch.setattr(grid, "_init_ray", lambda address, num_cpus: fake)
+    monkeypatch.setattr(tasks, "train_trial", _fake_train)
+    def evaluate(argv, out_dir):  # every column of a real evaluation, two episodes
+        head = ("policy,sea,N,seed,SDR_Mbps,EC_W,ARPT,SSN,steps,trajectory_length_m,"
+                "collisions,border_violations,positioning_error_m,failure\n")
+        n = int(argv[argv.index("--n-auvs") + 1])
+        lines = [f'{p},extreme,{n},{200_000 + e},1.0,500.0,0.1,{3 + e},1000,"{[9.0] * n}",0,'
+                 f'0,"{[0.2] * n}",\n' for p in ("TD3", "greedy", "random") for e in (0, 1)]
+        Path(out_dir).mkdir(parents=True, exist_ok=True)
+        (Path(out_dir) / "episodes.csv").write_text(head + "".join(lines))
+        return dict(state="done", action="evaluated")
+
+    monkeypatch.setattr(tasks, "evaluate_trial", evaluate)
+    budget = experiments.parse_budget("10")
+    trials = grid.plan_trials(experiments.resolve("frame"), budget, (0,), tmp_path / "trials",
+                              tmp_path / "records")
+    assert not grid.run_grid("frame", trials, write=lambda _: None).failures
+    experiments.run_experiment("frame", budget, (0,), out=str(tmp_path / "out"),
+                               trials_dir=str(tmp_path / "trials"),
+                               records_dir=str(tmp_path / "records"), report_only=True)
+    text = (tmp_path / "out" / "table.md").read_text()
+    assert "the paper's claims (A beats B), this project's questions (A against B: the " \
+           "paper ran no such comparison) and every row against the baselines" in text
+    for n in (2, 4):
+        assert f"| TD3, target frame N={n} | TD3, compass heading N={n} | SSN |" in text
+    paper = text.split("The paper's numbers")[1].split("\n\n")[1]
+    assert "compass heading N=2" in paper and "target frame" not in paper
 
 
 def test_a_record_written_without_its_actor_gets_it_from_the_trial_folder(tmp_path):

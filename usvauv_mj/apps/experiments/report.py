@@ -370,13 +370,16 @@ def write_report(spec: ExperimentSpec, trials: list, budget: Budget,
         if paper:
             text += ["", f"The paper's numbers ({spec.paper_ref}; its kinematic 2-D toolkit, "
                      "its reward and budget):", "", markdown_table(paper)]
-        comps = [paired(_row(rows, a), _row(rows, b), m) for a, b in spec.comparisons
+        comps = [paired(_row(rows, a), _row(rows, b), m)
+                 for a, b in (*spec.comparisons, *spec.questions)
                  for m in spec.paired_metrics if _row(rows, a) and _row(rows, b)]
         comps += [paired_baseline(r, b, m) for r in rows for b in BASELINES
                   if b in r.baselines for m in spec.paired_metrics]
         if comps:
+            asked = (", this project's questions (A against B: the paper ran no such "
+                     "comparison)" if spec.questions else "")
             text += ["", "Paired over training seeds (each seed's evaluation episodes on both "
-                     "sides): the paper's claims (A beats B) and every row against the "
+                     f"sides): the paper's claims (A beats B){asked} and every row against the "
                      "baselines; 95 % CI of the mean difference from t with n − 1 degrees of "
                      "freedom:", "", markdown_table(comps)]
             files.append(guard.write_text("paired.csv", csv_text(comps)))

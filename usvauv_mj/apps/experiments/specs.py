@@ -469,6 +469,9 @@ class ExperimentSpec:
     """Figure kinds of :mod:`usvauv_mj.apps.experiments.figures`."""
     comparisons: tuple[tuple[str, str], ...] = ()
     """Paired (a, b) row labels where the paper claims a beats b."""
+    questions: tuple[tuple[str, str], ...] = ()
+    """Paired (a, b) row labels that this project asks about (an ablation the paper did not
+    run): reported as a against b, claiming nothing."""
     paired_metrics: tuple[str, ...] = ("ARPT", "SDR (Mbps)", "SSN")
     """The metrics of those comparisons (columns of the table)."""
     x_label: str = ""
@@ -607,11 +610,12 @@ def _build() -> dict[str, ExperimentSpec]:
         "frame", "The heading's frame: the paper's independent TD3 with eq. 22's compass "
         "heading (Table IV's trials) and with the heading in the target frame (training/"
         "config/td3_target_frame.json, the one change), N = 2 and 4, extreme sea", "Table IV",
-        tuple(Condition(f"{label} N={n}", _td3(n_auvs=n, recipe=recipe), x=n, paper=_T4[n])
+        tuple(Condition(f"{label} N={n}", _td3(n_auvs=n, recipe=recipe), x=n,
+                        paper=_T4[n] if not recipe else {})  # the paper ran the compass rows
               for n in (2, 4) for label, recipe in (("TD3, compass heading", ""),
                                                     ("TD3, target frame", "target_frame"))),
-        comparisons=tuple((f"TD3, target frame N={n}", f"TD3, compass heading N={n}")
-                          for n in (2, 4)))
+        questions=tuple((f"TD3, target frame N={n}", f"TD3, compass heading N={n}")
+                        for n in (2, 4)))
     specs["fig8"] = ExperimentSpec(
         "fig8", "The FIM criterion over an episode, N = 2, 3, 4, the USV on aopt and on the "
         "paper's -det J, one trained actor (Fig. 8)", "Fig. 8",

@@ -743,6 +743,10 @@ def test_a_record_written_without_its_actor_gets_it_from_the_trial_folder(tmp_pa
         k: v for k, v in meta.items() if k not in ("actor", "files")}
     assert sorted(p.name for p in t.record_dir.iterdir()) == sorted([*before, "actor.npz"])
     assert not t.attach_actor()  # it has its actor now: nothing changes
+    # a call interrupted between the two renames (the actor in, trial.json not yet) is
+    # completed by the next
+    meta_path.write_text(json.dumps(meta, indent=2, sort_keys=True) + "\n")
+    assert t.attach_actor() and json.loads(meta_path.read_text()) == after
     # an actor over the per-AUV limit stays out
     assert records.actor_max_bytes(2) == 400_000 and records.actor_max_bytes(0) == 200_000
     big = tmp_path / "big"

@@ -89,7 +89,7 @@ class Trial:
     def attach_actor(self) -> bool:
         """Adds the evaluated actor from the trial's folder to a record written without it
         (:func:`~usvauv_mj.apps.experiments.records.attach_actor`)."""
-        if self.record_dir is None or not self.recorded:
+        if self.record_dir is None:
             return False
         return records.attach_actor(self.record_dir, self.run_dir)
 
@@ -266,8 +266,12 @@ def run_grid(name: str, trials: list[Trial], address: str | None = None,
     for t in trials:
         if t.recorded:
             result.actions[t.key] = "recorded"
-            if t.attach_actor():
-                attached.append(t.record_dir.name)
+            try:
+                if t.attach_actor():
+                    attached.append(t.record_dir.name)
+            except OSError as exc:  # the record stays as it is; the grid goes on
+                write(f"[{name}] could not add its actor to the record {t.record_dir} "
+                      f"({exc})")
         elif t.state() == "done" and t.evaluated:
             result.actions[t.key] = "skipped"
             _record(t, result)

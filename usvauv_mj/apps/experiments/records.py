@@ -123,12 +123,16 @@ def _publish(tmp: Path, final: Path) -> Path:
     return final
 
 
+def _umask() -> int:
+    umask = os.umask(0)
+    os.umask(umask)
+    return umask
+
+
 def _tmp_dir(final: Path) -> Path:
     final.parent.mkdir(parents=True, exist_ok=True)
     tmp = Path(tempfile.mkdtemp(prefix=f".tmp-{final.name}-", dir=final.parent))
-    umask = os.umask(0)
-    os.umask(umask)
-    os.chmod(tmp, 0o777 & ~umask)  # mkdtemp's 0700 would outlive the rename
+    os.chmod(tmp, 0o777 & ~_umask())  # mkdtemp's 0700 would outlive the rename
     return tmp
 
 
@@ -195,13 +199,17 @@ def attach_actor(record_dir: str | os.PathLike, run_dir: str | os.PathLike) -> b
     """Adds its actor to a trial record that was written without it (a smaller size limit left
     it out), from the trial's folder: only the file whose SHA-256 the record names (the actor
     that was evaluated) and only where it fits :func:`actor_max_bytes`. The actor file goes
-    in first and ``trial.json`` is then replaced, each atomically; a reader sees the record
-    without its actor or with all of it.
+    in first and ``trial.json`` is then replaced, each atomically: between the two a reader
+    finds ``actor.npz`` beside a ``trial.json`` that does not list it yet (the tables read
+    neither), and a call interrupted there is completed by the next.
 
     Returns:
         True if the actor was added; False if the record has one, is not a finished record,
         or the trial's folder holds no actor, another one (a different SHA-256) or one over
         the limit.
+
+    Raises:
+        OSError: the record's folder cannot be written.
     """
     final, actor = Path(record_dir), Path(run_dir) / "actor.npz"
     if not has_record(final) or not actor.is_file():
@@ -210,7 +218,8 @@ def attach_actor(record_dir: str | os.PathLike, run_dir: str | os.PathLike) -> b
         meta = json.loads((final / "trial.json").read_text(encoding="utf-8"))
         info, files = meta["actor"], meta["files"]
         n_auvs = meta["identity"].get("n_auvs", 1)
-        if info.get("file") is not None or not isinstance(files, dict):
+        if not isinstance(files, dict) or (info.get("file") is not None
+                                           and (final / "actor.npz").is_file()):
             return False
         size = actor.stat().st_size
         if size != info.get("bytes") or size > actor_max_bytes(n_auvs):
@@ -226,14 +235,15 @@ def attach_actor(record_dir: str | os.PathLike, run_dir: str | os.PathLike) -> b
         shutil.copyfile(actor, tmp)
         if _sha(Path(tmp)) != sha:  # changed while it was copied
             return False
-        os.chmod(tmp, 0o644)
+        mode = 0o666 & ~_umask()
+        os.chmod(tmp, mode)
         os.replace(tmp, final / "actor.npz")
         meta["files"] = {**files, "actor.npz": sha}
         meta["actor"] = {"file": "actor.npz", "bytes": size, "sha256": sha, "note": None}
         fd, tmp = tempfile.mkstemp(prefix=".tmp-trial-", suffix=".json", dir=final)
         with os.fdopen(fd, "w", encoding="utf-8") as f:
             f.write(json.dumps(meta, indent=2, sort_keys=True) + "\n")
-        os.chmod(tmp, 0o644)
+        os.chmod(tmp, mode)
         os.replace(tmp, final / "trial.json")
     finally:
         if os.path.exists(tmp):

@@ -100,3 +100,25 @@ def test_a_record_replays_as_recorded_and_a_bad_folder_is_refused(tmp_path, caps
         w.writeheader()
         w.writerows(rows)
     assert fm.replay_record(str(edited))["replayed as recorded"] == row["episodes"] - 1
+
+
+def test_a_paper_budget_record_still_replays_as_recorded(tmp_path):
+    """Table IV's N = 2 seed 1 actor on its first held-out episode (158 steps, AUV 1 out past
+    the west edge) plays now as it did when the grid evaluated it: a change to the simulator
+    that alters the committed results fails here, not silently in the tables."""
+    rec = ROOT / "results" / "records" / "trials" / "450x1000" / \
+        "td3-extreme-n2-fim-s1-0148796efb8e"
+    one = tmp_path / rec.name
+    one.mkdir()
+    for name in ("trial.json", "actor.npz"):
+        shutil.copyfile(rec / name, one / name)
+    lines = (rec / "episodes.csv").read_text().splitlines(keepends=True)
+    first = [ln for ln in lines[1:] if ",200000," in ln and not ln.startswith(("greedy",
+                                                                               "random"))]
+    assert len(first) == 1 and ",158," in first[0]
+    (one / "episodes.csv").write_text(lines[0] + first[0])
+    row = fm.replay_record(str(one))
+    assert (row["replayed as recorded"], row["failed"], row["AUVs out, by edge"]) == (
+        1, 1, "west 1"), ("the simulator no longer plays a committed record's episode as it "
+                          "was recorded: the records in results/records/ describe another "
+                          "simulator (re-run the grids, or say in the docs why not)")

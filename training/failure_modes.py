@@ -127,30 +127,36 @@ def replay_record(path: str) -> dict:
             "AUV-steps": c["steps"]}
 
 
-def _replay(env, policy, recorded: list[dict], seeds: list[int]) -> dict:
-    """:func:`replay_record`'s episodes on ``env``: its counts."""
-    from usvauv_mj.domain import DOMAIN
-    from usvauv_mj.wrappers.common import reseed
+class _Counting:
+    """``policy`` as the evaluation plays it, counting the AUV-steps whose commanded heading
+    is near west and whose own-frame heading output is at its bound."""
 
-    west = bound = steps_total = matched = failed = 0
+    def __init__(self, policy) -> None:
+        self.policy, self.west, self.bound, self.steps = policy, 0, 0, 0
+
+    def __call__(self, ts) -> np.ndarray:
+        own = np.clip(self.policy.actor_action(ts.observation), -1.0, 1.0)
+        act = np.clip(self.policy(ts), -1.0, 1.0)
+        self.west += int(np.sum(np.abs(act[:, 1]) >= WEST_BAND))
+        self.bound += int(np.sum(np.abs(own[:, 1]) >= BOUND))
+        self.steps += act.shape[0]
+        return act
+
+
+def _replay(env, policy, recorded: list[dict], seeds: list[int]) -> dict:
+    """:func:`replay_record`'s episodes on ``env``, each played by the evaluation's own loop
+    (``training.episodes.play_episode``): its counts."""
+    from training.episodes import play_episode
+    from usvauv_mj.domain import DOMAIN
+
+    counting, matched, failed = _Counting(policy), 0, 0
     edges: dict[str, int] = {}
     for row, seed in zip(recorded, seeds, strict=True):
-        reseed(env, seed)
-        ts = env.reset()
-        steps = 0
-        while not ts.last():
-            own = np.clip(policy.actor_action(ts.observation), -1.0, 1.0)
-            act = np.clip(policy(ts), -1.0, 1.0)
-            west += int(np.sum(np.abs(act[:, 1]) >= WEST_BAND))
-            bound += int(np.sum(np.abs(own[:, 1]) >= BOUND))
-            steps_total += act.shape[0]
-            ts = env.step(act)
-            steps += 1
-        m = env.task.episode_metrics()
-        failure = env.task.failure or ""
+        m = play_episode(env, counting, seed, no_failure="")
+        failure = m["failure"]
         try:
-            matched += int(steps == int(row["steps"]) and int(m["SSN"]) == int(float(
-                row["SSN"])) and failure == (row.get("failure") or ""))
+            matched += int(int(m["steps"]) == int(row["steps"]) and int(m["SSN"]) == int(
+                float(row["SSN"])) and failure == (row.get("failure") or ""))
         except (KeyError, TypeError, ValueError):
             pass  # a row without its steps or nodes is not replayed as recorded
         if failure:
@@ -158,8 +164,8 @@ def _replay(env, policy, recorded: list[dict], seeds: list[int]) -> dict:
             for e in exit_edges(env.physics.auv_positions()[:, :2], (DOMAIN.x_m, DOMAIN.y_m)):
                 if e is not None:
                     edges[e] = edges.get(e, 0) + 1
-    return dict(west=west, bound=bound, steps=steps_total, matched=matched, failed=failed,
-                edges=edges)
+    return dict(west=counting.west, bound=counting.bound, steps=counting.steps,
+                matched=matched, failed=failed, edges=edges)
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -199,7 +199,11 @@ def test_every_snippet_runs(page, needs, capsys):
     if needs:
         pytest.importorskip(needs)
     code = _snippets(DOCS / page)
-    assert len(code) == 1, page
+    assert code, page
+    for extra in code[1:]:  # a page's further snippets: each runs and prints
+        namespace = {"__name__": "docs_snippet"}
+        exec(compile(extra, f"docs/{page}", "exec"), namespace)
+        assert capsys.readouterr().out.strip(), (page, extra)
     namespace: dict = {"__name__": "docs_snippet"}
     exec(compile(code[0], f"docs/{page}", "exec"), namespace)
     out = capsys.readouterr().out

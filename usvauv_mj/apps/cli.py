@@ -78,6 +78,7 @@ BENCHES = {  # the keys of usvauv_mj.apps.bench.BENCHES, with what each measures
     "train": "TD3 training throughput and the paper protocol's projected wall time",
     "log": "an episode with vs without MCAP logging",
     "render": "frames rendered from the render twin vs the physics they show (needs MUJOCO_GL)",
+    "vec": "environments in their own processes (gymnasium.make_vec) vs one alone",
 }
 
 

@@ -16,12 +16,13 @@ _HOMES = {
     "bench_log": "log", "bench_ping": "ping", "bench_planner": "planner", "bench_render": "render",
     "bench_control": "throughput", "bench_env": "throughput", "bench_physics": "throughput",
     "bench_run": "throughput",
-    "bench_sea": "throughput", "bench_train": "throughput", "emit": "timing", "timed": "timing",
+    "bench_sea": "throughput", "bench_train": "throughput", "bench_vec": "vec", "emit": "timing",
+    "timed": "timing",
 }
 
 __all__ = ["BENCHES", "bench_physics", "bench_sea", "bench_control", "bench_planner",
            "bench_ping", "bench_env", "bench_run", "bench_train", "bench_log", "bench_render",
-           "emit", "timed"]
+           "bench_vec", "emit", "timed"]
 
 #: ``usvauv-mj bench <name>`` -> the name of the function it runs (``BENCHES`` resolves them).
 _BENCH_NAMES = {
@@ -35,6 +36,7 @@ _BENCH_NAMES = {
     "train": "bench_train",
     "log": "bench_log",
     "render": "bench_render",
+    "vec": "bench_vec",
 }
 
 

@@ -1,0 +1,162 @@
+"""Environments stepped side by side: ``gymnasium.make_vec`` with one process per environment
+against one environment stepped alone.
+
+``python -m usvauv_mj.apps.bench.vec`` (or ``usvauv-mj bench vec``) steps ``usvauv_mj/MultiAUV-v0``
+(N = 2, extreme sea, FIM planner) alone, then as ``num_envs`` environments in their own
+processes (``vectorization_mode="async"``), in alternating rounds, with the same seeded
+random actions, and prints the aggregate environment steps per second of each, their ratio
+(the median of the per-round ratios) and the aggregate real-time factor.
+
+The ratio is at most the number of free cores, and less on a machine whose cores do not run
+side by side at full speed (a virtual machine's cores share their host's). Each round
+therefore also measures the machine: the same pure-Python loop in one process, then in
+``num_envs`` processes at once; the environments' ratio over the machine's is the share of the
+machine's own parallel speed-up that the environments get (1.0: all of it).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import statistics
+import time
+from concurrent.futures import ProcessPoolExecutor
+
+import numpy as np
+
+from usvauv_mj.apps.bench.timing import emit
+
+__all__ = ["bench_vec"]
+
+ENV_ID = "usvauv_mj/MultiAUV-v0"
+
+#: Iterations of the machine's pure-Python loop per environment step timed: about one
+#: environment step's time (~2 ms) on the development machine.
+SPIN_PER_STEP = 12_000
+
+
+def _cores() -> int:
+    try:
+        return len(os.sched_getaffinity(0))
+    except AttributeError:  # not on Linux
+        return os.cpu_count() or 1
+
+
+def _spin(n: int) -> float:
+    """A pure-Python loop of ``n`` iterations; its wall time (s)."""
+    t0 = time.perf_counter()
+    x = 0
+    for i in range(n):
+        x += i * i
+    return time.perf_counter() - t0
+
+
+def _machine_ratio(pool: ProcessPoolExecutor, workers: int, n: int) -> float:
+    """How much more work ``workers`` processes do at once than one alone: ``workers`` x the
+    time of one loop alone over the time of ``workers`` loops at once."""
+    alone = pool.submit(_spin, n).result()
+    t0 = time.perf_counter()
+    for f in [pool.submit(_spin, n) for _ in range(workers)]:
+        f.result()
+    return workers * alone / (time.perf_counter() - t0)
+
+
+def _steps_per_s(env, actions: np.ndarray, vector: bool) -> float:
+    """Environment steps per second (summed over a vector env's environments) of stepping
+    ``env`` through ``actions``; a single env is reset where its episode ends, a vector env
+    resets its own (Gymnasium's autoreset)."""
+    t0 = time.perf_counter()
+    for a in actions:
+        if vector:
+            env.step(a)
+        else:
+            _, _, terminated, truncated, _ = env.step(a)
+            if terminated or truncated:
+                env.reset()
+    seconds = time.perf_counter() - t0
+    return actions.shape[0] * (actions.shape[1] if vector else 1) / seconds
+
+
+def bench_vec(num_envs: int | None = None, rounds: int = 5, steps: int = 300,
+              n_auvs: int = 2) -> dict:
+    """Aggregate steps/s of ``num_envs`` environments in their own processes against one alone.
+
+    Args:
+        num_envs: Environments of the vector env (default: the cores this process may use).
+        rounds: Alternating rounds (one environment alone, then the vector env).
+        steps: Steps per round of each environment.
+        n_auvs: AUVs per environment.
+
+    Raises:
+        SystemExit: gymnasium is not installed (the ``gymnasium`` extra).
+        ValueError: ``num_envs``, ``rounds``, ``steps`` or ``n_auvs`` out of range.
+    """
+    cores = _cores()
+    num_envs = cores if num_envs is None else num_envs
+    for name, value, lo in (("num_envs", num_envs, 1), ("rounds", rounds, 1),
+                            ("steps", steps, 1)):
+        if isinstance(value, bool) or not isinstance(value, int) or value < lo:
+            raise ValueError(f"{name} = {value!r}; expected an integer >= {lo}")
+    try:
+        import gymnasium
+    except ImportError:
+        raise SystemExit("usvauv-mj bench vec needs gymnasium: pip install -e '.[gymnasium]'"
+                         ) from None
+    import usvauv_mj  # noqa: F401  (registers the environments)
+
+    kwargs = dict(n_auvs=n_auvs, sea="extreme", usv_planner="fim")
+    seeds = list(range(num_envs))
+    rng = np.random.default_rng(0)
+    with contextlib.ExitStack() as stack:
+        # the pool first, so that its workers fork a process without the environments
+        pool = stack.enter_context(ProcessPoolExecutor(max_workers=num_envs))
+        for f in [pool.submit(_spin, 1) for _ in range(num_envs)]:  # its workers started
+            f.result()
+        t0 = time.perf_counter()
+        vec = gymnasium.make_vec(ENV_ID, num_envs=num_envs, vectorization_mode="async",
+                                 **kwargs)
+        stack.callback(vec.close)
+        alone = gymnasium.make(ENV_ID, **kwargs)
+        stack.callback(alone.close)
+        vec.reset(seed=seeds)
+        alone.reset(seed=seeds[0])
+        start_s = time.perf_counter() - t0
+        dt_s = float(alone.unwrapped.task.config.control_timestep_s)  # simulated s per step
+        single, many, machine = [], [], []
+        for _ in range(rounds):
+            actions = rng.uniform(-1.0, 1.0, (steps, num_envs, 2 * n_auvs)).astype(np.float32)
+            single.append(_steps_per_s(alone, actions[:, 0], vector=False))
+            many.append(_steps_per_s(vec, actions, vector=True))
+            # about as long as one environment's round
+            machine.append(_machine_ratio(pool, num_envs, SPIN_PER_STEP * steps))
+    ratios = [m / s for m, s in zip(many, single, strict=True)]
+    one, agg, ratio = statistics.median(single), statistics.median(many), statistics.median(ratios)
+    shares = [r / m for r, m in zip(ratios, machine, strict=True)]
+    machine_ratio, share = statistics.median(machine), statistics.median(shares)
+    rows = [
+        ("environments", f"{ENV_ID}, N = {n_auvs}, extreme, FIM planner, random actions; "
+                         f"{rounds} alternating rounds x {steps} steps per environment"),
+        ("cores this process may use", str(cores)),
+        ("start-up (processes, models, first reset)", f"{start_s:.1f} s"),
+        ("one environment alone", f"{one:,.0f} steps/s  ({one * dt_s:,.0f} x real time)"),
+        (f"{num_envs} environments, one process each",
+         f"{agg:,.0f} steps/s in all  ({agg * dt_s:,.0f} x real time)"),
+        (f"ratio ({num_envs} side by side / one alone)",
+         f"{ratio:.2f}  (median of {rounds} rounds: "
+         + ", ".join(f"{r:.2f}" for r in ratios) + ")"),
+        (f"the machine: a pure-Python loop, {num_envs} processes / one",
+         f"{machine_ratio:.2f}  (median; per round "
+         + ", ".join(f"{m:.2f}" for m in machine) + ")"),
+        ("the environments' ratio / the machine's", f"{share:.2f}  (median of the rounds)"),
+    ]
+    return emit(rows, {"num_envs": num_envs, "cores": cores, "n_auvs": n_auvs,
+                       "rounds": rounds, "steps": steps, "start_s": round(start_s, 2),
+                       "steps_per_s_one": round(one, 1), "steps_per_s_all": round(agg, 1),
+                       "ratio": round(ratio, 3), "ratios": [round(r, 3) for r in ratios],
+                       "machine_ratio": round(machine_ratio, 3),
+                       "machine_ratios": [round(m, 3) for m in machine],
+                       "share_of_machine": round(share, 3)})
+
+
+if __name__ == "__main__":
+    bench_vec()

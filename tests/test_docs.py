@@ -270,3 +270,19 @@ def test_citation_names_the_software_and_the_paper():
     paper = cff["preferred-citation"]
     assert paper["title"].startswith("Never Too Cocky to Cooperate")
     assert [a["family-names"] for a in paper["authors"]][:2] == ["Xu", "Xie"]
+
+
+def test_the_extending_pages_scripts_run_and_do_what_they_say(capsys):
+    sea, usv = _snippets(DOCS / "extending.md")
+    namespace: dict = {"__name__": "docs_snippet"}
+    exec(compile(sea, "docs/extending.md", "exec"), namespace)
+    still, tide = namespace["still"], namespace["tide"]
+    assert still[0] == pytest.approx(60.0, abs=2.0)  # 0.5 m/s east for 120 s, on its track
+    assert abs(still[1]) < 0.5
+    assert abs(tide[1]) > 3.0  # the provider's current pushed it off the track
+    assert capsys.readouterr().out.startswith("still water: moved")
+    namespace = {"__name__": "docs_snippet"}
+    exec(compile(usv, "docs/extending.md", "exec"), namespace)
+    out = capsys.readouterr().out.splitlines()
+    assert [line.split()[0] for line in out] == ["external", "fim"]
+    assert namespace["m"]["steps"] == 120

@@ -203,7 +203,10 @@ def test_every_snippet_runs(page, needs, capsys):
     for extra in code[1:]:  # a page's further snippets: each runs and prints
         namespace = {"__name__": "docs_snippet"}
         exec(compile(extra, f"docs/{page}", "exec"), namespace)
-        assert capsys.readouterr().out.strip(), (page, extra)
+        printed = capsys.readouterr().out
+        assert printed.strip(), (page, extra)
+        if "make_vec" in extra:  # what the page says it prints
+            assert printed.startswith("(4, 32) (4,)"), printed
     namespace: dict = {"__name__": "docs_snippet"}
     exec(compile(code[0], f"docs/{page}", "exec"), namespace)
     out = capsys.readouterr().out
@@ -286,3 +289,6 @@ def test_the_extending_pages_scripts_run_and_do_what_they_say(capsys):
     out = capsys.readouterr().out.splitlines()
     assert [line.split()[0] for line in out] == ["external", "fim"]
     assert namespace["m"]["steps"] == 120
+    gap = {line.split()[0]: float(line.split("USV to the centroid (m):")[1].split()[0])
+           for line in out}
+    assert gap["external"] < 2.0 and gap["external"] < gap["fim"]  # it went where it was told

@@ -13,7 +13,7 @@ gymnasium = pytest.importorskip("gymnasium")
 import usvauv_mj  # noqa: E402,F401  (registers the environments)
 
 EPISODE_STEPS = 4
-STEPS = 10  # two episodes of 4 steps, the autoreset step between them, and one step more
+STEPS = 10  # two episodes of 4 steps, each followed by its autoreset step
 SEEDS = (3, 7)
 
 
@@ -103,6 +103,11 @@ def test_bench_vec_reports_both_rates_and_their_ratio(capsys):
     out = capsys.readouterr().out
     assert "one environment alone" in out and "2 environments, one process each" in out
     assert "the environments' ratio / the machine's" in out
-    for bad in (0, 1.5, True):
-        with pytest.raises(ValueError, match=rf"num_envs = {bad!r}; expected an integer >= 1"):
-            bench_vec(num_envs=bad)
+    assert len(result["shares"]) == 2
+    for name, bad, expected in (("num_envs", 0, "an integer in 1..64"),
+                                ("num_envs", 65, "an integer in 1..64"),
+                                ("num_envs", 1.5, "an integer in 1..64"),
+                                ("rounds", 0, "an integer >= 1"),
+                                ("steps", True, "an integer >= 1")):
+        with pytest.raises(ValueError, match=rf"{name} = {bad!r}; expected {expected}"):
+            bench_vec(**{name: bad})

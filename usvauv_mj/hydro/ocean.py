@@ -496,8 +496,8 @@ class OceanProvider(Protocol):
     """What the simulator needs from a sea: a snapshot per control interval.
 
     Implementations advance their own state in :meth:`advance` (once per control step, never
-    inside the physics callback) and describe the water over the next interval in
-    :meth:`snapshot`. ``reset`` takes the task's ``numpy.random.RandomState`` so that all
+    inside the physics callback), which returns the :class:`OceanSnapshot` of the water over
+    that interval. ``reset`` takes the task's ``numpy.random.RandomState`` so that all
     randomness is the task's.
     """
 

@@ -7,16 +7,19 @@ processes (``vectorization_mode="async"``), in alternating rounds, with the same
 random actions, and prints the aggregate environment steps per second of each, their ratio
 (the median of the per-round ratios) and the aggregate real-time factor.
 
-The ratio is at most the number of free cores, and less on a machine whose cores do not run
-side by side at full speed (a virtual machine's cores share their host's). Each round
-therefore also measures the machine: the same pure-Python loop in one process, then in
-``num_envs`` processes at once; the environments' ratio over the machine's is the share of the
-machine's own parallel speed-up that the environments get (1.0: all of it).
+The ratio is at most the number of free cores, and less where the cores are not free (other
+work) or not independent (a virtual machine's cores share their host's). Each round therefore
+also measures the machine: a pure-Python loop as long as that round's lone environment, in one
+process, then in ``num_envs`` processes at once. The environments' ratio over the machine's,
+per round, is the share of the machine's own parallel speed-up that the environments got
+(1.0: all of it); the rounds alternate their order (environments first, then the machine, then
+the other way round) so that a drifting load hits both alike.
 """
 
 from __future__ import annotations
 
 import contextlib
+import multiprocessing
 import os
 import statistics
 import time
@@ -30,9 +33,11 @@ __all__ = ["bench_vec"]
 
 ENV_ID = "usvauv_mj/MultiAUV-v0"
 
-#: Iterations of the machine's pure-Python loop per environment step timed: about one
-#: environment step's time (~2 ms) on the development machine.
-SPIN_PER_STEP = 12_000
+#: The most environments a run starts (each is a process, and the machine's loop has as many).
+MAX_ENVS = 64
+
+#: Iterations of the pure-Python loop that measure its rate before each round's machine check.
+SPIN_CALIBRATION = 200_000
 
 
 def _cores() -> int:
@@ -51,9 +56,12 @@ def _spin(n: int) -> float:
     return time.perf_counter() - t0
 
 
-def _machine_ratio(pool: ProcessPoolExecutor, workers: int, n: int) -> float:
+def _machine_ratio(pool: ProcessPoolExecutor, workers: int, seconds: float) -> float:
     """How much more work ``workers`` processes do at once than one alone: ``workers`` x the
-    time of one loop alone over the time of ``workers`` loops at once."""
+    time of one loop alone over the time of ``workers`` loops at once, each loop about
+    ``seconds`` long alone."""
+    rate = SPIN_CALIBRATION / pool.submit(_spin, SPIN_CALIBRATION).result()  # iterations/s
+    n = max(1, int(rate * seconds))
     alone = pool.submit(_spin, n).result()
     t0 = time.perf_counter()
     for f in [pool.submit(_spin, n) for _ in range(workers)]:
@@ -77,26 +85,33 @@ def _steps_per_s(env, actions: np.ndarray, vector: bool) -> float:
     return actions.shape[0] * (actions.shape[1] if vector else 1) / seconds
 
 
-def bench_vec(num_envs: int | None = None, rounds: int = 5, steps: int = 300,
+def bench_vec(num_envs: int | None = None, rounds: int = 6, steps: int = 300,
               n_auvs: int = 2) -> dict:
     """Aggregate steps/s of ``num_envs`` environments in their own processes against one alone.
 
     Args:
-        num_envs: Environments of the vector env (default: the cores this process may use).
-        rounds: Alternating rounds (one environment alone, then the vector env).
+        num_envs: Environments of the vector env, 1..:data:`MAX_ENVS` (default: the cores
+            this process may use).
+        rounds: Alternating rounds (one environment alone, the vector env, the machine).
         steps: Steps per round of each environment.
-        n_auvs: AUVs per environment.
+        n_auvs: AUVs per environment, 1..4.
+
+    Returns:
+        The JSON line's dict: both rates (steps/s), the per-round ratios and their median,
+        the machine's per-round ratios and the per-round shares with their medians.
 
     Raises:
         SystemExit: gymnasium is not installed (the ``gymnasium`` extra).
         ValueError: ``num_envs``, ``rounds``, ``steps`` or ``n_auvs`` out of range.
     """
     cores = _cores()
-    num_envs = cores if num_envs is None else num_envs
-    for name, value, lo in (("num_envs", num_envs, 1), ("rounds", rounds, 1),
-                            ("steps", steps, 1)):
-        if isinstance(value, bool) or not isinstance(value, int) or value < lo:
-            raise ValueError(f"{name} = {value!r}; expected an integer >= {lo}")
+    num_envs = min(cores, MAX_ENVS) if num_envs is None else num_envs
+    for name, value, lo, hi in (("num_envs", num_envs, 1, MAX_ENVS), ("rounds", rounds, 1, None),
+                                ("steps", steps, 1, None)):
+        if (isinstance(value, bool) or not isinstance(value, int) or value < lo
+                or (hi is not None and value > hi)):
+            expected = f"an integer in {lo}..{hi}" if hi is not None else f"an integer >= {lo}"
+            raise ValueError(f"{name} = {value!r}; expected {expected}")
     try:
         import gymnasium
     except ImportError:
@@ -108,10 +123,6 @@ def bench_vec(num_envs: int | None = None, rounds: int = 5, steps: int = 300,
     seeds = list(range(num_envs))
     rng = np.random.default_rng(0)
     with contextlib.ExitStack() as stack:
-        # the pool first, so that its workers fork a process without the environments
-        pool = stack.enter_context(ProcessPoolExecutor(max_workers=num_envs))
-        for f in [pool.submit(_spin, 1) for _ in range(num_envs)]:  # its workers started
-            f.result()
         t0 = time.perf_counter()
         vec = gymnasium.make_vec(ENV_ID, num_envs=num_envs, vectorization_mode="async",
                                  **kwargs)
@@ -122,13 +133,22 @@ def bench_vec(num_envs: int | None = None, rounds: int = 5, steps: int = 300,
         alone.reset(seed=seeds[0])
         start_s = time.perf_counter() - t0
         dt_s = float(alone.unwrapped.task.config.control_timestep_s)  # simulated s per step
+        # the machine's loop: fresh interpreters (spawn), never a fork of this process
+        pool = stack.enter_context(ProcessPoolExecutor(
+            max_workers=num_envs, mp_context=multiprocessing.get_context("spawn")))
+        for f in [pool.submit(_spin, 1) for _ in range(num_envs)]:  # its workers started
+            f.result()
         single, many, machine = [], [], []
-        for _ in range(rounds):
+        for r in range(rounds):
             actions = rng.uniform(-1.0, 1.0, (steps, num_envs, 2 * n_auvs)).astype(np.float32)
-            single.append(_steps_per_s(alone, actions[:, 0], vector=False))
-            many.append(_steps_per_s(vec, actions, vector=True))
-            # about as long as one environment's round
-            machine.append(_machine_ratio(pool, num_envs, SPIN_PER_STEP * steps))
+            if r % 2 == 0:
+                single.append(_steps_per_s(alone, actions[:, 0], vector=False))
+                many.append(_steps_per_s(vec, actions, vector=True))
+                machine.append(_machine_ratio(pool, num_envs, steps / single[-1]))
+            else:
+                machine.append(_machine_ratio(pool, num_envs, steps / single[-1]))
+                many.append(_steps_per_s(vec, actions, vector=True))
+                single.append(_steps_per_s(alone, actions[:, 0], vector=False))
     ratios = [m / s for m, s in zip(many, single, strict=True)]
     one, agg, ratio = statistics.median(single), statistics.median(many), statistics.median(ratios)
     shares = [r / m for r, m in zip(ratios, machine, strict=True)]
@@ -138,7 +158,8 @@ def bench_vec(num_envs: int | None = None, rounds: int = 5, steps: int = 300,
                          f"{rounds} alternating rounds x {steps} steps per environment"),
         ("cores this process may use", str(cores)),
         ("start-up (processes, models, first reset)", f"{start_s:.1f} s"),
-        ("one environment alone", f"{one:,.0f} steps/s  ({one * dt_s:,.0f} x real time)"),
+        ("one environment alone (median of the rounds)",
+         f"{one:,.0f} steps/s  ({one * dt_s:,.0f} x real time)"),
         (f"{num_envs} environments, one process each",
          f"{agg:,.0f} steps/s in all  ({agg * dt_s:,.0f} x real time)"),
         (f"ratio ({num_envs} side by side / one alone)",
@@ -147,7 +168,8 @@ def bench_vec(num_envs: int | None = None, rounds: int = 5, steps: int = 300,
         (f"the machine: a pure-Python loop, {num_envs} processes / one",
          f"{machine_ratio:.2f}  (median; per round "
          + ", ".join(f"{m:.2f}" for m in machine) + ")"),
-        ("the environments' ratio / the machine's", f"{share:.2f}  (median of the rounds)"),
+        ("the environments' ratio / the machine's, per round",
+         f"{share:.2f}  (median; per round " + ", ".join(f"{x:.2f}" for x in shares) + ")"),
     ]
     return emit(rows, {"num_envs": num_envs, "cores": cores, "n_auvs": n_auvs,
                        "rounds": rounds, "steps": steps, "start_s": round(start_s, 2),
@@ -155,6 +177,7 @@ def bench_vec(num_envs: int | None = None, rounds: int = 5, steps: int = 300,
                        "ratio": round(ratio, 3), "ratios": [round(r, 3) for r in ratios],
                        "machine_ratio": round(machine_ratio, 3),
                        "machine_ratios": [round(m, 3) for m in machine],
+                       "shares": [round(x, 3) for x in shares],
                        "share_of_machine": round(share, 3)})
 
 

@@ -107,7 +107,7 @@ def test_bench_vec_reports_both_rates_and_their_ratio(capsys):
     for name, bad, expected in (("num_envs", 0, "an integer in 1..64"),
                                 ("num_envs", 65, "an integer in 1..64"),
                                 ("num_envs", 1.5, "an integer in 1..64"),
-                                ("rounds", 0, "an integer >= 1"),
-                                ("steps", True, "an integer >= 1")):
+                                ("rounds", 0, "an integer in 1..100"),
+                                ("steps", True, "an integer in 1..10000")):
         with pytest.raises(ValueError, match=rf"{name} = {bad!r}; expected {expected}"):
             bench_vec(**{name: bad})

@@ -28,6 +28,7 @@ from concurrent.futures import ProcessPoolExecutor
 import numpy as np
 
 from usvauv_mj.apps.bench.timing import emit
+from usvauv_mj.safeio import bounded_int
 
 __all__ = ["bench_vec"]
 
@@ -35,6 +36,9 @@ ENV_ID = "usvauv_mj/MultiAUV-v0"
 
 #: The most environments a run starts (each is a process, and the machine's loop has as many).
 MAX_ENVS = 64
+
+#: The most rounds, and steps per round and environment, a run takes (about an hour here).
+MAX_ROUNDS, MAX_STEPS = 100, 10_000
 
 #: Iterations of the pure-Python loop that measure its rate before each round's machine check.
 SPIN_CALIBRATION = 200_000
@@ -92,8 +96,9 @@ def bench_vec(num_envs: int | None = None, rounds: int = 6, steps: int = 300,
     Args:
         num_envs: Environments of the vector env, 1..:data:`MAX_ENVS` (default: the cores
             this process may use).
-        rounds: Alternating rounds (one environment alone, the vector env, the machine).
-        steps: Steps per round of each environment.
+        rounds: Alternating rounds (one environment alone, the vector env, the machine),
+            1..:data:`MAX_ROUNDS`.
+        steps: Steps per round of each environment, 1..:data:`MAX_STEPS`.
         n_auvs: AUVs per environment, 1..4.
 
     Returns:
@@ -102,16 +107,14 @@ def bench_vec(num_envs: int | None = None, rounds: int = 6, steps: int = 300,
 
     Raises:
         SystemExit: gymnasium is not installed (the ``gymnasium`` extra).
-        ValueError: ``num_envs``, ``rounds``, ``steps`` or ``n_auvs`` out of range.
+        ValueError: ``num_envs``, ``rounds``, ``steps`` or ``n_auvs`` out of range or not an
+            integer.
     """
     cores = _cores()
-    num_envs = min(cores, MAX_ENVS) if num_envs is None else num_envs
-    for name, value, lo, hi in (("num_envs", num_envs, 1, MAX_ENVS), ("rounds", rounds, 1, None),
-                                ("steps", steps, 1, None)):
-        if (isinstance(value, bool) or not isinstance(value, int) or value < lo
-                or (hi is not None and value > hi)):
-            expected = f"an integer in {lo}..{hi}" if hi is not None else f"an integer >= {lo}"
-            raise ValueError(f"{name} = {value!r}; expected {expected}")
+    num_envs = bounded_int("num_envs", min(cores, MAX_ENVS) if num_envs is None else num_envs,
+                           1, MAX_ENVS)
+    rounds = bounded_int("rounds", rounds, 1, MAX_ROUNDS)
+    steps = bounded_int("steps", steps, 1, MAX_STEPS)
     try:
         import gymnasium
     except ImportError:

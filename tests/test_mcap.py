@@ -215,13 +215,12 @@ def test_an_interrupt_while_the_log_opens_leaves_a_readable_file(tmp_path, monke
     """Ctrl-C / SIGTERM can land after the file is created and before its header is written
     (seen in ``usvauv-mj run``): the file must still be an MCAP file that readers read."""
     from mcap.reader import make_reader
-    from mcap.writer import Writer
 
     import usvauv_mj.logging.mcap_log as mcap_log
 
-    real = getattr(Writer, where)
+    real = getattr(mcap_log._StepWriter, where)
 
-    class Interrupting(Writer):
+    class Interrupting(mcap_log._StepWriter):
         pass
 
     fired = []
@@ -233,7 +232,7 @@ def test_an_interrupt_while_the_log_opens_leaves_a_readable_file(tmp_path, monke
         raise KeyboardInterrupt
 
     setattr(Interrupting, where, interrupt)
-    monkeypatch.setattr(mcap_log, "Writer", Interrupting)
+    monkeypatch.setattr(mcap_log, "_StepWriter", Interrupting)
     env = _env(steps=2)
     env.reset()
     path = tmp_path / "opening.mcap"
@@ -345,3 +344,40 @@ def test_water_at_falls_back_on_an_unknown_snapshot():
 def test_log_config_is_validated(field, value):
     with pytest.raises(ValueError, match=field):
         LogConfig(**{field: value})
+
+
+@pytest.mark.parametrize("chunked", [True, False])
+def test_the_loggers_message_path_writes_what_mcaps_add_message_writes(chunked):
+    """The logger's per-message path (``_StepWriter.add_json``) against mcap's own
+    ``add_message``: the same file byte for byte (records, message indexes, chunk indexes,
+    statistics), over several channels, chunks closed by size and by flushes, and log times
+    that go back (a file may hold them); an unchunked writer takes ``add_message`` itself."""
+    from mcap.writer import CompressionType, Writer
+
+    from usvauv_mj.logging.mcap_log import _StepWriter
+
+    rng = np.random.default_rng(7)
+    messages = [(int(rng.integers(3)), int(t), rng.bytes(int(rng.integers(1, 400))))
+                for t in rng.integers(0, 10**9, 400)]
+
+    def write(cls, fast: bool) -> bytes:
+        out = io.BytesIO()
+        w = cls(out, chunk_size=4096, compression=CompressionType.LZ4, use_chunking=chunked)
+        w.start(profile="", library="test")
+        schema = w.register_schema(name="s", encoding="jsonschema", data=b"{}")
+        channels = [w.register_channel(topic=f"/t{k}", message_encoding="json",
+                                       schema_id=schema) for k in range(3)]
+        for seq, (k, t, data) in enumerate(messages):
+            if fast:
+                w.add_json(channels[k], t, data, seq)
+            else:
+                w.add_message(channels[k], log_time=t, data=data, publish_time=t, sequence=seq)
+            if seq % 97 == 96:
+                w.flush()
+        w.finish()
+        return out.getvalue()
+
+    fast = write(_StepWriter, True)
+    assert fast == write(Writer, False)
+    assert (_StepWriter(io.BytesIO(), use_chunking=chunked)._chunk is None) is (not chunked)
+    assert len(fast) > 400 * 22  # every message is in it

@@ -120,6 +120,21 @@ def test_the_step_record_is_what_the_task_computed():
     # a record is a snapshot: the steps after it do not change it (the buffers did change)
     np.testing.assert_array_equal(rec0.buffers_units, buffers0)
     assert not np.array_equal(env.task.last_record.buffers_units, buffers0)
+    # the task's per-step construction is the dataclass's: the same fields, frozen, and a
+    # wrong set of fields is the constructor's TypeError
+    import dataclasses
+
+    from usvauv_mj.suite.record import StepRecord
+
+    fields = {f.name: getattr(rec, f.name) for f in dataclasses.fields(StepRecord)}
+    made = StepRecord.from_fields(dict(fields))
+    assert type(made) is StepRecord and vars(made) == vars(StepRecord(**fields))
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        made.step = 3
+    with pytest.raises(TypeError, match="step"):
+        StepRecord.from_fields({k: v for k, v in fields.items() if k != "step"})
+    with pytest.raises(TypeError, match="extra"):
+        StepRecord.from_fields({**fields, "extra": 1})
 
 
 def test_domain_is_validated_and_shared():

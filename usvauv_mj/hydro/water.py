@@ -61,10 +61,9 @@ def water_at(snapshot: OceanSnapshot, points_m: np.ndarray, t_s: float
     Returns:
         (vel, eta): vel (M, 3) (m/s, world), eta (M,) (m).
     """
-    p = np.asarray(points_m, dtype=np.float64).reshape(-1, 3)
-    x, y, z = p[:, 0], p[:, 1], p[:, 2]
+    p = np.ascontiguousarray(points_m, dtype=np.float64).reshape(-1, 3)
     if not _fast_ok(snapshot):
-        vel, eta = snapshot.sample(x, y, z, t_s)
+        vel, eta = snapshot.sample(p[:, 0], p[:, 1], p[:, 2], t_s)
         return np.asarray(vel).reshape(-1, 3), np.asarray(eta).reshape(-1)
     if snapshot.has_grid:
         grids = (snapshot.u0, snapshot.v0, snapshot.eta0, snapshot.u1, snapshot.v1,
@@ -81,7 +80,7 @@ def water_at(snapshot: OceanSnapshot, points_m: np.ndarray, t_s: float
         waves = _NO_WAVES
     vel = np.empty((len(p), 3))
     eta = np.empty(len(p))
-    _water_kernel(np.ascontiguousarray(p), float(t_s), snapshot.current_world,
+    _water_kernel(p, float(t_s), snapshot.current_world,
                   float(snapshot.eta_mean_m), bool(snapshot.has_grid), float(grid_x0),
                   float(grid_y0), float(grid_dx), float(grid_dy), float(t0), float(t1), *grids,
                   snapshot.vortices, float(snapshot.vortex_t_ref_s),

@@ -18,7 +18,8 @@ Design (an MCAP log of every step):
   (``make_reader(f).iter_messages()``) reads up to its last commit; an exception or Ctrl-C
   ends it through :meth:`McapLogger.abort`, with a summary and an ``episode_aborted``
   record. ``usvauv-mj log repair`` rewrites a damaged file (e.g. from another writer).
-* **Cheap**: orjson with native NumPy serialisation, precomputed static parts, the 3-D scene
+* **Cheap**: orjson with native NumPy serialisation, messages packed straight into the MCAP
+  chunk (:class:`_StepWriter`), precomputed static parts, the 3-D scene
   entities sent once and updated every ``scene_interval_steps`` (the vehicles' shapes ride
   on their ``/tf`` frames, so they need no per-step scene update) and a fast water sampler
   (:func:`usvauv_mj.hydro.water.water_at`).
@@ -35,17 +36,21 @@ import contextlib
 import dataclasses
 import datetime
 import errno
+import itertools
 import math
 import os
+import struct
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 import orjson
+from mcap.opcode import Opcode
+from mcap.records import MessageIndex
 from mcap.writer import CompressionType, Writer
 
 import usvauv_mj
-from usvauv_mj.control.thrusters import auv_electrical_power_w
+from usvauv_mj.control.thrusters import accumulate_auv_energy_j
 from usvauv_mj.domain import DOMAIN
 from usvauv_mj.hydro.water import water_at
 from usvauv_mj.logging.schemas import ALL_SCHEMAS, REWARD_TERMS, TOPICS
@@ -128,6 +133,83 @@ def _trailer() -> bytes:
 
 
 _TRAILER = _trailer()
+
+_MESSAGE = struct.Struct("<BQHIQQ")
+"""A Message record's head: opcode 0x05, the record's length, then its fixed fields (channel
+id, sequence, log time, publish time) ahead of the data (the MCAP specification,
+https://mcap.dev/spec#message-op0x05)."""
+_MESSAGE_OPCODE = 0x05
+_MESSAGE_FIELDS_BYTES = 22
+
+
+class _PackedMessageIndex(MessageIndex):
+    """A chunk's ``MessageIndex`` written with one ``struct`` pack of all its entries (mcap
+    writes them two calls per message): the same bytes."""
+
+    def write(self, stream) -> None:
+        records = self.records
+        stream.start_record(Opcode.MESSAGE_INDEX)
+        stream.write2(self.channel_id)
+        stream.write4(len(records) * 16)
+        stream.write(struct.pack(f"<{2 * len(records)}Q", *itertools.chain.from_iterable(
+            records)))
+        stream.finish_record()
+
+
+class _StepWriter(Writer):
+    """``mcap.writer.Writer`` with :meth:`add_json`, the logger's per-message path: the bytes,
+    message indexes and statistics that ``add_message`` gives (tested byte for byte), for
+    one ``struct`` pack instead of a record object and six stream writes per message (and
+    one per chunk's message index, :class:`_PackedMessageIndex`).
+
+    It writes into the chunk that the writer holds, so it needs ``mcap.writer.Writer``'s
+    chunk builder, statistics and chunk limit (``mcap`` 1.x); a writer without them (an
+    unchunked one, another ``mcap``) takes ``add_message`` instead.
+    """
+
+    def __init__(self, *args, **kwargs) -> None:
+        super().__init__(*args, **kwargs)
+        self._chunk = getattr(self, "_Writer__chunk_builder", None)
+        self._stats = getattr(self, "_Writer__statistics", None)
+        self._chunk_limit = getattr(self, "_Writer__chunk_size", None)
+        self._close_chunk = getattr(self, "_Writer__finalize_chunk", None)
+        record_writer = getattr(self._chunk, "record_writer", None)
+        if (self._stats is None or self._chunk_limit is None or self._close_chunk is None
+                or not hasattr(record_writer, "_buffer")
+                or not hasattr(self._chunk, "message_indices")):
+            self._chunk = None
+
+    def add_json(self, channel_id: int, t_ns: int, data: bytes, sequence: int) -> None:
+        """``add_message(channel_id, log_time=t_ns, data=data, publish_time=t_ns,
+        sequence=sequence)``."""
+        chunk = self._chunk
+        if chunk is None:
+            self.add_message(channel_id, log_time=t_ns, data=data, publish_time=t_ns,
+                             sequence=sequence)
+            return
+        stats = self._stats
+        if stats.message_count == 0 or t_ns < stats.message_start_time:
+            stats.message_start_time = t_ns
+        if t_ns > stats.message_end_time:
+            stats.message_end_time = t_ns
+        stats.channel_message_counts[channel_id] += 1
+        stats.message_count += 1
+        if chunk.num_messages == 0 or t_ns < chunk.message_start_time:
+            chunk.message_start_time = t_ns
+        if t_ns > chunk.message_end_time:
+            chunk.message_end_time = t_ns
+        buf = chunk.record_writer._buffer  # a new BytesIO after every chunk
+        index = chunk.message_indices.get(channel_id)
+        if index is None:
+            index = chunk.message_indices[channel_id] = _PackedMessageIndex(
+                channel_id=channel_id, records=[])
+        index.records.append((t_ns, buf.tell()))
+        chunk.num_messages += 1
+        buf.write(_MESSAGE.pack(_MESSAGE_OPCODE, _MESSAGE_FIELDS_BYTES + len(data), channel_id,
+                                sequence, t_ns, t_ns))
+        buf.write(data)
+        if buf.tell() > self._chunk_limit:
+            self._close_chunk()
 
 
 class _CrashSafeSink:
@@ -279,6 +361,10 @@ _AUV_COLORS = (_rgba(0.95, 0.45, 0.1), _rgba(0.1, 0.6, 0.95), _rgba(0.6, 0.2, 0.
 _USV_COLOR = _rgba(0.9, 0.9, 0.9)
 
 
+_NODE_SIZE = {"x": 2.0, "y": 2.0, "z": 2.0}
+"""A sensor node's sphere in the 3-D scene (m)."""
+
+
 def _fill_color(fill: float) -> dict:
     """Green (empty) to red (full) for a node's buffer fill in [0, 1]."""
     f = min(max(float(fill), 0.0), 1.0)
@@ -335,11 +421,12 @@ class McapLogger:
         self._segment = 0
         self._last_plan: tuple | None = None
         self._last_tf_ns = -1
+        self._node_poses: tuple[np.ndarray, list[dict]] | None = None  # (positions, poses)
         self.message_count = 0
 
         self._sink = _CrashSafeSink(self.path)
         try:
-            self._writer = Writer(self._sink, chunk_size=cfg.chunk_size_bytes,
+            self._writer = _StepWriter(self._sink, chunk_size=cfg.chunk_size_bytes,
                                   compression=_COMPRESSION[cfg.compression])
             self._writer.start(profile=PROFILE, library=f"usvauv-mj/{usvauv_mj.__version__}")
             schema_ids = {}
@@ -406,8 +493,8 @@ class McapLogger:
         return int(round(float(self.physics.data.ptr.time) * 1e9))
 
     def _write(self, channel: int, t_ns: int, msg: dict) -> None:
-        self._writer.add_message(channel, log_time=t_ns, data=dumps(msg), publish_time=t_ns,
-                                 sequence=self.message_count)
+        self._writer.add_json(channel, t_ns, orjson.dumps(msg, default=_default, option=_OPT),
+                              self.message_count)
         self.message_count += 1
 
     def _send(self, topic: str, t_ns: int, msg: dict) -> None:
@@ -419,6 +506,8 @@ class McapLogger:
         d = ph.data.ptr
         thrust = d.actuator_force[idx.auv_act]
         n = self.n
+        power = np.zeros(n)  # the energy meter's compiled power over a 1 s interval: watts
+        accumulate_auv_energy_j(d.actuator_force, idx.auv_act, sim.power, 1.0, power)
         return {
             "t_s": t_ns * 1e-9, "step": self._steps,
             "usv": {
@@ -434,7 +523,7 @@ class McapLogger:
                 "omega_body_rad_s": d.qvel[self._auv_ang].reshape(n, 3),
                 "thrust_cmd_n": np.ascontiguousarray(ap.auv_thrust, dtype=np.float64),
                 "thrust_n": thrust,
-                "power_w": auv_electrical_power_w(thrust, sim.power),
+                "power_w": power,
                 "energy_j": sim.energy_j,
             },
         }
@@ -466,12 +555,14 @@ class McapLogger:
         xs = np.linspace(0.0, DOMAIN.x_m, cfg.field_points)
         ys = np.linspace(0.0, DOMAIN.y_m, cfg.field_points)
         gx, gy = np.meshgrid(xs, ys)
-        t = float(self.physics.data.ptr.time)
-        vel, _ = snap.sample(gx, gy, np.full_like(gx, cfg.field_z_m), t)
-        eta = snap.eta_only(gx, gy, t)
+        points = np.stack([gx.ravel(), gy.ravel(), np.full(gx.size, cfg.field_z_m)], axis=1)
+        # the compiled sampler (the snapshot's own sample() where it has one of its own); the
+        # surface elevation does not depend on the depth
+        vel, eta = water_at(snap, points, float(self.physics.data.ptr.time))
+        shape = gx.shape
         return {"t_s": t_ns * 1e-9, "step": self._steps, "z_m": cfg.field_z_m, "x_m": xs,
-                "y_m": ys, "u_m_s": np.ascontiguousarray(vel[..., 0]),
-                "v_m_s": np.ascontiguousarray(vel[..., 1]), "eta_m": np.asarray(eta)}
+                "y_m": ys, "u_m_s": vel[:, 0].reshape(shape), "v_m_s": vel[:, 1].reshape(shape),
+                "eta_m": eta.reshape(shape)}
 
     def _localisation_msg(self, t_ns: int, true: np.ndarray, rec) -> dict:
         meas = rec.usbl
@@ -557,9 +648,11 @@ class McapLogger:
     def _nodes_entity(self, stamp: dict) -> dict:
         rec = self._record()
         fill = rec.buffers_units / self.task.config.network.capacity_units
-        spheres = [{"pose": _pose(p), "size": {"x": 2.0, "y": 2.0, "z": 2.0},
-                    "color": _fill_color(f)}
-                   for p, f in zip(rec.node_positions_m.tolist(), fill.tolist(), strict=True)]
+        positions = rec.node_positions_m  # drawn at the reset: the poses are made once
+        if self._node_poses is None or self._node_poses[0] is not positions:
+            self._node_poses = (positions, [_pose(p) for p in positions.tolist()])
+        spheres = [{"pose": pose, "size": _NODE_SIZE, "color": _fill_color(f)}
+                   for pose, f in zip(self._node_poses[1], fill.tolist(), strict=True)]
         return _entity(stamp, "world", "nodes", spheres=spheres)
 
     def _dynamic_scene(self, t_ns: int, true: np.ndarray) -> dict:

@@ -109,11 +109,13 @@ class MetricsSnapshot:
             (rates, events, energy_j, reward_sum, steps, path_m, collisions, border,
              err_sum, err_count, dt) = self._state
             t = max(steps, 1) * dt
-            with np.errstate(invalid="ignore", divide="ignore"):
-                err = err_sum / err_count
+            # the values of np.sum, ndarray.mean and err_sum / err_count (NaN where there is
+            # no estimate), without their Python-level wrappers and the errstate context
+            err = np.divide(err_sum, err_count, out=np.full(err_sum.shape, np.nan),
+                            where=err_count > 0)
             self._dict = {
-                "SDR_Mbps": float(np.sum(rates) / 1e6),
-                "EC_W": float(energy_j.mean() / t),
+                "SDR_Mbps": float(np.add.reduce(np.array(rates, dtype=np.float64)) / 1e6),
+                "EC_W": float(np.add.reduce(energy_j) / energy_j.size / t),
                 "ARPT": reward_sum / max(steps, 1),
                 "SSN": events,
                 "trajectory_length_m": path_m.tolist(),

@@ -3,6 +3,7 @@ logger, an analysis, a test) reads of a step, so that none of them reads task in
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 
 import numpy as np
@@ -68,8 +69,23 @@ class StepRecord:
     metrics_snapshot: MetricsSnapshot
     """The episode's metric accumulators at this step (read :attr:`metrics`)."""
 
+    @classmethod
+    def from_fields(cls, fields: dict) -> StepRecord:
+        """``StepRecord(**fields)``, the task's per-step path: with every field given, the
+        record is made without the frozen dataclass's ``object.__setattr__`` per field, most
+        of the constructor's cost; anything else goes through the constructor (and its
+        ``TypeError``)."""
+        if fields.keys() == _FIELD_NAMES:
+            record = object.__new__(cls)
+            record.__dict__.update(fields)
+            return record
+        return cls(**fields)
+
     @property
     def metrics(self) -> dict:
         """The episode metrics so far (``usvauv_mj.suite.metrics.METRIC_KEYS``), computed
         when first read."""
         return self.metrics_snapshot.as_dict()
+
+
+_FIELD_NAMES = frozenset(f.name for f in dataclasses.fields(StepRecord))

@@ -744,7 +744,7 @@ class DataCollection(base.Task):
         built when first read from what the step left (:meth:`_emit`)."""
         fields = self._record_fields
         if fields is not None:
-            self._record = StepRecord(**fields)
+            self._record = StepRecord.from_fields(fields)
             self._record_fields = None
         return self._record
 

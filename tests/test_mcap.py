@@ -6,6 +6,7 @@ import dataclasses
 import io
 import os
 import signal
+import struct
 import sys
 import textwrap
 
@@ -337,6 +338,16 @@ def test_water_at_falls_back_on_an_unknown_snapshot():
     np.testing.assert_allclose(eta, [1.0])
     np.testing.assert_allclose(vel, [[0.1, 0.0, 0.0]])
 
+    class OwnSample(OceanSnapshot):  # no new field, but a sampler of its own
+        def sample(self, x, y, z, t):
+            vel, eta = super().sample(x, y, z, t)
+            return vel + 1.0, eta + 1.0
+
+    snap = OwnSample(current_world=np.array([0.1, 0.0, 0.0]))
+    vel, eta = water_at(snap, np.array([[10.0, 20.0, -5.0]]), 0.0)
+    np.testing.assert_allclose(eta, [1.0])
+    np.testing.assert_allclose(vel, [[1.1, 1.0, 1.0]])
+
 
 @pytest.mark.parametrize("field,value", [("scene_interval_steps", 0),
                                          ("flush_interval_steps", -1),
@@ -346,38 +357,61 @@ def test_log_config_is_validated(field, value):
         LogConfig(**{field: value})
 
 
-@pytest.mark.parametrize("chunked", [True, False])
-def test_the_loggers_message_path_writes_what_mcaps_add_message_writes(chunked):
-    """The logger's per-message path (``_StepWriter.add_json``) against mcap's own
-    ``add_message``: the same file byte for byte (records, message indexes, chunk indexes,
-    statistics), over several channels, chunks closed by size and by flushes, and log times
-    that go back (a file may hold them); an unchunked writer takes ``add_message`` itself."""
+def _mcap_bytes(fast: bool, messages, chunk_size: int, chunked: bool = True,
+                flush_every: int = 0) -> bytes:
+    """An MCAP file of ``messages`` ((channel index, time, data, sequence), 3 channels)
+    written with the logger's ``_StepWriter.add_json`` or with mcap's ``add_message``."""
     from mcap.writer import CompressionType, Writer
 
     from usvauv_mj.logging.mcap_log import _StepWriter
 
+    out = io.BytesIO()
+    w = (_StepWriter if fast else Writer)(out, chunk_size=chunk_size,
+                                          compression=CompressionType.LZ4,
+                                          use_chunking=chunked)
+    w.start(profile="", library="test")
+    schema = w.register_schema(name="s", encoding="jsonschema", data=b"{}")
+    channels = [w.register_channel(topic=f"/t{k}", message_encoding="json", schema_id=schema)
+                for k in range(3)]
+    for n, (k, t, data, seq) in enumerate(messages):
+        if fast:
+            w.add_json(channels[k], t, data, seq)
+        else:
+            w.add_message(channels[k], log_time=t, data=data, publish_time=t, sequence=seq)
+        if flush_every and n % flush_every == flush_every - 1:
+            w.flush()
+    w.finish()
+    return out.getvalue()
+
+
+@pytest.mark.parametrize("chunked", [True, False])
+def test_the_loggers_message_path_writes_what_mcaps_add_message_writes(chunked):
+    """The logger's per-message path (``_StepWriter.add_json``) against mcap's own
+    ``add_message``: the same file byte for byte (records, message indexes, chunk indexes,
+    statistics), over several channels, chunks closed by size and by flushes, times up to
+    2^64 - 1 ns that go back (a file may hold them), sequences up to 2^32 - 1 and empty
+    messages; an unchunked writer takes ``add_message`` itself."""
+    from usvauv_mj.logging.mcap_log import _StepWriter
+
     rng = np.random.default_rng(7)
-    messages = [(int(rng.integers(3)), int(t), rng.bytes(int(rng.integers(1, 400))))
-                for t in rng.integers(0, 10**9, 400)]
-
-    def write(cls, fast: bool) -> bytes:
-        out = io.BytesIO()
-        w = cls(out, chunk_size=4096, compression=CompressionType.LZ4, use_chunking=chunked)
-        w.start(profile="", library="test")
-        schema = w.register_schema(name="s", encoding="jsonschema", data=b"{}")
-        channels = [w.register_channel(topic=f"/t{k}", message_encoding="json",
-                                       schema_id=schema) for k in range(3)]
-        for seq, (k, t, data) in enumerate(messages):
-            if fast:
-                w.add_json(channels[k], t, data, seq)
-            else:
-                w.add_message(channels[k], log_time=t, data=data, publish_time=t, sequence=seq)
-            if seq % 97 == 96:
-                w.flush()
-        w.finish()
-        return out.getvalue()
-
-    fast = write(_StepWriter, True)
-    assert fast == write(Writer, False)
+    big_t, big_seq = 2**64 - 1, 2**32 - 1
+    messages = [(int(rng.integers(3)),
+                 int(rng.integers(0, 10**9)) if k % 3 else big_t - int(rng.integers(10**6)),
+                 rng.bytes(int(rng.integers(0, 400))) if k % 7 else b"",
+                 k if k % 5 else big_seq - k)
+                for k in range(400)]
+    fast = _mcap_bytes(True, messages, 4096, chunked, flush_every=97)
+    assert fast == _mcap_bytes(False, messages, 4096, chunked, flush_every=97)
     assert (_StepWriter(io.BytesIO(), use_chunking=chunked)._chunk is None) is (not chunked)
     assert len(fast) > 400 * 22  # every message is in it
+    # a chunk closes when it grows past chunk_size, not when it reaches it: every size
+    # where ten 10-byte messages cross the limit
+    ten = [(k % 3, k, b"0123456789", k) for k in range(10)]
+    for size in range(0, 400):
+        assert _mcap_bytes(True, ten, size) == _mcap_bytes(False, ten, size), size
+    # a value out of its field's range raises before anything is counted
+    w = _StepWriter(io.BytesIO())
+    w.start(profile="", library="test")
+    with pytest.raises(struct.error):
+        w.add_json(1, 0, b"x", 2**32)
+    assert w._stats.message_count == 0 and not w._chunk.message_indices

@@ -136,6 +136,15 @@ def test_the_step_record_is_what_the_task_computed():
     with pytest.raises(TypeError, match="extra"):
         StepRecord.from_fields({**fields, "extra": 1})
 
+    @dataclasses.dataclass(frozen=True, eq=False)
+    class Annotated(StepRecord):  # a subclass is made by its own constructor
+        note: str = "n"
+
+        def __post_init__(self):
+            object.__setattr__(self, "note", self.note.upper())
+
+    assert Annotated.from_fields(dict(fields)).note == "N"
+
 
 def test_domain_is_validated_and_shared():
     assert DOMAIN.area == ((0.0, 200.0), (0.0, 200.0)) and DOMAIN.seabed_z_m == -120.0

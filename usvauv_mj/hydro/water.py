@@ -42,9 +42,11 @@ def _fast_ok(snapshot: OceanSnapshot) -> bool:
     if ok is None:
         names = {f.name for f in dataclasses.fields(cls)} if dataclasses.is_dataclass(cls) \
             else set()
-        # a subclass may override sample(): then only sample() is right
-        ok = (names <= KNOWN_SNAPSHOT_FIELDS and getattr(cls, "water", None)
-              is OceanSnapshot.water)
+        # a subclass may override water(), sample() or eta_only(): then only its own
+        # methods are right
+        ok = (names <= KNOWN_SNAPSHOT_FIELDS
+              and all(getattr(cls, m, None) is getattr(OceanSnapshot, m)
+                      for m in ("water", "sample", "eta_only")))
         _FAST_OK[cls] = ok
     return ok
 

@@ -43,6 +43,7 @@ import struct
 from dataclasses import dataclass
 from pathlib import Path
 
+import mcap
 import numpy as np
 import orjson
 from mcap.opcode import Opcode
@@ -142,6 +143,11 @@ _MESSAGE_OPCODE = 0x05
 _MESSAGE_FIELDS_BYTES = 22
 
 
+_MCAP_VERSION = getattr(mcap, "__version__", "")
+_FAST_MCAP_VERSIONS = ("1.6.",)
+"""The ``mcap`` versions whose writer internals :class:`_StepWriter` is tested against."""
+
+
 class _PackedMessageIndex(MessageIndex):
     """A chunk's ``MessageIndex`` written with one ``struct`` pack of all its entries (mcap
     writes them two calls per message): the same bytes."""
@@ -163,12 +169,16 @@ class _StepWriter(Writer):
     one per chunk's message index, :class:`_PackedMessageIndex`).
 
     It writes into the chunk that the writer holds, so it needs ``mcap.writer.Writer``'s
-    chunk builder, statistics and chunk limit (``mcap`` 1.x); a writer without them (an
-    unchunked one, another ``mcap``) takes ``add_message`` instead.
+    chunk builder, statistics and chunk limit as ``mcap`` 1.6 has them
+    (:data:`_FAST_MCAP_VERSIONS`); an unchunked writer, or another ``mcap`` version, takes
+    ``add_message`` instead.
     """
 
     def __init__(self, *args, **kwargs) -> None:
         super().__init__(*args, **kwargs)
+        if not _MCAP_VERSION.startswith(_FAST_MCAP_VERSIONS):
+            self._chunk = None
+            return
         self._chunk = getattr(self, "_Writer__chunk_builder", None)
         self._stats = getattr(self, "_Writer__statistics", None)
         self._chunk_limit = getattr(self, "_Writer__chunk_size", None)
@@ -187,6 +197,9 @@ class _StepWriter(Writer):
             self.add_message(channel_id, log_time=t_ns, data=data, publish_time=t_ns,
                              sequence=sequence)
             return
+        # packed first: a value out of its field's range raises before anything is counted
+        head = _MESSAGE.pack(_MESSAGE_OPCODE, _MESSAGE_FIELDS_BYTES + len(data), channel_id,
+                             sequence, t_ns, t_ns)
         stats = self._stats
         if stats.message_count == 0 or t_ns < stats.message_start_time:
             stats.message_start_time = t_ns
@@ -205,8 +218,7 @@ class _StepWriter(Writer):
                 channel_id=channel_id, records=[])
         index.records.append((t_ns, buf.tell()))
         chunk.num_messages += 1
-        buf.write(_MESSAGE.pack(_MESSAGE_OPCODE, _MESSAGE_FIELDS_BYTES + len(data), channel_id,
-                                sequence, t_ns, t_ns))
+        buf.write(head)
         buf.write(data)
         if buf.tell() > self._chunk_limit:
             self._close_chunk()
@@ -556,12 +568,13 @@ class McapLogger:
         ys = np.linspace(0.0, DOMAIN.y_m, cfg.field_points)
         gx, gy = np.meshgrid(xs, ys)
         points = np.stack([gx.ravel(), gy.ravel(), np.full(gx.size, cfg.field_z_m)], axis=1)
-        # the compiled sampler (the snapshot's own sample() where it has one of its own); the
-        # surface elevation does not depend on the depth
+        # the compiled sampler (water_at takes the snapshot's own sample() where it has one
+        # of its own); the surface elevation does not depend on the depth
         vel, eta = water_at(snap, points, float(self.physics.data.ptr.time))
         shape = gx.shape
         return {"t_s": t_ns * 1e-9, "step": self._steps, "z_m": cfg.field_z_m, "x_m": xs,
-                "y_m": ys, "u_m_s": vel[:, 0].reshape(shape), "v_m_s": vel[:, 1].reshape(shape),
+                "y_m": ys, "u_m_s": np.ascontiguousarray(vel[:, 0]).reshape(shape),
+                "v_m_s": np.ascontiguousarray(vel[:, 1]).reshape(shape),
                 "eta_m": eta.reshape(shape)}
 
     def _localisation_msg(self, t_ns: int, true: np.ndarray, rec) -> dict:

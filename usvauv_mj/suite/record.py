@@ -73,9 +73,9 @@ class StepRecord:
     def from_fields(cls, fields: dict) -> StepRecord:
         """``StepRecord(**fields)``, the task's per-step path: with every field given, the
         record is made without the frozen dataclass's ``object.__setattr__`` per field, most
-        of the constructor's cost; anything else goes through the constructor (and its
-        ``TypeError``)."""
-        if fields.keys() == _FIELD_NAMES:
+        of the constructor's cost; anything else (a subclass, a wrong set of fields) goes
+        through the constructor (and its checks and ``TypeError``)."""
+        if cls is StepRecord and fields.keys() == _FIELD_NAMES:
             record = object.__new__(cls)
             record.__dict__.update(fields)
             return record

@@ -304,9 +304,10 @@ COMMITTED_WITH_MATPLOTLIB = "3.11.2"
     (["experiment", "table3"], "results/table3"),
     (["experiment", "table6"], "results/table6"),
     (["experiment", "fig8"], "results/fig8"),
-    (["experiment", "fig10"], "results/fig10")],
+    (["experiment", "fig10"], "results/fig10"),
+    (["experiment", "frame"], "results/frame")],
     ids=["table4-smoke", "fig10-smoke", "table5-alias", "table4", "shared", "table3", "table6",
-         "fig8", "fig10"])
+         "fig8", "fig10", "frame"])
 def test_report_from_a_clone_rebuilds_the_committed_tables_byte_for_byte(tmp_path, argv, out):
     """The committed records (``results/records/``) are all ``--report`` needs: in a copy
     of them and of the committed outputs, as a fresh clone has them (no trial folders, no
@@ -329,7 +330,8 @@ def test_report_from_a_clone_rebuilds_the_committed_tables_byte_for_byte(tmp_pat
     assert r.returncode == 0, r.stderr
     assert "recorded; nothing run" in r.stderr
     names = [n for n in committed if n.endswith((".md", ".csv", ".png"))]
-    assert any(n.endswith(".md") for n in names) and any(n.endswith(".png") for n in names)
+    assert any(n.endswith(".md") for n in names)
+    assert any(n.endswith(".png") for n in names) or out == "results/frame"  # tables only
     for name in names:
         if name.endswith(".png") and matplotlib.__version__ != COMMITTED_WITH_MATPLOTLIB:
             continue

@@ -139,7 +139,6 @@ _MESSAGE = struct.Struct("<BQHIQQ")
 """A Message record's head: opcode 0x05, the record's length, then its fixed fields (channel
 id, sequence, log time, publish time) ahead of the data (the MCAP specification,
 https://mcap.dev/spec#message-op0x05)."""
-_MESSAGE_OPCODE = 0x05
 _MESSAGE_FIELDS_BYTES = 22
 
 
@@ -198,7 +197,7 @@ class _StepWriter(Writer):
                              sequence=sequence)
             return
         # packed first: a value out of its field's range raises before anything is counted
-        head = _MESSAGE.pack(_MESSAGE_OPCODE, _MESSAGE_FIELDS_BYTES + len(data), channel_id,
+        head = _MESSAGE.pack(Opcode.MESSAGE, _MESSAGE_FIELDS_BYTES + len(data), channel_id,
                              sequence, t_ns, t_ns)
         stats = self._stats
         if stats.message_count == 0 or t_ns < stats.message_start_time:
@@ -439,7 +438,7 @@ class McapLogger:
         self._sink = _CrashSafeSink(self.path)
         try:
             self._writer = _StepWriter(self._sink, chunk_size=cfg.chunk_size_bytes,
-                                  compression=_COMPRESSION[cfg.compression])
+                                       compression=_COMPRESSION[cfg.compression])
             self._writer.start(profile=PROFILE, library=f"usvauv-mj/{usvauv_mj.__version__}")
             schema_ids = {}
             self._channels: dict[str, int] = {}
@@ -505,8 +504,7 @@ class McapLogger:
         return int(round(float(self.physics.data.ptr.time) * 1e9))
 
     def _write(self, channel: int, t_ns: int, msg: dict) -> None:
-        self._writer.add_json(channel, t_ns, orjson.dumps(msg, default=_default, option=_OPT),
-                              self.message_count)
+        self._writer.add_json(channel, t_ns, dumps(msg), self.message_count)
         self.message_count += 1
 
     def _send(self, topic: str, t_ns: int, msg: dict) -> None:
